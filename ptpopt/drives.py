@@ -1,0 +1,201 @@
+"""Drive data: DC motor plus gearbox, one per actuated joint.
+
+A drive is read from three places, later ones overriding earlier ones:
+
+1. the standard ROS ``<transmission>`` element of the URDF, for the gear
+   ratio (``<mechanicalReduction>``);
+2. the ptpopt extension element of the URDF, in the namespace
+   :data:`NAMESPACE`::
+
+       <robot name="arm" xmlns:ptpopt="urn:ptpopt:drive">
+         <ptpopt:drive joint="joint1" rotor_inertia="6e-7"
+                       torque_constant="1.5" resistance="1.5"
+                       motor_speed_limit="418.879"/>
+
+3. a TOML sidecar file, for a URDF you cannot or do not want to edit::
+
+       [defaults]            # optional, applied to every actuated joint
+       efficiency = 0.9
+       [drives.joint1]
+       gear_ratio = 120
+       rotor_inertia = 6e-7  # [kg m^2], motor side
+
+Attribute and key names are the field names of :class:`Drive`. All values
+are SI: [kg m^2], [N m/A], [V s/rad], [ohm], [H], [rad/s], [N m], [A], [V].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .exceptions import DriveError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised only on Python 3.10
+    import tomli as tomllib
+
+NAMESPACE = "urn:ptpopt:drive"
+"""XML namespace of the ``<ptpopt:drive>`` URDF extension element."""
+
+
+@dataclass(frozen=True)
+class Drive:
+    """A DC motor with a gearbox driving one joint.
+
+    Attributes:
+        gear_ratio: Reduction ``kr`` = motor speed / joint speed, > 0.
+        rotor_inertia: ``Im`` in [kg m^2], motor side, about the motor axis.
+        torque_constant: ``kt`` in [N m/A].
+        resistance: Armature resistance ``Ra`` in [ohm].
+        efficiency: Gearbox efficiency ``eta`` in (0, 1] (paper eq. 10).
+        back_emf_constant: ``kv`` in [V s/rad]; ``None`` means equal to ``kt``.
+        inductance: Armature inductance ``La`` in [H]; 0 neglects it (paper).
+        motor_speed_limit: Motor-side speed limit in [rad/s]; the joint-side
+            limit is this divided by ``gear_ratio``. ``None``: use the URDF
+            joint's ``<limit velocity>``.
+        peak_torque: Optional motor-side peak torque in [N m].
+        max_current: Optional armature current limit in [A].
+        bus_voltage: Optional armature voltage limit in [V].
+    """
+
+    gear_ratio: float
+    rotor_inertia: float
+    torque_constant: float
+    resistance: float
+    efficiency: float = 1.0
+    back_emf_constant: float | None = None
+    inductance: float = 0.0
+    motor_speed_limit: float | None = None
+    peak_torque: float | None = None
+    max_current: float | None = None
+    bus_voltage: float | None = None
+
+    def __post_init__(self) -> None:
+        """Validate the numbers; raise :class:`DriveError` if not physical."""
+        positive = ("gear_ratio", "torque_constant")
+        nonneg = ("rotor_inertia", "resistance", "inductance")
+        optional_positive = (
+            "back_emf_constant",
+            "motor_speed_limit",
+            "peak_torque",
+            "max_current",
+            "bus_voltage",
+        )
+        for name in positive + nonneg + optional_positive + ("efficiency",):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise DriveError(f"{name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise DriveError(f"{name} must be finite, got {value!r}")
+        for name in positive + optional_positive:
+            value = getattr(self, name)
+            if value is not None and value <= 0:
+                raise DriveError(f"{name} must be > 0, got {value!r}")
+        for name in nonneg:
+            if getattr(self, name) < 0:
+                raise DriveError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0 < self.efficiency <= 1:
+            raise DriveError(f"efficiency must be in (0, 1], got {self.efficiency!r}")
+
+    @property
+    def kv(self) -> float:
+        """Back-EMF constant in [V s/rad] (``kt`` when not given)."""
+        if self.back_emf_constant is None:
+            return self.torque_constant
+        return self.back_emf_constant
+
+    @property
+    def reflected_inertia(self) -> float:
+        """Rotor inertia seen at the joint, ``kr^2 Im``, in [kg m^2]."""
+        return self.gear_ratio**2 * self.rotor_inertia
+
+
+FIELDS = tuple(f.name for f in dataclasses.fields(Drive))
+REQUIRED = tuple(
+    f.name for f in dataclasses.fields(Drive) if f.default is dataclasses.MISSING
+)
+
+
+def drive_from_mapping(
+    joint: str, values: Mapping[str, Any], where: str = ""
+) -> Drive:
+    """Build a :class:`Drive` from a mapping of field names to numbers.
+
+    Args:
+        joint: Joint name, for error messages.
+        values: Field name to value; strings are parsed as floats.
+        where: Where the values came from, for error messages.
+
+    Raises:
+        DriveError: Unknown key, unparsable number, missing required field or
+            non-physical value.
+    """
+    suffix = f" (from {where})" if where else ""
+    unknown = sorted(set(values) - set(FIELDS))
+    if unknown:
+        raise DriveError(
+            f"unknown drive field(s) {', '.join(unknown)}{suffix}; "
+            f"valid fields: {', '.join(FIELDS)}",
+            joint,
+        )
+    parsed: dict[str, float] = {}
+    for key, value in values.items():
+        try:
+            parsed[key] = float(value)
+        except (TypeError, ValueError):
+            raise DriveError(f"{key}={value!r} is not a number{suffix}", joint) from None
+    missing = [name for name in REQUIRED if name not in parsed]
+    if missing:
+        raise DriveError(
+            f"missing drive data: {', '.join(missing)}{suffix}", joint
+        )
+    try:
+        return Drive(**parsed)
+    except DriveError as err:
+        raise DriveError(f"{err}{suffix}", joint) from None
+
+
+def read_sidecar(path: str | Path) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Read a TOML drive sidecar file.
+
+    Args:
+        path: Path of the TOML file.
+
+    Returns:
+        ``(per_joint, defaults)``: the ``[drives.<joint>]`` tables and the
+        ``[defaults]`` table (empty if absent).
+
+    Raises:
+        DriveError: Missing file, bad TOML, or an unexpected layout.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DriveError(f"drive file not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DriveError(f"cannot read drive file {path}: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise DriveError(f"drive file {path} is not valid TOML: {err}") from None
+    extra = sorted(set(data) - {"drives", "defaults", "meta"})
+    if extra:
+        raise DriveError(
+            f"drive file {path}: unexpected table(s) {', '.join(extra)}; "
+            "expected [defaults], [drives.<joint>] and optionally [meta]"
+        )
+    drives = data.get("drives", {})
+    defaults = data.get("defaults", {})
+    if not isinstance(drives, dict) or not all(isinstance(v, dict) for v in drives.values()):
+        raise DriveError(f"drive file {path}: [drives] must hold one table per joint")
+    if not isinstance(defaults, dict):
+        raise DriveError(f"drive file {path}: [defaults] must be a table")
+    return {str(k): dict(v) for k, v in drives.items()}, dict(defaults)

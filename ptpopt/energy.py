@@ -1,0 +1,334 @@
+r"""Electrical energy drawn by the DC motors along a motion (paper eqs. 10-15).
+
+For each joint ``j`` with drive ``(kr, eta, kt, kv, Ra, La)``:
+
+.. math::
+
+    i = \frac{\tau}{\eta\,k_r\,k_t}, \qquad
+    v_a = R_a\,i + L_a\,\frac{di}{dt} + k_v\,k_r\,\dot q, \qquad
+    E = \sum_j \int_0^T \max(v_a\,i,\ 0)\,dt
+
+where ``tau`` is the joint-side torque from :meth:`Robot.inverse_dynamics`
+(rotors included). Braking power (``v_a i < 0``) is dissipated in each
+motor's own resistor, as in the paper.
+
+Integration. The integrand is smooth between consecutive breakpoints of the
+laws (where accelerations jump), except where a motor's power changes sign.
+On each piece the power is sampled at ``nodes`` Gauss-Legendre nodes and
+replaced by its interpolating polynomial; the integral of that polynomial's
+positive part is computed exactly, with its sign changes located by a fine
+grid and Newton steps. Where the power does not change sign this is plain
+Gauss-Legendre quadrature. With the default of :data:`DEFAULT_NODES` nodes
+per piece the energy is within 1e-6 relative of a very fine reference on the
+paper's cases (``tests/test_energy.py``; ``scripts/bench.py`` prints the
+error against the node count).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import legendre as L
+
+from .exceptions import InvalidInputError
+from .motion_laws import Trajectory
+from .robot import Robot
+
+DEFAULT_NODES = 8
+"""Gauss-Legendre nodes per piece used by :func:`energy` and the optimiser."""
+
+GRID = 33
+"""Points per piece of the grid that brackets sign changes of the power."""
+
+
+@dataclass(frozen=True)
+class JointEnergy:
+    """Energy drawn by one joint's motor over the motion, in [J].
+
+    ``total = copper + electromechanical + inductive + braking``.
+
+    Attributes:
+        joint: Joint name.
+        total: Energy drawn from the supply, ``∫ max(P, 0) dt`` [J].
+        copper: Copper loss ``∫ Ra i^2 dt`` [J].
+        electromechanical: ``∫ kv kr qdot i dt`` [J]: the mechanical work
+            delivered at the joint divided by ``eta`` (when ``kv = kt``).
+        inductive: Net energy stored in the inductance [J] (0 when La = 0).
+        braking: Energy returned by the motor while braking and dissipated
+            in its resistor, ``∫ max(-P, 0) dt`` [J].
+        peak_torque: Peak motor-side torque ``max |tau / (eta kr)|`` [N m].
+        peak_current: Peak armature current ``max |i|`` [A].
+        peak_voltage: Peak armature voltage ``max |v_a|`` [V].
+    """
+
+    joint: str
+    total: float
+    copper: float
+    electromechanical: float
+    inductive: float
+    braking: float
+    peak_torque: float
+    peak_current: float
+    peak_voltage: float
+
+
+@dataclass(frozen=True)
+class EnergyBreakdown:
+    """Energy per joint of one motion.
+
+    Attributes:
+        joints: One :class:`JointEnergy` per joint, in the robot's order.
+    """
+
+    joints: tuple[JointEnergy, ...]
+
+    @property
+    def total(self) -> float:
+        """Energy drawn by all motors in [J]."""
+        return float(sum(j.total for j in self.joints))
+
+    def __getitem__(self, joint: str) -> JointEnergy:
+        """The breakdown of one joint, by name."""
+        for j in self.joints:
+            if j.joint == joint:
+                return j
+        raise KeyError(joint)
+
+    def as_dict(self) -> dict[str, dict[str, float]]:
+        """Plain-dict form (for JSON)."""
+        return {
+            j.joint: {k: v for k, v in j.__dict__.items() if k != "joint"} for j in self.joints
+        }
+
+
+@dataclass(frozen=True)
+class _Quadrature:
+    x: np.ndarray  # GL nodes on [-1, 1], (m,)
+    w: np.ndarray  # GL weights, (m,)
+    grid: np.ndarray  # bracketing grid on [-1, 1], (G,)
+    to_coef: np.ndarray  # node values -> Legendre coefficients, (m, m)
+    to_grid: np.ndarray  # node values -> interpolant on the grid, (m, G)
+    to_grid_int: np.ndarray  # node values -> antiderivative on the grid, (m, G)
+    deriv: np.ndarray  # node values -> derivative at the nodes, (m, m)
+    integ: np.ndarray  # Legendre coefficients -> antiderivative coefficients (m, m+1)
+    der_coef: np.ndarray  # Legendre coefficients -> derivative coefficients (m, m)
+
+
+@lru_cache(maxsize=16)
+def quadrature(m: int) -> _Quadrature:
+    """Gauss-Legendre rule with ``m`` nodes and its interpolation matrices."""
+    if m < 2:
+        raise InvalidInputError(f"nodes per piece must be >= 2, got {m}")
+    x, w = L.leggauss(m)
+    grid = np.linspace(-1.0, 1.0, GRID)
+    to_coef = np.linalg.inv(L.legvander(x, m - 1))  # c = to_coef @ f
+    integ = np.stack([L.legint(np.eye(m)[k], lbnd=-1) for k in range(m)])  # (m, m+1)
+    to_grid = (L.legvander(grid, m - 1) @ to_coef).T
+    to_grid_int = (L.legvander(grid, m) @ integ.T @ to_coef).T
+    der = np.stack([np.append(L.legder(np.eye(m)[k]), 0.0) for k in range(m)])  # (m, m)
+    deriv = (L.legvander(x, m - 1) @ der.T @ to_coef).T
+    return _Quadrature(x, w, grid, to_coef.T.copy(), to_grid, to_grid_int, deriv, integ, der)
+
+
+@dataclass(frozen=True)
+class DriveArrays:
+    """Drive constants as arrays over joints (for vectorised evaluation)."""
+
+    current_per_torque: np.ndarray  # 1 / (eta kr kt)  [A / (N m)]
+    resistance: np.ndarray  # Ra [ohm]
+    inductance: np.ndarray  # La [H]
+    emf_per_speed: np.ndarray  # kv kr [V s/rad] (joint side)
+    torque_constant: np.ndarray  # kt [N m/A]
+
+    @classmethod
+    def of(cls, robot: Robot) -> DriveArrays:
+        """Collect the drive constants of ``robot``."""
+        ds = [robot.drives[n] for n in robot.joint_names]
+        return cls(
+            np.array([1.0 / (d.efficiency * d.gear_ratio * d.torque_constant) for d in ds]),
+            np.array([d.resistance for d in ds]),
+            np.array([d.inductance for d in ds]),
+            np.array([d.kv * d.gear_ratio for d in ds]),
+            np.array([d.torque_constant for d in ds]),
+        )
+
+
+StateFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def piecewise_energy(
+    robot: Robot,
+    edges: np.ndarray,
+    state: StateFn,
+    nodes: int = DEFAULT_NODES,
+    peaks: bool = False,
+    drives: DriveArrays | None = None,
+) -> dict[str, np.ndarray]:
+    """Energy of a batch of motions, integrated piece by piece.
+
+    The inner loop of the optimiser: one batched RNEA call for every node of
+    every piece of every motion, and numpy around it.
+
+    Args:
+        robot: The robot.
+        edges: Piece boundaries in [s], shape ``(K, P + 1)``, sorted along the
+            last axis (zero-length pieces are allowed), for ``K`` motions.
+        state: ``state(t) -> (q, v, a)``: for times of shape ``(K, P, m)``,
+            arrays of shape ``(K, P, m, n_joints)``. Accelerations are only
+            asked for inside pieces.
+        nodes: Gauss-Legendre nodes per piece.
+        peaks: Also return peak motor torque, current and voltage.
+        drives: Precomputed :class:`DriveArrays` (optional).
+
+    Returns:
+        Arrays of shape ``(K, n_joints)`` in [J]: ``total``, ``copper``,
+        ``electromechanical``, ``inductive``, ``braking``; with ``peaks``
+        also ``peak_torque`` [N m], ``peak_current`` [A], ``peak_voltage`` [V].
+    """
+    Q = quadrature(nodes)
+    drv = drives or DriveArrays.of(robot)
+    K, P1 = edges.shape
+    P = P1 - 1
+    nj = robot.n_joints
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    half = 0.5 * (hi - lo)  # (K, P)
+    t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (K, P, m)
+    q, v, a = state(t)
+    S = K * P * nodes
+    tau = robot.rnea_columns(
+        q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T
+    )  # (nj, S)
+    # work in (K, P, nj, m): the quadrature axis last
+    tau = tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2)
+    vel = v.transpose(0, 1, 3, 2)
+    cur = tau * drv.current_per_torque[:, None]
+    emf = vel * drv.emf_per_speed[:, None]
+    volt = drv.resistance[:, None] * cur + emf
+    hw = half[..., None, None]  # (K, P, 1, 1)
+    has_l = bool(np.any(drv.inductance > 0))
+    if has_l:
+        didt = (cur @ Q.deriv) / np.where(half > 0, half, np.inf)[..., None, None]
+        volt = volt + drv.inductance[:, None] * didt
+    power = volt * cur
+    wq = Q.w * hw  # (K, P, 1, m)
+    copper = np.sum(wq * drv.resistance[:, None] * cur**2, axis=-1).sum(axis=1)
+    electromech = np.sum(wq * emf * cur, axis=-1).sum(axis=1)
+    if has_l:
+        inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1).sum(axis=1)
+    else:
+        inductive = np.zeros((K, nj))
+    total = _positive_part(power, Q, hw[..., 0]).sum(axis=1)
+    if has_l:
+        # current jumps at breakpoints: 1/2 La (i+^2 - i-^2), drawn if > 0
+        ends = cur @ Q.to_grid[:, [0, -1]]  # (K, P, nj, 2): start, end of each piece
+        q0, _, _ = state(edges[:, :1, None])
+        q1, _, _ = state(edges[:, -1:, None])
+        rest0 = robot.rnea_columns(q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T,
+                                   0 * q0.reshape(K, nj).T).T * drv.current_per_torque
+        rest1 = robot.rnea_columns(q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T,
+                                   0 * q1.reshape(K, nj).T).T * drv.current_per_torque
+        before = np.concatenate([rest0[:, None, :], ends[:, :, :, 1]], axis=1)
+        after = np.concatenate([ends[:, :, :, 0], rest1[:, None, :]], axis=1)
+        jumps = 0.5 * drv.inductance * (after**2 - before**2)  # (K, P + 1, nj)
+        total = total + np.maximum(jumps, 0).sum(axis=1)
+        inductive = inductive + jumps.sum(axis=1)
+    out = {
+        "total": total,
+        "copper": copper,
+        "electromechanical": electromech,
+        "inductive": inductive,
+        "braking": total - copper - electromech - inductive,
+    }
+    if peaks:
+        cur_g = cur @ Q.to_grid
+        volt_g = volt @ Q.to_grid
+        out["peak_current"] = np.abs(cur_g).max(axis=(1, 3))
+        out["peak_torque"] = out["peak_current"] * drv.torque_constant
+        out["peak_voltage"] = np.abs(volt_g).max(axis=(1, 3))
+    return out
+
+
+def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarray:
+    """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece.
+
+    Args:
+        f: Values at the nodes, shape ``(..., m)``.
+        Q: The quadrature.
+        half: Half-lengths of the pieces, broadcastable to ``f.shape[:-1]``.
+
+    Returns:
+        Integrals of shape ``f.shape[:-1]``.
+    """
+    fg = f @ Q.to_grid  # (..., G)
+    Fg = f @ Q.to_grid_int
+    f0, f1 = fg[..., :-1], fg[..., 1:]
+    F0, F1 = Fg[..., :-1], Fg[..., 1:]
+    p0, p1 = f0 >= 0, f1 >= 0
+    contrib = np.where(p0 & p1, F1 - F0, 0.0)
+    mixed = p0 != p1
+    if np.any(mixed):
+        idx = np.nonzero(mixed)
+        coef = (f[idx[:-1]]) @ Q.to_coef  # (M, m) Legendre coefficients
+        s0 = Q.grid[idx[-1]]
+        s1 = Q.grid[idx[-1] + 1]
+        a0, a1 = f0[idx], f1[idx]
+        r = s0 + (s1 - s0) * a0 / (a0 - a1)
+        dc = coef @ Q.der_coef
+        for _ in range(3):  # Newton on the interpolant, kept inside the bracket
+            val = _legval_rows(r, coef)
+            der = _legval_rows(r, dc)
+            step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)
+            r = np.clip(r - step, s0, s1)
+        Fr = _legval_rows(r, coef @ Q.integ)
+        contrib[idx] = np.where(a0 >= 0, Fr - F0[idx], F1[idx] - Fr)
+    return contrib.sum(axis=-1) * half
+
+
+def _legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """Evaluate row ``k`` of Legendre coefficients at ``x[k]``."""
+    return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
+
+
+def energy(
+    robot: Robot, trajectory: Trajectory, *, nodes: int = DEFAULT_NODES
+) -> EnergyBreakdown:
+    """Electrical energy drawn by each motor along ``trajectory``.
+
+    Args:
+        robot: The robot (its drives and dynamics).
+        trajectory: One law per joint of ``robot``, in the same order.
+        nodes: Gauss-Legendre nodes per piece between breakpoints.
+
+    Returns:
+        The :class:`EnergyBreakdown` (energies in [J]).
+
+    Raises:
+        InvalidInputError: The trajectory's joints are not the robot's.
+    """
+    if tuple(trajectory.joint_names) != tuple(robot.joint_names):
+        raise InvalidInputError(
+            f"trajectory joints {trajectory.joint_names} are not the robot's "
+            f"{robot.joint_names}"
+        )
+    edges = trajectory.breakpoints[None, :]
+
+    def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return trajectory.at_time(t)
+
+    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks=True)
+    return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()})
+
+
+def breakdown_from_arrays(robot: Robot, res: Mapping[str, Any]) -> EnergyBreakdown:
+    """Build an :class:`EnergyBreakdown` from per-joint arrays of one motion."""
+    fields = [f for f in JointEnergy.__dataclass_fields__ if f != "joint"]
+    return EnergyBreakdown(
+        tuple(
+            JointEnergy(name, **{f: float(res[f][k]) for f in fields})
+            for k, name in enumerate(robot.joint_names)
+        )
+    )

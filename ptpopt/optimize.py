@@ -1,0 +1,296 @@
+r"""The energy-saving optimiser (paper Sect. 3.1, generalised to N joints).
+
+Onto every free (non-bottleneck) joint ``k`` a double trapezoid with
+parameters ``(alpha_k, h1_k)`` is added; all free joints are optimised
+together, since each joint's torque depends on the others' motion:
+
+.. math::
+
+    \min_{\alpha, h_1} E(\alpha, h_1) \quad \text{s.t.} \quad
+    \max_t |\dot q_k(t)| \le \dot q_{lim,k},\;
+    q_{min,k} \le q_k(t) \le q_{max,k} \quad \forall k, t.
+
+Each joint's parameters live in a box: ``a = alpha/T`` in
+:data:`~ptpopt.problem.ALPHA_RANGE` and ``u`` in ``[-1, 1]``, with
+``h1 = u * ub(alpha)`` for ``u >= 0`` and ``h1 = -u * lb(alpha)`` for
+``u < 0``, where ``[lb, ub]`` is the exact feasible interval of ``h1``
+(:meth:`PTPProblem.h1_bounds`). Every point of the box is feasible and
+``u = 0`` is the reference.
+
+Search: a vectorised coarse grid over each joint's box with the other joints
+fixed, swept over the joints (cost linear in N, not exponential), then a
+joint L-BFGS-B polish of all ``2(N-1)`` parameters with batched
+finite-difference gradients, from the best few grid points. No random
+numbers are used: the result is deterministic.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .energy import DEFAULT_NODES, DriveArrays, energy, piecewise_energy
+from .exceptions import InvalidInputError
+from .motion_laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from .motion_laws.lobe import lobe
+from .problem import ALPHA_RANGE, PTPProblem, build_problem
+from .result import JointParameters, Result
+from .robot import Robot
+
+SEARCH_NODES = 4
+"""Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
+
+LAWS = {"double-trapezoid": "the paper's double trapezoidal law (Fig. 3), 2 parameters"}
+"""Registry of zero-displacement law families."""
+
+
+def available_laws() -> dict[str, str]:
+    """Names of the zero-displacement law families and what they are."""
+    return dict(LAWS)
+
+
+class BatchObjective:
+    """Energy of many candidate parameter sets at once.
+
+    Args:
+        problem: The PTP problem.
+
+    Call with ``X`` of shape ``(K, n_free, 2)`` in box coordinates
+    ``(a, u)``; returns ``(K,)`` energies in [J].
+    """
+
+    def __init__(self, problem: PTPProblem) -> None:
+        self.problem = problem
+        self.drives = DriveArrays.of(problem.robot)
+        self.nfev = 0
+        ref = problem.reference
+        self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
+        self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
+        self.base_edges = problem.base(0).breakpoints
+
+    def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
+        p = self.problem
+        alpha = X[..., 0] * p.duration
+        h1 = np.empty_like(alpha)
+        for f, k in enumerate(p.free):
+            lb, ub = p.h1_bounds(k, alpha[..., f])
+            u = X[..., f, 1]
+            h1[..., f] = np.where(u >= 0, u * ub, -u * lb)
+        return alpha, h1
+
+    def evaluate(self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False) -> dict[str, np.ndarray]:
+        """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
+        p = self.problem
+        X = np.asarray(X, dtype=float)
+        K = X.shape[0]
+        alpha, h1 = self.parameters(X)
+        T, Ta, r = p.duration, p.accel_time, p.accel_ratio
+        inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(K, -1)
+        edges = np.sort(
+            np.concatenate([np.broadcast_to(self.base_edges, (K, 4)), inner], axis=1), axis=1
+        )
+        q0, vpk = self.q0, self.vpk
+
+        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            d, v, a = lobe(t[..., None], 0.0, T, Ta / T, vpk)
+            q = q0 + d
+            for f, k in enumerate(p.free):
+                shape = (K,) + (1,) * (t.ndim - 1)
+                dd, dv, da = double_trapezoid(
+                    t, T, alpha[:, f].reshape(shape), h1[:, f].reshape(shape), r
+                )
+                q[..., k] += dd
+                v[..., k] += dv
+                a[..., k] += da
+            return q, v, a
+
+        self.nfev += K
+        return piecewise_energy(p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives)
+
+    def __call__(self, X: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
+        """Total energy in [J] of each candidate, shape ``(K,)``."""
+        return self.evaluate(X, nodes)["total"].sum(axis=1)
+
+
+def optimize(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    law: str = "double-trapezoid",
+    accel_fraction: float | None = None,
+    accel_time: float | None = None,
+    accel_ratio: float | None = None,
+    optimize_stationary: bool = False,
+    grid: tuple[int, int] = (24, 17),
+    sweeps: int = 2,
+    polish_starts: int = 3,
+    maxiter: int = 200,
+    nodes: int = DEFAULT_NODES,
+) -> Result:
+    """Find the minimum-energy motion with the reference's cycle time.
+
+    Args:
+        robot: The robot (see :func:`ptpopt.load_robot`).
+        q_start: Start configuration in [rad], shape ``(n_joints,)``.
+        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
+        law: Zero-displacement law family (see :func:`available_laws`).
+        accel_fraction: ``Ta / T`` of the reference trapezoids; default 1/3.
+        accel_time: ``Ta`` in [s] instead of ``accel_fraction``.
+        accel_ratio: ``t_alpha`` of the added lobes; default ``Ta / T``.
+        optimize_stationary: Also add laws to joints that do not move.
+        grid: Coarse grid per joint: points in ``alpha`` and in ``u``.
+        sweeps: Passes of the per-joint coarse search over the joints.
+        polish_starts: Grid points the local polish starts from.
+        maxiter: Iteration limit of each local polish.
+        nodes: Gauss-Legendre nodes per piece of the final energies.
+
+    Returns:
+        The :class:`Result`. Bad input raises; an optimiser that does not
+        converge returns ``status=2`` with the best motion found.
+
+    Raises:
+        InvalidInputError: Bad shapes or options, NaN, zero-length move.
+        JointLimitViolation: Start or goal outside the joint limits.
+    """
+    t_start = time.perf_counter()
+    if law not in LAWS:
+        raise InvalidInputError(f"unknown law {law!r}; available: {', '.join(LAWS)}")
+    na, nu = (int(g) for g in grid)
+    if na < 2 or nu < 3:
+        raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
+    problem = build_problem(
+        robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time,
+        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary,
+    )
+    options = {
+        "law": law, "accel_fraction": problem.accel_time / problem.duration,
+        "accel_time": problem.accel_time, "accel_ratio": problem.accel_ratio,
+        "optimize_stationary": optimize_stationary, "grid": [na, nu], "sweeps": sweeps,
+        "polish_starts": polish_starts, "maxiter": maxiter, "nodes": nodes,
+        "gravity": robot.gravity.tolist(), "rotor_model": robot.rotor_model,
+    }
+    ref_breakdown = energy(robot, problem.reference, nodes=nodes)
+    if not problem.free:
+        why = (
+            "every moving joint is at its speed limit (all are bottlenecks)"
+            if len(problem.bottleneck) > 1 else "no joint other than the bottleneck moves"
+        )
+        return _reference_result(problem, ref_breakdown, f"reference kept: {why}", options,
+                                 0, 0, t_start)
+    obj = BatchObjective(problem)
+    nf = len(problem.free)
+    a_grid = np.linspace(*ALPHA_RANGE, na)
+    u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
+    A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
+    x = np.zeros((nf, 2))
+    x[:, 0] = 0.5
+    starts: list[np.ndarray] = []
+    for sweep in range(max(1, sweeps) if nf > 1 else 1):
+        for f in range(nf):
+            X = np.repeat(x[None], len(A), axis=0)
+            X[:, f, 0], X[:, f, 1] = A, U
+            E = obj(X, SEARCH_NODES)
+            best = np.argsort(E)
+            x = X[best[0]].copy()
+            if sweep == max(1, sweeps) - 1 or nf == 1:
+                if f == nf - 1:
+                    starts = [X[i].copy() for i in _local_minima(E.reshape(na, -1), polish_starts)]
+    if not starts:
+        starts = [x]
+    e_ref = ref_breakdown.total
+    lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
+    upper = np.tile([ALPHA_RANGE[1], 1.0], nf)
+    step = 1e-7
+
+    def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
+        Z = np.repeat(z[None], 1 + z.size, axis=0)
+        hs = np.where(z + step <= upper, step, -step)
+        Z[np.arange(1, z.size + 1), np.arange(z.size)] += hs
+        E = obj(Z.reshape(-1, nf, 2), nodes) / e_ref
+        return float(E[0]), (E[1:] - E[0]) / hs
+
+    candidates = [s.ravel() for s in starts]
+    nit, converged, messages = 0, True, []
+    for s in starts:
+        sol = minimize(fun_grad, s.ravel(), jac=True, method="L-BFGS-B",
+                       bounds=list(zip(lower, upper)), options={"maxiter": maxiter})
+        nit += int(sol.nit)
+        candidates.append(np.clip(sol.x, lower, upper))
+        if not sol.success:
+            converged = False
+            messages.append(str(sol.message))
+    C = np.stack(candidates).reshape(-1, nf, 2)
+    E = obj(C, nodes)
+    xbest = C[int(np.argmin(E))]
+    alpha, h1 = (arr[0] for arr in obj.parameters(xbest[None]))
+    traj = problem.trajectory(alpha, h1)
+    for shrink in range(40):  # guard against rounding only: pull h1 towards 0
+        if not problem.violations(traj):
+            break
+        h1 = h1 * (1 - 1e-12 * 2.0**shrink)
+        traj = problem.trajectory(alpha, h1)
+    if problem.violations(traj):
+        return _reference_result(
+            problem, ref_breakdown,
+            "reference kept: the optimum violated a limit: " + "; ".join(problem.violations(traj)),
+            options, nit, obj.nfev, t_start, success=False, status=2,
+        )
+    opt_breakdown = energy(robot, traj, nodes=nodes)
+    if opt_breakdown.total >= e_ref:
+        return _reference_result(
+            problem, ref_breakdown,
+            "reference kept: no added law lowers the energy of this move",
+            options, nit, obj.nfev, t_start,
+        )
+    params = []
+    for f, k in enumerate(problem.free):
+        lb, ub = problem.h1_bounds(k, np.array(alpha[f]))
+        params.append(JointParameters(
+            robot.joint_names[k], float(alpha[f]), float(h1[f]),
+            float(h1[f] * alpha[f] / (problem.duration - alpha[f])), (float(lb), float(ub)),
+        ))
+    message = "optimised" if converged else "optimised; local polish stopped early: " + "; ".join(messages)
+    return Result(
+        success=True, status=0 if converged else 2, message=message,
+        x=np.column_stack([alpha, h1]).ravel(), fun=opt_breakdown.total, nit=nit,
+        nfev=obj.nfev, duration=problem.duration, accel_time=problem.accel_time,
+        joint_names=robot.joint_names, bottleneck=problem.bottleneck_names,
+        free=problem.free_names, reference=problem.reference, optimal=traj,
+        energy_ref=e_ref, energy_opt=opt_breakdown.total, breakdown_ref=ref_breakdown,
+        breakdown_opt=opt_breakdown, parameters=tuple(params), q_start=problem.q_start,
+        q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
+    )
+
+
+def _local_minima(E: np.ndarray, k: int) -> list[int]:
+    """Flat indices of up to ``k`` best local minima of a 2-D grid of values."""
+    pad = np.pad(E, 1, constant_values=np.inf)
+    core = pad[1:-1, 1:-1]
+    is_min = np.ones_like(E, dtype=bool)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                is_min &= core <= pad[1 + di:pad.shape[0] - 1 + di, 1 + dj:pad.shape[1] - 1 + dj]
+    idx = np.flatnonzero(is_min.ravel())
+    idx = idx[np.argsort(E.ravel()[idx])]
+    return [int(i) for i in idx[: max(1, k)]]
+
+
+def _reference_result(
+    problem: PTPProblem, breakdown: Any, message: str, options: dict[str, Any],
+    nit: int, nfev: int, t_start: float, success: bool = True, status: int = 1,
+) -> Result:
+    return Result(
+        success=success, status=status, message=message, x=np.zeros(0), fun=breakdown.total,
+        nit=nit, nfev=nfev, duration=problem.duration, accel_time=problem.accel_time,
+        joint_names=problem.robot.joint_names, bottleneck=problem.bottleneck_names,
+        free=problem.free_names, reference=problem.reference, optimal=problem.reference,
+        energy_ref=breakdown.total, energy_opt=breakdown.total, breakdown_ref=breakdown,
+        breakdown_opt=breakdown, parameters=(), q_start=problem.q_start,
+        q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
+    )
