@@ -48,7 +48,7 @@ def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
         try:
             erd = example_robot_data_dir()
             candidates.append(erd / rel)
-            candidates.append(erd.parent / rel)  # package://example-robot-data/robots/...
+            candidates.append(erd.parent.parent / rel)  # package://example-robot-data/robots/...
         except URDFError:
             pass
         if urdf_path is not None:
