@@ -41,6 +41,9 @@ from .robot import Robot
 DEFAULT_NODES = 8
 """Gauss-Legendre nodes per piece used by :func:`energy` and the optimiser."""
 
+NEWTON_STEPS = 1
+"""Newton steps that refine a sign change after linear interpolation on the grid."""
+
 GRID = 33
 """Points per piece of the grid that brackets sign changes of the power."""
 
@@ -278,7 +281,7 @@ def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarra
         a0, a1 = f0[idx], f1[idx]
         r = s0 + (s1 - s0) * a0 / (a0 - a1)
         dc = coef @ Q.der_coef
-        for _ in range(3):  # Newton on the interpolant, kept inside the bracket
+        for _ in range(NEWTON_STEPS):  # Newton on the interpolant, kept in the bracket
             val = _legval_rows(r, coef)
             der = _legval_rows(r, dc)
             step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)

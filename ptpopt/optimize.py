@@ -34,7 +34,7 @@ from scipy.optimize import minimize
 
 from .energy import DEFAULT_NODES, DriveArrays, energy, piecewise_energy
 from .exceptions import InvalidInputError
-from .motion_laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from .motion_laws.double_trapezoid import double_trapezoid_breakpoints
 from .motion_laws.lobe import lobe
 from .problem import ALPHA_RANGE, PTPProblem, build_problem
 from .result import JointParameters, Result
@@ -70,6 +70,11 @@ class BatchObjective:
         self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
         self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
         self.base_edges = problem.base(0).breakpoints
+        nj, free = problem.robot.n_joints, problem.free
+        # lobe -> joint incidence: reference lobes, then first and second lobes
+        self.mix = np.concatenate(
+            [np.eye(nj), np.eye(nj)[list(free)], np.eye(nj)[list(free)]], axis=0
+        ) if free else np.eye(nj)
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
@@ -82,7 +87,9 @@ class BatchObjective:
             h1[..., f] = np.where(u >= 0, u * ub, -u * lb)
         return alpha, h1
 
-    def evaluate(self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False) -> dict[str, np.ndarray]:
+    def evaluate(
+        self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
+    ) -> dict[str, np.ndarray]:
         """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
         p = self.problem
         X = np.asarray(X, dtype=float)
@@ -93,20 +100,25 @@ class BatchObjective:
         edges = np.sort(
             np.concatenate([np.broadcast_to(self.base_edges, (K, 4)), inner], axis=1), axis=1
         )
-        q0, vpk = self.q0, self.vpk
+        # all lobes of all joints in one vectorised call: the reference lobe
+        # of every joint, then the two lobes of each free joint's added law
+        nj = p.robot.n_joints
+        zeros, ones = np.zeros((K, nj)), np.ones((K, nj))
+        start = np.concatenate([zeros, np.zeros_like(alpha), alpha], axis=1)
+        length = np.concatenate([T * ones, alpha, T - alpha], axis=1)
+        ratio = np.concatenate([(Ta / T) * ones, np.full_like(alpha, r), np.full_like(alpha, r)], axis=1)
+        height = np.concatenate(
+            [np.broadcast_to(self.vpk, (K, nj)), h1, -h1 * alpha / (T - alpha)], axis=1
+        )
+        shape = (K, 1, 1, -1)
+        start, length, ratio, height = (
+            x.reshape(shape) for x in (start, length, ratio, height)
+        )
+        mix = self.mix
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            d, v, a = lobe(t[..., None], 0.0, T, Ta / T, vpk)
-            q = q0 + d
-            for f, k in enumerate(p.free):
-                shape = (K,) + (1,) * (t.ndim - 1)
-                dd, dv, da = double_trapezoid(
-                    t, T, alpha[:, f].reshape(shape), h1[:, f].reshape(shape), r
-                )
-                q[..., k] += dd
-                v[..., k] += dv
-                a[..., k] += da
-            return q, v, a
+            d, v, a = lobe(t[..., None], start, length, ratio, height)
+            return self.q0 + d @ mix, v @ mix, a @ mix
 
         self.nfev += K
         return piecewise_energy(p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives)
@@ -184,55 +196,34 @@ def optimize(
                                  0, 0, t_start)
     obj = BatchObjective(problem)
     nf = len(problem.free)
-    a_grid = np.linspace(*ALPHA_RANGE, na)
-    u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
-    A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
-    x = np.zeros((nf, 2))
-    x[:, 0] = 0.5
-    starts: list[np.ndarray] = []
-    for sweep in range(max(1, sweeps) if nf > 1 else 1):
-        for f in range(nf):
-            X = np.repeat(x[None], len(A), axis=0)
-            X[:, f, 0], X[:, f, 1] = A, U
-            E = obj(X, SEARCH_NODES)
-            best = np.argsort(E)
-            x = X[best[0]].copy()
-            if sweep == max(1, sweeps) - 1 or nf == 1:
-                if f == nf - 1:
-                    starts = [X[i].copy() for i in _local_minima(E.reshape(na, -1), polish_starts)]
-    if not starts:
-        starts = [x]
     e_ref = ref_breakdown.total
-    lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
-    upper = np.tile([ALPHA_RANGE[1], 1.0], nf)
-    step = 1e-7
-
-    def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
-        Z = np.repeat(z[None], 1 + z.size, axis=0)
-        hs = np.where(z + step <= upper, step, -step)
-        Z[np.arange(1, z.size + 1), np.arange(z.size)] += hs
-        E = obj(Z.reshape(-1, nf, 2), nodes) / e_ref
-        return float(E[0]), (E[1:] - E[0]) / hs
-
-    candidates = [s.ravel() for s in starts]
+    starts = _coarse_search(obj, nf, na, nu, sweeps, polish_starts)
+    # local polish of all 2(N-1) parameters together, from the best grid minima
+    candidates = list(starts)
     nit, converged, messages = 0, True, []
-    for s in starts:
-        sol = minimize(fun_grad, s.ravel(), jac=True, method="L-BFGS-B",
-                       bounds=list(zip(lower, upper)), options={"maxiter": maxiter})
+    for x0 in starts:
+        sol = _joint_polish(obj, x0, nodes, e_ref, maxiter)
         nit += int(sol.nit)
-        candidates.append(np.clip(sol.x, lower, upper))
+        candidates.append(sol.x.reshape(nf, 2))
         if not sol.success:
             converged = False
             messages.append(str(sol.message))
-    C = np.stack(candidates).reshape(-1, nf, 2)
+    C = np.stack(candidates)
     E = obj(C, nodes)
     xbest = C[int(np.argmin(E))]
     alpha, h1 = (arr[0] for arr in obj.parameters(xbest[None]))
     traj = problem.trajectory(alpha, h1)
-    for shrink in range(40):  # guard against rounding only: pull h1 towards 0
-        if not problem.violations(traj):
-            break
-        h1 = h1 * (1 - 1e-12 * 2.0**shrink)
+    if problem.violations(traj):
+        # h1 bounds from position limits are sampled; pull h1 towards 0
+        # (bisection on a common scale) until the exact check passes
+        good, bad = 0.0, 1.0
+        for _ in range(50):
+            mid = 0.5 * (good + bad)
+            if problem.violations(problem.trajectory(alpha, h1 * mid)):
+                bad = mid
+            else:
+                good = mid
+        h1 = h1 * good
         traj = problem.trajectory(alpha, h1)
     if problem.violations(traj):
         return _reference_result(
@@ -265,6 +256,52 @@ def optimize(
         breakdown_opt=opt_breakdown, parameters=tuple(params), q_start=problem.q_start,
         q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
     )
+
+
+def _coarse_search(
+    obj: BatchObjective, nf: int, na: int, nu: int, sweeps: int, n_starts: int
+) -> np.ndarray:
+    """Per-joint coarse grids, others fixed, swept over the joints.
+
+    Returns:
+        Up to ``n_starts`` starting points ``(n, nf, 2)``: the best local
+        minima of the last joint's grid in the last sweep.
+    """
+    a_grid = np.linspace(*ALPHA_RANGE, na)
+    u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
+    A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
+    x = np.zeros((nf, 2))
+    x[:, 0] = 0.5
+    n_sweeps = max(1, sweeps) if nf > 1 else 1
+    for sweep in range(n_sweeps):
+        for f in range(nf):
+            X = np.repeat(x[None], len(A), axis=0)
+            X[:, f, 0], X[:, f, 1] = A, U
+            E = obj(X, SEARCH_NODES)
+            x = X[int(np.argmin(E))].copy()
+    return X[_local_minima(E.reshape(na, -1), n_starts)]
+
+
+def _joint_polish(
+    obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int
+) -> Any:
+    """L-BFGS-B over all free joints' parameters, batched forward differences."""
+    nf = x0.shape[0]
+    lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
+    upper = np.tile([ALPHA_RANGE[1], 1.0], nf)
+    step = 1e-7
+
+    def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
+        Z = np.repeat(z[None], 1 + z.size, axis=0)
+        hs = np.where(z + step <= upper, step, -step)
+        Z[np.arange(1, z.size + 1), np.arange(z.size)] += hs
+        E = obj(Z.reshape(-1, nf, 2), nodes) / scale
+        return float(E[0]), (E[1:] - E[0]) / hs
+
+    sol = minimize(fun_grad, x0.ravel(), jac=True, method="L-BFGS-B",
+                   bounds=list(zip(lower, upper)), options={"maxiter": maxiter})
+    sol.x = np.clip(sol.x, lower, upper)
+    return sol
 
 
 def _local_minima(E: np.ndarray, k: int) -> list[int]:

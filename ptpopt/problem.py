@@ -28,6 +28,9 @@ ALPHA_RANGE = (0.02, 0.98)
 SPEED_MARGIN = 1e-10
 """Relative margin kept below the speed limit, so rounding never crosses it."""
 
+POSITION_GRID = 129
+"""Time samples used to bound ``h1`` by the position limits (then checked exactly)."""
+
 MIN_MOVE = 1e-9
 """A joint that moves less than this [rad] is considered stationary."""
 
@@ -103,9 +106,15 @@ class PTPProblem:
         _, vb, _ = base.at_time(tb)
         lb, ub = _interval(vb, s, -vlim, vlim)
         lo, hi = self.robot.lower[k], self.robot.upper[k]
-        if math.isfinite(lo) or math.isfinite(hi):
+        # The added displacement has the sign of h1 and at most |h1| T (1 - r),
+        # with |h1| <= v_lim + |v_ref|: skip position limits that cannot bind.
+        reach = (self.robot.velocity_limit[k] + abs(base.peak_velocity)) * T * (1 - r)
+        q_lo = min(base.start, base.start + base.displacement) - reach
+        q_hi = max(base.start, base.start + base.displacement) + reach
+        if lo > q_lo or hi < q_hi:
             td = np.concatenate(
-                [tb, np.broadcast_to(np.linspace(0, T, 257), alpha.shape + (257,))], axis=-1
+                [tb, np.broadcast_to(np.linspace(0, T, POSITION_GRID), alpha.shape + (POSITION_GRID,))],
+                axis=-1,
             )
             d, _, _ = double_trapezoid(td, T, alpha[..., None], 1.0, r)
             qb, _, _ = base.at_time(td)

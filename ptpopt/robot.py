@@ -54,6 +54,8 @@ STANDARD_GRAVITY = 9.81
 """Magnitude of gravity in [m/s^2] used by ``gravity=True``."""
 
 ROTOR_SUFFIX = "__ptpopt_rotor"
+PARALLEL_MIN_BATCH = 4096
+"""Batches smaller than this run RNEA on one thread (waking a team costs more)."""
 ACTUATED_TYPES = ("revolute", "continuous", "prismatic")
 
 
@@ -187,7 +189,7 @@ class Robot:
         if n == 0:
             return out
         pin.rneaInParallel(
-            _n_threads(),
+            _n_threads() if n >= PARALLEL_MIN_BATCH else 1,
             self._pool,
             np.asfortranarray(q),
             np.asfortranarray(v),
@@ -341,7 +343,8 @@ def load_robot(
         rotor_model: ``"exact"`` (rotor bodies, the paper's model) or
             ``"armature"`` (reflected inertia on the diagonal only).
         lock: Actuated joints to lock at a fixed position in [rad], e.g.
-            grippers. Locked joints are not part of ``joint_names``.
+            grippers. Locked joints become fixed joints, are not part of
+            ``joint_names``, and carry no rotor model.
 
     Returns:
         The :class:`Robot`.

@@ -12,7 +12,8 @@ import numpy as np
 
 
 def lobe(
-    t: np.ndarray, start: np.ndarray, length: np.ndarray, ratio: np.ndarray, height: np.ndarray
+    t: np.ndarray, start: np.ndarray | float, length: np.ndarray | float,
+    ratio: np.ndarray | float, height: np.ndarray | float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Displacement, velocity and acceleration of a trapezoidal lobe at ``t``.
 
@@ -30,16 +31,13 @@ def lobe(
         acceleration of the *following* phase is returned.
     """
     tau = np.asarray(t, dtype=float) - start
-    r = ratio * length
-    # np.errstate: r may be 0 for a degenerate (zero-length) lobe.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rise = np.clip(tau, 0.0, r)
-        cruise = np.clip(tau - r, 0.0, length - 2 * r)
-        fall = np.clip(tau - (length - r), 0.0, r)
-        slope = np.where(r > 0, height / r, 0.0)
-        d = slope * 0.5 * rise**2 + height * cruise + (height * fall - slope * 0.5 * fall**2)
-        v = slope * rise - slope * fall
-        a = np.where(
-            (tau >= 0) & (tau < r), slope, np.where((tau >= length - r) & (tau < length), -slope, 0.0)
-        )
+    r = np.multiply(ratio, length)
+    rest = np.subtract(length, tau)  # time left in the lobe
+    slope = np.divide(height, r)
+    rise = np.minimum(np.maximum(tau, 0.0), r)  # time spent accelerating
+    fall = np.minimum(np.maximum(np.subtract(r, rest), 0.0), r)  # time spent braking
+    # v = slope * (rise - fall); d = integral of v
+    v = slope * (rise - fall)
+    d = slope * (0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0))
+    a = slope * ((tau >= 0) & (tau < r)) - slope * ((rest > 0) & (rest <= r))
     return d, v, a

@@ -1,0 +1,279 @@
+"""Command-line interface: ``ptpopt optimize|paper|info|robots``.
+
+Errors in the input print one line on stderr and exit with status 2
+(argparse's convention for usage errors); an optimisation whose result is
+not a success exits with status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .exceptions import InvalidInputError, PtpoptError
+
+VALUE_OPTIONS = ("--start", "--goal", "--start-xy", "--goal-xy", "--gravity-vector")
+_NUMBER_LIST = re.compile(r"^-[0-9.]")
+
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """Let ``--start -0.68,1.91`` work: glue a negative value to its option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in VALUE_OPTIONS and i + 1 < len(argv) and _NUMBER_LIST.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def _floats(text: str, what: str, n: int | None = None) -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
+    except ValueError:
+        raise InvalidInputError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
+    if n is not None and values.size != n:
+        raise InvalidInputError(f"{what}: expected {n} values, got {values.size} ({text!r})")
+    if not np.all(np.isfinite(values)):
+        raise InvalidInputError(f"{what}: values must be finite, got {text!r}")
+    return values
+
+
+def _add_robot_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="bundled robot name (see `ptpopt robots`) or URDF path")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--gravity", dest="gravity", action="store_true", default=True,
+                   help="gravity along -z of the base frame (default)")
+    g.add_argument("--no-gravity", dest="gravity", action="store_false",
+                   help="no gravity (e.g. the 2R arm in the horizontal plane)")
+    g.add_argument("--gravity-vector", metavar="GX,GY,GZ",
+                   help="explicit gravity vector in the base frame [m/s^2]")
+    p.add_argument("--drives", metavar="TOML", help="drive sidecar file overriding the URDF's")
+    p.add_argument("--rotor-model", choices=("exact", "armature"), default="exact",
+                   help="rotor bodies (exact, default) or reflected inertia only")
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from .robot import load_robot
+
+    gravity: Any = args.gravity
+    if getattr(args, "gravity_vector", None):
+        gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
+    return load_robot(args.robot, gravity=gravity, drives=args.drives,
+                      rotor_model=args.rotor_model)
+
+
+def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+    from .kinematics import planar_ik
+
+    n = robot.n_joints
+    if args.start is not None and args.start_xy is not None:
+        raise InvalidInputError("give --start or --start-xy, not both")
+    if args.goal is not None and args.goal_xy is not None:
+        raise InvalidInputError("give --goal or --goal-xy, not both")
+    if args.start is not None:
+        q0 = _floats(args.start, "--start", n)
+    elif args.start_xy is not None:
+        q0 = planar_ik(robot, _floats(args.start_xy, "--start-xy", 2), args.elbow)
+    else:
+        raise InvalidInputError("missing --start (joint values, rad) or --start-xy (x,y in m)")
+    if args.goal is not None:
+        q1 = _floats(args.goal, "--goal", n)
+    elif args.goal_xy is not None:
+        q1 = planar_ik(robot, _floats(args.goal_xy, "--goal-xy", 2), args.elbow)
+    else:
+        raise InvalidInputError("missing --goal (joint values, rad) or --goal-xy (x,y in m)")
+    return q0, q1
+
+
+def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> None:
+    """Write reference and optimal trajectories sampled every ``dt`` [s].
+
+    Columns: ``law,t,q_<joint>...,v_<joint>...,a_<joint>...,tau_<joint>...``
+    in [s], [rad], [rad/s], [rad/s^2], [N m]; ``t = 0`` and ``t = T`` are
+    always included.
+    """
+    names = robot.joint_names
+    header = ["law", "t"] + [f"{k}_{n}" for k in ("q", "v", "a", "tau") for n in names]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for label, traj in (("reference", result.reference), ("optimal", result.optimal)):
+            t = traj.sample(dt)
+            q, v, a = traj.at_time(t)
+            tau = robot.inverse_dynamics(q, v, a)
+            for k in range(len(t)):
+                w.writerow([label, repr(float(t[k]))] + [repr(float(x)) for x in
+                                                          np.concatenate([q[k], v[k], a[k], tau[k]])])
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from .optimize import optimize
+
+    robot = _load(args)
+    q0, q1 = _move(args, robot)
+    res = optimize(robot, q0, q1, law=args.law, accel_fraction=args.accel_fraction,
+                   accel_time=args.accel_time)
+    print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
+    print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
+    print(f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}")
+    print(res.summary())
+    if args.json:
+        Path(args.json).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.csv:
+        write_csv(args.csv, robot, res, args.dt)
+        print(f"wrote {args.csv}")
+    _outputs(args, [(robot.name, robot, res)])
+    return 0 if res.success else 1
+
+
+def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> None:
+    if getattr(args, "html", None):
+        from .visualization import replay_html, replay_html_cases
+
+        if len(cases) == 1:
+            path = replay_html(cases[0][1], cases[0][2], args.html)
+        else:
+            path = replay_html_cases(cases, args.html)
+        print(f"wrote {path}")
+    if getattr(args, "plots", None):
+        from .plots import write_plots, write_plots_cases
+
+        if len(cases) == 1:
+            files = write_plots(cases[0][1], cases[0][2], args.plots)
+        else:
+            files = write_plots_cases(cases, args.plots)
+        print(f"wrote {len(files)} figures to {args.plots}")
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from .paper import run_paper, table
+
+    t0 = time.perf_counter()
+    results = run_paper(accel_fraction=args.accel_fraction)
+    wall = time.perf_counter() - t0
+    print("The paper's four cases (Table 3) on robots/planar_2r.urdf, Table 1 taken literally,")
+    print(f"Ta = {args.accel_fraction or 1 / 3:.4g} T. Our energies in J; the paper's in mJ as published.")
+    print(table(results))
+    print(f"optimised in {wall:.3f} s")
+    if args.json:
+        payload = [{"case": c.label, "elbow": c.elbow, "gravity": c.gravity,
+                    "paper": {"E_ref_mJ": c.paper_e_ref, "E_opt_mJ": c.paper_e_opt,
+                              "saving_percent": c.paper_saving, "h1": c.paper_h1,
+                              "alpha": c.paper_alpha},
+                    "result": r.to_dict()} for c, _, r in results]
+        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    _outputs(args, [(f"case ({c.label}) {c.elbow}, gravity {'on' if c.gravity else 'off'}", rb, r)
+                    for c, rb, r in results])
+    return 0 if all(r.success for _, _, r in results) else 1
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .problem import build_problem
+
+    robot = _load(args)
+    print(robot.summary())
+    q0 = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
+    q1 = np.clip(q0 + 0.5, robot.lower, robot.upper)
+    prob = build_problem(robot, q0, q1)
+    t = np.linspace(0, prob.duration, 6)
+    q, v, a = prob.reference.at_time(t)
+    tau = robot.inverse_dynamics(q, v, a)
+    print(f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
+          "(trapezoids, Ta = T/3); joint torques [N m], rotors included:")
+    print(f"{'t [s]':>8}" + "".join(f"{n:>14}" for n in robot.joint_names))
+    for k in range(len(t)):
+        print(f"{t[k]:>8.4f}" + "".join(f"{x:>14.5g}" for x in tau[k]))
+    return 0
+
+
+def _cmd_robots(args: argparse.Namespace) -> int:
+    from .robot import bundled_robots
+
+    for name, path in bundled_robots().items():
+        print(f"{name:<16}{path}")
+    try:
+        from .arms import bundled_arm_names
+    except ImportError:
+        return 0
+    for name in bundled_arm_names():
+        print(f"{name:<16}(example-robot-data)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``ptpopt`` command."""
+    parser = argparse.ArgumentParser(
+        prog="ptpopt",
+        description="Energy-saving point-to-point motions at unchanged cycle time.",
+    )
+    parser.add_argument("--version", action="version", version=f"ptpopt {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("optimize", help="optimise one move of a robot")
+    _add_robot_args(p)
+    p.add_argument("--start", help="start joint values [rad], comma-separated")
+    p.add_argument("--goal", help="goal joint values [rad], comma-separated")
+    p.add_argument("--start-xy", help="planar arms: start tip position x,y [m] in the arm's plane")
+    p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
+    p.add_argument("--elbow", default="righty", choices=("righty", "lefty", "up", "down"),
+                   help="planar 2R elbow solution (default righty = down)")
+    p.add_argument("--law", default="double-trapezoid", help="zero-displacement law family")
+    acc = p.add_mutually_exclusive_group()
+    acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
+    acc.add_argument("--accel-time", type=float, help="Ta of the reference in [s]")
+    p.add_argument("--json", metavar="PATH", help="write the whole result as JSON")
+    p.add_argument("--csv", metavar="PATH", help="write sampled reference and optimal trajectories")
+    p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
+    p.add_argument("--html", metavar="PATH", help="write an offline HTML replay (meshcat)")
+    p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
+    p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("paper", help="the paper's four cases, Table 4 style")
+    p.add_argument("--accel-fraction", type=float, default=None, help="Ta/T (default 1/3)")
+    p.add_argument("--json", metavar="PATH", help="write all four results as JSON")
+    p.add_argument("--html", metavar="PATH", help="write one offline HTML page with all cases")
+    p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
+    p.set_defaults(func=_cmd_paper)
+
+    p = sub.add_parser("info", help="model summary and torques along a sample move")
+    _add_robot_args(p)
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("robots", help="list the bundled robots")
+    p.set_defaults(func=_cmd_robots)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ptpopt`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
+    try:
+        return int(args.func(args))
+    except PtpoptError as err:
+        print(f"ptpopt: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"ptpopt: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
