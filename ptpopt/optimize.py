@@ -43,6 +43,9 @@ from .robot import Robot
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
 
+STATIONARY_RTOL = 1e-9
+"""A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
+
 LAWS = {"double-trapezoid": "the paper's double trapezoidal law (Fig. 3), 2 parameters"}
 """Registry of zero-displacement law families."""
 
@@ -202,12 +205,12 @@ def optimize(
     candidates = list(starts)
     nit, converged, messages = 0, True, []
     for x0 in starts:
-        sol = _joint_polish(obj, x0, nodes, e_ref, maxiter)
-        nit += int(sol.nit)
-        candidates.append(sol.x.reshape(nf, 2))
-        if not sol.success:
+        x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
+        nit += n_it
+        candidates.append(x)
+        if not ok:
             converged = False
-            messages.append(str(sol.message))
+            messages.append(why)
     C = np.stack(candidates)
     E = obj(C, nodes)
     xbest = C[int(np.argmin(E))]
@@ -302,6 +305,56 @@ def _joint_polish(
                    bounds=list(zip(lower, upper)), options={"maxiter": maxiter})
     sol.x = np.clip(sol.x, lower, upper)
     return sol
+
+
+def _polish(
+    obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int,
+    rounds: int = 4,
+) -> tuple[np.ndarray, int, bool, str]:
+    """L-BFGS-B, then a stencil check of local optimality, repeated if it fails.
+
+    The energy has kinks where the binding breakpoint of the speed limit
+    changes (the optimum often sits on one), where L-BFGS-B may stop with
+    an abnormal line search. A point is accepted as a local minimum when no
+    point of a small stencil around it (each parameter and each joint's
+    ``(a, u)`` diagonals, at two step sizes) is lower by more than
+    :data:`STATIONARY_RTOL` (relative).
+
+    Returns:
+        ``(x, iterations, converged, message)``.
+    """
+    x = x0
+    nit = 0
+    for _ in range(rounds):
+        sol = _joint_polish(obj, x, nodes, scale, maxiter)
+        nit += int(sol.nit)
+        x = sol.x.reshape(x0.shape)
+        better = _stencil_improvement(obj, x, nodes)
+        if better is None:
+            return x, nit, True, ""
+        x = better
+    return x, nit, False, f"no stationary point after {rounds} polish rounds: {sol.message}"
+
+
+def _stencil_improvement(obj: BatchObjective, x: np.ndarray, nodes: int) -> np.ndarray | None:
+    """A stencil point lower than ``x``, or ``None`` if ``x`` is the lowest."""
+    nf = x.shape[0]
+    dirs = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+    pts = [x]
+    for h in (1e-3, 1e-5):
+        for f in range(nf):
+            for da, du in dirs:
+                y = x.copy()
+                y[f] += (h * da, h * du)
+                pts.append(y)
+    P = np.stack(pts)
+    P[..., 0] = np.clip(P[..., 0], *ALPHA_RANGE)
+    P[..., 1] = np.clip(P[..., 1], -1.0, 1.0)
+    E = obj(P, nodes)
+    k = int(np.argmin(E))
+    if E[k] < E[0] * (1 - STATIONARY_RTOL):
+        return P[k]
+    return None
 
 
 def _local_minima(E: np.ndarray, k: int) -> list[int]:

@@ -37,7 +37,9 @@ def lobe(
     rise = np.minimum(np.maximum(tau, 0.0), r)  # time spent accelerating
     fall = np.minimum(np.maximum(np.subtract(r, rest), 0.0), r)  # time spent braking
     # v = slope * (rise - fall); d = integral of v
-    v = slope * (rise - fall)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # (rise - fall) / r is exactly 1 while cruising: v never exceeds |height|
+        v = np.multiply(height, np.divide(rise - fall, r))
     d = slope * (0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0))
     a = slope * ((tau >= 0) & (tau < r)) - slope * ((rest > 0) & (rest <= r))
     return d, v, a
