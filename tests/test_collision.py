@@ -1,0 +1,181 @@
+"""Collision checker: self-collision, obstacles, speed, planar fallback."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from ptpopt import InvalidInputError, load_robot
+from ptpopt.arms import arm_spec
+from ptpopt.collision import CollisionChecker, Obstacle, load_obstacles
+from ptpopt.problem import build_problem
+from ptpopt.robot import robots_dir
+
+UR5_HOME = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+UR5_FOLDED = (0.0, -math.pi / 2, 3.1, 0.0, 0.0, 0.0)  # elbow folded: forearm into shoulder
+UR5_WRIST_IN_BASE = (0.0, -0.86, 2.93, -1.19, -3.13, 0.0)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    spec = arm_spec("ur5")
+    assert spec is not None
+    return load_robot(spec.urdf, drives=spec.sidecar, lock=spec.lock)
+
+
+@pytest.fixture(scope="module")
+def checker(ur5):
+    return CollisionChecker(ur5)
+
+
+def test_home_is_free_and_distance_plausible(checker) -> None:
+    d = checker.min_distance(UR5_HOME)
+    assert d.shape == (1,)
+    assert 0.02 < d[0] < 0.2  # wrist_1 to ee_link, about 5 cm
+    assert checker.first_collision(UR5_HOME) is None
+    assert not checker.in_collision(UR5_HOME)[0]
+
+
+def test_srdf_pairs_are_dropped(checker) -> None:
+    assert checker.srdf is not None and checker.srdf.name == "ur5.srdf"
+    pairs = {frozenset(p) for p in checker.pairs}
+    assert frozenset(("base_link", "upper_arm_link")) not in pairs  # SRDF "never"
+    assert frozenset(("upper_arm_link", "forearm_link")) not in pairs  # adjacent
+    assert frozenset(("shoulder_link", "forearm_link")) in pairs
+
+
+def test_folded_arm_collides(ur5, checker) -> None:
+    assert checker.first_collision(UR5_FOLDED) == (0, ("shoulder_link", "forearm_link"))
+    assert checker.min_distance(UR5_FOLDED)[0] < -0.01  # cm-deep penetration
+    index, pair = checker.first_collision([UR5_HOME, UR5_HOME, UR5_WRIST_IN_BASE])
+    assert index == 2 and pair[0] == "base_link" and pair[1].startswith("wrist")
+    # the meshes themselves collide too, not only their convex hulls
+    meshes = CollisionChecker(ur5, convex=False)
+    assert meshes.in_collision([UR5_HOME, UR5_FOLDED, UR5_WRIST_IN_BASE]).tolist() == [
+        False, True, True,
+    ]
+
+
+def test_convex_hull_distance_is_conservative(ur5, checker) -> None:
+    meshes = CollisionChecker(ur5, convex=False)
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(ur5.lower / 2, ur5.upper / 2, (60, 6))
+    hull, mesh = checker.pair_distances(Q), meshes.pair_distances(Q)
+    assert np.all(hull <= mesh + 1e-6)
+    free = mesh.min(axis=1) > 0.05
+    assert free.any()
+    np.testing.assert_allclose(hull.min(axis=1)[free], mesh.min(axis=1)[free], atol=0.05)
+
+
+def test_two_hundred_configurations_under_100_ms(ur5, checker) -> None:
+    rng = np.random.default_rng(0)
+    Q = rng.uniform(ur5.lower / 2, ur5.upper / 2, (200, 6))
+    checker.min_distance(Q[:5])  # warm-up
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        d = checker.min_distance(Q)
+        best = min(best, time.perf_counter() - t0)
+    assert d.shape == (200,) and np.all(np.isfinite(d))
+    assert best < 0.1, f"{best * 1e3:.1f} ms"
+
+
+def test_margin(ur5) -> None:
+    d = CollisionChecker(ur5).min_distance(UR5_HOME)[0]
+    assert CollisionChecker(ur5, margin=d + 0.01).in_collision(UR5_HOME)[0]
+    assert not CollisionChecker(ur5, margin=d - 0.01).in_collision(UR5_HOME)[0]
+    with pytest.raises(InvalidInputError):
+        CollisionChecker(ur5, margin=-1.0)
+
+
+def test_allowed_at_drops_touching_pairs(ur5) -> None:
+    c = CollisionChecker(ur5, srdf=None, allowed_at=UR5_FOLDED)
+    assert ("shoulder_link", "forearm_link") in c.allowed_pairs
+    assert ("shoulder_link", "forearm_link") not in c.pairs
+    assert c.first_collision(UR5_FOLDED) is None
+    assert c.first_collision(UR5_WRIST_IN_BASE) is not None
+
+
+def _box_on_path(ur5, t_frac: float = 0.5):
+    q0 = np.array(UR5_HOME)
+    q1 = q0 + np.array([1.2, 0.3, -0.3, 0.0, 0.0, 0.0])
+    traj = build_problem(ur5, q0, q1).reference
+    q_mid = traj.at_time(t_frac * traj.duration)[0]
+    p = ur5.link_positions(q_mid, "wrist_2_link")
+    return traj, Obstacle("crate", "box", (0.12, 0.12, 0.12), tuple(p))
+
+
+def test_obstacle_on_path_is_detected(ur5, checker) -> None:
+    traj, box = _box_on_path(ur5)
+    free = checker.check_trajectory(traj, dt=0.01)
+    assert free.collision_free and free.first_collision_time is None
+    assert free.min_distance > 0.02
+    blocked = CollisionChecker(ur5, obstacles=[box]).check_trajectory(traj, dt=0.01)
+    assert not blocked.collision_free
+    assert 0.0 < blocked.first_collision_time < 0.5 * traj.duration + 0.01
+    assert "crate" in blocked.first_collision_pair
+    assert blocked.min_distance < 0
+    assert blocked.times[0] == 0.0 and blocked.times[-1] == pytest.approx(traj.duration)
+    assert blocked.distances.shape == blocked.times.shape
+    assert not blocked.distances.flags.writeable
+
+
+def test_obstacle_file(ur5) -> None:
+    path = robots_dir() / "obstacles_example.toml"
+    obs = load_obstacles(path)
+    assert [o.name for o in obs] == ["table", "wall", "ball", "post"]
+    assert obs[0].size == (1.6, 1.2, 0.04) and obs[2].size == (0.08,)
+    c = CollisionChecker(ur5, obstacles=path)
+    assert c.first_collision(UR5_HOME) is None
+    # the base link sits on the table: never paired with an obstacle
+    assert not any("base_link" in p and "table" in p for p in c.pairs)
+    down = (0.0, 0.0, 1.5, 0.0, 0.0, 0.0)  # upper arm horizontal, forearm down
+    assert c.first_collision(down) == (0, ("forearm_link", "table"))
+    assert c.min_distance(down)[0] < -0.1  # the forearm reaches 0.3 m into the table
+
+
+def test_bad_obstacles(tmp_path) -> None:
+    f = tmp_path / "bad.toml"
+    f.write_text('[[obstacle]]\ntype = "cone"\nradius = 1\n')
+    with pytest.raises(InvalidInputError, match="box, sphere, cylinder"):
+        load_obstacles(f)
+    f.write_text('[[obstacle]]\ntype = "sphere"\nposition = [0, 0, 0]\n')
+    with pytest.raises(InvalidInputError, match="lacks radius"):
+        load_obstacles(f)
+    with pytest.raises(InvalidInputError, match="> 0"):
+        Obstacle("x", "box", (0.1, 0.0, 0.1))
+    with pytest.raises(InvalidInputError, match="not found"):
+        load_obstacles(tmp_path / "missing.toml")
+
+
+def test_bad_configurations(checker) -> None:
+    with pytest.raises(InvalidInputError, match="shape"):
+        checker.min_distance(np.zeros(5))
+    with pytest.raises(InvalidInputError, match="NaN"):
+        checker.first_collision([np.nan] * 6)
+
+
+def test_planar_2r_uses_visual_geometry() -> None:
+    robot = load_robot("planar_2r")
+    c = CollisionChecker(robot)
+    assert c.fallback_links == ("base_link", "link1", "link2")
+    assert {frozenset(p) for p in c.pairs} == {frozenset(("base_link", "link2"))}
+    # at q = 0: base box corner (0.06, -0.04) to the joint-2 cylinder (x = 0.3, r = 0.03)
+    expected = math.hypot(0.3 - 0.06, 0.04) - 0.03
+    assert c.min_distance([0.0, 0.0])[0] == pytest.approx(expected, abs=1e-6)
+    assert CollisionChecker(robot, visual_fallback=False).n_pairs == 0
+    assert CollisionChecker(robot, visual_fallback=False).min_distance([0.0, 0.0])[0] == math.inf
+
+
+@pytest.mark.parametrize("name", ["ur3", "ur10", "xarm7", "kinova", "z1"])
+def test_every_arm_home_is_collision_free(name: str) -> None:
+    spec = arm_spec(name)
+    assert spec is not None
+    robot = load_robot(spec.urdf, drives=spec.sidecar, lock=spec.lock)
+    c = CollisionChecker(robot)
+    assert c.n_pairs > 5
+    assert c.first_collision(spec.home) is None
+    assert 0.0 < c.min_distance(spec.home)[0] < 0.5
