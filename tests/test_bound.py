@@ -1,0 +1,175 @@
+"""Tests of ptpopt.bound: the direct-transcription energy bound (issue 7)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+
+import ptpopt
+from ptpopt.bound import (
+    CHECK_SAMPLES,
+    SolverUnavailableError,
+    energy_bound,
+    fine_grid_energy,
+)
+from ptpopt.energy import energy
+from ptpopt.exceptions import InvalidInputError, PtpoptError
+from ptpopt.optimize import optimize
+from ptpopt.problem import build_problem
+
+pytest.importorskip("casadi")
+
+L1, L2 = 0.3, 0.2  # [m], paper Tab. 1
+FAST_NODES = 60  # mesh of the fast tests
+REL_CHECK = 1e-6  # fine-grid checker against ptpopt.energy on the reference
+SPEED_EPS = 1e-9  # relative slack on the speed limit
+MESH_REL = 3e-2  # mesh change 60 -> 120 intervals, relative (measured <= 2 %)
+
+
+def ik_2r(x: float, z: float, elbow: int) -> np.ndarray:
+    """2R inverse kinematics [rad]; elbow +1 righty, -1 lefty."""
+    c2 = (x * x + z * z - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+    q2 = elbow * math.acos(c2)
+    return np.array([math.atan2(z, x) - math.atan2(L2 * math.sin(q2), L1 + L2 * math.cos(q2)), q2])
+
+
+CASES = {"a": (+1, True), "b": (+1, False), "c": (-1, True), "d": (-1, False)}
+
+
+def case(name: str) -> tuple[ptpopt.Robot, np.ndarray, np.ndarray]:
+    elbow, gravity = CASES[name]
+    return (
+        ptpopt.load_robot("planar_2r", gravity=gravity),
+        ik_2r(0.3, 0.0, elbow),
+        ik_2r(0.0, 0.4, elbow),
+    )
+
+
+@pytest.fixture(scope="module")
+def bounds_a() -> dict[str, object]:
+    out = {}
+    for name in CASES:
+        robot, q0, q1 = case(name)
+        out[name] = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1)
+    return out
+
+
+def test_case_coordinates_match_the_brief() -> None:
+    _, q0, q1 = case("a")
+    np.testing.assert_allclose(q0, [-0.6797, 1.9106], atol=1e-4)
+    _, q0, q1 = case("c")
+    np.testing.assert_allclose(q0, [0.6797, -1.9106], atol=1e-4)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_planner_never_beats_the_bound(name: str, bounds_a: dict[str, object]) -> None:
+    robot, q0, q1 = case(name)
+    b = bounds_a[name]
+    res = optimize(robot, q0, q1)
+    assert b.success, b.message
+    assert b.tolerance < 1e-3 * b.energy
+    assert res.energy_opt >= b.energy - b.tolerance
+    assert res.energy_ref >= res.energy_opt
+    # the bound found a real saving beyond the reference
+    assert b.energy < res.energy_ref - 0.01
+    assert b.energy_ref == pytest.approx(res.energy_ref, rel=REL_CHECK)
+
+
+@pytest.mark.parametrize("name", ["a", "b"])
+def test_bound_motion_keeps_the_constraints(name: str, bounds_a: dict[str, object]) -> None:
+    robot, q0, q1 = case(name)
+    b = bounds_a[name]
+    problem = build_problem(robot, q0, q1)
+    assert b.duration == problem.duration
+    np.testing.assert_allclose(b.q[0], q0, atol=1e-12)
+    np.testing.assert_allclose(b.q[-1], q1, atol=1e-9)
+    np.testing.assert_allclose(b.v[[0, -1]], 0.0, atol=1e-12)
+    assert np.all(np.abs(b.v) <= robot.velocity_limit * (1 + SPEED_EPS))
+    # variant a: the bottleneck joint keeps its trapezoid exactly
+    t = np.linspace(0, b.duration, 1001)
+    qb, vb, _ = b.at_time(t)
+    qr, vr, _ = problem.reference.at_time(t)
+    for k in problem.bottleneck:
+        np.testing.assert_allclose(qb[:, k], qr[:, k], atol=1e-9)
+        np.testing.assert_allclose(vb[:, k], vr[:, k], atol=1e-9)
+    # the free joint does move off its reference
+    free = problem.free[0]
+    assert np.max(np.abs(qb[:, free] - qr[:, free])) > 1e-3
+    # the reported energy is the independent fine-grid value of this motion
+    e = fine_grid_energy(robot, b.at_time, b.duration, breakpoints=b.t)
+    assert e.sum() == pytest.approx(b.energy, rel=1e-12)
+    np.testing.assert_allclose(b.joint_energy, e, rtol=1e-12)
+
+
+def test_fine_grid_checker_agrees_with_energy_module() -> None:
+    robot, q0, q1 = case("c")
+    ref = build_problem(robot, q0, q1).reference
+    e = fine_grid_energy(robot, ref.at_time, ref.duration, CHECK_SAMPLES, ref.breakpoints)
+    assert e.sum() == pytest.approx(energy(robot, ref).total, rel=REL_CHECK)
+
+
+@pytest.mark.parametrize("name", ["b", "d"])
+def test_variant_b_is_below_variant_a(name: str, bounds_a: dict[str, object]) -> None:
+    robot, q0, q1 = case(name)
+    a = bounds_a[name]
+    b = energy_bound(robot, q0, q1, variant="b", nodes=FAST_NODES, levels=1)
+    assert b.success, b.message
+    assert b.energy <= a.energy + a.tolerance + b.tolerance
+
+
+def test_current_limit_binds() -> None:
+    robot, q0, q1 = case("b")
+    free = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1)
+    t = np.linspace(0, free.duration, 4001)
+    qs, vs, as_ = free.at_time(t)
+    tau = robot.inverse_dynamics(qs, vs, as_)
+    d = robot.drives["joint2"]
+    peak = np.abs(tau[:, 1]).max() / (d.efficiency * d.gear_ratio * d.torque_constant)
+    cap = 0.8 * peak  # [A]
+    drives = {n: robot.drives[n] for n in robot.joint_names}
+    drives["joint2"] = dataclasses.replace(d, max_current=cap)
+    limited = ptpopt.load_robot("planar_2r", gravity=False, drives=drives)
+    b = energy_bound(limited, q0, q1, variant="a", nodes=FAST_NODES, levels=1)
+    assert b.success, b.message
+    qs, vs, as_ = b.at_time(t)
+    cur = np.abs(limited.inverse_dynamics(qs, vs, as_)[:, 1]) / (
+        d.efficiency * d.gear_ratio * d.torque_constant
+    )
+    assert cur.max() <= cap * 1.02  # limits hold at the quadrature points
+    assert b.energy >= free.energy - free.tolerance
+
+
+def test_bad_input() -> None:
+    robot, q0, q1 = case("b")
+    with pytest.raises(InvalidInputError, match="variant"):
+        energy_bound(robot, q0, q1, variant="c")
+    with pytest.raises(InvalidInputError, match="nodes"):
+        energy_bound(robot, q0, q1, nodes=2)
+    with pytest.raises(InvalidInputError, match="zero-length"):
+        energy_bound(robot, q0, q0)
+
+
+def test_missing_solver_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    robot, q0, q1 = case("b")
+    monkeypatch.setitem(sys.modules, "casadi", None)
+    with pytest.raises(SolverUnavailableError, match=r"ptpopt\[bound\]") as info:
+        energy_bound(robot, q0, q1)
+    assert isinstance(info.value, PtpoptError)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(CASES))
+def test_mesh_convergence_and_variants(name: str) -> None:
+    robot, q0, q1 = case(name)
+    a = energy_bound(robot, q0, q1, variant="a", nodes=120, levels=2)
+    b = energy_bound(robot, q0, q1, variant="b", nodes=120, levels=2)
+    res = optimize(robot, q0, q1)
+    for bound in (a, b):
+        assert abs(bound.mesh_change) <= MESH_REL * bound.energy
+        assert bound.mesh[-1].intervals == 120 and bound.mesh[0].intervals == 60
+    assert res.energy_opt >= a.energy - a.tolerance
+    assert b.energy <= a.energy + a.tolerance + b.tolerance
