@@ -127,7 +127,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     robot = _load(args)
     q0, q1 = _move(args, robot)
     res = optimize(robot, q0, q1, law=args.law, accel_fraction=args.accel_fraction,
-                   accel_time=args.accel_time)
+                   accel_time=args.accel_time, collision=not args.no_collision,
+                   obstacles=args.obstacles, min_clearance=args.min_clearance)
     print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
     print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
     print(f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}")
@@ -146,10 +147,12 @@ def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> Non
     if getattr(args, "html", None):
         from .visualization import replay_html, replay_html_cases
 
+        meshes = getattr(args, "meshes", "auto")
         if len(cases) == 1:
-            path = replay_html(cases[0][1], cases[0][2], args.html)
+            path = replay_html(cases[0][1], cases[0][2], args.html, meshes=meshes)
         else:
-            path = replay_html_cases(cases, args.html)
+            path = replay_html_cases(cases, args.html, title="The paper's cases (a)-(d)",
+                                     meshes=meshes)
         print(f"wrote {path}")
     if getattr(args, "plots", None):
         from .plots import write_plots, write_plots_cases
@@ -184,6 +187,26 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0 if all(r.success for _, _, r in results) else 1
 
 
+def _cmd_bound(args: argparse.Namespace) -> int:
+    from .bound import energy_bound
+    from .optimize import optimize
+
+    robot = _load(args)
+    q0, q1 = _move(args, robot)
+    res = optimize(robot, q0, q1, accel_fraction=args.accel_fraction, collision=False)
+    print(f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
+          f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)")
+    for variant in args.variant:
+        b = energy_bound(robot, q0, q1, variant=variant, accel_fraction=args.accel_fraction,
+                         nodes=args.nodes)
+        avail = res.energy_ref - b.energy
+        share = 100 * res.saving / avail if avail > 0 else float("nan")
+        print(f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
+              f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); "
+              f"the planner captures {share:.1f} % of the available saving")
+    return 0
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .problem import build_problem
 
@@ -206,14 +229,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
 def _cmd_robots(args: argparse.Namespace) -> int:
     from .robot import bundled_robots
 
+    from .arms import arm_spec
+
     for name, path in bundled_robots().items():
-        print(f"{name:<16}{path}")
-    try:
-        from .arms import bundled_arm_names
-    except ImportError:
-        return 0
-    for name in bundled_arm_names():
-        print(f"{name:<16}(example-robot-data)")
+        spec = arm_spec(name)
+        what = spec.description if spec else "bundled with ptpopt"
+        print(f"{name:<10}{what:<64}{path.name}")
     return 0
 
 
@@ -241,9 +262,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the whole result as JSON")
     p.add_argument("--csv", metavar="PATH", help="write sampled reference and optimal trajectories")
     p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
+    p.add_argument("--no-collision", action="store_true",
+                   help="do not check the returned motion for collisions")
+    p.add_argument("--obstacles", metavar="TOML", help="static obstacles (boxes, spheres...)")
+    p.add_argument("--min-clearance", type=float, default=0.0,
+                   help="smallest distance the motion keeps from collision [m] (default 0)")
     p.add_argument("--html", metavar="PATH", help="write an offline HTML replay (meshcat)")
+    p.add_argument("--meshes", default="auto", choices=("auto", "visual", "collision", "decimated"),
+                   help="meshes in the HTML replay (auto keeps files small)")
     p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("bound", help="energy lower bound by direct transcription (casadi)")
+    _add_robot_args(p)
+    p.add_argument("--start", help="start joint values [rad], comma-separated")
+    p.add_argument("--goal", help="goal joint values [rad], comma-separated")
+    p.add_argument("--start-xy", help="planar arms: start tip position x,y [m]")
+    p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
+    p.add_argument("--elbow", default="righty", choices=("righty", "lefty", "up", "down"))
+    p.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
+    p.add_argument("--variant", nargs="+", default=["a", "b"], choices=("a", "b"),
+                   help="a: bottleneck keeps its law; b: every joint free")
+    p.add_argument("--nodes", type=int, default=120, help="intervals of the finest mesh")
+    p.set_defaults(func=_cmd_bound)
 
     p = sub.add_parser("paper", help="the paper's four cases, Table 4 style")
     p.add_argument("--accel-fraction", type=float, default=None, help="Ta/T (default 1/3)")

@@ -258,6 +258,10 @@ def piecewise_energy(
 def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarray:
     """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece.
 
+    Pieces whose node and end values share one sign are plain Gauss-Legendre
+    sums (or zero); only pieces where the power changes sign are bracketed on
+    the grid and integrated exactly up to the located roots.
+
     Args:
         f: Values at the nodes, shape ``(..., m)``.
         Q: The quadrature.
@@ -266,29 +270,40 @@ def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarra
     Returns:
         Integrals of shape ``f.shape[:-1]``.
     """
-    fg = f @ Q.to_grid  # (..., G)
-    Fg = f @ Q.to_grid_int
-    f0, f1 = fg[..., :-1], fg[..., 1:]
-    F0, F1 = Fg[..., :-1], Fg[..., 1:]
-    p0, p1 = f0 >= 0, f1 >= 0
-    contrib = np.where(p0 & p1, F1 - F0, 0.0)
-    mixed = p0 != p1
+    ends = f @ Q.to_grid[:, [0, -1]]
+    lo = np.minimum(f.min(axis=-1), ends.min(axis=-1))
+    hi = np.maximum(f.max(axis=-1), ends.max(axis=-1))
+    out = np.where(lo >= 0, f @ Q.w, 0.0)
+    mixed = (lo < 0) & (hi > 0)
     if np.any(mixed):
         idx = np.nonzero(mixed)
-        coef = (f[idx[:-1]]) @ Q.to_coef  # (M, m) Legendre coefficients
-        s0 = Q.grid[idx[-1]]
-        s1 = Q.grid[idx[-1] + 1]
-        a0, a1 = f0[idx], f1[idx]
-        r = s0 + (s1 - s0) * a0 / (a0 - a1)
-        dc = coef @ Q.der_coef
-        for _ in range(NEWTON_STEPS):  # Newton on the interpolant, kept in the bracket
-            val = _legval_rows(r, coef)
-            der = _legval_rows(r, dc)
-            step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)
-            r = np.clip(r - step, s0, s1)
-        Fr = _legval_rows(r, coef @ Q.integ)
-        contrib[idx] = np.where(a0 >= 0, Fr - F0[idx], F1[idx] - Fr)
-    return contrib.sum(axis=-1) * half
+        out[idx] = _positive_part_mixed(f[idx], Q)
+    return out * half
+
+
+def _positive_part_mixed(f: np.ndarray, Q: _Quadrature) -> np.ndarray:
+    """``∫_{-1}^{1} max(p, 0) dx`` for rows of node values ``f`` (M, m)."""
+    fg = f @ Q.to_grid  # (M, G)
+    Fg = f @ Q.to_grid_int
+    f0, f1 = fg[:, :-1], fg[:, 1:]
+    F0, F1 = Fg[:, :-1], Fg[:, 1:]
+    p0, p1 = f0 >= 0, f1 >= 0
+    contrib = np.where(p0 & p1, F1 - F0, 0.0)
+    cross = p0 != p1
+    row, col = np.nonzero(cross)
+    coef = f[row] @ Q.to_coef  # (C, m) Legendre coefficients
+    s0, s1 = Q.grid[col], Q.grid[col + 1]
+    a0, a1 = f0[row, col], f1[row, col]
+    r = s0 + (s1 - s0) * a0 / (a0 - a1)
+    dc = coef @ Q.der_coef
+    for _ in range(NEWTON_STEPS):  # Newton on the interpolant, kept in the bracket
+        val = _legval_rows(r, coef)
+        der = _legval_rows(r, dc)
+        step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)
+        r = np.clip(r - step, s0, s1)
+    Fr = _legval_rows(r, coef @ Q.integ)
+    contrib[row, col] = np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)
+    return contrib.sum(axis=-1)
 
 
 def _legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:

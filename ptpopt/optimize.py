@@ -34,6 +34,7 @@ from scipy.optimize import minimize
 
 from .energy import DEFAULT_NODES, DriveArrays, energy, piecewise_energy
 from .exceptions import InvalidInputError
+from .motion_laws import SumLaw
 from .motion_laws.double_trapezoid import double_trapezoid_breakpoints
 from .motion_laws.lobe import lobe
 from .problem import ALPHA_RANGE, PTPProblem, build_problem
@@ -43,7 +44,10 @@ from .robot import Robot
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
 
-STATIONARY_RTOL = 1e-9
+PENALTY = 10.0
+"""Weight of drive-limit excess in the search, per unit of relative excess, x E_ref."""
+
+STATIONARY_RTOL = 1e-8
 """A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
 
 LAWS = {"double-trapezoid": "the paper's double trapezoidal law (Fig. 3), 2 parameters"}
@@ -65,14 +69,16 @@ class BatchObjective:
     ``(a, u)``; returns ``(K,)`` energies in [J].
     """
 
-    def __init__(self, problem: PTPProblem) -> None:
+    def __init__(self, problem: PTPProblem, penalty: bool = False) -> None:
         self.problem = problem
+        self.penalty = penalty
         self.drives = DriveArrays.of(problem.robot)
         self.nfev = 0
         ref = problem.reference
         self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
         self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
         self.base_edges = problem.base(0).breakpoints
+        self.e_ref = 1.0
         nj, free = problem.robot.n_joints, problem.free
         # lobe -> joint incidence: reference lobes, then first and second lobes
         self.mix = np.concatenate(
@@ -127,8 +133,22 @@ class BatchObjective:
         return piecewise_energy(p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives)
 
     def __call__(self, X: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
-        """Total energy in [J] of each candidate, shape ``(K,)``."""
-        return self.evaluate(X, nodes)["total"].sum(axis=1)
+        """Total energy in [J] of each candidate, shape ``(K,)``.
+
+        With drive limits, a candidate exceeding one pays a penalty of
+        :data:`PENALTY` times the reference energy per unit of relative
+        excess (continuous, so the polish can follow it back).
+        """
+        res = self.evaluate(X, nodes, peaks=self.penalty)
+        E = res["total"].sum(axis=1)
+        if self.penalty:
+            robot = self.problem.robot
+            excess = np.zeros_like(E)
+            for peak, lim, _ in LIMIT_FIELDS:
+                limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
+                excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
+            E = E + PENALTY * self.e_ref * excess
+        return E
 
 
 def optimize(
@@ -141,11 +161,14 @@ def optimize(
     accel_time: float | None = None,
     accel_ratio: float | None = None,
     optimize_stationary: bool = False,
-    grid: tuple[int, int] = (24, 17),
+    grid: tuple[int, int] | None = None,
     sweeps: int = 2,
-    polish_starts: int = 3,
+    polish_starts: int | None = None,
     maxiter: int = 200,
     nodes: int = DEFAULT_NODES,
+    collision: Any = True,
+    obstacles: Any = None,
+    min_clearance: float = 0.0,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
 
@@ -158,11 +181,27 @@ def optimize(
         accel_time: ``Ta`` in [s] instead of ``accel_fraction``.
         accel_ratio: ``t_alpha`` of the added lobes; default ``Ta / T``.
         optimize_stationary: Also add laws to joints that do not move.
-        grid: Coarse grid per joint: points in ``alpha`` and in ``u``.
+        grid: Coarse grid per joint: points in ``alpha`` and in ``u``;
+            default ``(24, 17)`` with one free joint, ``(12, 9)`` with more
+            (each is searched in turn, so the cost grows linearly with N).
         sweeps: Passes of the per-joint coarse search over the joints.
-        polish_starts: Grid points the local polish starts from.
+        polish_starts: Grid minima the local polish starts from; default 3
+            with one free joint, 1 with more.
         maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
+        collision: Check the returned motion for self-collision (and
+            obstacles) with :class:`ptpopt.collision.CollisionChecker`:
+            ``True`` (default), ``False``, or a checker to use.
+        obstacles: Static obstacles for the check: a TOML file or a sequence
+            of :class:`ptpopt.collision.Obstacle`.
+        min_clearance: Smallest distance in [m] the returned motion keeps.
+
+    Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
+    drives) are constraints: penalised in the search, checked exactly on the
+    returned motion. A reference that already violates a drive limit or
+    collides is returned with ``success=False``, ``status=3``. A candidate
+    that fails a check has its added laws scaled towards zero until it
+    passes, and the message says so.
 
     Returns:
         The :class:`Result`. Bad input raises; an optimiser that does not
@@ -175,72 +214,90 @@ def optimize(
     t_start = time.perf_counter()
     if law not in LAWS:
         raise InvalidInputError(f"unknown law {law!r}; available: {', '.join(LAWS)}")
-    na, nu = (int(g) for g in grid)
-    if na < 2 or nu < 3:
-        raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
     problem = build_problem(
         robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time,
         accel_ratio=accel_ratio, optimize_stationary=optimize_stationary,
     )
+    single = len(problem.free) <= 1
+    if grid is None:
+        grid = (24, 17) if single else (12, 9)
+    if polish_starts is None:
+        polish_starts = 3 if single else 1
+    na, nu = (int(g) for g in grid)
+    if na < 2 or nu < 3:
+        raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
     options = {
         "law": law, "accel_fraction": problem.accel_time / problem.duration,
         "accel_time": problem.accel_time, "accel_ratio": problem.accel_ratio,
         "optimize_stationary": optimize_stationary, "grid": [na, nu], "sweeps": sweeps,
         "polish_starts": polish_starts, "maxiter": maxiter, "nodes": nodes,
         "gravity": robot.gravity.tolist(), "rotor_model": robot.rotor_model,
+        "collision": collision is not False and collision is not None,
+        "min_clearance": min_clearance,
     }
     ref_breakdown = energy(robot, problem.reference, nodes=nodes)
+    checker = _collision_checker(robot, collision, obstacles)
+    ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance)
+    bad_ref = _drive_violations(robot, ref_breakdown)
+    if bad_ref:
+        return ctx.reference("the reference motion already violates a drive limit: "
+                             + "; ".join(bad_ref), success=False, status=3)
+    if checker is not None:
+        check = checker.check_trajectory(problem.reference)
+        ctx.distance_ref = check.min_distance
+        if check.min_distance < min_clearance:
+            pair = " and ".join(check.closest_pair)
+            return ctx.reference(
+                f"the reference motion collides or comes closer than {min_clearance:g} m "
+                f"({pair}, {check.min_distance:.4g} m at t = {check.time_of_min:.4g} s)",
+                success=False, status=3,
+            )
     if not problem.free:
         why = (
             "every moving joint is at its speed limit (all are bottlenecks)"
             if len(problem.bottleneck) > 1 else "no joint other than the bottleneck moves"
         )
-        return _reference_result(problem, ref_breakdown, f"reference kept: {why}", options,
-                                 0, 0, t_start)
-    obj = BatchObjective(problem)
+        return ctx.reference(f"reference kept: {why}")
+    obj = BatchObjective(problem, penalty=_has_drive_limits(robot))
+    obj.e_ref = ref_breakdown.total
     nf = len(problem.free)
     e_ref = ref_breakdown.total
     starts = _coarse_search(obj, nf, na, nu, sweeps, polish_starts)
     # local polish of all 2(N-1) parameters together, from the best grid minima
     candidates = list(starts)
-    nit, converged, messages = 0, True, []
+    converged, messages = True, []
     for x0 in starts:
         x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
-        nit += n_it
+        ctx.nit += n_it
         candidates.append(x)
         if not ok:
             converged = False
             messages.append(why)
     C = np.stack(candidates)
-    E = obj(C, nodes)
-    xbest = C[int(np.argmin(E))]
-    alpha, h1 = (arr[0] for arr in obj.parameters(xbest[None]))
-    traj = problem.trajectory(alpha, h1)
-    if problem.violations(traj):
-        # h1 bounds from position limits are sampled; pull h1 towards 0
-        # (bisection on a common scale) until the exact check passes
-        good, bad = 0.0, 1.0
-        for _ in range(50):
-            mid = 0.5 * (good + bad)
-            if problem.violations(problem.trajectory(alpha, h1 * mid)):
-                bad = mid
-            else:
-                good = mid
-        h1 = h1 * good
-        traj = problem.trajectory(alpha, h1)
-    if problem.violations(traj):
-        return _reference_result(
-            problem, ref_breakdown,
-            "reference kept: the optimum violated a limit: " + "; ".join(problem.violations(traj)),
-            options, nit, obj.nfev, t_start, success=False, status=2,
-        )
-    opt_breakdown = energy(robot, traj, nodes=nodes)
-    if opt_breakdown.total >= e_ref:
-        return _reference_result(
-            problem, ref_breakdown,
-            "reference kept: no added law lowers the energy of this move",
-            options, nit, obj.nfev, t_start,
-        )
+    order = np.argsort(obj(C, nodes))
+    ctx.nfev = obj.nfev
+    best = None
+    notes: list[str] = []
+    for rank, i in enumerate(order[: max(3, len(starts))]):
+        alpha, h1 = (arr[0] for arr in obj.parameters(C[i][None]))
+        found = ctx.validate(alpha, h1)
+        if found is None:
+            continue
+        traj, bd, dist, note = found
+        if note and rank == 0:
+            notes.append(note)
+        if best is None or bd.total < best[1].total:
+            best = (traj, bd, dist, alpha, note)
+    if best is None or best[1].total >= e_ref:
+        why = "no added law lowers the energy of this move"
+        if notes:
+            why += " within the limits (" + "; ".join(notes) + ")"
+        return ctx.reference(f"reference kept: {why}")
+    traj, opt_breakdown, dist, alpha, note = best
+    h1 = np.array([
+        law.added.h1 if isinstance(law, SumLaw) else 0.0
+        for law in (traj.laws[k] for k in problem.free)
+    ])
     params = []
     for f, k in enumerate(problem.free):
         lb, ub = problem.h1_bounds(k, np.array(alpha[f]))
@@ -248,17 +305,121 @@ def optimize(
             robot.joint_names[k], float(alpha[f]), float(h1[f]),
             float(h1[f] * alpha[f] / (problem.duration - alpha[f])), (float(lb), float(ub)),
         ))
-    message = "optimised" if converged else "optimised; local polish stopped early: " + "; ".join(messages)
+    message = "optimised"
+    if note:
+        message += "; " + note
+    if not converged:
+        message += "; local polish stopped early: " + "; ".join(messages)
     return Result(
         success=True, status=0 if converged else 2, message=message,
-        x=np.column_stack([alpha, h1]).ravel(), fun=opt_breakdown.total, nit=nit,
+        x=np.column_stack([alpha, h1]).ravel(), fun=opt_breakdown.total, nit=ctx.nit,
         nfev=obj.nfev, duration=problem.duration, accel_time=problem.accel_time,
         joint_names=robot.joint_names, bottleneck=problem.bottleneck_names,
         free=problem.free_names, reference=problem.reference, optimal=traj,
         energy_ref=e_ref, energy_opt=opt_breakdown.total, breakdown_ref=ref_breakdown,
         breakdown_opt=opt_breakdown, parameters=tuple(params), q_start=problem.q_start,
         q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
+        min_distance_ref=ctx.distance_ref, min_distance_opt=dist,
     )
+
+
+LIMIT_FIELDS = (("peak_torque", "peak_torque", "N m"), ("peak_current", "max_current", "A"),
+                ("peak_voltage", "bus_voltage", "V"))
+"""(breakdown peak, drive limit, unit) of the limits beyond speed."""
+
+
+def _has_drive_limits(robot: Robot) -> bool:
+    return any(getattr(robot.drives[n], lim) is not None
+               for n in robot.joint_names for _, lim, _ in LIMIT_FIELDS)
+
+
+def _drive_violations(robot: Robot, breakdown: Any) -> list[str]:
+    """Drive limits (motor torque, current, voltage) that a motion exceeds."""
+    out = []
+    for j in breakdown.joints:
+        d = robot.drives[j.joint]
+        for peak, lim, unit in LIMIT_FIELDS:
+            limit = getattr(d, lim)
+            if limit is not None and getattr(j, peak) > limit:
+                out.append(f"{j.joint}: {peak.replace('_', ' ')} {getattr(j, peak):.6g} {unit} "
+                           f"> {lim.replace('_', ' ')} {limit:.6g} {unit}")
+    return out
+
+
+def _collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:
+    if collision is False or collision is None:
+        if obstacles is not None:
+            raise InvalidInputError("obstacles given but collision checking is off")
+        return None
+    from .collision import CollisionChecker
+
+    if isinstance(collision, CollisionChecker):
+        if obstacles is not None:
+            raise InvalidInputError("give obstacles to the CollisionChecker, not to optimize")
+        return collision
+    return CollisionChecker(robot, obstacles=obstacles)
+
+
+class _Context:
+    """What the validation of candidates and the early returns share."""
+
+    def __init__(self, problem: PTPProblem, ref: Any, options: dict[str, Any], t0: float,
+                 checker: Any, clearance: float) -> None:
+        self.problem, self.ref, self.options, self.t0 = problem, ref, options, t0
+        self.checker, self.clearance = checker, clearance
+        self.distance_ref: float | None = None
+        self.nit = 0
+        self.nfev = 0
+
+    def reference(self, message: str, success: bool = True, status: int = 1) -> Result:
+        return _reference_result(self.problem, self.ref, message, self.options, self.nit,
+                                 self.nfev, self.t0, success=success, status=status,
+                                 distance=self.distance_ref)
+
+    def _problems(self, traj: Any) -> tuple[list[str], Any, float | None]:
+        p = self.problem
+        issues = p.violations(traj)
+        bd = energy(p.robot, traj)
+        issues += _drive_violations(p.robot, bd)
+        dist = None
+        if not issues and self.checker is not None:
+            check = self.checker.check_trajectory(traj)
+            dist = check.min_distance
+            if dist < self.clearance:
+                issues.append(f"collision or clearance {dist:.4g} m < {self.clearance:g} m "
+                              f"({' and '.join(check.closest_pair)} at t = {check.time_of_min:.4g} s)")
+        return issues, bd, dist
+
+    def validate(self, alpha: np.ndarray, h1: np.ndarray) -> Any:
+        """The candidate's trajectory if it passes every check, else a scaled-down one.
+
+        Position limits are sampled in the search and drive limits penalised,
+        and collisions are not searched at all, so a candidate may fail the
+        exact checks; its added laws are then scaled towards zero (bisection
+        on one common factor) to the largest factor that passes.
+
+        Returns:
+            ``(trajectory, breakdown, min_distance, note)`` or ``None``.
+        """
+        p = self.problem
+        traj = p.trajectory(alpha, h1)
+        issues, bd, dist = self._problems(traj)
+        if not issues:
+            return traj, bd, dist, ""
+        good, bad, kept = 0.0, 1.0, None
+        for _ in range(30):
+            mid = 0.5 * (good + bad)
+            t_mid = p.trajectory(alpha, h1 * mid)
+            i_mid, b_mid, d_mid = self._problems(t_mid)
+            if i_mid:
+                bad = mid
+            else:
+                good, kept = mid, (t_mid, b_mid, d_mid)
+        if kept is None:
+            return None
+        note = (f"the unconstrained optimum failed a check ({issues[0]}); "
+                f"returned its added laws scaled by {good:.4g}, which pass every check")
+        return kept[0], kept[1], kept[2], note
 
 
 def _coarse_search(
@@ -302,14 +463,15 @@ def _joint_polish(
         return float(E[0]), (E[1:] - E[0]) / hs
 
     sol = minimize(fun_grad, x0.ravel(), jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lower, upper)), options={"maxiter": maxiter})
+                   bounds=list(zip(lower, upper)),
+                   options={"maxiter": maxiter, "ftol": 1e-11, "gtol": 1e-9})
     sol.x = np.clip(sol.x, lower, upper)
     return sol
 
 
 def _polish(
     obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int,
-    rounds: int = 4,
+    rounds: int = 3,
 ) -> tuple[np.ndarray, int, bool, str]:
     """L-BFGS-B, then a stencil check of local optimality, repeated if it fails.
 
@@ -374,6 +536,7 @@ def _local_minima(E: np.ndarray, k: int) -> list[int]:
 def _reference_result(
     problem: PTPProblem, breakdown: Any, message: str, options: dict[str, Any],
     nit: int, nfev: int, t_start: float, success: bool = True, status: int = 1,
+    distance: float | None = None,
 ) -> Result:
     return Result(
         success=success, status=status, message=message, x=np.zeros(0), fun=breakdown.total,
@@ -383,4 +546,5 @@ def _reference_result(
         energy_ref=breakdown.total, energy_opt=breakdown.total, breakdown_ref=breakdown,
         breakdown_opt=breakdown, parameters=(), q_start=problem.q_start,
         q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
+        min_distance_ref=distance, min_distance_opt=distance,
     )

@@ -62,6 +62,9 @@ class Result:
         q_goal: Goal configuration [rad].
         options: The options used.
         wall_time: Time spent in [s].
+        min_distance_ref: Smallest collision distance along the reference in
+            [m] (``None`` when not checked); negative means penetration.
+        min_distance_opt: The same along the returned motion.
     """
 
     success: bool
@@ -87,6 +90,8 @@ class Result:
     q_goal: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     options: dict[str, Any] = field(default_factory=dict, repr=False)
     wall_time: float = 0.0
+    min_distance_ref: float | None = None
+    min_distance_opt: float | None = None
 
     @property
     def saving(self) -> float:
@@ -110,6 +115,11 @@ class Result:
             lines.append(
                 f"  {p.joint}: alpha = {p.alpha:.6g} s, h1 = {p.h1:.6g} rad/s, "
                 f"h2 = {p.h2:.6g} rad/s"
+            )
+        if self.min_distance_opt is not None and self.min_distance_ref is not None:
+            lines.append(
+                f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
+                f"optimal {self.min_distance_opt * 1e3:.1f} mm"
             )
         lines.append(f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)")
         return "\n".join(lines)
@@ -143,6 +153,8 @@ class Result:
             "breakdown_opt": self.breakdown_opt.as_dict(),
             "peak_speed_ref": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),
             "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
+            "min_distance_ref": self.min_distance_ref,
+            "min_distance_opt": self.min_distance_opt,
             "nit": self.nit,
             "nfev": self.nfev,
             "wall_time": self.wall_time,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import math
 import os
 import sys
@@ -69,8 +70,20 @@ def robots_dir() -> Path:
 
 
 def bundled_robots() -> dict[str, Path]:
-    """Names of the bundled robots and their URDF files."""
+    """Names of the bundled robots and their URDF files.
+
+    Robots whose URDF is in ptpopt's ``robots/`` folder (``planar_2r``), then
+    the example-robot-data arms of :mod:`ptpopt.arms` (``ur5``, ``panda``...).
+    """
+    from .arms import _REGISTRY, example_robot_data_dir
+
     out = {p.stem: p for p in sorted(robots_dir().glob("*.urdf"))}
+    try:
+        erd = example_robot_data_dir()
+    except URDFError:  # pragma: no cover - example-robot-data is a dependency
+        return out
+    for name, entry in _REGISTRY.items():
+        out[name] = erd / entry[0]
     return out
 
 
@@ -361,9 +374,11 @@ def load_robot(
         raise InvalidInputError(
             f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}"
         )
-    path, sidecar = _resolve(name_or_path)
+    path, sidecar, default_lock, name = _resolve(name_or_path)
     if drives is None:
         drives = sidecar
+    if lock is None:
+        lock = default_lock
     try:
         tree = etree.parse(str(path), etree.XMLParser(remove_comments=True))
     except OSError as err:
@@ -373,19 +388,30 @@ def load_robot(
     root = tree.getroot()
     if root.tag != "robot":
         raise URDFError(f"root element is <{root.tag}>, expected <robot>", str(path))
-    return _build(root, str(path), path, gravity, drives, default_drive, rotor_model, lock)
+    robot = _build(root, str(path), path, gravity, drives, default_drive, rotor_model, lock)
+    if name is not None:
+        robot = dataclasses.replace(robot, name=name)
+    return robot
 
 
-def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[Path, Path | None]:
+def _resolve(
+    name_or_path: str | os.PathLike[str],
+) -> tuple[Path, Path | None, Mapping[str, float] | None, str | None]:
+    """URDF path, default sidecar, default locks and name of a robot argument."""
+    from .arms import arm_spec
+
     text = os.fspath(name_or_path)
-    bundled = bundled_robots()
-    if text in bundled:
-        urdf = bundled[text]
-        sidecar = urdf.with_suffix(".drives.toml")
-        return urdf, sidecar if sidecar.is_file() else None
+    local = robots_dir() / f"{text}.urdf"
+    if os.sep not in text and local.is_file():
+        sidecar = local.with_suffix("").with_suffix(".drives.toml")
+        return local, sidecar if sidecar.is_file() else None, None, None
+    spec = arm_spec(text) if os.sep not in text else None
+    if spec is not None:
+        return spec.urdf, spec.sidecar, dict(spec.lock), spec.name
     path = Path(text)
+    bundled = bundled_robots()
     if path.is_file():
-        return path, None
+        return path, None, None, None
     if path.suffix.lower() in (".urdf", ".xml") or os.sep in text:
         raise URDFError("file not found", text)
     raise URDFError(
@@ -494,9 +520,17 @@ def _build(
                 where,
             )
 
-    # --- lock joints: turn them into fixed joints at the given position
+    # --- lock joints: turn them into fixed joints at the given position,
+    # together with the joints that mimic them (e.g. a second finger)
     for name, value in lock.items():
         _freeze_joint(joints[name], float(value), where)
+    for j in joints.values():
+        m = j.find("mimic")
+        if m is not None and m.get("joint") in lock:
+            value = _float_attr(m, "multiplier", 1.0, where) * float(lock[m.get("joint")])
+            value += _float_attr(m, "offset", 0.0, where)
+            j.remove(m)
+            _freeze_joint(j, value, where)
 
     # --- drive data: transmission < URDF extension < sidecar / mapping
     raw: dict[str, dict[str, Any]] = {n: {} for n in actuated}

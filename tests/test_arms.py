@@ -26,16 +26,8 @@ else:  # pragma: no cover
 
 EXPECTED = {"ur3": 6, "ur5": 6, "ur10": 6, "panda": 7, "xarm7": 7, "kinova": 6, "z1": 6}
 
-PANDA_LOCK_BUG = pytest.mark.xfail(
-    strict=True,
-    raises=URDFError,
-    reason="robot.py: lock= does not also freeze joints that <mimic> a locked joint "
-    "(panda_finger_joint2 mimics panda_finger_joint1)",
-)
-
-
 def _arm_params() -> list:
-    return [pytest.param(n, marks=PANDA_LOCK_BUG) if n == "panda" else n for n in EXPECTED]
+    return list(EXPECTED)
 
 
 def _load(name: str):
@@ -164,3 +156,12 @@ def test_z1_without_lock_fails_on_gripper() -> None:
     with pytest.raises(DriveError) as info:
         load_robot(spec.urdf, drives=spec.sidecar)
     assert info.value.joint == "jointGripper"
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_load_robot_by_bundled_name(name):
+    robot = load_robot(name)
+    spec = arm_spec(name)
+    assert robot.name == name and robot.n_joints == EXPECTED[name]
+    assert set(robot.locked) == set(spec.lock)
+    assert robot.source == spec.urdf
