@@ -45,7 +45,9 @@ def _floats(text: str, what: str, n: int | None = None) -> np.ndarray:
     try:
         values = np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
     except ValueError:
-        raise InvalidInputError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
+        raise InvalidInputError(
+            f"{what}: {text!r} is not a comma-separated list of numbers"
+        ) from None
     if n is not None and values.size != n:
         raise InvalidInputError(f"{what}: expected {n} values, got {values.size} ({text!r})")
     if not np.all(np.isfinite(values)):
@@ -56,15 +58,31 @@ def _floats(text: str, what: str, n: int | None = None) -> np.ndarray:
 def _add_robot_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="bundled robot name (see `ptpopt robots`) or URDF path")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--gravity", dest="gravity", action="store_true", default=True,
-                   help="gravity along -z of the base frame (default)")
-    g.add_argument("--no-gravity", dest="gravity", action="store_false",
-                   help="no gravity (e.g. the 2R arm in the horizontal plane)")
-    g.add_argument("--gravity-vector", metavar="GX,GY,GZ",
-                   help="explicit gravity vector in the base frame [m/s^2]")
+    g.add_argument(
+        "--gravity",
+        dest="gravity",
+        action="store_true",
+        default=True,
+        help="gravity along -z of the base frame (default)",
+    )
+    g.add_argument(
+        "--no-gravity",
+        dest="gravity",
+        action="store_false",
+        help="no gravity (e.g. the 2R arm in the horizontal plane)",
+    )
+    g.add_argument(
+        "--gravity-vector",
+        metavar="GX,GY,GZ",
+        help="explicit gravity vector in the base frame [m/s^2]",
+    )
     p.add_argument("--drives", metavar="TOML", help="drive sidecar file overriding the URDF's")
-    p.add_argument("--rotor-model", choices=("exact", "armature"), default="exact",
-                   help="rotor bodies (exact, default) or reflected inertia only")
+    p.add_argument(
+        "--rotor-model",
+        choices=("exact", "armature"),
+        default="exact",
+        help="rotor bodies (exact, default) or reflected inertia only",
+    )
 
 
 def _load(args: argparse.Namespace) -> Any:
@@ -73,8 +91,7 @@ def _load(args: argparse.Namespace) -> Any:
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
         gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
-    return load_robot(args.robot, gravity=gravity, drives=args.drives,
-                      rotor_model=args.rotor_model)
+    return load_robot(args.robot, gravity=gravity, drives=args.drives, rotor_model=args.rotor_model)
 
 
 def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -117,8 +134,10 @@ def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> No
             q, v, a = traj.at_time(t)
             tau = robot.inverse_dynamics(q, v, a)
             for k in range(len(t)):
-                w.writerow([label, repr(float(t[k]))] + [repr(float(x)) for x in
-                                                          np.concatenate([q[k], v[k], a[k], tau[k]])])
+                w.writerow(
+                    [label, repr(float(t[k]))]
+                    + [repr(float(x)) for x in np.concatenate([q[k], v[k], a[k], tau[k]])]
+                )
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -126,9 +145,17 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
     robot = _load(args)
     q0, q1 = _move(args, robot)
-    res = optimize(robot, q0, q1, law=args.law, accel_fraction=args.accel_fraction,
-                   accel_time=args.accel_time, collision=not args.no_collision,
-                   obstacles=args.obstacles, min_clearance=args.min_clearance)
+    res = optimize(
+        robot,
+        q0,
+        q1,
+        law=args.law,
+        accel_fraction=args.accel_fraction,
+        accel_time=args.accel_time,
+        collision=not args.no_collision,
+        obstacles=args.obstacles,
+        min_clearance=args.min_clearance,
+    )
     print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
     print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
     print(f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}")
@@ -151,8 +178,9 @@ def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> Non
         if len(cases) == 1:
             path = replay_html(cases[0][1], cases[0][2], args.html, meshes=meshes)
         else:
-            path = replay_html_cases(cases, args.html, title="The paper's cases (a)-(d)",
-                                     meshes=meshes)
+            path = replay_html_cases(
+                cases, args.html, title="The paper's cases (a)-(d)", meshes=meshes
+            )
         print(f"wrote {path}")
     if getattr(args, "plots", None):
         from .plots import write_plots, write_plots_cases
@@ -171,19 +199,38 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     results = run_paper(accel_fraction=args.accel_fraction)
     wall = time.perf_counter() - t0
     print("The paper's four cases (Table 3) on robots/planar_2r.urdf, Table 1 taken literally,")
-    print(f"Ta = {args.accel_fraction or 1 / 3:.4g} T. Our energies in J; the paper's in mJ as published.")
+    print(
+        f"Ta = {args.accel_fraction or 1 / 3:.4g} T. "
+        "Our energies in J; the paper's in mJ as published."
+    )
     print(table(results))
     print(f"optimised in {wall:.3f} s")
     if args.json:
-        payload = [{"case": c.label, "elbow": c.elbow, "gravity": c.gravity,
-                    "paper": {"E_ref_mJ": c.paper_e_ref, "E_opt_mJ": c.paper_e_opt,
-                              "saving_percent": c.paper_saving, "h1": c.paper_h1,
-                              "alpha": c.paper_alpha},
-                    "result": r.to_dict()} for c, _, r in results]
+        payload = [
+            {
+                "case": c.label,
+                "elbow": c.elbow,
+                "gravity": c.gravity,
+                "paper": {
+                    "E_ref_mJ": c.paper_e_ref,
+                    "E_opt_mJ": c.paper_e_opt,
+                    "saving_percent": c.paper_saving,
+                    "h1": c.paper_h1,
+                    "alpha": c.paper_alpha,
+                },
+                "result": r.to_dict(),
+            }
+            for c, _, r in results
+        ]
         Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
         print(f"wrote {args.json}")
-    _outputs(args, [(f"case ({c.label}) {c.elbow}, gravity {'on' if c.gravity else 'off'}", rb, r)
-                    for c, rb, r in results])
+    _outputs(
+        args,
+        [
+            (f"case ({c.label}) {c.elbow}, gravity {'on' if c.gravity else 'off'}", rb, r)
+            for c, rb, r in results
+        ],
+    )
     return 0 if all(r.success for _, _, r in results) else 1
 
 
@@ -194,16 +241,21 @@ def _cmd_bound(args: argparse.Namespace) -> int:
     robot = _load(args)
     q0, q1 = _move(args, robot)
     res = optimize(robot, q0, q1, accel_fraction=args.accel_fraction, collision=False)
-    print(f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
-          f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)")
+    print(
+        f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
+        f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)"
+    )
     for variant in args.variant:
-        b = energy_bound(robot, q0, q1, variant=variant, accel_fraction=args.accel_fraction,
-                         nodes=args.nodes)
+        b = energy_bound(
+            robot, q0, q1, variant=variant, accel_fraction=args.accel_fraction, nodes=args.nodes
+        )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
-        print(f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
-              f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); "
-              f"the planner captures {share:.1f} % of the available saving")
+        print(
+            f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
+            f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); "
+            f"the planner captures {share:.1f} % of the available saving"
+        )
     return 0
 
 
@@ -218,8 +270,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
     t = np.linspace(0, prob.duration, 6)
     q, v, a = prob.reference.at_time(t)
     tau = robot.inverse_dynamics(q, v, a)
-    print(f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
-          "(trapezoids, Ta = T/3); joint torques [N m], rotors included:")
+    print(
+        f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
+        "(trapezoids, Ta = T/3); joint torques [N m], rotors included:"
+    )
     print(f"{'t [s]':>8}" + "".join(f"{n:>14}" for n in robot.joint_names))
     for k in range(len(t)):
         print(f"{t[k]:>8.4f}" + "".join(f"{x:>14.5g}" for x in tau[k]))
@@ -227,9 +281,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from .robot import bundled_robots
-
     from .arms import arm_spec
+    from .robot import bundled_robots
 
     for name, path in bundled_robots().items():
         spec = arm_spec(name)
@@ -253,8 +306,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal", help="goal joint values [rad], comma-separated")
     p.add_argument("--start-xy", help="planar arms: start tip position x,y [m] in the arm's plane")
     p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
-    p.add_argument("--elbow", default="righty", choices=("righty", "lefty", "up", "down"),
-                   help="planar 2R elbow solution (default righty = down)")
+    p.add_argument(
+        "--elbow",
+        default="righty",
+        choices=("righty", "lefty", "up", "down"),
+        help="planar 2R elbow solution (default righty = down)",
+    )
     p.add_argument("--law", default="double-trapezoid", help="zero-displacement law family")
     acc = p.add_mutually_exclusive_group()
     acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
@@ -262,14 +319,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the whole result as JSON")
     p.add_argument("--csv", metavar="PATH", help="write sampled reference and optimal trajectories")
     p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
-    p.add_argument("--no-collision", action="store_true",
-                   help="do not check the returned motion for collisions")
+    p.add_argument(
+        "--no-collision",
+        action="store_true",
+        help="do not check the returned motion for collisions",
+    )
     p.add_argument("--obstacles", metavar="TOML", help="static obstacles (boxes, spheres...)")
-    p.add_argument("--min-clearance", type=float, default=0.0,
-                   help="smallest distance the motion keeps from collision [m] (default 0)")
+    p.add_argument(
+        "--min-clearance",
+        type=float,
+        default=0.0,
+        help="smallest distance the motion keeps from collision [m] (default 0)",
+    )
     p.add_argument("--html", metavar="PATH", help="write an offline HTML replay (meshcat)")
-    p.add_argument("--meshes", default="auto", choices=("auto", "visual", "collision", "decimated"),
-                   help="meshes in the HTML replay (auto keeps files small)")
+    p.add_argument(
+        "--meshes",
+        default="auto",
+        choices=("auto", "visual", "collision", "decimated"),
+        help="meshes in the HTML replay (auto keeps files small)",
+    )
     p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
     p.set_defaults(func=_cmd_optimize)
 
@@ -281,8 +349,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
     p.add_argument("--elbow", default="righty", choices=("righty", "lefty", "up", "down"))
     p.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
-    p.add_argument("--variant", nargs="+", default=["a", "b"], choices=("a", "b"),
-                   help="a: bottleneck keeps its law; b: every joint free")
+    p.add_argument(
+        "--variant",
+        nargs="+",
+        default=["a", "b"],
+        choices=("a", "b"),
+        help="a: bottleneck keeps its law; b: every joint free",
+    )
     p.add_argument("--nodes", type=int, default=120, help="intervals of the finest mesh")
     p.set_defaults(func=_cmd_bound)
 

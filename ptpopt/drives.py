@@ -120,14 +120,10 @@ class Drive:
 
 
 FIELDS = tuple(f.name for f in dataclasses.fields(Drive))
-REQUIRED = tuple(
-    f.name for f in dataclasses.fields(Drive) if f.default is dataclasses.MISSING
-)
+REQUIRED = tuple(f.name for f in dataclasses.fields(Drive) if f.default is dataclasses.MISSING)
 
 
-def drive_from_mapping(
-    joint: str, values: Mapping[str, Any], where: str = ""
-) -> Drive:
+def drive_from_mapping(joint: str, values: Mapping[str, Any], where: str = "") -> Drive:
     """Build a :class:`Drive` from a mapping of field names to numbers.
 
     Args:
@@ -155,9 +151,7 @@ def drive_from_mapping(
             raise DriveError(f"{key}={value!r} is not a number{suffix}", joint) from None
     missing = [name for name in REQUIRED if name not in parsed]
     if missing:
-        raise DriveError(
-            f"missing drive data: {', '.join(missing)}{suffix}", joint
-        )
+        raise DriveError(f"missing drive data: {', '.join(missing)}{suffix}", joint)
     try:
         return Drive(**parsed)
     except DriveError as err:

@@ -103,9 +103,7 @@ class EnergyBreakdown:
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         """Plain-dict form (for JSON)."""
-        return {
-            j.joint: {k: v for k, v in j.__dict__.items() if k != "joint"} for j in self.joints
-        }
+        return {j.joint: {k: v for k, v in j.__dict__.items() if k != "joint"} for j in self.joints}
 
 
 @dataclass(frozen=True)
@@ -202,9 +200,7 @@ def piecewise_energy(
     t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (K, P, m)
     q, v, a = state(t)
     S = K * P * nodes
-    tau = robot.rnea_columns(
-        q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T
-    )  # (nj, S)
+    tau = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T)  # (nj, S)
     # work in (K, P, nj, m): the quadrature axis last
     tau = tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2)
     vel = v.transpose(0, 1, 3, 2)
@@ -230,10 +226,18 @@ def piecewise_energy(
         ends = cur @ Q.to_grid[:, [0, -1]]  # (K, P, nj, 2): start, end of each piece
         q0, _, _ = state(edges[:, :1, None])
         q1, _, _ = state(edges[:, -1:, None])
-        rest0 = robot.rnea_columns(q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T,
-                                   0 * q0.reshape(K, nj).T).T * drv.current_per_torque
-        rest1 = robot.rnea_columns(q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T,
-                                   0 * q1.reshape(K, nj).T).T * drv.current_per_torque
+        rest0 = (
+            robot.rnea_columns(
+                q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T
+            ).T
+            * drv.current_per_torque
+        )
+        rest1 = (
+            robot.rnea_columns(
+                q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T
+            ).T
+            * drv.current_per_torque
+        )
         before = np.concatenate([rest0[:, None, :], ends[:, :, :, 1]], axis=1)
         after = np.concatenate([ends[:, :, :, 0], rest1[:, None, :]], axis=1)
         jumps = 0.5 * drv.inductance * (after**2 - before**2)  # (K, P + 1, nj)
@@ -311,9 +315,7 @@ def _legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
 
 
-def energy(
-    robot: Robot, trajectory: Trajectory, *, nodes: int = DEFAULT_NODES
-) -> EnergyBreakdown:
+def energy(robot: Robot, trajectory: Trajectory, *, nodes: int = DEFAULT_NODES) -> EnergyBreakdown:
     """Electrical energy drawn by each motor along ``trajectory``.
 
     Args:
@@ -329,8 +331,7 @@ def energy(
     """
     if tuple(trajectory.joint_names) != tuple(robot.joint_names):
         raise InvalidInputError(
-            f"trajectory joints {trajectory.joint_names} are not the robot's "
-            f"{robot.joint_names}"
+            f"trajectory joints {trajectory.joint_names} are not the robot's {robot.joint_names}"
         )
     edges = trajectory.breakpoints[None, :]
 

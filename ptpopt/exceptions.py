@@ -39,9 +39,7 @@ class UnknownJointError(PtpoptError):
     def __init__(self, joint: str, available: Sequence[str]) -> None:
         self.joint = joint
         self.available = tuple(available)
-        super().__init__(
-            f"unknown joint {joint!r}; the robot has: {', '.join(self.available)}"
-        )
+        super().__init__(f"unknown joint {joint!r}; the robot has: {', '.join(self.available)}")
 
 
 class DriveError(PtpoptError):

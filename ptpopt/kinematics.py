@@ -93,8 +93,13 @@ def planar_ik(robot: Robot, point: Sequence[float], elbow: str = "righty") -> np
         raise InfeasibleMotion(f"inverse kinematics failed to reach ({w[0]:g}, {w[1]:g})")
     for k, name in enumerate(robot.joint_names):
         if not robot.lower[k] <= q[k] <= robot.upper[k]:
-            raise JointLimitViolation(name, q[k], robot.lower[k], robot.upper[k],
-                                      f"IK of ({w[0]:g}, {w[1]:g}) with elbow {elbow}")
+            raise JointLimitViolation(
+                name,
+                q[k],
+                robot.lower[k],
+                robot.upper[k],
+                f"IK of ({w[0]:g}, {w[1]:g}) with elbow {elbow}",
+            )
     return q
 
 

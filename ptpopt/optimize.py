@@ -19,9 +19,13 @@ Each joint's parameters live in a box: ``a = alpha/T`` in
 
 Search: a vectorised coarse grid over each joint's box with the other joints
 fixed, swept over the joints (cost linear in N, not exponential), then a
-joint L-BFGS-B polish of all ``2(N-1)`` parameters with batched
-finite-difference gradients, from the best few grid points. No random
-numbers are used: the result is deterministic.
+local polish from the best few grid minima: with one free joint a batched
+block-Newton search (finite-difference gradient and Hessian from a stencil,
+every start in the same few calls), with several a joint L-BFGS-B polish of
+all ``2(N-1)`` parameters with batched finite-difference gradients. A
+stencil check then confirms a local minimum (the energy has kinks where the
+binding speed constraint changes, and the optimum often sits on one). No
+random numbers are used: the result is deterministic.
 """
 
 from __future__ import annotations
@@ -43,6 +47,9 @@ from .robot import Robot
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
+
+DROP_RTOL = 1e-3
+"""After 5 iterations, a polish start this much (relative) above the best is dropped."""
 
 PENALTY = 10.0
 """Weight of drive-limit excess in the search, per unit of relative excess, x E_ref."""
@@ -81,9 +88,11 @@ class BatchObjective:
         self.e_ref = 1.0
         nj, free = problem.robot.n_joints, problem.free
         # lobe -> joint incidence: reference lobes, then first and second lobes
-        self.mix = np.concatenate(
-            [np.eye(nj), np.eye(nj)[list(free)], np.eye(nj)[list(free)]], axis=0
-        ) if free else np.eye(nj)
+        self.mix = (
+            np.concatenate([np.eye(nj), np.eye(nj)[list(free)], np.eye(nj)[list(free)]], axis=0)
+            if free
+            else np.eye(nj)
+        )
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
@@ -115,14 +124,14 @@ class BatchObjective:
         zeros, ones = np.zeros((K, nj)), np.ones((K, nj))
         start = np.concatenate([zeros, np.zeros_like(alpha), alpha], axis=1)
         length = np.concatenate([T * ones, alpha, T - alpha], axis=1)
-        ratio = np.concatenate([(Ta / T) * ones, np.full_like(alpha, r), np.full_like(alpha, r)], axis=1)
+        ratio = np.concatenate(
+            [(Ta / T) * ones, np.full_like(alpha, r), np.full_like(alpha, r)], axis=1
+        )
         height = np.concatenate(
             [np.broadcast_to(self.vpk, (K, nj)), h1, -h1 * alpha / (T - alpha)], axis=1
         )
         shape = (K, 1, 1, -1)
-        start, length, ratio, height = (
-            x.reshape(shape) for x in (start, length, ratio, height)
-        )
+        start, length, ratio, height = (x.reshape(shape) for x in (start, length, ratio, height))
         mix = self.mix
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -145,7 +154,9 @@ class BatchObjective:
             robot = self.problem.robot
             excess = np.zeros_like(E)
             for peak, lim, _ in LIMIT_FIELDS:
-                limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
+                limit = np.array(
+                    [getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names]
+                )
                 excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
             E = E + PENALTY * self.e_ref * excess
         return E
@@ -215,8 +226,13 @@ def optimize(
     if law not in LAWS:
         raise InvalidInputError(f"unknown law {law!r}; available: {', '.join(LAWS)}")
     problem = build_problem(
-        robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time,
-        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary,
+        robot,
+        q_start,
+        q_goal,
+        accel_fraction=accel_fraction,
+        accel_time=accel_time,
+        accel_ratio=accel_ratio,
+        optimize_stationary=optimize_stationary,
     )
     single = len(problem.free) <= 1
     if grid is None:
@@ -227,11 +243,18 @@ def optimize(
     if na < 2 or nu < 3:
         raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
     options = {
-        "law": law, "accel_fraction": problem.accel_time / problem.duration,
-        "accel_time": problem.accel_time, "accel_ratio": problem.accel_ratio,
-        "optimize_stationary": optimize_stationary, "grid": [na, nu], "sweeps": sweeps,
-        "polish_starts": polish_starts, "maxiter": maxiter, "nodes": nodes,
-        "gravity": robot.gravity.tolist(), "rotor_model": robot.rotor_model,
+        "law": law,
+        "accel_fraction": problem.accel_time / problem.duration,
+        "accel_time": problem.accel_time,
+        "accel_ratio": problem.accel_ratio,
+        "optimize_stationary": optimize_stationary,
+        "grid": [na, nu],
+        "sweeps": sweeps,
+        "polish_starts": polish_starts,
+        "maxiter": maxiter,
+        "nodes": nodes,
+        "gravity": robot.gravity.tolist(),
+        "rotor_model": robot.rotor_model,
         "collision": collision is not False and collision is not None,
         "min_clearance": min_clearance,
     }
@@ -240,8 +263,11 @@ def optimize(
     ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance)
     bad_ref = _drive_violations(robot, ref_breakdown)
     if bad_ref:
-        return ctx.reference("the reference motion already violates a drive limit: "
-                             + "; ".join(bad_ref), success=False, status=3)
+        return ctx.reference(
+            "the reference motion already violates a drive limit: " + "; ".join(bad_ref),
+            success=False,
+            status=3,
+        )
     if checker is not None:
         check = checker.check_trajectory(problem.reference)
         ctx.distance_ref = check.min_distance
@@ -250,12 +276,14 @@ def optimize(
             return ctx.reference(
                 f"the reference motion collides or comes closer than {min_clearance:g} m "
                 f"({pair}, {check.min_distance:.4g} m at t = {check.time_of_min:.4g} s)",
-                success=False, status=3,
+                success=False,
+                status=3,
             )
     if not problem.free:
         why = (
             "every moving joint is at its speed limit (all are bottlenecks)"
-            if len(problem.bottleneck) > 1 else "no joint other than the bottleneck moves"
+            if len(problem.bottleneck) > 1
+            else "no joint other than the bottleneck moves"
         )
         return ctx.reference(f"reference kept: {why}")
     obj = BatchObjective(problem, penalty=_has_drive_limits(robot))
@@ -263,16 +291,31 @@ def optimize(
     nf = len(problem.free)
     e_ref = ref_breakdown.total
     starts = _coarse_search(obj, nf, na, nu, sweeps, polish_starts)
-    # local polish of all 2(N-1) parameters together, from the best grid minima
+    # local polish of all 2(N-1) parameters together, from the best grid minima:
+    # with one free joint a batched block-Newton search (all starts in a few
+    # calls), with more an L-BFGS-B polish; both end with a stencil check
     candidates = list(starts)
     converged, messages = True, []
-    for x0 in starts:
-        x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
+    if nf == 1:
+        x, n_it = _block_newton(obj, starts, nodes, max_iter=maxiter)
         ctx.nit += n_it
-        candidates.append(x)
-        if not ok:
-            converged = False
-            messages.append(why)
+        candidates.extend(x)
+        best = x[int(np.argmin(obj(x, nodes)))]
+        better = _stencil_improvement(obj, best, nodes)
+        if better is not None:
+            x, n_it, converged, why = _polish(obj, better, nodes, e_ref, maxiter)
+            ctx.nit += n_it
+            candidates.append(x)
+            if not converged:
+                messages.append(why)
+    else:
+        for x0 in starts:
+            x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
+            ctx.nit += n_it
+            candidates.append(x)
+            if not ok:
+                converged = False
+                messages.append(why)
     C = np.stack(candidates)
     order = np.argsort(obj(C, nodes))
     ctx.nfev = obj.nfev
@@ -294,43 +337,72 @@ def optimize(
             why += " within the limits (" + "; ".join(notes) + ")"
         return ctx.reference(f"reference kept: {why}")
     traj, opt_breakdown, dist, alpha, note = best
-    h1 = np.array([
-        law.added.h1 if isinstance(law, SumLaw) else 0.0
-        for law in (traj.laws[k] for k in problem.free)
-    ])
+    h1 = np.array(
+        [
+            law.added.h1 if isinstance(law, SumLaw) else 0.0
+            for law in (traj.laws[k] for k in problem.free)
+        ]
+    )
     params = []
     for f, k in enumerate(problem.free):
         lb, ub = problem.h1_bounds(k, np.array(alpha[f]))
-        params.append(JointParameters(
-            robot.joint_names[k], float(alpha[f]), float(h1[f]),
-            float(h1[f] * alpha[f] / (problem.duration - alpha[f])), (float(lb), float(ub)),
-        ))
+        params.append(
+            JointParameters(
+                robot.joint_names[k],
+                float(alpha[f]),
+                float(h1[f]),
+                float(h1[f] * alpha[f] / (problem.duration - alpha[f])),
+                (float(lb), float(ub)),
+            )
+        )
     message = "optimised"
     if note:
         message += "; " + note
     if not converged:
         message += "; local polish stopped early: " + "; ".join(messages)
     return Result(
-        success=True, status=0 if converged else 2, message=message,
-        x=np.column_stack([alpha, h1]).ravel(), fun=opt_breakdown.total, nit=ctx.nit,
-        nfev=obj.nfev, duration=problem.duration, accel_time=problem.accel_time,
-        joint_names=robot.joint_names, bottleneck=problem.bottleneck_names,
-        free=problem.free_names, reference=problem.reference, optimal=traj,
-        energy_ref=e_ref, energy_opt=opt_breakdown.total, breakdown_ref=ref_breakdown,
-        breakdown_opt=opt_breakdown, parameters=tuple(params), q_start=problem.q_start,
-        q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
-        min_distance_ref=ctx.distance_ref, min_distance_opt=dist,
+        success=True,
+        status=0 if converged else 2,
+        message=message,
+        x=np.column_stack([alpha, h1]).ravel(),
+        fun=opt_breakdown.total,
+        nit=ctx.nit,
+        nfev=obj.nfev,
+        duration=problem.duration,
+        accel_time=problem.accel_time,
+        joint_names=robot.joint_names,
+        bottleneck=problem.bottleneck_names,
+        free=problem.free_names,
+        reference=problem.reference,
+        optimal=traj,
+        energy_ref=e_ref,
+        energy_opt=opt_breakdown.total,
+        breakdown_ref=ref_breakdown,
+        breakdown_opt=opt_breakdown,
+        parameters=tuple(params),
+        q_start=problem.q_start,
+        q_goal=problem.q_goal,
+        options=options,
+        wall_time=time.perf_counter() - t_start,
+        min_distance_ref=ctx.distance_ref,
+        min_distance_opt=dist,
     )
 
 
-LIMIT_FIELDS = (("peak_torque", "peak_torque", "N m"), ("peak_current", "max_current", "A"),
-                ("peak_voltage", "bus_voltage", "V"))
+LIMIT_FIELDS = (
+    ("peak_torque", "peak_torque", "N m"),
+    ("peak_current", "max_current", "A"),
+    ("peak_voltage", "bus_voltage", "V"),
+)
 """(breakdown peak, drive limit, unit) of the limits beyond speed."""
 
 
 def _has_drive_limits(robot: Robot) -> bool:
-    return any(getattr(robot.drives[n], lim) is not None
-               for n in robot.joint_names for _, lim, _ in LIMIT_FIELDS)
+    return any(
+        getattr(robot.drives[n], lim) is not None
+        for n in robot.joint_names
+        for _, lim, _ in LIMIT_FIELDS
+    )
 
 
 def _drive_violations(robot: Robot, breakdown: Any) -> list[str]:
@@ -341,8 +413,10 @@ def _drive_violations(robot: Robot, breakdown: Any) -> list[str]:
         for peak, lim, unit in LIMIT_FIELDS:
             limit = getattr(d, lim)
             if limit is not None and getattr(j, peak) > limit:
-                out.append(f"{j.joint}: {peak.replace('_', ' ')} {getattr(j, peak):.6g} {unit} "
-                           f"> {lim.replace('_', ' ')} {limit:.6g} {unit}")
+                out.append(
+                    f"{j.joint}: {peak.replace('_', ' ')} {getattr(j, peak):.6g} {unit} "
+                    f"> {lim.replace('_', ' ')} {limit:.6g} {unit}"
+                )
     return out
 
 
@@ -363,8 +437,15 @@ def _collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:
 class _Context:
     """What the validation of candidates and the early returns share."""
 
-    def __init__(self, problem: PTPProblem, ref: Any, options: dict[str, Any], t0: float,
-                 checker: Any, clearance: float) -> None:
+    def __init__(
+        self,
+        problem: PTPProblem,
+        ref: Any,
+        options: dict[str, Any],
+        t0: float,
+        checker: Any,
+        clearance: float,
+    ) -> None:
         self.problem, self.ref, self.options, self.t0 = problem, ref, options, t0
         self.checker, self.clearance = checker, clearance
         self.distance_ref: float | None = None
@@ -372,9 +453,18 @@ class _Context:
         self.nfev = 0
 
     def reference(self, message: str, success: bool = True, status: int = 1) -> Result:
-        return _reference_result(self.problem, self.ref, message, self.options, self.nit,
-                                 self.nfev, self.t0, success=success, status=status,
-                                 distance=self.distance_ref)
+        return _reference_result(
+            self.problem,
+            self.ref,
+            message,
+            self.options,
+            self.nit,
+            self.nfev,
+            self.t0,
+            success=success,
+            status=status,
+            distance=self.distance_ref,
+        )
 
     def _problems(self, traj: Any) -> tuple[list[str], Any, float | None]:
         p = self.problem
@@ -386,8 +476,10 @@ class _Context:
             check = self.checker.check_trajectory(traj)
             dist = check.min_distance
             if dist < self.clearance:
-                issues.append(f"collision or clearance {dist:.4g} m < {self.clearance:g} m "
-                              f"({' and '.join(check.closest_pair)} at t = {check.time_of_min:.4g} s)")
+                issues.append(
+                    f"collision or clearance {dist:.4g} m < {self.clearance:g} m "
+                    f"({' and '.join(check.closest_pair)} at t = {check.time_of_min:.4g} s)"
+                )
         return issues, bd, dist
 
     def validate(self, alpha: np.ndarray, h1: np.ndarray) -> Any:
@@ -417,8 +509,10 @@ class _Context:
                 good, kept = mid, (t_mid, b_mid, d_mid)
         if kept is None:
             return None
-        note = (f"the unconstrained optimum failed a check ({issues[0]}); "
-                f"returned its added laws scaled by {good:.4g}, which pass every check")
+        note = (
+            f"the unconstrained optimum failed a check ({issues[0]}); "
+            f"returned its added laws scaled by {good:.4g}, which pass every check"
+        )
         return kept[0], kept[1], kept[2], note
 
 
@@ -437,13 +531,16 @@ def _coarse_search(
     x = np.zeros((nf, 2))
     x[:, 0] = 0.5
     n_sweeps = max(1, sweeps) if nf > 1 else 1
-    for sweep in range(n_sweeps):
+    for _ in range(n_sweeps):
         for f in range(nf):
             X = np.repeat(x[None], len(A), axis=0)
             X[:, f, 0], X[:, f, 1] = A, U
             E = obj(X, SEARCH_NODES)
             x = X[int(np.argmin(E))].copy()
-    return X[_local_minima(E.reshape(na, -1), n_starts)]
+    # u = 0 is the reference for every alpha: a flat line of ties, not a start
+    E = np.where(X[:, f, 1] == 0.0, np.inf, E) if np.isfinite(E).any() else E
+    idx = _local_minima(E.reshape(na, -1), n_starts)
+    return X[[i for i in idx if np.isfinite(E[i])] or [int(np.argmin(E))]]
 
 
 def _joint_polish(
@@ -462,15 +559,113 @@ def _joint_polish(
         E = obj(Z.reshape(-1, nf, 2), nodes) / scale
         return float(E[0]), (E[1:] - E[0]) / hs
 
-    sol = minimize(fun_grad, x0.ravel(), jac=True, method="L-BFGS-B",
-                   bounds=list(zip(lower, upper)),
-                   options={"maxiter": maxiter, "ftol": 1e-11, "gtol": 1e-9})
+    sol = minimize(
+        fun_grad,
+        x0.ravel(),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=list(zip(lower, upper)),
+        options={"maxiter": maxiter, "ftol": 1e-11, "gtol": 1e-9},
+    )
     sol.x = np.clip(sol.x, lower, upper)
     return sol
 
 
+_OFFSETS = np.array(
+    [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)], dtype=float
+)
+_LO = np.array([ALPHA_RANGE[0], -1.0])
+_HI = np.array([ALPHA_RANGE[1], 1.0])
+
+
+def _block_newton(
+    obj: BatchObjective,
+    starts: np.ndarray,
+    nodes: int,
+    max_iter: int = 60,
+    h0: float = 1e-2,
+    h_min: float = 1e-6,
+) -> tuple[np.ndarray, int]:
+    """Batched block-Newton descent with a stencil fallback, all starts at once.
+
+    Each joint's ``(a, u)`` block gets a central-difference gradient and
+    Hessian from an 8-point stencil (one batched call for every block of
+    every start); then one batched call tries the Newton step of all blocks
+    together, of each block alone, and along each coordinate alone, at three
+    lengths. The best point evaluated (stencil points included) is kept, so
+    the energy never increases; the stencil shrinks when nothing improves,
+    which makes this a pattern search at kinks, where Newton steps fail.
+
+    Returns:
+        ``(x, iterations)`` with ``x`` of shape ``(S, nf, 2)``.
+    """
+    x = np.array(starts, dtype=float)
+    S, nf, _ = x.shape
+    fx = obj(x, nodes)
+    h = np.full(S, h0)
+    lengths = np.array([1.0, 0.5, 0.25])
+    it = 0
+    for it in range(1, max_iter + 1):
+        live = h >= h_min
+        if not np.any(live):
+            break
+        xs, hs = x[live], h[live]
+        n = len(xs)
+        c = np.clip(xs, _LO + hs[:, None, None], _HI - hs[:, None, None])
+        P = np.repeat(np.repeat(c[:, None, None], nf, axis=1), 8, axis=2)  # (n, nf, 8, nf, 2)
+        for f in range(nf):
+            P[:, f, :, f, :] += _OFFSETS[None] * hs[:, None, None]
+        E = obj(
+            np.concatenate([c[:, None], P.reshape(n, nf * 8, nf, 2)], axis=1).reshape(-1, nf, 2),
+            nodes,
+        ).reshape(n, 1 + 8 * nf)
+        fc, Es = E[:, :1], E[:, 1:].reshape(n, nf, 8)
+        h2 = hs[:, None] ** 2
+        ga = (Es[..., 0] - Es[..., 1]) / (2 * hs[:, None])
+        gu = (Es[..., 2] - Es[..., 3]) / (2 * hs[:, None])
+        haa = (Es[..., 0] - 2 * fc + Es[..., 1]) / h2
+        huu = (Es[..., 2] - 2 * fc + Es[..., 3]) / h2
+        hau = (Es[..., 4] - Es[..., 5] - Es[..., 6] + Es[..., 7]) / (4 * h2)
+        det = haa * huu - hau**2
+        pd = (haa > 0) & (det > 0)
+        gnorm = np.sqrt(ga**2 + gu**2) + 1e-300
+        fall = 4 * hs[:, None] / gnorm  # gradient step of length 4 h
+        with np.errstate(divide="ignore", invalid="ignore"):
+            da = np.where(pd, -(huu * ga - hau * gu) / det, -ga * fall)
+            du = np.where(pd, -(haa * gu - hau * ga) / det, -gu * fall)
+            da1 = np.where(haa > 0, -ga / haa, -np.sign(ga) * 4 * hs[:, None])
+            du1 = np.where(huu > 0, -gu / huu, -np.sign(gu) * 4 * hs[:, None])
+        full = np.stack([da, du], axis=-1)  # (n, nf, 2)
+        only_a = np.stack([da1, 0 * da1], axis=-1)
+        only_u = np.stack([0 * du1, du1], axis=-1)
+        trials = [xs[:, None] + lengths[None, :, None, None] * full[:, None]]  # all blocks
+        for f in range(nf):
+            for step in (full, only_a, only_u):
+                d = np.zeros_like(full)
+                d[:, f] = step[:, f]
+                trials.append(xs[:, None] + lengths[None, :, None, None] * d[:, None])
+        T = np.clip(np.concatenate(trials, axis=1), _LO, _HI)  # (n, nt, nf, 2)
+        Et = obj(T.reshape(-1, nf, 2), nodes).reshape(n, -1)
+        allx = np.concatenate([c[:, None], P.reshape(n, nf * 8, nf, 2), T], axis=1)
+        allE = np.concatenate([E, Et], axis=1)
+        k = np.argmin(allE, axis=1)
+        improved = allE[np.arange(n), k] < fx[live] * (1 - 1e-12)
+        new_x = np.where(improved[:, None, None], allx[np.arange(n), k], xs)
+        moved = np.abs(new_x - xs).max(axis=(1, 2))
+        hs = np.where(improved, np.clip(moved, h_min / 2, h0), hs / 4)
+        fx[live] = np.where(improved, allE[np.arange(n), k], fx[live])
+        x[live], h[live] = new_x, hs
+        if it >= 5:  # stop polishing starts that are clearly losing
+            h[fx > fx.min() * (1 + DROP_RTOL)] = 0.0
+    return x, it
+
+
 def _polish(
-    obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int,
+    obj: BatchObjective,
+    x0: np.ndarray,
+    nodes: int,
+    scale: float,
+    maxiter: int,
     rounds: int = 3,
 ) -> tuple[np.ndarray, int, bool, str]:
     """L-BFGS-B, then a stencil check of local optimality, repeated if it fails.
@@ -527,24 +722,50 @@ def _local_minima(E: np.ndarray, k: int) -> list[int]:
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
             if di or dj:
-                is_min &= core <= pad[1 + di:pad.shape[0] - 1 + di, 1 + dj:pad.shape[1] - 1 + dj]
+                is_min &= (
+                    core <= pad[1 + di : pad.shape[0] - 1 + di, 1 + dj : pad.shape[1] - 1 + dj]
+                )
     idx = np.flatnonzero(is_min.ravel())
     idx = idx[np.argsort(E.ravel()[idx])]
     return [int(i) for i in idx[: max(1, k)]]
 
 
 def _reference_result(
-    problem: PTPProblem, breakdown: Any, message: str, options: dict[str, Any],
-    nit: int, nfev: int, t_start: float, success: bool = True, status: int = 1,
+    problem: PTPProblem,
+    breakdown: Any,
+    message: str,
+    options: dict[str, Any],
+    nit: int,
+    nfev: int,
+    t_start: float,
+    success: bool = True,
+    status: int = 1,
     distance: float | None = None,
 ) -> Result:
     return Result(
-        success=success, status=status, message=message, x=np.zeros(0), fun=breakdown.total,
-        nit=nit, nfev=nfev, duration=problem.duration, accel_time=problem.accel_time,
-        joint_names=problem.robot.joint_names, bottleneck=problem.bottleneck_names,
-        free=problem.free_names, reference=problem.reference, optimal=problem.reference,
-        energy_ref=breakdown.total, energy_opt=breakdown.total, breakdown_ref=breakdown,
-        breakdown_opt=breakdown, parameters=(), q_start=problem.q_start,
-        q_goal=problem.q_goal, options=options, wall_time=time.perf_counter() - t_start,
-        min_distance_ref=distance, min_distance_opt=distance,
+        success=success,
+        status=status,
+        message=message,
+        x=np.zeros(0),
+        fun=breakdown.total,
+        nit=nit,
+        nfev=nfev,
+        duration=problem.duration,
+        accel_time=problem.accel_time,
+        joint_names=problem.robot.joint_names,
+        bottleneck=problem.bottleneck_names,
+        free=problem.free_names,
+        reference=problem.reference,
+        optimal=problem.reference,
+        energy_ref=breakdown.total,
+        energy_opt=breakdown.total,
+        breakdown_ref=breakdown,
+        breakdown_opt=breakdown,
+        parameters=(),
+        q_start=problem.q_start,
+        q_goal=problem.q_goal,
+        options=options,
+        wall_time=time.perf_counter() - t_start,
+        min_distance_ref=distance,
+        min_distance_opt=distance,
     )

@@ -82,21 +82,21 @@ def run_paper(**options: Any) -> list[tuple[PaperCase, Robot, Result]]:
 
 def table(results: list[tuple[PaperCase, Robot, Result]]) -> str:
     """Table 4 layout: our numbers beside the paper's."""
-    head = (
-        f"{'case':<5}{'elbow':<7}{'g':<4}| {'E_ref [J]':>10}{'E_opt [J]':>10}{'saving':>8}"
-        f"{'h1 [rad/s]':>11}{'alpha [s]':>10}{'T [s]':>7} | paper: {'E_ref':>6}{'E_opt':>7}"
-        f" [mJ]{'saving':>7}{'h1':>6}{'alpha':>7}"
-    )
-    lines = [head, "-" * len(head)]
+    ours = f"{'E_ref':>9}{'E_opt':>9}{'saving':>8}{'h1':>8}{'alpha':>7}{'T':>7}"
+    theirs = f"{'E_ref':>8}{'E_opt':>8}{'saving':>8}{'h1':>8}{'alpha':>7}"
+    units = f"{'[J]':>9}{'[J]':>9}{'[%]':>8}{'[rad/s]':>8}{'[s]':>7}{'[s]':>7}"
+    units_p = f"{'[mJ]':>8}{'[mJ]':>8}{'[%]':>8}{'[rad/s]':>8}{'[s]':>7}"
+    head = f"{'case':<5}{'elbow':<7}{'gravity':<8}|{ours} | paper:{theirs}"
+    lines = [head, f"{'':<20}|{units} |       {units_p}", "-" * len(head)]
     for case, _, res in results:
         p = res.parameters[0] if res.parameters else None
-        h1 = f"{p.h1:>11.3f}" if p else f"{'-':>11}"
-        al = f"{p.alpha:>10.3f}" if p else f"{'-':>10}"
+        h1 = f"{p.h1:>8.2f}" if p else f"{'-':>8}"
+        al = f"{p.alpha:>7.3f}" if p else f"{'-':>7}"
         lines.append(
-            f"({case.label})  {case.elbow:<7}{'yes' if case.gravity else 'no':<4}| "
-            f"{res.energy_ref:>10.3f}{res.energy_opt:>10.3f}{res.saving_percent:>7.1f}%"
-            f"{h1}{al}{res.duration:>7.3f} | {case.paper_e_ref:>13.1f}{case.paper_e_opt:>7.1f}"
-            f"{case.paper_saving:>10.0f}%{case.paper_h1:>6.2f}{case.paper_alpha:>7.3f}"
+            f"({case.label})  {case.elbow:<7}{'on' if case.gravity else 'off':<8}|"
+            f"{res.energy_ref:>9.3f}{res.energy_opt:>9.3f}{res.saving_percent:>8.1f}{h1}{al}"
+            f"{res.duration:>7.3f} |       {case.paper_e_ref:>8.1f}{case.paper_e_opt:>8.1f}"
+            f"{case.paper_saving:>8.0f}{case.paper_h1:>8.2f}{case.paper_alpha:>7.3f}"
         )
     mean = np.mean([res.saving_percent for _, _, res in results])
     lines.append(f"mean saving: ours {mean:.1f} %, paper 12.5 %")

@@ -99,8 +99,11 @@ class PTPProblem:
         alpha = np.asarray(alpha, dtype=float)
         vlim = self.robot.velocity_limit[k] * (1 - SPEED_MARGIN)
         tb = np.concatenate(
-            [double_trapezoid_breakpoints(T, alpha, r),
-             np.broadcast_to(base.breakpoints, alpha.shape + (4,))], axis=-1
+            [
+                double_trapezoid_breakpoints(T, alpha, r),
+                np.broadcast_to(base.breakpoints, alpha.shape + (4,)),
+            ],
+            axis=-1,
         )
         _, s, _ = double_trapezoid(tb, T, alpha[..., None], 1.0, r)
         _, vb, _ = base.at_time(tb)
@@ -113,7 +116,12 @@ class PTPProblem:
         q_hi = max(base.start, base.start + base.displacement) + reach
         if lo > q_lo or hi < q_hi:
             td = np.concatenate(
-                [tb, np.broadcast_to(np.linspace(0, T, POSITION_GRID), alpha.shape + (POSITION_GRID,))],
+                [
+                    tb,
+                    np.broadcast_to(
+                        np.linspace(0, T, POSITION_GRID), alpha.shape + (POSITION_GRID,)
+                    ),
+                ],
                 axis=-1,
             )
             d, _, _ = double_trapezoid(td, T, alpha[..., None], 1.0, r)
@@ -128,8 +136,9 @@ class PTPProblem:
         laws: list[Any] = list(self.reference.laws)
         for f, k in enumerate(self.free):
             if h1[f] != 0.0:
-                added = DoubleTrapezoid(self.duration, float(alpha[f]), float(h1[f]),
-                                        self.accel_ratio)
+                added = DoubleTrapezoid(
+                    self.duration, float(alpha[f]), float(h1[f]), self.accel_ratio
+                )
                 laws[k] = SumLaw(self.base(k), added)
         return Trajectory(self.robot.joint_names, tuple(laws))
 
@@ -152,7 +161,9 @@ class PTPProblem:
         tz = tb[:-1, None] + frac * np.diff(tb)[:, None]
         for k, name in enumerate(self.robot.joint_names):
             if vmax[k] > self.robot.velocity_limit[k]:
-                out.append(f"{name}: speed {vmax[k]:.9g} > limit {self.robot.velocity_limit[k]:.9g}")
+                out.append(
+                    f"{name}: speed {vmax[k]:.9g} > limit {self.robot.velocity_limit[k]:.9g}"
+                )
             ts = np.concatenate([tb, tz[cross[:, k], k]])
             qk = trajectory.at_time(ts)[0][:, k]
             if qk.min() < self.robot.lower[k] or qk.max() > self.robot.upper[k]:
@@ -233,9 +244,7 @@ def build_problem(
         T_each = need + Ta
         T = float(T_each.max())
         if Ta > T / 2:
-            raise InvalidInputError(
-                f"accel_time {Ta:g} s is more than half the cycle time {T:g} s"
-            )
+            raise InvalidInputError(f"accel_time {Ta:g} s is more than half the cycle time {T:g} s")
     # round T up until no reference law exceeds its limit in floating point
     for _ in range(64):
         if np.all(np.abs(dq) / (T - Ta) <= vlim):
@@ -248,7 +257,8 @@ def build_problem(
         raise InvalidInputError(f"accel_ratio must be in (0, 1/2], got {accel_ratio}")
     bottleneck = tuple(int(k) for k in np.flatnonzero(T_each >= T * (1 - 1e-9)))
     free = tuple(
-        k for k in range(robot.n_joints)
+        k
+        for k in range(robot.n_joints)
         if k not in bottleneck and (moving[k] or optimize_stationary)
     )
     laws = tuple(Trapezoid(float(q0[k]), float(dq[k]), T, Ta) for k in range(robot.n_joints))

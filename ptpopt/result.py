@@ -121,7 +121,9 @@ class Result:
                 f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
                 f"optimal {self.min_distance_opt * 1e3:.1f} mm"
             )
-        lines.append(f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)")
+        lines.append(
+            f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
+        )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

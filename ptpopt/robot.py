@@ -186,9 +186,7 @@ class Robot:
                 f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}"
             )
         single = q.ndim == 1
-        tau = self.rnea_columns(
-            np.atleast_2d(q).T, np.atleast_2d(v).T, np.atleast_2d(a).T
-        ).T
+        tau = self.rnea_columns(np.atleast_2d(q).T, np.atleast_2d(v).T, np.atleast_2d(a).T).T
         return tau[0] if single else tau
 
     def rnea_columns(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -371,9 +369,7 @@ def load_robot(
         InvalidInputError: Bad ``gravity`` or ``rotor_model``.
     """
     if rotor_model not in ("exact", "armature"):
-        raise InvalidInputError(
-            f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}"
-        )
+        raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
     path, sidecar, default_lock, name = _resolve(name_or_path)
     if drives is None:
         drives = sidecar
@@ -415,8 +411,7 @@ def _resolve(
     if path.suffix.lower() in (".urdf", ".xml") or os.sep in text:
         raise URDFError("file not found", text)
     raise URDFError(
-        f"{text!r} is neither a URDF file nor a bundled robot; bundled: "
-        f"{', '.join(bundled)}"
+        f"{text!r} is neither a URDF file nor a bundled robot; bundled: {', '.join(bundled)}"
     )
 
 
@@ -494,8 +489,7 @@ def _build(
 
     lock = dict(lock or {})
     all_actuated = [
-        n for n, j in joints.items()
-        if j.get("type") in ACTUATED_TYPES and j.find("mimic") is None
+        n for n, j in joints.items() if j.get("type") in ACTUATED_TYPES and j.find("mimic") is None
     ]
     for name in lock:
         if name not in all_actuated:
@@ -578,14 +572,16 @@ def _build(
                 raise UnknownJointError(jname, actuated)
             if isinstance(value, Drive):
                 raw[jname] = {
-                    k: getattr(value, k) for k in value.__dataclass_fields__
+                    k: getattr(value, k)
+                    for k in value.__dataclass_fields__
                     if getattr(value, k) is not None
                 }
             else:
                 raw[jname].update(value)
     if isinstance(default_drive, Drive):
         default_drive = {
-            k: getattr(default_drive, k) for k in default_drive.__dataclass_fields__
+            k: getattr(default_drive, k)
+            for k in default_drive.__dataclass_fields__
             if getattr(default_drive, k) is not None
         }
     if default_drive is not None:
@@ -657,15 +653,19 @@ def _build(
         except (RuntimeError, ValueError) as err:
             model, error = None, err
     if model is None:
-        detail = " ".join(
-            line.strip() for line in log[0].splitlines()
-            if line.strip().startswith("Error:")
-        ).replace("Error:", "").strip()
-        raise URDFError(
-            f"Pinocchio cannot build a model: {detail or error}", where
-        ) from None
-    names = [model.names[i] for i in range(1, model.njoints)
-             if model.joints[i].nv == 1 and not model.names[i].endswith(ROTOR_SUFFIX)]
+        detail = (
+            " ".join(
+                line.strip() for line in log[0].splitlines() if line.strip().startswith("Error:")
+            )
+            .replace("Error:", "")
+            .strip()
+        )
+        raise URDFError(f"Pinocchio cannot build a model: {detail or error}", where) from None
+    names = [
+        model.names[i]
+        for i in range(1, model.njoints)
+        if model.joints[i].nv == 1 and not model.names[i].endswith(ROTOR_SUFFIX)
+    ]
     if sorted(names) != sorted(actuated) or model.nv != len(actuated):
         raise URDFError(
             f"Pinocchio built joints {names} (nv={model.nv}), expected {actuated}", where
@@ -712,7 +712,9 @@ def _gravity_vector(gravity: Any) -> np.ndarray:
         return np.zeros(3)
     g = np.asarray(gravity, dtype=float)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise InvalidInputError(f"gravity must be True, False or a finite 3-vector, got {gravity!r}")
+        raise InvalidInputError(
+            f"gravity must be True, False or a finite 3-vector, got {gravity!r}"
+        )
     return g
 
 
@@ -757,8 +759,12 @@ def _add_rotor(root: Any, joint: Any, drive: Drive, where: str) -> None:
     etree.SubElement(
         inertial,
         "inertia",
-        ixx=_num(inertia[0, 0]), iyy=_num(inertia[1, 1]), izz=_num(inertia[2, 2]),
-        ixy=_num(inertia[0, 1]), ixz=_num(inertia[0, 2]), iyz=_num(inertia[1, 2]),
+        ixx=_num(inertia[0, 0]),
+        iyy=_num(inertia[1, 1]),
+        izz=_num(inertia[2, 2]),
+        ixy=_num(inertia[0, 1]),
+        ixz=_num(inertia[0, 2]),
+        iyz=_num(inertia[1, 2]),
     )
     rj = etree.SubElement(root, "joint", name=name, type="revolute")
     etree.SubElement(rj, "parent", link=joint.find("parent").get("link"))

@@ -78,10 +78,12 @@ def chain_urdf(n: int, seed: int, *, drives: bool = True) -> str:
         )
         if drives:
             kr = rng.uniform(50, 160)
+            im, kt = rng.uniform(1e-6, 1e-4), rng.uniform(0.05, 1.5)
+            ra, eta, vmax = rng.uniform(0.2, 2), rng.uniform(0.7, 1.0), rng.uniform(200, 500)
             parts.append(
-                f'<ptpopt:drive joint="j{k}" gear_ratio="{kr}" rotor_inertia="{rng.uniform(1e-6, 1e-4)}" '
-                f'torque_constant="{rng.uniform(0.05, 1.5)}" resistance="{rng.uniform(0.2, 2)}" '
-                f'efficiency="{rng.uniform(0.7, 1.0)}" motor_speed_limit="{rng.uniform(200, 500)}"/>'
+                f'<ptpopt:drive joint="j{k}" gear_ratio="{kr}" rotor_inertia="{im}" '
+                f'torque_constant="{kt}" resistance="{ra}" '
+                f'efficiency="{eta}" motor_speed_limit="{vmax}"/>'
             )
     parts.append("</robot>")
     return "\n".join(parts)

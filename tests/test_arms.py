@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from ptpopt import DriveError, URDFError, load_robot
+from ptpopt import DriveError, load_robot
 from ptpopt.arms import (
     ArmSpec,
     arm_spec,
@@ -25,6 +25,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 EXPECTED = {"ur3": 6, "ur5": 6, "ur10": 6, "panda": 7, "xarm7": 7, "kinova": 6, "z1": 6}
+
 
 def _arm_params() -> list:
     return list(EXPECTED)
@@ -129,8 +130,7 @@ def test_sidecar_is_consistent_with_the_urdf(name: str) -> None:
         assert joint_peak <= effort * 1.005, joint  # never above the URDF effort
         if name != "ur3":  # ur3_robot.urdf carries UR10 efforts, see its sidecar
             assert joint_peak == pytest.approx(effort, rel=5e-3), joint
-        assert d["max_current"] == pytest.approx(d["peak_torque"] / d["torque_constant"],
-                                                 rel=5e-3)
+        assert d["max_current"] == pytest.approx(d["peak_torque"] / d["torque_constant"], rel=5e-3)
         emf = d["torque_constant"] * d["motor_speed_limit"]
         assert emf + d["resistance"] * d["max_current"] <= d["bus_voltage"], joint
         assert 0.85 <= d["efficiency"] <= 0.95

@@ -112,15 +112,23 @@ def test_quadrature_accuracy_on_the_paper_cases(paper_results):
 
 
 @settings(max_examples=30, deadline=None)
-@given(s=st.floats(0.05, 0.95), h1=st.floats(-3, 3), q0=st.floats(-1.5, 1.5),
-       dq=st.floats(-2, 2), g=st.booleans())
+@given(
+    s=st.floats(0.05, 0.95),
+    h1=st.floats(-3, 3),
+    q0=st.floats(-1.5, 1.5),
+    dq=st.floats(-2, 2),
+    g=st.booleans(),
+)
 def test_breakdown_identity_and_signs(arm, arm_flat, s, h1, q0, dq, g):
     robot = arm if g else arm_flat
     T = 0.8
-    traj = Trajectory(robot.joint_names, (
-        Trapezoid(q0, dq, T, T / 3),
-        SumLaw(Trapezoid(0.3, -0.5, T, T / 3), DoubleTrapezoid(T, s * T, h1, 1 / 3)),
-    ))
+    traj = Trajectory(
+        robot.joint_names,
+        (
+            Trapezoid(q0, dq, T, T / 3),
+            SumLaw(Trapezoid(0.3, -0.5, T, T / 3), DoubleTrapezoid(T, s * T, h1, 1 / 3)),
+        ),
+    )
     for j in energy(robot, traj).joints:
         assert j.total >= 0 and j.copper >= 0 and j.braking >= -1e-9 * (1 + j.total)
         parts = j.copper + j.electromechanical + j.inductive + j.braking

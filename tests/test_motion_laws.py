@@ -52,8 +52,15 @@ def test_double_trapezoid_has_zero_displacement(T, s, h1, r):
 
 
 @settings(max_examples=100, deadline=None)
-@given(T=durations, s=st.floats(0.05, 0.95), h1=st.floats(-5, 5), r=fractions,
-       q0=st.floats(-2, 2), dq=st.floats(-3, 3), f=fractions)
+@given(
+    T=durations,
+    s=st.floats(0.05, 0.95),
+    h1=st.floats(-5, 5),
+    r=fractions,
+    q0=st.floats(-2, 2),
+    dq=st.floats(-3, 3),
+    f=fractions,
+)
 def test_integral_of_acceleration_is_velocity_change(T, s, h1, r, q0, dq, f):
     law = SumLaw(Trapezoid(q0, dq, T, f * T), DoubleTrapezoid(T, s * T, h1, r))
     t = law.breakpoints

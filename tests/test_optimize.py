@@ -61,7 +61,7 @@ def test_paper_cases_reach_the_dense_grid_optimum(paper_case):
     obj = BatchObjective(build_problem(robot, q0, q1))
     a, u = np.meshgrid(np.linspace(*ALPHA_RANGE, 150), np.linspace(-1, 1, 151), indexing="ij")
     X = np.stack([a.ravel(), u.ravel()], axis=-1)[:, None, :]
-    E = np.concatenate([obj(X[k:k + 4000]) for k in range(0, len(X), 4000)])
+    E = np.concatenate([obj(X[k : k + 4000]) for k in range(0, len(X), 4000)])
     assert res.energy_opt <= E.min() * (1 + 1e-9), (label, res.energy_opt, E.min())
     # the reported parameters reproduce the reported energy
     p = res.parameters[0]
@@ -99,9 +99,15 @@ def _csv_energy(robot, path):
 angles = st.floats(-2.8, 2.8)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(q0=st.tuples(angles, angles), q1=st.tuples(angles, angles), g=st.booleans(),
-       f=st.floats(0.1, 0.5))
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    q0=st.tuples(angles, angles),
+    q1=st.tuples(angles, angles),
+    g=st.booleans(),
+    f=st.floats(0.1, 0.5),
+)
 def test_random_moves_on_the_2r_arm(arm, arm_flat, tmp_path, q0, q1, g, f):
     robot = arm if g else arm_flat
     if np.max(np.abs(np.subtract(q1, q0))) < 1e-3:
@@ -116,7 +122,9 @@ def test_random_moves_on_the_2r_arm(arm, arm_flat, tmp_path, q0, q1, g, f):
         assert e["optimal"] == pytest.approx(res.energy_opt, rel=CSV_ENERGY_RTOL)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(n=st.integers(3, 6), seed=st.integers(0, 10_000), data=st.data())
 def test_random_moves_on_random_chains(chain_factory, n, seed, data):
     robot = chain_factory(n, seed % 5)
@@ -130,10 +138,13 @@ def test_random_moves_on_random_chains(chain_factory, n, seed, data):
 
 def test_position_limits_bind_and_hold(tmp_path):
     text = (ROBOTS / "planar_2r.urdf").read_text()
+    limit = (
+        '<limit lower="-3.141592653589793" upper="3.141592653589793" '
+        'effort="1000" velocity="3.490658503988659"/>'
+    )
     text = text.replace(
-        '<limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="3.490658503988659"/>\n'
-        '  </joint>\n\n  <joint name="tool_joint"',
-        "<limit lower=\"1.25\" upper=\"1.95\" effort=\"1000\" velocity=\"3.490658503988659\"/>\n"
+        limit + '\n  </joint>\n\n  <joint name="tool_joint"',
+        '<limit lower="1.25" upper="1.95" effort="1000" velocity="3.490658503988659"/>\n'
         '  </joint>\n\n  <joint name="tool_joint"',
     )
     path = tmp_path / "tight.urdf"

@@ -11,7 +11,7 @@ import pytest
 import ptpopt
 from ptpopt import DriveError, InvalidInputError, UnknownJointError, URDFError
 
-from .conftest import G, IM, IZZ1, IZZ2, KR, L1, LC1, LC2, M1, M2, RA, VLIM, KT
+from .conftest import IM, IZZ1, IZZ2, KR, KT, L1, LC1, LC2, M1, M2, RA, VLIM, G
 
 RTOL = 1e-10
 """Agreement required between Pinocchio and the closed form (relative)."""
@@ -94,8 +94,11 @@ def test_rotor_model_on_a_3d_chain(chain_factory):
             J_child = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)[3:]
             axis = J_child[:, j]
             parent = model.parents[jid]
-            J_par = (pin.getJointJacobian(model, data, parent, pin.LOCAL_WORLD_ALIGNED)[3:]
-                     if parent > 0 else np.zeros((3, 5)))
+            J_par = (
+                pin.getJointJacobian(model, data, parent, pin.LOCAL_WORLD_ALIGNED)[3:]
+                if parent > 0
+                else np.zeros((3, 5))
+            )
             d = exact.drives[name]
             row = axis @ J_par  # angular speed of the parent about the rotor axis
             e = np.zeros(5)
@@ -103,8 +106,9 @@ def test_rotor_model_on_a_3d_chain(chain_factory):
             full = d.rotor_inertia * np.outer(row + e, row + e)
             diag = d.rotor_inertia * np.outer(e, e)
             expected += full - diag
-        np.testing.assert_allclose(exact.mass_matrix(q) - arm.mass_matrix(q), expected,
-                                   rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(
+            exact.mass_matrix(q) - arm.mass_matrix(q), expected, rtol=1e-8, atol=1e-12
+        )
 
 
 def test_drive_data_read_from_the_urdf(arm):
@@ -133,8 +137,11 @@ def _edited_2r(**subs) -> str:
 
 def test_transmission_and_extension_numbers_are_not_defaults(tmp_path):
     text = _edited_2r()
-    text = text.replace("<mechanicalReduction>120</mechanicalReduction>",
-                        "<mechanicalReduction>77.5</mechanicalReduction>", 1)
+    text = text.replace(
+        "<mechanicalReduction>120</mechanicalReduction>",
+        "<mechanicalReduction>77.5</mechanicalReduction>",
+        1,
+    )
     text = text.replace('rotor_inertia="6e-7"', 'rotor_inertia="3.25e-6"', 1)
     text = text.replace('resistance="1.5"', 'resistance="0.73"', 1)
     robot = ptpopt.load_robot(_write(tmp_path, text))
@@ -142,11 +149,15 @@ def test_transmission_and_extension_numbers_are_not_defaults(tmp_path):
     assert (d1.gear_ratio, d1.rotor_inertia, d1.resistance) == (77.5, 3.25e-6, 0.73)
     assert (d2.gear_ratio, d2.rotor_inertia, d2.resistance) == (120.0, 6e-7, 1.5)
     # the joint limit follows the motor limit over the new ratio
-    assert robot.velocity_limit[0] == pytest.approx(min(418.87902047863906 / 77.5, 3.490658503988659))
+    assert robot.velocity_limit[0] == pytest.approx(
+        min(418.87902047863906 / 77.5, 3.490658503988659)
+    )
 
 
 def test_sidecar_overrides_and_is_read_exactly(tmp_path):
-    side = _write(tmp_path, """
+    side = _write(
+        tmp_path,
+        """
 [defaults]
 peak_torque = 2.5
 [drives.joint2]
@@ -158,11 +169,20 @@ back_emf_constant = 0.43
 resistance = 2.2
 inductance = 1e-3
 motor_speed_limit = 300.0
-""", "drives.toml")
+""",
+        "drives.toml",
+    )
     robot = ptpopt.load_robot("planar_2r", drives=side)
     d2 = robot.drives["joint2"]
-    assert (d2.gear_ratio, d2.rotor_inertia, d2.torque_constant, d2.kv, d2.resistance,
-            d2.inductance, d2.efficiency) == (101.25, 1.5e-5, 0.42, 0.43, 2.2, 1e-3, 0.85)
+    assert (
+        d2.gear_ratio,
+        d2.rotor_inertia,
+        d2.torque_constant,
+        d2.kv,
+        d2.resistance,
+        d2.inductance,
+        d2.efficiency,
+    ) == (101.25, 1.5e-5, 0.42, 0.43, 2.2, 1e-3, 0.85)
     assert robot.velocity_limit[1] == pytest.approx(300.0 / 101.25)
     # [defaults] fills fields that neither the URDF nor the joint's table sets
     assert robot.drives["joint1"].peak_torque == 2.5 and d2.peak_torque == 2.5
@@ -189,18 +209,25 @@ def test_bad_input_errors(tmp_path):
     with pytest.raises(URDFError, match="neither a URDF file nor a bundled robot"):
         ptpopt.load_robot("no_such_robot")
     no_drive = _edited_2r().replace('<ptpopt:drive joint="joint2"', '<ptpopt:unused joint="joint2"')
-    no_drive = no_drive.replace("<joint name=\"joint2\"><hardwareInterface>", "<joint name=\"x\"><hardwareInterface>")
+    no_drive = no_drive.replace(
+        '<joint name="joint2"><hardwareInterface>', '<joint name="x"><hardwareInterface>'
+    )
     with pytest.raises(DriveError, match="joint2"):
         ptpopt.load_robot(_write(tmp_path, no_drive, "nodrive.urdf"))
-    zero = _edited_2r().replace("<mechanicalReduction>120</mechanicalReduction>",
-                                "<mechanicalReduction>0</mechanicalReduction>", 1)
+    zero = _edited_2r().replace(
+        "<mechanicalReduction>120</mechanicalReduction>",
+        "<mechanicalReduction>0</mechanicalReduction>",
+        1,
+    )
     with pytest.raises(DriveError, match="gear_ratio must be > 0"):
         ptpopt.load_robot(_write(tmp_path, zero, "zero.urdf"))
     neg = _edited_2r().replace('resistance="1.5"', 'resistance="-1"', 1)
     with pytest.raises(DriveError, match="resistance"):
         ptpopt.load_robot(_write(tmp_path, neg, "neg.urdf"))
-    tree = _edited_2r().replace('<joint name="joint2" type="revolute">\n    <parent link="link1"/>',
-                                '<joint name="joint2" type="revolute">\n    <parent link="base_link"/>')
+    tree = _edited_2r().replace(
+        '<joint name="joint2" type="revolute">\n    <parent link="link1"/>',
+        '<joint name="joint2" type="revolute">\n    <parent link="base_link"/>',
+    )
     with pytest.raises(URDFError, match="not a serial chain"):
         ptpopt.load_robot(_write(tmp_path, tree, "tree.urdf"))
     side = _write(tmp_path, "[drives.elbow]\ngear_ratio = 3\n", "bad.toml")
@@ -219,22 +246,30 @@ def test_missing_drive_opt_in_default(tmp_path):
     path = _write(tmp_path, text, "bare.urdf")
     with pytest.raises(DriveError, match="joint1.*no drive data"):
         ptpopt.load_robot(path)
-    robot = ptpopt.load_robot(path, default_drive=ptpopt.Drive(
-        gear_ratio=50, rotor_inertia=1e-6, torque_constant=KT, resistance=RA))
+    robot = ptpopt.load_robot(
+        path,
+        default_drive=ptpopt.Drive(
+            gear_ratio=50, rotor_inertia=1e-6, torque_constant=KT, resistance=RA
+        ),
+    )
     assert robot.drives["joint2"].gear_ratio == 50
     # no motor speed limit: the URDF's <limit velocity> is used
     np.testing.assert_allclose(robot.velocity_limit, 3.490658503988659)
 
 
 def test_lock_and_continuous_joints(tmp_path):
-    text = _edited_2r().replace('<joint name="joint2" type="revolute">', '<joint name="joint2" type="continuous">')
+    text = _edited_2r().replace(
+        '<joint name="joint2" type="revolute">', '<joint name="joint2" type="continuous">'
+    )
     robot = ptpopt.load_robot(_write(tmp_path, text, "cont.urdf"))
     assert math.isinf(robot.lower[1]) and math.isinf(robot.upper[1])
     assert robot.model.nq == 2
     locked = ptpopt.load_robot("planar_2r", lock={"joint2": 0.5})
     assert locked.joint_names == ("joint1",)
     full = ptpopt.load_robot("planar_2r")
-    np.testing.assert_allclose(locked.link_positions([0.2]), full.link_positions([0.2, 0.5]), atol=1e-12)
+    np.testing.assert_allclose(
+        locked.link_positions([0.2]), full.link_positions([0.2, 0.5]), atol=1e-12
+    )
     # joint 1 sees the whole arm with link 2 frozen at 0.5 rad; a locked
     # joint's rotor is not modelled, so exactly Im2 * a1 is missing
     q = np.array([0.2, 0.5])

@@ -73,14 +73,15 @@ def double_trapezoid_breakpoints(
         np.asarray(duration, float), np.asarray(alpha, float), np.asarray(ratio, float)
     )
     rest = T - al
-    return np.stack(
-        [0 * T, r * al, al - r * al, al, al + r * rest, T - r * rest, T], axis=-1
-    )
+    return np.stack([0 * T, r * al, al - r * al, al, al + r * rest, T - r * rest, T], axis=-1)
 
 
 def double_trapezoid(
-    t: np.ndarray, duration: np.ndarray | float, alpha: np.ndarray | float,
-    h1: np.ndarray | float, ratio: np.ndarray | float,
+    t: np.ndarray,
+    duration: np.ndarray | float,
+    alpha: np.ndarray | float,
+    h1: np.ndarray | float,
+    ratio: np.ndarray | float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vectorised double trapezoid: all parameters broadcast against ``t``."""
     h2 = h1 * alpha / (duration - alpha)

@@ -12,8 +12,11 @@ import numpy as np
 
 
 def lobe(
-    t: np.ndarray, start: np.ndarray | float, length: np.ndarray | float,
-    ratio: np.ndarray | float, height: np.ndarray | float,
+    t: np.ndarray,
+    start: np.ndarray | float,
+    length: np.ndarray | float,
+    ratio: np.ndarray | float,
+    height: np.ndarray | float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Displacement, velocity and acceleration of a trapezoidal lobe at ``t``.
 
@@ -40,6 +43,8 @@ def lobe(
     with np.errstate(divide="ignore", invalid="ignore"):
         # (rise - fall) / r is exactly 1 while cruising: v never exceeds |height|
         v = np.multiply(height, np.divide(rise - fall, r))
-    d = slope * (0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0))
+    d = slope * (
+        0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0)
+    )
     a = slope * ((tau >= 0) & (tau < r)) - slope * ((rest > 0) & (rest <= r))
     return d, v, a

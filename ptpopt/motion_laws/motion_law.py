@@ -130,4 +130,3 @@ class Trajectory:
     def law_of(self, joint: str) -> MotionLaw:
         """The law of one joint."""
         return self.laws[self.joint_names.index(joint)]
-

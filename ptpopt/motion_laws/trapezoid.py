@@ -54,7 +54,10 @@ class Trapezoid:
     def at_time(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position [rad], velocity [rad/s], acceleration [rad/s^2] at ``t`` [s]."""
         d, v, a = lobe(
-            np.asarray(t, dtype=float), 0.0, self.duration,
-            self.accel_time / self.duration, self.peak_velocity,
+            np.asarray(t, dtype=float),
+            0.0,
+            self.duration,
+            self.accel_time / self.duration,
+            self.peak_velocity,
         )
         return self.start + d, v, a

@@ -1,0 +1,464 @@
+r"""A richer zero-displacement law: piecewise-linear velocity (issue 7).
+
+Onto every free joint ``k`` (optionally also onto the bottleneck) a
+:class:`~ptpopt.motion_laws.piecewise_linear.PiecewiseLinearLaw` is added:
+a velocity that is linear between knots ``tau_j`` and zero at ``0`` and
+``T``, with knot velocities ``w_k`` and zero displacement ``c^T w_k = 0``.
+The knots are ``knots`` uniform interior points, the reference's breakpoints
+``Ta`` and ``T - Ta``, and the breakpoints of the double-trapezoid optimum
+(so that the paper's optimum is one point of the family):
+
+.. math::
+
+    \min_{w} E(w) \quad \text{s.t.} \quad c^\top w_k = 0,\;
+    |v_{ref,k}(\tau_j) + w_{k,j}| \le \dot q_{lim,k},\;
+    q_{min,k} \le q_{ref,k}(t) + d_k(t; w_k) \le q_{max,k}.
+
+The executed velocity is piecewise linear with its breakpoints among the
+knots, so the speed limits at the knots are the exact limits (linear
+inequalities on ``w``); the position limits are linear in ``w`` at any time
+and are imposed on a time grid, then checked exactly on the result.
+
+Search. The equality is removed by writing ``w_k = N z_k`` with ``N`` an
+orthonormal basis of ``c``'s complement. SLSQP (linear inequality
+constraints) optimises all joints' ``z`` together, from the double-trapezoid
+optimum of :func:`ptpopt.optimize` and from the reference, with
+forward-difference gradients computed in one batched
+:func:`ptpopt.energy.piecewise_energy` call per iteration.
+
+Reshaping the bottleneck (``reshape_bottleneck=True``). The bottleneck is at
+its speed limit only while cruising; the same law added to it can make it
+faster in its accelerating and braking phases and (never faster than the
+limit) slower while cruising, keeping ``T`` and the goal. This is the setting
+of :func:`ptpopt.bound.energy_bound` variant ``"b"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import legendre as L
+from scipy.optimize import minimize
+
+from .energy import DEFAULT_NODES, DriveArrays, energy, piecewise_energy
+from .exceptions import InvalidInputError
+from .motion_laws import SumLaw, Trajectory
+from .motion_laws.piecewise_linear import (
+    PiecewiseLinearLaw,
+    piecewise_linear_basis,
+    zero_displacement_basis,
+)
+from .optimize import (
+    LIMIT_FIELDS,
+    PENALTY,
+    _collision_checker,
+    _drive_violations,
+    _has_drive_limits,
+)
+from .optimize import optimize as optimize_double_trapezoid
+from .problem import SPEED_MARGIN, PTPProblem, build_problem
+from .result import Result
+from .robot import Robot
+
+DEFAULT_KNOTS = 12
+"""Uniform interior knots of the default law (chosen by measurement, see README of issue 7)."""
+
+SEARCH_NODES = 6
+"""Gauss-Legendre nodes per piece while SLSQP searches (final energies use ``nodes``)."""
+
+FD_STEP = 1e-7
+"""Forward-difference step, relative to each joint's speed limit."""
+
+KNOT_MERGE = 1e-6
+"""Knots closer than this fraction of ``T`` are merged (the first kept wins)."""
+
+POSITION_SAMPLES = 4
+"""Times per piece at which the position limits are imposed during the search."""
+
+
+def knot_times(
+    duration: float, accel_time: float, knots: int, extra: Any = ()
+) -> np.ndarray:
+    """Interior knots: ``Ta``, ``T - Ta``, then ``extra``, then ``knots`` uniform points.
+
+    A candidate closer than :data:`KNOT_MERGE` ``T`` to a knot already kept is
+    dropped, so the reference's breakpoints and ``extra`` stay exact.
+
+    Args:
+        duration: ``T`` in [s].
+        accel_time: ``Ta`` in [s].
+        knots: Number of uniform interior knots, ``>= 0``.
+        extra: Further times in [s] to include (e.g. breakpoints of a law
+            that must be representable).
+
+    Returns:
+        Sorted interior knot times in [s].
+    """
+    T = float(duration)
+    cands = [accel_time, T - accel_time, *np.ravel(extra), *np.linspace(0, T, knots + 2)[1:-1]]
+    kept = [0.0, T]
+    for t in cands:
+        t = float(t)
+        if min(abs(t - k) for k in kept) > KNOT_MERGE * T:
+            kept.append(t)
+    return np.array(sorted(kept)[1:-1])
+
+
+class KnotObjective:
+    """Energy of many knot-velocity sets at once, on one fixed knot grid.
+
+    Args:
+        problem: The PTP problem.
+        joints: Indices of the joints that carry an added law.
+        knots: Interior knot times in [s], shape ``(K,)``.
+        penalty: Penalise drive-limit excess (as :class:`ptpopt.optimize.BatchObjective`).
+
+    Call with ``W`` of shape ``(B, len(joints), K)`` knot velocities in
+    [rad/s]; returns ``(B,)`` energies in [J]. The reference and the hat
+    basis are tabulated once at the quadrature nodes, so one call costs one
+    batched RNEA and a few matrix products.
+    """
+
+    def __init__(self, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray,
+                 penalty: bool = False) -> None:
+        self.problem = problem
+        self.joints = joints
+        self.knots = knots
+        self.T = problem.duration
+        self.edges = np.concatenate([[0.0], knots, [self.T]])
+        self.drives = DriveArrays.of(problem.robot)
+        self.penalty = penalty
+        self.e_ref = 1.0
+        self.nfev = 0
+        self._cache: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]] = {}
+
+    def _tables(self, nodes: int) -> tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        if nodes not in self._cache:
+            x, _ = L.leggauss(nodes)
+            lo, hi = self.edges[:-1], self.edges[1:]
+            t = 0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * x  # (P, m)
+            ref = self.problem.reference.at_time(t.ravel())
+            ref = tuple(r.reshape(t.shape + (-1,)) for r in ref)
+            self._cache[nodes] = (t, ref, piecewise_linear_basis(t, self.T, self.knots))
+        return self._cache[nodes]
+
+    def evaluate(self, W: np.ndarray, nodes: int = DEFAULT_NODES,
+                 peaks: bool = False) -> dict[str, np.ndarray]:
+        """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
+        W = np.asarray(W, dtype=float)
+        B = W.shape[0]
+        t_nodes, ref, basis = self._tables(nodes)
+        cols = list(self.joints)
+        T, knots, reference = self.T, self.knots, self.problem.reference
+
+        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            if t.shape[1:] == t_nodes.shape and np.array_equal(t[0], t_nodes) and np.all(t == t[:1]):
+                out = []
+                for r, M in zip(ref, basis, strict=True):
+                    added = np.einsum("pmk,bfk->bpmf", M, W)
+                    full = np.broadcast_to(r, (B,) + r.shape).copy()
+                    full[..., cols] += added
+                    out.append(full)
+                return out[0], out[1], out[2]
+            # generic times (e.g. the end points for the inductive jumps)
+            rq = reference.at_time(t.ravel())
+            Ms = piecewise_linear_basis(t, T, knots)
+            out = []
+            for r, M in zip(rq, Ms, strict=True):
+                full = r.reshape(t.shape + (-1,)).copy()
+                full[..., cols] += np.einsum("b...k,bfk->b...f", M, W)
+                out.append(full)
+            return out[0], out[1], out[2]
+
+        edges = np.broadcast_to(self.edges, (B, self.edges.size))
+        self.nfev += B
+        return piecewise_energy(self.problem.robot, edges, state, nodes=nodes, peaks=peaks,
+                                drives=self.drives)
+
+    def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
+        """Total energy in [J] of each candidate, shape ``(B,)`` (penalised if asked)."""
+        res = self.evaluate(W, nodes, peaks=self.penalty)
+        E = res["total"].sum(axis=1)
+        if self.penalty:
+            robot = self.problem.robot
+            excess = np.zeros_like(E)
+            for peak, lim, _ in LIMIT_FIELDS:
+                limit = np.array([getattr(robot.drives[n], lim) or np.inf
+                                  for n in robot.joint_names])
+                excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
+            E = E + PENALTY * self.e_ref * excess
+        return E
+
+
+def linear_constraints(
+    problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, N: np.ndarray,
+    scale: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
+
+    Speed limits at every interior knot (exact), and position limits at
+    :data:`POSITION_SAMPLES` times per piece, only where they can bind.
+
+    Returns:
+        ``(G, h)``.
+    """
+    robot, T = problem.robot, problem.duration
+    K = knots.size
+    nz = N.shape[1]
+    rows, rhs = [], []
+    _, v_ref, _ = problem.reference.at_time(knots)
+    tau = np.concatenate([[0.0], knots, [T]])
+    frac = (np.arange(POSITION_SAMPLES) + 0.5) / POSITION_SAMPLES
+    ts = np.unique(np.concatenate([tau, (tau[:-1, None] + np.diff(tau)[:, None] * frac).ravel()]))
+    q_ref, _, _ = problem.reference.at_time(ts)
+    Bd, _, _ = piecewise_linear_basis(ts, T, knots)
+    BdN = Bd @ N  # (S, nz)
+    for f, k in enumerate(joints):
+        vlim = robot.velocity_limit[k] * (1 - SPEED_MARGIN)
+        hi = np.maximum(vlim - v_ref[:, k], 0.0)  # the reference itself is always allowed
+        lo = np.minimum(-vlim - v_ref[:, k], 0.0)
+        block = np.zeros((K, nz * len(joints)))
+        block[:, f * nz:(f + 1) * nz] = N * scale[f]
+        rows += [block, -block]
+        rhs += [hi, -lo]
+        # position: q_ref + Bd N z within limits; |Bd N z| <= sum|Bd| max|w|
+        reach = np.abs(Bd).sum(axis=1) * (robot.velocity_limit[k] + np.abs(v_ref[:, k]).max())
+        lo_q, hi_q = robot.lower[k], robot.upper[k]
+        span = 1e-9 * max(1.0, abs(hi_q - lo_q) if np.isfinite(hi_q - lo_q) else 1.0)
+        for sign, bound in ((1.0, hi_q - span), (-1.0, -(lo_q + span))):
+            val = sign * q_ref[:, k]
+            need = val + reach > bound
+            if np.any(need):
+                blk = np.zeros((int(need.sum()), nz * len(joints)))
+                blk[:, f * nz:(f + 1) * nz] = sign * BdN[need] * scale[f]
+                rows.append(blk)
+                rhs.append(bound - val[need])
+    return np.concatenate(rows), np.concatenate(rhs)
+
+
+def optimize_richer(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    knots: int = DEFAULT_KNOTS,
+    reshape_bottleneck: bool = False,
+    include_breakpoints: bool = True,
+    slsqp_maxiter: int = 200,
+    ftol: float = 1e-10,
+    **options: Any,
+) -> Result:
+    """Minimum-energy motion with a piecewise-linear added law, same cycle time.
+
+    Args:
+        robot: The robot (see :func:`ptpopt.load_robot`).
+        q_start: Start configuration in [rad], shape ``(n_joints,)``.
+        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
+        knots: Uniform interior knots of the added laws (``Ta``, ``T - Ta``
+            and the double-trapezoid optimum's breakpoints are added).
+        reshape_bottleneck: Also add a law to the bottleneck joint(s), never
+            exceeding their speed limit (bound variant ``"b"``'s setting).
+        include_breakpoints: Put the double-trapezoid optimum's breakpoints
+            among the knots, so the result is never worse than it.
+        slsqp_maxiter: Iteration limit of each SLSQP run.
+        ftol: SLSQP's tolerance on the (relative) energy.
+        **options: Passed to :func:`ptpopt.optimize` (``accel_fraction``,
+            ``accel_time``, ``accel_ratio``, ``optimize_stationary``,
+            ``grid``, ``sweeps``, ``polish_starts``, ``maxiter``, ``nodes``,
+            ``collision``, ``obstacles``, ``min_clearance``), which gives the
+            starting point, the reference and every early return.
+
+    Returns:
+        The :class:`Result`, with ``x`` the flat knot velocities [rad/s]
+        (joint by joint, in the order of :attr:`Result.free`),
+        ``parameters=()``, ``options["knot_times"]`` the knots in [s], and
+        ``optimal`` a :class:`Trajectory` of :class:`SumLaw` (reference
+        trapezoid plus :class:`PiecewiseLinearLaw`). Never worse than the
+        double-trapezoid planner: if the search does not improve on it, its
+        result is returned (``message`` says so).
+
+    Raises:
+        InvalidInputError: Bad options, or as :func:`ptpopt.optimize`.
+        JointLimitViolation: Start or goal outside the joint limits.
+    """
+    t_start = time.perf_counter()
+    if isinstance(knots, bool) or not isinstance(knots, (int, np.integer)) or knots < 0:
+        raise InvalidInputError(f"knots must be an integer >= 0, got {knots!r}")
+    if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
+        raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
+    options = {k: v for k, v in options.items() if k != "law"}
+    nodes = int(options.get("nodes", DEFAULT_NODES))
+    base = optimize_double_trapezoid(robot, q_start, q_goal, law="double-trapezoid", **options)
+    opts = dict(base.options)
+    opts.update(law="piecewise-linear", knots=int(knots), reshape_bottleneck=bool(reshape_bottleneck),
+                include_breakpoints=bool(include_breakpoints), slsqp_maxiter=int(slsqp_maxiter),
+                ftol=float(ftol))
+
+    def planner_result(note: str) -> Result:
+        return dataclasses.replace(base, options=opts, message=f"{base.message}; {note}",
+                                   wall_time=time.perf_counter() - t_start)
+
+    if base.status == 3:
+        return planner_result("piecewise-linear search not run")
+    problem = build_problem(
+        robot, q_start, q_goal, accel_fraction=options.get("accel_fraction"),
+        accel_time=options.get("accel_time"), accel_ratio=options.get("accel_ratio"),
+        optimize_stationary=bool(options.get("optimize_stationary", False)),
+    )
+    joints = tuple(sorted(problem.free + (problem.bottleneck if reshape_bottleneck else ())))
+    if not joints:
+        return planner_result("no joint can carry a piecewise-linear law")
+    T = problem.duration
+    extra = [law.breakpoints[1:-1] for law in base.optimal.laws] if include_breakpoints else []
+    tk = knot_times(T, problem.accel_time, int(knots), np.concatenate([[], *extra]))
+    K = tk.size
+    N = zero_displacement_basis(T, tk)
+    nz = N.shape[1]
+    scale = robot.velocity_limit[list(joints)].astype(float)
+    obj = KnotObjective(problem, joints, tk, penalty=_has_drive_limits(robot))
+    e_ref = base.energy_ref
+    obj.e_ref = e_ref
+
+    # the planner's optimum on the knots (exact: its breakpoints are knots)
+    _, v_base, _ = base.optimal.at_time(tk)
+    _, v_ref, _ = problem.reference.at_time(tk)
+    W_dt = (v_base - v_ref)[:, list(joints)].T  # (nj, K)
+    x_dt = np.concatenate([N.T @ W_dt[f] / scale[f] for f in range(len(joints))])
+
+    def to_W(X: np.ndarray) -> np.ndarray:
+        Z = X.reshape(X.shape[0], len(joints), nz) * scale[:, None]
+        return np.einsum("kz,bfz->bfk", N, Z)
+
+    G, h = linear_constraints(problem, joints, tk, N, scale)
+    n = nz * len(joints)
+
+    def fun_grad(x: np.ndarray) -> tuple[float, np.ndarray]:
+        X = np.repeat(x[None], n + 1, axis=0)
+        X[np.arange(1, n + 1), np.arange(n)] += FD_STEP
+        E = obj(to_W(X), SEARCH_NODES) / e_ref
+        return float(E[0]), (E[1:] - E[0]) / FD_STEP
+
+    cons = [{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}]
+    starts = [x_dt, np.zeros(n)] if base.status != 1 else [np.zeros(n)]
+    found, nit, converged, why = [], 0, True, []
+    for x0 in starts:
+        sol = minimize(fun_grad, x0, jac=True, method="SLSQP", constraints=cons,
+                       options={"maxiter": int(slsqp_maxiter), "ftol": float(ftol)})
+        nit += int(sol.nit)
+        found.append(sol.x)
+        if not sol.success:
+            converged = False
+            why.append(str(sol.message))
+    # project onto the constraints' feasible side: the search may end a hair outside
+    X = np.stack(found)
+    E = obj(to_W(X), nodes)
+    best = int(np.argmin(E))
+    W_best = to_W(X[best][None])[0]
+    traj, breakdown, dist, note = _validate(problem, base, joints, tk, W_dt, W_best, options)
+    nfev = base.nfev + obj.nfev
+    if traj is None or breakdown.total >= base.energy_opt:
+        why_not = note or "the piecewise-linear search did not improve on the double trapezoid"
+        return dataclasses.replace(planner_result(why_not), nit=base.nit + nit, nfev=nfev)
+    W_final = _added_velocities(traj, problem, joints, tk)
+    message = f"optimised (piecewise-linear law, {K} interior knots)"
+    if note:
+        message += "; " + note
+    if not converged:
+        message += "; SLSQP stopped early: " + "; ".join(why)
+    opts["knot_times"] = tk.tolist()
+    names = tuple(robot.joint_names[k] for k in joints)
+    return Result(
+        success=True, status=0 if converged else 2, message=message, x=W_final.ravel(),
+        fun=breakdown.total, nit=base.nit + nit, nfev=nfev, duration=T,
+        accel_time=problem.accel_time, joint_names=robot.joint_names,
+        bottleneck=problem.bottleneck_names, free=names, reference=problem.reference,
+        optimal=traj, energy_ref=e_ref, energy_opt=breakdown.total,
+        breakdown_ref=base.breakdown_ref, breakdown_opt=breakdown, parameters=(),
+        q_start=problem.q_start, q_goal=problem.q_goal, options=opts,
+        wall_time=time.perf_counter() - t_start, min_distance_ref=base.min_distance_ref,
+        min_distance_opt=dist,
+    )
+
+
+def trajectory_from_knots(
+    problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, W: np.ndarray
+) -> Trajectory:
+    """The executed trajectory: reference plus a piecewise-linear law on ``joints``.
+
+    Args:
+        problem: The PTP problem.
+        joints: Joint indices that carry an added law.
+        knots: Interior knot times in [s].
+        W: Knot velocities in [rad/s], shape ``(len(joints), K)``; each row
+            is projected onto zero displacement (a rounding-level change).
+    """
+    laws: list[Any] = list(problem.reference.laws)
+    for f, k in enumerate(joints):
+        if np.any(W[f] != 0.0):
+            added = PiecewiseLinearLaw.from_values(problem.duration, knots, W[f])
+            laws[k] = SumLaw(problem.base(k), added)  # type: ignore[arg-type]
+    return Trajectory(problem.robot.joint_names, tuple(laws))
+
+
+def _added_velocities(traj: Trajectory, problem: PTPProblem, joints: tuple[int, ...],
+                      knots: np.ndarray) -> np.ndarray:
+    out = np.zeros((len(joints), knots.size))
+    for f, k in enumerate(joints):
+        law = traj.laws[k]
+        if isinstance(law, SumLaw):
+            out[f] = law.added.velocities  # type: ignore[attr-defined]
+    return out
+
+
+def _validate(
+    problem: PTPProblem, base: Result, joints: tuple[int, ...], knots: np.ndarray,
+    W_dt: np.ndarray, W: np.ndarray, options: dict[str, Any],
+) -> tuple[Trajectory | None, Any, float | None, str]:
+    """The candidate if it passes every exact check, else the furthest point towards it.
+
+    Checks: speed and position limits (exact), drive limits, collisions
+    (as :func:`ptpopt.optimize`). On failure, bisection on the segment from
+    the planner's optimum ``W_dt`` (which passed them) to ``W``.
+
+    Returns:
+        ``(trajectory, breakdown, min_distance, note)``; trajectory ``None``
+        when nothing passes.
+    """
+    robot = problem.robot
+    collision = options.get("collision", True)
+    checker = _collision_checker(robot, collision, options.get("obstacles"))
+    clearance = float(options.get("min_clearance", 0.0))
+    nodes = int(options.get("nodes", DEFAULT_NODES))
+
+    def problems(Wc: np.ndarray) -> tuple[list[str], Trajectory, Any, float | None]:
+        traj = trajectory_from_knots(problem, joints, knots, Wc)
+        issues = problem.violations(traj)
+        bd = energy(robot, traj, nodes=nodes)
+        issues += _drive_violations(robot, bd)
+        dist = None
+        if not issues and checker is not None:
+            check = checker.check_trajectory(traj)
+            dist = check.min_distance
+            if dist < clearance:
+                issues.append(f"collision or clearance {dist:.4g} m < {clearance:g} m")
+        return issues, traj, bd, dist
+
+    issues, traj, bd, dist = problems(W)
+    if not issues:
+        return traj, bd, dist, ""
+    good, bad, kept = 0.0, 1.0, None
+    for _ in range(30):
+        mid = 0.5 * (good + bad)
+        i_mid, t_mid, b_mid, d_mid = problems(W_dt + mid * (W - W_dt))
+        if i_mid:
+            bad = mid
+        else:
+            good, kept = mid, (t_mid, b_mid, d_mid)
+    note = (f"the piecewise-linear optimum failed a check ({issues[0]}); returned the point "
+            f"{good:.4g} of the way to it from the double-trapezoid optimum")
+    if kept is None:
+        return None, None, None, note
+    return kept[0], kept[1], kept[2], note
