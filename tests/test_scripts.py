@@ -1,0 +1,34 @@
+"""Smoke-run the numbered example scripts (ruckig's convention)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+def run(*args: str) -> str:
+    out = subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_quickstart_runs():
+    text = run(str(SCRIPTS / "01_quickstart.py"))
+    assert "E_ref" in text and "saving" in text and "peak speeds" in text
+
+
+def test_replay_script_writes_a_page(tmp_path):
+    page = tmp_path / "replay.html"
+    text = run(str(SCRIPTS / "04_replay.py"), "--out", str(page))
+    assert page.stat().st_size > 100_000 and "wrote" in text
+
+
+@pytest.mark.slow
+def test_arms_savings_script_runs():
+    text = run(str(SCRIPTS / "05_arms_savings.py"))
+    assert "ur5" in text and "panda" in text
