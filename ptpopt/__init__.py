@@ -11,7 +11,7 @@ Units are SI throughout: [rad], [rad/s], [s], [N m], [J].
 """
 
 from .drives import Drive
-from .energy import EnergyBreakdown, JointEnergy, energy
+from .energy import EnergyBreakdown, EnergyModel, JointEnergy, energy
 from .exceptions import (
     DriveError,
     InfeasibleMotion,
@@ -35,6 +35,7 @@ __all__ = [
     "Drive",
     "DriveError",
     "EnergyBreakdown",
+    "EnergyModel",
     "InfeasibleMotion",
     "InvalidInputError",
     "JointEnergy",

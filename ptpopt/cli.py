@@ -145,6 +145,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
     robot = _load(args)
     q0, q1 = _move(args, robot)
+    from .energy import EnergyModel
+
     res = optimize(
         robot,
         q0,
@@ -155,6 +157,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         collision=not args.no_collision,
         obstacles=args.obstacles,
         min_clearance=args.min_clearance,
+        energy_model=EnergyModel(bus=args.bus, recovery=args.recovery, gearbox=args.gearbox),
     )
     print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
     print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
@@ -274,9 +277,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
         f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
         "(trapezoids, Ta = T/3); joint torques [N m], rotors included:"
     )
-    print(f"{'t [s]':>8}" + "".join(f"{n:>14}" for n in robot.joint_names))
+    w = max(12, *(len(n) + 2 for n in robot.joint_names))
+    print(f"{'t [s]':>8}" + "".join(f"{n:>{w}}" for n in robot.joint_names))
     for k in range(len(t)):
-        print(f"{t[k]:>8.4f}" + "".join(f"{x:>14.5g}" for x in tau[k]))
+        print(f"{t[k]:>8.4f}" + "".join(f"{x:>{w}.5g}" for x in tau[k]))
     return 0
 
 
@@ -319,6 +323,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the whole result as JSON")
     p.add_argument("--csv", metavar="PATH", help="write sampled reference and optimal trajectories")
     p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
+    p.add_argument(
+        "--bus",
+        choices=("per-motor", "shared"),
+        default="per-motor",
+        help="braking lost per motor (paper, default) or a shared DC bus",
+    )
+    p.add_argument(
+        "--recovery",
+        type=float,
+        default=0.0,
+        help="fraction of braking energy returned by storage (default 0)",
+    )
+    p.add_argument(
+        "--gearbox",
+        choices=("paper", "physical"),
+        default="paper",
+        help="eta as in the paper's eq. (10), or in the direction of power flow",
+    )
     p.add_argument(
         "--no-collision",
         action="store_true",

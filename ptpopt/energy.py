@@ -48,6 +48,54 @@ GRID = 33
 """Points per piece of the grid that brackets sign changes of the power."""
 
 
+BUSES = ("per-motor", "shared")
+GEARBOXES = ("paper", "physical")
+
+
+@dataclass(frozen=True)
+class EnergyModel:
+    """How the drives' power becomes energy drawn from the supply.
+
+    Attributes:
+        bus: ``"per-motor"`` (the paper): each motor's braking power is lost
+            in its own resistor, ``E = sum_j ∫ max(P_j, 0)``. ``"shared"``: the
+            motors share one DC bus and exchange power in the same instant;
+            only the net positive bus power is drawn, ``E = ∫ max(sum_j P_j, 0)``.
+        recovery: Fraction in [0, 1] of the braking energy (of each motor, or
+            of the bus) that storage returns to the supply; 0 = none (paper).
+        gearbox: ``"paper"``: ``tau_mot = tau / (eta kr)`` always (eq. 10).
+            ``"physical"``: divide by ``eta`` when the motor drives the load
+            (``tau qdot >= 0``), multiply when the load drives the motor back.
+            The current then jumps where a joint's speed changes sign; those
+            instants are piece edges in :func:`energy`, not in the
+            optimiser's batched search (its final energies use :func:`energy`).
+    """
+
+    bus: str = "per-motor"
+    recovery: float = 0.0
+    gearbox: str = "paper"
+
+    def __post_init__(self) -> None:
+        """Validate the options."""
+        if self.bus not in BUSES:
+            raise InvalidInputError(f"bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
+        if self.gearbox not in GEARBOXES:
+            raise InvalidInputError(
+                f"gearbox must be one of {', '.join(GEARBOXES)}, got {self.gearbox!r}"
+            )
+        if not 0.0 <= self.recovery <= 1.0:
+            raise InvalidInputError(f"recovery must be in [0, 1], got {self.recovery!r}")
+
+    @property
+    def is_paper(self) -> bool:
+        """True for the paper's model (per-motor resistors, eq. 10)."""
+        return self.bus == "per-motor" and self.recovery == 0.0 and self.gearbox == "paper"
+
+
+PAPER_MODEL = EnergyModel()
+"""The paper's energy model (the default everywhere)."""
+
+
 @dataclass(frozen=True)
 class JointEnergy:
     """Energy drawn by one joint's motor over the motion, in [J].
@@ -84,14 +132,22 @@ class EnergyBreakdown:
     """Energy per joint of one motion.
 
     Attributes:
-        joints: One :class:`JointEnergy` per joint, in the robot's order.
+        joints: One :class:`JointEnergy` per joint, in the robot's order
+            (each motor's own ``∫ max(P, 0)``, whatever the model).
+        drawn: Energy drawn from the supply under ``model`` in [J]; for the
+            paper's model the sum of the joints' totals.
+        model: The :class:`EnergyModel` used.
     """
 
     joints: tuple[JointEnergy, ...]
+    drawn: float | None = None
+    model: EnergyModel = PAPER_MODEL
 
     @property
     def total(self) -> float:
-        """Energy drawn by all motors in [J]."""
+        """Energy drawn from the supply in [J] (see :attr:`drawn`)."""
+        if self.drawn is not None:
+            return float(self.drawn)
         return float(sum(j.total for j in self.joints))
 
     def __getitem__(self, joint: str) -> JointEnergy:
@@ -144,6 +200,7 @@ class DriveArrays:
     inductance: np.ndarray  # La [H]
     emf_per_speed: np.ndarray  # kv kr [V s/rad] (joint side)
     torque_constant: np.ndarray  # kt [N m/A]
+    gear_ratio_kt: np.ndarray  # kr kt [N m/A] (joint side per ampere, lossless)
 
     @classmethod
     def of(cls, robot: Robot) -> DriveArrays:
@@ -155,6 +212,7 @@ class DriveArrays:
             np.array([d.inductance for d in ds]),
             np.array([d.kv * d.gear_ratio for d in ds]),
             np.array([d.torque_constant for d in ds]),
+            np.array([d.gear_ratio * d.torque_constant for d in ds]),
         )
 
 
@@ -168,6 +226,7 @@ def piecewise_energy(
     nodes: int = DEFAULT_NODES,
     peaks: bool = False,
     drives: DriveArrays | None = None,
+    model: EnergyModel = PAPER_MODEL,
 ) -> dict[str, np.ndarray]:
     """Energy of a batch of motions, integrated piece by piece.
 
@@ -184,11 +243,14 @@ def piecewise_energy(
         nodes: Gauss-Legendre nodes per piece.
         peaks: Also return peak motor torque, current and voltage.
         drives: Precomputed :class:`DriveArrays` (optional).
+        model: The :class:`EnergyModel` (default: the paper's).
 
     Returns:
         Arrays of shape ``(K, n_joints)`` in [J]: ``total``, ``copper``,
-        ``electromechanical``, ``inductive``, ``braking``; with ``peaks``
-        also ``peak_torque`` [N m], ``peak_current`` [A], ``peak_voltage`` [V].
+        ``electromechanical``, ``inductive``, ``braking`` (per motor); with
+        ``peaks`` also ``peak_torque`` [N m], ``peak_current`` [A],
+        ``peak_voltage`` [V]; and ``drawn`` of shape ``(K,)``: the energy
+        drawn from the supply under ``model``.
     """
     Q = quadrature(nodes)
     drv = drives or DriveArrays.of(robot)
@@ -204,7 +266,14 @@ def piecewise_energy(
     # work in (K, P, nj, m): the quadrature axis last
     tau = tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2)
     vel = v.transpose(0, 1, 3, 2)
-    cur = tau * drv.current_per_torque[:, None]
+    if model.gearbox == "physical":
+        eff = 1.0 / (drv.current_per_torque * drv.gear_ratio_kt)  # eta
+        per = np.where(
+            tau * vel >= 0, drv.current_per_torque[:, None], (eff / drv.gear_ratio_kt)[:, None]
+        )
+        cur = tau * per
+    else:
+        cur = tau * drv.current_per_torque[:, None]
     emf = vel * drv.emf_per_speed[:, None]
     volt = drv.resistance[:, None] * cur + emf
     hw = half[..., None, None]  # (K, P, 1, 1)
@@ -220,7 +289,10 @@ def piecewise_energy(
         inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1).sum(axis=1)
     else:
         inductive = np.zeros((K, nj))
-    total = _positive_part(power, Q, hw[..., 0]).sum(axis=1)
+    pos = _positive_part(power, Q, hw[..., 0])  # (K, P, nj)
+    total = pos.sum(axis=1)
+    bus_power = power.sum(axis=2) if model.bus == "shared" else None
+    jumps = None
     if has_l:
         # current jumps at breakpoints: 1/2 La (i+^2 - i-^2), drawn if > 0
         ends = cur @ Q.to_grid[:, [0, -1]]  # (K, P, nj, 2): start, end of each piece
@@ -243,12 +315,22 @@ def piecewise_energy(
         jumps = 0.5 * drv.inductance * (after**2 - before**2)  # (K, P + 1, nj)
         total = total + np.maximum(jumps, 0).sum(axis=1)
         inductive = inductive + jumps.sum(axis=1)
+    net = copper + electromech + inductive  # ∫ P dt per motor
+    if bus_power is None:
+        drawn_pos, drawn_net = total.sum(axis=1), net.sum(axis=1)
+    else:
+        drawn_pos = _positive_part(bus_power, Q, half).sum(axis=1)
+        if jumps is not None:
+            drawn_pos = drawn_pos + np.maximum(jumps.sum(axis=2), 0).sum(axis=1)
+        drawn_net = net.sum(axis=1)
     out = {
         "total": total,
         "copper": copper,
         "electromechanical": electromech,
         "inductive": inductive,
-        "braking": total - copper - electromech - inductive,
+        "braking": total - net,
+        # storage returns a fraction r of what braking gives back
+        "drawn": drawn_pos - model.recovery * (drawn_pos - drawn_net),
     }
     if peaks:
         cur_g = cur @ Q.to_grid
@@ -315,13 +397,20 @@ def _legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
 
 
-def energy(robot: Robot, trajectory: Trajectory, *, nodes: int = DEFAULT_NODES) -> EnergyBreakdown:
+def energy(
+    robot: Robot,
+    trajectory: Trajectory,
+    *,
+    nodes: int = DEFAULT_NODES,
+    model: EnergyModel = PAPER_MODEL,
+) -> EnergyBreakdown:
     """Electrical energy drawn by each motor along ``trajectory``.
 
     Args:
         robot: The robot (its drives and dynamics).
         trajectory: One law per joint of ``robot``, in the same order.
         nodes: Gauss-Legendre nodes per piece between breakpoints.
+        model: The :class:`EnergyModel` (default: the paper's).
 
     Returns:
         The :class:`EnergyBreakdown` (energies in [J]).
@@ -333,21 +422,34 @@ def energy(robot: Robot, trajectory: Trajectory, *, nodes: int = DEFAULT_NODES) 
         raise InvalidInputError(
             f"trajectory joints {trajectory.joint_names} are not the robot's {robot.joint_names}"
         )
-    edges = trajectory.breakpoints[None, :]
+    edges = trajectory.breakpoints
+    if model.gearbox == "physical":
+        # the current jumps where a joint's (piecewise-linear) speed changes sign
+        _, vb, _ = trajectory.at_time(edges)
+        v0, v1 = vb[:-1], vb[1:]
+        cross = v0 * v1 < 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tz = edges[:-1, None] + np.where(cross, v0 / (v0 - v1), 0) * np.diff(edges)[:, None]
+        edges = np.unique(np.concatenate([edges, tz[cross]]))
+    edges = edges[None, :]
 
     def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return trajectory.at_time(t)
 
-    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks=True)
-    return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()})
+    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks=True, model=model)
+    return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
 
 
-def breakdown_from_arrays(robot: Robot, res: Mapping[str, Any]) -> EnergyBreakdown:
+def breakdown_from_arrays(
+    robot: Robot, res: Mapping[str, Any], model: EnergyModel = PAPER_MODEL
+) -> EnergyBreakdown:
     """Build an :class:`EnergyBreakdown` from per-joint arrays of one motion."""
     fields = [f for f in JointEnergy.__dataclass_fields__ if f != "joint"]
     return EnergyBreakdown(
         tuple(
             JointEnergy(name, **{f: float(res[f][k]) for f in fields})
             for k, name in enumerate(robot.joint_names)
-        )
+        ),
+        drawn=float(res["drawn"]),
+        model=model,
     )

@@ -36,7 +36,14 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from .energy import DEFAULT_NODES, DriveArrays, energy, piecewise_energy
+from .energy import (
+    DEFAULT_NODES,
+    PAPER_MODEL,
+    DriveArrays,
+    EnergyModel,
+    energy,
+    piecewise_energy,
+)
 from .exceptions import InvalidInputError
 from .motion_laws import SumLaw
 from .motion_laws.double_trapezoid import double_trapezoid_breakpoints
@@ -76,9 +83,12 @@ class BatchObjective:
     ``(a, u)``; returns ``(K,)`` energies in [J].
     """
 
-    def __init__(self, problem: PTPProblem, penalty: bool = False) -> None:
+    def __init__(
+        self, problem: PTPProblem, penalty: bool = False, model: EnergyModel = PAPER_MODEL
+    ) -> None:
         self.problem = problem
         self.penalty = penalty
+        self.model = model
         self.drives = DriveArrays.of(problem.robot)
         self.nfev = 0
         ref = problem.reference
@@ -139,7 +149,9 @@ class BatchObjective:
             return self.q0 + d @ mix, v @ mix, a @ mix
 
         self.nfev += K
-        return piecewise_energy(p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives)
+        return piecewise_energy(
+            p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives, model=self.model
+        )
 
     def __call__(self, X: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
         """Total energy in [J] of each candidate, shape ``(K,)``.
@@ -149,7 +161,7 @@ class BatchObjective:
         excess (continuous, so the polish can follow it back).
         """
         res = self.evaluate(X, nodes, peaks=self.penalty)
-        E = res["total"].sum(axis=1)
+        E = res["drawn"]
         if self.penalty:
             robot = self.problem.robot
             excess = np.zeros_like(E)
@@ -180,6 +192,7 @@ def optimize(
     collision: Any = True,
     obstacles: Any = None,
     min_clearance: float = 0.0,
+    energy_model: EnergyModel = PAPER_MODEL,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
 
@@ -206,6 +219,9 @@ def optimize(
         obstacles: Static obstacles for the check: a TOML file or a sequence
             of :class:`ptpopt.collision.Obstacle`.
         min_clearance: Smallest distance in [m] the returned motion keeps.
+        energy_model: How power becomes energy drawn (per-motor resistors as
+            in the paper, a shared DC bus, storage, the gearbox direction);
+            see :class:`ptpopt.energy.EnergyModel`.
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
     drives) are constraints: penalised in the search, checked exactly on the
@@ -256,11 +272,16 @@ def optimize(
         "gravity": robot.gravity.tolist(),
         "rotor_model": robot.rotor_model,
         "collision": collision is not False and collision is not None,
+        "energy_model": dict(energy_model.__dict__)
+        if isinstance(energy_model, EnergyModel)
+        else str(energy_model),
         "min_clearance": min_clearance,
     }
-    ref_breakdown = energy(robot, problem.reference, nodes=nodes)
+    if not isinstance(energy_model, EnergyModel):
+        raise InvalidInputError(f"energy_model must be an EnergyModel, got {energy_model!r}")
+    ref_breakdown = energy(robot, problem.reference, nodes=nodes, model=energy_model)
     checker = _collision_checker(robot, collision, obstacles)
-    ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance)
+    ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance, energy_model)
     bad_ref = _drive_violations(robot, ref_breakdown)
     if bad_ref:
         return ctx.reference(
@@ -286,7 +307,7 @@ def optimize(
             else "no joint other than the bottleneck moves"
         )
         return ctx.reference(f"reference kept: {why}")
-    obj = BatchObjective(problem, penalty=_has_drive_limits(robot))
+    obj = BatchObjective(problem, penalty=_has_drive_limits(robot), model=energy_model)
     obj.e_ref = ref_breakdown.total
     nf = len(problem.free)
     e_ref = ref_breakdown.total
@@ -445,8 +466,10 @@ class _Context:
         t0: float,
         checker: Any,
         clearance: float,
+        model: EnergyModel = PAPER_MODEL,
     ) -> None:
         self.problem, self.ref, self.options, self.t0 = problem, ref, options, t0
+        self.model = model
         self.checker, self.clearance = checker, clearance
         self.distance_ref: float | None = None
         self.nit = 0
@@ -469,7 +492,7 @@ class _Context:
     def _problems(self, traj: Any) -> tuple[list[str], Any, float | None]:
         p = self.problem
         issues = p.violations(traj)
-        bd = energy(p.robot, traj)
+        bd = energy(p.robot, traj, model=self.model)
         issues += _drive_violations(p.robot, bd)
         dist = None
         if not issues and self.checker is not None:

@@ -35,8 +35,11 @@ of :func:`ptpopt.bound.energy_bound` variant ``"b"``.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import dataclasses
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -66,17 +69,72 @@ from .robot import Robot
 DEFAULT_KNOTS = 12
 """Uniform interior knots of the default law (chosen by measurement, see README of issue 7)."""
 
-SEARCH_NODES = 6
+SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece while SLSQP searches (final energies use ``nodes``)."""
 
 FD_STEP = 1e-7
-"""Forward-difference step, relative to each joint's speed limit."""
+"""Forward-difference step of the gradient, in the whitened variables (unit Hessian)."""
+
+PRECONDITION = "none"
+
+HESSIAN_STEP = 1e-4
+"""Finite-difference step of the Hessian, relative to each joint's speed limit."""
+
+HESSIAN_FLOOR = 1e-8
+"""Smallest Hessian eigenvalue kept, relative to the largest (the rest are raised to it)."""
+
+HESSIAN_MAX_VARS = 60
+"""Above this many variables only the Hessian's diagonal whitens the search."""
+
+RAMP = 1.0 / 120.0
+"""Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""
 
 KNOT_MERGE = 1e-6
 """Knots closer than this fraction of ``T`` are merged (the first kept wins)."""
 
 POSITION_SAMPLES = 4
 """Times per piece at which the position limits are imposed during the search."""
+
+
+_BLAS_SYMBOLS = (
+    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+    ("openblas_get_num_threads", "openblas_set_num_threads"),
+    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+)
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Run the block with every loaded OpenBLAS on one thread (restored after).
+
+    SLSQP's subproblems are tiny; with a multi-threaded OpenBLAS each of its
+    LAPACK calls pays a thread wake-up, measured 75x slower on 2 cores. This
+    is what ``threadpoolctl`` does, for OpenBLAS only and without the
+    dependency; where the libraries cannot be found (not Linux) it does
+    nothing.
+    """
+    saved: list[tuple[Any, int]] = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower()}
+    except OSError:
+        paths = set()
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in _BLAS_SYMBOLS:
+            if hasattr(lib, get) and hasattr(lib, put):
+                saved.append((getattr(lib, put), int(getattr(lib, get)())))
+                getattr(lib, put)(1)
+                break
+    try:
+        yield
+    finally:
+        for put, n in saved:
+            put(n)
 
 
 def knot_times(
@@ -98,7 +156,10 @@ def knot_times(
         Sorted interior knot times in [s].
     """
     T = float(duration)
-    cands = [accel_time, T - accel_time, *np.ravel(extra), *np.linspace(0, T, knots + 2)[1:-1]]
+    Ta = float(accel_time)
+    d = RAMP * T
+    ramps = [d, T - d, Ta - d, Ta + d, T - Ta - d, T - Ta + d] if d > 0 else []
+    cands = [Ta, T - Ta, *np.ravel(extra), *ramps, *np.linspace(0, T, knots + 2)[1:-1]]
     kept = [0.0, T]
     for t in cands:
         t = float(t)
@@ -195,12 +256,13 @@ class KnotObjective:
 
 def linear_constraints(
     problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, N: np.ndarray,
-    scale: np.ndarray,
+    scale: np.ndarray, positions: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
 
-    Speed limits at every interior knot (exact), and position limits at
-    :data:`POSITION_SAMPLES` times per piece, only where they can bind.
+    Speed limits at every interior knot (exact), and with ``positions`` the
+    position limits at :data:`POSITION_SAMPLES` times per piece, only where
+    they can bind.
 
     Returns:
         ``(G, h)``.
@@ -224,6 +286,8 @@ def linear_constraints(
         block[:, f * nz:(f + 1) * nz] = N * scale[f]
         rows += [block, -block]
         rhs += [hi, -lo]
+        if not positions:
+            continue
         # position: q_ref + Bd N z within limits; |Bd N z| <= sum|Bd| max|w|
         reach = np.abs(Bd).sum(axis=1) * (robot.velocity_limit[k] + np.abs(v_ref[:, k]).max())
         lo_q, hi_q = robot.lower[k], robot.upper[k]
@@ -332,27 +396,22 @@ def optimize_richer(
         Z = X.reshape(X.shape[0], len(joints), nz) * scale[:, None]
         return np.einsum("kz,bfz->bfk", N, Z)
 
-    G, h = linear_constraints(problem, joints, tk, N, scale)
+    G, h = linear_constraints(problem, joints, tk, N, scale, positions=False)
     n = nz * len(joints)
-
-    def fun_grad(x: np.ndarray) -> tuple[float, np.ndarray]:
-        X = np.repeat(x[None], n + 1, axis=0)
-        X[np.arange(1, n + 1), np.arange(n)] += FD_STEP
-        E = obj(to_W(X), SEARCH_NODES) / e_ref
-        return float(E[0]), (E[1:] - E[0]) / FD_STEP
-
-    cons = [{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}]
-    starts = [x_dt, np.zeros(n)] if base.status != 1 else [np.zeros(n)]
     found, nit, converged, why = [], 0, True, []
+    starts = [x_dt, np.zeros(n)] if base.status != 1 else [np.zeros(n)]
     for x0 in starts:
-        sol = minimize(fun_grad, x0, jac=True, method="SLSQP", constraints=cons,
-                       options={"maxiter": int(slsqp_maxiter), "ftol": float(ftol)})
-        nit += int(sol.nit)
-        found.append(sol.x)
-        if not sol.success:
+        x, it, ok, msg = _search(obj, to_W, x0, G, h, e_ref, slsqp_maxiter, ftol)
+        if problem.violations(trajectory_from_knots(problem, joints, tk, to_W(x[None])[0])):
+            # a position limit binds: impose them on a time grid and search again
+            G, h = linear_constraints(problem, joints, tk, N, scale, positions=True)
+            x, it2, ok, msg = _search(obj, to_W, x0, G, h, e_ref, slsqp_maxiter, ftol)
+            it += it2
+        nit += it
+        found.append(x)
+        if not ok:
             converged = False
-            why.append(str(sol.message))
-    # project onto the constraints' feasible side: the search may end a hair outside
+            why.append(msg)
     X = np.stack(found)
     E = obj(to_W(X), nodes)
     best = int(np.argmin(E))
@@ -381,6 +440,62 @@ def optimize_richer(
         wall_time=time.perf_counter() - t_start, min_distance_ref=base.min_distance_ref,
         min_distance_opt=dist,
     )
+
+
+def _hessian(obj: KnotObjective, to_W: Any, x: np.ndarray, e_ref: float,
+             step: float) -> np.ndarray:
+    """Finite-difference Hessian of ``E / e_ref`` at ``x``, one batched call."""
+    n = x.size
+    iu, ju = np.triu_indices(n)
+    X = np.concatenate([x[None], x + step * np.eye(n), x + step * (np.eye(n)[iu] + np.eye(n)[ju])])
+    E = obj(to_W(X), SEARCH_NODES) / e_ref
+    e0, ei, eij = E[0], E[1:n + 1], E[n + 1:]
+    H = np.zeros((n, n))
+    H[iu, ju] = (eij - ei[iu] - ei[ju] + e0) / step**2
+    return np.triu(H) + np.triu(H, 1).T
+
+
+def _search(
+    obj: KnotObjective, to_W: Any, x0: np.ndarray, G: np.ndarray, h: np.ndarray,
+    e_ref: float, maxiter: int, ftol: float,
+) -> tuple[np.ndarray, int, bool, str]:
+    """SLSQP in variables whitened by the Hessian at ``x0``.
+
+    With ``x = x0 + M y`` and ``M^T H M = I`` (eigenvalues clipped to
+    :data:`HESSIAN_FLOOR` of the largest), SLSQP's initial identity Hessian
+    is the true one, so it needs few iterations. With more than
+    :data:`HESSIAN_MAX_VARS` variables only the diagonal is used.
+
+    Returns:
+        ``(x, iterations, converged, message)``.
+    """
+    n = x0.size
+    if PRECONDITION == "none":
+        M = np.eye(n)
+    elif n <= HESSIAN_MAX_VARS:
+        H = _hessian(obj, to_W, x0, e_ref, HESSIAN_STEP)
+        lam, V = np.linalg.eigh(H)
+        lam = np.maximum(lam, HESSIAN_FLOOR * max(lam.max(), 1e-300))
+        M = V / np.sqrt(lam)
+    else:
+        X = np.concatenate([x0[None], x0 + HESSIAN_STEP * np.eye(n), x0 - HESSIAN_STEP * np.eye(n)])
+        E = obj(to_W(X), SEARCH_NODES) / e_ref
+        d = (E[1:n + 1] + E[n + 1:] - 2 * E[0]) / HESSIAN_STEP**2
+        M = np.diag(1.0 / np.sqrt(np.maximum(d, HESSIAN_FLOOR * max(d.max(), 1e-300))))
+    GM = G @ M
+    slack = h - G @ x0
+
+    def fun_grad(y: np.ndarray) -> tuple[float, np.ndarray]:
+        Y = np.repeat(y[None], n + 1, axis=0)
+        Y[np.arange(1, n + 1), np.arange(n)] += FD_STEP
+        E = obj(to_W(x0 + Y @ M.T), SEARCH_NODES) / e_ref
+        return float(E[0]), (E[1:] - E[0]) / FD_STEP
+
+    cons = [{"type": "ineq", "fun": lambda y: slack - GM @ y, "jac": lambda y: -GM}]
+    with single_threaded_blas():
+        sol = minimize(fun_grad, np.zeros(n), jac=True, method="SLSQP", constraints=cons,
+                       options={"maxiter": int(maxiter), "ftol": float(ftol)})
+    return x0 + M @ sol.x, int(sol.nit), bool(sol.success), str(sol.message)
 
 
 def trajectory_from_knots(

@@ -133,3 +133,51 @@ def test_breakdown_identity_and_signs(arm, arm_flat, s, h1, q0, dq, g):
         assert j.total >= 0 and j.copper >= 0 and j.braking >= -1e-9 * (1 + j.total)
         parts = j.copper + j.electromechanical + j.inductive + j.braking
         assert parts == pytest.approx(j.total, rel=1e-9, abs=1e-12)
+
+
+def test_energy_models_on_the_hand_case(tmp_path):
+    """Shared bus, storage and the physical gearbox direction, by hand."""
+    from ptpopt.energy import EnergyModel
+
+    robot, p = one_joint(tmp_path)
+    traj = Trajectory(robot.joint_names, (Trapezoid(0.0, 1.0, 1.0, 0.25),))
+    J = p["J"] + p["kr"] ** 2 * p["Im"]
+    V, A, Ta = 1 / 0.75, 1 / 0.75 / 0.25, 0.25
+    paper = energy(robot, traj)
+    # full storage: the supply gives only the net energy, here the copper loss
+    stored = energy(robot, traj, model=EnergyModel(recovery=1.0))
+    assert stored.total == pytest.approx(paper["j"].copper + paper["j"].electromechanical, rel=1e-9)
+    half = energy(robot, traj, model=EnergyModel(recovery=0.5))
+    assert half.total == pytest.approx(paper.total - 0.5 * paper["j"].braking, rel=1e-9)
+    # one motor: a shared bus changes nothing
+    assert energy(robot, traj, model=EnergyModel(bus="shared")).total == pytest.approx(
+        paper.total, rel=1e-9
+    )
+    # physical gearbox: braking (load drives the motor) multiplies by eta
+    phys = energy(robot, traj, model=EnergyModel(gearbox="physical"))
+    i_a = J * A / (p["eta"] * p["kr"] * p["kt"])
+    i_b = J * A * p["eta"] / (p["kr"] * p["kt"])
+    c = p["kv"] / (p["eta"] * p["kt"])
+    accel = p["Ra"] * i_a**2 * Ta + c * 0.5 * J * V**2
+    v_star = p["Ra"] * i_b / (p["kv"] * p["kr"])
+    assert v_star < V
+    assert phys.total == pytest.approx(accel + p["Ra"] * i_b**2 * v_star / (2 * A), rel=1e-9)
+
+
+def test_shared_bus_never_draws_more(arm):
+    from ptpopt.energy import EnergyModel
+
+    T = 0.8
+    traj = Trajectory(
+        arm.joint_names,
+        (
+            Trapezoid(-0.5, 1.5, T, T / 3),
+            SumLaw(Trapezoid(1.8, -0.9, T, T / 3), DoubleTrapezoid(T, 0.35, 1.5, 1 / 3)),
+        ),
+    )
+    per_motor = energy(arm, traj)
+    bus = energy(arm, traj, model=EnergyModel(bus="shared"))
+    assert bus.total <= per_motor.total
+    assert per_motor.total == pytest.approx(sum(j.total for j in per_motor.joints), rel=1e-12)
+    with pytest.raises(ptpopt.InvalidInputError, match="bus"):
+        EnergyModel(bus="ac")

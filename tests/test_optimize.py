@@ -20,12 +20,13 @@ from .test_robot import ROBOTS
 SPEED_TOL = 1e-12
 """Relative tolerance on speed limits (the planner keeps a 1e-10 margin)."""
 
-CSV_ENERGY_RTOL = 1e-3
-"""Energy recomputed from 0.1 ms CSV samples (trapezoid rule) vs the reported one.
+CSV_ENERGY_RTOL = 1e-6
+"""Energy recomputed from CSV samples vs the reported one, beyond the sampling error.
 
-The power jumps at the laws' breakpoints, which the samples do not resolve,
-so the trapezoid rule's error is of order ``dt`` times the jumps; the check
-is made for ``Ta >= 0.2 T``, where that stays below this tolerance."""
+The power jumps where an acceleration jumps, between two samples; the
+trapezoid rule's error on such an interval is at most ``dt`` times the jump,
+so the recomputed energy must agree to within the sum of those (computed
+from the CSV itself) plus this relative tolerance."""
 
 
 def check_contract(robot, res):
@@ -77,22 +78,25 @@ def test_result_is_deterministic(arm):
 
 
 def _csv_energy(robot, path):
-    """Energy of each law recomputed from the CSV columns alone."""
+    """Energy of each law from the CSV columns alone, with its sampling error bound."""
     with open(path) as fh:
         rows = list(csv.DictReader(fh))
     out = {}
     for law in ("reference", "optimal"):
         sel = [r for r in rows if r["law"] == law]
         t = np.array([float(r["t"]) for r in sel])
-        total = 0.0
+        acc = np.array([[float(r[f"a_{n}"]) for n in robot.joint_names] for r in sel])
+        jumps = np.any(np.abs(np.diff(acc, axis=0)) > 1e-9, axis=1)  # intervals with a breakpoint
+        total, bound = 0.0, 0.0
         for name in robot.joint_names:
             d = robot.drives[name]
             v = np.array([float(r[f"v_{name}"]) for r in sel])
             tau = np.array([float(r[f"tau_{name}"]) for r in sel])
             i = tau / (d.efficiency * d.gear_ratio * d.torque_constant)
-            P = (d.resistance * i + d.kv * d.gear_ratio * v) * i
-            total += np.trapezoid(np.maximum(P, 0), t)
-        out[law] = total
+            P = np.maximum((d.resistance * i + d.kv * d.gear_ratio * v) * i, 0)
+            total += np.trapezoid(P, t)
+            bound += np.sum((np.abs(np.diff(P)) * np.diff(t))[jumps])
+        out[law] = (total, bound)
     return out
 
 
@@ -114,12 +118,13 @@ def test_random_moves_on_the_2r_arm(arm, arm_flat, tmp_path, q0, q1, g, f):
         return
     res = ptpopt.optimize(robot, q0, q1, accel_fraction=f)
     check_contract(robot, res)
-    if res.parameters and f >= 0.2:  # shorter Ta: larger power jumps between samples
+    if res.parameters:
         path = tmp_path / "traj.csv"
-        write_csv(path, robot, res, dt=1e-4)
+        write_csv(path, robot, res)  # the CLI's default: 1 ms
         e = _csv_energy(robot, path)
-        assert e["reference"] == pytest.approx(res.energy_ref, rel=CSV_ENERGY_RTOL)
-        assert e["optimal"] == pytest.approx(res.energy_opt, rel=CSV_ENERGY_RTOL)
+        for law, reported in (("reference", res.energy_ref), ("optimal", res.energy_opt)):
+            value, sampling = e[law]
+            assert abs(value - reported) <= sampling + CSV_ENERGY_RTOL * reported
 
 
 @settings(
