@@ -482,14 +482,26 @@ class CollisionChecker:
                         return s, self._pair_names(k)
         return None
 
-    def check_trajectory(self, trajectory: Any, dt: float = 0.005) -> TrajectoryCheck:
-        """Check a trajectory at the sample times ``0, dt, ..., T``.
+    def check_trajectory(
+        self, trajectory: Any, dt: float = 0.005, refine: float = 2.5e-4, near: float = 0.02
+    ) -> TrajectoryCheck:
+        """Check a trajectory at the sample times ``0, dt, ..., T``, refined near contact.
+
+        Every sample interval next to a sample within ``near`` of the
+        smallest distance (or of the margin) is sampled again every
+        ``refine`` seconds, so that a dip between coarse samples is found:
+        the distance is smooth in time, so what a refined interval can still
+        hide is of order ``|d''| refine^2 / 8``, below a micron for arm
+        speeds.
 
         Args:
             trajectory: Anything with ``sample(dt)`` and ``at_time(t)``, such
                 as :class:`ptpopt.motion_laws.Trajectory` or
                 ``result.optimal``.
-            dt: Sample step in [s]. The check is exact at the samples only.
+            dt: Coarse sample step in [s].
+            refine: Fine sample step in [s] near the closest approaches.
+            near: Distance band in [m] above the minimum (or the margin) whose
+                intervals are refined.
 
         Returns:
             The :class:`TrajectoryCheck`.
@@ -501,6 +513,22 @@ class CollisionChecker:
         q = np.asarray(trajectory.at_time(t)[0], dtype=float)
         Q = self._check_q(q, "trajectory positions")
         dist, idx = self._closest(Q)
+        if self.n_pairs and refine and refine < dt and len(t) > 1:
+            band = max(float(dist.min()), self.margin) + near
+            close = np.flatnonzero(dist < band)
+            if close.size:
+                lo = t[np.maximum(close - 1, 0)]
+                hi = t[np.minimum(close + 1, len(t) - 1)]
+                n = max(2, int(np.ceil(2 * dt / refine)) + 1)
+                fine = np.unique((lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n)).ravel())
+                fine = np.setdiff1d(fine, t)
+                if fine.size:
+                    qf = np.asarray(trajectory.at_time(fine)[0], dtype=float)
+                    df, jf = self._closest(self._check_q(qf, "trajectory positions"))
+                    order = np.argsort(np.concatenate([t, fine]), kind="stable")
+                    t = np.concatenate([t, fine])[order]
+                    dist = np.concatenate([dist, df])[order]
+                    idx = np.concatenate([idx, jf])[order]
         if self.n_pairs == 0:
             k_min, pair_min = 0, ("", "")
         else:

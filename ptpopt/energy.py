@@ -224,7 +224,7 @@ def piecewise_energy(
     edges: np.ndarray,
     state: StateFn,
     nodes: int = DEFAULT_NODES,
-    peaks: bool = False,
+    peaks: bool | str = False,
     drives: DriveArrays | None = None,
     model: EnergyModel = PAPER_MODEL,
 ) -> dict[str, np.ndarray]:
@@ -241,7 +241,9 @@ def piecewise_energy(
             arrays of shape ``(K, P, m, n_joints)``. Accelerations are only
             asked for inside pieces.
         nodes: Gauss-Legendre nodes per piece.
-        peaks: Also return peak motor torque, current and voltage.
+        peaks: Also return peak motor torque, current and voltage: ``True``
+            for the maxima on the bracketing grid, ``"refined"`` to refine
+            each piece's grid maximum 32-fold (what :func:`energy` does).
         drives: Precomputed :class:`DriveArrays` (optional).
         model: The :class:`EnergyModel` (default: the paper's).
 
@@ -333,12 +335,30 @@ def piecewise_energy(
         "drawn": drawn_pos - model.recovery * (drawn_pos - drawn_net),
     }
     if peaks:
-        cur_g = cur @ Q.to_grid
-        volt_g = volt @ Q.to_grid
-        out["peak_current"] = np.abs(cur_g).max(axis=(1, 3))
+        peak = _refined_peak if peaks == "refined" else _grid_peak
+        out["peak_current"] = peak(cur, Q)
         out["peak_torque"] = out["peak_current"] * drv.torque_constant
-        out["peak_voltage"] = np.abs(volt_g).max(axis=(1, 3))
+        out["peak_voltage"] = peak(volt, Q)
     return out
+
+
+def _grid_peak(f: np.ndarray, Q: _Quadrature) -> np.ndarray:
+    """``max |p|`` of the node interpolants on the grid, per motion and joint."""
+    return np.abs(f @ Q.to_grid).max(axis=(1, 3))
+
+
+def _refined_peak(f: np.ndarray, Q: _Quadrature) -> np.ndarray:
+    """``max |p|`` with the grid maximum of every piece refined 32-fold."""
+    K, P, nj, m = f.shape
+    g = np.abs(f @ Q.to_grid)  # (K, P, nj, G)
+    k = np.argmax(g, axis=-1)
+    lo = Q.grid[np.maximum(k - 1, 0)]
+    hi = Q.grid[np.minimum(k + 1, len(Q.grid) - 1)]
+    x = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 65)
+    coef = f @ Q.to_coef  # (K, P, nj, m)
+    vals = np.einsum("kpjxm,kpjm->kpjx", L.legvander(x, m - 1), coef)
+    best = np.maximum(np.abs(vals).max(axis=-1), g.max(axis=-1))
+    return best.max(axis=1)
 
 
 def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarray:
@@ -436,7 +456,7 @@ def energy(
     def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return trajectory.at_time(t)
 
-    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks=True, model=model)
+    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks="refined", model=model)
     return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
 
 
