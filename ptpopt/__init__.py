@@ -22,7 +22,14 @@ from .exceptions import (
     URDFError,
 )
 from .kinematics import planar_ik
-from .motion_laws import DoubleTrapezoid, MotionLaw, SumLaw, Trajectory, Trapezoid
+from .motion_laws import (
+    DoubleTrapezoid,
+    MotionLaw,
+    PiecewiseLinearLaw,
+    SumLaw,
+    Trajectory,
+    Trapezoid,
+)
 from .optimize import available_laws, optimize
 from .problem import PTPProblem, build_problem
 from .result import JointParameters, Result
@@ -43,6 +50,7 @@ __all__ = [
     "JointParameters",
     "MotionLaw",
     "PTPProblem",
+    "PiecewiseLinearLaw",
     "PtpoptError",
     "Result",
     "Robot",

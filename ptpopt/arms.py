@@ -56,7 +56,7 @@ def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
         URDFError: The file does not exist.
     """
     if uri.startswith("package://"):
-        rel = uri[len("package://"):]
+        rel = uri[len("package://") :]
         candidates = []
         try:
             erd = example_robot_data_dir()
@@ -71,7 +71,7 @@ def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
                     candidates.append(parent / rest)
                 candidates.append(parent / rel)
     elif uri.startswith("file://"):
-        candidates = [Path(uri[len("file://"):])]
+        candidates = [Path(uri[len("file://") :])]
     else:
         base = Path(urdf_path).parent if urdf_path is not None else Path.cwd()
         candidates = [base / uri]

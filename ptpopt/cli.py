@@ -21,6 +21,7 @@ import numpy as np
 
 from . import __version__
 from .exceptions import InvalidInputError, PtpoptError
+from .optimize import LAWS
 
 VALUE_OPTIONS = ("--start", "--goal", "--start-xy", "--goal-xy", "--gravity-vector")
 _NUMBER_LIST = re.compile(r"^-[0-9.]")
@@ -158,6 +159,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         obstacles=args.obstacles,
         min_clearance=args.min_clearance,
         energy_model=EnergyModel(bus=args.bus, recovery=args.recovery, gearbox=args.gearbox),
+        knots=args.knots,
+        reshape_bottleneck=args.reshape_bottleneck,
     )
     print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
     print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
@@ -196,7 +199,11 @@ def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> Non
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import run_paper, table
+    from .paper import compare_laws, run_paper, table
+
+    if args.law != "double-trapezoid":
+        print(compare_laws(args.law, knots=args.knots, bound=not args.no_bound))
+        return 0
 
     t0 = time.perf_counter()
     results = run_paper(accel_fraction=args.accel_fraction)
@@ -316,7 +323,18 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("righty", "lefty", "up", "down"),
         help="planar 2R elbow solution (default righty = down)",
     )
-    p.add_argument("--law", default="double-trapezoid", help="zero-displacement law family")
+    p.add_argument(
+        "--law",
+        default="double-trapezoid",
+        choices=sorted(LAWS),
+        help="zero-displacement law family (default: the paper's)",
+    )
+    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--reshape-bottleneck",
+        action="store_true",
+        help="piecewise-linear law: also reshape the bottleneck's ramps",
+    )
     acc = p.add_mutually_exclusive_group()
     acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
     acc.add_argument("--accel-time", type=float, help="Ta of the reference in [s]")
@@ -382,6 +400,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bound)
 
     p = sub.add_parser("paper", help="the paper's four cases, Table 4 style")
+    p.add_argument(
+        "--law",
+        default="double-trapezoid",
+        choices=sorted(LAWS),
+        help="with a richer law: compare it, the reshaped bottleneck and the bounds",
+    )
+    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument("--no-bound", action="store_true", help="with --law: skip the bounds")
     p.add_argument("--accel-fraction", type=float, default=None, help="Ta/T (default 1/3)")
     p.add_argument("--json", metavar="PATH", help="write all four results as JSON")
     p.add_argument("--html", metavar="PATH", help="write one offline HTML page with all cases")

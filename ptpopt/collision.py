@@ -114,12 +114,13 @@ class Obstacle:
                 f"valid types: {', '.join(SHAPES)}"
             )
         for what, values, count in (
-            ("size", self.size, n), ("position", self.position, 3), ("rpy", self.rpy, 3)
+            ("size", self.size, n),
+            ("position", self.position, 3),
+            ("rpy", self.rpy, 3),
         ):
             if len(values) != count or not all(math.isfinite(x) for x in values):
                 raise InvalidInputError(
-                    f"obstacle {self.name!r}: {what} must be {count} finite numbers, "
-                    f"got {values!r}"
+                    f"obstacle {self.name!r}: {what} must be {count} finite numbers, got {values!r}"
                 )
         if not all(x > 0 for x in self.size):
             raise InvalidInputError(f"obstacle {self.name!r}: dimensions must be > 0")
@@ -289,8 +290,10 @@ class CollisionChecker:
         try:
             geom = pin.buildGeomFromUrdfString(model, xml, pin.COLLISION)
         except (RuntimeError, ValueError) as err:
-            raise URDFError(f"Pinocchio cannot build the collision geometry: {err}",
-                            str(robot.source) if robot.source else None) from None
+            raise URDFError(
+                f"Pinocchio cannot build the collision geometry: {err}",
+                str(robot.source) if robot.source else None,
+            ) from None
         if convex:
             for g in geom.geometryObjects:
                 if isinstance(g.geometry, coal.BVHModelBase):
@@ -459,8 +462,9 @@ class CollisionChecker:
         """
         Q = self._check_q(q_samples)
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
-        return np.array([pin.computeCollisions(model, data, geom, gdata, q, True) for q in Q],
-                        dtype=bool)
+        return np.array(
+            [pin.computeCollisions(model, data, geom, gdata, q, True) for q in Q], dtype=bool
+        )
 
     def first_collision(self, q_samples: Any) -> tuple[int, tuple[str, str]] | None:
         """The first colliding sample and the two bodies in contact.

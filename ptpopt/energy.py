@@ -41,6 +41,13 @@ from .robot import Robot
 DEFAULT_NODES = 8
 """Gauss-Legendre nodes per piece used by :func:`energy` and the optimiser."""
 
+MAX_SWEEP = 2.0
+"""Largest angle in [rad] a joint at its speed limit sweeps within one piece.
+
+Long pieces are split uniformly: the gravity torques vary like the sine of
+the joint angles, and 8 nodes per piece keep 1e-6 only over a limited sweep
+(measured: 7e-6 over a 4.4 rad cruise, 5e-9 when it is halved)."""
+
 NEWTON_STEPS = 1
 """Newton steps that refine a sign change after linear interpolation on the grid."""
 
@@ -417,6 +424,12 @@ def _legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
 
 
+def subdivision(robot: Robot, duration: float) -> np.ndarray:
+    """Uniform interior times that cap each piece's sweep at :data:`MAX_SWEEP`."""
+    n = max(1, int(np.ceil(duration * float(np.max(robot.velocity_limit)) / MAX_SWEEP)))
+    return np.linspace(0.0, duration, n + 1)[1:-1]
+
+
 def energy(
     robot: Robot,
     trajectory: Trajectory,
@@ -442,7 +455,9 @@ def energy(
         raise InvalidInputError(
             f"trajectory joints {trajectory.joint_names} are not the robot's {robot.joint_names}"
         )
-    edges = trajectory.breakpoints
+    edges = np.unique(
+        np.concatenate([trajectory.breakpoints, subdivision(robot, trajectory.duration)])
+    )
     if model.gearbox == "physical":
         # the current jumps where a joint's (piecewise-linear) speed changes sign
         _, vb, _ = trajectory.at_time(edges)

@@ -43,6 +43,7 @@ from .energy import (
     EnergyModel,
     energy,
     piecewise_energy,
+    subdivision,
 )
 from .exceptions import InvalidInputError
 from .motion_laws import SumLaw
@@ -56,15 +57,22 @@ SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
 
 DROP_RTOL = 1e-3
-"""After 5 iterations, a polish start this much (relative) above the best is dropped."""
+"""After 3 iterations, a polish start this much (relative) above the best is dropped."""
 
 PENALTY = 10.0
 """Weight of drive-limit excess in the search, per unit of relative excess, x E_ref."""
 
+KINK_ITER = 12
+"""Block-Newton iterations allowed after L-BFGS-B stops at a kink (several joints)."""
+
 STATIONARY_RTOL = 1e-8
 """A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
 
-LAWS = {"double-trapezoid": "the paper's double trapezoidal law (Fig. 3), 2 parameters"}
+LAWS = {
+    "double-trapezoid": "the paper's double trapezoidal law (Fig. 3), 2 parameters per joint",
+    "piecewise-linear": "velocity piecewise linear between knots, zero displacement, "
+    "optimised by SLSQP from the double-trapezoid optimum (ptpopt.richer)",
+}
 """Registry of zero-displacement law families."""
 
 
@@ -94,7 +102,11 @@ class BatchObjective:
         ref = problem.reference
         self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
         self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
-        self.base_edges = problem.base(0).breakpoints
+        self.base_edges = np.sort(
+            np.concatenate(
+                [problem.base(0).breakpoints, subdivision(problem.robot, problem.duration)]
+            )
+        )
         self.e_ref = 1.0
         nj, free = problem.robot.n_joints, problem.free
         # lobe -> joint incidence: reference lobes, then first and second lobes
@@ -108,12 +120,9 @@ class BatchObjective:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
         p = self.problem
         alpha = X[..., 0] * p.duration
-        h1 = np.empty_like(alpha)
-        for f, k in enumerate(p.free):
-            lb, ub = p.h1_bounds(k, alpha[..., f])
-            u = X[..., f, 1]
-            h1[..., f] = np.where(u >= 0, u * ub, -u * lb)
-        return alpha, h1
+        lb, ub = p.h1_bounds(p.free, alpha)
+        u = X[..., 1]
+        return alpha, np.where(u >= 0, u * ub, -u * lb)
 
     def evaluate(
         self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
@@ -126,7 +135,10 @@ class BatchObjective:
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
         inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(K, -1)
         edges = np.sort(
-            np.concatenate([np.broadcast_to(self.base_edges, (K, 4)), inner], axis=1), axis=1
+            np.concatenate(
+                [np.broadcast_to(self.base_edges, (K, len(self.base_edges))), inner], axis=1
+            ),
+            axis=1,
         )
         # all lobes of all joints in one vectorised call: the reference lobe
         # of every joint, then the two lobes of each free joint's added law
@@ -193,6 +205,8 @@ def optimize(
     obstacles: Any = None,
     min_clearance: float = 0.0,
     energy_model: EnergyModel = PAPER_MODEL,
+    knots: int | None = None,
+    reshape_bottleneck: bool = False,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
 
@@ -222,6 +236,10 @@ def optimize(
         energy_model: How power becomes energy drawn (per-motor resistors as
             in the paper, a shared DC bus, storage, the gearbox direction);
             see :class:`ptpopt.energy.EnergyModel`.
+        knots: ``law="piecewise-linear"`` only: uniform interior knots of the
+            added laws (default :data:`ptpopt.richer.DEFAULT_KNOTS`).
+        reshape_bottleneck: ``law="piecewise-linear"`` only: also reshape
+            the bottleneck joint's acceleration and braking within its limit.
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
     drives) are constraints: penalised in the search, checked exactly on the
@@ -241,6 +259,32 @@ def optimize(
     t_start = time.perf_counter()
     if law not in LAWS:
         raise InvalidInputError(f"unknown law {law!r}; available: {', '.join(LAWS)}")
+    if law == "piecewise-linear":
+        from .richer import DEFAULT_KNOTS, optimize_richer  # richer imports this module
+
+        if energy_model != PAPER_MODEL:
+            raise InvalidInputError("law='piecewise-linear' supports the paper's energy model only")
+        return optimize_richer(
+            robot,
+            q_start,
+            q_goal,
+            knots=DEFAULT_KNOTS if knots is None else knots,
+            reshape_bottleneck=reshape_bottleneck,
+            accel_fraction=accel_fraction,
+            accel_time=accel_time,
+            accel_ratio=accel_ratio,
+            optimize_stationary=optimize_stationary,
+            grid=grid,
+            sweeps=sweeps,
+            polish_starts=polish_starts,
+            maxiter=maxiter,
+            nodes=nodes,
+            collision=collision,
+            obstacles=obstacles,
+            min_clearance=min_clearance,
+        )
+    if knots is not None or reshape_bottleneck:
+        raise InvalidInputError("knots and reshape_bottleneck need law='piecewise-linear'")
     problem = build_problem(
         robot,
         q_start,
@@ -352,6 +396,8 @@ def optimize(
             notes.append(note)
         if best is None or bd.total < best[1].total:
             best = (traj, bd, dist, alpha, note)
+        if not note:  # the lowest candidate that passes as it is: the others are higher
+            break
     if best is None or best[1].total >= e_ref:
         why = "no added law lowers the energy of this move"
         if notes:
@@ -588,7 +634,7 @@ def _joint_polish(
         jac=True,
         method="L-BFGS-B",
         bounds=list(zip(lower, upper)),
-        options={"maxiter": maxiter, "ftol": 1e-11, "gtol": 1e-9},
+        options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-8},
     )
     sol.x = np.clip(sol.x, lower, upper)
     return sol
@@ -663,6 +709,10 @@ def _block_newton(
         only_u = np.stack([0 * du1, du1], axis=-1)
         trials = [xs[:, None] + lengths[None, :, None, None] * full[:, None]]  # all blocks
         for f in range(nf):
+            if nf == 1:  # the block's full step is the step of all blocks
+                for step in (only_a, only_u):
+                    trials.append(xs[:, None] + lengths[None, :, None, None] * step[:, None])
+                break
             for step in (full, only_a, only_u):
                 d = np.zeros_like(full)
                 d[:, f] = step[:, f]
@@ -678,7 +728,7 @@ def _block_newton(
         hs = np.where(improved, np.clip(moved, h_min / 2, h0), hs / 4)
         fx[live] = np.where(improved, allE[np.arange(n), k], fx[live])
         x[live], h[live] = new_x, hs
-        if it >= 5:  # stop polishing starts that are clearly losing
+        if it >= 3:  # stop polishing starts that are clearly losing
             h[fx > fx.min() * (1 + DROP_RTOL)] = 0.0
     return x, it
 
@@ -689,31 +739,32 @@ def _polish(
     nodes: int,
     scale: float,
     maxiter: int,
-    rounds: int = 3,
 ) -> tuple[np.ndarray, int, bool, str]:
-    """L-BFGS-B, then a stencil check of local optimality, repeated if it fails.
+    """L-BFGS-B, then a stencil check; at a kink, block-Newton and a second check.
 
     The energy has kinks where the binding breakpoint of the speed limit
-    changes (the optimum often sits on one), where L-BFGS-B may stop with
-    an abnormal line search. A point is accepted as a local minimum when no
+    changes (the optimum often sits on one), where L-BFGS-B stops with an
+    abnormal line search. A point is accepted as a local minimum when no
     point of a small stencil around it (each parameter and each joint's
     ``(a, u)`` diagonals, at two step sizes) is lower by more than
-    :data:`STATIONARY_RTOL` (relative).
+    :data:`STATIONARY_RTOL` (relative); if one is, the batched block-Newton
+    search (a pattern search at kinks) continues from it.
 
     Returns:
         ``(x, iterations, converged, message)``.
     """
-    x = x0
-    nit = 0
-    for _ in range(rounds):
-        sol = _joint_polish(obj, x, nodes, scale, maxiter)
-        nit += int(sol.nit)
-        x = sol.x.reshape(x0.shape)
-        better = _stencil_improvement(obj, x, nodes)
-        if better is None:
-            return x, nit, True, ""
-        x = better
-    return x, nit, False, f"no stationary point after {rounds} polish rounds: {sol.message}"
+    sol = _joint_polish(obj, x0, nodes, scale, maxiter)
+    nit = int(sol.nit)
+    x = sol.x.reshape(x0.shape)
+    better = _stencil_improvement(obj, x, nodes)
+    if better is None:
+        return x, nit, True, ""
+    xs, n_it = _block_newton(obj, better[None], nodes, max_iter=KINK_ITER, h0=1e-3)
+    x = xs[0]
+    nit += n_it
+    if _stencil_improvement(obj, x, nodes) is None:
+        return x, nit, True, ""
+    return x, nit, False, f"no stationary point found (L-BFGS-B: {sol.message})"
 
 
 def _stencil_improvement(obj: BatchObjective, x: np.ndarray, nodes: int) -> np.ndarray | None:

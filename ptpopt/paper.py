@@ -101,3 +101,67 @@ def table(results: list[tuple[PaperCase, Robot, Result]]) -> str:
     mean = np.mean([res.saving_percent for _, _, res in results])
     lines.append(f"mean saving: ours {mean:.1f} %, paper 12.5 %")
     return "\n".join(lines)
+
+
+def compare_laws(
+    law: str = "piecewise-linear",
+    *,
+    knots: int | None = None,
+    bound: bool = True,
+    bound_nodes: int = 120,
+) -> str:
+    """Per case: E_ref, the paper's law, a richer law, the reshaped bottleneck, the bounds.
+
+    The share of the available saving is ``(E_ref - E) / (E_ref - bound)``:
+    against bound (a) for the laws on the free joints, against bound (b)
+    for the reshaped bottleneck.
+
+    Args:
+        law: The richer law (see :func:`ptpopt.available_laws`).
+        knots: Its knot count (default: the law's own).
+        bound: Also compute the bounds (needs casadi, ``ptpopt[bound]``).
+        bound_nodes: Intervals of the bounds' finest mesh.
+
+    Returns:
+        The table as text.
+    """
+    import time
+
+    def timed(fn: Any, *args: Any, **kwargs: Any) -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        return out, time.perf_counter() - t0
+
+    if bound:
+        from .bound import energy_bound
+    head = (
+        f"{'case':<5}{'E_ref':>9}{'E_paper':>9}{'E_' + law[:4]:>9}{'E_resh':>9}{'bound a':>9}"
+        f"{'bound b':>9} | {'paper/a':>8}{'law/a':>8}{'resh/b':>8} | "
+        f"{'t_paper':>8}{'t_law':>8}{'t_resh':>8}"
+    )
+    lines = [
+        f"energies in [J], times in [s]; share = (E_ref - E) / (E_ref - bound); law: {law}",
+        head,
+        "-" * len(head),
+    ]
+    for case in TABLE4:
+        robot, q0, q1 = case_robot_and_move(case)
+        paper, t_p = timed(optimize, robot, q0, q1)
+        rich, t_r = timed(optimize, robot, q0, q1, law=law, knots=knots)
+        resh, t_s = timed(optimize, robot, q0, q1, law=law, knots=knots, reshape_bottleneck=True)
+        e_ref = paper.energy_ref
+        ea = eb = float("nan")
+        if bound:
+            ea = energy_bound(robot, q0, q1, variant="a", nodes=bound_nodes).energy
+            eb = energy_bound(robot, q0, q1, variant="b", nodes=bound_nodes).energy
+
+        def share(e: float, b: float, e_ref: float = e_ref) -> str:
+            return f"{(e_ref - e) / (e_ref - b):8.1%}" if np.isfinite(b) else f"{'-':>8}"
+
+        lines.append(
+            f"({case.label})  {e_ref:9.4f}{paper.energy_opt:9.4f}{rich.energy_opt:9.4f}"
+            f"{resh.energy_opt:9.4f}{ea:9.4f}{eb:9.4f} | "
+            f"{share(paper.energy_opt, ea)}{share(rich.energy_opt, ea)}"
+            f"{share(resh.energy_opt, eb)} | {t_p:8.3f}{t_r:8.3f}{t_s:8.3f}"
+        )
+    return "\n".join(lines)

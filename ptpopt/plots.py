@@ -128,8 +128,11 @@ def _check(robot: Any, result: Any) -> None:
 
 
 def _unit(robot: Any, k: int, what: str) -> str:
-    prismatic = robot.model.joints[robot.model.getJointId(robot.joint_names[k])].shortname() \
+    prismatic = (
+        robot.model.joints[robot.model.getJointId(robot.joint_names[k])]
+        .shortname()
         .endswith(("PX", "PY", "PZ", "Prismatic", "PrismaticUnaligned"))
+    )
     return {"v": "m/s" if prismatic else "rad/s"}[what]
 
 
@@ -195,8 +198,15 @@ def _path_axes(ax: Any, robot: Any, result: Any) -> None:
         if len(q) != robot.n_joints:
             continue
         arm = _arm_points(robot, q)
-        ax.plot(arm[:, a], arm[:, b], "-o", color="0.45", linewidth=2, markersize=4,
-                label="arm at start / goal" if tag == "start" else None)
+        ax.plot(
+            arm[:, a],
+            arm[:, b],
+            "-o",
+            color="0.45",
+            linewidth=2,
+            markersize=4,
+            label="arm at start / goal" if tag == "start" else None,
+        )
         ax.annotate(tag, (arm[-1, a], arm[-1, b]), textcoords="offset points", xytext=(5, 5))
     ax.set_xlabel(f"{_AXIS[a]} [m]")
     ax.set_ylabel(f"{_AXIS[b]} [m]")
@@ -397,13 +407,28 @@ def write_plots_cases(
 
     fig, ax = plt.subplots(figsize=(1.5 + 1.4 * len(items), 4))
     x = np.arange(len(items))
-    ax.bar(x - 0.2, [c[2].energy_ref for c in items], 0.4, color=REFERENCE_STYLE["color"],
-           label="reference")
-    ax.bar(x + 0.2, [c[2].energy_opt for c in items], 0.4, color=OPTIMAL_STYLE["color"],
-           label="optimal")
+    ax.bar(
+        x - 0.2,
+        [c[2].energy_ref for c in items],
+        0.4,
+        color=REFERENCE_STYLE["color"],
+        label="reference",
+    )
+    ax.bar(
+        x + 0.2,
+        [c[2].energy_opt for c in items],
+        0.4,
+        color=OPTIMAL_STYLE["color"],
+        label="optimal",
+    )
     for k, c in enumerate(items):
-        ax.annotate(f"−{c[2].saving_percent:.1f} %", (k, max(c[2].energy_ref, c[2].energy_opt)),
-                    ha="center", va="bottom", fontsize="small")
+        ax.annotate(
+            f"−{c[2].saving_percent:.1f} %",
+            (k, max(c[2].energy_ref, c[2].energy_opt)),
+            ha="center",
+            va="bottom",
+            fontsize="small",
+        )
     ax.set_xticks(x, [str(c[0]) for c in items], fontsize="small")
     ax.set_ylabel("energy drawn [J]")
     ax.grid(True, axis="y", alpha=0.3)
@@ -419,7 +444,7 @@ def write_plots_cases(
             ax = axes.flat[k]
             _path_axes(ax, robot, result)
             ax.set_title(f"{label}: −{result.saving_percent:.1f} %")
-        for ax in list(axes.flat)[len(items):]:
+        for ax in list(axes.flat)[len(items) :]:
             ax.set_visible(False)
         fig.tight_layout()
         written.append(_save(plt, fig, out_dir / "cases_paths.png"))

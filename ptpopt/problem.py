@@ -9,6 +9,7 @@ velocity margin can carry a zero-displacement law.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,6 +18,7 @@ import numpy as np
 from .exceptions import InvalidInputError
 from .motion_laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
 from .motion_laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from .motion_laws.lobe import lobe
 from .robot import Robot
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
@@ -78,8 +80,8 @@ class PTPProblem:
         assert isinstance(law, Trapezoid)
         return law
 
-    def h1_bounds(self, k: int, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Exact interval of ``h1`` that keeps joint ``k`` within its limits.
+    def h1_bounds(self, k: int | Sequence[int], alpha: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Exact interval of ``h1`` that keeps joint(s) ``k`` within their limits.
 
         The joint velocity ``v_ref(t) + h1 s(t)`` is piecewise linear in
         ``t`` and linear in ``h1``, so ``max_t |v| <= v_lim`` holds for all
@@ -88,48 +90,57 @@ class PTPProblem:
         time grid here and verified exactly by :meth:`violations`.
 
         Args:
-            k: Joint index.
-            alpha: Split times in [s], any shape.
+            k: A joint index, or a sequence of indices matching the last axis
+                of ``alpha`` (all joints in one vectorised call).
+            alpha: Split times in [s]; any shape for one joint, ``(..., len(k))``
+                for several.
 
         Returns:
-            ``(lb, ub)`` in [rad/s], with ``lb <= 0 <= ub``.
+            ``(lb, ub)`` in [rad/s] with the shape of ``alpha``, ``lb <= 0 <= ub``.
         """
-        base = self.base(k)
-        T, r = self.duration, self.accel_ratio
+        single = np.ndim(k) == 0
+        ks = np.atleast_1d(np.asarray(k, dtype=int))
         alpha = np.asarray(alpha, dtype=float)
-        vlim = self.robot.velocity_limit[k] * (1 - SPEED_MARGIN)
+        a = alpha[..., None] if single else alpha  # (..., nk)
+        T, r, Ta = self.duration, self.accel_ratio, self.accel_time
+        starts = np.array([self.base(j).start for j in ks])
+        disp = np.array([self.base(j).displacement for j in ks])
+        vpk = np.array([self.base(j).peak_velocity for j in ks])
+        vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
+        shape = a.shape + (4,)
         tb = np.concatenate(
             [
-                double_trapezoid_breakpoints(T, alpha, r),
-                np.broadcast_to(base.breakpoints, alpha.shape + (4,)),
+                double_trapezoid_breakpoints(T, a, r),
+                np.broadcast_to(self.base(ks[0]).breakpoints, shape),
             ],
             axis=-1,
-        )
-        _, s, _ = double_trapezoid(tb, T, alpha[..., None], 1.0, r)
-        _, vb, _ = base.at_time(tb)
-        lb, ub = _interval(vb, s, -vlim, vlim)
-        lo, hi = self.robot.lower[k], self.robot.upper[k]
+        )  # (..., nk, 11): where the executed velocity can peak
+        _, s, _ = double_trapezoid(tb, T, a[..., None], 1.0, r)
+        _, unit, _ = lobe(tb, 0.0, T, Ta / T, 1.0)  # reference velocity per unit peak
+        lb, ub = _interval(vpk[:, None] * unit, s, -vlim[:, None], vlim[:, None])
         # The added displacement has the sign of h1 and at most |h1| T (1 - r),
         # with |h1| <= v_lim + |v_ref|: skip position limits that cannot bind.
-        reach = (self.robot.velocity_limit[k] + abs(base.peak_velocity)) * T * (1 - r)
-        q_lo = min(base.start, base.start + base.displacement) - reach
-        q_hi = max(base.start, base.start + base.displacement) + reach
-        if lo > q_lo or hi < q_hi:
-            td = np.concatenate(
-                [
-                    tb,
-                    np.broadcast_to(
-                        np.linspace(0, T, POSITION_GRID), alpha.shape + (POSITION_GRID,)
-                    ),
-                ],
-                axis=-1,
-            )
-            d, _, _ = double_trapezoid(td, T, alpha[..., None], 1.0, r)
-            qb, _, _ = base.at_time(td)
-            span = 1e-9 * max(1.0, abs(hi - lo) if math.isfinite(hi - lo) else 1.0)
-            plb, pub = _interval(qb, d, lo + span, hi - span)
-            lb, ub = np.maximum(lb, plb), np.minimum(ub, pub)
-        return np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+        lo, hi = self.robot.lower[ks], self.robot.upper[ks]
+        reach = (self.robot.velocity_limit[ks] + np.abs(vpk)) * T * (1 - r)
+        binds = (lo > np.minimum(starts, starts + disp) - reach) | (
+            hi < np.maximum(starts, starts + disp) + reach
+        )
+        if np.any(binds):
+            grid = np.broadcast_to(np.linspace(0, T, POSITION_GRID), a.shape + (POSITION_GRID,))
+            td = np.concatenate([tb, grid], axis=-1)[..., binds, :]
+            ab = a[..., binds]
+            d, _, _ = double_trapezoid(td, T, ab[..., None], 1.0, r)
+            dref, _, _ = lobe(td, 0.0, T, Ta / T, 1.0)
+            qb = starts[binds, None] + vpk[binds, None] * dref
+            width = np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0)
+            span = 1e-9 * np.maximum(1.0, width[binds])
+            plb, pub = _interval(qb, d, (lo[binds] + span)[:, None], (hi[binds] - span)[:, None])
+            lb[..., binds] = np.maximum(lb[..., binds], plb)
+            ub[..., binds] = np.minimum(ub[..., binds], pub)
+        lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+        if single:
+            return lb[..., 0], ub[..., 0]
+        return lb, ub
 
     def trajectory(self, alpha: np.ndarray, h1: np.ndarray) -> Trajectory:
         """The executed trajectory for added-law parameters of the free joints."""
@@ -174,9 +185,7 @@ class PTPProblem:
         return out
 
 
-def _interval(
-    c: np.ndarray, s: np.ndarray, low: float, high: float
-) -> tuple[np.ndarray, np.ndarray]:
+def _interval(c: np.ndarray, s: np.ndarray, low: Any, high: Any) -> tuple[np.ndarray, np.ndarray]:
     """Interval of ``h`` with ``low <= c + h s <= high`` for all entries on the last axis."""
     with np.errstate(divide="ignore", invalid="ignore"):
         pos, neg = s > 1e-14, s < -1e-14

@@ -66,25 +66,20 @@ from .problem import SPEED_MARGIN, PTPProblem, build_problem
 from .result import Result
 from .robot import Robot
 
-DEFAULT_KNOTS = 12
-"""Uniform interior knots of the default law (chosen by measurement, see README of issue 7)."""
+DEFAULT_KNOTS = 16
+"""Uniform interior knots of the default law.
+
+Measured on the paper's four cases (``scripts/07_richer.py``): share of the
+bound-a saving captured with 8 / 12 / 16 / 20 uniform knots (plus the ramp,
+reference and planner knots) was at worst 88 / 95 / 97 / 98 %, at about
+0.3 / 0.4 / 0.5 / 0.8 s per case.
+"""
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece while SLSQP searches (final energies use ``nodes``)."""
 
 FD_STEP = 1e-7
-"""Forward-difference step of the gradient, in the whitened variables (unit Hessian)."""
-
-PRECONDITION = "none"
-
-HESSIAN_STEP = 1e-4
-"""Finite-difference step of the Hessian, relative to each joint's speed limit."""
-
-HESSIAN_FLOOR = 1e-8
-"""Smallest Hessian eigenvalue kept, relative to the largest (the rest are raised to it)."""
-
-HESSIAN_MAX_VARS = 60
-"""Above this many variables only the Hessian's diagonal whitens the search."""
+"""Forward-difference step of the gradient, relative to each joint's speed limit."""
 
 RAMP = 1.0 / 120.0
 """Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""
@@ -137,9 +132,7 @@ def single_threaded_blas() -> Iterator[None]:
             put(n)
 
 
-def knot_times(
-    duration: float, accel_time: float, knots: int, extra: Any = ()
-) -> np.ndarray:
+def knot_times(duration: float, accel_time: float, knots: int, extra: Any = ()) -> np.ndarray:
     """Interior knots: ``Ta``, ``T - Ta``, then ``extra``, then ``knots`` uniform points.
 
     A candidate closer than :data:`KNOT_MERGE` ``T`` to a knot already kept is
@@ -168,6 +161,10 @@ def knot_times(
     return np.array(sorted(kept)[1:-1])
 
 
+_Tables = tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]
+"""Node times ``(P, m)``, reference ``(q, v, a)`` there, hat basis there."""
+
+
 class KnotObjective:
     """Energy of many knot-velocity sets at once, on one fixed knot grid.
 
@@ -183,8 +180,9 @@ class KnotObjective:
     batched RNEA and a few matrix products.
     """
 
-    def __init__(self, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray,
-                 penalty: bool = False) -> None:
+    def __init__(
+        self, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, penalty: bool = False
+    ) -> None:
         self.problem = problem
         self.joints = joints
         self.knots = knots
@@ -194,9 +192,9 @@ class KnotObjective:
         self.penalty = penalty
         self.e_ref = 1.0
         self.nfev = 0
-        self._cache: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]] = {}
+        self._cache: dict[int, _Tables] = {}
 
-    def _tables(self, nodes: int) -> tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    def _tables(self, nodes: int) -> _Tables:
         if nodes not in self._cache:
             x, _ = L.leggauss(nodes)
             lo, hi = self.edges[:-1], self.edges[1:]
@@ -206,8 +204,9 @@ class KnotObjective:
             self._cache[nodes] = (t, ref, piecewise_linear_basis(t, self.T, self.knots))
         return self._cache[nodes]
 
-    def evaluate(self, W: np.ndarray, nodes: int = DEFAULT_NODES,
-                 peaks: bool = False) -> dict[str, np.ndarray]:
+    def evaluate(
+        self, W: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
+    ) -> dict[str, np.ndarray]:
         """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
         W = np.asarray(W, dtype=float)
         B = W.shape[0]
@@ -216,7 +215,8 @@ class KnotObjective:
         T, knots, reference = self.T, self.knots, self.problem.reference
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            if t.shape[1:] == t_nodes.shape and np.array_equal(t[0], t_nodes) and np.all(t == t[:1]):
+            same = t.shape[1:] == t_nodes.shape and np.array_equal(t[0], t_nodes)
+            if same and np.all(t == t[:1]):
                 out = []
                 for r, M in zip(ref, basis, strict=True):
                     added = np.einsum("pmk,bfk->bpmf", M, W)
@@ -236,8 +236,9 @@ class KnotObjective:
 
         edges = np.broadcast_to(self.edges, (B, self.edges.size))
         self.nfev += B
-        return piecewise_energy(self.problem.robot, edges, state, nodes=nodes, peaks=peaks,
-                                drives=self.drives)
+        return piecewise_energy(
+            self.problem.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives
+        )
 
     def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
         """Total energy in [J] of each candidate, shape ``(B,)`` (penalised if asked)."""
@@ -247,16 +248,21 @@ class KnotObjective:
             robot = self.problem.robot
             excess = np.zeros_like(E)
             for peak, lim, _ in LIMIT_FIELDS:
-                limit = np.array([getattr(robot.drives[n], lim) or np.inf
-                                  for n in robot.joint_names])
+                limit = np.array(
+                    [getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names]
+                )
                 excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
             E = E + PENALTY * self.e_ref * excess
         return E
 
 
 def linear_constraints(
-    problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, N: np.ndarray,
-    scale: np.ndarray, positions: bool = True,
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    knots: np.ndarray,
+    N: np.ndarray,
+    scale: np.ndarray,
+    positions: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
 
@@ -283,7 +289,7 @@ def linear_constraints(
         hi = np.maximum(vlim - v_ref[:, k], 0.0)  # the reference itself is always allowed
         lo = np.minimum(-vlim - v_ref[:, k], 0.0)
         block = np.zeros((K, nz * len(joints)))
-        block[:, f * nz:(f + 1) * nz] = N * scale[f]
+        block[:, f * nz : (f + 1) * nz] = N * scale[f]
         rows += [block, -block]
         rhs += [hi, -lo]
         if not positions:
@@ -297,7 +303,7 @@ def linear_constraints(
             need = val + reach > bound
             if np.any(need):
                 blk = np.zeros((int(need.sum()), nz * len(joints)))
-                blk[:, f * nz:(f + 1) * nz] = sign * BdN[need] * scale[f]
+                blk[:, f * nz : (f + 1) * nz] = sign * BdN[need] * scale[f]
                 rows.append(blk)
                 rhs.append(bound - val[need])
     return np.concatenate(rows), np.concatenate(rhs)
@@ -311,8 +317,9 @@ def optimize_richer(
     knots: int = DEFAULT_KNOTS,
     reshape_bottleneck: bool = False,
     include_breakpoints: bool = True,
+    from_reference: bool = False,
     slsqp_maxiter: int = 200,
-    ftol: float = 1e-10,
+    ftol: float = 1e-7,
     **options: Any,
 ) -> Result:
     """Minimum-energy motion with a piecewise-linear added law, same cycle time.
@@ -327,6 +334,9 @@ def optimize_richer(
             exceeding their speed limit (bound variant ``"b"``'s setting).
         include_breakpoints: Put the double-trapezoid optimum's breakpoints
             among the knots, so the result is never worse than it.
+        from_reference: Also start a search from the reference (the
+            double-trapezoid optimum is always a start); measured to find
+            the same energies on the paper's cases, at twice the time.
         slsqp_maxiter: Iteration limit of each SLSQP run.
         ftol: SLSQP's tolerance on the (relative) energy.
         **options: Passed to :func:`ptpopt.optimize` (``accel_fraction``,
@@ -357,19 +367,33 @@ def optimize_richer(
     nodes = int(options.get("nodes", DEFAULT_NODES))
     base = optimize_double_trapezoid(robot, q_start, q_goal, law="double-trapezoid", **options)
     opts = dict(base.options)
-    opts.update(law="piecewise-linear", knots=int(knots), reshape_bottleneck=bool(reshape_bottleneck),
-                include_breakpoints=bool(include_breakpoints), slsqp_maxiter=int(slsqp_maxiter),
-                ftol=float(ftol))
+    opts.update(
+        law="piecewise-linear",
+        knots=int(knots),
+        reshape_bottleneck=bool(reshape_bottleneck),
+        include_breakpoints=bool(include_breakpoints),
+        from_reference=bool(from_reference),
+        slsqp_maxiter=int(slsqp_maxiter),
+        ftol=float(ftol),
+    )
 
     def planner_result(note: str) -> Result:
-        return dataclasses.replace(base, options=opts, message=f"{base.message}; {note}",
-                                   wall_time=time.perf_counter() - t_start)
+        return dataclasses.replace(
+            base,
+            options=opts,
+            message=f"{base.message}; {note}",
+            wall_time=time.perf_counter() - t_start,
+        )
 
     if base.status == 3:
         return planner_result("piecewise-linear search not run")
     problem = build_problem(
-        robot, q_start, q_goal, accel_fraction=options.get("accel_fraction"),
-        accel_time=options.get("accel_time"), accel_ratio=options.get("accel_ratio"),
+        robot,
+        q_start,
+        q_goal,
+        accel_fraction=options.get("accel_fraction"),
+        accel_time=options.get("accel_time"),
+        accel_ratio=options.get("accel_ratio"),
         optimize_stationary=bool(options.get("optimize_stationary", False)),
     )
     joints = tuple(sorted(problem.free + (problem.bottleneck if reshape_bottleneck else ())))
@@ -379,45 +403,38 @@ def optimize_richer(
     extra = [law.breakpoints[1:-1] for law in base.optimal.laws] if include_breakpoints else []
     tk = knot_times(T, problem.accel_time, int(knots), np.concatenate([[], *extra]))
     K = tk.size
-    N = zero_displacement_basis(T, tk)
-    nz = N.shape[1]
-    scale = robot.velocity_limit[list(joints)].astype(float)
-    obj = KnotObjective(problem, joints, tk, penalty=_has_drive_limits(robot))
     e_ref = base.energy_ref
-    obj.e_ref = e_ref
-
     # the planner's optimum on the knots (exact: its breakpoints are knots)
     _, v_base, _ = base.optimal.at_time(tk)
     _, v_ref, _ = problem.reference.at_time(tk)
-    W_dt = (v_base - v_ref)[:, list(joints)].T  # (nj, K)
-    x_dt = np.concatenate([N.T @ W_dt[f] / scale[f] for f in range(len(joints))])
-
-    def to_W(X: np.ndarray) -> np.ndarray:
-        Z = X.reshape(X.shape[0], len(joints), nz) * scale[:, None]
-        return np.einsum("kz,bfz->bfk", N, Z)
-
-    G, h = linear_constraints(problem, joints, tk, N, scale, positions=False)
-    n = nz * len(joints)
-    found, nit, converged, why = [], 0, True, []
-    starts = [x_dt, np.zeros(n)] if base.status != 1 else [np.zeros(n)]
-    for x0 in starts:
-        x, it, ok, msg = _search(obj, to_W, x0, G, h, e_ref, slsqp_maxiter, ftol)
-        if problem.violations(trajectory_from_knots(problem, joints, tk, to_W(x[None])[0])):
-            # a position limit binds: impose them on a time grid and search again
-            G, h = linear_constraints(problem, joints, tk, N, scale, positions=True)
-            x, it2, ok, msg = _search(obj, to_W, x0, G, h, e_ref, slsqp_maxiter, ftol)
-            it += it2
-        nit += it
-        found.append(x)
-        if not ok:
-            converged = False
-            why.append(msg)
-    X = np.stack(found)
-    E = obj(to_W(X), nodes)
-    best = int(np.argmin(E))
-    W_best = to_W(X[best][None])[0]
+    W_dt = (v_base - v_ref)[:, list(joints)].T  # (n_joints_with_law, K)
+    starts = [np.zeros_like(W_dt)] if base.status == 1 else [W_dt]
+    if from_reference and base.status != 1:
+        starts.append(np.zeros_like(W_dt))
+    nit, nfev, converged, why = 0, base.nfev, True, []
+    # with a reshaped bottleneck: the free joints alone (the result is a
+    # candidate), then all joints from the planner's optimum (measured better
+    # than from the free joints' optimum, which SLSQP leaves slowly)
+    phases = [joints]
+    if reshape_bottleneck and problem.free:
+        phases = [tuple(k for k in joints if k in problem.free), joints]
+    candidates: list[np.ndarray] = list(starts)
+    for phase in phases:
+        sub = [joints.index(k) for k in phase]
+        found, it, ok, msgs, nf = _solve_phase(
+            problem, phase, tk, [W[sub] for W in starts], slsqp_maxiter, ftol, e_ref, nodes
+        )
+        nit, nfev, converged, why = nit + it, nfev + nf, converged and ok, why + msgs
+        for W in found:
+            full = np.zeros_like(W_dt)
+            full[sub] = W
+            candidates.append(full)
+    obj = KnotObjective(problem, joints, tk, penalty=_has_drive_limits(robot))
+    obj.e_ref = e_ref
+    E = obj(np.stack(candidates), nodes)
+    nfev += obj.nfev
+    W_best = candidates[int(np.argmin(E))]
     traj, breakdown, dist, note = _validate(problem, base, joints, tk, W_dt, W_best, options)
-    nfev = base.nfev + obj.nfev
     if traj is None or breakdown.total >= base.energy_opt:
         why_not = note or "the piecewise-linear search did not improve on the double trapezoid"
         return dataclasses.replace(planner_result(why_not), nit=base.nit + nit, nfev=nfev)
@@ -430,72 +447,127 @@ def optimize_richer(
     opts["knot_times"] = tk.tolist()
     names = tuple(robot.joint_names[k] for k in joints)
     return Result(
-        success=True, status=0 if converged else 2, message=message, x=W_final.ravel(),
-        fun=breakdown.total, nit=base.nit + nit, nfev=nfev, duration=T,
-        accel_time=problem.accel_time, joint_names=robot.joint_names,
-        bottleneck=problem.bottleneck_names, free=names, reference=problem.reference,
-        optimal=traj, energy_ref=e_ref, energy_opt=breakdown.total,
-        breakdown_ref=base.breakdown_ref, breakdown_opt=breakdown, parameters=(),
-        q_start=problem.q_start, q_goal=problem.q_goal, options=opts,
-        wall_time=time.perf_counter() - t_start, min_distance_ref=base.min_distance_ref,
+        success=True,
+        status=0 if converged else 2,
+        message=message,
+        x=W_final.ravel(),
+        fun=breakdown.total,
+        nit=base.nit + nit,
+        nfev=nfev,
+        duration=T,
+        accel_time=problem.accel_time,
+        joint_names=robot.joint_names,
+        bottleneck=problem.bottleneck_names,
+        free=names,
+        reference=problem.reference,
+        optimal=traj,
+        energy_ref=e_ref,
+        energy_opt=breakdown.total,
+        breakdown_ref=base.breakdown_ref,
+        breakdown_opt=breakdown,
+        parameters=(),
+        q_start=problem.q_start,
+        q_goal=problem.q_goal,
+        options=opts,
+        wall_time=time.perf_counter() - t_start,
+        min_distance_ref=base.min_distance_ref,
         min_distance_opt=dist,
     )
 
 
-def _hessian(obj: KnotObjective, to_W: Any, x: np.ndarray, e_ref: float,
-             step: float) -> np.ndarray:
-    """Finite-difference Hessian of ``E / e_ref`` at ``x``, one batched call."""
-    n = x.size
-    iu, ju = np.triu_indices(n)
-    X = np.concatenate([x[None], x + step * np.eye(n), x + step * (np.eye(n)[iu] + np.eye(n)[ju])])
-    E = obj(to_W(X), SEARCH_NODES) / e_ref
-    e0, ei, eij = E[0], E[1:n + 1], E[n + 1:]
-    H = np.zeros((n, n))
-    H[iu, ju] = (eij - ei[iu] - ei[ju] + e0) / step**2
-    return np.triu(H) + np.triu(H, 1).T
+def _solve_phase(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    knots: np.ndarray,
+    starts: list[np.ndarray],
+    maxiter: int,
+    ftol: float,
+    e_ref: float,
+    nodes: int,
+) -> tuple[list[np.ndarray], int, bool, list[str], int]:
+    """SLSQP over the knot velocities of ``joints`` from each start.
+
+    Args:
+        starts: Knot velocities [rad/s], each of shape ``(len(joints), K)``,
+            with zero displacement.
+
+    Returns:
+        ``(found, iterations, converged, messages, energy_evaluations)``,
+        ``found`` holding one knot-velocity array per start.
+    """
+    robot, T = problem.robot, problem.duration
+    N = zero_displacement_basis(T, knots)
+    nz, nf = N.shape[1], len(joints)
+    scale = robot.velocity_limit[list(joints)].astype(float)
+    obj = KnotObjective(problem, joints, knots, penalty=_has_drive_limits(robot))
+    obj.e_ref = e_ref
+
+    def to_W(X: np.ndarray) -> np.ndarray:
+        Z = X.reshape(X.shape[0], nf, nz) * scale[:, None]
+        return np.einsum("kz,bfz->bfk", N, Z)
+
+    G, h = linear_constraints(problem, joints, knots, N, scale, positions=False)
+    found, nit, converged, why = [], 0, True, []
+    for W0 in starts:
+        x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(nf)])
+        x, it, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+        if problem.violations(trajectory_from_knots(problem, joints, knots, to_W(x[None])[0])):
+            # a position limit binds: impose them on a time grid and search again
+            G, h = linear_constraints(problem, joints, knots, N, scale, positions=True)
+            x, it2, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+            it += it2
+        nit += it
+        found.append(to_W(x[None])[0])
+        if not ok:
+            converged = False
+            why.append(msg)
+    return found, nit, converged, why, obj.nfev
 
 
 def _search(
-    obj: KnotObjective, to_W: Any, x0: np.ndarray, G: np.ndarray, h: np.ndarray,
-    e_ref: float, maxiter: int, ftol: float,
+    obj: KnotObjective,
+    to_W: Any,
+    x0: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    e_ref: float,
+    maxiter: int,
+    ftol: float,
 ) -> tuple[np.ndarray, int, bool, str]:
-    """SLSQP in variables whitened by the Hessian at ``x0``.
+    """SLSQP from ``x0`` on ``E / e_ref`` subject to ``G x <= h``.
 
-    With ``x = x0 + M y`` and ``M^T H M = I`` (eigenvalues clipped to
-    :data:`HESSIAN_FLOOR` of the largest), SLSQP's initial identity Hessian
-    is the true one, so it needs few iterations. With more than
-    :data:`HESSIAN_MAX_VARS` variables only the diagonal is used.
+    Gradients are forward differences, all ``n + 1`` points in one batched
+    energy call; function-only calls (SLSQP's line search) cost one motion.
+    Whitening the variables by the Hessian was tried and measured worse: on
+    these motions the energy is close to piecewise linear (mechanical work
+    dominates copper loss) and its Hessian indefinite.
 
     Returns:
         ``(x, iterations, converged, message)``.
     """
     n = x0.size
-    if PRECONDITION == "none":
-        M = np.eye(n)
-    elif n <= HESSIAN_MAX_VARS:
-        H = _hessian(obj, to_W, x0, e_ref, HESSIAN_STEP)
-        lam, V = np.linalg.eigh(H)
-        lam = np.maximum(lam, HESSIAN_FLOOR * max(lam.max(), 1e-300))
-        M = V / np.sqrt(lam)
-    else:
-        X = np.concatenate([x0[None], x0 + HESSIAN_STEP * np.eye(n), x0 - HESSIAN_STEP * np.eye(n)])
-        E = obj(to_W(X), SEARCH_NODES) / e_ref
-        d = (E[1:n + 1] + E[n + 1:] - 2 * E[0]) / HESSIAN_STEP**2
-        M = np.diag(1.0 / np.sqrt(np.maximum(d, HESSIAN_FLOOR * max(d.max(), 1e-300))))
-    GM = G @ M
     slack = h - G @ x0
 
-    def fun_grad(y: np.ndarray) -> tuple[float, np.ndarray]:
+    def fun(y: np.ndarray) -> float:
+        return float(obj(to_W((x0 + y)[None]), SEARCH_NODES)[0] / e_ref)
+
+    def grad(y: np.ndarray) -> np.ndarray:
         Y = np.repeat(y[None], n + 1, axis=0)
         Y[np.arange(1, n + 1), np.arange(n)] += FD_STEP
-        E = obj(to_W(x0 + Y @ M.T), SEARCH_NODES) / e_ref
-        return float(E[0]), (E[1:] - E[0]) / FD_STEP
+        E = obj(to_W(x0 + Y), SEARCH_NODES) / e_ref
+        return (E[1:] - E[0]) / FD_STEP
 
-    cons = [{"type": "ineq", "fun": lambda y: slack - GM @ y, "jac": lambda y: -GM}]
+    cons = [{"type": "ineq", "fun": lambda y: slack - G @ y, "jac": lambda y: -G}]
     with single_threaded_blas():
-        sol = minimize(fun_grad, np.zeros(n), jac=True, method="SLSQP", constraints=cons,
-                       options={"maxiter": int(maxiter), "ftol": float(ftol)})
-    return x0 + M @ sol.x, int(sol.nit), bool(sol.success), str(sol.message)
+        sol = minimize(
+            fun,
+            np.zeros(n),
+            jac=grad,
+            method="SLSQP",
+            constraints=cons,
+            options={"maxiter": int(maxiter), "ftol": float(ftol)},
+        )
+    return x0 + sol.x, int(sol.nit), bool(sol.success), str(sol.message)
 
 
 def trajectory_from_knots(
@@ -514,12 +586,13 @@ def trajectory_from_knots(
     for f, k in enumerate(joints):
         if np.any(W[f] != 0.0):
             added = PiecewiseLinearLaw.from_values(problem.duration, knots, W[f])
-            laws[k] = SumLaw(problem.base(k), added)  # type: ignore[arg-type]
+            laws[k] = SumLaw(problem.base(k), added)
     return Trajectory(problem.robot.joint_names, tuple(laws))
 
 
-def _added_velocities(traj: Trajectory, problem: PTPProblem, joints: tuple[int, ...],
-                      knots: np.ndarray) -> np.ndarray:
+def _added_velocities(
+    traj: Trajectory, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray
+) -> np.ndarray:
     out = np.zeros((len(joints), knots.size))
     for f, k in enumerate(joints):
         law = traj.laws[k]
@@ -529,8 +602,13 @@ def _added_velocities(traj: Trajectory, problem: PTPProblem, joints: tuple[int, 
 
 
 def _validate(
-    problem: PTPProblem, base: Result, joints: tuple[int, ...], knots: np.ndarray,
-    W_dt: np.ndarray, W: np.ndarray, options: dict[str, Any],
+    problem: PTPProblem,
+    base: Result,
+    joints: tuple[int, ...],
+    knots: np.ndarray,
+    W_dt: np.ndarray,
+    W: np.ndarray,
+    options: dict[str, Any],
 ) -> tuple[Trajectory | None, Any, float | None, str]:
     """The candidate if it passes every exact check, else the furthest point towards it.
 
@@ -572,8 +650,10 @@ def _validate(
             bad = mid
         else:
             good, kept = mid, (t_mid, b_mid, d_mid)
-    note = (f"the piecewise-linear optimum failed a check ({issues[0]}); returned the point "
-            f"{good:.4g} of the way to it from the double-trapezoid optimum")
+    note = (
+        f"the piecewise-linear optimum failed a check ({issues[0]}); returned the point "
+        f"{good:.4g} of the way to it from the double-trapezoid optimum"
+    )
     if kept is None:
         return None, None, None, note
     return kept[0], kept[1], kept[2], note

@@ -209,15 +209,23 @@ def _parts(robot: Any, which: str) -> list[_Part]:
                 if mat.color is not None:
                     color = _rgb(mat.color.rgba)
             if geom.box is not None:
-                parts.append(_Part(link.name, origin, "box", tuple(map(float, geom.box.size)),
-                                   color=color))
+                parts.append(
+                    _Part(link.name, origin, "box", tuple(map(float, geom.box.size)), color=color)
+                )
             elif geom.cylinder is not None:
-                parts.append(_Part(link.name, origin, "cylinder",
-                                   (float(geom.cylinder.radius), float(geom.cylinder.length)),
-                                   color=color))
+                parts.append(
+                    _Part(
+                        link.name,
+                        origin,
+                        "cylinder",
+                        (float(geom.cylinder.radius), float(geom.cylinder.length)),
+                        color=color,
+                    )
+                )
             elif geom.sphere is not None:
-                parts.append(_Part(link.name, origin, "sphere", (float(geom.sphere.radius),),
-                                   color=color))
+                parts.append(
+                    _Part(link.name, origin, "sphere", (float(geom.sphere.radius),), color=color)
+                )
             elif geom.mesh is not None:
                 from .arms import resolve_package_uri
 
@@ -226,8 +234,16 @@ def _parts(robot: Any, which: str) -> list[_Part]:
                 if key not in cache:
                     cache[key] = _load_mesh_file(path, geom.mesh.scale)
                 for v, f, c in cache[key]:
-                    parts.append(_Part(link.name, origin, "mesh", vertices=v, faces=f,
-                                       color=c if c is not None else color))
+                    parts.append(
+                        _Part(
+                            link.name,
+                            origin,
+                            "mesh",
+                            vertices=v,
+                            faces=f,
+                            color=c if c is not None else color,
+                        )
+                    )
     return parts
 
 
@@ -303,8 +319,11 @@ def _link_frames(robot: Any, links: Sequence[str]) -> dict[str, int]:
     for name in links:
         if not model.existFrame(name):
             continue
-        out[name] = model.getFrameId(name, pin.BODY) if model.existFrame(name, pin.BODY) \
+        out[name] = (
+            model.getFrameId(name, pin.BODY)
+            if model.existFrame(name, pin.BODY)
             else model.getFrameId(name)
+        )
     return out
 
 
@@ -353,8 +372,10 @@ def _tube(
         normals[k] = n
     binormals = np.cross(t, normals)
     ang = 2 * np.pi * np.arange(sides) / sides
-    ring = (np.cos(ang)[None, :, None] * normals[:, None]
-            + np.sin(ang)[None, :, None] * binormals[:, None])
+    ring = (
+        np.cos(ang)[None, :, None] * normals[:, None]
+        + np.sin(ang)[None, :, None] * binormals[:, None]
+    )
     verts = (p[:, None] + radius * ring).reshape(-1, 3)
     faces = []
     for k in range(len(p) - 1):
@@ -406,8 +427,13 @@ def _material(color: int, ghost: bool) -> Any:
     if ghost:
         # drawn over the solid robot (no depth test) so that it shows where the
         # two motions coincide or the ghost is behind the solid one
-        return MeshPhongMaterial(color=color, opacity=REFERENCE_OPACITY, transparent=True,
-                                 depthWrite=False, depthTest=False)
+        return MeshPhongMaterial(
+            color=color,
+            opacity=REFERENCE_OPACITY,
+            transparent=True,
+            depthWrite=False,
+            depthTest=False,
+        )
     return MeshPhongMaterial(color=color, reflectivity=0.3)
 
 
@@ -541,8 +567,10 @@ def _render_cases(
                         lo, hi = -np.full(3, rr / 2), np.full(3, rr / 2)
                 corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(3, -1).T
                 P = c.poses[name][p.link][:: max(1, len(c.times) // 10)] @ p.origin
-                pts.append(np.einsum("nij,kj->nki", P[:, :3, :3], corners).reshape(-1, 3)
-                           + np.repeat(P[:, :3, 3], len(corners), axis=0))
+                pts.append(
+                    np.einsum("nij,kj->nki", P[:, :3, :3], corners).reshape(-1, 3)
+                    + np.repeat(P[:, :3, 3], len(corners), axis=0)
+                )
         allp = np.concatenate(pts)
         c.lo, c.hi = allp.min(axis=0), allp.max(axis=0)
 
@@ -589,19 +617,25 @@ def _render_cases(
                 clip = AnimationClip(fps=fps)
                 quat = _quaternions(P[:, :3, :3])
                 frames = list(c.times * fps) + [n_hold]
-                clip.tracks["position"] = _track("position", "vector3", frames,
-                                                 [*P[:, :3, 3].tolist(), P[-1, :3, 3].tolist()])
-                clip.tracks["quaternion"] = _track("quaternion", "quaternion", frames,
-                                                   [*quat.tolist(), quat[-1].tolist()])
+                clip.tracks["position"] = _track(
+                    "position", "vector3", frames, [*P[:, :3, 3].tolist(), P[-1, :3, 3].tolist()]
+                )
+                clip.tracks["quaternion"] = _track(
+                    "quaternion", "quaternion", frames, [*quat.tolist(), quat[-1].tolist()]
+                )
                 anim.clips[MPath(base + (name, link))] = clip
                 rec.set_transform(base + (name, link), P[0])
             v, f = _tube(c.paths[name], tube_r)
             color = REFERENCE_COLOR if ghost else OPTIMAL_COLOR
-            rec.set_object(base + (f"path_{name}",), g.Mesh(
-                g.TriangularMeshGeometry(v, f), g.MeshPhongMaterial(color=color)))
+            rec.set_object(
+                base + (f"path_{name}",),
+                g.Mesh(g.TriangularMeshGeometry(v, f), g.MeshPhongMaterial(color=color)),
+            )
         for tag, point in (("start", c.paths["optimal"][0]), ("goal", c.paths["optimal"][-1])):
-            rec.set_object(base + (f"{tag}_marker",), g.Mesh(
-                g.Sphere(2.5 * tube_r), g.MeshPhongMaterial(color=0x222222)))
+            rec.set_object(
+                base + (f"{tag}_marker",),
+                g.Mesh(g.Sphere(2.5 * tube_r), g.MeshPhongMaterial(color=0x222222)),
+            )
             M = np.eye(4)
             M[:3, 3] = point
             rec.set_transform(base + (f"{tag}_marker",), M)
@@ -769,9 +803,9 @@ def _legend(meta: dict[str, Any]) -> str:
             f"<td>&minus;{c['saving_percent']:.1f} %</td></tr>"
         )
     return (
-        f"<div id=\"ptpopt-legend\"><h1>{html.escape(meta['title'])}</h1>"
-        f"<span class=\"sw\" style=\"background:{ref};opacity:0.6\"></span>reference "
-        f"(translucent) &nbsp; <span class=\"sw\" style=\"background:{opt}\"></span>optimal "
+        f'<div id="ptpopt-legend"><h1>{html.escape(meta["title"])}</h1>'
+        f'<span class="sw" style="background:{ref};opacity:0.6"></span>reference '
+        f'(translucent) &nbsp; <span class="sw" style="background:{opt}"></span>optimal '
         f"(solid); lines: end-effector paths"
         f"<table>{''.join(rows)}</table>"
         "<small>Play / pause / time: controls panel, folder Animations.</small></div>"
@@ -781,14 +815,14 @@ def _legend(meta: dict[str, Any]) -> str:
 def _page(commands: list[bytes], meta: dict[str, Any]) -> str:
     scene = _json_for_script([base64.b64encode(c).decode("ascii") for c in commands])
     return (
-        "<!DOCTYPE html>\n<html>\n<head>\n<meta charset=\"utf-8\">\n"
+        '<!DOCTYPE html>\n<html>\n<head>\n<meta charset="utf-8">\n'
         f"<title>{html.escape(meta['title'])} (loading)</title>\n"
-        f"<style>{_STYLE}</style>\n</head>\n<body data-ptpopt=\"loading\">\n"
-        "<div id=\"meshcat-pane\"></div>\n"
+        f'<style>{_STYLE}</style>\n</head>\n<body data-ptpopt="loading">\n'
+        '<div id="meshcat-pane"></div>\n'
         f"{_legend(meta)}\n"
-        "<div id=\"ptpopt-status\">loading</div>\n"
-        f"<script type=\"application/json\" id=\"ptpopt-meta\">{_json_for_script(meta)}</script>\n"
-        f"<script type=\"application/json\" id=\"ptpopt-scene\">{scene}</script>\n"
+        '<div id="ptpopt-status">loading</div>\n'
+        f'<script type="application/json" id="ptpopt-meta">{_json_for_script(meta)}</script>\n'
+        f'<script type="application/json" id="ptpopt-scene">{scene}</script>\n'
         "<!-- meshcat viewer bundle (meshcat-python, MIT licence), inlined -->\n"
         f"<script>\n{_viewer_bundle()}\n</script>\n"
         f"<script>{_BOOT}</script>\n"
@@ -811,8 +845,10 @@ def _write(text: str, path: str | os.PathLike[str]) -> Path:
 
 
 def _check_fps(fps: float) -> float:
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not (
-        math.isfinite(fps) and 1 <= fps <= 1000
+    if (
+        isinstance(fps, bool)
+        or not isinstance(fps, (int, float))
+        or not (math.isfinite(fps) and 1 <= fps <= 1000)
     ):
         raise InvalidInputError(f"fps must be a number in [1, 1000] frames/s, got {fps!r}")
     return float(fps)
@@ -917,8 +953,11 @@ def replay_html_cases(
         _check_case(label, robot, result)
         built.append(_Case(str(label), robot, result, _slug(str(label), k)))
     if title is None:
-        title = (f"{built[0].robot.name}: reference vs optimal" if len(built) == 1
-                 else "ptpopt: reference vs optimal")
+        title = (
+            f"{built[0].robot.name}: reference vs optimal"
+            if len(built) == 1
+            else "ptpopt: reference vs optimal"
+        )
     text, _ = _render_cases(built, fps=fps, title=title, meshes=meshes)
     return _write(text, path)
 
@@ -1011,8 +1050,10 @@ def screenshot(
 
     exe = browser or find_browser()
     if exe is None:
-        raise PtpoptError(f"no Chromium browser found (tried {', '.join(BROWSERS)}); "
-                          "install one, e.g. apt-get install -y chromium")
+        raise PtpoptError(
+            f"no Chromium browser found (tried {', '.join(BROWSERS)}); "
+            "install one, e.g. apt-get install -y chromium"
+        )
     out = Path(png_path).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     frag = [] if time is None else [f"t={float(time):g}"]
@@ -1020,9 +1061,15 @@ def screenshot(
         frag.append("controls=0")
     url = Path(html_path).resolve().as_uri() + ("#" + "&".join(frag) if frag else "")
     with tempfile.TemporaryDirectory() as profile:
-        cmd = [exe, *BROWSER_FLAGS, f"--user-data-dir={profile}",
-               f"--window-size={int(size[0])},{int(size[1])}",
-               f"--virtual-time-budget={int(budget * 1000)}", f"--screenshot={out}", url]
+        cmd = [
+            exe,
+            *BROWSER_FLAGS,
+            f"--user-data-dir={profile}",
+            f"--window-size={int(size[0])},{int(size[1])}",
+            f"--virtual-time-budget={int(budget * 1000)}",
+            f"--screenshot={out}",
+            url,
+        ]
         try:
             run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         except (OSError, subprocess.TimeoutExpired) as err:

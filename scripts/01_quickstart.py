@@ -17,8 +17,10 @@ def main() -> None:
     print(result.summary())
     q, v, a = result.optimal.at_time(0.5 * result.duration)  # [rad], [rad/s], [rad/s^2]
     print(f"at T/2: q = {q.round(4)} rad, v = {v.round(4)} rad/s")
-    print(f"peak speeds {result.optimal.peak_speed().round(4)} <= limits "
-          f"{robot.velocity_limit.round(4)} rad/s")
+    print(
+        f"peak speeds {result.optimal.peak_speed().round(4)} <= limits "
+        f"{robot.velocity_limit.round(4)} rad/s"
+    )
 
 
 if __name__ == "__main__":

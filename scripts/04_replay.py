@@ -41,8 +41,11 @@ def main() -> None:
             (f"({c.label}) {c.elbow}, {'gravity' if c.gravity else 'no gravity'}", r, res)
             for c, r, res in run_paper()
         ]
-        path = replay_html_cases(cases, args.out.with_name("replay_paper.html"),
-                                 title="Paper cases (a)-(d): reference vs optimal")
+        path = replay_html_cases(
+            cases,
+            args.out.with_name("replay_paper.html"),
+            title="Paper cases (a)-(d): reference vs optimal",
+        )
         print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
 
 

@@ -73,10 +73,14 @@ GRID_POINTS = 4001  # uniform grid of the straightforward method
 SEED = 6  # fixed seed of every random draw (starts, chains, batches)
 
 # Fallback copies of scripts/05_arms_savings.py's moves (used if it cannot be imported).
-_UR_MOVE = ((0.0, -90 * DEG, 90 * DEG, -90 * DEG, -90 * DEG, 0.0),
-            (70 * DEG, -60 * DEG, 70 * DEG, -100 * DEG, -90 * DEG, 30 * DEG))
-_PANDA_MOVE = ((0.0, -45 * DEG, 0.0, -135 * DEG, 0.0, 90 * DEG, 45 * DEG),
-               (45 * DEG, -10 * DEG, 15 * DEG, -115 * DEG, 0.0, 110 * DEG, 45 * DEG))
+_UR_MOVE = (
+    (0.0, -90 * DEG, 90 * DEG, -90 * DEG, -90 * DEG, 0.0),
+    (70 * DEG, -60 * DEG, 70 * DEG, -100 * DEG, -90 * DEG, 30 * DEG),
+)
+_PANDA_MOVE = (
+    (0.0, -45 * DEG, 0.0, -135 * DEG, 0.0, 90 * DEG, 45 * DEG),
+    (45 * DEG, -10 * DEG, 15 * DEG, -115 * DEG, 0.0, 110 * DEG, 45 * DEG),
+)
 
 
 def log(msg: str) -> None:
@@ -147,14 +151,20 @@ def bench_optimize(repeat: int, moves: dict[str, Any]) -> dict[str, Any]:
     for c, robot, q0, q1 in cases:
         t, res = median_time(lambda r=robot, a=q0, b=q1: optimize(r, a, b), repeat)
         out["cases"][c.label] = {
-            "time_s": t, "nfev": res.nfev, "energy_ref": res.energy_ref,
-            "energy_opt": res.energy_opt, "duration": res.duration,
-            "saving_percent": res.saving_percent, "message": res.message,
+            "time_s": t,
+            "nfev": res.nfev,
+            "energy_ref": res.energy_ref,
+            "energy_opt": res.energy_opt,
+            "duration": res.duration,
+            "saving_percent": res.saving_percent,
+            "message": res.message,
         }
+
     # the total as one run of the four in a row (median over repeats)
     def four() -> None:
         for _, robot, q0, q1 in cases:
             optimize(robot, q0, q1)
+
     out["total_s"], _ = median_time(four, repeat)
     out["arms"] = {}
     for name in ("ur5", "panda"):
@@ -164,9 +174,14 @@ def bench_optimize(repeat: int, moves: dict[str, Any]) -> dict[str, Any]:
             optimize(robot, q0, q1)  # warm-up (collision checker build, pools)
             t, res = median_time(lambda r=robot, a=q0, b=q1: optimize(r, a, b), repeat)
             out["arms"][name] = {
-                "time_s": t, "n_joints": robot.n_joints, "n_free": len(res.free),
-                "nfev": res.nfev, "energy_ref": res.energy_ref, "energy_opt": res.energy_opt,
-                "saving_percent": res.saving_percent, "message": res.message,
+                "time_s": t,
+                "n_joints": robot.n_joints,
+                "n_free": len(res.free),
+                "nfev": res.nfev,
+                "energy_ref": res.energy_ref,
+                "energy_opt": res.energy_opt,
+                "saving_percent": res.saving_percent,
+                "message": res.message,
             }
         except Exception as err:  # noqa: BLE001
             out["arms"][name] = {"error": f"{type(err).__name__}: {err}"}
@@ -187,8 +202,11 @@ def bench_memory() -> dict[str, Any]:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
-    return {"tracemalloc_peak_MB": peak / 2**20, "ru_maxrss_MB": rss / 1024,
-            "ru_maxrss_before_MB": rss_before / 1024}
+    return {
+        "tracemalloc_peak_MB": peak / 2**20,
+        "ru_maxrss_MB": rss / 1024,
+        "ru_maxrss_before_MB": rss_before / 1024,
+    }
 
 
 # --------------------------------------------------------------------------
@@ -221,8 +239,15 @@ def bench_throughput(
     rng = np.random.default_rng(SEED)
     X = np.stack([rng.uniform(*ALPHA_RANGE, (K, nf)), rng.uniform(-1, 1, (K, nf))], axis=-1)
     pieces = 3 + 5 * nf  # 4 reference edges + 5 inner breakpoints per free joint
-    out: dict[str, Any] = {"robot": name, "n_joints": robot.n_joints, "n_free": nf, "K": K,
-                           "pieces": pieces, "penalty": penalty, "nodes": {}}
+    out: dict[str, Any] = {
+        "robot": name,
+        "n_joints": robot.n_joints,
+        "n_free": nf,
+        "K": K,
+        "pieces": pieces,
+        "penalty": penalty,
+        "nodes": {},
+    }
     model = robot.model
     pool = pin.ModelPool(model, _n_threads())
     for m in (SEARCH_NODES, DEFAULT_NODES):
@@ -237,8 +262,11 @@ def bench_throughput(
         t_floor = _rnea_floor(pool, threads, cols, max(3, repeat))
         t_floor1 = _rnea_floor(pool, 1, cols, max(3, repeat))
         out["nodes"][m] = {
-            "time_s": t, "candidates_per_s": K / t, "samples": S,
-            "ns_per_node": 1e9 * t / S, "floor_threads": threads,
+            "time_s": t,
+            "candidates_per_s": K / t,
+            "samples": S,
+            "ns_per_node": 1e9 * t / S,
+            "floor_threads": threads,
             "floor_ns_per_sample": 1e9 * t_floor / S,
             "floor_1thread_ns_per_sample": 1e9 * t_floor1 / S,
             "ratio": t / t_floor,
@@ -249,13 +277,18 @@ def bench_throughput(
     obj(Xs, DEFAULT_NODES)
     t_small, _ = median_time(lambda: obj(Xs, DEFAULT_NODES), max(20, repeat))
     S_small = k_small * pieces * DEFAULT_NODES
-    t_floor_small = _rnea_floor(pool, 1, tuple(
-        np.asfortranarray(c[:, :S_small]) for c in cols), max(20, repeat))
-    out["small_batch"] = {"K": k_small, "nodes": DEFAULT_NODES, "time_s": t_small,
-                          "candidates_per_s": k_small / t_small,
-                          "ns_per_node": 1e9 * t_small / S_small,
-                          "floor_ns_per_sample": 1e9 * t_floor_small / S_small,
-                          "ratio": t_small / t_floor_small}
+    t_floor_small = _rnea_floor(
+        pool, 1, tuple(np.asfortranarray(c[:, :S_small]) for c in cols), max(20, repeat)
+    )
+    out["small_batch"] = {
+        "K": k_small,
+        "nodes": DEFAULT_NODES,
+        "time_s": t_small,
+        "candidates_per_s": k_small / t_small,
+        "ns_per_node": 1e9 * t_small / S_small,
+        "floor_ns_per_sample": 1e9 * t_floor_small / S_small,
+        "ratio": t_small / t_floor_small,
+    }
     return out
 
 
@@ -296,8 +329,9 @@ class Straightforward:
         laws: list[Any] = list(p.reference.laws)
         for f, k in enumerate(p.free):
             alpha = float(np.clip(x[2 * f], 1e-9 * T, T * (1 - 1e-9)))
-            laws[k] = SumLaw(p.base(k), DoubleTrapezoid(T, alpha, float(x[2 * f + 1]),
-                                                        p.accel_ratio))
+            laws[k] = SumLaw(
+                p.base(k), DoubleTrapezoid(T, alpha, float(x[2 * f + 1]), p.accel_ratio)
+            )
         return Trajectory(self.robot.joint_names, tuple(laws))
 
     def energy(self, x: np.ndarray) -> float:
@@ -338,9 +372,14 @@ class Straightforward:
                 alpha = rng.uniform(ALPHA_RANGE[0] * T, ALPHA_RANGE[1] * T)
                 lb, ub = p.h1_bounds(k, np.array(alpha))
                 x0 += [alpha, rng.uniform(float(lb), float(ub))]
-            sol = minimize(lambda x: self.energy(x) / e_ref, np.array(x0), method="SLSQP",
-                           bounds=bounds, constraints=[{"type": "ineq", "fun": self.constraints}],
-                           options={"maxiter": 100, "ftol": 1e-6})
+            sol = minimize(
+                lambda x: self.energy(x) / e_ref,
+                np.array(x0),
+                method="SLSQP",
+                bounds=bounds,
+                constraints=[{"type": "ineq", "fun": self.constraints}],
+                options={"maxiter": 100, "ftol": 1e-6},
+            )
             n_ok += bool(sol.success)
             if best is None or sol.fun < best.fun:
                 best = sol
@@ -353,11 +392,17 @@ class Straightforward:
             x[2 * f + 1] = float(np.clip(x[2 * f + 1], lb, ub))
         traj = self.trajectory(x)
         return {
-            "time_s": wall, "starts": starts, "nfev": self.nfev, "converged_starts": n_ok,
-            "x": x.tolist(), "grid_energy_opt": float(best.fun * e_ref), "grid_energy_ref": e_ref,
+            "time_s": wall,
+            "starts": starts,
+            "nfev": self.nfev,
+            "converged_starts": n_ok,
+            "x": x.tolist(),
+            "grid_energy_opt": float(best.fun * e_ref),
+            "grid_energy_ref": e_ref,
             "energy_opt": energy(self.robot, traj).total,  # ptpopt's accurate energy
             "energy_ref": energy(self.robot, p.reference).total,
-            "constraint_violation": viol, "limit_violations": p.violations(traj),
+            "constraint_violation": viol,
+            "limit_violations": p.violations(traj),
         }
 
 
@@ -367,8 +412,10 @@ def bench_straightforward(starts: int, ptpopt_cases: dict[str, Any]) -> dict[str
         log(f"straightforward method, case ({c.label}), {starts} starts ...")
         robot, q0, q1 = case_robot_and_move(c)
         sf = Straightforward(robot, q0, q1)
-        t_eval, _ = median_time(lambda s=sf: s.energy(np.array([0.5 * s.problem.duration, 0.0]
-                                                              * len(s.problem.free))), 5)
+        t_eval, _ = median_time(
+            lambda s=sf: s.energy(np.array([0.5 * s.problem.duration, 0.0] * len(s.problem.free))),
+            5,
+        )
         res = sf.solve(starts)
         res["time_per_eval_s"] = t_eval
         mine = ptpopt_cases.get(c.label)
@@ -438,8 +485,13 @@ def bench_scaling(repeat: int, panda_move: Any) -> dict[str, Any]:
             q1 = q0 + rng.choice([-1, 1], n) * rng.uniform(0.3, 1.5, n)
             optimize(robot, q0, q1)  # warm-up
             t, res = median_time(lambda r=robot, a=q0, b=q1: optimize(r, a, b), repeat)
-            out["chain"][n] = {"time_s": t, "n_free": len(res.free), "nfev": res.nfev,
-                               "saving_percent": res.saving_percent, "status": res.status}
+            out["chain"][n] = {
+                "time_s": t,
+                "n_free": len(res.free),
+                "nfev": res.nfev,
+                "saving_percent": res.saving_percent,
+                "status": res.status,
+            }
         except Exception as err:  # noqa: BLE001
             out["chain"][n] = {"error": f"{type(err).__name__}: {err}"}
     q0_all, q1_all = (np.array(q) for q in panda_move)
@@ -452,8 +504,13 @@ def bench_scaling(repeat: int, panda_move: Any) -> dict[str, Any]:
             q0, q1 = q0_all[:n], q1_all[:n]
             optimize(robot, q0, q1)  # warm-up
             t, res = median_time(lambda r=robot, a=q0, b=q1: optimize(r, a, b), repeat)
-            out["panda"][n] = {"time_s": t, "n_free": len(res.free), "nfev": res.nfev,
-                               "saving_percent": res.saving_percent, "status": res.status}
+            out["panda"][n] = {
+                "time_s": t,
+                "n_free": len(res.free),
+                "nfev": res.nfev,
+                "saving_percent": res.saving_percent,
+                "status": res.status,
+            }
         except Exception as err:  # noqa: BLE001
             out["panda"][n] = {"error": f"{type(err).__name__}: {err}"}
     return out
@@ -478,8 +535,13 @@ def bench_accuracy(repeat: int, grid_sizes: list[int]) -> dict[str, Any]:
     res = optimize(robot, q0, q1)
     traj = res.optimal
     ref = energy(robot, traj, nodes=40).total
-    out: dict[str, Any] = {"reference_energy": ref, "reference_nodes": 40,
-                           "pieces": len(traj.breakpoints) - 1, "gl": {}, "grid": {}}
+    out: dict[str, Any] = {
+        "reference_energy": ref,
+        "reference_nodes": 40,
+        "pieces": len(traj.breakpoints) - 1,
+        "gl": {},
+        "grid": {},
+    }
     for m in range(2, 13):
         energy(robot, traj, nodes=m)
         t, e = median_time(lambda m=m: energy(robot, traj, nodes=m).total, max(5, repeat))
@@ -502,8 +564,9 @@ def bench_paper_command(repeat: int) -> dict[str, Any]:
     times, rc = [], 0
     for _ in range(repeat):
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "ptpopt", "paper"], capture_output=True,
-                              text=True, check=False)
+        proc = subprocess.run(
+            [sys.executable, "-m", "ptpopt", "paper"], capture_output=True, text=True, check=False
+        )
         times.append(time.perf_counter() - t0)
         rc = rc or proc.returncode
     return {"time_s": statistics.median(times), "all_s": times, "returncode": rc}
@@ -527,8 +590,10 @@ class Table:
         self.rows.append((what, f"ERROR: {err}", "", "ERROR"))
 
     def render(self) -> str:
-        w = [max([len(r[i]) for r in self.rows if r[0] != "#" and len(r) > i] + [0])
-             for i in range(4)]
+        w = [
+            max([len(r[i]) for r in self.rows if r[0] != "#" and len(r) > i] + [0])
+            for i in range(4)
+        ]
         w[0] = max(w[0], 44)
         width = sum(w) + 9
         head = f"{'measure':<{w[0]}} | {'value':<{w[1]}} | {'target':<{w[2]}} | result"
@@ -552,23 +617,34 @@ def ms(t: float) -> str:
 def build_table(fig: dict[str, Any], quick: bool) -> Table:
     tab = Table()
     # 1
-    tab.section("1. ptpopt.optimize, defaults (global search + collision check), "
-                f"median of {fig['repeat']}, after a warm-up")
+    tab.section(
+        "1. ptpopt.optimize, defaults (global search + collision check), "
+        f"median of {fig['repeat']}, after a warm-up"
+    )
     s1 = fig.get("optimize")
     if isinstance(s1, str):
         tab.error("optimize", s1)
     elif s1:
         for label, r in s1["cases"].items():
-            tab.row(f"case ({label})  nfev={r['nfev']}, saving {r['saving_percent']:.1f} %",
-                    ms(r["time_s"]))
-        tab.row("four cases, total (one run of the four)", ms(s1["total_s"]),
-                f"< {ms(TARGET_FOUR_CASES)}", verdict(s1["total_s"] < TARGET_FOUR_CASES))
+            tab.row(
+                f"case ({label})  nfev={r['nfev']}, saving {r['saving_percent']:.1f} %",
+                ms(r["time_s"]),
+            )
+        tab.row(
+            "four cases, total (one run of the four)",
+            ms(s1["total_s"]),
+            f"< {ms(TARGET_FOUR_CASES)}",
+            verdict(s1["total_s"] < TARGET_FOUR_CASES),
+        )
         for name, r in s1["arms"].items():
             if "error" in r:
                 tab.error(name, r["error"])
             else:
-                tab.row(f"{name} move ({r['n_joints']} joints, {r['n_free']} free, "
-                        f"nfev={r['nfev']}, saving {r['saving_percent']:.1f} %)", ms(r["time_s"]))
+                tab.row(
+                    f"{name} move ({r['n_joints']} joints, {r['n_free']} free, "
+                    f"nfev={r['nfev']}, saving {r['saving_percent']:.1f} %)",
+                    ms(r["time_s"]),
+                )
     # 2
     tab.section("2. energy evaluation through BatchObjective vs the rneaInParallel floor")
     for key, s2 in fig.get("throughput", {}).items():
@@ -578,18 +654,29 @@ def build_table(fig: dict[str, Any], quick: bool) -> Table:
         for m, r in s2["nodes"].items():
             pre = f"{key} K={s2['K']}, {s2['pieces']} pieces, {m} nodes"
             tab.row(f"{pre}: candidates/s", f"{r['candidates_per_s']:,.0f} /s")
-            tab.row(f"{pre}: per node | floor ({r['floor_threads']} thr)",
-                    f"{r['ns_per_node']:.0f} ns | {r['floor_ns_per_sample']:.0f} ns "
-                    f"(1 thr {r['floor_1thread_ns_per_sample']:.0f} ns)")
-            tab.row(f"{pre}: ratio to floor", f"{r['ratio']:.2f}x",
-                    f"<= {TARGET_FLOOR_RATIO:g}x", verdict(r["ratio"] <= TARGET_FLOOR_RATIO))
+            tab.row(
+                f"{pre}: per node | floor ({r['floor_threads']} thr)",
+                f"{r['ns_per_node']:.0f} ns | {r['floor_ns_per_sample']:.0f} ns "
+                f"(1 thr {r['floor_1thread_ns_per_sample']:.0f} ns)",
+            )
+            tab.row(
+                f"{pre}: ratio to floor",
+                f"{r['ratio']:.2f}x",
+                f"<= {TARGET_FLOOR_RATIO:g}x",
+                verdict(r["ratio"] <= TARGET_FLOOR_RATIO),
+            )
         sb = s2.get("small_batch")
         if sb:
-            tab.row(f"{key} K={sb['K']} (one polish gradient), {sb['nodes']} nodes: per call",
-                    f"{1e6 * sb['time_s']:.0f} us = {sb['candidates_per_s']:,.0f} cand/s")
-            tab.row(f"{key} K={sb['K']}: per node | floor (1 thr) | ratio",
-                    f"{sb['ns_per_node']:.0f} ns | {sb['floor_ns_per_sample']:.0f} ns | "
-                    f"{sb['ratio']:.1f}x", "(info)")
+            tab.row(
+                f"{key} K={sb['K']} (one polish gradient), {sb['nodes']} nodes: per call",
+                f"{1e6 * sb['time_s']:.0f} us = {sb['candidates_per_s']:,.0f} cand/s",
+            )
+            tab.row(
+                f"{key} K={sb['K']}: per node | floor (1 thr) | ratio",
+                f"{sb['ns_per_node']:.0f} ns | {sb['floor_ns_per_sample']:.0f} ns | "
+                f"{sb['ratio']:.1f}x",
+                "(info)",
+            )
     # 3
     s3 = fig.get("straightforward")
     starts = fig["starts"]
@@ -598,32 +685,46 @@ def build_table(fig: dict[str, Any], quick: bool) -> Table:
         # the target is against the paper's 64 starts: not judged on fewer
         return "n/a (--quick, 8 starts)" if quick else verdict(x >= TARGET_SPEEDUP)
 
-    tab.section(f"3. straightforward method: pin.rnea loop, {GRID_POINTS}-pt grid, trapezoid, "
-                f"{starts}-start SLSQP" + (" [--quick: 8 starts, not the paper's 64]" if quick
-                                           else ""))
+    tab.section(
+        f"3. straightforward method: pin.rnea loop, {GRID_POINTS}-pt grid, trapezoid, "
+        f"{starts}-start SLSQP" + (" [--quick: 8 starts, not the paper's 64]" if quick else "")
+    )
     if isinstance(s3, str):
         tab.error("straightforward", s3)
     elif s3:
         for label, r in s3["cases"].items():
-            tab.row(f"case ({label}) time, {r['nfev']} evals ({ms(r['time_per_eval_s'])} each)",
-                    f"{r['time_s']:.2f} s")
-            tab.row(f"case ({label}) E_opt straightforward | ptpopt [J]",
-                    f"{r['energy_opt']:.6f} | {r.get('ptpopt_energy_opt', float('nan')):.6f} "
-                    f"({100 * r.get('ptpopt_rel_diff', float('nan')):+.3f} %)",
-                    "ptpopt <=", verdict(r.get("ptpopt_rel_diff", 1.0) <= 1e-9))
+            tab.row(
+                f"case ({label}) time, {r['nfev']} evals ({ms(r['time_per_eval_s'])} each)",
+                f"{r['time_s']:.2f} s",
+            )
+            tab.row(
+                f"case ({label}) E_opt straightforward | ptpopt [J]",
+                f"{r['energy_opt']:.6f} | {r.get('ptpopt_energy_opt', float('nan')):.6f} "
+                f"({100 * r.get('ptpopt_rel_diff', float('nan')):+.3f} %)",
+                "ptpopt <=",
+                verdict(r.get("ptpopt_rel_diff", 1.0) <= 1e-9),
+            )
             if r["limit_violations"] or r["constraint_violation"] > 1e-9:
-                tab.row(f"case ({label}) SLSQP optimum infeasible by",
-                        f"{r['constraint_violation']:.2g} rad/s (clipped)")
+                tab.row(
+                    f"case ({label}) SLSQP optimum infeasible by",
+                    f"{r['constraint_violation']:.2g} rad/s (clipped)",
+                )
             if "speedup" in r:
-                tab.row(f"case ({label}) speed-up ptpopt vs straightforward",
-                        f"{r['speedup']:.0f}x", f">= {TARGET_SPEEDUP:g}x",
-                        speed_verdict(r["speedup"]))
+                tab.row(
+                    f"case ({label}) speed-up ptpopt vs straightforward",
+                    f"{r['speedup']:.0f}x",
+                    f">= {TARGET_SPEEDUP:g}x",
+                    speed_verdict(r["speedup"]),
+                )
         if s1 and not isinstance(s1, str):
             sp = s3["total_s"] / s1["total_s"]
-            tab.row("four cases: straightforward | ptpopt",
-                    f"{s3['total_s']:.1f} s | {ms(s1['total_s'])}")
-            tab.row("four cases: speed-up", f"{sp:.0f}x", f">= {TARGET_SPEEDUP:g}x",
-                    speed_verdict(sp))
+            tab.row(
+                "four cases: straightforward | ptpopt",
+                f"{s3['total_s']:.1f} s | {ms(s1['total_s'])}",
+            )
+            tab.row(
+                "four cases: speed-up", f"{sp:.0f}x", f">= {TARGET_SPEEDUP:g}x", speed_verdict(sp)
+            )
         tab.row("(paper: Matlab fmincon, 64 starts, Ryzen 4500U)", f"{PAPER_SECONDS:g} s")
     # 4
     s4 = fig.get("scaling")
@@ -638,9 +739,12 @@ def build_table(fig: dict[str, Any], quick: bool) -> Table:
                     tab.error(what, r["error"])
                     continue
                 target = {6: TARGET_6_JOINTS, 7: TARGET_7_JOINTS}.get(int(n))
-                tab.row(f"{what} ({r['n_free']} free, nfev={r['nfev']}, status {r['status']})",
-                        ms(r["time_s"]), f"< {target:g} s" if target else "",
-                        verdict(r["time_s"] < target) if target else "")
+                tab.row(
+                    f"{what} ({r['n_free']} free, nfev={r['nfev']}, status {r['status']})",
+                    ms(r["time_s"]),
+                    f"< {target:g} s" if target else "",
+                    verdict(r["time_s"] < target) if target else "",
+                )
     # 5
     s5 = fig.get("accuracy")
     tab.section("5. energy of case (a)'s optimum vs accuracy asked (ref: 40 GL nodes per piece)")
@@ -648,18 +752,24 @@ def build_table(fig: dict[str, Any], quick: bool) -> Table:
         tab.error("accuracy", s5)
     elif s5:
         for m, r in s5["gl"].items():
-            tab.row(f"Gauss-Legendre, {m:>2} nodes x {s5['pieces']} pieces = "
-                    f"{int(m) * s5['pieces']} samples",
-                    f"err {r['rel_error']:.1e}, {1e6 * r['time_s']:.0f} us")
+            tab.row(
+                f"Gauss-Legendre, {m:>2} nodes x {s5['pieces']} pieces = "
+                f"{int(m) * s5['pieces']} samples",
+                f"err {r['rel_error']:.1e}, {1e6 * r['time_s']:.0f} us",
+            )
         for n, r in s5["grid"].items():
-            tab.row(f"uniform grid + trapezoid, {n} points",
-                    f"err {r['rel_error']:.1e}, {1e6 * r['time_s']:.0f} us")
+            tab.row(
+                f"uniform grid + trapezoid, {n} points",
+                f"err {r['rel_error']:.1e}, {1e6 * r['time_s']:.0f} us",
+            )
         need_m, need_n = s5["gl_nodes_for_1e-6"], s5["grid_points_for_1e-6"]
         largest = max(int(n) for n in s5["grid"])
-        tab.row("samples for 1e-6: GL | grid",
-                (f"{need_m} nodes/piece = {need_m * s5['pieces']} samples" if need_m
-                 else "not reached") + " | "
-                + (f"{need_n} points" if need_n else f"not reached with {largest} points"))
+        tab.row(
+            "samples for 1e-6: GL | grid",
+            (f"{need_m} nodes/piece = {need_m * s5['pieces']} samples" if need_m else "not reached")
+            + " | "
+            + (f"{need_n} points" if need_n else f"not reached with {largest} points"),
+        )
     # 6
     s6 = fig.get("memory")
     tab.section("6. memory")
@@ -674,9 +784,12 @@ def build_table(fig: dict[str, Any], quick: bool) -> Table:
     if isinstance(s7, str):
         tab.error("ptpopt paper", s7)
     elif s7:
-        tab.row(f"wall time, median of {len(s7['all_s'])} (rc {s7['returncode']})",
-                f"{s7['time_s']:.2f} s", f"< {TARGET_PAPER_CMD:g} s",
-                verdict(s7["time_s"] < TARGET_PAPER_CMD and s7["returncode"] == 0))
+        tab.row(
+            f"wall time, median of {len(s7['all_s'])} (rc {s7['returncode']})",
+            f"{s7['time_s']:.2f} s",
+            f"< {TARGET_PAPER_CMD:g} s",
+            verdict(s7["time_s"] < TARGET_PAPER_CMD and s7["returncode"] == 0),
+        )
     return tab
 
 
@@ -693,8 +806,9 @@ def run_section(fig: dict[str, Any], key: str, fn: Callable[[], Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="8 SLSQP starts instead of 64, fewer repeats")
+    ap.add_argument(
+        "--quick", action="store_true", help="8 SLSQP starts instead of 64, fewer repeats"
+    )
     ap.add_argument("--json", metavar="PATH", help="write all figures as JSON")
     args = ap.parse_args(argv)
     quick = args.quick
@@ -702,17 +816,20 @@ def main(argv: list[str] | None = None) -> int:
     starts = 8 if quick else 64
     grid_sizes = [101, 1001, 4001, 10001, 100001] + ([] if quick else [1000001])
     t_start = time.perf_counter()
-    fig: dict[str, Any] = {"machine": machine(), "quick": quick, "repeat": repeat,
-                           "starts": starts}
+    fig: dict[str, Any] = {"machine": machine(), "quick": quick, "repeat": repeat, "starts": starts}
     moves = arm_moves()
     run_section(fig, "optimize", lambda: bench_optimize(repeat, moves))
     run_section(fig, "memory", bench_memory)
     fig["throughput"] = {}
-    for key, loader in (("2R (case a)", lambda: case_robot_and_move(TABLE4[0])),
-                        ("ur5", lambda: (load_robot("ur5"), *moves["ur5"]))):
+    for key, loader in (
+        ("2R (case a)", lambda: case_robot_and_move(TABLE4[0])),
+        ("ur5", lambda: (load_robot("ur5"), *moves["ur5"])),
+    ):
+
         def one(loader: Any = loader, key: str = key) -> Any:
             robot, q0, q1 = loader()
             return bench_throughput(key, robot, np.array(q0), np.array(q1), 400, max(3, repeat))
+
         sub: dict[str, Any] = {}
         run_section(sub, key, one)
         fig["throughput"][key] = sub[key]
@@ -725,10 +842,14 @@ def main(argv: list[str] | None = None) -> int:
 
     m = fig["machine"]
     print(f"ptpopt {m['ptpopt']} benchmark (issue 6){'  [--quick]' if quick else ''}")
-    print(f"machine: {m['cpu']}, {m['cores_online']} cores ({m['cores_usable']} usable), "
-          f"load average at start {m['load_average_at_start']}")
-    print(f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, "
-          f"pinocchio {m['pinocchio']}, {m['platform']}")
+    print(
+        f"machine: {m['cpu']}, {m['cores_online']} cores ({m['cores_usable']} usable), "
+        f"load average at start {m['load_average_at_start']}"
+    )
+    print(
+        f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}, "
+        f"pinocchio {m['pinocchio']}, {m['platform']}"
+    )
     print()
     print(build_table(fig, quick).render())
     print()

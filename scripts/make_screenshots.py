@@ -49,8 +49,13 @@ def main() -> None:
     robot, q_start, q_goal = case_robot_and_move(TABLE4[0])
     result = optimize(robot, q_start, q_goal)
     with tempfile.TemporaryDirectory() as tmp:
-        shot = screenshot(html, Path(tmp) / "replay.png", time=0.5 * result.duration,
-                          size=(1280, 720), controls=True)
+        shot = screenshot(
+            html,
+            Path(tmp) / "replay.png",
+            time=0.5 * result.duration,
+            size=(1280, 720),
+            controls=True,
+        )
         _compress(shot, DOCS / "replay.png", 1000)
         paths = write_plots(robot, result, tmp, title="Paper case (a)")
         overview = next(p for p in paths if p.name == "overview.png")

@@ -19,8 +19,21 @@ def run(capsys, *argv):
 
 def test_optimize_with_negative_values_and_outputs(capsys, tmp_path):
     js, cv = tmp_path / "r.json", tmp_path / "r.csv"
-    code, out, err = run(capsys, "optimize", "planar_2r", "--start", "-0.68,1.91", "--goal",
-                         "1.07,1.32", "--json", str(js), "--csv", str(cv), "--dt", "0.002")
+    code, out, err = run(
+        capsys,
+        "optimize",
+        "planar_2r",
+        "--start",
+        "-0.68,1.91",
+        "--goal",
+        "1.07,1.32",
+        "--json",
+        str(js),
+        "--csv",
+        str(cv),
+        "--dt",
+        "0.002",
+    )
     assert code == 0, err
     assert "E_ref" in out and "bottleneck: joint1" in out and "saving" in out
     data = json.loads(js.read_text())
@@ -43,8 +56,18 @@ def test_optimize_with_negative_values_and_outputs(capsys, tmp_path):
 
 
 def test_cartesian_task_and_gravity_switch(capsys):
-    code, out, _ = run(capsys, "optimize", "planar_2r", "--start-xy", "0.3,0", "--goal-xy",
-                       "0,0.4", "--elbow", "lefty", "--no-gravity")
+    code, out, _ = run(
+        capsys,
+        "optimize",
+        "planar_2r",
+        "--start-xy",
+        "0.3,0",
+        "--goal-xy",
+        "0,0.4",
+        "--elbow",
+        "lefty",
+        "--no-gravity",
+    )
     assert code == 0 and "E_ref = 11.6" in out
 
 

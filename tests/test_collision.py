@@ -55,7 +55,9 @@ def test_folded_arm_collides(ur5, checker) -> None:
     # the meshes themselves collide too, not only their convex hulls
     meshes = CollisionChecker(ur5, convex=False)
     assert meshes.in_collision([UR5_HOME, UR5_FOLDED, UR5_WRIST_IN_BASE]).tolist() == [
-        False, True, True,
+        False,
+        True,
+        True,
     ]
 
 

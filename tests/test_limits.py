@@ -25,10 +25,14 @@ from ptpopt.robot import robots_dir
 from .test_optimize import check_contract
 
 DEG = math.pi / 180
-UR5_MOVE = ((0.0, -90 * DEG, 90 * DEG, -90 * DEG, -90 * DEG, 0.0),
-            (70 * DEG, -60 * DEG, 70 * DEG, -100 * DEG, -90 * DEG, 30 * DEG))
-PANDA_MOVE = ((0.0, -45 * DEG, 0.0, -135 * DEG, 0.0, 90 * DEG, 45 * DEG),
-              (45 * DEG, -10 * DEG, 15 * DEG, -115 * DEG, 0.0, 110 * DEG, 45 * DEG))
+UR5_MOVE = (
+    (0.0, -90 * DEG, 90 * DEG, -90 * DEG, -90 * DEG, 0.0),
+    (70 * DEG, -60 * DEG, 70 * DEG, -100 * DEG, -90 * DEG, 30 * DEG),
+)
+PANDA_MOVE = (
+    (0.0, -45 * DEG, 0.0, -135 * DEG, 0.0, 90 * DEG, 45 * DEG),
+    (45 * DEG, -10 * DEG, 15 * DEG, -115 * DEG, 0.0, 110 * DEG, 45 * DEG),
+)
 MOVES = {"ur5": UR5_MOVE, "panda": PANDA_MOVE}  # as in scripts/05_arms_savings.py
 R2_MOVE = ((-0.68, 1.91), (1.07, 1.32))  # planar_2r, as in tests/test_optimize.py
 
@@ -54,8 +58,11 @@ below and the peaks they must stop (10 % or more)."""
 SPEED_RTOL = 1e-12
 """Relative tolerance on speed limits (the planner keeps a 1e-10 margin)."""
 
-LIMITS = {"peak_torque": "peak_torque", "max_current": "peak_current",
-          "bus_voltage": "peak_voltage"}
+LIMITS = {
+    "peak_torque": "peak_torque",
+    "max_current": "peak_current",
+    "bus_voltage": "peak_voltage",
+}
 """Drive limit field -> the breakdown peak it bounds."""
 
 BALL = Obstacle("ball", "sphere", (0.03,), (0.30, 0.415, 0.545))
@@ -75,22 +82,28 @@ only at its 5 ms samples, so the fine-grid check needs a small margin (see
 
 
 # --------------------------------------------------------------- helpers
-def with_drives(name: str, base: ptpopt.Robot, joint: str, sidecar: Path | None = None,
-                **fields: float) -> ptpopt.Robot:
+def with_drives(
+    name: str, base: ptpopt.Robot, joint: str, sidecar: Path | None = None, **fields: float
+) -> ptpopt.Robot:
     """``base``'s robot again, with ``fields`` overridden on one joint's drive.
 
     The drives go in as a ``drives=`` mapping of :class:`Drive`, or, with
     ``sidecar``, as a TOML sidecar file written there.
     """
-    drives = {n: dataclasses.replace(base.drives[n], **(fields if n == joint else {}))
-              for n in base.joint_names}
+    drives = {
+        n: dataclasses.replace(base.drives[n], **(fields if n == joint else {}))
+        for n in base.joint_names
+    }
     if sidecar is None:
         return ptpopt.load_robot(name, drives=drives)
     lines = []
     for n, d in drives.items():
         lines.append(f"[drives.{n}]")
-        lines += [f"{f.name} = {getattr(d, f.name)!r}" for f in dataclasses.fields(d)
-                  if getattr(d, f.name) is not None]
+        lines += [
+            f"{f.name} = {getattr(d, f.name)!r}"
+            for f in dataclasses.fields(d)
+            if getattr(d, f.name) is not None
+        ]
     sidecar.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return ptpopt.load_robot(name, drives=sidecar)
 
@@ -119,8 +132,12 @@ def sampled_drive_state(robot: ptpopt.Robot, traj, dt: float = DYN_DT):
     cur = tau_mot / kt
     ra = np.array([x.resistance for x in d])
     volt = ra * cur + np.array([x.kv * x.gear_ratio for x in d]) * v
-    return t, {"peak_torque": tau_mot, "peak_current": cur, "peak_voltage": volt,
-               "power": volt * cur}
+    return t, {
+        "peak_torque": tau_mot,
+        "peak_current": cur,
+        "peak_voltage": volt,
+        "power": volt * cur,
+    }
 
 
 def sampled_peaks(robot: ptpopt.Robot, traj) -> dict[str, np.ndarray]:
@@ -140,7 +157,11 @@ def assert_drive_limits(robot: ptpopt.Robot, res) -> None:
             reported = getattr(res.breakdown_opt[name], peak_field)
             assert reported <= limit, (name, lim_field, reported, limit)
             assert peaks[peak_field][k] <= limit * (1 + PEAK_RTOL), (
-                name, lim_field, peaks[peak_field][k], limit)
+                name,
+                lim_field,
+                peaks[peak_field][k],
+                limit,
+            )
 
 
 # --------------------------------------------------------------- fixtures
@@ -256,10 +277,14 @@ def test_drive_limit_binds_and_holds(request, name, joint, lim_field) -> None:
     peak_field = LIMITS[lim_field]
     k = base.joint_names.index(joint)
     # peaks of both motions, reported and sampled; the limit goes half-way between
-    p_ref = max(getattr(free.breakdown_ref[joint], peak_field),
-                sampled_peaks(base, free.reference)[peak_field][k])
-    p_free = min(getattr(free.breakdown_opt[joint], peak_field),
-                 sampled_peaks(base, free.optimal)[peak_field][k])
+    p_ref = max(
+        getattr(free.breakdown_ref[joint], peak_field),
+        sampled_peaks(base, free.reference)[peak_field][k],
+    )
+    p_free = min(
+        getattr(free.breakdown_opt[joint], peak_field),
+        sampled_peaks(base, free.optimal)[peak_field][k],
+    )
     assert p_free > 1.2 * p_ref, (p_ref, p_free)
     limit = p_ref + 0.5 * (p_free - p_ref)
     robot = with_drives(name, base, joint, **{lim_field: limit})
@@ -292,8 +317,9 @@ VIOLATED = [
 
 
 @pytest.mark.parametrize(("name", "joint", "lim_field", "words", "unit", "toml"), VIOLATED)
-def test_reference_violating_a_drive_limit_is_reported(request, tmp_path, name, joint,
-                                                       lim_field, words, unit, toml) -> None:
+def test_reference_violating_a_drive_limit_is_reported(
+    request, tmp_path, name, joint, lim_field, words, unit, toml
+) -> None:
     base = request.getfixturevalue("ur5" if name == "ur5" else "r2")
     free = request.getfixturevalue("ur5_free" if name == "ur5" else "r2_free")
     move = UR5_MOVE if name == "ur5" else R2_MOVE
@@ -351,7 +377,9 @@ def test_every_limit_holds_at_every_sample(name) -> None:
         # collision-free: self-collision and the example cell, every 0.5 ms
         fine = CollisionChecker(robot, obstacles=obstacles).check_trajectory(traj, dt=COLLISION_DT)
         assert fine.collision_free and fine.min_distance >= 0, (
-            fine.min_distance, fine.closest_pair)
+            fine.min_distance,
+            fine.closest_pair,
+        )
     assert res.min_distance_opt is not None and res.min_distance_opt >= 0
     # drive limits from the sidecar, reported and sampled
     assert_drive_limits(robot, res)

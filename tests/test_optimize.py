@@ -25,8 +25,8 @@ CSV_ENERGY_RTOL = 1e-6
 
 The power jumps where an acceleration jumps, between two samples; the
 trapezoid rule's error on such an interval is at most ``dt`` times the jump,
-so the recomputed energy must agree to within the sum of those (computed
-from the CSV itself) plus this relative tolerance."""
+and elsewhere about ``dt^3 |P''| / 12``. The recomputed energy must agree to
+within those (estimated from the CSV itself) plus this relative tolerance."""
 
 
 def check_contract(robot, res):
@@ -96,6 +96,8 @@ def _csv_energy(robot, path):
             P = np.maximum((d.resistance * i + d.kv * d.gear_ratio * v) * i, 0)
             total += np.trapezoid(P, t)
             bound += np.sum((np.abs(np.diff(P)) * np.diff(t))[jumps])
+            # the trapezoid rule's own error on smooth intervals, dt^3 |P''| / 12
+            bound += np.sum(np.abs(np.diff(P, 2))) * np.diff(t).max() / 12
         out[law] = (total, bound)
     return out
 

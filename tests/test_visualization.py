@@ -24,9 +24,16 @@ MAX_SIZE_2R = 1_200_000  # [bytes], documented as "about 1 MB"
 BUNDLE_URLS = {"http://www.w3.org/1999/xhtml"}  # namespace string, never fetched
 BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
 BROWSER_FLAGS = (
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--proxy-server=127.0.0.1:9", "--enable-unsafe-swiftshader",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--proxy-server=127.0.0.1:9",
+    "--enable-unsafe-swiftshader",
 )
 
 
@@ -150,17 +157,28 @@ def test_meshes_ur5(tmp_path):
         urdf = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
     except URDFError as err:
         pytest.skip(f"example-robot-data: {err}")
-    robot = ptpopt.load_robot(urdf, default_drive=dict(
-        gear_ratio=100, rotor_inertia=1e-5, torque_constant=0.1, resistance=0.5,
-        motor_speed_limit=300))
+    robot = ptpopt.load_robot(
+        urdf,
+        default_drive=dict(
+            gear_ratio=100,
+            rotor_inertia=1e-5,
+            torque_constant=0.1,
+            resistance=0.5,
+            motor_speed_limit=300,
+        ),
+    )
     res = optimize(robot, [0, -1.2, 1.0, -1.0, -1.5, 0], [1.5, -0.6, 0.5, -1.5, -1.0, 0.5])
     sizes = {}
     for mode in ("auto", "collision"):
         path = replay_html(robot, res, tmp_path / f"{mode}.html", meshes=mode)
         text = path.read_text()
-        meshes = [c for c in _commands(text) if c["type"] == "set_object"
-                  and c["object"]["geometries"][0]["type"] == "BufferGeometry"
-                  and "/path_" not in c["path"]]
+        meshes = [
+            c
+            for c in _commands(text)
+            if c["type"] == "set_object"
+            and c["object"]["geometries"][0]["type"] == "BufferGeometry"
+            and "/path_" not in c["path"]
+        ]
         assert len(meshes) >= 2 * 7  # 7 mesh-bearing links, two motions
         expected = ["decimated"] if mode == "auto" else ["collision"]
         assert read_replay_meta(path)["meshes"] == expected
@@ -180,29 +198,40 @@ def _run_browser(binary: str, *args: str) -> subprocess.CompletedProcess:
     with tempfile.TemporaryDirectory() as profile:
         return subprocess.run(
             [binary, *BROWSER_FLAGS, f"--user-data-dir={profile}", *args],
-            capture_output=True, text=True, timeout=90,
+            capture_output=True,
+            text=True,
+            timeout=90,
         )
 
 
 def test_renders_in_headless_browser(page, tmp_path):
     binary = _browser()
     if binary is None:
-        pytest.skip(f"no chromium: none of {', '.join(BROWSERS)} on PATH "
-                    "(apt-get install -y chromium)")
+        pytest.skip(
+            f"no chromium: none of {', '.join(BROWSERS)} on PATH (apt-get install -y chromium)"
+        )
     path, _ = page
     url = path.resolve().as_uri()
-    dom = _run_browser(binary, "--virtual-time-budget=3000", "--enable-logging=stderr",
-                       "--v=0", "--dump-dom", url)
+    dom = _run_browser(
+        binary, "--virtual-time-budget=3000", "--enable-logging=stderr", "--v=0", "--dump-dom", url
+    )
     assert 'data-ptpopt="ready"' in dom.stdout, dom.stdout[-2000:] + dom.stderr[-2000:]
     assert "<title>planar_2r: reference vs optimal</title>" in dom.stdout
-    errors = [line for line in dom.stderr.splitlines()
-              if "CONSOLE" in line and re.search(r"Uncaught|Error", line)
-              and "software WebGL" not in line]
+    errors = [
+        line
+        for line in dom.stderr.splitlines()
+        if "CONSOLE" in line and re.search(r"Uncaught|Error", line) and "software WebGL" not in line
+    ]
     assert errors == []
 
     shot = tmp_path / "shot.png"
-    _run_browser(binary, "--window-size=800,600", "--virtual-time-budget=3000",
-                 f"--screenshot={shot}", url + "#t=0.4&controls=0")
+    _run_browser(
+        binary,
+        "--window-size=800,600",
+        "--virtual-time-budget=3000",
+        f"--screenshot={shot}",
+        url + "#t=0.4&controls=0",
+    )
     from PIL import Image
 
     img = np.asarray(Image.open(shot).convert("RGB")).astype(float)

@@ -2,6 +2,14 @@
 
 from .double_trapezoid import DoubleTrapezoid
 from .motion_law import MotionLaw, SumLaw, Trajectory
+from .piecewise_linear import PiecewiseLinearLaw
 from .trapezoid import Trapezoid
 
-__all__ = ["DoubleTrapezoid", "MotionLaw", "SumLaw", "Trajectory", "Trapezoid"]
+__all__ = [
+    "DoubleTrapezoid",
+    "MotionLaw",
+    "PiecewiseLinearLaw",
+    "SumLaw",
+    "Trajectory",
+    "Trapezoid",
+]

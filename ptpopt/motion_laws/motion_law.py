@@ -8,7 +8,6 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from .double_trapezoid import DoubleTrapezoid
 from .trapezoid import Trapezoid
 
 
@@ -38,11 +37,12 @@ class SumLaw:
 
     Attributes:
         base: The reference trapezoid.
-        added: The zero-displacement law added to it.
+        added: The zero-displacement law added to it (a :class:`DoubleTrapezoid`
+            or a :class:`~ptpopt.motion_laws.piecewise_linear.PiecewiseLinearLaw`).
     """
 
     base: Trapezoid
-    added: DoubleTrapezoid
+    added: MotionLaw
 
     def __post_init__(self) -> None:
         """Check that both laws share the duration."""

@@ -142,12 +142,8 @@ def piecewise_linear(
     """
     Bd, Bv, Ba = piecewise_linear_basis(t, duration, knots)
     W = np.asarray(velocities, dtype=float)
-    nb = W.ndim - 1
-    out = []
-    for M in (Bd, Bv, Ba):
-        r = np.tensordot(W, M, axes=([-1], [-1]))  # B + S
-        out.append(r.reshape(W.shape[:-1] + M.shape[:-1]) if nb >= 0 else r)
-    return out[0], out[1], out[2]
+    d, v, a = (np.tensordot(W, M, axes=([-1], [-1])) for M in (Bd, Bv, Ba))  # B + S
+    return d, v, a
 
 
 @dataclass(frozen=True)
