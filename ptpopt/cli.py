@@ -86,6 +86,19 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_move_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--start", help="start joint values [rad], comma-separated")
+    p.add_argument("--goal", help="goal joint values [rad], comma-separated")
+    p.add_argument("--start-xy", help="planar arms: start tip position x,y [m] in the arm's plane")
+    p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
+    p.add_argument(
+        "--elbow",
+        default="righty",
+        choices=("righty", "lefty", "up", "down"),
+        help="planar 2R elbow solution (default righty = down)",
+    )
+
+
 def _load(args: argparse.Namespace) -> Any:
     from .robot import load_robot
 
@@ -313,16 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("optimize", help="optimise one move of a robot")
     _add_robot_args(p)
-    p.add_argument("--start", help="start joint values [rad], comma-separated")
-    p.add_argument("--goal", help="goal joint values [rad], comma-separated")
-    p.add_argument("--start-xy", help="planar arms: start tip position x,y [m] in the arm's plane")
-    p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
-    p.add_argument(
-        "--elbow",
-        default="righty",
-        choices=("righty", "lefty", "up", "down"),
-        help="planar 2R elbow solution (default righty = down)",
-    )
+    _add_move_args(p)
     p.add_argument(
         "--law",
         default="double-trapezoid",
@@ -383,11 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bound", help="energy lower bound by direct transcription (casadi)")
     _add_robot_args(p)
-    p.add_argument("--start", help="start joint values [rad], comma-separated")
-    p.add_argument("--goal", help="goal joint values [rad], comma-separated")
-    p.add_argument("--start-xy", help="planar arms: start tip position x,y [m]")
-    p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
-    p.add_argument("--elbow", default="righty", choices=("righty", "lefty", "up", "down"))
+    _add_move_args(p)
     p.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
     p.add_argument(
         "--variant",

@@ -173,17 +173,27 @@ class BatchObjective:
         excess (continuous, so the polish can follow it back).
         """
         res = self.evaluate(X, nodes, peaks=self.penalty)
-        E = res["drawn"]
         if self.penalty:
-            robot = self.problem.robot
-            excess = np.zeros_like(E)
-            for peak, lim, _ in LIMIT_FIELDS:
-                limit = np.array(
-                    [getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names]
-                )
-                excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
-            E = E + PENALTY * self.e_ref * excess
-        return E
+            return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
+        return res["drawn"]
+
+
+def penalised(robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: float) -> np.ndarray:
+    """``E`` plus :data:`PENALTY` ``* e_ref`` per unit of relative drive-limit excess.
+
+    Args:
+        robot: The robot (its drives' ``peak_torque``, ``max_current``,
+            ``bus_voltage``).
+        res: Batched energy arrays with peaks (see
+            :func:`ptpopt.energy.piecewise_energy`), ``(K, n_joints)`` each.
+        E: Energies of the ``K`` candidates in [J].
+        e_ref: Scale of the penalty in [J] (the reference energy).
+    """
+    excess = np.zeros_like(E)
+    for peak, lim, _ in LIMIT_FIELDS:
+        limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
+        excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
+    return E + PENALTY * e_ref * excess
 
 
 def optimize(
@@ -427,32 +437,22 @@ def optimize(
         message += "; " + note
     if not converged:
         message += "; local polish stopped early: " + "; ".join(messages)
-    return Result(
+    return _result(
+        problem,
+        ref_breakdown,
+        traj,
+        opt_breakdown,
         success=True,
         status=0 if converged else 2,
         message=message,
         x=np.column_stack([alpha, h1]).ravel(),
-        fun=opt_breakdown.total,
+        parameters=tuple(params),
         nit=ctx.nit,
         nfev=obj.nfev,
-        duration=problem.duration,
-        accel_time=problem.accel_time,
-        joint_names=robot.joint_names,
-        bottleneck=problem.bottleneck_names,
-        free=problem.free_names,
-        reference=problem.reference,
-        optimal=traj,
-        energy_ref=e_ref,
-        energy_opt=opt_breakdown.total,
-        breakdown_ref=ref_breakdown,
-        breakdown_opt=opt_breakdown,
-        parameters=tuple(params),
-        q_start=problem.q_start,
-        q_goal=problem.q_goal,
         options=options,
-        wall_time=time.perf_counter() - t_start,
-        min_distance_ref=ctx.distance_ref,
-        min_distance_opt=dist,
+        t_start=t_start,
+        distance_ref=ctx.distance_ref,
+        distance_opt=dist,
     )
 
 
@@ -816,12 +816,50 @@ def _reference_result(
     status: int = 1,
     distance: float | None = None,
 ) -> Result:
-    return Result(
+    return _result(
+        problem,
+        breakdown,
+        problem.reference,
+        breakdown,
         success=success,
         status=status,
         message=message,
         x=np.zeros(0),
-        fun=breakdown.total,
+        parameters=(),
+        nit=nit,
+        nfev=nfev,
+        options=options,
+        t_start=t_start,
+        distance_ref=distance,
+        distance_opt=distance,
+    )
+
+
+def _result(
+    problem: PTPProblem,
+    ref: Any,
+    optimal: Any,
+    opt: Any,
+    *,
+    success: bool,
+    status: int,
+    message: str,
+    x: np.ndarray,
+    parameters: tuple[JointParameters, ...],
+    nit: int,
+    nfev: int,
+    options: dict[str, Any],
+    t_start: float,
+    distance_ref: float | None,
+    distance_opt: float | None,
+) -> Result:
+    """The :class:`Result` of ``problem`` with ``optimal`` (breakdowns ``ref``, ``opt``)."""
+    return Result(
+        success=success,
+        status=status,
+        message=message,
+        x=x,
+        fun=opt.total,
         nit=nit,
         nfev=nfev,
         duration=problem.duration,
@@ -830,16 +868,16 @@ def _reference_result(
         bottleneck=problem.bottleneck_names,
         free=problem.free_names,
         reference=problem.reference,
-        optimal=problem.reference,
-        energy_ref=breakdown.total,
-        energy_opt=breakdown.total,
-        breakdown_ref=breakdown,
-        breakdown_opt=breakdown,
-        parameters=(),
+        optimal=optimal,
+        energy_ref=ref.total,
+        energy_opt=opt.total,
+        breakdown_ref=ref,
+        breakdown_opt=opt,
+        parameters=parameters,
         q_start=problem.q_start,
         q_goal=problem.q_goal,
         options=options,
         wall_time=time.perf_counter() - t_start,
-        min_distance_ref=distance,
-        min_distance_opt=distance,
+        min_distance_ref=distance_ref,
+        min_distance_opt=distance_opt,
     )

@@ -55,11 +55,10 @@ from .motion_laws.piecewise_linear import (
     zero_displacement_basis,
 )
 from .optimize import (
-    LIMIT_FIELDS,
-    PENALTY,
     _collision_checker,
     _drive_violations,
     _has_drive_limits,
+    penalised,
 )
 from .optimize import optimize as optimize_double_trapezoid
 from .problem import SPEED_MARGIN, PTPProblem, build_problem
@@ -243,17 +242,9 @@ class KnotObjective:
     def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
         """Total energy in [J] of each candidate, shape ``(B,)`` (penalised if asked)."""
         res = self.evaluate(W, nodes, peaks=self.penalty)
-        E = res["total"].sum(axis=1)
         if self.penalty:
-            robot = self.problem.robot
-            excess = np.zeros_like(E)
-            for peak, lim, _ in LIMIT_FIELDS:
-                limit = np.array(
-                    [getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names]
-                )
-                excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
-            E = E + PENALTY * self.e_ref * excess
-        return E
+            return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
+        return res["drawn"]
 
 
 def linear_constraints(

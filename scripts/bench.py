@@ -433,42 +433,10 @@ def bench_straightforward(starts: int, ptpopt_cases: dict[str, Any]) -> dict[str
 
 
 def chain_urdf(n: int, seed: int) -> str:
-    """URDF of a random serial chain with ``n`` revolute joints and drive data.
+    """URDF of a random serial chain with ``n`` revolute joints and drive data."""
+    from ptpopt.chains import random_chain_urdf
 
-    A copy of ``tests/conftest.py::chain_urdf`` (the script does not import tests).
-    """
-    rng = np.random.default_rng(seed)
-    parts = ['<robot name="chain" xmlns:ptpopt="urn:ptpopt:drive">', '<link name="l0"/>']
-    for k in range(1, n + 1):
-        m = rng.uniform(0.5, 5.0)
-        c = rng.uniform(-0.1, 0.1, 3)
-        B = rng.normal(size=(3, 3))
-        inertia = B @ B.T * 0.01 + np.eye(3) * 0.005
-        parts.append(
-            f'<link name="l{k}"><inertial><origin xyz="{c[0]} {c[1]} {c[2]}"/>'
-            f'<mass value="{m}"/><inertia ixx="{inertia[0, 0]}" iyy="{inertia[1, 1]}" '
-            f'izz="{inertia[2, 2]}" ixy="{inertia[0, 1]}" ixz="{inertia[0, 2]}" '
-            f'iyz="{inertia[1, 2]}"/></inertial></link>'
-        )
-        axis = rng.normal(size=3)
-        axis /= np.linalg.norm(axis)
-        off = rng.uniform(-0.3, 0.3, 3)
-        rpy = rng.uniform(-1, 1, 3)
-        parts.append(
-            f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
-            f'<origin xyz="{off[0]} {off[1]} {off[2]}" rpy="{rpy[0]} {rpy[1]} {rpy[2]}"/>'
-            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>'
-            f'<limit lower="-3.1" upper="3.1" effort="1000" velocity="100"/></joint>'
-        )
-        kr = rng.uniform(50, 160)
-        parts.append(
-            f'<ptpopt:drive joint="j{k}" gear_ratio="{kr}" '
-            f'rotor_inertia="{rng.uniform(1e-6, 1e-4)}" '
-            f'torque_constant="{rng.uniform(0.05, 1.5)}" resistance="{rng.uniform(0.2, 2)}" '
-            f'efficiency="{rng.uniform(0.7, 1.0)}" motor_speed_limit="{rng.uniform(200, 500)}"/>'
-        )
-    parts.append("</robot>")
-    return "\n".join(parts)
+    return random_chain_urdf(n, seed)
 
 
 def bench_scaling(repeat: int, panda_move: Any) -> dict[str, Any]:
