@@ -109,18 +109,16 @@ class BatchObjective:
         )
         self.e_ref = 1.0
         nj, free = problem.robot.n_joints, problem.free
-        # lobe -> joint incidence: reference lobes, then first and second lobes
-        self.mix = (
-            np.concatenate([np.eye(nj), np.eye(nj)[list(free)], np.eye(nj)[list(free)]], axis=0)
-            if free
-            else np.eye(nj)
-        )
+        # added lobe -> joint incidence: first lobes, then second lobes
+        self.mix_added = np.concatenate([np.eye(nj)[list(free)]] * 2, axis=0).reshape(-1, nj)
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
         p = self.problem
         alpha = X[..., 0] * p.duration
-        lb, ub = p.h1_bounds(p.free, alpha)
+        # the bounds depend on alpha only: a coarse grid has few distinct rows
+        rows, inverse = np.unique(alpha.reshape(-1, alpha.shape[-1]), axis=0, return_inverse=True)
+        lb, ub = (b[inverse.ravel()].reshape(alpha.shape) for b in p.h1_bounds(p.free, rows))
         u = X[..., 1]
         return alpha, np.where(u >= 0, u * ub, -u * lb)
 
@@ -140,25 +138,20 @@ class BatchObjective:
             ),
             axis=1,
         )
-        # all lobes of all joints in one vectorised call: the reference lobe
-        # of every joint, then the two lobes of each free joint's added law
-        nj = p.robot.n_joints
-        zeros, ones = np.zeros((K, nj)), np.ones((K, nj))
-        start = np.concatenate([zeros, np.zeros_like(alpha), alpha], axis=1)
-        length = np.concatenate([T * ones, alpha, T - alpha], axis=1)
-        ratio = np.concatenate(
-            [(Ta / T) * ones, np.full_like(alpha, r), np.full_like(alpha, r)], axis=1
-        )
-        height = np.concatenate(
-            [np.broadcast_to(self.vpk, (K, nj)), h1, -h1 * alpha / (T - alpha)], axis=1
-        )
+        # The reference lobes of all joints share their shape (start 0, length
+        # T, ratio Ta/T): one unit lobe scaled by each joint's peak speed. The
+        # two lobes of every free joint's added law go in one vectorised call.
+        start = np.concatenate([np.zeros_like(alpha), alpha], axis=1)
+        length = np.concatenate([alpha, T - alpha], axis=1)
+        height = np.concatenate([h1, -h1 * alpha / (T - alpha)], axis=1)
         shape = (K, 1, 1, -1)
-        start, length, ratio, height = (x.reshape(shape) for x in (start, length, ratio, height))
-        mix = self.mix
+        start, length, height = (x.reshape(shape) for x in (start, length, height))
+        mix, vpk, q0 = self.mix_added, self.vpk, self.q0
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            d, v, a = lobe(t[..., None], start, length, ratio, height)
-            return self.q0 + d @ mix, v @ mix, a @ mix
+            d0, v0, a0 = lobe(t[..., None], 0.0, T, Ta / T, 1.0)
+            d, v, a = lobe(t[..., None], start, length, r, height)
+            return q0 + d0 * vpk + d @ mix, v0 * vpk + v @ mix, a0 * vpk + a @ mix
 
         self.nfev += K
         return piecewise_energy(

@@ -118,25 +118,28 @@ class PTPProblem:
         _, s, _ = double_trapezoid(tb, T, a[..., None], 1.0, r)
         _, unit, _ = lobe(tb, 0.0, T, Ta / T, 1.0)  # reference velocity per unit peak
         lb, ub = _interval(vpk[:, None] * unit, s, -vlim[:, None], vlim[:, None])
-        # The added displacement has the sign of h1 and at most |h1| T (1 - r),
-        # with |h1| <= v_lim + |v_ref|: skip position limits that cannot bind.
+        # The added displacement has the sign of h1 and at most |h1| alpha (1 - r)
+        # (the first lobe's): position limits that cannot bind at the speed
+        # bounds are skipped, the others are bounded on a dense time grid.
         lo, hi = self.robot.lower[ks], self.robot.upper[ks]
-        reach = (self.robot.velocity_limit[ks] + np.abs(vpk)) * T * (1 - r)
-        binds = (lo > np.minimum(starts, starts + disp) - reach) | (
+        reach = np.maximum(-lb, ub) * a * (1 - r)
+        need = (lo > np.minimum(starts, starts + disp) - reach) | (
             hi < np.maximum(starts, starts + disp) + reach
         )
-        if np.any(binds):
-            grid = np.broadcast_to(np.linspace(0, T, POSITION_GRID), a.shape + (POSITION_GRID,))
-            td = np.concatenate([tb, grid], axis=-1)[..., binds, :]
-            ab = a[..., binds]
-            d, _, _ = double_trapezoid(td, T, ab[..., None], 1.0, r)
+        if np.any(need):
+            idx = np.nonzero(need)
+            j = idx[-1]  # joint (last axis) of each entry that needs the grid
+            an = a[idx]
+            grid = np.linspace(0, T, POSITION_GRID)
+            td = np.concatenate([tb[idx], np.broadcast_to(grid, an.shape + grid.shape)], axis=-1)
+            d, _, _ = double_trapezoid(td, T, an[:, None], 1.0, r)
             dref, _, _ = lobe(td, 0.0, T, Ta / T, 1.0)
-            qb = starts[binds, None] + vpk[binds, None] * dref
+            qb = starts[j, None] + vpk[j, None] * dref
             width = np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0)
-            span = 1e-9 * np.maximum(1.0, width[binds])
-            plb, pub = _interval(qb, d, (lo[binds] + span)[:, None], (hi[binds] - span)[:, None])
-            lb[..., binds] = np.maximum(lb[..., binds], plb)
-            ub[..., binds] = np.minimum(ub[..., binds], pub)
+            span = 1e-9 * np.maximum(1.0, width[j])
+            plb, pub = _interval(qb, d, (lo[j] + span)[:, None], (hi[j] - span)[:, None])
+            lb[idx] = np.maximum(lb[idx], plb)
+            ub[idx] = np.minimum(ub[idx], pub)
         lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
         if single:
             return lb[..., 0], ub[..., 0]
