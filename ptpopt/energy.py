@@ -273,8 +273,8 @@ def piecewise_energy(
     S = K * P * nodes
     tau = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T)  # (nj, S)
     # work in (K, P, nj, m): the quadrature axis last
-    tau = tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2)
-    vel = v.transpose(0, 1, 3, 2)
+    tau = np.ascontiguousarray(tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2))
+    vel = np.ascontiguousarray(v.transpose(0, 1, 3, 2))
     if model.gearbox == "physical":
         eff = 1.0 / (drv.current_per_torque * drv.gear_ratio_kt)  # eta
         per = np.where(
@@ -292,8 +292,8 @@ def piecewise_energy(
         volt = volt + drv.inductance[:, None] * didt
     power = volt * cur
     wq = Q.w * hw  # (K, P, 1, m)
-    copper = np.sum(wq * drv.resistance[:, None] * cur**2, axis=-1).sum(axis=1)
-    electromech = np.sum(wq * emf * cur, axis=-1).sum(axis=1)
+    copper = ((cur * cur) @ Q.w * half[..., None]).sum(axis=1) * drv.resistance
+    electromech = ((emf * cur) @ Q.w * half[..., None]).sum(axis=1)
     if has_l:
         inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1).sum(axis=1)
     else:

@@ -144,14 +144,26 @@ class BatchObjective:
         start = np.concatenate([np.zeros_like(alpha), alpha], axis=1)
         length = np.concatenate([alpha, T - alpha], axis=1)
         height = np.concatenate([h1, -h1 * alpha / (T - alpha)], axis=1)
-        shape = (K, 1, 1, -1)
-        start, length, height = (x.reshape(shape) for x in (start, length, height))
+        start, length, height = (x[:, None, :] for x in (start, length, height))
         mix, vpk, q0 = self.mix_added, self.vpk, self.q0
 
-        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def laws(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             d0, v0, a0 = lobe(t[..., None], 0.0, T, Ta / T, 1.0)
             d, v, a = lobe(t[..., None], start, length, r, height)
             return q0 + d0 * vpk + d @ mix, v0 * vpk + v @ mix, a0 * vpk + a @ mix
+
+        # Accelerations are constant inside a piece: the laws are evaluated
+        # once per piece (start position and speed, middle acceleration), and
+        # every node of the piece follows from q0 + v0 s + a s^2 / 2.
+        lo = edges[:, :-1]
+        q_s, v_s, _ = laws(lo)
+        _, _, a_m = laws(0.5 * (lo + edges[:, 1:]))
+        q_s, v_s, a_m = q_s[:, :, None], v_s[:, :, None], a_m[:, :, None]
+
+        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            s = (t - lo[..., None])[..., None]  # time into the piece, (K, P, m, 1)
+            v = v_s + a_m * s
+            return q_s + (v_s + 0.5 * a_m * s) * s, v, np.broadcast_to(a_m, v.shape)
 
         self.nfev += K
         return piecewise_energy(

@@ -38,20 +38,13 @@ def lobe(
     rest = np.subtract(length, tau)  # time left in the lobe
     slope = np.divide(height, r)
     rise = np.clip(tau, 0.0, r)  # time spent accelerating
-    fall = np.subtract(r, rest)
-    np.clip(fall, 0.0, r, out=fall)  # time spent braking
+    fall = np.clip(r - rest, 0.0, r)  # time spent braking
     with np.errstate(divide="ignore", invalid="ignore"):
         # (rise - fall) / r is exactly 1 while cruising: v never exceeds |height|
-        v = rise - fall
-        v /= r
-        v *= height
+        v = (rise - fall) / r * height
     # d = integral of v: the ramps, plus r per unit time after the first ramp
-    d = np.minimum(tau, length)
-    d -= r
-    np.maximum(d, 0.0, out=d)
-    d *= r
-    d += 0.5 * (rise * rise - fall * fall)
-    d *= slope
-    a = ((tau >= 0) & (tau < r)) * slope
-    a -= ((rest > 0) & (rest <= r)) * slope
+    d = slope * (
+        0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0)
+    )
+    a = ((tau >= 0) & (tau < r)) * slope - ((rest > 0) & (rest <= r)) * slope
     return d, v, a
