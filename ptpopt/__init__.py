@@ -34,6 +34,7 @@ from .optimize import available_laws, optimize
 from .problem import PTPProblem, build_problem
 from .result import JointParameters, Result
 from .robot import Robot, bundled_robots, load_robot
+from .visualization import replay_html, replay_html_cases
 
 __version__ = "0.1.0"
 
@@ -67,4 +68,6 @@ __all__ = [
     "load_robot",
     "optimize",
     "planar_ik",
+    "replay_html",
+    "replay_html_cases",
 ]

@@ -34,7 +34,6 @@ import time
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .energy import (
     DEFAULT_NODES,
@@ -621,6 +620,7 @@ def _joint_polish(
     obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int
 ) -> Any:
     """L-BFGS-B over all free joints' parameters, batched forward differences."""
+    from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
     nf = x0.shape[0]
     lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
     upper = np.tile([ALPHA_RANGE[1], 1.0], nf)
