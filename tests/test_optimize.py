@@ -25,7 +25,8 @@ CSV_ENERGY_RTOL = 1e-6
 
 The power jumps where an acceleration jumps, between two samples; the
 trapezoid rule's error on such an interval is at most ``dt`` times the jump,
-and elsewhere about ``dt^3 |P''| / 12``. The recomputed energy must agree to
+elsewhere about ``dt^3 |P''| / 12``, and at a kink of ``max(P, 0)`` up to
+``dt^2`` times the slope change over 8. The recomputed energy must agree to
 within those (estimated from the CSV itself) plus this relative tolerance."""
 
 
@@ -96,8 +97,10 @@ def _csv_energy(robot, path):
             P = np.maximum((d.resistance * i + d.kv * d.gear_ratio * v) * i, 0)
             total += np.trapezoid(P, t)
             bound += np.sum((np.abs(np.diff(P)) * np.diff(t))[jumps])
-            # the trapezoid rule's own error on smooth intervals, dt^3 |P''| / 12
-            bound += np.sum(np.abs(np.diff(P, 2))) * np.diff(t).max() / 12
+            # the trapezoid rule's own error: dt^3 |P''| / 12 where P is smooth,
+            # up to dt^2 |slope change| / 8 at a kink of max(P, 0); |diff2(P)| dt / 4
+            # covers both with a margin
+            bound += np.sum(np.abs(np.diff(P, 2))) * np.diff(t).max() / 4
         out[law] = (total, bound)
     return out
 
