@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import ptpopt
 from ptpopt.chains import random_chain_urdf as chain_urdf
 from ptpopt.paper import GOAL_XY, START_XY
+
+# CI draws the same property-test examples every run (reproducible); local
+# runs draw new ones, which is how the subdivision and CSV-bound issues were found.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 # The paper's Table 1, written out independently of robots/planar_2r.urdf.
 L1, L2 = 0.300, 0.200  # [m]
