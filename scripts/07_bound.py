@@ -80,19 +80,7 @@ def main() -> None:
             )
             print(f"      {b.variant}: {levels}; {b.status}")
     if args.ur5:
-        from ptpopt.arms import example_robot_data_dir
-
-        urdf = example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf"
-        robot = ptpopt.load_robot(
-            urdf,
-            default_drive=dict(
-                gear_ratio=100,
-                rotor_inertia=1e-5,
-                torque_constant=0.1,
-                resistance=0.5,
-                motor_speed_limit=300,
-            ),
-        )
+        robot = ptpopt.load_robot("ur5")  # bundled sidecar: illustrative drive data
         q0 = np.array([0.0, -1.2, 1.0, -1.4, -1.5, 0.0])
         q1 = np.array([1.2, -0.6, 0.4, -1.0, -1.2, 0.8])
         t0 = time.perf_counter()

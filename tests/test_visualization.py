@@ -14,27 +14,20 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt.exceptions import InvalidInputError, URDFError
+from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.visualization import read_replay_meta, replay_html, replay_html_cases
+from ptpopt.visualization import (
+    BROWSER_FLAGS,
+    BROWSERS,
+    read_replay_meta,
+    replay_html,
+    replay_html_cases,
+)
 
 Q_START = [-0.680, 1.911]  # paper case (a), righty
 Q_GOAL = [1.066, 1.318]
 MAX_SIZE_2R = 1_200_000  # [bytes], documented as "about 1 MB"
 BUNDLE_URLS = {"http://www.w3.org/1999/xhtml"}  # namespace string, never fetched
-BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
-BROWSER_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--proxy-server=127.0.0.1:9",
-    "--enable-unsafe-swiftshader",
-)
 
 
 @pytest.fixture(scope="module")
@@ -151,22 +144,8 @@ def test_bad_input(case_a, tmp_path):
 
 
 def test_meshes_ur5(tmp_path):
-    from ptpopt.arms import example_robot_data_dir
 
-    try:
-        urdf = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
-    except URDFError as err:
-        pytest.skip(f"example-robot-data: {err}")
-    robot = ptpopt.load_robot(
-        urdf,
-        default_drive=dict(
-            gear_ratio=100,
-            rotor_inertia=1e-5,
-            torque_constant=0.1,
-            resistance=0.5,
-            motor_speed_limit=300,
-        ),
-    )
+    robot = ptpopt.load_robot("ur5")  # bundled sidecar: illustrative drive data
     res = optimize(robot, [0, -1.2, 1.0, -1.0, -1.5, 0], [1.5, -0.6, 0.5, -1.5, -1.0, 0.5])
     sizes = {}
     for mode in ("auto", "collision"):
