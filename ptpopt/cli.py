@@ -154,9 +154,15 @@ def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> No
                 )
 
 
+def _check_dt(dt: float) -> None:
+    if not (np.isfinite(dt) and dt > 0):
+        raise InvalidInputError(f"--dt must be a finite time > 0 s, got {dt}")
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from .optimize import optimize
 
+    _check_dt(args.dt)
     robot = _load(args)
     q0, q1 = _move(args, robot)
     from .energy import EnergyModel
@@ -311,7 +317,7 @@ def _cmd_robots(args: argparse.Namespace) -> int:
     for name, path in bundled_robots().items():
         spec = arm_spec(name)
         what = spec.description if spec else "bundled with ptpopt"
-        print(f"{name:<10}{what:<64}{path.name}")
+        print(f"{name:<10}{what:<80}{path.name}")
     return 0
 
 

@@ -145,9 +145,11 @@ def drive_from_mapping(joint: str, values: Mapping[str, Any], where: str = "") -
         )
     parsed: dict[str, float] = {}
     for key, value in values.items():
+        if isinstance(value, bool):
+            raise DriveError(f"{key}={value!r} is not a number{suffix}", joint)
         try:
             parsed[key] = float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise DriveError(f"{key}={value!r} is not a number{suffix}", joint) from None
     missing = [name for name in REQUIRED if name not in parsed]
     if missing:

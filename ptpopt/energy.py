@@ -70,6 +70,9 @@ class EnergyModel:
             only the net positive bus power is drawn, ``E = ∫ max(sum_j P_j, 0)``.
         recovery: Fraction in [0, 1] of the braking energy (of each motor, or
             of the bus) that storage returns to the supply; 0 = none (paper).
+            With ``gearbox="paper"`` the braking current is also divided by
+            ``eta``, which over-credits what is recovered when ``eta < 1``;
+            combine recovery with ``gearbox="physical"`` for a physical figure.
         gearbox: ``"paper"``: ``tau_mot = tau / (eta kr)`` always (eq. 10).
             ``"physical"``: divide by ``eta`` when the motor drives the load
             (``tau qdot >= 0``), multiply when the load drives the motor back.
@@ -90,6 +93,8 @@ class EnergyModel:
             raise InvalidInputError(
                 f"gearbox must be one of {', '.join(GEARBOXES)}, got {self.gearbox!r}"
             )
+        if isinstance(self.recovery, bool) or not isinstance(self.recovery, (int, float)):
+            raise InvalidInputError(f"recovery must be a number in [0, 1], got {self.recovery!r}")
         if not 0.0 <= self.recovery <= 1.0:
             raise InvalidInputError(f"recovery must be in [0, 1], got {self.recovery!r}")
 

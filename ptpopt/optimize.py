@@ -96,6 +96,7 @@ class BatchObjective:
         self.problem = problem
         self.penalty = penalty
         self.model = model
+        self.nodes = DEFAULT_NODES
         self.drives = DriveArrays.of(problem.robot)
         self.nfev = 0
         ref = problem.reference
@@ -308,12 +309,25 @@ def optimize(
         accel_ratio=accel_ratio,
         optimize_stationary=optimize_stationary,
     )
+    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 2:
+        raise InvalidInputError(f"nodes must be an integer >= 2, got {nodes!r}")
+    if not (
+        isinstance(min_clearance, (int, float))
+        and np.isfinite(min_clearance)
+        and min_clearance >= 0
+    ):
+        raise InvalidInputError(
+            f"min_clearance must be a finite distance >= 0 m, got {min_clearance!r}"
+        )
     single = len(problem.free) <= 1
     if grid is None:
         grid = (24, 17) if single else (12, 9)
     if polish_starts is None:
         polish_starts = 3 if single else 1
-    na, nu = (int(g) for g in grid)
+    try:
+        na, nu = (int(g) for g in grid)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"grid must be two integers (alpha, u), got {grid!r}") from None
     if na < 2 or nu < 3:
         raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
     options = {
@@ -338,8 +352,14 @@ def optimize(
     if not isinstance(energy_model, EnergyModel):
         raise InvalidInputError(f"energy_model must be an EnergyModel, got {energy_model!r}")
     ref_breakdown = energy(robot, problem.reference, nodes=nodes, model=energy_model)
+    if not np.isfinite(ref_breakdown.total):
+        raise InvalidInputError(
+            "the reference motion's energy is not finite: its accelerations are too large "
+            f"(Ta = {problem.accel_time:.3g} s); use a longer accel_time or accel_fraction"
+        )
     checker = _collision_checker(robot, collision, obstacles)
     ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance, energy_model)
+    ctx.nodes = nodes
     bad_ref = _drive_violations(robot, ref_breakdown)
     if bad_ref:
         return ctx.reference(
@@ -542,7 +562,7 @@ class _Context:
     def _problems(self, traj: Any) -> tuple[list[str], Any, float | None]:
         p = self.problem
         issues = p.violations(traj)
-        bd = energy(p.robot, traj, model=self.model)
+        bd = energy(p.robot, traj, model=self.model, nodes=self.nodes)
         issues += _drive_violations(p.robot, bd)
         dist = None
         if not issues and self.checker is not None:
@@ -621,6 +641,7 @@ def _joint_polish(
 ) -> Any:
     """L-BFGS-B over all free joints' parameters, batched forward differences."""
     from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
+
     nf = x0.shape[0]
     lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
     upper = np.tile([ALPHA_RANGE[1], 1.0], nf)

@@ -33,6 +33,12 @@ SPEED_MARGIN = 1e-10
 POSITION_GRID = 129
 """Time samples used to bound ``h1`` by the position limits (then checked exactly)."""
 
+MIN_ACCEL_TIME = 1e-4
+"""Shortest acceleration time accepted in [s] (shorter ramps mean absurd torques)."""
+
+MIN_ACCEL_FRACTION = 1e-3
+"""Smallest ``Ta / T`` accepted."""
+
 MIN_MOVE = 1e-9
 """A joint that moves less than this [rad] is considered stationary."""
 
@@ -243,16 +249,28 @@ def build_problem(
     vlim = robot.velocity_limit
     need = np.abs(dq) / vlim  # time at the speed limit, cruise only
     if accel_time is None:
-        f = DEFAULT_ACCEL_FRACTION if accel_fraction is None else float(accel_fraction)
-        if not (math.isfinite(f) and 0 < f <= 0.5):
-            raise InvalidInputError(f"accel_fraction must be in (0, 1/2], got {accel_fraction}")
+        try:
+            f = DEFAULT_ACCEL_FRACTION if accel_fraction is None else float(accel_fraction)
+        except (TypeError, ValueError):
+            raise InvalidInputError(
+                f"accel_fraction must be a number, got {accel_fraction!r}"
+            ) from None
+        if not (math.isfinite(f) and MIN_ACCEL_FRACTION <= f <= 0.5):
+            raise InvalidInputError(
+                f"accel_fraction must be in [{MIN_ACCEL_FRACTION:g}, 1/2], got {accel_fraction}"
+            )
         T_each = need / (1 - f)
         T = float(T_each.max())
         Ta = f * T
     else:
-        Ta = float(accel_time)
-        if not (math.isfinite(Ta) and Ta > 0):
-            raise InvalidInputError(f"accel_time must be > 0 s, got {accel_time}")
+        try:
+            Ta = float(accel_time)
+        except (TypeError, ValueError):
+            raise InvalidInputError(
+                f"accel_time must be a number of seconds, got {accel_time!r}"
+            ) from None
+        if not (math.isfinite(Ta) and Ta >= MIN_ACCEL_TIME):
+            raise InvalidInputError(f"accel_time must be >= {MIN_ACCEL_TIME:g} s, got {accel_time}")
         T_each = need + Ta
         T = float(T_each.max())
         if Ta > T / 2:

@@ -151,7 +151,10 @@ class Robot:
         return self.model.createData()
 
     def _check_state(self, name: str, x: Any) -> np.ndarray:
-        arr = np.asarray(x, dtype=float)
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "biuf":
+            raise InvalidInputError(f"{name} must be real numbers, got {x!r}")
+        arr = raw.astype(float, copy=False)
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.n_joints:
             raise InvalidInputError(
                 f"{name} must have shape (n_samples, {self.n_joints}) or "
@@ -451,6 +454,14 @@ def _build(
     links = [link.get("name") for link in root.findall("link")]
     if not links:
         raise URDFError("no <link> elements", where)
+    for kind, names in (("joint", [j.get("name") for j in root.findall("joint")]), ("link", links)):
+        dup = sorted({n for n in names if names.count(n) > 1 and n is not None})
+        if dup:
+            raise URDFError(f"{kind} name(s) used twice: {', '.join(dup)}", where)
+    for link in root.findall("link"):
+        mass = link.find("inertial/mass")
+        if mass is not None and _float_attr(mass, "value", 0.0, f"link {link.get('name')!r}") < 0:
+            raise URDFError(f"link {link.get('name')!r} has a negative mass", where)
     parent_of: dict[str, str] = {}
     joint_of_child: dict[str, str] = {}
     for name, j in joints.items():
@@ -488,12 +499,27 @@ def _build(
         return out
 
     lock = dict(lock or {})
+    for name, value in lock.items():
+        try:
+            lock[name] = float(value)
+        except (TypeError, ValueError):
+            raise InvalidInputError(
+                f"lock value of joint {name!r} is not a number: {value!r}"
+            ) from None
+        if not math.isfinite(lock[name]):
+            raise InvalidInputError(f"lock value of joint {name!r} is not finite: {value!r}")
     all_actuated = [
         n for n, j in joints.items() if j.get("type") in ACTUATED_TYPES and j.find("mimic") is None
     ]
     for name in lock:
         if name not in all_actuated:
             raise UnknownJointError(name, all_actuated)
+        lim = joints[name].find("limit")
+        if joints[name].get("type") != "continuous" and lim is not None:
+            lo = _float_attr(lim, "lower", -math.inf, f"joint {name!r}")
+            hi = _float_attr(lim, "upper", math.inf, f"joint {name!r}")
+            if not lo <= lock[name] <= hi:
+                raise JointLimitViolation(name, lock[name], lo, hi, "lock")
     for name, j in joints.items():
         if j.get("type") not in ACTUATED_TYPES + ("fixed", "floating", "planar"):
             raise URDFError(f"joint {name!r} has unknown type {j.get('type')!r}", where)
@@ -567,6 +593,7 @@ def _build(
                 raise UnknownJointError(jname, actuated)
             raw[jname].update(values)
     elif drives is not None:
+        source = "the drives mapping"
         for jname, value in drives.items():
             if jname not in raw:
                 raise UnknownJointError(jname, actuated)
@@ -607,6 +634,8 @@ def _build(
         urdf_v = math.inf
         if lim is not None and lim.get("velocity") is not None:
             urdf_v = _float_attr(lim, "velocity", math.inf, f"joint {jname!r}")
+            if urdf_v <= 0:  # some URDFs write 0 for "not specified"
+                urdf_v = math.inf
         motor_v = d.motor_speed_limit / d.gear_ratio if d.motor_speed_limit else math.inf
         v = min(urdf_v, motor_v)
         if not (math.isfinite(v) and v > 0):
@@ -710,7 +739,10 @@ def _gravity_vector(gravity: Any) -> np.ndarray:
         return np.array([0.0, 0.0, -STANDARD_GRAVITY])
     if gravity is False or gravity is None:
         return np.zeros(3)
-    g = np.asarray(gravity, dtype=float)
+    try:
+        g = np.asarray(gravity, dtype=float)
+    except (TypeError, ValueError):
+        g = np.zeros(0)
     if g.shape != (3,) or not np.all(np.isfinite(g)):
         raise InvalidInputError(
             f"gravity must be True, False or a finite 3-vector, got {gravity!r}"

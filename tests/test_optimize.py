@@ -209,3 +209,31 @@ def test_accel_time_in_seconds(arm):
     assert res.accel_time == 0.1
     assert res.duration == pytest.approx((1.07 + 0.68) / arm.velocity_limit[0] + 0.1)
     check_contract(arm, res)
+
+
+def test_reference_and_optimum_use_the_same_quadrature(arm):
+    """Regression: with nodes=2 the optimum was evaluated with the default 8 nodes."""
+    res = ptpopt.optimize(arm, [-0.68, 1.91], [1.07, 1.32], nodes=2)
+    assert res.energy_ref == pytest.approx(ptpopt.energy(arm, res.reference, nodes=2).total)
+    assert res.energy_opt == pytest.approx(ptpopt.energy(arm, res.optimal, nodes=2).total)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(accel_time=1e-300), "accel_time must be >="),
+        (dict(accel_fraction=1e-12), "accel_fraction must be in"),
+        (dict(nodes=2.5), "nodes must be an integer"),
+        (dict(grid=(2,)), "grid must be two integers"),
+        (dict(min_clearance=float("nan")), "min_clearance"),
+    ],
+)
+def test_bad_options_raise(arm, kwargs, message):
+    with pytest.raises(InvalidInputError, match=message):
+        ptpopt.optimize(arm, [0.0, 1.0], [0.5, 1.2], **kwargs)
+
+
+def test_non_numeric_configurations_raise(arm):
+    for bad in (["a", "b"], [0, 1j], "0,1"):
+        with pytest.raises(InvalidInputError, match="real numbers|shape"):
+            ptpopt.optimize(arm, bad, [0.0, 1.0])

@@ -281,3 +281,29 @@ def test_lock_and_continuous_joints(tmp_path):
 def test_summary_mentions_every_joint(arm):
     text = arm.summary()
     assert "joint1" in text and "joint2" in text and "120" in text
+
+
+def test_more_bad_input(tmp_path):
+    with pytest.raises(DriveError, match="True is not a number"):
+        ptpopt.load_robot("planar_2r", drives={"joint1": {"gear_ratio": True}})
+    side = _write(tmp_path, "[drives.joint1]\nresistance = true\n", "bool.toml")
+    with pytest.raises(DriveError, match="resistance=True"):
+        ptpopt.load_robot("planar_2r", drives=side)
+    with pytest.raises(InvalidInputError, match="gravity"):
+        ptpopt.load_robot("planar_2r", gravity="yes")
+    with pytest.raises(InvalidInputError, match="not a number"):
+        ptpopt.load_robot("planar_2r", lock={"joint2": "abc"})
+    with pytest.raises(ptpopt.JointLimitViolation, match="joint2"):
+        ptpopt.load_robot("planar_2r", lock={"joint2": 100.0})
+    dup = _edited_2r().replace(
+        '<joint name="tool_joint" type="fixed">', '<joint name="joint2" type="fixed">'
+    )
+    with pytest.raises(URDFError, match="used twice: joint2"):
+        ptpopt.load_robot(_write(tmp_path, dup, "dup.urdf"))
+    neg = _edited_2r().replace('<mass value="10"/>', '<mass value="-10"/>', 1)
+    with pytest.raises(URDFError, match="negative mass"):
+        ptpopt.load_robot(_write(tmp_path, neg, "negmass.urdf"))
+    # a URDF velocity of 0 means "not given": the motor's limit is used
+    zero_v = _edited_2r().replace('velocity="3.490658503988659"', 'velocity="0"')
+    robot = ptpopt.load_robot(_write(tmp_path, zero_v, "zerov.urdf"))
+    np.testing.assert_allclose(robot.velocity_limit, VLIM)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -9,6 +10,9 @@ import numpy as np
 
 from ..exceptions import InvalidInputError
 from .trapezoid import Trapezoid
+
+MAX_SAMPLES = 10_000_000
+"""Most samples :meth:`Trajectory.sample` produces."""
 
 
 @runtime_checkable
@@ -112,8 +116,13 @@ class Trajectory:
 
     def sample(self, dt: float = 1e-3) -> np.ndarray:
         """Sample times ``0, dt, 2 dt, ..., T`` in [s]; ``T`` always included."""
-        if not dt > 0:
-            raise InvalidInputError(f"dt must be > 0, got {dt}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
+        if self.duration / dt > MAX_SAMPLES:
+            raise InvalidInputError(
+                f"dt = {dt:g} s gives more than {MAX_SAMPLES:,} samples "
+                f"over T = {self.duration:g} s"
+            )
         n = int(np.floor(self.duration / dt + 1e-9))
         t = np.arange(n + 1) * dt
         if self.duration - t[-1] > 1e-12:
