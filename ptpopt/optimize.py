@@ -358,8 +358,9 @@ def optimize(
             f"(Ta = {problem.accel_time:.3g} s); use a longer accel_time or accel_fraction"
         )
     checker = _collision_checker(robot, collision, obstacles)
-    ctx = _Context(problem, ref_breakdown, options, t_start, checker, min_clearance, energy_model)
-    ctx.nodes = nodes
+    ctx = _Context(
+        problem, ref_breakdown, options, t_start, checker, min_clearance, energy_model, nodes
+    )
     bad_ref = _drive_violations(robot, ref_breakdown)
     if bad_ref:
         return ctx.reference(
