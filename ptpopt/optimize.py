@@ -96,7 +96,6 @@ class BatchObjective:
         self.problem = problem
         self.penalty = penalty
         self.model = model
-        self.nodes = DEFAULT_NODES
         self.drives = DriveArrays.of(problem.robot)
         self.nfev = 0
         ref = problem.reference
@@ -538,9 +537,10 @@ class _Context:
         checker: Any,
         clearance: float,
         model: EnergyModel = PAPER_MODEL,
+        nodes: int = DEFAULT_NODES,
     ) -> None:
         self.problem, self.ref, self.options, self.t0 = problem, ref, options, t0
-        self.model = model
+        self.model, self.nodes = model, nodes
         self.checker, self.clearance = checker, clearance
         self.distance_ref: float | None = None
         self.nit = 0
