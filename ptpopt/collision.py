@@ -62,7 +62,6 @@ from __future__ import annotations
 import copy
 import math
 import os
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,14 +72,10 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from ._toml import read_toml
 from .arms import arm_spec_for_urdf, resolve_package_uri
 from .exceptions import InvalidInputError, URDFError
 from .robot import Robot
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised only on Python 3.10
-    import tomli as tomllib
 
 SHAPES = {"box": "size = [x, y, z]", "sphere": "radius", "cylinder": "radius, length"}
 """Obstacle shapes and the keys that size them (all in [m])."""
@@ -152,14 +147,7 @@ def load_obstacles(path: str | os.PathLike[str]) -> tuple[Obstacle, ...]:
             dimensions.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidInputError(f"obstacle file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InvalidInputError(f"cannot read obstacle file {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InvalidInputError(f"obstacle file {path} is not valid TOML: {err}") from None
+    data = read_toml(path, "obstacle file", InvalidInputError)
     extra = sorted(set(data) - {"obstacle", "meta"})
     if extra:
         raise InvalidInputError(

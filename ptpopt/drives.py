@@ -28,18 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ._toml import read_toml
 from .exceptions import DriveError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised only on Python 3.10
-    import tomli as tomllib
 
 NAMESPACE = "urn:ptpopt:drive"
 """XML namespace of the ``<ptpopt:drive>`` URDF extension element."""
@@ -174,14 +169,7 @@ def read_sidecar(path: str | Path) -> tuple[dict[str, dict[str, Any]], dict[str,
         DriveError: Missing file, bad TOML, or an unexpected layout.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DriveError(f"drive file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DriveError(f"cannot read drive file {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise DriveError(f"drive file {path} is not valid TOML: {err}") from None
+    data = read_toml(path, "drive file", DriveError)
     extra = sorted(set(data) - {"drives", "defaults", "meta"})
     if extra:
         raise DriveError(
