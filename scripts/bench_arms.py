@@ -1,0 +1,205 @@
+"""Real-arm benchmark (issue 11): seeded random moves on ur5, panda and random chains.
+
+For every arm, ``--moves`` random moves are drawn with a printed seed, each
+joint's start and goal uniform in 20-80 % of its position range (joints
+with an unbounded range use [-pi, pi]). Each move is optimised with default
+options (collision check on). The script prints, per arm:
+
+- the number of moves with a valid reference (status 3, a reference that
+  already collides or violates a drive limit, is counted apart);
+- the median, p90 and max wall time per move, also expressed in
+  inverse-dynamics samples of the same robot: the cost of one column of
+  ``Robot.rnea_columns`` on a large batch, measured in this run;
+- the status counts (0 optimised, 1 reference kept, 2 stopped early, 3 bad
+  reference) and the median saving;
+- with ``--json PATH``, every move's energies, so that two runs (before and
+  after a change) can be compared move by move with ``--compare OLD.json``.
+
+Run: ``python scripts/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
+[--seed 11] [--json out.json] [--compare before.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import ptpopt
+from ptpopt import load_robot, optimize
+
+DEFAULT_ARMS = ("ur5", "panda", "chain6", "chain7")
+
+
+def robot_for(name: str, tmp: Path) -> Any:
+    """A bundled arm by name, or ``chainN``: a random N-joint chain (seed N)."""
+    if name.startswith("chain"):
+        from ptpopt.chains import random_chain_urdf
+
+        n = int(name[5:])
+        path = tmp / f"{name}.urdf"
+        path.write_text(random_chain_urdf(n, seed=n))
+        return load_robot(path, gravity=True)
+    return load_robot(name)
+
+
+def random_moves(robot: Any, n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` moves with every joint uniform in 20-80 % of its range."""
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    a, b = lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo)
+    return [(rng.uniform(a, b), rng.uniform(a, b)) for _ in range(n)]
+
+
+def id_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
+    """Seconds per column of ``robot.rnea_columns`` on a batch of ``n``."""
+    rng = np.random.default_rng(0)
+    cols = [np.asfortranarray(rng.uniform(-1, 1, (robot.n_joints, n))) for _ in range(3)]
+    robot.rnea_columns(*cols)  # warm the pool
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        robot.rnea_columns(*cols)
+        best = min(best, time.perf_counter() - t0)
+    return best / n
+
+
+def bench_arm(name: str, moves: int, seed: int, tmp: Path) -> dict[str, Any]:
+    """Optimise ``moves`` random moves of one arm; per-move records and summary."""
+    robot = robot_for(name, tmp)
+    per_sample = id_sample_cost(robot)
+    records = []
+    for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
+        t0 = time.perf_counter()
+        res = optimize(robot, q0, q1)
+        wall = time.perf_counter() - t0
+        records.append(
+            {
+                "index": k,
+                "q_start": q0.tolist(),
+                "q_goal": q1.tolist(),
+                "status": int(res.status),
+                "success": bool(res.success),
+                "energy_ref": float(res.energy_ref),
+                "energy_opt": float(res.energy_opt),
+                "saving_percent": float(res.saving_percent),
+                "wall": wall,
+                "nfev": int(res.nfev),
+                "message": res.message,
+            }
+        )
+        print(
+            f"  {name} move {k:3d}: status {res.status}, {wall * 1e3:7.0f} ms, "
+            f"nfev {res.nfev:5d}, saving {res.saving_percent:6.2f} %",
+            file=sys.stderr,
+            flush=True,
+        )
+    return {"arm": name, "n_joints": robot.n_joints, "per_sample": per_sample, "moves": records}
+
+
+def summarise(arm: dict[str, Any]) -> dict[str, Any]:
+    """Median / p90 / max over the moves with a valid reference."""
+    valid = [m for m in arm["moves"] if m["status"] != 3]
+    walls = sorted(m["wall"] for m in valid) or [math.nan]
+    counts = {s: sum(m["status"] == s for m in arm["moves"]) for s in range(4)}
+    savings = [m["saving_percent"] for m in valid] or [math.nan]
+    p90 = float(np.percentile(walls, 90))
+    return {
+        "valid": len(valid),
+        "median": statistics.median(walls),
+        "p90": p90,
+        "max": max(walls),
+        "median_samples": statistics.median(walls) / arm["per_sample"],
+        "p90_samples": p90 / arm["per_sample"],
+        "counts": counts,
+        "median_saving": statistics.median(savings),
+    }
+
+
+def compare(now: dict[str, Any], old_path: Path) -> list[str]:
+    """Move-by-move energy comparison with an earlier ``--json`` output."""
+    old = {a["arm"]: a for a in json.loads(old_path.read_text())["arms"]}
+    lines = []
+    for arm in now["arms"]:
+        prev = old.get(arm["arm"])
+        if prev is None:
+            continue
+        pairs = [
+            (m, p)
+            for m, p in zip(arm["moves"], prev["moves"])
+            if m["q_start"] == p["q_start"] and m["status"] != 3 and p["status"] != 3
+        ]
+        worse = [(m, p) for m, p in pairs if m["energy_opt"] > p["energy_opt"] * (1 + 1e-9)]
+        rel = [(m["energy_opt"] - p["energy_opt"]) / p["energy_ref"] for m, p in pairs]
+        worst = max(rel) if rel else math.nan
+        lines.append(
+            f"{arm['arm']:8s} vs {old_path.name}: {len(pairs)} moves compared, "
+            f"{len(worse)} with a higher E_opt (worst {worst * 100:+.4f} % of E_ref), "
+            f"median change {statistics.median(rel) * 100 if rel else math.nan:+.4f} % of E_ref"
+        )
+        for m, p in worse[:5]:
+            lines.append(
+                f"    move {m['index']}: {p['energy_opt']:.6f} -> {m['energy_opt']:.6f} J"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moves", type=int, default=50)
+    ap.add_argument("--arms", default=",".join(DEFAULT_ARMS))
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--compare", type=Path)
+    args = ap.parse_args(argv)
+    load = os.getloadavg()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    )
+    print(f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}")
+    out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "arms": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.arms.split(","):
+            out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp)))
+    head = (
+        f"{'arm':8s} {'n':>2s} {'valid':>5s} {'median':>8s} {'p90':>8s} {'max':>8s} "
+        f"{'med [ID smp]':>12s} {'p90 [ID smp]':>12s} {'ID smp':>7s} "
+        f"{'st0':>4s} {'st1':>4s} {'st2':>4s} {'st3':>4s} {'saving':>7s}"
+    )
+    print(head)
+    print("-" * len(head))
+    for arm in out["arms"]:
+        s = summarise(arm)
+        arm["summary"] = s
+        c = s["counts"]
+        print(
+            f"{arm['arm']:8s} {arm['n_joints']:2d} {s['valid']:5d} {s['median']:7.3f}s "
+            f"{s['p90']:7.3f}s {s['max']:7.3f}s {s['median_samples']:12,.0f} "
+            f"{s['p90_samples']:12,.0f} {arm['per_sample'] * 1e9:5.0f}ns "
+            f"{c[0]:4d} {c[1]:4d} {c[2]:4d} {c[3]:4d} {s['median_saving']:6.2f}%"
+        )
+    if args.compare:
+        for line in compare(out, args.compare):
+            print(line)
+    if args.json:
+        tmp_path = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp_path.write_text(json.dumps(out, indent=1))
+        tmp_path.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
