@@ -10,7 +10,6 @@ The common case is one call::
 Units are SI throughout: [rad], [rad/s], [s], [N m], [J].
 """
 
-from .drives import Drive
 from .energy import EnergyBreakdown, EnergyModel, JointEnergy, energy
 from .exceptions import (
     DriveError,
@@ -22,7 +21,7 @@ from .exceptions import (
     URDFError,
 )
 from .kinematics import planar_ik
-from .motion_laws import (
+from .laws import (
     DoubleTrapezoid,
     MotionLaw,
     PiecewiseLinearLaw,
@@ -30,13 +29,13 @@ from .motion_laws import (
     Trajectory,
     Trapezoid,
 )
+from .model.drives import Drive
+from .model.robot import Robot, bundled_robots, load_robot
 from .optimize import available_laws, optimize
+from .optimize.result import JointParameters, Result, Status
+from .outputs.replay import replay_html, replay_html_cases
 from .problem import PTPProblem, build_problem
-from .result import JointParameters, Result
-from .robot import Robot, bundled_robots, load_robot
-from .visualization import replay_html, replay_html_cases
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "DoubleTrapezoid",
@@ -55,6 +54,7 @@ __all__ = [
     "PtpoptError",
     "Result",
     "Robot",
+    "Status",
     "SumLaw",
     "Trajectory",
     "Trapezoid",

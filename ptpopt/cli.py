@@ -8,20 +8,22 @@ not a success exits with status 1.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import re
 import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .bound import MESH_INTERVALS as BOUND_INTERVALS
+from .bound import VARIANTS
+from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, PtpoptError
-from .optimize import LAWS
+from .optimize.registry import LAWS
+from .outputs.replay import MESH_MODES
+from .outputs.writers import write_csv, write_json
+from .version import __version__
 
 VALUE_OPTIONS = ("--start", "--goal", "--start-xy", "--goal-xy", "--gravity-vector")
 _NUMBER_LIST = re.compile(r"^-[0-9.]")
@@ -100,7 +102,7 @@ def _add_move_args(p: argparse.ArgumentParser) -> None:
 
 
 def _load(args: argparse.Namespace) -> Any:
-    from .robot import load_robot
+    from .model.robot import load_robot
 
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
@@ -129,29 +131,6 @@ def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]
     else:
         raise InvalidInputError("missing --goal (joint values, rad) or --goal-xy (x,y in m)")
     return q0, q1
-
-
-def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> None:
-    """Write reference and optimal trajectories sampled every ``dt`` [s].
-
-    Columns: ``law,t,q_<joint>...,v_<joint>...,a_<joint>...,tau_<joint>...``
-    in [s], [rad], [rad/s], [rad/s^2], [N m]; ``t = 0`` and ``t = T`` are
-    always included.
-    """
-    names = robot.joint_names
-    header = ["law", "t"] + [f"{k}_{n}" for k in ("q", "v", "a", "tau") for n in names]
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        for label, traj in (("reference", result.reference), ("optimal", result.optimal)):
-            t = traj.sample(dt)
-            q, v, a = traj.at_time(t)
-            tau = robot.inverse_dynamics(q, v, a)
-            for k in range(len(t)):
-                w.writerow(
-                    [label, repr(float(t[k]))]
-                    + [repr(float(x)) for x in np.concatenate([q[k], v[k], a[k], tau[k]])]
-                )
 
 
 def _check_dt(dt: float) -> None:
@@ -186,7 +165,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     print(f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}")
     print(res.summary())
     if args.json:
-        Path(args.json).write_text(json.dumps(res.to_dict(), indent=2) + "\n")
+        write_json(args.json, res.to_dict())
         print(f"wrote {args.json}")
     if args.csv:
         write_csv(args.csv, robot, res, args.dt)
@@ -197,7 +176,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> None:
     if getattr(args, "html", None):
-        from .visualization import replay_html, replay_html_cases
+        from .outputs.replay import replay_html, replay_html_cases
 
         meshes = getattr(args, "meshes", "auto")
         if len(cases) == 1:
@@ -208,7 +187,7 @@ def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> Non
             )
         print(f"wrote {path}")
     if getattr(args, "plots", None):
-        from .plots import write_plots, write_plots_cases
+        from .outputs.plots import write_plots, write_plots_cases
 
         if len(cases) == 1:
             files = write_plots(cases[0][1], cases[0][2], args.plots)
@@ -251,7 +230,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             }
             for c, _, r in results
         ]
-        Path(args.json).write_text(json.dumps(payload, indent=2) + "\n")
+        write_json(args.json, payload)
         print(f"wrote {args.json}")
     _outputs(
         args,
@@ -311,8 +290,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from .arms import arm_spec
-    from .robot import bundled_robots
+    from .model.library import arm_spec
+    from .model.robot import bundled_robots
 
     for name, path in bundled_robots().items():
         spec = arm_spec(name)
@@ -330,6 +309,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ptpopt {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    _add_optimize_parser(sub)
+    _add_bound_parser(sub)
+    _add_paper_parser(sub)
+
+    p = sub.add_parser("info", help="model summary and torques along a sample move")
+    _add_robot_args(p)
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("robots", help="list the bundled robots")
+    p.set_defaults(func=_cmd_robots)
+    return parser
+
+
+def _add_optimize_parser(sub: Any) -> None:
     p = sub.add_parser("optimize", help="optimise one move of a robot")
     _add_robot_args(p)
     _add_move_args(p)
@@ -353,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
     p.add_argument(
         "--bus",
-        choices=("per-motor", "shared"),
+        choices=BUSES,
         default="per-motor",
         help="braking lost per motor (paper, default) or a shared DC bus",
     )
@@ -365,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--gearbox",
-        choices=("paper", "physical"),
+        choices=GEARBOXES,
         default="paper",
         help="eta as in the paper's eq. (10), or in the direction of power flow",
     )
@@ -385,12 +378,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--meshes",
         default="auto",
-        choices=("auto", "visual", "collision", "decimated"),
+        choices=MESH_MODES,
         help="meshes in the HTML replay (auto keeps files small)",
     )
     p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
     p.set_defaults(func=_cmd_optimize)
 
+
+def _add_bound_parser(sub: Any) -> None:
     p = sub.add_parser("bound", help="energy lower bound by direct transcription (casadi)")
     _add_robot_args(p)
     _add_move_args(p)
@@ -399,12 +394,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--variant",
         nargs="+",
         default=["a", "b"],
-        choices=("a", "b"),
+        choices=tuple(VARIANTS),
         help="a: bottleneck keeps its law; b: every joint free",
     )
-    p.add_argument("--nodes", type=int, default=120, help="intervals of the finest mesh")
+    p.add_argument(
+        "--nodes", type=int, default=BOUND_INTERVALS, help="intervals of the finest mesh"
+    )
     p.set_defaults(func=_cmd_bound)
 
+
+def _add_paper_parser(sub: Any) -> None:
     p = sub.add_parser("paper", help="the paper's four cases, Table 4 style")
     p.add_argument(
         "--law",
@@ -419,14 +418,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", metavar="PATH", help="write one offline HTML page with all cases")
     p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
     p.set_defaults(func=_cmd_paper)
-
-    p = sub.add_parser("info", help="model summary and torques along a sample move")
-    _add_robot_args(p)
-    p.set_defaults(func=_cmd_info)
-
-    p = sub.add_parser("robots", help="list the bundled robots")
-    p.set_defaults(func=_cmd_robots)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:

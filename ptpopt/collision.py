@@ -73,9 +73,9 @@ import pinocchio as pin
 from lxml import etree
 
 from ._toml import read_toml
-from .arms import arm_spec_for_urdf, resolve_package_uri
 from .exceptions import InvalidInputError, URDFError
-from .robot import Robot
+from .model.library import arm_spec_for_urdf, resolve_package_uri
+from .model.robot import Robot
 
 SHAPES = {"box": "size = [x, y, z]", "sphere": "radius", "cylinder": "radius, length"}
 """Obstacle shapes and the keys that size them (all in [m])."""
@@ -230,7 +230,7 @@ class CollisionChecker:
             sequence of :class:`Obstacle`; ``None`` for none.
         srdf: An SRDF path whose ``<disable_collisions>`` pairs are skipped;
             ``"auto"`` (default) uses the bundled arm's SRDF when the robot
-            is one (see :func:`ptpopt.arms.arm_spec_for_urdf`); ``None``
+            is one (see :func:`ptpopt.model.library.arm_spec_for_urdf`); ``None``
             for none.
         allowed_at: Configurations in [rad], shape ``(n_joints,)`` or
             ``(n, n_joints)``, at which touching self-collision pairs are
@@ -273,33 +273,12 @@ class CollisionChecker:
         model = robot.model
         self._model = model
         self._data = model.createData()
-
-        xml, self.fallback_links = _collision_xml(robot, visual_fallback)
-        try:
-            geom = pin.buildGeomFromUrdfString(model, xml, pin.COLLISION)
-        except (RuntimeError, ValueError) as err:
-            raise URDFError(
-                f"Pinocchio cannot build the collision geometry: {err}",
-                str(robot.source) if robot.source else None,
-            ) from None
-        if convex:
-            for g in geom.geometryObjects:
-                if isinstance(g.geometry, coal.BVHModelBase):
-                    g.geometry.buildConvexHull(True, "Qt")
-                    g.geometry = g.geometry.convex
+        geom, self.fallback_links = _robot_geometry(robot, visual_fallback, convex)
         n_robot = geom.ngeoms
         self.robot_geometries = tuple(
             model.frames[g.parentFrame].name for g in geom.geometryObjects
         )
-
-        if obstacles is None:
-            obs: tuple[Obstacle, ...] = ()
-        elif isinstance(obstacles, (str, os.PathLike)):
-            obs = load_obstacles(obstacles)
-        else:
-            obs = tuple(obstacles)
-            if not all(isinstance(o, Obstacle) for o in obs):
-                raise InvalidInputError("obstacles must be a TOML path or Obstacle objects")
+        obs = _obstacle_tuple(obstacles)
         self.obstacles = obs
         for o in obs:
             go = pin.GeometryObject(f"obstacle:{o.name}", 0, 0, o.placement(), o.geometry())
@@ -307,31 +286,17 @@ class CollisionChecker:
         self._geom = geom
         names = [*self.robot_geometries, *(o.name for o in obs)]
         joint_of = [g.parentJoint for g in geom.geometryObjects]
-
         spec = arm_spec_for_urdf(robot.source) if srdf == "auto" else None
         srdf_path = (spec.srdf if spec else None) if srdf == "auto" else srdf
         disabled = _srdf_disabled_pairs(srdf_path) if srdf_path is not None else set()
         self.srdf = Path(srdf_path) if srdf_path is not None else None
-
-        pairs: list[tuple[int, int]] = []
-        if self_collision:
-            for i in range(n_robot):
-                for j in range(i + 1, n_robot):
-                    ji, jj = joint_of[i], joint_of[j]
-                    if ji == jj or model.parents[ji] == jj or model.parents[jj] == ji:
-                        continue
-                    if frozenset((names[i], names[j])) in disabled:
-                        continue
-                    pairs.append((i, j))
-        for k in range(len(obs)):
-            for i in range(n_robot):
-                if joint_of[i] != 0:
-                    pairs.append((i, n_robot + k))
+        pairs = _candidate_pairs(
+            model, joint_of, names, n_robot, len(obs), disabled, self_collision
+        )
         for i, j in pairs:
             geom.addCollisionPair(pin.CollisionPair(i, j))
         self._names = names
         self._gdata = self._new_data()
-
         if isinstance(allowed_at, str) and allowed_at == "auto":
             use_home = spec is not None and bool(spec.home) and not disabled
             allowed = list(self._check_q(spec.home, "home")) if use_home else []
@@ -341,23 +306,28 @@ class CollisionChecker:
             allowed = list(self._check_q(allowed_at, "allowed_at"))
         self.allowed_pairs: tuple[tuple[str, str], ...] = ()
         if allowed:
-            drop = set()
-            for q in allowed:
-                pin.computeCollisions(model, self._data, geom, self._gdata, q, False)
-                for k, res in enumerate(self._gdata.collisionResults):
-                    cp = geom.collisionPairs[k]
-                    if res.isCollision() and cp.second < n_robot:
-                        drop.add(k)
-            if drop:
-                self.allowed_pairs = tuple(self._pair_names(k) for k in sorted(drop))
-                kept = [p for k, p in enumerate(geom.collisionPairs) if k not in drop]
-                geom.removeAllCollisionPairs()
-                for cp in kept:
-                    geom.addCollisionPair(pin.CollisionPair(cp.first, cp.second))
-                self._gdata = self._new_data()
+            self._drop_touching(allowed, n_robot)
         self.pairs: tuple[tuple[str, str], ...] = tuple(
             self._pair_names(k) for k in range(len(geom.collisionPairs))
         )
+
+    def _drop_touching(self, allowed: list[np.ndarray], n_robot: int) -> None:
+        """Drop the self-collision pairs that touch at any of the ``allowed`` configurations."""
+        model, geom = self._model, self._geom
+        drop = set()
+        for q in allowed:
+            pin.computeCollisions(model, self._data, geom, self._gdata, q, False)
+            for k, res in enumerate(self._gdata.collisionResults):
+                cp = geom.collisionPairs[k]
+                if res.isCollision() and cp.second < n_robot:
+                    drop.add(k)
+        if drop:
+            self.allowed_pairs = tuple(self._pair_names(k) for k in sorted(drop))
+            kept = [p for k, p in enumerate(geom.collisionPairs) if k not in drop]
+            geom.removeAllCollisionPairs()
+            for cp in kept:
+                geom.addCollisionPair(pin.CollisionPair(cp.first, cp.second))
+            self._gdata = self._new_data()
 
     # ------------------------------------------------------------------ helpers
     def _new_data(self) -> Any:
@@ -488,7 +458,7 @@ class CollisionChecker:
 
         Args:
             trajectory: Anything with ``sample(dt)`` and ``at_time(t)``, such
-                as :class:`ptpopt.motion_laws.Trajectory` or
+                as :class:`ptpopt.laws.Trajectory` or
                 ``result.optimal``.
             dt: Coarse sample step in [s].
             refine: Fine sample step in [s] near the closest approaches.
@@ -561,6 +531,63 @@ class CollisionChecker:
                 + ", ".join(f"{a}-{b}" for a, b in self.allowed_pairs)
             )
         return "\n".join(lines)
+
+
+def _robot_geometry(robot: Robot, visual_fallback: bool, convex: bool) -> tuple[Any, Any]:
+    """Pinocchio's collision geometry of ``robot`` (meshes as convex hulls if asked)."""
+    xml, fallback_links = _collision_xml(robot, visual_fallback)
+    try:
+        geom = pin.buildGeomFromUrdfString(robot.model, xml, pin.COLLISION)
+    except (RuntimeError, ValueError) as err:
+        raise URDFError(
+            f"Pinocchio cannot build the collision geometry: {err}",
+            str(robot.source) if robot.source else None,
+        ) from None
+    if convex:
+        for g in geom.geometryObjects:
+            if isinstance(g.geometry, coal.BVHModelBase):
+                g.geometry.buildConvexHull(True, "Qt")
+                g.geometry = g.geometry.convex
+    return geom, fallback_links
+
+
+def _obstacle_tuple(obstacles: Any) -> tuple[Obstacle, ...]:
+    """Obstacles from a TOML path or a sequence of :class:`Obstacle` (``None``: none)."""
+    if obstacles is None:
+        return ()
+    if isinstance(obstacles, (str, os.PathLike)):
+        return load_obstacles(obstacles)
+    obs = tuple(obstacles)
+    if not all(isinstance(o, Obstacle) for o in obs):
+        raise InvalidInputError("obstacles must be a TOML path or Obstacle objects")
+    return obs
+
+
+def _candidate_pairs(
+    model: Any,
+    joint_of: list[int],
+    names: list[str],
+    n_robot: int,
+    n_obs: int,
+    disabled: set[frozenset[str]],
+    self_collision: bool,
+) -> list[tuple[int, int]]:
+    """Geometry pairs to check: non-adjacent robot bodies not disabled, robot vs obstacles."""
+    pairs: list[tuple[int, int]] = []
+    if self_collision:
+        for i in range(n_robot):
+            for j in range(i + 1, n_robot):
+                ji, jj = joint_of[i], joint_of[j]
+                if ji == jj or model.parents[ji] == jj or model.parents[jj] == ji:
+                    continue
+                if frozenset((names[i], names[j])) in disabled:
+                    continue
+                pairs.append((i, j))
+    for k in range(n_obs):
+        for i in range(n_robot):
+            if joint_of[i] != 0:
+                pairs.append((i, n_robot + k))
+    return pairs
 
 
 def _collision_xml(robot: Robot, visual_fallback: bool) -> tuple[str, tuple[str, ...]]:

@@ -84,3 +84,18 @@ class JointLimitViolation(InvalidInputError):
 
 class InfeasibleMotion(PtpoptError):
     """The requested motion cannot be executed (e.g. an unreachable point)."""
+
+
+class SolverUnavailableError(PtpoptError, ImportError):
+    """The optional NLP solver dependency (CasADi with IPOPT) is missing.
+
+    Raised by :func:`ptpopt.bound.energy_bound`; also an ``ImportError``.
+    """
+
+    def __init__(self, detail: str = "") -> None:
+        """Build the message; ``detail`` is the underlying import error."""
+        msg = (
+            "energy_bound needs CasADi with IPOPT: pip install 'ptpopt[bound]' "
+            "(or pip install casadi)"
+        )
+        super().__init__(f"{msg}; {detail}" if detail else msg)

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .exceptions import InfeasibleMotion, InvalidInputError, JointLimitViolation
-from .robot import Robot
+from .model.robot import Robot
 
 ELBOWS = {"righty": 1.0, "down": 1.0, "lefty": -1.0, "up": -1.0}
 """Accepted elbow names and the sign of the relative elbow angle."""

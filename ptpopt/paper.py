@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from .kinematics import planar_ik
+from .model.robot import Robot, load_robot
 from .optimize import optimize
-from .result import Result
-from .robot import Robot, load_robot
+from .optimize.result import Result
 
 START_XY = (0.300, 0.0)
 """Start of the tip in the plane, [m] (Table 2)."""

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InvalidInputError
-from .motion_laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
-from .motion_laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
-from .motion_laws.lobe import lobe
-from .robot import Robot
+from .laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from .laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from .laws.lobe import lobe
+from .model.robot import Robot
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
 """Default ``Ta / T`` of the reference trapezoid (the paper does not give it)."""

@@ -1,9 +1,13 @@
-"""Motion laws: reference trapezoid, zero-displacement laws, trajectories."""
+"""Compatibility alias: the motion laws live in :mod:`ptpopt.laws`."""
 
-from .double_trapezoid import DoubleTrapezoid
-from .motion_law import MotionLaw, SumLaw, Trajectory
-from .piecewise_linear import PiecewiseLinearLaw
-from .trapezoid import Trapezoid
+from ..laws import (
+    DoubleTrapezoid,
+    MotionLaw,
+    PiecewiseLinearLaw,
+    SumLaw,
+    Trajectory,
+    Trapezoid,
+)
 
 __all__ = [
     "DoubleTrapezoid",

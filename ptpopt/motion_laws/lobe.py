@@ -1,50 +1,7 @@
-"""The trapezoidal velocity lobe, vectorised: the building block of all laws.
+"""Compatibility alias of :mod:`ptpopt.laws.lobe` (the same module object)."""
 
-A lobe starts at ``start``, lasts ``length`` seconds, accelerates for
-``ratio * length`` seconds, cruises at ``height``, and brakes for
-``ratio * length`` seconds (``0 < ratio <= 1/2``). Its displacement is
-``height * length * (1 - ratio)``. All arguments broadcast against ``t``.
-"""
+import sys
 
-from __future__ import annotations
+from ..laws import lobe as _target
 
-import numpy as np
-
-
-def lobe(
-    t: np.ndarray,
-    start: np.ndarray | float,
-    length: np.ndarray | float,
-    ratio: np.ndarray | float,
-    height: np.ndarray | float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Displacement, velocity and acceleration of a trapezoidal lobe at ``t``.
-
-    Args:
-        t: Times in [s].
-        start: Start time of the lobe in [s].
-        length: Duration of the lobe in [s], > 0.
-        ratio: Acceleration time as a fraction of ``length``, in (0, 1/2].
-        height: Cruise velocity in [rad/s] (any sign).
-
-    Returns:
-        ``(d, v, a)``: displacement since ``start`` in [rad], velocity in
-        [rad/s] and acceleration in [rad/s^2]. Before the lobe all are 0;
-        after it ``d`` is the full displacement. At a breakpoint the
-        acceleration of the *following* phase is returned.
-    """
-    tau = np.subtract(t, start)
-    r = np.multiply(ratio, length)
-    rest = np.subtract(length, tau)  # time left in the lobe
-    slope = np.divide(height, r)
-    rise = np.clip(tau, 0.0, r)  # time spent accelerating
-    fall = np.clip(r - rest, 0.0, r)  # time spent braking
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # (rise - fall) / r is exactly 1 while cruising: v never exceeds |height|
-        v = (rise - fall) / r * height
-    # d = integral of v: the ramps, plus r per unit time after the first ramp
-    d = slope * (
-        0.5 * (rise * rise - fall * fall) + r * np.maximum(np.minimum(tau, length) - r, 0.0)
-    )
-    a = ((tau >= 0) & (tau < r)) * slope - ((rest > 0) & (rest <= r)) * slope
-    return d, v, a
+sys.modules[__name__] = _target

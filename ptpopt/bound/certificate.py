@@ -1,0 +1,299 @@
+"""The bound's outcome (:class:`Bound`) and its entry point :func:`energy_bound`."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..energy import PAPER_MODEL, EnergyModel
+from ..exceptions import InvalidInputError, SolverUnavailableError
+from ..model.robot import Robot
+from ..problem import PTPProblem, build_problem
+from .check import fine_grid_energy, mesh_nodes, spline_at
+from .nlp import Solution, solve_mesh
+
+DEFAULT_NODES = 120
+"""Intervals of the finest mesh used by :func:`energy_bound`."""
+
+MESH_INTERVALS = DEFAULT_NODES
+"""The same number under a name that says what it counts (mesh intervals)."""
+
+VARIANTS = {
+    "a": "bottleneck joint(s) keep the reference trapezoid; the others are free",
+    "b": "every joint is free",
+}
+"""Registry of the bound variants."""
+
+
+def load_casadi() -> Any:
+    """The ``casadi`` module, with IPOPT.
+
+    Raises:
+        SolverUnavailableError: CasADi is missing or has no IPOPT plugin.
+    """
+    try:
+        import casadi
+    except ImportError as err:
+        raise SolverUnavailableError(str(err)) from None
+    if not casadi.has_nlpsol("ipopt"):
+        raise SolverUnavailableError("this CasADi build has no IPOPT plugin")
+    return casadi
+
+
+@dataclass(frozen=True)
+class MeshLevel:
+    """The bound on one mesh.
+
+    Attributes:
+        intervals: Mesh intervals over ``[0, T]``.
+        energy: Fine-grid energy of that mesh's optimal motion in [J].
+        energy_nlp: The NLP objective in [J].
+        status: IPOPT's return status.
+        iterations: IPOPT iterations.
+        wall_time: Time spent on this mesh in [s].
+    """
+
+    intervals: int
+    energy: float
+    energy_nlp: float
+    status: str
+    iterations: int
+    wall_time: float
+
+
+@dataclass(frozen=True)
+class Bound:
+    """Outcome of :func:`energy_bound`.
+
+    Attributes:
+        energy: Energy of the optimal motion on the finest mesh in [J],
+            recomputed on a grid of :data:`CHECK_SAMPLES` samples.
+        energy_nlp: The NLP objective on the finest mesh in [J].
+        tolerance: ``|energy - energy_nlp|`` in [J]: the certified
+            quadrature tolerance of the number.
+        mesh_change: Change of :attr:`energy` from the previous (coarser)
+            mesh to the finest, in [J] (``nan`` with one mesh).
+        joint_energy: Energy per joint in [J] (fine grid), read-only.
+        joint_names: Joint names.
+        variant: ``"a"`` or ``"b"`` (see :data:`VARIANTS`).
+        success: IPOPT converged on every mesh.
+        status: IPOPT's return status on the finest mesh.
+        message: Human-readable summary.
+        duration: Cycle time ``T`` in [s].
+        t: Mesh nodes in [s], shape ``(N + 1,)``.
+        q: Joint positions at the nodes in [rad], shape ``(N + 1, n_joints)``.
+        v: Joint velocities at the nodes in [rad/s], same shape.
+        a: Joint accelerations in [rad/s^2], constant on each interval
+            ``[t[k], t[k+1])``, shape ``(N, n_joints)``.
+        mesh: One :class:`MeshLevel` per mesh, coarse to fine.
+        energy_ref: Energy of the reference motion in [J] (same fine grid).
+        bottleneck: Indices of the bottleneck joints.
+        wall_time: Total time in [s].
+    """
+
+    energy: float
+    energy_nlp: float
+    tolerance: float
+    mesh_change: float
+    joint_energy: np.ndarray
+    joint_names: tuple[str, ...]
+    variant: str
+    success: bool
+    status: str
+    message: str
+    duration: float
+    t: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    a: np.ndarray = field(repr=False)
+    mesh: tuple[MeshLevel, ...] = ()
+    energy_ref: float = math.nan
+    bottleneck: tuple[int, ...] = ()
+    wall_time: float = 0.0
+
+    def at_time(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations of the optimal motion.
+
+        Args:
+            t: Times in [s], any shape, clipped to ``[0, T]``.
+
+        Returns:
+            ``(q, v, a)``, each of shape ``t.shape + (n_joints,)``, in
+            [rad], [rad/s], [rad/s^2].
+        """
+        return spline_at(self.t, self.q, self.v, self.a, t)
+
+
+def _check_arguments(
+    robot: Robot, variant: str, nodes: Any, levels: Any, quad: Any, energy_model: Any
+) -> None:
+    """Refuse bad options and what the transcription cannot honour."""
+    if variant not in VARIANTS:
+        raise InvalidInputError(f"unknown variant {variant!r}; available: {', '.join(VARIANTS)}")
+    for name, val, low in (("nodes", nodes, 3), ("levels", levels, 1), ("quad", quad, 1)):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
+            raise InvalidInputError(f"{name} must be an integer >= {low}, got {val!r}")
+    if nodes >> (levels - 1) < 3:
+        raise InvalidInputError(f"nodes={nodes} is too few for {levels} mesh levels")
+    if energy_model != PAPER_MODEL:
+        raise InvalidInputError(
+            "energy_bound supports the paper's energy model only (per-motor resistors, "
+            f"eq. 10), got {energy_model!r}"
+        )
+    with_l = [n for n in robot.joint_names if robot.drives[n].inductance > 0]
+    if with_l:
+        raise InvalidInputError(
+            "energy_bound neglects the armature inductance, but the drives of "
+            f"{', '.join(with_l)} have La > 0; set their inductance to 0 for a bound"
+        )
+
+
+def _solve_levels(
+    ca: Any,
+    problem: PTPProblem,
+    fixed: tuple[int, ...],
+    nodes: int,
+    levels: int,
+    quad: int,
+    tol: float,
+    max_iter: int,
+) -> tuple[list[MeshLevel], Solution, np.ndarray]:
+    """Solve coarse to fine, each mesh from the previous solution."""
+    robot, T, Ta = problem.robot, problem.duration, problem.accel_time
+    ref = problem.reference
+    guess: Any = (
+        lambda t: ref.at_time(t)[0],
+        lambda t: ref.at_time(t)[1],
+        lambda t: ref.at_time(t)[2],
+    )
+    mesh: list[MeshLevel] = []
+    sol: Solution | None = None
+    per_joint = np.zeros(robot.n_joints)
+    for lev in range(levels):
+        t_lev = time.perf_counter()
+        n_lev = max(3, nodes >> (levels - 1 - lev))
+        tn = mesh_nodes(T, Ta, n_lev)
+        sol = solve_mesh(ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0)
+        s = sol
+
+        def state(t: np.ndarray, s: Solution = s) -> tuple[np.ndarray, ...]:
+            return spline_at(s.t, s.q, s.v, s.a, t)
+
+        per_joint = fine_grid_energy(robot, state, T, breakpoints=tn)
+        mesh.append(
+            MeshLevel(
+                n_lev,
+                float(per_joint.sum()),
+                sol.energy_nlp,
+                sol.status,
+                sol.iterations,
+                time.perf_counter() - t_lev,
+            )
+        )
+        guess = (lambda t, f=state: f(t)[0], lambda t, f=state: f(t)[1], lambda t, f=state: f(t)[2])
+    if sol is None:  # pragma: no cover - levels >= 1 is checked
+        raise InvalidInputError("levels must be >= 1")
+    return mesh, sol, per_joint
+
+
+def energy_bound(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    variant: str = "a",
+    accel_fraction: float | None = None,
+    accel_time: float | None = None,
+    nodes: int = DEFAULT_NODES,
+    levels: int = 2,
+    quad: int = 2,
+    tol: float = 1e-8,
+    max_iter: int = 500,
+    energy_model: EnergyModel = PAPER_MODEL,
+) -> Bound:
+    """The least energy of any smooth motion with the planner's constraints.
+
+    Args:
+        robot: The robot (see :func:`ptpopt.load_robot`).
+        q_start: Start configuration in [rad], shape ``(n_joints,)``.
+        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
+        variant: ``"a"`` (bottleneck joints keep the reference trapezoid) or
+            ``"b"`` (every joint free); see :data:`VARIANTS`.
+        accel_fraction: ``Ta / T`` of the reference trapezoids; default 1/3
+            (as :func:`ptpopt.optimize`). It sets ``T`` and, in variant
+            ``"a"``, the bottleneck's law.
+        accel_time: ``Ta`` in [s] instead of ``accel_fraction``.
+        nodes: Intervals of the finest mesh over ``[0, T]`` (mesh intervals,
+            not the Gauss-Legendre points per piece that ``nodes`` means
+            in :func:`ptpopt.energy` and :func:`ptpopt.optimize`).
+        levels: Meshes solved, each twice as fine as the one before, the
+            last with ``nodes`` intervals (``levels >= 2`` gives the mesh
+            convergence in :attr:`Bound.mesh_change`).
+        quad: Gauss-Legendre points per interval for the energy integral.
+        tol: IPOPT's relative convergence tolerance.
+        max_iter: IPOPT's iteration limit per mesh.
+        energy_model: Only the paper's model (per-motor resistors, eq. 10)
+            is supported; any other is refused.
+
+    Returns:
+        The :class:`Bound`. IPOPT failing to converge is reported in
+        ``success`` and ``status``, not raised.
+
+    Raises:
+        SolverUnavailableError: CasADi (with IPOPT) is not installed.
+        InvalidInputError: Bad shapes or options, NaN, zero-length move; a
+            drive with an inductance ``La > 0`` or a non-paper
+            ``energy_model`` (the transcription has no ``La di/dt`` term and
+            no shared bus).
+        JointLimitViolation: Start or goal outside the joint limits.
+    """
+    t_start = time.perf_counter()
+    _check_arguments(robot, variant, nodes, levels, quad, energy_model)
+    ca = load_casadi()
+    problem = build_problem(
+        robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time
+    )
+    T = problem.duration
+    fixed = problem.bottleneck if variant == "a" else ()
+    ref = problem.reference
+
+    def ref_state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return ref.at_time(t)
+
+    e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
+    mesh, sol, per_joint = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter)
+    finest = mesh[-1]
+    change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan
+    success = all(m.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for m in mesh)
+    per_joint.setflags(write=False)
+    for arr in (sol.t, sol.q, sol.v, sol.a):
+        arr.setflags(write=False)
+    msg = (
+        f"variant {variant}: {finest.energy:.6g} J on {finest.intervals} intervals "
+        f"(NLP {finest.energy_nlp:.6g} J; previous mesh {change:+.3g} J); IPOPT: {finest.status}"
+    )
+    return Bound(
+        energy=finest.energy,
+        energy_nlp=finest.energy_nlp,
+        tolerance=abs(finest.energy - finest.energy_nlp),
+        mesh_change=change,
+        joint_energy=per_joint,
+        joint_names=robot.joint_names,
+        variant=variant,
+        success=success,
+        status=finest.status,
+        message=msg,
+        duration=T,
+        t=sol.t,
+        q=sol.q,
+        v=sol.v,
+        a=sol.a,
+        mesh=tuple(mesh),
+        energy_ref=e_ref,
+        bottleneck=problem.bottleneck,
+        wall_time=time.perf_counter() - t_start,
+    )

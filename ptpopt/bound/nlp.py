@@ -1,0 +1,404 @@
+"""The direct transcription of the bound's optimal-control problem, solved by IPOPT.
+
+One mesh at a time (:func:`solve_mesh`): the decision variables are the
+node positions and speeds, the interval accelerations, the torques and the
+power slacks at the quadrature points; the torques are tied to Pinocchio's
+RNEA through CasADi callbacks (:func:`rnea_callbacks`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..constraints import LIMIT_FIELDS
+from ..energy import DriveArrays, motor_power_columns
+from ..model.robot import Robot
+from ..problem import PTPProblem
+
+
+class Dynamics:
+    """Batched RNEA with a finite-difference Jacobian, for CasADi callbacks.
+
+    Inputs are stacked point by point: ``x = [q_p, v_p, a_p]_p``; the
+    output is ``tau = [tau_p]_p``.
+    """
+
+    def __init__(self, robot: Robot, npts: int) -> None:
+        self.robot = robot
+        self.n = robot.n_joints
+        self.npts = npts
+        self.calls = 0
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        X = np.asarray(x, dtype=float).reshape(self.npts, 3, self.n)
+        return X[:, 0].T, X[:, 1].T, X[:, 2].T
+
+    def tau(self, x: np.ndarray) -> np.ndarray:
+        q, v, a = self.split(x)
+        self.calls += 1
+        return self.robot.rnea_columns(q, v, a).T.ravel()
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """Blocks ``J[p, c, r] = d tau_r / d x_c`` at point ``p``."""
+        q, v, a = self.split(x)
+        n, P = self.n, self.npts
+        hq = 1e-5
+        eye = np.eye(n)
+        # one batched call: base, +-q_j, +-v_j (exact: quadratic), +a_j (exact: linear)
+        Qs = (
+            [q]
+            + [q + hq * eye[:, [j]] for j in range(n)]
+            + [q - hq * eye[:, [j]] for j in range(n)]
+        )
+        Qs += [q] * (3 * n)
+        Vs = [v] * (2 * n + 1) + [v + eye[:, [j]] for j in range(n)]
+        Vs += [v - eye[:, [j]] for j in range(n)] + [v] * n
+        As = [a] * (4 * n + 1) + [a + eye[:, [j]] for j in range(n)]
+        tau = self.robot.rnea_columns(np.hstack(Qs), np.hstack(Vs), np.hstack(As))
+        self.calls += 1
+        T = tau.reshape(n, 5 * n + 1, P)  # (r, case, p)
+        base = T[:, 0]
+        dq = (T[:, 1 : n + 1] - T[:, n + 1 : 2 * n + 1]) / (2 * hq)
+        dv = 0.5 * (T[:, 2 * n + 1 : 3 * n + 1] - T[:, 3 * n + 1 : 4 * n + 1])
+        da = T[:, 4 * n + 1 :] - base[:, None]
+        J = np.concatenate([dq, dv, da], axis=1)  # (r, c, p)
+        return J.transpose(2, 1, 0)
+
+
+def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
+    """The CasADi callbacks of the RNEA and its Jacobian (kept alive by ``keep``)."""
+    n, P = dyn.n, dyn.npts
+    rows = (np.arange(P)[:, None, None] * n + np.arange(n)[None, None, :]) + 0 * np.arange(3 * n)[
+        None, :, None
+    ]
+    cols = (np.arange(P)[:, None, None] * 3 * n + np.arange(3 * n)[None, :, None]) + 0 * np.arange(
+        n
+    )[None, None, :]
+    jac_sp = ca.Sparsity.triplet(n * P, 3 * n * P, rows.ravel().tolist(), cols.ravel().tolist())
+
+    class Jac(ca.Callback):  # type: ignore[misc]
+        def __init__(self) -> None:
+            ca.Callback.__init__(self)
+            self.construct("rnea_jac", {})
+
+        def get_n_in(self) -> int:
+            return 2
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(3 * n * P, 1) if i == 0 else ca.Sparsity(n * P, 1)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return jac_sp
+
+        def eval(self, arg: Any) -> Any:
+            J = dyn.jacobian(np.asarray(arg[0]).ravel())
+            return [ca.DM(jac_sp, J.ravel())]
+
+    class Rnea(ca.Callback):  # type: ignore[misc]
+        def __init__(self) -> None:
+            ca.Callback.__init__(self)
+            self.construct("rnea", {})
+
+        def get_n_in(self) -> int:
+            return 1
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(3 * n * P, 1)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return ca.Sparsity.dense(n * P, 1)
+
+        def eval(self, arg: Any) -> Any:
+            return [ca.DM(dyn.tau(np.asarray(arg[0]).ravel()))]
+
+        def has_jacobian(self) -> bool:
+            return True
+
+        def has_jac_sparsity(self, oind: int, iind: int) -> bool:
+            return True
+
+        def get_jac_sparsity(self, oind: int, iind: int, symmetric: bool) -> Any:
+            return jac_sp
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            jac = Jac()
+            keep.append(jac)
+            return jac
+
+    rnea = Rnea()
+    keep.append(rnea)
+    return rnea
+
+
+@dataclass
+class Solution:
+    """IPOPT's solution on one mesh (node values, interval accelerations)."""
+
+    t: np.ndarray
+    q: np.ndarray  # (N+1, n)
+    v: np.ndarray  # (N+1, n)
+    a: np.ndarray  # (N, n)
+    energy_nlp: float
+    status: str
+    success: bool
+    iterations: int
+
+
+def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
+    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none)."""
+    out = {}
+    for _, key, _ in LIMIT_FIELDS:
+        vals = [getattr(robot.drives[nm], key) for nm in robot.joint_names]
+        out[key] = np.array([math.inf if x is None else float(x) for x in vals])
+    return out
+
+
+@dataclass
+class _Mesh:
+    """One mesh, its quadrature points and the guess and scales of the NLP."""
+
+    tn: np.ndarray
+    h: np.ndarray
+    kp: np.ndarray  # interval of each quadrature point
+    sig: np.ndarray  # offset of each point from its interval's start
+    wp: np.ndarray  # weight of each point
+    P: int
+    qg: np.ndarray
+    vg: np.ndarray
+    ag: np.ndarray
+    tau_g: np.ndarray
+    pow_g: np.ndarray
+    s_v: np.ndarray
+    s_a: np.ndarray
+    s_tau: np.ndarray
+    s_p: np.ndarray
+    e_scale: float
+
+
+def _mesh_and_guess(problem: PTPProblem, tn: np.ndarray, guess: Any, quad: int) -> _Mesh:
+    """Quadrature points of the mesh, the initial guess there, and the variable scales."""
+    robot = problem.robot
+    N = len(tn) - 1
+    h = np.diff(tn)
+    x, w = np.polynomial.legendre.leggauss(quad)
+    # quadrature points: interval k(p), offset sigma(p) from its start, weight
+    kp = np.repeat(np.arange(N), quad)
+    sig = (h[:, None] * 0.5 * (1 + x)).ravel()
+    wp = (h[:, None] * 0.5 * w).ravel()
+    vlim = robot.velocity_limit
+    q0, v0, a0 = guess
+    qg, vg, ag = q0(tn), v0(tn), a0(tn[:-1] + 0.5 * h)  # (N+1, n), (N+1, n), (N, n)
+    qp_g = qg[kp] + vg[kp] * sig[:, None] + 0.5 * ag[kp] * sig[:, None] ** 2
+    vp_g = vg[kp] + ag[kp] * sig[:, None]
+    tau_g = robot.rnea_columns(qp_g.T, vp_g.T, ag[kp].T).T  # (P, n)
+    pow_g = motor_power_columns(tau_g, vp_g, DriveArrays.of(robot))
+    T = problem.duration
+    s_v = np.maximum(vlim, 1e-3)
+    s_a = np.maximum(np.abs(ag).max(axis=0), s_v / T)
+    s_tau = np.maximum(np.abs(tau_g).max(axis=0), 1e-3 * max(1e-9, np.abs(tau_g).max()))
+    s_tau = np.where(s_tau > 0, s_tau, 1.0)
+    s_p = np.maximum(np.abs(pow_g).max(axis=0), 1e-9 + 1e-3 * np.abs(pow_g).max())
+    e_scale = max(float(np.sum(wp[:, None] * np.maximum(pow_g, 0))), 1e-12)
+    return _Mesh(
+        tn, h, kp, sig, wp, N * quad, qg, vg, ag, tau_g, pow_g, s_v, s_a, s_tau, s_p, e_scale
+    )
+
+
+def _nlp(ca: Any, robot: Robot, m: _Mesh, keep: list[Any]) -> tuple[Any, Any, Any, Any, Any]:
+    """Variables, objective and constraints ``(wvars, objective, g, lbg, ubg)`` of one mesh."""
+    n, N, P = robot.n_joints, len(m.tn) - 1, m.P
+    kp, sig = m.kp, m.sig
+    drv = DriveArrays.of(robot)
+    c, Ra, ke = drv.current_per_torque, drv.resistance, drv.emf_per_speed
+    # decision variables (scaled), stored joint-major (n x ...) matrices
+    Qs = ca.MX.sym("q", n, N + 1)
+    Vs = ca.MX.sym("v", n, N + 1)
+    As = ca.MX.sym("a", n, N)
+    Ts = ca.MX.sym("tau", n, P)
+    Ss = ca.MX.sym("s", n, P)
+    Dv, Da, Dt, Dp = (ca.diag(ca.DM(s)) for s in (m.s_v, m.s_a, m.s_tau, m.s_p))
+    Q, V, A, TAU, S = Qs, Dv @ Vs, Da @ As, Dt @ Ts, Dp @ Ss
+
+    # state at the quadrature points: linear maps of the node values
+    rows = np.arange(P)
+    B0 = ca.DM(ca.Sparsity.triplet(N + 1, P, kp.tolist(), rows.tolist()), np.ones(P))
+    Bv = ca.DM(ca.Sparsity.triplet(N + 1, P, kp.tolist(), rows.tolist()), sig)
+    Ba = ca.DM(ca.Sparsity.triplet(N, P, kp.tolist(), rows.tolist()), 0.5 * sig**2)
+    Bk = ca.DM(ca.Sparsity.triplet(N, P, kp.tolist(), rows.tolist()), np.ones(P))
+    Qp = Q @ B0 + V @ Bv + A @ Ba
+    Vp = V @ B0
+    Ap = A @ Bk
+    Vp = Vp + A @ ca.DM(ca.Sparsity.triplet(N, P, kp.tolist(), rows.tolist()), sig)
+
+    dyn = Dynamics(robot, P)
+    rnea = rnea_callbacks(ca, dyn, keep)
+    X = ca.reshape(ca.vertcat(Qp, Vp, Ap), 3 * n * P, 1)
+    tau_fn = ca.reshape(rnea(X), n, P)
+
+    g, lbg, ubg = [], [], []
+
+    def add(expr: Any, lo: float | np.ndarray, hi: float | np.ndarray) -> None:
+        e = ca.vec(expr)
+        g.append(e)
+        k = e.shape[0]
+        lbg.append(np.broadcast_to(lo, (k,)).astype(float))
+        ubg.append(np.broadcast_to(hi, (k,)).astype(float))
+
+    # exact integration of piecewise-constant accelerations (scaled by the v scale)
+    Hd = ca.diag(ca.DM(m.h))
+    inv_v = ca.diag(ca.DM(1 / m.s_v))
+    add(inv_v @ (Q[:, 1:] - Q[:, :-1] - V[:, :-1] @ Hd - 0.5 * A @ (Hd @ Hd)), 0.0, 0.0)
+    add(inv_v @ (V[:, 1:] - V[:, :-1] - A @ Hd), 0.0, 0.0)
+    add(ca.diag(ca.DM(1 / m.s_tau)) @ (TAU - tau_fn), 0.0, 0.0)
+    # the electrical model of ptpopt.energy.electrical with La = 0 (energy_bound refuses La > 0)
+    cur = ca.diag(ca.DM(c)) @ TAU
+    volt = ca.diag(ca.DM(Ra)) @ cur + ca.diag(ca.DM(ke)) @ Vp
+    power = volt * cur
+    add(ca.diag(ca.DM(1 / m.s_p)) @ (S - power), 0.0, math.inf)
+    lim = drive_limits(robot)
+    for j in range(n):
+        eta_kr = 1.0 / (c[j] * drv.torque_constant[j])
+        caps = []
+        if math.isfinite(lim["peak_torque"][j]):
+            caps.append((TAU[j, :] / eta_kr, lim["peak_torque"][j]))
+        if math.isfinite(lim["max_current"][j]):
+            caps.append((cur[j, :], lim["max_current"][j]))
+        if math.isfinite(lim["bus_voltage"][j]):
+            caps.append((volt[j, :], lim["bus_voltage"][j]))
+        for expr, cap in caps:
+            add(expr / cap, -1.0, 1.0)
+    objective = (ca.sum1(S) @ ca.DM(m.wp)) / m.e_scale
+    wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
+    return wvars, objective, ca.vertcat(*g), np.concatenate(lbg), np.concatenate(ubg)
+
+
+def _flat(*mats: np.ndarray) -> np.ndarray:
+    return np.concatenate([np.asarray(m, dtype=float).ravel(order="F") for m in mats])
+
+
+def _variable_bounds(
+    problem: PTPProblem, m: _Mesh, fixed: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(lbx, ubx, x0)``: ends, speed limits, position limits, fixed joints, the guess."""
+    robot = problem.robot
+    n, N, P = robot.n_joints, len(m.tn) - 1, m.P
+    vlim, s_v, s_a = robot.velocity_limit, m.s_v, m.s_a
+    qg, vg, ag = m.qg, m.vg, m.ag
+    big = math.inf
+    lq = np.tile(robot.lower[:, None], (1, N + 1))
+    uq = np.tile(robot.upper[:, None], (1, N + 1))
+    lq[:, 0] = uq[:, 0] = problem.q_start
+    lq[:, -1] = uq[:, -1] = problem.q_goal
+    lv = np.tile((-vlim / s_v)[:, None], (1, N + 1))
+    uv = -lv.copy()
+    lv[:, [0, -1]] = uv[:, [0, -1]] = 0.0
+    la = np.full((n, N), -big)
+    ua = np.full((n, N), big)
+    if fixed:
+        ref = problem.reference
+        qr, vr, _ = ref.at_time(m.tn)
+        _, _, ar = ref.at_time(m.tn[:-1] + 0.5 * m.h)
+        for j in fixed:
+            lq[j] = uq[j] = qr[:, j]
+            lv[j] = uv[j] = vr[:, j] / s_v[j]
+            la[j] = ua[j] = ar[:, j] / s_a[j]
+            qg[:, j], vg[:, j], ag[:, j] = qr[:, j], vr[:, j], ar[:, j]
+    # the guess inside the bounds
+    vg = np.clip(vg, -vlim, vlim)
+    vg[[0, -1]] = 0.0
+    qg[0], qg[-1] = problem.q_start, problem.q_goal
+    lbx = _flat(lq, lv, la, np.full((n, P), -big), np.zeros((n, P)))
+    ubx = _flat(uq, uv, ua, np.full((n, P), big), np.full((n, P), big))
+    s_g = np.maximum(m.pow_g, 0) + 1e-3 * m.s_p
+    x0 = _flat(qg.T, (vg / s_v).T, (ag / s_a).T, (m.tau_g / m.s_tau).T, (s_g / m.s_p).T)
+    return lbx, ubx, np.clip(x0, lbx, ubx)
+
+
+def ipopt_options(tol: float, max_iter: int, warm: bool) -> dict[str, Any]:
+    """IPOPT's options: limited-memory Hessian, quiet; ``warm`` lowers the initial barrier."""
+    opts: dict[str, Any] = {
+        "ipopt.tol": tol,
+        "ipopt.acceptable_tol": 1e-5,
+        "ipopt.acceptable_obj_change_tol": 1e-8,
+        "ipopt.acceptable_iter": 10,
+        "ipopt.constr_viol_tol": 1e-9,
+        "ipopt.acceptable_constr_viol_tol": 1e-9,
+        "ipopt.max_iter": max_iter,
+        "ipopt.hessian_approximation": "limited-memory",
+        "ipopt.limited_memory_max_history": 20,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+    if warm:
+        opts["ipopt.mu_init"] = 1e-4
+    return opts
+
+
+def solve_mesh(
+    ca: Any,
+    problem: PTPProblem,
+    tn: np.ndarray,
+    guess: Any,
+    fixed: Sequence[int],
+    quad: int,
+    tol: float,
+    max_iter: int,
+    warm: bool,
+) -> Solution:
+    """Build and solve the NLP on one mesh.
+
+    Args:
+        ca: The ``casadi`` module.
+        problem: The PTP problem.
+        tn: Mesh nodes in [s].
+        guess: ``(q(t), v(t), a(t))`` functions of the initial guess.
+        fixed: Joints that keep their reference law (variant ``"a"``).
+        quad: Gauss-Legendre points per interval.
+        tol: IPOPT's tolerance.
+        max_iter: IPOPT's iteration limit.
+        warm: Whether ``guess`` is a coarser mesh's solution.
+    """
+    robot = problem.robot
+    n, N = robot.n_joints, len(tn) - 1
+    m = _mesh_and_guess(problem, tn, guess, quad)
+    keep: list[Any] = []
+    wvars, objective, g, lbg, ubg = _nlp(ca, robot, m, keep)
+    lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
+    opts = ipopt_options(tol, max_iter, warm)
+    solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    xs = np.asarray(sol["x"]).ravel()
+    o = 0
+
+    def take(rows_: int, cols_: int) -> np.ndarray:
+        nonlocal o
+        out = xs[o : o + rows_ * cols_].reshape(cols_, rows_).T
+        o += rows_ * cols_
+        return out
+
+    q_s = take(n, N + 1).T
+    v_s = take(n, N + 1).T * m.s_v
+    a_s = take(n, N).T * m.s_a
+    return Solution(
+        tn,
+        q_s,
+        v_s,
+        a_s,
+        float(sol["f"]) * m.e_scale,
+        str(stats.get("return_status", "")),
+        bool(stats.get("success", False)),
+        int(stats.get("iter_count", 0)),
+    )

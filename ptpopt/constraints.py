@@ -1,0 +1,182 @@
+"""Constraints on a candidate motion beyond the feasible box, and the one validator.
+
+The search keeps every candidate inside the exact box of speed limits
+(:class:`~ptpopt.problem.PTPProblem`); what remains is checked here:
+
+* drive limits (motor torque, current, bus voltage; :data:`LIMIT_FIELDS`),
+  penalised during the search and checked exactly on the result;
+* collisions and clearance (:class:`ptpopt.collision.CollisionChecker`),
+  checked only on the result;
+* :class:`CandidateValidator`: every law's candidate goes through the same
+  checks (limits -> energy -> drive limits -> collision), and a candidate
+  that fails is scaled back by bisection towards a motion that passed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from .energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
+from .exceptions import InvalidInputError
+
+if TYPE_CHECKING:
+    from .laws import Trajectory
+    from .model.robot import Robot
+    from .problem import PTPProblem
+
+LIMIT_FIELDS = (
+    ("peak_torque", "peak_torque", "N m"),
+    ("peak_current", "max_current", "A"),
+    ("peak_voltage", "bus_voltage", "V"),
+)
+"""(breakdown peak, drive limit, unit) of the limits beyond speed."""
+
+BISECTION_STEPS = 30
+"""Bisection steps of the scale-back of a candidate that fails a check."""
+
+
+def has_drive_limits(robot: Robot) -> bool:
+    """Whether any drive of ``robot`` has a torque, current or voltage limit."""
+    return any(
+        getattr(robot.drives[n], lim) is not None
+        for n in robot.joint_names
+        for _, lim, _ in LIMIT_FIELDS
+    )
+
+
+def drive_violations(robot: Robot, breakdown: Any) -> list[str]:
+    """Drive limits (motor torque, current, voltage) that a motion exceeds."""
+    out = []
+    for j in breakdown.joints:
+        d = robot.drives[j.joint]
+        for peak, lim, unit in LIMIT_FIELDS:
+            limit = getattr(d, lim)
+            if limit is not None and getattr(j, peak) > limit:
+                out.append(
+                    f"{j.joint}: {peak.replace('_', ' ')} {getattr(j, peak):.6g} {unit} "
+                    f"> {lim.replace('_', ' ')} {limit:.6g} {unit}"
+                )
+    return out
+
+
+def collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:
+    """The collision checker that ``optimize(collision=..., obstacles=...)`` asks for.
+
+    Args:
+        robot: The robot.
+        collision: ``True`` (build one), ``False``/``None`` (no check), or a
+            :class:`ptpopt.collision.CollisionChecker` to use as it is.
+        obstacles: Obstacles for a checker built here (TOML path or sequence).
+
+    Returns:
+        The checker, or ``None`` when collision checking is off.
+
+    Raises:
+        InvalidInputError: Obstacles given with checking off, or given both
+            to a ready checker and here.
+    """
+    if collision is False or collision is None:
+        if obstacles is not None:
+            raise InvalidInputError("obstacles given but collision checking is off")
+        return None
+    from .collision import CollisionChecker  # imported here: coal is slow to import
+
+    if isinstance(collision, CollisionChecker):
+        if obstacles is not None:
+            raise InvalidInputError("give obstacles to the CollisionChecker, not to optimize")
+        return collision
+    return CollisionChecker(robot, obstacles=obstacles)
+
+
+@dataclass(frozen=True)
+class Validated:
+    """What :meth:`CandidateValidator.validate` found.
+
+    Attributes:
+        trajectory: The motion that passes every check (the candidate, or
+            the candidate scaled back), ``None`` if nothing passed.
+        breakdown: Its energy breakdown (``None`` with no trajectory).
+        min_distance: Its smallest distance in [m] (``None`` without a
+            collision checker).
+        scale: 1 for the candidate as it is, else the bisection factor kept.
+        issue: The candidate's first failed check, ``""`` if it passed.
+    """
+
+    trajectory: Trajectory | None
+    breakdown: EnergyBreakdown | None
+    min_distance: float | None
+    scale: float
+    issue: str
+
+
+class CandidateValidator:
+    """The exact checks every law's candidate goes through.
+
+    Args:
+        problem: The PTP problem (speed and position limits).
+        checker: A collision checker or ``None``.
+        clearance: Smallest distance in [m] a motion must keep.
+        model: The energy model of the breakdowns.
+        nodes: Gauss-Legendre nodes per piece of the breakdowns.
+    """
+
+    def __init__(
+        self,
+        problem: PTPProblem,
+        checker: Any,
+        clearance: float,
+        model: EnergyModel = PAPER_MODEL,
+        nodes: int = DEFAULT_NODES,
+    ) -> None:
+        self.problem, self.checker, self.clearance = problem, checker, clearance
+        self.model, self.nodes = model, nodes
+
+    def problems(self, traj: Trajectory) -> tuple[list[str], EnergyBreakdown, float | None]:
+        """Failed checks of ``traj``, its breakdown and its smallest distance [m]."""
+        p = self.problem
+        issues = p.violations(traj)
+        bd = energy(p.robot, traj, model=self.model, nodes=self.nodes)
+        issues += drive_violations(p.robot, bd)
+        dist = None
+        if not issues and self.checker is not None:
+            check = self.checker.check_trajectory(traj)
+            dist = check.min_distance
+            if dist < self.clearance:
+                issues.append(
+                    f"collision or clearance {dist:.4g} m < {self.clearance:g} m "
+                    f"({' and '.join(check.closest_pair)} at t = {check.time_of_min:.4g} s)"
+                )
+        return issues, bd, dist
+
+    def validate(
+        self, candidate: Trajectory, scaled: Callable[[float], Trajectory]
+    ) -> Validated:
+        """The candidate if it passes every check, else the furthest scaled motion that does.
+
+        Position limits are sampled in the search and drive limits penalised,
+        and collisions are not searched at all, so a candidate may fail the
+        exact checks; it is then scaled back (bisection on one factor in
+        ``(0, 1)``) to the largest factor that passes.
+
+        Args:
+            candidate: The candidate motion.
+            scaled: ``scaled(s)``: the motion a fraction ``s`` of the way
+                from one known to pass (``s = 0``) to the candidate.
+        """
+        issues, bd, dist = self.problems(candidate)
+        if not issues:
+            return Validated(candidate, bd, dist, 1.0, "")
+        good, bad, kept = 0.0, 1.0, None
+        for _ in range(BISECTION_STEPS):
+            mid = 0.5 * (good + bad)
+            t_mid = scaled(mid)
+            i_mid, b_mid, d_mid = self.problems(t_mid)
+            if i_mid:
+                bad = mid
+            else:
+                good, kept = mid, (t_mid, b_mid, d_mid)
+        if kept is None:
+            return Validated(None, None, None, good, issues[0])
+        return Validated(kept[0], kept[1], kept[2], good, issues[0])

@@ -1,0 +1,129 @@
+"""Gauss-Legendre quadrature per piece, and the exact integral of a positive part.
+
+On each piece the integrand is sampled at ``m`` Gauss-Legendre nodes and
+replaced by its interpolating polynomial; :func:`positive_part` integrates
+that polynomial's positive part exactly, its sign changes located by a fine
+grid and Newton steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import legendre as L
+
+from ..exceptions import InvalidInputError
+
+NEWTON_STEPS = 1
+"""Newton steps that refine a sign change after linear interpolation on the grid."""
+
+GRID = 33
+"""Points per piece of the grid that brackets sign changes of the power."""
+
+
+@dataclass(frozen=True)
+class Quadrature:
+    """A Gauss-Legendre rule and its interpolation matrices (see :func:`quadrature`)."""
+
+    x: np.ndarray  # GL nodes on [-1, 1], (m,)
+    w: np.ndarray  # GL weights, (m,)
+    grid: np.ndarray  # bracketing grid on [-1, 1], (G,)
+    to_coef: np.ndarray  # node values -> Legendre coefficients, (m, m)
+    to_grid: np.ndarray  # node values -> interpolant on the grid, (m, G)
+    to_grid_int: np.ndarray  # node values -> antiderivative on the grid, (m, G)
+    deriv: np.ndarray  # node values -> derivative at the nodes, (m, m)
+    integ: np.ndarray  # Legendre coefficients -> antiderivative coefficients (m, m+1)
+    der_coef: np.ndarray  # Legendre coefficients -> derivative coefficients (m, m)
+
+
+@lru_cache(maxsize=16)
+def quadrature(m: int) -> Quadrature:
+    """Gauss-Legendre rule with ``m`` nodes and its interpolation matrices."""
+    if m < 2:
+        raise InvalidInputError(f"nodes per piece must be >= 2, got {m}")
+    x, w = L.leggauss(m)
+    grid = np.linspace(-1.0, 1.0, GRID)
+    to_coef = np.linalg.inv(L.legvander(x, m - 1))  # c = to_coef @ f
+    integ = np.stack([L.legint(np.eye(m)[k], lbnd=-1) for k in range(m)])  # (m, m+1)
+    to_grid = (L.legvander(grid, m - 1) @ to_coef).T
+    to_grid_int = (L.legvander(grid, m) @ integ.T @ to_coef).T
+    der = np.stack([np.append(L.legder(np.eye(m)[k]), 0.0) for k in range(m)])  # (m, m)
+    deriv = (L.legvander(x, m - 1) @ der.T @ to_coef).T
+    return Quadrature(x, w, grid, to_coef.T.copy(), to_grid, to_grid_int, deriv, integ, der)
+
+
+def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``max |p|`` of the node interpolants on the grid, per motion and joint."""
+    return np.abs(f @ Q.to_grid).max(axis=(1, 3))
+
+
+def refined_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``max |p|`` with the grid maximum of every piece refined 32-fold."""
+    K, P, nj, m = f.shape
+    g = np.abs(f @ Q.to_grid)  # (K, P, nj, G)
+    k = np.argmax(g, axis=-1)
+    lo = Q.grid[np.maximum(k - 1, 0)]
+    hi = Q.grid[np.minimum(k + 1, len(Q.grid) - 1)]
+    x = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 65)
+    coef = f @ Q.to_coef  # (K, P, nj, m)
+    vals = np.einsum("kpjxm,kpjm->kpjx", L.legvander(x, m - 1), coef)
+    best = np.maximum(np.abs(vals).max(axis=-1), g.max(axis=-1))
+    return best.max(axis=1)
+
+
+def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
+    """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece.
+
+    Pieces whose node and end values share one sign are plain Gauss-Legendre
+    sums (or zero); only pieces where the power changes sign are bracketed on
+    the grid and integrated exactly up to the located roots.
+
+    Args:
+        f: Values at the nodes, shape ``(..., m)``.
+        Q: The quadrature.
+        half: Half-lengths of the pieces, broadcastable to ``f.shape[:-1]``.
+
+    Returns:
+        Integrals of shape ``f.shape[:-1]``.
+    """
+    ends = f @ Q.to_grid[:, [0, -1]]
+    lo = np.minimum(f.min(axis=-1), ends.min(axis=-1))
+    hi = np.maximum(f.max(axis=-1), ends.max(axis=-1))
+    out = np.where(lo >= 0, f @ Q.w, 0.0)
+    mixed = (lo < 0) & (hi > 0)
+    if np.any(mixed):
+        idx = np.nonzero(mixed)
+        out[idx] = positive_part_mixed(f[idx], Q)
+    return out * half
+
+
+def positive_part_mixed(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``∫_{-1}^{1} max(p, 0) dx`` for rows of node values ``f`` (M, m)."""
+    fg = f @ Q.to_grid  # (M, G)
+    Fg = f @ Q.to_grid_int
+    f0, f1 = fg[:, :-1], fg[:, 1:]
+    F0, F1 = Fg[:, :-1], Fg[:, 1:]
+    p0, p1 = f0 >= 0, f1 >= 0
+    contrib = np.where(p0 & p1, F1 - F0, 0.0)
+    cross = p0 != p1
+    row, col = np.nonzero(cross)
+    coef = f[row] @ Q.to_coef  # (C, m) Legendre coefficients
+    s0, s1 = Q.grid[col], Q.grid[col + 1]
+    a0, a1 = f0[row, col], f1[row, col]
+    r = s0 + (s1 - s0) * a0 / (a0 - a1)
+    dc = coef @ Q.der_coef
+    for _ in range(NEWTON_STEPS):  # Newton on the interpolant, kept in the bracket
+        val = legval_rows(r, coef)
+        der = legval_rows(r, dc)
+        step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)
+        r = np.clip(r - step, s0, s1)
+    Fr = legval_rows(r, coef @ Q.integ)
+    contrib[row, col] = np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)
+    return contrib.sum(axis=-1)
+
+
+def legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """Evaluate row ``k`` of Legendre coefficients at ``x[k]``."""
+    return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)

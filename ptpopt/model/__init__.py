@@ -1,0 +1,16 @@
+"""The robot model: URDF, drives and rotors, Pinocchio dynamics, bundled arms."""
+
+from .drives import Drive
+from .library import ArmSpec, arm_spec, bundled_arm_names, bundled_robots, robots_dir
+from .robot import Robot, load_robot
+
+__all__ = [
+    "ArmSpec",
+    "Drive",
+    "Robot",
+    "arm_spec",
+    "bundled_arm_names",
+    "bundled_robots",
+    "load_robot",
+    "robots_dir",
+]

@@ -1,0 +1,536 @@
+"""The robot model: a URDF serial arm with its drives, dynamics by Pinocchio.
+
+:func:`load_robot` reads a URDF (a path or a bundled name), reads the drive
+data (see :mod:`ptpopt.model.drives`), and builds a Pinocchio model in which every
+motor rotor is a body of its own:
+
+* the rotor of joint ``j`` sits on the *parent* link of ``j``, coaxial with
+  ``j``, and turns at ``kr`` times the joint speed (a URDF mimic joint with
+  multiplier ``kr``, built with ``mimic=True``);
+* it has only its axial inertia ``Im`` (motor data sheets give no other).
+
+This reproduces the paper's inertia matrix (eqs. 4-6) exactly, including the
+terms ``Im2`` in ``m11`` and ``kr2 Im2`` in ``m12`` that come from motor 2
+riding on link 1. ``rotor_model="armature"`` instead adds only the reflected
+inertia ``kr^2 Im`` to the diagonal (Pinocchio's ``model.armature``), the
+usual approximation; it misses exactly those coupling terms, which for the
+paper's arm is ``Im2 = 6e-7`` kg m^2 in ``m11`` and ``kr2 Im2 = 7.2e-5``
+kg m^2 in ``m12`` (about 0.02 % of ``m12``).
+
+Rotor links and mimic joints are generated from the drive data; the user
+never writes them. Continuous joints are treated as revolute joints without
+position limits, so that ``q`` has one coordinate per joint.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import dataclasses
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+from ..exceptions import (
+    DriveError,
+    InvalidInputError,
+    JointLimitViolation,
+    UnknownJointError,
+    URDFError,
+)
+from .drives import Drive, collect_drives
+from .library import arm_spec, bundled_robots, robots_dir
+from .rotors import ROTOR_SUFFIX, add_rotors
+from .urdf import (
+    check_lock,
+    detect_plane,
+    end_effector,
+    float_attr,
+    freeze_locked,
+    read_tree,
+    serial_chain,
+    unlimit_continuous,
+)
+
+STANDARD_GRAVITY = 9.81
+"""Magnitude of gravity in [m/s^2] used by ``gravity=True``."""
+
+PARALLEL_MIN_BATCH = 4096
+"""Batches smaller than this run RNEA on one thread (waking a team costs more)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A serial arm with drives; dynamics by Pinocchio.
+
+    Do not build directly; use :func:`load_robot`.
+
+    Attributes:
+        name: Robot name (URDF ``<robot name>``).
+        joint_names: The actuated joints, base to tip (Pinocchio order).
+        drives: Drive of each actuated joint, by joint name.
+        velocity_limit: Joint-side speed limits in [rad/s] ([m/s] for
+            prismatic joints), read-only, shape ``(n_joints,)``.
+        lower: Lower position limits in [rad] (``-inf`` for continuous joints).
+        upper: Upper position limits in [rad] (``+inf`` for continuous joints).
+        gravity: Gravity vector in the base frame in [m/s^2].
+        rotor_model: ``"exact"`` (rotor bodies) or ``"armature"``.
+        model: The Pinocchio model (rotors included).
+        source: Path of the URDF, or ``None`` when loaded from a string.
+        end_effector: Name of the link whose path is reported.
+        locked: Joints locked at a fixed value, with that value.
+        plane: For planar arms, the two base-frame axes (0=x, 1=y, 2=z) of
+            the arm's plane; ``None`` otherwise.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    drives: Mapping[str, Drive]
+    velocity_limit: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    gravity: np.ndarray
+    rotor_model: str
+    model: Any = field(repr=False)
+    source: Path | None = None
+    end_effector: str = ""
+    locked: Mapping[str, float] = field(default_factory=dict)
+    plane: tuple[int, int] | None = None
+    urdf_xml: str = field(default="", repr=False)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of actuated (optimisable) joints."""
+        return len(self.joint_names)
+
+    def joint_index(self, joint: str) -> int:
+        """Index of ``joint`` in :attr:`joint_names`.
+
+        Raises:
+            UnknownJointError: If the robot has no such actuated joint.
+        """
+        try:
+            return self.joint_names.index(joint)
+        except ValueError:
+            raise UnknownJointError(joint, self.joint_names) from None
+
+    @cached_property
+    def _pool(self) -> Any:
+        return pin.ModelPool(self.model, _n_threads())
+
+    @cached_property
+    def _data(self) -> Any:
+        return self.model.createData()
+
+    def _check_state(self, name: str, x: Any) -> np.ndarray:
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "biuf":
+            raise InvalidInputError(f"{name} must be real numbers, got {x!r}")
+        arr = raw.astype(float, copy=False)
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.n_joints:
+            raise InvalidInputError(
+                f"{name} must have shape (n_samples, {self.n_joints}) or "
+                f"({self.n_joints},), got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInputError(f"{name} contains NaN or infinite values")
+        return arr
+
+    def inverse_dynamics(self, q: Any, v: Any, a: Any) -> np.ndarray:
+        r"""Joint torques, rotors and gravity included (batched RNEA).
+
+        .. math:: \tau = M(q)\,a + C(q, v)\,v + g(q)
+
+        Args:
+            q: Joint positions in [rad], shape ``(n_samples, n_joints)`` or
+                ``(n_joints,)``.
+            v: Joint velocities in [rad/s], same shape.
+            a: Joint accelerations in [rad/s^2], same shape.
+
+        Returns:
+            Joint-side torques in [N m], same shape as ``q``.
+
+        Raises:
+            InvalidInputError: Wrong shapes or non-finite values.
+        """
+        q = self._check_state("q", q)
+        v = self._check_state("v", v)
+        a = self._check_state("a", a)
+        if not q.shape == v.shape == a.shape:
+            raise InvalidInputError(
+                f"q, v and a must have the same shape, got {q.shape}, {v.shape}, {a.shape}"
+            )
+        single = q.ndim == 1
+        tau = self.rnea_columns(np.atleast_2d(q).T, np.atleast_2d(v).T, np.atleast_2d(a).T).T
+        return tau[0] if single else tau
+
+    def rnea_columns(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Unchecked batched RNEA on column-major arrays ``(n_joints, n)``.
+
+        The inner loop of the energy evaluation: one call into Pinocchio's
+        C++ (``rneaInParallel``) for all samples. No validation.
+        """
+        n = q.shape[1]
+        out = np.empty((self.n_joints, n), order="F")
+        if n == 0:
+            return out
+        pin.rneaInParallel(
+            _n_threads() if n >= PARALLEL_MIN_BATCH else 1,
+            self._pool,
+            np.asfortranarray(q),
+            np.asfortranarray(v),
+            np.asfortranarray(a),
+            out,
+        )
+        return out
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """Joint-space inertia matrix ``M(q)`` in [kg m^2], rotors included."""
+        q = self._check_state("q", q)
+        M = pin.crba(self.model, self._data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def gravity_torque(self, q: Any) -> np.ndarray:
+        """Gravity torques ``g(q)`` in [N m]."""
+        q = self._check_state("q", q)
+        return np.array(pin.computeGeneralizedGravity(self.model, self._data, q))
+
+    def coriolis_matrix(self, q: Any, v: Any) -> np.ndarray:
+        """Coriolis matrix ``C(q, v)`` (Christoffel form) in [kg m^2/s]."""
+        q = self._check_state("q", q)
+        v = self._check_state("v", v)
+        return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, v))
+
+    def link_positions(self, q: Any, link: str | None = None) -> np.ndarray:
+        """Base-frame position of a link's origin in [m] along samples of ``q``.
+
+        Args:
+            q: Joint positions, ``(n_samples, n_joints)`` or ``(n_joints,)``.
+            link: Link name; default :attr:`end_effector`.
+
+        Returns:
+            Positions, shape ``(n_samples, 3)`` or ``(3,)``.
+        """
+        q = self._check_state("q", q)
+        link = link or self.end_effector
+        if not self.model.existFrame(link):
+            names = [f.name for f in self.model.frames if f.type == pin.BODY]
+            raise URDFError(f"unknown link {link!r}; links: {', '.join(names)}")
+        fid = self.model.getFrameId(link)
+        qs = np.atleast_2d(q)
+        out = np.empty((len(qs), 3))
+        for k, qk in enumerate(qs):
+            pin.framesForwardKinematics(self.model, self._data, qk)
+            out[k] = self._data.oMf[fid].translation
+        return out[0] if q.ndim == 1 else out
+
+    def check_within_limits(self, q: Any, what: str = "configuration") -> np.ndarray:
+        """Validate a configuration: shape, finite values, position limits.
+
+        Raises:
+            InvalidInputError: Wrong shape or non-finite values.
+            JointLimitViolation: A joint outside its position limits.
+        """
+        q = self._check_state(what, q)
+        if q.ndim != 1:
+            raise InvalidInputError(f"{what} must have shape ({self.n_joints},)")
+        for k, name in enumerate(self.joint_names):
+            if not self.lower[k] - 1e-12 <= q[k] <= self.upper[k] + 1e-12:
+                raise JointLimitViolation(name, q[k], self.lower[k], self.upper[k], what)
+        return q
+
+    def summary(self) -> str:
+        """A short human-readable description of the model and its drives."""
+        g = ", ".join(f"{x:g}" for x in self.gravity)
+        lines = [
+            f"robot {self.name!r}: {self.n_joints} actuated joints, "
+            f"rotor model {self.rotor_model!r}, gravity [{g}] m/s^2",
+            f"{'joint':<18}{'kr':>8}{'eta':>6}{'Im [kg m2]':>12}{'kt':>7}"
+            f"{'Ra [ohm]':>10}{'v_lim [rad/s]':>15}{'limits [rad]':>22}",
+        ]
+        for k, name in enumerate(self.joint_names):
+            d = self.drives[name]
+            lim = f"[{self.lower[k]:.3g}, {self.upper[k]:.3g}]"
+            lines.append(
+                f"{name:<18}{d.gear_ratio:>8g}{d.efficiency:>6g}{d.rotor_inertia:>12.3g}"
+                f"{d.torque_constant:>7g}{d.resistance:>10g}"
+                f"{self.velocity_limit[k]:>15.4g}{lim:>22}"
+            )
+        if self.locked:
+            locked = ", ".join(f"{k}={v:g}" for k, v in self.locked.items())
+            lines.append(f"locked joints: {locked}")
+        return "\n".join(lines)
+
+
+def _n_threads() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's errors)."""
+    out: list[str] = []
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, ValueError, OSError):  # pragma: no cover
+        yield out
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace"))
+
+
+def _readonly(x: Any) -> np.ndarray:
+    arr = np.array(x, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def load_robot(
+    name_or_path: str | os.PathLike[str],
+    *,
+    gravity: bool | Sequence[float] = True,
+    drives: str | os.PathLike[str] | Mapping[str, Drive | Mapping[str, Any]] | None = None,
+    default_drive: Drive | Mapping[str, Any] | None = None,
+    rotor_model: str = "exact",
+    lock: Mapping[str, float] | None = None,
+) -> Robot:
+    """Load a serial arm from a URDF file or a bundled name.
+
+    Args:
+        name_or_path: A bundled robot name (see :func:`bundled_robots`, e.g.
+            ``"planar_2r"``) or the path of a URDF file.
+        gravity: ``True`` for ``[0, 0, -9.81]`` m/s^2 in the base frame,
+            ``False`` for none, or an explicit 3-vector in [m/s^2] for arms
+            mounted other ways.
+        drives: Drive data that overrides what the URDF holds: the path of a
+            TOML sidecar file (see :mod:`ptpopt.model.drives`) or a mapping from
+            joint name to :class:`Drive` or to a mapping of drive fields.
+            For a bundled name, its bundled sidecar is used when this is
+            ``None``.
+        default_drive: Opt-in fallback for actuated joints with no drive data.
+            Without it (and without a ``[defaults]`` table in the sidecar) a
+            joint with no drive data is an error.
+        rotor_model: ``"exact"`` (rotor bodies, the paper's model) or
+            ``"armature"`` (reflected inertia on the diagonal only).
+        lock: Actuated joints to lock at a fixed position in [rad], e.g.
+            grippers. Locked joints become fixed joints, are not part of
+            ``joint_names``, and carry no rotor model.
+
+    Returns:
+        The :class:`Robot`.
+
+    Raises:
+        URDFError: File not found, malformed XML, not a serial chain, a
+            Pinocchio failure.
+        DriveError: Missing or non-physical drive data.
+        UnknownJointError: ``drives`` or ``lock`` names a joint the URDF
+            does not have.
+        InvalidInputError: Bad ``gravity`` or ``rotor_model``.
+    """
+    if rotor_model not in ("exact", "armature"):
+        raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
+    path, sidecar, default_lock, name = _resolve(name_or_path)
+    if drives is None:
+        drives = sidecar
+    if lock is None:
+        lock = default_lock
+    try:
+        tree = etree.parse(str(path), etree.XMLParser(remove_comments=True))
+    except OSError as err:
+        raise URDFError(f"cannot read file: {err}", str(path)) from None
+    except etree.XMLSyntaxError as err:
+        raise URDFError(f"malformed XML: {err}", str(path)) from None
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise URDFError(f"root element is <{root.tag}>, expected <robot>", str(path))
+    robot = _build(root, str(path), path, gravity, drives, default_drive, rotor_model, lock)
+    if name is not None:
+        robot = dataclasses.replace(robot, name=name)
+    return robot
+
+
+def _resolve(
+    name_or_path: str | os.PathLike[str],
+) -> tuple[Path, Path | None, Mapping[str, float] | None, str | None]:
+    """URDF path, default sidecar, default locks and name of a robot argument."""
+    text = os.fspath(name_or_path)
+    local = robots_dir() / f"{text}.urdf"
+    if os.sep not in text and local.is_file():
+        sidecar = local.with_suffix("").with_suffix(".drives.toml")
+        return local, sidecar if sidecar.is_file() else None, None, None
+    spec = arm_spec(text) if os.sep not in text else None
+    if spec is not None:
+        return spec.urdf, spec.sidecar, dict(spec.lock), spec.name
+    path = Path(text)
+    bundled = bundled_robots()
+    if path.is_file():
+        return path, None, None, None
+    if path.suffix.lower() in (".urdf", ".xml") or os.sep in text:
+        raise URDFError("file not found", text)
+    raise URDFError(
+        f"{text!r} is neither a URDF file nor a bundled robot; bundled: {', '.join(bundled)}"
+    )
+
+
+def _limits(
+    joints: Mapping[str, Any], actuated: Sequence[str], drives: Mapping[str, Drive], where: str
+) -> tuple[list[float], list[float], list[float]]:
+    """Speed limits (URDF and motor, the lower wins) and position limits per joint."""
+    vlim, lower, upper = [], [], []
+    for jname in actuated:
+        j = joints[jname]
+        lim = j.find("limit")
+        d = drives[jname]
+        urdf_v = math.inf
+        if lim is not None and lim.get("velocity") is not None:
+            urdf_v = float_attr(lim, "velocity", math.inf, f"joint {jname!r}")
+            if urdf_v <= 0:  # some URDFs write 0 for "not specified"
+                urdf_v = math.inf
+        motor_v = d.motor_speed_limit / d.gear_ratio if d.motor_speed_limit else math.inf
+        v = min(urdf_v, motor_v)
+        if not (math.isfinite(v) and v > 0):
+            raise DriveError(
+                "no usable speed limit: give motor_speed_limit in the drive or "
+                "<limit velocity> in the URDF",
+                jname,
+            )
+        vlim.append(v)
+        if j.get("type") == "continuous":
+            lower.append(-math.inf)
+            upper.append(math.inf)
+        else:
+            if lim is None or lim.get("lower") is None or lim.get("upper") is None:
+                raise URDFError(f"joint {jname!r} has no <limit lower upper>", where)
+            lo = float_attr(lim, "lower", -math.inf, f"joint {jname!r}")
+            hi = float_attr(lim, "upper", math.inf, f"joint {jname!r}")
+            if not lo <= hi:
+                raise URDFError(f"joint {jname!r}: lower limit {lo} > upper {hi}", where)
+            lower.append(lo)
+            upper.append(hi)
+    return vlim, lower, upper
+
+
+def _pinocchio_model(
+    xml: str,
+    joints: Mapping[str, Any],
+    actuated: Sequence[str],
+    drives: Mapping[str, Drive],
+    rotor_model: str,
+    where: str,
+) -> Any:
+    """Pinocchio's model of the prepared URDF, checked joint by joint; armatures set."""
+    with _captured_stderr() as log:
+        try:
+            model = pin.buildModelFromXML(xml, mimic=True)
+        except (RuntimeError, ValueError) as err:
+            model, error = None, err
+    if model is None:
+        detail = (
+            " ".join(
+                line.strip() for line in log[0].splitlines() if line.strip().startswith("Error:")
+            )
+            .replace("Error:", "")
+            .strip()
+        )
+        raise URDFError(f"Pinocchio cannot build a model: {detail or error}", where) from None
+    names = [
+        model.names[i]
+        for i in range(1, model.njoints)
+        if model.joints[i].nv == 1 and not model.names[i].endswith(ROTOR_SUFFIX)
+    ]
+    if sorted(names) != sorted(actuated) or model.nv != len(actuated):
+        raise URDFError(
+            f"Pinocchio built joints {names} (nv={model.nv}), expected {actuated}", where
+        )
+    order = [model.joints[model.getJointId(n)].idx_v for n in actuated]
+    if order != list(range(len(actuated))):
+        raise URDFError(f"unexpected joint ordering in Pinocchio: {order}", where)
+    for k, jname in enumerate(actuated):
+        d = drives[jname]
+        if rotor_model == "armature" or joints[jname].get("type") == "prismatic":
+            model.armature[k] = d.reflected_inertia
+    return model
+
+
+def _build(
+    root: Any,
+    where: str,
+    path: Path | None,
+    gravity: Any,
+    drives: Any,
+    default_drive: Any,
+    rotor_model: str,
+    lock: Mapping[str, float] | None,
+) -> Robot:
+    """The :class:`Robot` of a parsed URDF: validate, lock, drives, limits, rotors, Pinocchio."""
+    root = copy.deepcopy(root)
+    tree = read_tree(root, where)
+    lock = check_lock(tree, lock)
+    actuated, child_link = serial_chain(tree, lock)
+    freeze_locked(tree, lock)
+    joints = tree.joints
+    drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where)
+    vlim, lower, upper = _limits(joints, actuated, drive_objs, where)
+    unlimit_continuous(joints, actuated)
+    if rotor_model == "exact":
+        add_rotors(root, joints, actuated, drive_objs, where)
+    xml = etree.tostring(root, encoding="unicode")
+    model = _pinocchio_model(xml, joints, actuated, drive_objs, rotor_model, where)
+    model.gravity.linear = _gravity_vector(gravity)
+    return Robot(
+        name=root.get("name", "robot"),
+        joint_names=tuple(actuated),
+        drives=MappingProxyType(drive_objs),
+        velocity_limit=_readonly(vlim),
+        lower=_readonly(lower),
+        upper=_readonly(upper),
+        gravity=_readonly(model.gravity.linear),
+        rotor_model=rotor_model,
+        model=model,
+        source=path,
+        end_effector=end_effector(tree, child_link[actuated[-1]]),
+        locked=MappingProxyType({k: float(v) for k, v in lock.items()}),
+        plane=detect_plane(joints, actuated),
+        urdf_xml=xml,
+    )
+
+
+def _gravity_vector(gravity: Any) -> np.ndarray:
+    if gravity is True:
+        return np.array([0.0, 0.0, -STANDARD_GRAVITY])
+    if gravity is False or gravity is None:
+        return np.zeros(3)
+    try:
+        g = np.asarray(gravity, dtype=float)
+    except (TypeError, ValueError):
+        g = np.zeros(0)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise InvalidInputError(
+            f"gravity must be True, False or a finite 3-vector, got {gravity!r}"
+        )
+    return g
+
+

@@ -1,0 +1,187 @@
+"""The optimiser: :func:`optimize` dispatches to the solver of each law family.
+
+* :mod:`.registry`: law name -> solver and options type;
+* :mod:`.run`: the shared options validated, the problem and the reference
+  (:func:`~.run.prepare`), what every solver starts from;
+* :mod:`.search`: the double-trapezoid search (coarse grid, polish);
+* :mod:`.double_trapezoid`: the paper's law;
+* :mod:`.piecewise_linear`: the piecewise-linear added law (SLSQP);
+* :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+from ..constraints import LIMIT_FIELDS
+from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
+from ..exceptions import InvalidInputError
+from ..model.robot import Robot
+from .double_trapezoid import DoubleTrapezoidOptions
+from .piecewise_linear import PiecewiseLinearOptions
+from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver
+from .result import STATUS_MESSAGES, JointParameters, Result, Status
+from .run import prepare
+from .search import (
+    DROP_RTOL,
+    KINK_ITER,
+    PENALTY,
+    SEARCH_NODES,
+    STATIONARY_RTOL,
+    BatchObjective,
+    penalised,
+)
+
+__all__ = [
+    "DROP_RTOL",
+    "KINK_ITER",
+    "LAWS",
+    "LIMIT_FIELDS",
+    "PENALTY",
+    "SEARCH_NODES",
+    "SOLVERS",
+    "STATIONARY_RTOL",
+    "STATUS_MESSAGES",
+    "BatchObjective",
+    "DoubleTrapezoidOptions",
+    "JointParameters",
+    "LawSolver",
+    "PiecewiseLinearOptions",
+    "Result",
+    "Status",
+    "available_laws",
+    "get_solver",
+    "optimize",
+    "penalised",
+]
+
+LEGACY_LAW_OPTIONS = ("knots", "reshape_bottleneck")
+"""Keywords of :func:`optimize` kept as a compatibility path for ``law_options``."""
+
+
+def law_options_for(solver: LawSolver, law_options: Any, **legacy: Any) -> Any:
+    """The solver's options object, with the compatibility keywords mapped into it.
+
+    Args:
+        solver: The law's solver.
+        law_options: An instance of ``solver.options_type`` or ``None``.
+        **legacy: ``knots`` / ``reshape_bottleneck`` as given to :func:`optimize`
+            (``None`` / ``False`` when not given).
+
+    Raises:
+        InvalidInputError: Options of another law, or legacy keywords for a
+            law that does not take them, or both forms at once.
+    """
+    given = {k: v for k, v in legacy.items() if v is not None and v is not False}
+    fields = {f.name for f in dataclasses.fields(solver.options_type)}
+    if given and not set(given) <= fields:
+        raise InvalidInputError("knots and reshape_bottleneck need law='piecewise-linear'")
+    if law_options is None:
+        return solver.options_type(**given)
+    if not isinstance(law_options, solver.options_type):
+        raise InvalidInputError(
+            f"law_options for law={solver.name!r} must be a {solver.options_type.__name__}, "
+            f"got {law_options!r}"
+        )
+    if given:
+        raise InvalidInputError(
+            f"give {', '.join(given)} in law_options or as keywords, not both"
+        )
+    return law_options
+
+
+def optimize(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    law: str = "double-trapezoid",
+    accel_fraction: float | None = None,
+    accel_time: float | None = None,
+    accel_ratio: float | None = None,
+    optimize_stationary: bool = False,
+    grid: tuple[int, int] | None = None,
+    sweeps: int = 2,
+    polish_starts: int | None = None,
+    maxiter: int = 200,
+    nodes: int = DEFAULT_NODES,
+    collision: Any = True,
+    obstacles: Any = None,
+    min_clearance: float = 0.0,
+    energy_model: EnergyModel = PAPER_MODEL,
+    law_options: Any = None,
+    knots: int | None = None,
+    reshape_bottleneck: bool = False,
+) -> Result:
+    """Find the minimum-energy motion with the reference's cycle time.
+
+    Args:
+        robot: The robot (see :func:`ptpopt.load_robot`).
+        q_start: Start configuration in [rad], shape ``(n_joints,)``.
+        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
+        law: Zero-displacement law family (see :func:`available_laws`).
+        accel_fraction: ``Ta / T`` of the reference trapezoids; default 1/3.
+        accel_time: ``Ta`` in [s] instead of ``accel_fraction``.
+        accel_ratio: ``t_alpha`` of the added lobes; default ``Ta / T``.
+        optimize_stationary: Also add laws to joints that do not move.
+        grid: Coarse grid per joint: points in ``alpha`` and in ``u``;
+            default ``(24, 17)`` with one free joint, ``(12, 9)`` with more
+            (each is searched in turn, so the cost grows linearly with N).
+        sweeps: Passes of the per-joint coarse search over the joints.
+        polish_starts: Grid minima the local polish starts from; default 3
+            with one free joint, 1 with more.
+        maxiter: Iteration limit of each local polish.
+        nodes: Gauss-Legendre nodes per piece of the final energies.
+        collision: Check the returned motion for self-collision (and
+            obstacles) with :class:`ptpopt.collision.CollisionChecker`:
+            ``True`` (default), ``False``, or a checker to use.
+        obstacles: Static obstacles for the check: a TOML file or a sequence
+            of :class:`ptpopt.collision.Obstacle`.
+        min_clearance: Smallest distance in [m] the returned motion keeps.
+        energy_model: How power becomes energy drawn (per-motor resistors as
+            in the paper, a shared DC bus, storage, the gearbox direction);
+            see :class:`ptpopt.energy.EnergyModel`.
+        law_options: The law's own options: a
+            :class:`~ptpopt.optimize.DoubleTrapezoidOptions` or
+            :class:`~ptpopt.optimize.PiecewiseLinearOptions` (default: the
+            law's defaults).
+        knots: Compatibility path for ``law_options``: with
+            ``law="piecewise-linear"``, the uniform interior knots of the
+            added laws (default :data:`ptpopt.richer.DEFAULT_KNOTS`).
+        reshape_bottleneck: Compatibility path for ``law_options``: with
+            ``law="piecewise-linear"``, also reshape the bottleneck joint's
+            acceleration and braking within its limit.
+
+    Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
+    drives) are constraints: penalised in the search, checked exactly on the
+    returned motion. A reference that already violates a drive limit or
+    collides is returned with ``success=False``, ``status=3``. A candidate
+    that fails a check has its added laws scaled towards zero until it
+    passes, and the message says so.
+
+    Returns:
+        The :class:`Result`; its :class:`Status` says what happened. Bad
+        input raises; an optimiser that does not converge returns
+        ``status=2`` with the best motion found.
+
+    Raises:
+        InvalidInputError: Bad shapes or options, NaN, zero-length move.
+        JointLimitViolation: Start or goal outside the joint limits.
+    """
+    t_start = time.perf_counter()
+    solver = get_solver(law)
+    if solver.paper_model_only and energy_model != PAPER_MODEL:
+        raise InvalidInputError(f"law={law!r} supports the paper's energy model only")
+    options = law_options_for(
+        solver, law_options, knots=knots, reshape_bottleneck=reshape_bottleneck
+    )
+    run = prepare(
+        robot, q_start, q_goal, law=law, accel_fraction=accel_fraction, accel_time=accel_time,
+        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, grid=grid,
+        sweeps=sweeps, polish_starts=polish_starts, maxiter=maxiter, nodes=nodes,
+        collision=collision, obstacles=obstacles, min_clearance=min_clearance,
+        energy_model=energy_model, t_start=t_start,
+    )  # fmt: skip
+    return solver.solve(run, options)

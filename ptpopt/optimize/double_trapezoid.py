@@ -1,0 +1,166 @@
+"""The paper's law: a double trapezoid added to every free joint (paper Sect. 3.1).
+
+The solver of ``law="double-trapezoid"``. It checks the reference (drive
+limits, collisions), runs the search of :mod:`.search` through its small
+surface (:class:`~.search.BatchObjective`, :func:`~.search.search_starts`,
+:func:`~.search.polish`), then validates the best candidates exactly and
+builds the :class:`~.result.Result`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..constraints import drive_violations, has_drive_limits
+from ..laws import SumLaw
+from .result import JointParameters, Result, Status, build_result
+from .run import Run
+from .search import BatchObjective, polish, search_starts
+
+
+@dataclass(frozen=True)
+class DoubleTrapezoidOptions:
+    """Options of ``law="double-trapezoid"`` beyond the shared ones (none yet)."""
+
+
+def check_reference(run: Run) -> Result | None:
+    """The early result when the reference is invalid or nothing can be added, else ``None``."""
+    problem, robot = run.problem, run.problem.robot
+    bad_ref = drive_violations(robot, run.ref)
+    if bad_ref:
+        return run.reference(
+            "the reference motion already violates a drive limit: " + "; ".join(bad_ref),
+            success=False,
+            status=Status.REFERENCE_INVALID,
+        )
+    if run.checker is not None:
+        check = run.checker.check_trajectory(problem.reference)
+        run.distance_ref = check.min_distance
+        clearance = run.settings.min_clearance
+        if check.min_distance < clearance:
+            pair = " and ".join(check.closest_pair)
+            return run.reference(
+                f"the reference motion collides or comes closer than {clearance:g} m "
+                f"({pair}, {check.min_distance:.4g} m at t = {check.time_of_min:.4g} s)",
+                success=False,
+                status=Status.REFERENCE_INVALID,
+            )
+    if not problem.free:
+        why = (
+            "every moving joint is at its speed limit (all are bottlenecks)"
+            if len(problem.bottleneck) > 1
+            else "no joint other than the bottleneck moves"
+        )
+        return run.reference(f"reference kept: {why}")
+    return None
+
+
+def _best_valid(
+    run: Run, obj: BatchObjective, C: np.ndarray, n_starts: int
+) -> tuple[Any, list[str]]:
+    """The lowest candidate that passes every check (scaled back if needed)."""
+    problem = run.problem
+    order = np.argsort(obj(C, run.settings.nodes))
+    run.nfev = obj.nfev
+    best = None
+    notes: list[str] = []
+    for rank, i in enumerate(order[: max(3, n_starts)]):
+        alpha, h1 = (arr[0] for arr in obj.parameters(C[i][None]))
+        found = run.validator.validate(
+            problem.trajectory(alpha, h1),
+            lambda s, alpha=alpha, h1=h1: problem.trajectory(alpha, h1 * s),
+        )
+        if found.trajectory is None:
+            continue
+        note = ""
+        if found.issue:
+            note = (
+                f"the unconstrained optimum failed a check ({found.issue}); "
+                f"returned its added laws scaled by {found.scale:.4g}, which pass every check"
+            )
+        if note and rank == 0:
+            notes.append(note)
+        if best is None or found.breakdown.total < best[1].total:
+            best = (found.trajectory, found.breakdown, found.min_distance, alpha, note)
+        if not note:  # the lowest candidate that passes as it is: the others are higher
+            break
+    return best, notes
+
+
+def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """``h1`` of the returned motion's added laws, and the :class:`JointParameters`."""
+    problem = run.problem
+    h1 = np.array(
+        [
+            law.added.h1 if isinstance(law, SumLaw) else 0.0
+            for law in (traj.laws[k] for k in problem.free)
+        ]
+    )
+    params = []
+    for f, k in enumerate(problem.free):
+        lb, ub = problem.h1_bounds(k, np.array(alpha[f]))
+        params.append(
+            JointParameters(
+                problem.robot.joint_names[k],
+                float(alpha[f]),
+                float(h1[f]),
+                float(h1[f] * alpha[f] / (problem.duration - alpha[f])),
+                (float(lb), float(ub)),
+            )
+        )
+    return h1, tuple(params)
+
+
+def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
+    """Minimum-energy double trapezoids on the free joints of ``run.problem``.
+
+    Args:
+        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`).
+        options: The law's own options (none yet).
+
+    Returns:
+        The :class:`Result` (status 0, 1, 2 or 3).
+    """
+    early = check_reference(run)
+    if early is not None:
+        return early
+    problem, s = run.problem, run.settings
+    e_ref = run.ref.total
+    obj = BatchObjective(problem, penalty=has_drive_limits(problem.robot), model=s.energy_model)
+    obj.e_ref = e_ref
+    na, nu = s.grid
+    starts = search_starts(obj, len(problem.free), na, nu, s.sweeps, s.polish_starts)
+    candidates, nit, converged, messages = polish(obj, starts, s.nodes, e_ref, s.maxiter)
+    run.nit += nit
+    best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
+    if best is None or best[1].total >= e_ref:
+        why = "no added law lowers the energy of this move"
+        if notes:
+            why += " within the limits (" + "; ".join(notes) + ")"
+        return run.reference(f"reference kept: {why}")
+    traj, opt_breakdown, dist, alpha, note = best
+    h1, params = _parameters(run, traj, alpha)
+    message = "optimised"
+    if note:
+        message += "; " + note
+    if not converged:
+        message += "; local polish stopped early: " + "; ".join(messages)
+    return build_result(
+        problem,
+        run.ref,
+        traj,
+        opt_breakdown,
+        status=Status.OPTIMISED if converged else Status.STOPPED_EARLY,
+        message=message,
+        x=np.column_stack([alpha, h1]).ravel(),
+        parameters=params,
+        nit=run.nit,
+        nfev=obj.nfev,
+        options=run.options,
+        t_start=run.t_start,
+        distance_ref=run.distance_ref,
+        distance_opt=dist,
+    )

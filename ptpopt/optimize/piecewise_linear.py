@@ -1,0 +1,658 @@
+r"""The solver of ``law="piecewise-linear"``: piecewise-linear added velocity (issue 7).
+
+Onto every free joint ``k`` (optionally also onto the bottleneck) a
+:class:`~ptpopt.laws.piecewise_linear.PiecewiseLinearLaw` is added:
+a velocity that is linear between knots ``tau_j`` and zero at ``0`` and
+``T``, with knot velocities ``w_k`` and zero displacement ``c^T w_k = 0``.
+The knots are ``knots`` uniform interior points, the reference's breakpoints
+``Ta`` and ``T - Ta``, and the breakpoints of the double-trapezoid optimum
+(so that the paper's optimum is one point of the family):
+
+.. math::
+
+    \min_{w} E(w) \quad \text{s.t.} \quad c^\top w_k = 0,\;
+    |v_{ref,k}(\tau_j) + w_{k,j}| \le \dot q_{lim,k},\;
+    q_{min,k} \le q_{ref,k}(t) + d_k(t; w_k) \le q_{max,k}.
+
+The executed velocity is piecewise linear with its breakpoints among the
+knots, so the speed limits at the knots are the exact limits (linear
+inequalities on ``w``); the position limits are linear in ``w`` at any time
+and are imposed on a time grid, then checked exactly on the result.
+
+Search. The equality is removed by writing ``w_k = N z_k`` with ``N`` an
+orthonormal basis of ``c``'s complement. SLSQP (linear inequality
+constraints) optimises all joints' ``z`` together, from the double-trapezoid
+optimum of the double-trapezoid solver and from the reference, with
+forward-difference gradients computed in one batched
+:func:`ptpopt.energy.piecewise_energy` call per iteration.
+
+Reshaping the bottleneck (``reshape_bottleneck=True``). The bottleneck is at
+its speed limit only while cruising; the same law added to it can make it
+faster in its accelerating and braking phases and (never faster than the
+limit) slower while cruising, keeping ``T`` and the goal. This is the setting
+of :func:`ptpopt.bound.energy_bound` variant ``"b"``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import dataclasses
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import legendre as L
+
+from ..constraints import has_drive_limits
+from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, piecewise_energy
+from ..exceptions import InvalidInputError
+from ..laws import SumLaw, Trajectory
+from ..laws.piecewise_linear import (
+    PiecewiseLinearLaw,
+    piecewise_linear_basis,
+    zero_displacement_basis,
+)
+from ..model.robot import Robot
+from ..problem import SPEED_MARGIN, PTPProblem
+from . import double_trapezoid
+from .result import Result, Status, build_result
+from .run import Run, prepare
+from .search import SEARCH_NODES, penalised
+
+DEFAULT_KNOTS = 16
+"""Uniform interior knots of the default law.
+
+Measured on the paper's four cases (``scripts/07_richer.py``): share of the
+bound-a saving captured with 8 / 12 / 16 / 20 uniform knots (plus the ramp,
+reference and planner knots) was at worst 88 / 95 / 97 / 98 %, at about
+0.3 / 0.4 / 0.5 / 0.8 s per case.
+"""
+
+FD_STEP = 1e-7
+"""Forward-difference step of the gradient, relative to each joint's speed limit."""
+
+RAMP = 1.0 / 120.0
+"""Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""
+
+KNOT_MERGE = 1e-6
+"""Knots closer than this fraction of ``T`` are merged (the first kept wins)."""
+
+POSITION_SAMPLES = 4
+"""Times per piece at which the position limits are imposed during the search."""
+
+
+_BLAS_SYMBOLS = (
+    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+    ("openblas_get_num_threads", "openblas_set_num_threads"),
+    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+)
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Run the block with every loaded OpenBLAS on one thread (restored after).
+
+    SLSQP's subproblems are tiny; with a multi-threaded OpenBLAS each of its
+    LAPACK calls pays a thread wake-up, measured 75x slower on 2 cores. This
+    is what ``threadpoolctl`` does, for OpenBLAS only and without the
+    dependency; where the libraries cannot be found (not Linux) it does
+    nothing.
+    """
+    saved: list[tuple[Any, int]] = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower()}
+    except OSError:
+        paths = set()
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in _BLAS_SYMBOLS:
+            if hasattr(lib, get) and hasattr(lib, put):
+                saved.append((getattr(lib, put), int(getattr(lib, get)())))
+                getattr(lib, put)(1)
+                break
+    try:
+        yield
+    finally:
+        for put, n in saved:
+            put(n)
+
+
+def knot_times(duration: float, accel_time: float, knots: int, extra: Any = ()) -> np.ndarray:
+    """Interior knots: ``Ta``, ``T - Ta``, then ``extra``, then ``knots`` uniform points.
+
+    A candidate closer than :data:`KNOT_MERGE` ``T`` to a knot already kept is
+    dropped, so the reference's breakpoints and ``extra`` stay exact.
+
+    Args:
+        duration: ``T`` in [s].
+        accel_time: ``Ta`` in [s].
+        knots: Number of uniform interior knots, ``>= 0``.
+        extra: Further times in [s] to include (e.g. breakpoints of a law
+            that must be representable).
+
+    Returns:
+        Sorted interior knot times in [s].
+    """
+    T = float(duration)
+    Ta = float(accel_time)
+    d = RAMP * T
+    ramps = [d, T - d, Ta - d, Ta + d, T - Ta - d, T - Ta + d] if d > 0 else []
+    cands = [Ta, T - Ta, *np.ravel(extra), *ramps, *np.linspace(0, T, knots + 2)[1:-1]]
+    kept = [0.0, T]
+    for t in cands:
+        t = float(t)
+        if min(abs(t - k) for k in kept) > KNOT_MERGE * T:
+            kept.append(t)
+    return np.array(sorted(kept)[1:-1])
+
+
+_Tables = tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]
+"""Node times ``(P, m)``, reference ``(q, v, a)`` there, hat basis there."""
+
+
+class KnotObjective:
+    """Energy of many knot-velocity sets at once, on one fixed knot grid.
+
+    Args:
+        problem: The PTP problem.
+        joints: Indices of the joints that carry an added law.
+        knots: Interior knot times in [s], shape ``(K,)``.
+        penalty: Penalise drive-limit excess (as :class:`ptpopt.optimize.BatchObjective`).
+
+    Call with ``W`` of shape ``(B, len(joints), K)`` knot velocities in
+    [rad/s]; returns ``(B,)`` energies in [J]. The reference and the hat
+    basis are tabulated once at the quadrature nodes, so one call costs one
+    batched RNEA and a few matrix products.
+    """
+
+    def __init__(
+        self, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, penalty: bool = False
+    ) -> None:
+        self.problem = problem
+        self.joints = joints
+        self.knots = knots
+        self.T = problem.duration
+        self.edges = np.concatenate([[0.0], knots, [self.T]])
+        self.drives = DriveArrays.of(problem.robot)
+        self.penalty = penalty
+        self.e_ref = 1.0
+        self.nfev = 0
+        self._cache: dict[int, _Tables] = {}
+
+    def _tables(self, nodes: int) -> _Tables:
+        if nodes not in self._cache:
+            x, _ = L.leggauss(nodes)
+            lo, hi = self.edges[:-1], self.edges[1:]
+            t = 0.5 * (lo + hi)[:, None] + 0.5 * (hi - lo)[:, None] * x  # (P, m)
+            ref = self.problem.reference.at_time(t.ravel())
+            ref = tuple(r.reshape(t.shape + (-1,)) for r in ref)
+            self._cache[nodes] = (t, ref, piecewise_linear_basis(t, self.T, self.knots))
+        return self._cache[nodes]
+
+    def evaluate(
+        self, W: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
+    ) -> dict[str, np.ndarray]:
+        """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
+        W = np.asarray(W, dtype=float)
+        B = W.shape[0]
+        t_nodes, ref, basis = self._tables(nodes)
+        cols = list(self.joints)
+        T, knots, reference = self.T, self.knots, self.problem.reference
+
+        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            same = t.shape[1:] == t_nodes.shape and np.array_equal(t[0], t_nodes)
+            if same and np.all(t == t[:1]):
+                out = []
+                for r, M in zip(ref, basis, strict=True):
+                    added = np.einsum("pmk,bfk->bpmf", M, W)
+                    full = np.broadcast_to(r, (B,) + r.shape).copy()
+                    full[..., cols] += added
+                    out.append(full)
+                return out[0], out[1], out[2]
+            # generic times (e.g. the end points for the inductive jumps)
+            rq = reference.at_time(t.ravel())
+            Ms = piecewise_linear_basis(t, T, knots)
+            out = []
+            for r, M in zip(rq, Ms, strict=True):
+                full = r.reshape(t.shape + (-1,)).copy()
+                full[..., cols] += np.einsum("b...k,bfk->b...f", M, W)
+                out.append(full)
+            return out[0], out[1], out[2]
+
+        edges = np.broadcast_to(self.edges, (B, self.edges.size))
+        self.nfev += B
+        return piecewise_energy(
+            self.problem.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives
+        )
+
+    def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
+        """Total energy in [J] of each candidate, shape ``(B,)`` (penalised if asked)."""
+        res = self.evaluate(W, nodes, peaks=self.penalty)
+        if self.penalty:
+            return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
+        return res["drawn"]
+
+
+def linear_constraints(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    knots: np.ndarray,
+    N: np.ndarray,
+    scale: np.ndarray,
+    positions: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
+
+    Speed limits at every interior knot (exact), and with ``positions`` the
+    position limits at :data:`POSITION_SAMPLES` times per piece, only where
+    they can bind.
+
+    Returns:
+        ``(G, h)``.
+    """
+    robot, T = problem.robot, problem.duration
+    K = knots.size
+    nz = N.shape[1]
+    rows, rhs = [], []
+    _, v_ref, _ = problem.reference.at_time(knots)
+    tau = np.concatenate([[0.0], knots, [T]])
+    frac = (np.arange(POSITION_SAMPLES) + 0.5) / POSITION_SAMPLES
+    ts = np.unique(np.concatenate([tau, (tau[:-1, None] + np.diff(tau)[:, None] * frac).ravel()]))
+    q_ref, _, _ = problem.reference.at_time(ts)
+    Bd, _, _ = piecewise_linear_basis(ts, T, knots)
+    BdN = Bd @ N  # (S, nz)
+    for f, k in enumerate(joints):
+        vlim = robot.velocity_limit[k] * (1 - SPEED_MARGIN)
+        hi = np.maximum(vlim - v_ref[:, k], 0.0)  # the reference itself is always allowed
+        lo = np.minimum(-vlim - v_ref[:, k], 0.0)
+        block = np.zeros((K, nz * len(joints)))
+        block[:, f * nz : (f + 1) * nz] = N * scale[f]
+        rows += [block, -block]
+        rhs += [hi, -lo]
+        if not positions:
+            continue
+        # position: q_ref + Bd N z within limits; |Bd N z| <= sum|Bd| max|w|
+        reach = np.abs(Bd).sum(axis=1) * (robot.velocity_limit[k] + np.abs(v_ref[:, k]).max())
+        lo_q, hi_q = robot.lower[k], robot.upper[k]
+        span = 1e-9 * max(1.0, abs(hi_q - lo_q) if np.isfinite(hi_q - lo_q) else 1.0)
+        for sign, bound in ((1.0, hi_q - span), (-1.0, -(lo_q + span))):
+            val = sign * q_ref[:, k]
+            need = val + reach > bound
+            if np.any(need):
+                blk = np.zeros((int(need.sum()), nz * len(joints)))
+                blk[:, f * nz : (f + 1) * nz] = sign * BdN[need] * scale[f]
+                rows.append(blk)
+                rhs.append(bound - val[need])
+    return np.concatenate(rows), np.concatenate(rhs)
+
+
+@dataclass(frozen=True)
+class PiecewiseLinearOptions:
+    """Options of ``law="piecewise-linear"`` (see :func:`ptpopt.optimize`).
+
+    Attributes:
+        knots: Uniform interior knots of the added laws (``Ta``, ``T - Ta``
+            and the double-trapezoid optimum's breakpoints are added).
+        reshape_bottleneck: Also add a law to the bottleneck joint(s), never
+            exceeding their speed limit (bound variant ``"b"``'s setting).
+        include_breakpoints: Put the double-trapezoid optimum's breakpoints
+            among the knots, so the result is never worse than it.
+        from_reference: Also start a search from the reference (the
+            double-trapezoid optimum is always a start); measured to find
+            the same energies on the paper's cases, at twice the time.
+        slsqp_maxiter: Iteration limit of each SLSQP run.
+        ftol: SLSQP's tolerance on the (relative) energy.
+    """
+
+    knots: int = DEFAULT_KNOTS
+    reshape_bottleneck: bool = False
+    include_breakpoints: bool = True
+    from_reference: bool = False
+    slsqp_maxiter: int = 200
+    ftol: float = 1e-7
+
+    def __post_init__(self) -> None:
+        """Validate the knot count."""
+        k = self.knots
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise InvalidInputError(f"knots must be an integer >= 0, got {k!r}")
+
+    def recorded(self) -> dict[str, Any]:
+        """The entries written to :attr:`Result.options`."""
+        return {
+            "law": "piecewise-linear",
+            "knots": int(self.knots),
+            "reshape_bottleneck": bool(self.reshape_bottleneck),
+            "include_breakpoints": bool(self.include_breakpoints),
+            "from_reference": bool(self.from_reference),
+            "slsqp_maxiter": int(self.slsqp_maxiter),
+            "ftol": float(self.ftol),
+        }
+
+
+def optimize_richer(
+    robot: Robot,
+    q_start: Any,
+    q_goal: Any,
+    *,
+    knots: int = DEFAULT_KNOTS,
+    reshape_bottleneck: bool = False,
+    include_breakpoints: bool = True,
+    from_reference: bool = False,
+    slsqp_maxiter: int = 200,
+    ftol: float = 1e-7,
+    **options: Any,
+) -> Result:
+    """Minimum-energy motion with a piecewise-linear added law, same cycle time.
+
+    The same as ``ptpopt.optimize(..., law="piecewise-linear",
+    law_options=PiecewiseLinearOptions(...))``.
+
+    Args:
+        robot: The robot (see :func:`ptpopt.load_robot`).
+        q_start: Start configuration in [rad], shape ``(n_joints,)``.
+        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
+        knots: See :class:`PiecewiseLinearOptions`.
+        reshape_bottleneck: See :class:`PiecewiseLinearOptions`.
+        include_breakpoints: See :class:`PiecewiseLinearOptions`.
+        from_reference: See :class:`PiecewiseLinearOptions`.
+        slsqp_maxiter: See :class:`PiecewiseLinearOptions`.
+        ftol: See :class:`PiecewiseLinearOptions`.
+        **options: The shared options of :func:`ptpopt.optimize`
+            (``accel_fraction``, ``accel_time``, ``accel_ratio``,
+            ``optimize_stationary``, ``grid``, ``sweeps``, ``polish_starts``,
+            ``maxiter``, ``nodes``, ``collision``, ``obstacles``,
+            ``min_clearance``), which set the starting point, the reference
+            and every early return.
+
+    Returns:
+        The :class:`Result`, with ``x`` the flat knot velocities [rad/s]
+        (joint by joint, in the order of :attr:`Result.free`),
+        ``parameters=()``, ``options["knot_times"]`` the knots in [s], and
+        ``optimal`` a :class:`Trajectory` of :class:`SumLaw` (reference
+        trapezoid plus :class:`PiecewiseLinearLaw`). Never worse than the
+        double-trapezoid planner: if the search does not improve on it, its
+        result is returned (``message`` says so).
+
+    Raises:
+        InvalidInputError: Bad options, or as :func:`ptpopt.optimize`.
+        JointLimitViolation: Start or goal outside the joint limits.
+    """
+    t_start = time.perf_counter()
+    law_options = PiecewiseLinearOptions(
+        knots, reshape_bottleneck, include_breakpoints, from_reference, slsqp_maxiter, ftol
+    )
+    if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
+        raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
+    options = {k: v for k, v in options.items() if k != "law"}
+    if options.get("energy_model", PAPER_MODEL) != PAPER_MODEL:
+        raise InvalidInputError("law='piecewise-linear' supports the paper's energy model only")
+    run = prepare(robot, q_start, q_goal, law="piecewise-linear", t_start=t_start, **options)
+    return solve(run, law_options)
+
+
+def _starts_on_knots(
+    base: Result, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The planner's optimum on the knots (exact: its breakpoints are knots), and the starts."""
+    _, v_base, _ = base.optimal.at_time(tk)
+    _, v_ref, _ = problem.reference.at_time(tk)
+    W_dt = (v_base - v_ref)[:, list(joints)].T  # (n_joints_with_law, K)
+    starts = [np.zeros_like(W_dt)] if base.status == Status.REFERENCE_KEPT else [W_dt]
+    if o.from_reference and base.status != Status.REFERENCE_KEPT:
+        starts.append(np.zeros_like(W_dt))
+    return W_dt, starts
+
+
+def _search_phases(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    W_dt: np.ndarray,
+    starts: list[np.ndarray],
+    o: PiecewiseLinearOptions,
+    e_ref: float,
+    nodes: int,
+) -> tuple[list[np.ndarray], int, int, bool, list[str]]:
+    """SLSQP in phases; returns ``(candidates, nit, nfev, converged, messages)``.
+
+    With a reshaped bottleneck: the free joints alone (the result is a
+    candidate), then all joints from the planner's optimum (measured better
+    than from the free joints' optimum, which SLSQP leaves slowly).
+    """
+    nit, nfev, converged, why = 0, 0, True, []
+    phases = [joints]
+    if o.reshape_bottleneck and problem.free:
+        phases = [tuple(k for k in joints if k in problem.free), joints]
+    candidates: list[np.ndarray] = list(starts)
+    for phase in phases:
+        sub = [joints.index(k) for k in phase]
+        found, it, ok, msgs, nf = _solve_phase(
+            problem, phase, tk, [W[sub] for W in starts], o.slsqp_maxiter, o.ftol, e_ref, nodes
+        )
+        nit, nfev, converged, why = nit + it, nfev + nf, converged and ok, why + msgs
+        for W in found:
+            full = np.zeros_like(W_dt)
+            full[sub] = W
+            candidates.append(full)
+    return candidates, nit, nfev, converged, why
+
+
+def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
+    """Minimum-energy piecewise-linear added laws, from the double-trapezoid optimum.
+
+    Args:
+        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`).
+        options: The law's options (default :class:`PiecewiseLinearOptions`).
+
+    Returns:
+        The :class:`Result` (see :func:`optimize_richer`).
+    """
+    o = options if options is not None else PiecewiseLinearOptions()
+    base = double_trapezoid.solve(run)
+    opts = dict(base.options)
+    opts.update(o.recorded())
+    t_start = run.t_start
+
+    def planner_result(note: str) -> Result:
+        return dataclasses.replace(
+            base,
+            options=opts,
+            message=f"{base.message}; {note}",
+            wall_time=time.perf_counter() - t_start,
+        )
+
+    if base.status == Status.REFERENCE_INVALID:
+        return planner_result("piecewise-linear search not run")
+    problem = run.problem
+    robot, nodes = problem.robot, run.settings.nodes
+    joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
+    if not joints:
+        return planner_result("no joint can carry a piecewise-linear law")
+    extra = [law.breakpoints[1:-1] for law in base.optimal.laws] if o.include_breakpoints else []
+    extra_knots = np.concatenate([[], *extra])
+    tk = knot_times(problem.duration, problem.accel_time, int(o.knots), extra_knots)
+    e_ref = base.energy_ref
+    W_dt, starts = _starts_on_knots(base, problem, joints, tk, o)
+    candidates, nit, nf, converged, why = _search_phases(
+        problem, joints, tk, W_dt, starts, o, e_ref, nodes
+    )
+    nfev = base.nfev + nf
+    obj = KnotObjective(problem, joints, tk, penalty=has_drive_limits(robot))
+    obj.e_ref = e_ref
+    E = obj(np.stack(candidates), nodes)
+    nfev += obj.nfev
+    W_best = candidates[int(np.argmin(E))]
+    found = run.validator.validate(
+        trajectory_from_knots(problem, joints, tk, W_best),
+        lambda s: trajectory_from_knots(problem, joints, tk, W_dt + s * (W_best - W_dt)),
+    )
+    note = ""
+    if found.issue:
+        note = (
+            f"the piecewise-linear optimum failed a check ({found.issue}); returned the point "
+            f"{found.scale:.4g} of the way to it from the double-trapezoid optimum"
+        )
+    traj, breakdown = found.trajectory, found.breakdown
+    if traj is None or breakdown.total >= base.energy_opt:
+        why_not = note or "the piecewise-linear search did not improve on the double trapezoid"
+        return dataclasses.replace(planner_result(why_not), nit=base.nit + nit, nfev=nfev)
+    message = f"optimised (piecewise-linear law, {tk.size} interior knots)"
+    if note:
+        message += "; " + note
+    if not converged:
+        message += "; SLSQP stopped early: " + "; ".join(why)
+    opts["knot_times"] = tk.tolist()
+    return build_result(
+        problem,
+        base.breakdown_ref,
+        traj,
+        breakdown,
+        status=Status.OPTIMISED if converged else Status.STOPPED_EARLY,
+        message=message,
+        x=_added_velocities(traj, problem, joints, tk).ravel(),
+        parameters=(),
+        nit=base.nit + nit,
+        nfev=nfev,
+        options=opts,
+        t_start=t_start,
+        distance_ref=base.min_distance_ref,
+        distance_opt=found.min_distance,
+        free=tuple(robot.joint_names[k] for k in joints),
+    )
+
+
+def _solve_phase(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    knots: np.ndarray,
+    starts: list[np.ndarray],
+    maxiter: int,
+    ftol: float,
+    e_ref: float,
+    nodes: int,
+) -> tuple[list[np.ndarray], int, bool, list[str], int]:
+    """SLSQP over the knot velocities of ``joints`` from each start.
+
+    Args:
+        starts: Knot velocities [rad/s], each of shape ``(len(joints), K)``,
+            with zero displacement.
+
+    Returns:
+        ``(found, iterations, converged, messages, energy_evaluations)``,
+        ``found`` holding one knot-velocity array per start.
+    """
+    robot, T = problem.robot, problem.duration
+    N = zero_displacement_basis(T, knots)
+    nz, nf = N.shape[1], len(joints)
+    scale = robot.velocity_limit[list(joints)].astype(float)
+    obj = KnotObjective(problem, joints, knots, penalty=has_drive_limits(robot))
+    obj.e_ref = e_ref
+
+    def to_W(X: np.ndarray) -> np.ndarray:
+        Z = X.reshape(X.shape[0], nf, nz) * scale[:, None]
+        return np.einsum("kz,bfz->bfk", N, Z)
+
+    G, h = linear_constraints(problem, joints, knots, N, scale, positions=False)
+    found, nit, converged, why = [], 0, True, []
+    for W0 in starts:
+        x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(nf)])
+        x, it, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+        if problem.violations(trajectory_from_knots(problem, joints, knots, to_W(x[None])[0])):
+            # a position limit binds: impose them on a time grid and search again
+            G, h = linear_constraints(problem, joints, knots, N, scale, positions=True)
+            x, it2, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+            it += it2
+        nit += it
+        found.append(to_W(x[None])[0])
+        if not ok:
+            converged = False
+            why.append(msg)
+    return found, nit, converged, why, obj.nfev
+
+
+def _search(
+    obj: KnotObjective,
+    to_W: Any,
+    x0: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    e_ref: float,
+    maxiter: int,
+    ftol: float,
+) -> tuple[np.ndarray, int, bool, str]:
+    """SLSQP from ``x0`` on ``E / e_ref`` subject to ``G x <= h``.
+
+    Gradients are forward differences, all ``n + 1`` points in one batched
+    energy call; function-only calls (SLSQP's line search) cost one motion.
+    Whitening the variables by the Hessian was tried and measured worse: on
+    these motions the energy is close to piecewise linear (mechanical work
+    dominates copper loss) and its Hessian indefinite.
+
+    Returns:
+        ``(x, iterations, converged, message)``.
+    """
+    n = x0.size
+    slack = h - G @ x0
+
+    def fun(y: np.ndarray) -> float:
+        return float(obj(to_W((x0 + y)[None]), SEARCH_NODES)[0] / e_ref)
+
+    def grad(y: np.ndarray) -> np.ndarray:
+        Y = np.repeat(y[None], n + 1, axis=0)
+        Y[np.arange(1, n + 1), np.arange(n)] += FD_STEP
+        E = obj(to_W(x0 + Y), SEARCH_NODES) / e_ref
+        return (E[1:] - E[0]) / FD_STEP
+
+    from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
+
+    cons = [{"type": "ineq", "fun": lambda y: slack - G @ y, "jac": lambda y: -G}]
+    with single_threaded_blas():
+        sol = minimize(
+            fun,
+            np.zeros(n),
+            jac=grad,
+            method="SLSQP",
+            constraints=cons,
+            options={"maxiter": int(maxiter), "ftol": float(ftol)},
+        )
+    return x0 + sol.x, int(sol.nit), bool(sol.success), str(sol.message)
+
+
+def trajectory_from_knots(
+    problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, W: np.ndarray
+) -> Trajectory:
+    """The executed trajectory: reference plus a piecewise-linear law on ``joints``.
+
+    Args:
+        problem: The PTP problem.
+        joints: Joint indices that carry an added law.
+        knots: Interior knot times in [s].
+        W: Knot velocities in [rad/s], shape ``(len(joints), K)``; each row
+            is projected onto zero displacement (a rounding-level change).
+    """
+    laws: list[Any] = list(problem.reference.laws)
+    for f, k in enumerate(joints):
+        if np.any(W[f] != 0.0):
+            added = PiecewiseLinearLaw.from_values(problem.duration, knots, W[f])
+            laws[k] = SumLaw(problem.base(k), added)
+    return Trajectory(problem.robot.joint_names, tuple(laws))
+
+
+def _added_velocities(
+    traj: Trajectory, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray
+) -> np.ndarray:
+    out = np.zeros((len(joints), knots.size))
+    for f, k in enumerate(joints):
+        law = traj.laws[k]
+        if isinstance(law, SumLaw):
+            out[f] = law.added.velocities  # type: ignore[attr-defined]
+    return out

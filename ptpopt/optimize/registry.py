@@ -1,0 +1,74 @@
+"""The registry of law families: each law name maps to its solver and its options type.
+
+qpsolvers' ``available_solvers`` pattern: :func:`ptpopt.optimize` looks the
+law up here and hands the prepared :class:`~.run.Run` to its solver; no
+solver calls back into :func:`ptpopt.optimize`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..exceptions import InvalidInputError
+from . import double_trapezoid, piecewise_linear
+from .result import Result
+from .run import Run
+
+
+@dataclass(frozen=True)
+class LawSolver:
+    """One law family.
+
+    Attributes:
+        name: The ``law=`` string.
+        description: One line for :func:`ptpopt.available_laws` and the CLI.
+        solve: ``solve(run, options) -> Result``.
+        options_type: The frozen dataclass of the law's own options.
+        paper_model_only: Whether the law supports only the paper's energy model.
+    """
+
+    name: str
+    description: str
+    solve: Callable[[Run, Any], Result]
+    options_type: type
+    paper_model_only: bool = False
+
+
+SOLVERS: dict[str, LawSolver] = {
+    "double-trapezoid": LawSolver(
+        "double-trapezoid",
+        "the paper's double trapezoidal law (Fig. 3), 2 parameters per joint",
+        double_trapezoid.solve,
+        double_trapezoid.DoubleTrapezoidOptions,
+    ),
+    "piecewise-linear": LawSolver(
+        "piecewise-linear",
+        "velocity piecewise linear between knots, zero displacement, "
+        "optimised by SLSQP from the double-trapezoid optimum (ptpopt.richer)",
+        piecewise_linear.solve,
+        piecewise_linear.PiecewiseLinearOptions,
+        paper_model_only=True,
+    ),
+}
+"""Law name -> solver."""
+
+LAWS = {name: s.description for name, s in SOLVERS.items()}
+"""Registry of zero-displacement law families (name -> description)."""
+
+
+def available_laws() -> dict[str, str]:
+    """Names of the zero-displacement law families and what they are."""
+    return dict(LAWS)
+
+
+def get_solver(law: str) -> LawSolver:
+    """The solver of ``law``.
+
+    Raises:
+        InvalidInputError: Unknown law (the message lists the available ones).
+    """
+    if law not in SOLVERS:
+        raise InvalidInputError(f"unknown law {law!r}; available: {', '.join(LAWS)}")
+    return SOLVERS[law]

@@ -1,0 +1,284 @@
+"""The optimiser's result (scipy-like field names), its status codes, and its one builder."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..energy import EnergyBreakdown
+from ..laws import Trajectory
+
+if TYPE_CHECKING:
+    from ..problem import PTPProblem
+
+
+class Status(IntEnum):
+    """Outcome code of :func:`ptpopt.optimize` (:attr:`Result.status`).
+
+    An ``IntEnum``: it compares equal to the plain integers ``0``-``3``
+    (``result.status == 1``) and is written to JSON as that integer. The
+    meaning of each code is in :data:`STATUS_MESSAGES` (scipy's
+    ``_status_message`` habit) and in :attr:`description`.
+    """
+
+    OPTIMISED = 0
+    REFERENCE_KEPT = 1
+    STOPPED_EARLY = 2
+    REFERENCE_INVALID = 3
+
+    def __str__(self) -> str:
+        """The integer, as ``str(int)`` (also on Python 3.10)."""
+        return str(int(self))
+
+    __format__ = int.__format__
+
+    @property
+    def description(self) -> str:
+        """What the code means (from :data:`STATUS_MESSAGES`)."""
+        return STATUS_MESSAGES[self]
+
+
+STATUS_MESSAGES = {
+    Status.OPTIMISED: "optimised: the returned motion uses less energy and passes every check",
+    Status.REFERENCE_KEPT: "reference kept: no added law lowers the energy within the limits",
+    Status.STOPPED_EARLY: "optimised, but the local search stopped before converging "
+    "(the best motion found is returned)",
+    Status.REFERENCE_INVALID: "reference invalid: the reference motion violates a drive limit "
+    "or collides (success is False)",
+}
+"""One line per :class:`Status` code."""
+
+
+@dataclass(frozen=True)
+class JointParameters:
+    """Parameters of the zero-displacement law added to one joint.
+
+    Attributes:
+        joint: Joint name.
+        alpha: Split time in [s].
+        h1: Height of the first lobe in [rad/s].
+        h2: Height of the second lobe in [rad/s] (opposite sign).
+        h1_bounds: Feasible interval of ``h1`` at this ``alpha`` [rad/s].
+    """
+
+    joint: str
+    alpha: float
+    h1: float
+    h2: float
+    h1_bounds: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Result:
+    """Outcome of :func:`ptpopt.optimize`.
+
+    Attributes:
+        success: Whether the returned trajectory is valid and at least as
+            good as the reference (a reference returned because nothing
+            improves on it is a success).
+        status: A :class:`Status` (an ``IntEnum``, equal to its integer):
+            0 optimised, 1 reference kept (no improvement possible), 2 the
+            local search stopped early (the best point found is returned),
+            3 the reference itself violates a drive limit or collides
+            (``success`` is False). See :data:`STATUS_MESSAGES`.
+        message: Human-readable explanation.
+        x: Flat optimal parameters of the added laws; their meaning depends
+            on the law: ``"double-trapezoid"``: ``[alpha_1, h1_1, alpha_2,
+            h1_2, ...]`` ([s], [rad/s]) of the free joints;
+            ``"piecewise-linear"``: the knot velocities [rad/s], joint by
+            joint in the order of :attr:`free` (knots in
+            ``options["knot_times"]``). Empty when the reference is kept.
+        fun: ``energy_opt`` in [J].
+        nit: Local-polish iterations.
+        nfev: Energy evaluations (one per candidate motion).
+        duration: Cycle time ``T`` in [s] (unchanged).
+        accel_time: ``Ta`` of the reference laws in [s].
+        joint_names: Joint names.
+        bottleneck: Names of the bottleneck joints.
+        free: Names of the joints that carry an added law (with
+            ``reshape_bottleneck`` this includes the bottleneck).
+        reference: The reference trajectory.
+        optimal: The returned trajectory (same T, start, goal).
+        energy_ref: Energy of the reference in [J].
+        energy_opt: Energy of the returned trajectory in [J].
+        breakdown_ref: Per-joint breakdown of the reference.
+        breakdown_opt: Per-joint breakdown of the returned trajectory.
+        parameters: Added-law parameters per free joint.
+        q_start: Start configuration [rad].
+        q_goal: Goal configuration [rad].
+        options: The options used.
+        wall_time: Time spent in [s].
+        min_distance_ref: Smallest collision distance along the reference in
+            [m] (``None`` when not checked); negative means penetration.
+        min_distance_opt: The same along the returned motion.
+    """
+
+    success: bool
+    status: Status
+    message: str
+    x: np.ndarray
+    fun: float
+    nit: int
+    nfev: int
+    duration: float
+    accel_time: float
+    joint_names: tuple[str, ...]
+    bottleneck: tuple[str, ...]
+    free: tuple[str, ...]
+    reference: Trajectory = field(repr=False)
+    optimal: Trajectory = field(repr=False)
+    energy_ref: float = 0.0
+    energy_opt: float = 0.0
+    breakdown_ref: EnergyBreakdown | None = field(default=None, repr=False)
+    breakdown_opt: EnergyBreakdown | None = field(default=None, repr=False)
+    parameters: tuple[JointParameters, ...] = ()
+    q_start: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    q_goal: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    options: dict[str, Any] = field(default_factory=dict, repr=False)
+    wall_time: float = 0.0
+    min_distance_ref: float | None = None
+    min_distance_opt: float | None = None
+
+    @property
+    def saving(self) -> float:
+        """``energy_ref - energy_opt`` in [J]."""
+        return self.energy_ref - self.energy_opt
+
+    @property
+    def saving_percent(self) -> float:
+        """Saving relative to the reference, in [%]."""
+        return 100.0 * self.saving / self.energy_ref if self.energy_ref > 0 else 0.0
+
+    def summary(self) -> str:
+        """Short human-readable summary."""
+        lines = [
+            f"cycle time T = {self.duration:.6g} s (Ta = {self.accel_time:.6g} s), "
+            f"bottleneck: {', '.join(self.bottleneck)}",
+            f"E_ref = {self.energy_ref:.6g} J, E_opt = {self.energy_opt:.6g} J, "
+            f"saving = {self.saving:.6g} J ({self.saving_percent:.2f} %)",
+        ]
+        for p in self.parameters:
+            lines.append(
+                f"  {p.joint}: alpha = {p.alpha:.6g} s, h1 = {p.h1:.6g} rad/s, "
+                f"h2 = {p.h2:.6g} rad/s"
+            )
+        if self.min_distance_opt is not None and self.min_distance_ref is not None:
+            lines.append(
+                f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
+                f"optimal {self.min_distance_opt * 1e3:.1f} mm"
+            )
+        lines.append(
+            f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
+        )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form of the whole result."""
+        from ..version import __version__
+
+        assert self.breakdown_ref is not None and self.breakdown_opt is not None
+        return {
+            "version": __version__,
+            "success": self.success,
+            "status": int(self.status),
+            "message": self.message,
+            "joint_names": list(self.joint_names),
+            "q_start": self.q_start.tolist(),
+            "q_goal": self.q_goal.tolist(),
+            "duration": self.duration,
+            "accel_time": self.accel_time,
+            "bottleneck": list(self.bottleneck),
+            "free": list(self.free),
+            "energy_ref": self.energy_ref,
+            "energy_opt": self.energy_opt,
+            "saving": self.saving,
+            "saving_percent": self.saving_percent,
+            "parameters": {
+                p.joint: {"alpha": p.alpha, "h1": p.h1, "h2": p.h2, "h1_bounds": list(p.h1_bounds)}
+                for p in self.parameters
+            },
+            "breakdown_ref": self.breakdown_ref.as_dict(),
+            "breakdown_opt": self.breakdown_opt.as_dict(),
+            "peak_speed_ref": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),
+            "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
+            "min_distance_ref": self.min_distance_ref,
+            "min_distance_opt": self.min_distance_opt,
+            "nit": self.nit,
+            "nfev": self.nfev,
+            "wall_time": self.wall_time,
+            "options": self.options,
+        }
+
+
+def build_result(
+    problem: PTPProblem,
+    ref: Any,
+    optimal: Trajectory,
+    opt: Any,
+    *,
+    status: int,
+    message: str,
+    x: np.ndarray,
+    parameters: tuple[JointParameters, ...],
+    nit: int,
+    nfev: int,
+    options: dict[str, Any],
+    t_start: float,
+    distance_ref: float | None,
+    distance_opt: float | None,
+    success: bool = True,
+    free: tuple[str, ...] | None = None,
+) -> Result:
+    """The :class:`Result` of ``problem`` with ``optimal`` (breakdowns ``ref``, ``opt``).
+
+    The one place a :class:`Result` is assembled, for every law.
+
+    Args:
+        problem: The PTP problem (reference, bottleneck, free joints).
+        ref: Breakdown of the reference.
+        optimal: The returned trajectory.
+        opt: Its breakdown.
+        status: The :class:`Status` code.
+        message: Human-readable explanation.
+        x: Flat law parameters (see :attr:`Result.x`).
+        parameters: Double-trapezoid parameters per free joint, or ``()``.
+        nit: Iterations.
+        nfev: Energy evaluations.
+        options: The options used.
+        t_start: ``time.perf_counter()`` at the start of the call.
+        distance_ref: Smallest distance along the reference [m] or ``None``.
+        distance_opt: The same along ``optimal``.
+        success: Whether the result is valid (False only with status 3).
+        free: Joints carrying an added law; default the problem's free joints.
+    """
+    return Result(
+        success=success,
+        status=Status(status),
+        message=message,
+        x=x,
+        fun=opt.total,
+        nit=nit,
+        nfev=nfev,
+        duration=problem.duration,
+        accel_time=problem.accel_time,
+        joint_names=problem.robot.joint_names,
+        bottleneck=problem.bottleneck_names,
+        free=problem.free_names if free is None else free,
+        reference=problem.reference,
+        optimal=optimal,
+        energy_ref=ref.total,
+        energy_opt=opt.total,
+        breakdown_ref=ref,
+        breakdown_opt=opt,
+        parameters=parameters,
+        q_start=problem.q_start,
+        q_goal=problem.q_goal,
+        options=options,
+        wall_time=time.perf_counter() - t_start,
+        min_distance_ref=distance_ref,
+        min_distance_opt=distance_opt,
+    )

@@ -1,0 +1,468 @@
+r"""The double-trapezoid search (paper Sect. 3.1, generalised to N joints).
+
+Onto every free (non-bottleneck) joint ``k`` a double trapezoid with
+parameters ``(alpha_k, h1_k)`` is added; all free joints are optimised
+together, since each joint's torque depends on the others' motion:
+
+.. math::
+
+    \min_{\alpha, h_1} E(\alpha, h_1) \quad \text{s.t.} \quad
+    \max_t |\dot q_k(t)| \le \dot q_{lim,k},\;
+    q_{min,k} \le q_k(t) \le q_{max,k} \quad \forall k, t.
+
+Each joint's parameters live in a box: ``a = alpha/T`` in
+:data:`~ptpopt.problem.ALPHA_RANGE` and ``u`` in ``[-1, 1]``, with
+``h1 = u * ub(alpha)`` for ``u >= 0`` and ``h1 = -u * lb(alpha)`` for
+``u < 0``, where ``[lb, ub]`` is the exact feasible interval of ``h1``
+(:meth:`PTPProblem.h1_bounds`). Every point of the box is feasible and
+``u = 0`` is the reference.
+
+Search: a vectorised coarse grid over each joint's box with the other joints
+fixed, swept over the joints (cost linear in N, not exponential), then a
+local polish from the best few grid minima: with one free joint a batched
+block-Newton search (finite-difference gradient and Hessian from a stencil,
+every start in the same few calls), with several a joint L-BFGS-B polish of
+all ``2(N-1)`` parameters with batched finite-difference gradients. A
+stencil check then confirms a local minimum (the energy has kinks where the
+binding speed constraint changes, and the optimum often sits on one). No
+random numbers are used: the result is deterministic.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..constraints import LIMIT_FIELDS
+from ..energy import (
+    DEFAULT_NODES,
+    PAPER_MODEL,
+    DriveArrays,
+    EnergyModel,
+    piecewise_energy,
+    subdivision,
+)
+from ..laws.double_trapezoid import double_trapezoid_breakpoints
+from ..laws.lobe import lobe
+from ..model.robot import Robot
+from ..problem import ALPHA_RANGE, PTPProblem
+
+SEARCH_NODES = 4
+"""Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
+
+DROP_RTOL = 1e-3
+"""After 3 iterations, a polish start this much (relative) above the best is dropped."""
+
+PENALTY = 10.0
+"""Weight of drive-limit excess in the search, per unit of relative excess, x E_ref."""
+
+KINK_ITER = 12
+"""Block-Newton iterations allowed after L-BFGS-B stops at a kink (several joints)."""
+
+STATIONARY_RTOL = 1e-8
+"""A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
+
+class BatchObjective:
+    """Energy of many candidate parameter sets at once.
+
+    Args:
+        problem: The PTP problem.
+
+    Call with ``X`` of shape ``(K, n_free, 2)`` in box coordinates
+    ``(a, u)``; returns ``(K,)`` energies in [J].
+    """
+
+    def __init__(
+        self, problem: PTPProblem, penalty: bool = False, model: EnergyModel = PAPER_MODEL
+    ) -> None:
+        self.problem = problem
+        self.penalty = penalty
+        self.model = model
+        self.drives = DriveArrays.of(problem.robot)
+        self.nfev = 0
+        ref = problem.reference
+        self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
+        self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
+        self.base_edges = np.sort(
+            np.concatenate(
+                [problem.base(0).breakpoints, subdivision(problem.robot, problem.duration)]
+            )
+        )
+        self.e_ref = 1.0
+        nj, free = problem.robot.n_joints, problem.free
+        # added lobe -> joint incidence: first lobes, then second lobes
+        self.mix_added = np.concatenate([np.eye(nj)[list(free)]] * 2, axis=0).reshape(-1, nj)
+
+    def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
+        p = self.problem
+        alpha = X[..., 0] * p.duration
+        # the bounds depend on alpha only: a coarse grid has few distinct rows
+        rows, inverse = np.unique(alpha.reshape(-1, alpha.shape[-1]), axis=0, return_inverse=True)
+        lb, ub = (b[inverse.ravel()].reshape(alpha.shape) for b in p.h1_bounds(p.free, rows))
+        u = X[..., 1]
+        return alpha, np.where(u >= 0, u * ub, -u * lb)
+
+    def evaluate(
+        self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
+    ) -> dict[str, np.ndarray]:
+        """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
+        p = self.problem
+        X = np.asarray(X, dtype=float)
+        K = X.shape[0]
+        alpha, h1 = self.parameters(X)
+        T, Ta, r = p.duration, p.accel_time, p.accel_ratio
+        inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(K, -1)
+        edges = np.sort(
+            np.concatenate(
+                [np.broadcast_to(self.base_edges, (K, len(self.base_edges))), inner], axis=1
+            ),
+            axis=1,
+        )
+        # The reference lobes of all joints share their shape (start 0, length
+        # T, ratio Ta/T): one unit lobe scaled by each joint's peak speed. The
+        # two lobes of every free joint's added law go in one vectorised call.
+        start = np.concatenate([np.zeros_like(alpha), alpha], axis=1)
+        length = np.concatenate([alpha, T - alpha], axis=1)
+        height = np.concatenate([h1, -h1 * alpha / (T - alpha)], axis=1)
+        start, length, height = (x[:, None, :] for x in (start, length, height))
+        mix, vpk, q0 = self.mix_added, self.vpk, self.q0
+
+        def laws(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            d0, v0, a0 = lobe(t[..., None], 0.0, T, Ta / T, 1.0)
+            d, v, a = lobe(t[..., None], start, length, r, height)
+            return q0 + d0 * vpk + d @ mix, v0 * vpk + v @ mix, a0 * vpk + a @ mix
+
+        # Accelerations are constant inside a piece: the laws are evaluated
+        # once per piece (start position and speed, middle acceleration), and
+        # every node of the piece follows from q0 + v0 s + a s^2 / 2.
+        lo = edges[:, :-1]
+        q_s, v_s, _ = laws(lo)
+        _, _, a_m = laws(0.5 * (lo + edges[:, 1:]))
+        q_s, v_s, a_m = q_s[:, :, None], v_s[:, :, None], a_m[:, :, None]
+
+        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            s = (t - lo[..., None])[..., None]  # time into the piece, (K, P, m, 1)
+            v = v_s + a_m * s
+            return q_s + (v_s + 0.5 * a_m * s) * s, v, np.broadcast_to(a_m, v.shape)
+
+        self.nfev += K
+        return piecewise_energy(
+            p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives, model=self.model
+        )
+
+    def __call__(self, X: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
+        """Total energy in [J] of each candidate, shape ``(K,)``.
+
+        With drive limits, a candidate exceeding one pays a penalty of
+        :data:`PENALTY` times the reference energy per unit of relative
+        excess (continuous, so the polish can follow it back).
+        """
+        res = self.evaluate(X, nodes, peaks=self.penalty)
+        if self.penalty:
+            return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
+        return res["drawn"]
+
+
+def penalised(robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: float) -> np.ndarray:
+    """``E`` plus :data:`PENALTY` ``* e_ref`` per unit of relative drive-limit excess.
+
+    Args:
+        robot: The robot (its drives' ``peak_torque``, ``max_current``,
+            ``bus_voltage``).
+        res: Batched energy arrays with peaks (see
+            :func:`ptpopt.energy.piecewise_energy`), ``(K, n_joints)`` each.
+        E: Energies of the ``K`` candidates in [J].
+        e_ref: Scale of the penalty in [J] (the reference energy).
+    """
+    excess = np.zeros_like(E)
+    for peak, lim, _ in LIMIT_FIELDS:
+        limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
+        excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
+    return E + PENALTY * e_ref * excess
+
+
+def _coarse_search(
+    obj: BatchObjective, nf: int, na: int, nu: int, sweeps: int, n_starts: int
+) -> np.ndarray:
+    """Per-joint coarse grids, others fixed, swept over the joints.
+
+    Returns:
+        Up to ``n_starts`` starting points ``(n, nf, 2)``: the best local
+        minima of the last joint's grid in the last sweep.
+    """
+    a_grid = np.linspace(*ALPHA_RANGE, na)
+    u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
+    A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
+    x = np.zeros((nf, 2))
+    x[:, 0] = 0.5
+    n_sweeps = max(1, sweeps) if nf > 1 else 1
+    for _ in range(n_sweeps):
+        for f in range(nf):
+            X = np.repeat(x[None], len(A), axis=0)
+            X[:, f, 0], X[:, f, 1] = A, U
+            E = obj(X, SEARCH_NODES)
+            x = X[int(np.argmin(E))].copy()
+    # u = 0 is the reference for every alpha: a flat line of ties, not a start
+    E = np.where(X[:, f, 1] == 0.0, np.inf, E) if np.isfinite(E).any() else E
+    idx = _local_minima(E.reshape(na, -1), n_starts)
+    return X[[i for i in idx if np.isfinite(E[i])] or [int(np.argmin(E))]]
+
+
+def _joint_polish(
+    obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int
+) -> Any:
+    """L-BFGS-B over all free joints' parameters, batched forward differences."""
+    from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
+
+    nf = x0.shape[0]
+    lower = np.tile([ALPHA_RANGE[0], -1.0], nf)
+    upper = np.tile([ALPHA_RANGE[1], 1.0], nf)
+    step = 1e-7
+
+    def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
+        Z = np.repeat(z[None], 1 + z.size, axis=0)
+        hs = np.where(z + step <= upper, step, -step)
+        Z[np.arange(1, z.size + 1), np.arange(z.size)] += hs
+        E = obj(Z.reshape(-1, nf, 2), nodes) / scale
+        return float(E[0]), (E[1:] - E[0]) / hs
+
+    sol = minimize(
+        fun_grad,
+        x0.ravel(),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=list(zip(lower, upper)),
+        options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-8},
+    )
+    sol.x = np.clip(sol.x, lower, upper)
+    return sol
+
+
+_OFFSETS = np.array(
+    [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)], dtype=float
+)
+_LO = np.array([ALPHA_RANGE[0], -1.0])
+_HI = np.array([ALPHA_RANGE[1], 1.0])
+
+
+def _block_newton(
+    obj: BatchObjective,
+    starts: np.ndarray,
+    nodes: int,
+    max_iter: int = 60,
+    h0: float = 1e-2,
+    h_min: float = 1e-6,
+) -> tuple[np.ndarray, int]:
+    """Batched block-Newton descent with a stencil fallback, all starts at once.
+
+    Each joint's ``(a, u)`` block gets a central-difference gradient and
+    Hessian from an 8-point stencil (one batched call for every block of
+    every start); then one batched call tries the Newton step of all blocks
+    together, of each block alone, and along each coordinate alone, at three
+    lengths. The best point evaluated (stencil points included) is kept, so
+    the energy never increases; the stencil shrinks when nothing improves,
+    which makes this a pattern search at kinks, where Newton steps fail.
+
+    Returns:
+        ``(x, iterations)`` with ``x`` of shape ``(S, nf, 2)``.
+    """
+    x = np.array(starts, dtype=float)
+    S, nf, _ = x.shape
+    fx = obj(x, nodes)
+    h = np.full(S, h0)
+    lengths = np.array([1.0, 0.5, 0.25])
+    it = 0
+    for it in range(1, max_iter + 1):
+        live = h >= h_min
+        if not np.any(live):
+            break
+        xs, hs = x[live], h[live]
+        n = len(xs)
+        c = np.clip(xs, _LO + hs[:, None, None], _HI - hs[:, None, None])
+        P = np.repeat(np.repeat(c[:, None, None], nf, axis=1), 8, axis=2)  # (n, nf, 8, nf, 2)
+        for f in range(nf):
+            P[:, f, :, f, :] += _OFFSETS[None] * hs[:, None, None]
+        E = obj(
+            np.concatenate([c[:, None], P.reshape(n, nf * 8, nf, 2)], axis=1).reshape(-1, nf, 2),
+            nodes,
+        ).reshape(n, 1 + 8 * nf)
+        fc, Es = E[:, :1], E[:, 1:].reshape(n, nf, 8)
+        h2 = hs[:, None] ** 2
+        ga = (Es[..., 0] - Es[..., 1]) / (2 * hs[:, None])
+        gu = (Es[..., 2] - Es[..., 3]) / (2 * hs[:, None])
+        haa = (Es[..., 0] - 2 * fc + Es[..., 1]) / h2
+        huu = (Es[..., 2] - 2 * fc + Es[..., 3]) / h2
+        hau = (Es[..., 4] - Es[..., 5] - Es[..., 6] + Es[..., 7]) / (4 * h2)
+        det = haa * huu - hau**2
+        pd = (haa > 0) & (det > 0)
+        gnorm = np.sqrt(ga**2 + gu**2) + 1e-300
+        fall = 4 * hs[:, None] / gnorm  # gradient step of length 4 h
+        with np.errstate(divide="ignore", invalid="ignore"):
+            da = np.where(pd, -(huu * ga - hau * gu) / det, -ga * fall)
+            du = np.where(pd, -(haa * gu - hau * ga) / det, -gu * fall)
+            da1 = np.where(haa > 0, -ga / haa, -np.sign(ga) * 4 * hs[:, None])
+            du1 = np.where(huu > 0, -gu / huu, -np.sign(gu) * 4 * hs[:, None])
+        full = np.stack([da, du], axis=-1)  # (n, nf, 2)
+        only_a = np.stack([da1, 0 * da1], axis=-1)
+        only_u = np.stack([0 * du1, du1], axis=-1)
+        trials = [xs[:, None] + lengths[None, :, None, None] * full[:, None]]  # all blocks
+        for f in range(nf):
+            if nf == 1:  # the block's full step is the step of all blocks
+                for step in (only_a, only_u):
+                    trials.append(xs[:, None] + lengths[None, :, None, None] * step[:, None])
+                break
+            for step in (full, only_a, only_u):
+                d = np.zeros_like(full)
+                d[:, f] = step[:, f]
+                trials.append(xs[:, None] + lengths[None, :, None, None] * d[:, None])
+        T = np.clip(np.concatenate(trials, axis=1), _LO, _HI)  # (n, nt, nf, 2)
+        Et = obj(T.reshape(-1, nf, 2), nodes).reshape(n, -1)
+        allx = np.concatenate([c[:, None], P.reshape(n, nf * 8, nf, 2), T], axis=1)
+        allE = np.concatenate([E, Et], axis=1)
+        k = np.argmin(allE, axis=1)
+        improved = allE[np.arange(n), k] < fx[live] * (1 - 1e-12)
+        new_x = np.where(improved[:, None, None], allx[np.arange(n), k], xs)
+        moved = np.abs(new_x - xs).max(axis=(1, 2))
+        hs = np.where(improved, np.clip(moved, h_min / 2, h0), hs / 4)
+        fx[live] = np.where(improved, allE[np.arange(n), k], fx[live])
+        x[live], h[live] = new_x, hs
+        if it >= 3:  # stop polishing starts that are clearly losing
+            h[fx > fx.min() * (1 + DROP_RTOL)] = 0.0
+    return x, it
+
+
+def _polish(
+    obj: BatchObjective,
+    x0: np.ndarray,
+    nodes: int,
+    scale: float,
+    maxiter: int,
+) -> tuple[np.ndarray, int, bool, str]:
+    """L-BFGS-B, then a stencil check; at a kink, block-Newton and a second check.
+
+    The energy has kinks where the binding breakpoint of the speed limit
+    changes (the optimum often sits on one), where L-BFGS-B stops with an
+    abnormal line search. A point is accepted as a local minimum when no
+    point of a small stencil around it (each parameter and each joint's
+    ``(a, u)`` diagonals, at two step sizes) is lower by more than
+    :data:`STATIONARY_RTOL` (relative); if one is, the batched block-Newton
+    search (a pattern search at kinks) continues from it.
+
+    Returns:
+        ``(x, iterations, converged, message)``.
+    """
+    sol = _joint_polish(obj, x0, nodes, scale, maxiter)
+    nit = int(sol.nit)
+    x = sol.x.reshape(x0.shape)
+    better = _stencil_improvement(obj, x, nodes)
+    if better is None:
+        return x, nit, True, ""
+    xs, n_it = _block_newton(obj, better[None], nodes, max_iter=KINK_ITER, h0=1e-3)
+    x = xs[0]
+    nit += n_it
+    if _stencil_improvement(obj, x, nodes) is None:
+        return x, nit, True, ""
+    return x, nit, False, f"no stationary point found (L-BFGS-B: {sol.message})"
+
+
+def _stencil_improvement(obj: BatchObjective, x: np.ndarray, nodes: int) -> np.ndarray | None:
+    """A stencil point lower than ``x``, or ``None`` if ``x`` is the lowest."""
+    nf = x.shape[0]
+    dirs = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+    pts = [x]
+    for h in (1e-3, 1e-5):
+        for f in range(nf):
+            for da, du in dirs:
+                y = x.copy()
+                y[f] += (h * da, h * du)
+                pts.append(y)
+    P = np.stack(pts)
+    P[..., 0] = np.clip(P[..., 0], *ALPHA_RANGE)
+    P[..., 1] = np.clip(P[..., 1], -1.0, 1.0)
+    E = obj(P, nodes)
+    k = int(np.argmin(E))
+    if E[k] < E[0] * (1 - STATIONARY_RTOL):
+        return P[k]
+    return None
+
+
+def _local_minima(E: np.ndarray, k: int) -> list[int]:
+    """Flat indices of up to ``k`` best local minima of a 2-D grid of values."""
+    pad = np.pad(E, 1, constant_values=np.inf)
+    core = pad[1:-1, 1:-1]
+    is_min = np.ones_like(E, dtype=bool)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                is_min &= (
+                    core <= pad[1 + di : pad.shape[0] - 1 + di, 1 + dj : pad.shape[1] - 1 + dj]
+                )
+    idx = np.flatnonzero(is_min.ravel())
+    idx = idx[np.argsort(E.ravel()[idx])]
+    return [int(i) for i in idx[: max(1, k)]]
+
+
+def search_starts(
+    obj: BatchObjective, nf: int, na: int, nu: int, sweeps: int, n_starts: int
+) -> np.ndarray:
+    """Starting points of the local polish: the coarse search's best minima.
+
+    Args:
+        obj: The batched objective.
+        nf: Free joints.
+        na: Grid points in ``a`` per joint.
+        nu: Grid points in ``u`` per joint.
+        sweeps: Passes of the per-joint search over the joints.
+        n_starts: Starting points wanted.
+
+    Returns:
+        Up to ``n_starts`` points ``(n, nf, 2)`` in box coordinates.
+    """
+    return _coarse_search(obj, nf, na, nu, sweeps, n_starts)
+
+
+def polish(
+    obj: BatchObjective, starts: np.ndarray, nodes: int, e_ref: float, maxiter: int
+) -> tuple[list[np.ndarray], int, bool, list[str]]:
+    """Local polish of all free joints' parameters together, from ``starts``.
+
+    With one free joint a batched block-Newton search (all starts in a few
+    calls), with more an L-BFGS-B polish; both end with a stencil check.
+
+    Args:
+        obj: The batched objective.
+        starts: Starting points ``(n, nf, 2)`` (see :func:`search_starts`).
+        nodes: Gauss-Legendre nodes per piece.
+        e_ref: Scale of the energy in [J] (the reference's).
+        maxiter: Iteration limit of each polish.
+
+    Returns:
+        ``(candidates, iterations, converged, messages)``: the starts and
+        every polished point, to be ranked by the caller.
+    """
+    nf = starts.shape[1]
+    candidates = list(starts)
+    converged, messages, nit = True, [], 0
+    if nf == 1:
+        x, n_it = _block_newton(obj, starts, nodes, max_iter=maxiter)
+        nit += n_it
+        candidates.extend(x)
+        best = x[int(np.argmin(obj(x, nodes)))]
+        better = _stencil_improvement(obj, best, nodes)
+        if better is not None:
+            x, n_it, converged, why = _polish(obj, better, nodes, e_ref, maxiter)
+            nit += n_it
+            candidates.append(x)
+            if not converged:
+                messages.append(why)
+    else:
+        for x0 in starts:
+            x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
+            nit += n_it
+            candidates.append(x)
+            if not ok:
+                converged = False
+                messages.append(why)
+    return candidates, nit, converged, messages
