@@ -20,7 +20,6 @@ from .exceptions import (
     UnknownJointError,
     URDFError,
 )
-from .kinematics import planar_ik
 from .laws import (
     DoubleTrapezoid,
     MotionLaw,
@@ -30,6 +29,7 @@ from .laws import (
     Trapezoid,
 )
 from .model.drives import Drive
+from .model.kinematics import planar_ik
 from .model.robot import Robot, bundled_robots, load_robot
 from .optimize import available_laws, optimize
 from .optimize.result import JointParameters, Result, Status

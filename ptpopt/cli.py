@@ -111,7 +111,7 @@ def _load(args: argparse.Namespace) -> Any:
 
 
 def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-    from .kinematics import planar_ik
+    from .model.kinematics import planar_ik
 
     n = robot.n_joints
     if args.start is not None and args.start_xy is not None:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .kinematics import planar_ik
+from .model.kinematics import planar_ik
 from .model.robot import Robot, load_robot
 from .optimize import optimize
 from .optimize.result import Result

@@ -28,6 +28,8 @@ ALIASES = {  # old module path -> where it lives now
     "ptpopt.result": "ptpopt.optimize.result",
     "ptpopt.visualization": "ptpopt.outputs.replay",
     "ptpopt.plots": "ptpopt.outputs.plots",
+    "ptpopt.kinematics": "ptpopt.model.kinematics",
+    "ptpopt.chains": "ptpopt.model.chains",
 }
 
 

@@ -1,4 +1,4 @@
-"""The robot model: URDF, drives and rotors, Pinocchio dynamics, bundled arms."""
+"""The robot model: URDF, drives and rotors, Pinocchio dynamics, bundled arms, planar IK."""
 
 from .drives import Drive
 from .library import ArmSpec, arm_spec, bundled_arm_names, bundled_robots, robots_dir
