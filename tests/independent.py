@@ -1,0 +1,113 @@
+"""Reference computations written independently of ``ptpopt.energy``.
+
+Only the robot's inverse dynamics (or a closed form given by the caller) and
+its drive constants are used; the integration is a plain trapezoid rule on a
+uniform grid inside every piece between breakpoints, so a defect in the
+package's quadrature, its positive part, its bus model or its drive handling
+shows up as a disagreement.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+GRID = 4001
+"""Samples per piece between breakpoints (trapezoid rule error ~1e-8 relative here)."""
+
+
+def drive_constants(robot):
+    """``(1/(eta kr kt), Ra, kv kr)`` per joint, read from ``robot.drives`` by name."""
+    ds = [robot.drives[name] for name in robot.joint_names]
+    c_i = np.array([1.0 / (d.efficiency * d.gear_ratio * d.torque_constant) for d in ds])
+    ra = np.array([d.resistance for d in ds])
+    emf = np.array([d.kv * d.gear_ratio for d in ds])
+    return c_i, ra, emf
+
+
+def powers_on_grid(robot, traj, torque: Callable | None = None, n: int = GRID, constants=None):
+    """Yield ``(t, P)`` per piece: times ``(n,)`` and motor powers ``(n, n_joints)`` [W].
+
+    ``P = v_a i`` with ``i = tau / (eta kr kt)`` and ``v_a = Ra i + kv kr qdot``
+    (no inductance). ``torque(q, v, a)`` defaults to ``robot.inverse_dynamics``
+    and ``constants`` (as from :func:`drive_constants`) to the robot's drives.
+    Samples stay strictly inside each piece, where the accelerations are smooth.
+    """
+    torque = torque or robot.inverse_dynamics
+    c_i, ra, emf = constants or drive_constants(robot)
+    edges = traj.breakpoints
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi - lo < 1e-12:
+            continue
+        t = np.linspace(lo, hi, n)
+        t[0], t[-1] = lo + 1e-13 * (hi - lo), hi - 1e-13 * (hi - lo)
+        q, v, a = traj.at_time(t)
+        i = torque(q, v, a) * c_i
+        yield t, (ra * i + emf * v) * i
+
+
+def dense_energies(
+    robot, traj, torque: Callable | None = None, n: int = GRID, constants=None
+) -> dict:
+    """Dense-grid energies [J] of one motion under several supply models.
+
+    Returns:
+        ``per_motor``: ``sum_j ∫ max(P_j, 0)``; ``shared``: ``∫ max(sum_j P_j, 0)``;
+        ``net``: ``∫ sum_j P_j``; ``joints``: ``∫ max(P_j, 0)`` per joint;
+        ``exchanged``: ``∫ min(sum of positive P_j, sum of negative -P_j)``,
+        the power one motor could hand to another in the same instant.
+    """
+    out = {"per_motor": 0.0, "shared": 0.0, "net": 0.0, "exchanged": 0.0}
+    joints = np.zeros(robot.n_joints)
+    for t, P in powers_on_grid(robot, traj, torque, n, constants):
+        joints += np.trapezoid(np.maximum(P, 0.0), t, axis=0)
+        bus = P.sum(axis=1)
+        out["shared"] += np.trapezoid(np.maximum(bus, 0.0), t)
+        out["net"] += np.trapezoid(bus, t)
+        give = np.maximum(-P, 0.0).sum(axis=1)
+        take = np.maximum(P, 0.0).sum(axis=1)
+        out["exchanged"] += np.trapezoid(np.minimum(give, take), t)
+    out["joints"] = joints
+    out["per_motor"] = float(joints.sum())
+    return out
+
+
+def closed_form_2r(kr, im, gravity: bool = True):
+    """``torque(q, v, a)`` of the paper's 2R arm, eqs. (4)-(9), batched.
+
+    Link data are the paper's Table 1 (``tests/conftest.py``, written out
+    independently of the URDF); ``kr`` and ``im`` are the two drives' gear
+    ratios and rotor inertias. The rotor of joint 2 rides on link 1, hence
+    ``I_m2`` in ``m11`` and ``kr2 I_m2`` in ``m12`` (eqs. 4, 5).
+    """
+    from .conftest import IZZ1, IZZ2, L1, LC1, LC2, M1, M2, G
+
+    kr1, kr2 = kr
+    im1, im2 = im
+    g0 = G if gravity else 0.0
+
+    def torque(q, v, a):
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        m11 = (
+            IZZ1
+            + M1 * LC1**2
+            + kr1**2 * im1
+            + IZZ2
+            + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * c2)
+            + im2
+        )
+        m12 = IZZ2 + M2 * (LC2**2 + L1 * LC2 * c2) + kr2 * im2
+        m22 = IZZ2 + M2 * LC2**2 + kr2**2 * im2
+        h = -M2 * L1 * LC2 * s2
+        v1, v2 = v[:, 0], v[:, 1]
+        cv1 = h * v2 * v1 + h * (v1 + v2) * v2  # eq. (7): C v
+        cv2 = -h * v1 * v1
+        c1, c12 = np.cos(q[:, 0]), np.cos(q[:, 0] + q[:, 1])
+        g1 = (M1 * LC1 + M2 * L1) * g0 * c1 + M2 * LC2 * g0 * c12  # eq. (8)
+        g2 = M2 * LC2 * g0 * c12  # eq. (9)
+        tau1 = m11 * a[:, 0] + m12 * a[:, 1] + cv1 + g1
+        tau2 = m12 * a[:, 0] + m22 * a[:, 1] + cv2 + g2
+        return np.stack([tau1, tau2], axis=-1)
+
+    return torque
