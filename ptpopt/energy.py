@@ -48,8 +48,8 @@ Long pieces are split uniformly: the gravity torques vary like the sine of
 the joint angles, and 8 nodes per piece keep 1e-6 only over a limited sweep
 (measured: 7e-6 over a 4.4 rad cruise, 5e-9 when it is halved)."""
 
-NEWTON_STEPS = 1
-"""Newton steps that refine a sign change after linear interpolation on the grid."""
+NEWTON_STEPS = 8
+"""Safeguarded Newton steps that refine a sign change after linear interpolation on the grid."""
 
 GRID = 33
 """Points per piece of the grid that brackets sign changes of the power."""
@@ -376,7 +376,7 @@ def _refined_peak(f: np.ndarray, Q: _Quadrature) -> np.ndarray:
 def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarray:
     """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece.
 
-    Pieces whose node and end values share one sign are plain Gauss-Legendre
+    Pieces whose interpolant has one sign on the grid are plain Gauss-Legendre
     sums (or zero); only pieces where the power changes sign are bracketed on
     the grid and integrated exactly up to the located roots.
 
@@ -388,9 +388,12 @@ def _positive_part(f: np.ndarray, Q: _Quadrature, half: np.ndarray) -> np.ndarra
     Returns:
         Integrals of shape ``f.shape[:-1]``.
     """
-    ends = f @ Q.to_grid[:, [0, -1]]
-    lo = np.minimum(f.min(axis=-1), ends.min(axis=-1))
-    hi = np.maximum(f.max(axis=-1), ends.max(axis=-1))
+    # classify on the bracketing grid (ends included), not on the nodes alone:
+    # the interpolant can rise above zero between two negative nodes, and the
+    # optimiser then finds motions whose positive power falls between nodes
+    fg = f @ Q.to_grid
+    lo = np.minimum(f.min(axis=-1), fg.min(axis=-1))
+    hi = np.maximum(f.max(axis=-1), fg.max(axis=-1))
     out = np.where(lo >= 0, f @ Q.w, 0.0)
     mixed = (lo < 0) & (hi > 0)
     if np.any(mixed):
@@ -414,11 +417,18 @@ def _positive_part_mixed(f: np.ndarray, Q: _Quadrature) -> np.ndarray:
     a0, a1 = f0[row, col], f1[row, col]
     r = s0 + (s1 - s0) * a0 / (a0 - a1)
     dc = coef @ Q.der_coef
-    for _ in range(NEWTON_STEPS):  # Newton on the interpolant, kept in the bracket
+    # Newton on the interpolant, safeguarded: the bracket shrinks around the sign
+    # change and a step that leaves it bisects instead (a cell can hold a bump
+    # whose root is far from the linear estimate; clipping then lost the bump)
+    b0, b1 = s0.copy(), s1.copy()
+    for _ in range(NEWTON_STEPS):
         val = _legval_rows(r, coef)
         der = _legval_rows(r, dc)
-        step = np.where(der != 0, val / np.where(der != 0, der, 1.0), 0.0)
-        r = np.clip(r - step, s0, s1)
+        same = (val >= 0) == (a0 >= 0)  # r on the side of s0: the root is above r
+        b0, b1 = np.where(same, r, b0), np.where(same, b1, r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rn = r - val / der
+        r = np.where((rn > b0) & (rn < b1), rn, 0.5 * (b0 + b1))
     Fr = _legval_rows(r, coef @ Q.integ)
     contrib[row, col] = np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)
     return contrib.sum(axis=-1)

@@ -56,21 +56,40 @@ def dense_energies(
         ``per_motor``: ``sum_j ∫ max(P_j, 0)``; ``shared``: ``∫ max(sum_j P_j, 0)``;
         ``net``: ``∫ sum_j P_j``; ``joints``: ``∫ max(P_j, 0)`` per joint;
         ``exchanged``: ``∫ min(sum of positive P_j, sum of negative -P_j)``,
-        the power one motor could hand to another in the same instant.
+        the power one motor could hand to another in the same instant;
+        ``absolute``: ``sum_j ∫ |P_j|``, the scale of the quadrature's error.
     """
-    out = {"per_motor": 0.0, "shared": 0.0, "net": 0.0, "exchanged": 0.0}
+    out = {"per_motor": 0.0, "shared": 0.0, "net": 0.0, "exchanged": 0.0, "absolute": 0.0}
     joints = np.zeros(robot.n_joints)
     for t, P in powers_on_grid(robot, traj, torque, n, constants):
-        joints += np.trapezoid(np.maximum(P, 0.0), t, axis=0)
+        joints += positive_part(P, t)
         bus = P.sum(axis=1)
-        out["shared"] += np.trapezoid(np.maximum(bus, 0.0), t)
+        out["shared"] += positive_part(bus, t)
         out["net"] += np.trapezoid(bus, t)
+        out["absolute"] += np.trapezoid(np.abs(P), t, axis=0).sum()
         give = np.maximum(-P, 0.0).sum(axis=1)
         take = np.maximum(P, 0.0).sum(axis=1)
         out["exchanged"] += np.trapezoid(np.minimum(give, take), t)
     out["joints"] = joints
     out["per_motor"] = float(joints.sum())
     return out
+
+
+def positive_part(p, t):
+    """``∫ max(p, 0) dt`` of the piecewise-linear interpolant of samples ``p`` (axis 0).
+
+    Exact for that interpolant: an interval where ``p`` changes sign contributes
+    the triangle on its positive side, so a zero crossing costs O(h^2), not the
+    O(h |p|) of the trapezoid rule applied to ``max(p, 0)``.
+    """
+    p0, p1 = p[:-1], p[1:]
+    h = np.diff(t).reshape((-1,) + (1,) * (p.ndim - 1))
+    both = np.where((p0 >= 0) & (p1 >= 0), 0.5 * (p0 + p1) * h, 0.0)
+    cross = (p0 >= 0) != (p1 >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pos = np.maximum(p0, p1)
+        tri = np.where(cross, 0.5 * pos * pos / np.abs(p1 - p0) * h, 0.0)
+    return (both + tri).sum(axis=0)
 
 
 def closed_form_2r(kr, im, gravity: bool = True):

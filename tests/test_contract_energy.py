@@ -15,6 +15,7 @@ from numpy.polynomial import legendre as L
 import ptpopt
 from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
 from ptpopt.energy import EnergyModel, energy
+from ptpopt.problem import build_problem
 
 from .independent import closed_form_2r, dense_energies, drive_constants, powers_on_grid
 
@@ -245,3 +246,31 @@ def test_dense_grid_reference_is_the_robot_torque(edited_arm):
     traj = Trajectory(robot.joint_names, (Trapezoid(0, 1, 1, 0.25), Trapezoid(0, -1, 1, 0.25)))
     pieces = list(powers_on_grid(robot, traj, n=11))
     assert len(pieces) == 3 and all(np.all(np.isfinite(P)) for _, P in pieces)
+
+
+# --- positive power between the quadrature's sample points ------------------------
+
+
+@pytest.mark.parametrize(
+    "alpha, h1, nodes, rtol, lost",
+    [
+        # optima the optimiser once returned for this move: it moved the roots of
+        # joint 2's power onto Gauss nodes, and the positive power between them
+        # was not counted (reported 1.2e-5 J, drawn 5.0e-3 J) ...
+        (0.5037297896436241, 1.8260942667777131, 8, 1e-3, "a bump between negative nodes"),
+        # ... and, with that fixed, a bump within one cell of the bracketing
+        # grid, whose root one clipped Newton step put at the cell's far end
+        (0.612104611470012, 0.9325583169635977, 16, 1e-5, "a bump inside one grid cell"),
+    ],
+)
+def test_positive_power_between_samples_is_counted(arm, alpha, h1, nodes, rtol, lost):
+    """Catches: sign changes judged at the nodes only; unsafeguarded root refinement."""
+    q0, q1 = np.array([1.0, 0.5]), np.array([-1.0, -0.5])
+    prob = build_problem(arm, q0, q1, accel_fraction=0.5)
+    traj = prob.trajectory(np.array([alpha]), np.array([h1]))
+    dense = dense_energies(arm, traj, n=40001)
+    # the optimiser's 8 nodes (where the nodes sat on the roots), or 16 (converged
+    # to ~1e-12); the dense grid's own error is ~1e-6 relative here
+    got = energy(arm, traj, nodes=nodes).total
+    assert got == pytest.approx(dense["per_motor"], rel=rtol), lost
+    assert dense["per_motor"] > 1e-5  # (the energies at stake are small but not zero)
