@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -15,8 +17,41 @@ from ptpopt.paper import GOAL_XY, START_XY
 # CI draws the same property-test examples every run (reproducible); local
 # runs draw new ones, which is how the subdivision and CSV-bound issues were found.
 settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
+if os.environ.get("CI"):  # (any value: derandomised examples never hurt)
     settings.load_profile("ci")
+
+
+def in_ci() -> bool:
+    """True under CI (env ``CI`` set and not empty/``0``/``false``)."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def require(what: str, *alternatives: str, binary: bool = False):
+    """A module (or, with ``binary=True``, an executable on PATH) the test needs.
+
+    Returns the imported module or the executable's path. When none of
+    ``what, *alternatives`` is available the test is skipped locally but
+    FAILS under CI, where ``.ci/run`` installs everything: a missing
+    dependency must not turn a test run green by skipping it. Works at
+    module level too (the whole file is skipped, or fails to collect).
+    """
+    names = (what, *alternatives)
+    for name in names:
+        if binary:
+            found = shutil.which(name)
+            if found:
+                return found
+        else:
+            try:
+                return importlib.import_module(name)
+            except ImportError:
+                continue
+    kind = "executable on PATH" if binary else "module"
+    why = f"missing {kind}: none of {', '.join(names)}"
+    if in_ci():
+        pytest.fail(f"{why} (CI is set: required, not skipped)", pytrace=False)
+    pytest.skip(why, allow_module_level=True)
+
 
 # The paper's Table 1, written out independently of robots/planar_2r.urdf.
 L1, L2 = 0.300, 0.200  # [m]

@@ -21,7 +21,9 @@ from ptpopt.exceptions import InvalidInputError, PtpoptError
 from ptpopt.optimize import optimize
 from ptpopt.problem import build_problem
 
-pytest.importorskip("casadi")
+from .conftest import require
+
+require("casadi")  # skips locally without it; fails under CI
 
 L1, L2 = 0.3, 0.2  # [m], paper Tab. 1
 FAST_NODES = 60  # mesh of the fast tests

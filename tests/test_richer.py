@@ -124,8 +124,11 @@ def test_richer_on_paper_cases(paper_results: dict[str, tuple], label: str) -> N
 
 @pytest.mark.parametrize("label", ["b", "c"])
 def test_richer_not_below_bound(paper_results: dict[str, tuple], label: str) -> None:
-    bound = pytest.importorskip("ptpopt.bound")
-    pytest.importorskip("casadi")
+    from .conftest import require
+
+    require("casadi")  # skips locally without it; fails under CI
+    from ptpopt import bound
+
     robot, q0, q1, _, rich = paper_results[label]
     b = bound.energy_bound(robot, q0, q1, variant="a", nodes=BOUND_NODES, levels=1)
     assert rich.energy_opt >= b.energy * (1 - BOUND_MESH_REL) - b.tolerance

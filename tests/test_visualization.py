@@ -184,11 +184,9 @@ def _run_browser(binary: str, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_renders_in_headless_browser(page, tmp_path):
-    binary = _browser()
-    if binary is None:
-        pytest.skip(
-            f"no chromium: none of {', '.join(BROWSERS)} on PATH (apt-get install -y chromium)"
-        )
+    from .conftest import require
+
+    binary = require(*BROWSERS, binary=True)  # skips locally without one; fails under CI
     path, _ = page
     url = path.resolve().as_uri()
     dom = _run_browser(
