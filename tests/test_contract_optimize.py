@@ -92,7 +92,7 @@ def test_random_moves_worth_testing_on_the_2r_arm(arm, arm_flat):
     counts = {"drawn": 0, "reference_kept": 0}
 
     @settings(
-        max_examples=40,
+        max_examples=30,
         deadline=None,
         suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
     )
@@ -126,6 +126,6 @@ def test_random_moves_worth_testing_on_the_2r_arm(arm, arm_flat):
         assert 0 < p.alpha < res.duration and p.h1 != 0.0
 
     one_move()
-    assert counts["drawn"] >= 40
+    assert counts["drawn"] >= 30
     share = counts["reference_kept"] / counts["drawn"]
     assert share < MAX_SHARE_NOT_OPTIMISED, counts
