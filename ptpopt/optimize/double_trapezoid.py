@@ -84,7 +84,7 @@ def _best_valid(
         if note and rank == 0:
             notes.append(note)
         if best is None or found.breakdown.total < best[1].total:
-            best = (found.trajectory, found.breakdown, found.min_distance, alpha, note)
+            best = (found.trajectory, found.breakdown, found.min_distance, alpha, note, C[i])
         if not note:  # the lowest candidate that passes as it is: the others are higher
             break
     return best, notes
@@ -133,7 +133,7 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
     obj.e_ref = e_ref
     na, nu = s.grid
     starts = search_starts(obj, len(problem.free), na, nu, s.sweeps, s.polish_starts)
-    candidates, nit, converged, messages = polish(obj, starts, s.nodes, e_ref, s.maxiter)
+    candidates, nit, converged, messages, cert = polish(obj, starts, s.nodes, e_ref, s.maxiter)
     run.nit += nit
     best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
     if best is None or best[1].total >= e_ref:
@@ -141,7 +141,10 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
         if notes:
             why += " within the limits (" + "; ".join(notes) + ")"
         return run.reference(f"reference kept: {why}")
-    traj, opt_breakdown, dist, alpha, note = best
+    traj, opt_breakdown, dist, alpha, note, x_best = best
+    # the certificate speaks of the polished point only, not of another
+    # candidate or of a motion scaled back by a check
+    certified = cert is not None and not note and np.array_equal(x_best, cert.x)
     h1, params = _parameters(run, traj, alpha)
     message = "optimised"
     if note:
@@ -163,4 +166,5 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
         t_start=run.t_start,
         distance_ref=run.distance_ref,
         distance_opt=dist,
+        certificate=cert.as_dict() if certified and cert is not None else None,
     )

@@ -115,6 +115,13 @@ class Result:
         min_distance_ref: Smallest collision distance along the reference in
             [m] (``None`` when not checked); negative means penetration.
         min_distance_opt: The same along the returned motion.
+        certificate: First-order optimality evidence of the returned motion
+            (``law="double-trapezoid"``): ``stencil`` (True when no feasible
+            stencil point around it is lower by ``stencil_rtol``) and
+            ``kkt_residual`` (relative KKT residual in ``(alpha, h1)`` under
+            the speed and position limits; small means stationary). ``None``
+            when the returned motion is not the polished point (the
+            reference, or a motion scaled back by a check).
     """
 
     success: bool
@@ -142,6 +149,7 @@ class Result:
     wall_time: float = 0.0
     min_distance_ref: float | None = None
     min_distance_opt: float | None = None
+    certificate: dict[str, Any] | None = None
 
     @property
     def saving(self) -> float:
@@ -207,6 +215,7 @@ class Result:
             "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
             "min_distance_ref": self.min_distance_ref,
             "min_distance_opt": self.min_distance_opt,
+            "certificate": self.certificate,
             "nit": self.nit,
             "nfev": self.nfev,
             "wall_time": self.wall_time,
@@ -232,6 +241,7 @@ def build_result(
     distance_opt: float | None,
     success: bool = True,
     free: tuple[str, ...] | None = None,
+    certificate: dict[str, Any] | None = None,
 ) -> Result:
     """The :class:`Result` of ``problem`` with ``optimal`` (breakdowns ``ref``, ``opt``).
 
@@ -254,6 +264,7 @@ def build_result(
         distance_opt: The same along ``optimal``.
         success: Whether the result is valid (False only with status 3).
         free: Joints carrying an added law; default the problem's free joints.
+        certificate: Optimality evidence of ``optimal`` (see :attr:`Result.certificate`).
     """
     return Result(
         success=success,
@@ -281,4 +292,5 @@ def build_result(
         wall_time=time.perf_counter() - t_start,
         min_distance_ref=distance_ref,
         min_distance_opt=distance_opt,
+        certificate=certificate,
     )

@@ -30,6 +30,7 @@ random numbers are used: the result is deterministic.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -49,7 +50,10 @@ from ..model.robot import Robot
 from ..problem import ALPHA_RANGE, PTPProblem
 
 SEARCH_NODES = 4
-"""Gauss-Legendre nodes per piece during the coarse search (1e-6 relative)."""
+"""Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""
+
+COARSE_NODES = 2
+"""Gauss-Legendre nodes per piece when ranking the coarse grid with several free joints."""
 
 DROP_RTOL = 1e-3
 """After 3 iterations, a polish start this much (relative) above the best is dropped."""
@@ -62,6 +66,7 @@ KINK_ITER = 12
 
 STATIONARY_RTOL = 1e-8
 """A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
+
 
 class BatchObjective:
     """Energy of many candidate parameter sets at once.
@@ -108,10 +113,15 @@ class BatchObjective:
         self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
     ) -> dict[str, np.ndarray]:
         """Per-joint energy arrays (see :func:`ptpopt.energy.piecewise_energy`)."""
+        alpha, h1 = self.parameters(np.asarray(X, dtype=float))
+        return self.evaluate_ah(alpha, h1, nodes, peaks)
+
+    def evaluate_ah(
+        self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
+    ) -> dict[str, np.ndarray]:
+        """Per-joint energy arrays for ``alpha`` [s] and ``h1`` [rad/s], each ``(K, n_free)``."""
         p = self.problem
-        X = np.asarray(X, dtype=float)
-        K = X.shape[0]
-        alpha, h1 = self.parameters(X)
+        K = alpha.shape[0]
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
         inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(K, -1)
         edges = np.sort(
@@ -159,7 +169,13 @@ class BatchObjective:
         :data:`PENALTY` times the reference energy per unit of relative
         excess (continuous, so the polish can follow it back).
         """
-        res = self.evaluate(X, nodes, peaks=self.penalty)
+        return self.energy_ah(*self.parameters(np.asarray(X, dtype=float)), nodes)
+
+    def energy_ah(
+        self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES
+    ) -> np.ndarray:
+        """Like calling the objective, for ``alpha`` [s] and ``h1`` [rad/s] of ``(K, n_free)``."""
+        res = self.evaluate_ah(alpha, h1, nodes, peaks=self.penalty)
         if self.penalty:
             return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
         return res["drawn"]
@@ -188,9 +204,13 @@ def _coarse_search(
 ) -> np.ndarray:
     """Per-joint coarse grids, others fixed, swept over the joints.
 
+    With several free joints the grids are ranked on :data:`COARSE_NODES`
+    nodes per piece (ranking only), and the starts are the distinct grid
+    minima of the last sweep's joints (each a whole configuration).
+
     Returns:
-        Up to ``n_starts`` starting points ``(n, nf, 2)``: the best local
-        minima of the last joint's grid in the last sweep.
+        Up to ``n_starts`` starting points ``(n, nf, 2)``: with one free
+        joint the best local minima of its grid.
     """
     a_grid = np.linspace(*ALPHA_RANGE, na)
     u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
@@ -198,12 +218,23 @@ def _coarse_search(
     x = np.zeros((nf, 2))
     x[:, 0] = 0.5
     n_sweeps = max(1, sweeps) if nf > 1 else 1
-    for _ in range(n_sweeps):
+    nodes = COARSE_NODES if nf > 1 else SEARCH_NODES
+    pool: list[tuple[float, np.ndarray]] = []
+    for sweep in range(n_sweeps):
         for f in range(nf):
             X = np.repeat(x[None], len(A), axis=0)
             X[:, f, 0], X[:, f, 1] = A, U
-            E = obj(X, SEARCH_NODES)
+            E = obj(X, nodes)
             x = X[int(np.argmin(E))].copy()
+            if sweep == n_sweeps - 1:
+                pool.append((float(E.min()), x.copy()))
+    if nf > 1:
+        pool.sort(key=lambda item: item[0])
+        distinct: list[np.ndarray] = []
+        for _, y in pool:
+            if all(np.abs(y - d).max() > 1e-12 for d in distinct):
+                distinct.append(y)
+        return np.stack(distinct[: max(1, n_starts)])
     # u = 0 is the reference for every alpha: a flat line of ties, not a start
     E = np.where(X[:, f, 1] == 0.0, np.inf, E) if np.isfinite(E).any() else E
     idx = _local_minima(E.reshape(na, -1), n_starts)
@@ -423,13 +454,43 @@ def search_starts(
     return _coarse_search(obj, nf, na, nu, sweeps, n_starts)
 
 
+@dataclass(frozen=True)
+class Certificate:
+    """First-order optimality evidence of a polished point.
+
+    Attributes:
+        stencil: No point of the stencil (each joint's ``(a, u)`` axes and
+            diagonals at steps 1e-3 and 1e-5, in the box, so all feasible)
+            is lower by :data:`STATIONARY_RTOL` relative.
+        kkt_residual: Relative residual of the KKT conditions in
+            ``(alpha, h1)`` (see :func:`ptpopt.optimize.active_set.kkt_residual`):
+            0 at a KKT point of the speed- and position-constrained problem.
+        x: The certified point in box coordinates ``(nf, 2)``.
+    """
+
+    stencil: bool
+    kkt_residual: float
+    x: np.ndarray
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready form (without the point)."""
+        return {
+            "stencil": self.stencil,
+            "stencil_rtol": STATIONARY_RTOL,
+            "kkt_residual": self.kkt_residual,
+        }
+
+
 def polish(
     obj: BatchObjective, starts: np.ndarray, nodes: int, e_ref: float, maxiter: int
-) -> tuple[list[np.ndarray], int, bool, list[str]]:
+) -> tuple[list[np.ndarray], int, bool, list[str], Certificate | None]:
     """Local polish of all free joints' parameters together, from ``starts``.
 
     With one free joint a batched block-Newton search (all starts in a few
-    calls), with more an L-BFGS-B polish; both end with a stencil check.
+    calls). With several, the starts are screened by a short SQP each and
+    the best is polished by the active-set method of
+    :mod:`~ptpopt.optimize.active_set` (SQP in the smooth cells between the
+    energy's kinks). Both end with the stencil check.
 
     Args:
         obj: The batched objective.
@@ -439,9 +500,12 @@ def polish(
         maxiter: Iteration limit of each polish.
 
     Returns:
-        ``(candidates, iterations, converged, messages)``: the starts and
-        every polished point, to be ranked by the caller.
+        ``(candidates, iterations, converged, messages, certificate)``: the
+        starts and every polished point, to be ranked by the caller, and the
+        certificate of the polished point (``None`` if none passed).
     """
+    from . import active_set
+
     nf = starts.shape[1]
     candidates = list(starts)
     converged, messages, nit = True, [], 0
@@ -452,17 +516,21 @@ def polish(
         best = x[int(np.argmin(obj(x, nodes)))]
         better = _stencil_improvement(obj, best, nodes)
         if better is not None:
-            x, n_it, converged, why = _polish(obj, better, nodes, e_ref, maxiter)
+            best, n_it, converged, why = _polish(obj, better, nodes, e_ref, maxiter)
             nit += n_it
-            candidates.append(x)
+            candidates.append(best)
             if not converged:
                 messages.append(why)
-    else:
-        for x0 in starts:
-            x, n_it, ok, why = _polish(obj, x0, nodes, e_ref, maxiter)
-            nit += n_it
-            candidates.append(x)
-            if not ok:
-                converged = False
-                messages.append(why)
-    return candidates, nit, converged, messages
+        kkt = active_set.kkt_at(obj, best, nodes, e_ref)
+        return candidates, nit, converged, messages, Certificate(converged, kkt, best)
+    x0 = starts[0]
+    if len(starts) > 1:
+        x0 = active_set.screen_starts(obj, starts, COARSE_NODES, e_ref, maxiter)
+        candidates.append(x0)
+    out = active_set.polish_active_set(
+        obj, x0, nodes, e_ref, maxiter, _stencil_improvement, search_nodes=SEARCH_NODES
+    )
+    candidates.append(out.x)
+    if not out.converged:
+        messages.append(out.message)
+    return candidates, out.nit, out.converged, messages, Certificate(out.converged, out.kkt, out.x)
