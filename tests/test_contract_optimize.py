@@ -129,3 +129,31 @@ def test_random_moves_worth_testing_on_the_2r_arm(arm, arm_flat):
     assert counts["drawn"] >= 30
     share = counts["reference_kept"] / counts["drawn"]
     assert share < MAX_SHARE_NOT_OPTIMISED, counts
+
+
+def test_short_move_of_the_free_joint_finds_the_small_added_law():
+    """Issue 13, defect 3: the free joint barely moves, so its optimal added law is tiny.
+
+    A uniform grid in u (step 1/8 of the speed margin) cannot see
+    ``|h1| ~ 3e-4 rad/s`` out of a margin of 3.49 rad/s; the issue's dense
+    grid over the feasible set found a feasible 0.0024742 J where ptpopt
+    returned 0.0025557 J. Every point is checked independently below.
+    """
+    import numpy as np
+
+    robot = ptpopt.load_robot("planar_2r")
+    q0 = [-1.5146996264775674, -2.2567095691065675]
+    q1 = [-1.5151732274844296, -0.17426584061321249]
+    res = ptpopt.optimize(robot, q0, q1)
+    assert res.success and res.status == 0
+    assert res.energy_opt <= 0.0024742
+    # the dense grid of the issue, computed here: no feasible point of it is lower
+    from ptpopt.optimize.search import BatchObjective
+    from ptpopt.problem import build_problem
+
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem)
+    a, u = np.meshgrid(np.linspace(0.02, 0.98, 60), np.linspace(-0.01, 0.01, 81), indexing="ij")
+    X = np.stack([a.ravel(), u.ravel()], axis=-1)[:, None, :]
+    assert res.energy_opt <= obj(X).min() * (1 + 1e-9)
+    assert res.certificate is not None and res.certificate["stencil"]

@@ -42,9 +42,6 @@ FD_STEP = 1e-7
 ACTIVE_TOL = 1e-7
 """A scaled constraint below this counts as active in the KKT check."""
 
-KKT_TOL = 1e-3
-"""A point is first-order stationary when the KKT residual is below this (relative)."""
-
 
 @dataclass(frozen=True)
 class Constraints:
@@ -240,10 +237,10 @@ class Breakpoints:
         """Breakpoint times over T, ``(L,)``, at ``a`` ``(nf,)``."""
         return self.coef @ a + self.offset
 
-    def cell(self, a: np.ndarray) -> np.ndarray:
+    def cell(self, a: np.ndarray, cross: bool | None = None) -> np.ndarray:
         """The order cell of ``a``: rows ``[G | g]`` with ``G a + g >= 0`` inside.
 
-        With :data:`CROSS_JOINT_WALLS` off (the default), only the order of
+        With ``cross`` (default :data:`CROSS_JOINT_WALLS`) off, only the order of
         each added law's breakpoints relative to the reference's counts
         (the reference's jumps are shared by every joint's torque, so those
         kinks are the large ones); otherwise the order of all breakpoints.
@@ -252,7 +249,7 @@ class Breakpoints:
         nf = self.coef.shape[1]
         groups = (
             [np.arange(len(t))]
-            if CROSS_JOINT_WALLS
+            if (CROSS_JOINT_WALLS if cross is None else cross)
             else [np.r_[5 * f : 5 * f + 5, len(t) - 2, len(t) - 1] for f in range(nf)]
         )
         rows = []
@@ -435,14 +432,17 @@ def cell_descent(
 
 
 def kkt_residual(sobj: ScaledObjective, z: np.ndarray) -> float:
-    """Relative first-order residual of the constrained problem at ``z``.
+    """First-order (KKT) residual of the constrained problem at ``z``.
 
-    The gradient ``g`` of the scaled energy (one-sided into the current
-    cell) is fitted by non-negative combinations of the normals of the
-    active constraints: speed and position limits, the bounds on ``alpha``
-    and the active walls of the order cell (kinks, where the one-sided
-    slopes differ). The residual ``|g - J^T lambda|`` is returned relative
-    to ``|g|``: 0 at a KKT point, 1 when no active constraint helps.
+    The gradient ``g`` of ``E / E_ref`` in the scaled variables (one-sided
+    into the current cell) is fitted by non-negative combinations of the
+    normals of the active constraints: speed and position limits, the bounds
+    on ``alpha`` and the active walls of the order cell (kinks, where the
+    one-sided slopes differ). Returned: ``|g - J^T lambda|``, in units of
+    ``E_ref`` per unit of ``alpha / T`` and ``h1 / v_lim``; 0 at a KKT point.
+    To first order, no feasible step of length ``d`` in those units lowers
+    the energy by more than ``residual * d * E_ref``. The forward differences
+    put a floor of about 1e-5 under it.
     """
     from scipy.optimize import nnls
 
@@ -459,13 +459,10 @@ def kkt_residual(sobj: ScaledObjective, z: np.ndarray) -> float:
         walls = np.abs(order_values(sobj.cell, z[:nf])) < 1e-9
         normals.append(np.hstack([sobj.cell[walls, :-1], np.zeros((int(walls.sum()), nf))]))
     A = np.concatenate(normals, axis=0)
-    gn = float(np.linalg.norm(g))
-    if gn == 0.0:
-        return 0.0
     if len(A) == 0:
-        return 1.0
+        return float(np.linalg.norm(g))
     _, res = nnls(A.T, g)
-    return float(res / gn)
+    return float(res)
 
 
 @dataclass(frozen=True)
@@ -476,7 +473,7 @@ class PolishOutcome:
         x: Box coordinates ``(nf, 2)`` of the best point.
         nit: SQP iterations (gradients computed).
         converged: Passed the stencil check (no nearby feasible point lower).
-        kkt: Relative KKT residual at ``x`` (see :func:`kkt_residual`).
+        kkt: KKT residual at ``x`` (see :func:`kkt_residual`).
         message: Why it stopped, when not converged.
     """
 
@@ -560,14 +557,14 @@ def polish_active_set(
         better = stencil(obj, x, nodes)
         zx = box_to_scaled(obj, cons, x[None])[0]
         if better is None:
-            if sobj.cell is None or np.any(order_values(sobj.cell, zx[:nf]) < -1e-12):
-                sobj.cell = bps.cell(zx[:nf])
+            sobj.cell = bps.cell(zx[:nf], cross=True)  # every kink counts in the check
             return PolishOutcome(x, sobj.nit, True, kkt_residual(sobj, zx), "")
         z, message = cell_descent(sobj, box_to_scaled(obj, cons, better[None])[0], bps, maxiter)
         candidates = [better, scaled_to_box(obj, cons, z[None])[0]]
     E = obj(np.stack(candidates), nodes)
     x = candidates[int(np.argmin(E))]
     zx = box_to_scaled(obj, cons, x[None])[0]
+    sobj.cell = bps.cell(zx[:nf], cross=True)
     kkt = kkt_residual(sobj, zx)
     return PolishOutcome(
         x, sobj.nit, False, kkt, f"no stationary point found (SLSQP: {message}; KKT {kkt:.2g})"
@@ -579,5 +576,5 @@ def kkt_at(obj: Any, x: np.ndarray, nodes: int, scale: float) -> float:
     cons = Constraints.of(obj.problem)
     sobj = ScaledObjective(obj, cons, nodes, scale)
     z = box_to_scaled(obj, cons, np.asarray(x, dtype=float)[None])[0]
-    sobj.cell = Breakpoints.of(obj.problem).cell(z[: len(cons.vlim)])
+    sobj.cell = Breakpoints.of(obj.problem).cell(z[: len(cons.vlim)], cross=True)
     return kkt_residual(sobj, z)

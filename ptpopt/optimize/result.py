@@ -118,8 +118,10 @@ class Result:
         certificate: First-order optimality evidence of the returned motion
             (``law="double-trapezoid"``): ``stencil`` (True when no feasible
             stencil point around it is lower by ``stencil_rtol``) and
-            ``kkt_residual`` (relative KKT residual in ``(alpha, h1)`` under
-            the speed and position limits; small means stationary). ``None``
+            ``kkt_residual`` (KKT residual in ``(alpha / T, h1 / v_lim)``
+            under the speed and position limits, in units of ``E_ref`` per
+            unit: a feasible step of length ``d`` lowers the energy by at
+            most about ``residual * d * E_ref`` to first order). ``None``
             when the returned motion is not the polished point (the
             reference, or a motion scaled back by a check).
     """

@@ -55,6 +55,9 @@ SEARCH_NODES = 4
 COARSE_NODES = 2
 """Gauss-Legendre nodes per piece when ranking the coarse grid with several free joints."""
 
+FINE_U = 12
+"""Geometric values ``u = ±2^-4 ... ±2^-15`` added to the one-free-joint grid."""
+
 DROP_RTOL = 1e-3
 """After 3 iterations, a polish start this much (relative) above the best is dropped."""
 
@@ -214,6 +217,11 @@ def _coarse_search(
     """
     a_grid = np.linspace(*ALPHA_RANGE, na)
     u_grid = np.linspace(-1.0, 1.0, nu if nu % 2 else nu + 1)  # odd: contains u = 0
+    if nf == 1:
+        # small added laws at every scale: a minimum at |u| = 1e-4 (a short
+        # move of the free joint) is invisible to a uniform grid
+        fine = 2.0 ** -np.arange(4, 4 + FINE_U)
+        u_grid = np.unique(np.concatenate([u_grid, fine, -fine]))
     A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
     x = np.zeros((nf, 2))
     x[:, 0] = 0.5
@@ -462,9 +470,10 @@ class Certificate:
         stencil: No point of the stencil (each joint's ``(a, u)`` axes and
             diagonals at steps 1e-3 and 1e-5, in the box, so all feasible)
             is lower by :data:`STATIONARY_RTOL` relative.
-        kkt_residual: Relative residual of the KKT conditions in
-            ``(alpha, h1)`` (see :func:`ptpopt.optimize.active_set.kkt_residual`):
-            0 at a KKT point of the speed- and position-constrained problem.
+        kkt_residual: Residual of the KKT conditions in ``(alpha / T,
+            h1 / v_lim)``, in units of ``E_ref`` per unit of those (see
+            :func:`ptpopt.optimize.active_set.kkt_residual`): 0 at a KKT
+            point of the speed- and position-constrained problem.
         x: The certified point in box coordinates ``(nf, 2)``.
     """
 
@@ -531,6 +540,15 @@ def polish(
         obj, x0, nodes, e_ref, maxiter, _stencil_improvement, search_nodes=SEARCH_NODES
     )
     candidates.append(out.x)
-    if not out.converged:
+    if out.converged:
+        return candidates, out.nit, True, messages, Certificate(True, out.kkt, out.x)
+    # a kink the cells do not know (two added laws' breakpoints meeting):
+    # the pattern search of block-Newton creeps along it, then the stencil again
+    xs, n_it = _block_newton(obj, out.x[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
+    x = xs[0]
+    ok = _stencil_improvement(obj, x, nodes) is None
+    candidates.append(x)
+    kkt = active_set.kkt_at(obj, x, nodes, e_ref)
+    if not ok:
         messages.append(out.message)
-    return candidates, out.nit, out.converged, messages, Certificate(out.converged, out.kkt, out.x)
+    return candidates, out.nit + n_it, ok, messages, Certificate(ok, kkt, x)

@@ -1,0 +1,125 @@
+"""The active-set search's pieces checked against independent computations.
+
+- the smooth speed constraints against the exact feasible interval of
+  ``h1`` (``PTPProblem.h1_bounds``, breakpoints of the summed law);
+- the exact position extremes against dense sampling of the executed law;
+- the affine breakpoint maps against the laws' own breakpoints;
+- a probe across a wall lands in another order cell;
+- on real arms: status 0 with a stencil certificate, limits exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptpopt
+from ptpopt.model.chains import random_chain_urdf
+from ptpopt.optimize.active_set import Breakpoints, Constraints, kink_probes, order_values
+from ptpopt.problem import build_problem
+
+SEED = 20261215
+
+
+@pytest.fixture(scope="module")
+def chain_problem(tmp_path_factory):
+    path = tmp_path_factory.mktemp("chain") / "chain5.urdf"
+    path.write_text(random_chain_urdf(5, seed=5))
+    robot = ptpopt.load_robot(path)
+    rng = np.random.default_rng(SEED)
+    q0, q1 = rng.uniform(-1.5, 1.5, 5), rng.uniform(-1.5, 1.5, 5)
+    return build_problem(robot, q0, q1)
+
+
+def test_speed_constraints_vanish_exactly_at_the_exact_h1_bounds(chain_problem):
+    p = chain_problem
+    cons = Constraints.of(p)
+    nf = len(p.free)
+    rng = np.random.default_rng(SEED)
+    alpha = rng.uniform(0.03, 0.97, (50, nf)) * p.duration
+    lb, ub = p.h1_bounds(p.free, alpha)
+    speed = slice(0, 12 * nf)  # the 2 x 6 speed rows come first
+
+    def per_joint(h1):
+        c = cons.values(cons.scale(alpha, h1))[:, speed].reshape(50, 2, nf, 6)
+        return c.min(axis=(1, 3))  # (50, nf): the tightest speed constraint
+
+    for bound in (ub, lb):
+        at = per_joint(bound)
+        assert at.min() > -1e-12  # the exact bound is feasible for the smooth form too
+        speed_set = np.abs(at) < 1e-9  # where the speed limit (not a position limit) binds
+        assert speed_set.mean() > 0.5
+        beyond = per_joint(bound * 1.001)
+        assert np.all(beyond[speed_set & (np.abs(bound) > 1e-9)] < 0)
+
+
+def test_position_range_is_the_exact_extreme_of_the_executed_law(chain_problem):
+    p = chain_problem
+    cons = Constraints.of(p)
+    nf = len(p.free)
+    rng = np.random.default_rng(SEED + 1)
+    alpha = rng.uniform(0.05, 0.95, (4, nf)) * p.duration
+    lb, ub = p.h1_bounds(p.free, alpha)
+    h1 = np.where(rng.uniform(size=(4, nf)) < 0.5, lb, ub) * rng.uniform(0.2, 1.0, (4, nf))
+    qmin, qmax = cons.position_range(alpha, h1)
+    t = np.linspace(0.0, p.duration, 200_001)
+    for k in range(4):
+        traj = p.trajectory(alpha[k], h1[k])
+        q = traj.at_time(t)[0][:, list(p.free)]
+        # dense samples never beyond the exact extremes, and reach them to O(dt^2)
+        assert np.all(q.min(axis=0) >= qmin[k] - 1e-12)
+        assert np.all(q.max(axis=0) <= qmax[k] + 1e-12)
+        assert np.allclose(q.min(axis=0), qmin[k], atol=1e-8)
+        assert np.allclose(q.max(axis=0), qmax[k], atol=1e-8)
+
+
+def test_breakpoint_maps_are_the_laws_breakpoints(chain_problem):
+    p = chain_problem
+    bps = Breakpoints.of(p)
+    nf = len(p.free)
+    a = np.random.default_rng(SEED + 2).uniform(0.05, 0.95, nf)
+    traj = p.trajectory(a * p.duration, np.full(nf, 0.01))
+    mine = np.sort(bps.times(a) * p.duration)
+    theirs = np.unique(traj.breakpoints)
+    theirs = theirs[(theirs > 0) & (theirs < p.duration)]
+    assert np.allclose(np.unique(np.round(mine, 12)), np.unique(np.round(theirs, 12)))
+
+
+def test_a_probe_across_a_wall_is_in_another_cell(chain_problem):
+    p = chain_problem
+    bps = Breakpoints.of(p)
+    nf = len(p.free)
+    a = np.full(nf, 0.4)
+    a[0] = p.accel_time / p.duration  # the first lobe ends at Ta: a wall
+    cell = bps.cell(a)
+    assert np.min(np.abs(order_values(cell, a))) < 1e-12
+    probes = kink_probes(cell, a)
+    assert probes
+    for b in probes:
+        assert np.any(order_values(cell, b) < 0)  # outside this cell
+        assert np.all(order_values(bps.cell(b), b) >= -1e-15)  # inside its own
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5", "panda"])
+def test_real_arm_moves_converge_with_a_certificate(arm):
+    robot = ptpopt.load_robot(arm)
+    rng = np.random.default_rng(SEED + 3)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    done = 0
+    for _ in range(6):
+        q0 = rng.uniform(lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo))
+        q1 = rng.uniform(lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo))
+        res = ptpopt.optimize(robot, q0, q1, collision=False)
+        if res.status == 1:
+            continue
+        assert res.status == 0, res.message
+        assert res.certificate is not None and res.certificate["stencil"]
+        assert res.energy_opt <= res.energy_ref
+        problem = build_problem(robot, q0, q1)
+        assert problem.violations(res.optimal) == []
+        done += 1
+        if done == 2:
+            break
+    assert done == 2
