@@ -123,3 +123,18 @@ def test_real_arm_moves_converge_with_a_certificate(arm):
         if done == 2:
             break
     assert done == 2
+
+
+def test_own_nnls_matches_scipy():
+    from scipy.optimize import nnls as scipy_nnls
+
+    from ptpopt.optimize.active_set import nnls
+
+    rng = np.random.default_rng(SEED + 4)
+    for _ in range(200):
+        m, n = rng.integers(2, 15), rng.integers(1, 20)
+        A, b = rng.normal(size=(m, n)), rng.normal(size=m)
+        x = nnls(A, b)
+        _, r_ref = scipy_nnls(A, b)
+        assert np.all(x >= 0)
+        assert abs(np.linalg.norm(A @ x - b) - r_ref) < 1e-10

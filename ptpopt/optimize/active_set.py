@@ -431,6 +431,34 @@ def cell_descent(
     return z, message
 
 
+def nnls(A: np.ndarray, b: np.ndarray, max_iter: int = 200) -> np.ndarray:
+    """``argmin |A x - b|`` over ``x >= 0`` (Lawson and Hanson's active-set method).
+
+    Small problems only (the active constraints of one point); written here
+    so that the one-joint search does not import ``scipy.optimize``.
+    """
+    m, n = A.shape
+    x = np.zeros(n)
+    passive = np.zeros(n, dtype=bool)
+    tol = 1e-12 * max(1.0, float(np.abs(A).max(initial=0.0)) * float(np.abs(b).max(initial=0.0)))
+    for _ in range(max_iter):
+        w = A.T @ (b - A @ x)
+        if passive.all() or np.max(np.where(passive, -np.inf, w)) <= tol:
+            break
+        passive[int(np.argmax(np.where(passive, -np.inf, w)))] = True
+        while True:
+            z = np.zeros(n)
+            z[passive] = np.linalg.lstsq(A[:, passive], b, rcond=None)[0]
+            if np.all(z[passive] > 0):
+                x = z
+                break
+            neg = passive & (z <= 0)
+            step = np.min(x[neg] / (x[neg] - z[neg]))
+            x = x + step * (z - x)
+            passive &= x > 1e-15
+    return x
+
+
 def kkt_residual(sobj: ScaledObjective, z: np.ndarray) -> float:
     """First-order (KKT) residual of the constrained problem at ``z``.
 
@@ -444,8 +472,6 @@ def kkt_residual(sobj: ScaledObjective, z: np.ndarray) -> float:
     the energy by more than ``residual * d * E_ref``. The forward differences
     put a floor of about 1e-5 under it.
     """
-    from scipy.optimize import nnls
-
     cons = sobj.cons
     nf = len(cons.vlim)
     g = sobj.grad(z)
@@ -461,8 +487,8 @@ def kkt_residual(sobj: ScaledObjective, z: np.ndarray) -> float:
     A = np.concatenate(normals, axis=0)
     if len(A) == 0:
         return float(np.linalg.norm(g))
-    _, res = nnls(A.T, g)
-    return float(res)
+    lam = nnls(A.T, g)
+    return float(np.linalg.norm(g - A.T @ lam))
 
 
 @dataclass(frozen=True)

@@ -53,10 +53,10 @@ SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""
 
 COARSE_NODES = 2
-"""Gauss-Legendre nodes per piece when ranking the coarse grid with several free joints."""
+"""Gauss-Legendre nodes per piece when ranking the coarse grid (the polish uses more)."""
 
-FINE_U = 12
-"""Geometric values ``u = ±2^-4 ... ±2^-15`` added to the one-free-joint grid."""
+FINE_U = 6
+"""Geometric values ``u = ±2^-5, ±2^-7 ... ±2^-15`` added to the one-free-joint grid."""
 
 DROP_RTOL = 1e-3
 """After 3 iterations, a polish start this much (relative) above the best is dropped."""
@@ -220,13 +220,13 @@ def _coarse_search(
     if nf == 1:
         # small added laws at every scale: a minimum at |u| = 1e-4 (a short
         # move of the free joint) is invisible to a uniform grid
-        fine = 2.0 ** -np.arange(4, 4 + FINE_U)
+        fine = 2.0 ** -np.arange(5, 5 + 2 * FINE_U, 2)
         u_grid = np.unique(np.concatenate([u_grid, fine, -fine]))
     A, U = (g.ravel() for g in np.meshgrid(a_grid, u_grid, indexing="ij"))
     x = np.zeros((nf, 2))
     x[:, 0] = 0.5
     n_sweeps = max(1, sweeps) if nf > 1 else 1
-    nodes = COARSE_NODES if nf > 1 else SEARCH_NODES
+    nodes = COARSE_NODES
     pool: list[tuple[float, np.ndarray]] = []
     for sweep in range(n_sweeps):
         for f in range(nf):
