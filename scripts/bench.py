@@ -778,6 +778,13 @@ def main(argv: list[str] | None = None) -> int:
         "--quick", action="store_true", help="8 SLSQP starts instead of 64, fewer repeats"
     )
     ap.add_argument("--json", metavar="PATH", help="write all figures as JSON")
+    ap.add_argument(
+        "--arms",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeded random moves per arm in the real-arm section (default 50; 10 with --quick)",
+    )
     args = ap.parse_args(argv)
     quick = args.quick
     repeat = 1 if quick else 3
@@ -806,6 +813,16 @@ def main(argv: list[str] | None = None) -> int:
     s1 = fig["optimize"] if isinstance(fig.get("optimize"), dict) else {"cases": {}}
     run_section(fig, "straightforward", lambda: bench_straightforward(starts, s1["cases"]))
     run_section(fig, "paper_command", lambda: bench_paper_command(3))
+    n_arms = args.arms if args.arms is not None else (10 if quick else 50)
+    arm_lines: list[str] = []
+    if n_arms > 0:
+        sys.path.insert(0, str(HERE))
+        import bench_arms
+
+        run_section(
+            fig, "real_arms", lambda: bench_arms.real_arm_section(n_arms, 11, ("ur5", "panda"))
+        )
+        arm_lines = fig["real_arms"] if isinstance(fig.get("real_arms"), list) else []
     fig["bench_wall_s"] = time.perf_counter() - t_start
 
     m = fig["machine"]
@@ -821,6 +838,11 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(build_table(fig, quick).render())
     print()
+    if arm_lines:
+        print("8. real arms (issue 11): optimize() with default options on seeded random moves")
+        for line in arm_lines:
+            print(line)
+        print()
     print(f"benchmark ran in {fig['bench_wall_s']:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps(fig, indent=2, default=str) + "\n")

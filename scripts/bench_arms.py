@@ -12,11 +12,12 @@ options (collision check on). The script prints, per arm:
   ``Robot.rnea_columns`` on a large batch, measured in this run;
 - the status counts (0 optimised, 1 reference kept, 2 stopped early, 3 bad
   reference) and the median saving;
-- with ``--json PATH``, every move's energies, so that two runs (before and
-  after a change) can be compared move by move with ``--compare OLD.json``.
+- with ``--json PATH``, every move's energies;
+- beside them, the same moves as recorded with ptpopt 0.1.0 (before issue 11,
+  ``docs/bench/arms_0.1.0.json``) and a move-by-move energy comparison.
 
 Run: ``python scripts/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
-[--seed 11] [--json out.json] [--compare before.json]``.
+[--seed 11] [--json out.json]``. ``scripts/bench.py`` runs it for ur5 and panda.
 """
 
 from __future__ import annotations
@@ -149,10 +150,58 @@ def compare(now: dict[str, Any], old_path: Path) -> list[str]:
             f"median change {statistics.median(rel) * 100 if rel else math.nan:+.4f} % of E_ref"
         )
         for m, p in worse[:5]:
-            lines.append(
-                f"    move {m['index']}: {p['energy_opt']:.6f} -> {m['energy_opt']:.6f} J"
-            )
+            lines.append(f"    move {m['index']}: {p['energy_opt']:.6f} -> {m['energy_opt']:.6f} J")
     return lines
+
+
+BEFORE = Path(__file__).resolve().parent.parent / "docs" / "bench" / "arms_0.1.0.json"
+"""The same benchmark recorded with ptpopt 0.1.0 (seed 11, 50 moves per arm), before issue 11."""
+
+
+def table(arms: list[dict[str, Any]]) -> list[str]:
+    """The summary table of :func:`bench_arm` outputs, one row per arm."""
+    head = (
+        f"{'arm':8s} {'n':>2s} {'valid':>5s} {'median':>8s} {'p90':>8s} {'max':>8s} "
+        f"{'med [ID smp]':>12s} {'p90 [ID smp]':>12s} {'ID smp':>7s} "
+        f"{'st0':>4s} {'st1':>4s} {'st2':>4s} {'st3':>4s} {'saving':>7s}"
+    )
+    lines = [head, "-" * len(head)]
+    for arm in arms:
+        s = summarise(arm)
+        arm["summary"] = s
+        c = s["counts"]
+        lines.append(
+            f"{arm['arm']:8s} {arm['n_joints']:2d} {s['valid']:5d} {s['median']:7.3f}s "
+            f"{s['p90']:7.3f}s {s['max']:7.3f}s {s['median_samples']:12,.0f} "
+            f"{s['p90_samples']:12,.0f} {arm['per_sample'] * 1e9:5.0f}ns "
+            f"{c[0]:4d} {c[1]:4d} {c[2]:4d} {c[3]:4d} {s['median_saving']:6.2f}%"
+        )
+    return lines
+
+
+def real_arm_section(moves: int, seed: int, arms: tuple[str, ...]) -> list[str]:
+    """Run the benchmark; its table, 0.1.0's on the same moves, and the comparison."""
+    out: dict[str, Any] = {"seed": seed, "moves": moves, "arms": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in arms:
+            out["arms"].append(bench_arm(name, moves, seed, Path(tmp)))
+    lines = [f"seed {seed}, {moves} moves per arm, each joint uniform in 20-80 % of its range"]
+    lines += table(out["arms"])
+    lines += before_lines(out, arms, moves, seed)
+    return lines
+
+
+def before_lines(out: dict[str, Any], arms: tuple[str, ...], moves: int, seed: int) -> list[str]:
+    """0.1.0's figures on the same moves (recorded) and the move-by-move comparison."""
+    if not BEFORE.exists() or seed != json.loads(BEFORE.read_text())["seed"]:
+        return []
+    old = json.loads(BEFORE.read_text())
+    old_arms = [{**a, "moves": a["moves"][:moves]} for a in old["arms"] if a["arm"] in arms]
+    lines = [
+        "the same moves with ptpopt 0.1.0 (recorded before issue 11, docs/bench/arms_0.1.0.json):"
+    ]
+    lines += table(old_arms)[2:]
+    return lines + compare(out, BEFORE)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,7 +211,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--arms", default=",".join(DEFAULT_ARMS))
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--json", type=Path)
-    ap.add_argument("--compare", type=Path)
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(
@@ -170,30 +218,13 @@ def main(argv: list[str] | None = None) -> int:
         f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
     )
     print(f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}")
+    arms = tuple(args.arms.split(","))
     out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "arms": []}
     with tempfile.TemporaryDirectory() as tmp:
-        for name in args.arms.split(","):
+        for name in arms:
             out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp)))
-    head = (
-        f"{'arm':8s} {'n':>2s} {'valid':>5s} {'median':>8s} {'p90':>8s} {'max':>8s} "
-        f"{'med [ID smp]':>12s} {'p90 [ID smp]':>12s} {'ID smp':>7s} "
-        f"{'st0':>4s} {'st1':>4s} {'st2':>4s} {'st3':>4s} {'saving':>7s}"
-    )
-    print(head)
-    print("-" * len(head))
-    for arm in out["arms"]:
-        s = summarise(arm)
-        arm["summary"] = s
-        c = s["counts"]
-        print(
-            f"{arm['arm']:8s} {arm['n_joints']:2d} {s['valid']:5d} {s['median']:7.3f}s "
-            f"{s['p90']:7.3f}s {s['max']:7.3f}s {s['median_samples']:12,.0f} "
-            f"{s['p90_samples']:12,.0f} {arm['per_sample'] * 1e9:5.0f}ns "
-            f"{c[0]:4d} {c[1]:4d} {c[2]:4d} {c[3]:4d} {s['median_saving']:6.2f}%"
-        )
-    if args.compare:
-        for line in compare(out, args.compare):
-            print(line)
+    for line in table(out["arms"]) + before_lines(out, arms, args.moves, args.seed):
+        print(line)
     if args.json:
         tmp_path = args.json.with_suffix(args.json.suffix + ".tmp")
         tmp_path.write_text(json.dumps(out, indent=1))
