@@ -318,7 +318,9 @@ class ScaledObjective:
         self.cell: np.ndarray | None = None
 
     def values(self, Z: np.ndarray) -> np.ndarray:
-        """Scaled energies of the rows of ``Z``."""
+        """Scaled energies of the rows of ``Z`` (``alpha`` held inside ALPHA_RANGE)."""
+        nf = Z.shape[1] // 2
+        Z = np.concatenate([np.clip(Z[:, :nf], *ALPHA_RANGE), Z[:, nf:]], axis=1)
         alpha, h1 = self.cons.unscale(Z)
         return self.obj.energy_ah(alpha, h1, self.nodes) / self.scale
 
@@ -370,21 +372,26 @@ def slsqp_polish(
 
     cons = sobj.cons
     nf = len(cons.vlim)
-    bounds = [ALPHA_RANGE] * nf + [(-2.0, 2.0)] * nf
-    z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
+    z0 = np.concatenate([np.clip(z0[:nf], *ALPHA_RANGE), z0[nf:]])
     sobj.cell = cell
-    constraints = [{"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian}]
+    # ALPHA_RANGE as linear rows, not ``bounds=``: scipy's SLSQP is ~35x slower
+    # per iteration with bounds (measured, scipy 1.17); linear rows are met
+    # exactly by every step, and the speed limits bound h1
+    eye = np.hstack([np.eye(nf), np.zeros((nf, nf))])
+    G = np.vstack([eye, -eye])
+    g = np.concatenate([np.full(nf, -ALPHA_RANGE[0]), np.full(nf, ALPHA_RANGE[1])])
     if cell is not None and len(cell):
-        G = np.hstack([cell[:, :-1], np.zeros((len(cell), nf))])
-        constraints.append(
-            {"type": "ineq", "fun": lambda z: G @ z + cell[:, -1], "jac": lambda z: G}
-        )
+        G = np.vstack([G, np.hstack([cell[:, :-1], np.zeros((len(cell), nf))])])
+        g = np.concatenate([g, cell[:, -1]])
+    constraints = [
+        {"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian},
+        {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
+    ]
     sol = minimize(
         sobj.fun,
         z0,
         jac=sobj.grad,
         method="SLSQP",
-        bounds=bounds,
         constraints=constraints,
         options={"maxiter": maxiter, "ftol": 1e-12},
     )
