@@ -181,6 +181,12 @@ class Result:
                 f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
                 f"optimal {self.min_distance_opt * 1e3:.1f} mm"
             )
+        if self.certificate is not None:
+            c = self.certificate
+            lines.append(
+                f"local optimum: stencil check {'passed' if c['stencil'] else 'FAILED'} "
+                f"(rtol {c['stencil_rtol']:g}), KKT residual {c['kkt_residual']:.2g}"
+            )
         lines.append(
             f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
         )
