@@ -212,7 +212,8 @@ def urdf_drive_data(
             reds = tr.findall(".//mechanicalReduction")
             if jname in raw and reds:
                 try:
-                    raw[jname]["gear_ratio"] = float(reds[0].text)
+                    # the sign only gives the motor's direction (e.g. TIAGo's arm_6)
+                    raw[jname]["gear_ratio"] = abs(float(reds[0].text))
                 except (TypeError, ValueError):
                     raise URDFError(
                         f"transmission of joint {jname!r}: mechanicalReduction "

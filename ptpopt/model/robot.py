@@ -53,14 +53,22 @@ from .drives import Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
 from .rotors import ROTOR_SUFFIX, add_rotors
 from .urdf import (
+    Chain,
+    Tree,
     check_lock,
+    check_types,
     detect_plane,
     end_effector,
     float_attr,
     freeze_locked,
+    gripper_joints,
+    lock_value,
     read_tree,
+    reroot,
+    select_chain,
     serial_chain,
     unlimit_continuous,
+    world_pose,
 )
 
 STANDARD_GRAVITY = 9.81
@@ -92,6 +100,18 @@ class Robot:
         locked: Joints locked at a fixed value, with that value.
         plane: For planar arms, the two base-frame axes (0=x, 1=y, 2=z) of
             the arm's plane; ``None`` otherwise.
+        chain: ``(BASE, TIP)`` when the arm was picked out of a larger URDF
+            with ``chain=``; ``None`` otherwise.
+        gripper_locked: Joints of :attr:`locked` locked by the gripper rule
+            (gripper-like joints at the end of the chain; keep them with
+            ``free=``).
+        load_links: Links that move with the arm without being on the path
+            BASE -> TIP (side branches, what hangs below the tip): rigid load.
+        world_links: With ``chain=``: links fixed to the world (upstream of
+            BASE, branches off it).
+        base_pose: With ``chain=``: the 4x4 placement of BASE in the URDF's
+            root (world) frame, the other joints at their locked values.
+            Positions of :meth:`link_positions` are in BASE's frame.
     """
 
     name: str
@@ -108,6 +128,11 @@ class Robot:
     locked: Mapping[str, float] = field(default_factory=dict)
     plane: tuple[int, int] | None = None
     urdf_xml: str = field(default="", repr=False)
+    chain: tuple[str, str] | None = None
+    gripper_locked: tuple[str, ...] = ()
+    load_links: tuple[str, ...] = field(default=(), repr=False)
+    world_links: tuple[str, ...] = field(default=(), repr=False)
+    base_pose: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_joints(self) -> int:
@@ -267,10 +292,36 @@ class Robot:
                 f"{d.torque_constant:>7g}{d.resistance:>10g}"
                 f"{self.velocity_limit[k]:>15.4g}{lim:>22}"
             )
+        if self.chain is not None:
+            lines.insert(1, f"chain {self.chain[0]} -> {self.chain[1]}: {', '.join(self.joint_names)}")
         if self.locked:
             locked = ", ".join(f"{k}={v:g}" for k, v in self.locked.items())
             lines.append(f"locked joints: {locked}")
+        if self.gripper_locked:
+            lines.append(
+                f"locked by the gripper rule (keep with free= / --free): "
+                f"{', '.join(self.gripper_locked)}"
+            )
+        if self.chain is not None:
+            load = ", ".join(self.load_links) or "none"
+            lines.append(f"carried as load: {load}")
+            lines.append(f"fixed to the world: {len(self.world_links)} links")
         return "\n".join(lines)
+
+    def chain_record(self) -> dict[str, Any] | None:
+        """The chain selection as JSON-ready data (``None`` without ``chain=``)."""
+        if self.chain is None:
+            return None
+        return {
+            "base": self.chain[0],
+            "tip": self.chain[1],
+            "joints": list(self.joint_names),
+            "locked": dict(self.locked),
+            "gripper_locked": list(self.gripper_locked),
+            "load_links": list(self.load_links),
+            "base_pose": None if self.base_pose is None else self.base_pose.tolist(),
+            "gravity": self.gravity.tolist(),
+        }
 
 
 def _n_threads() -> int:
@@ -316,8 +367,25 @@ def load_robot(
     default_drive: Drive | Mapping[str, Any] | None = None,
     rotor_model: str = "exact",
     lock: Mapping[str, float] | None = None,
+    chain: tuple[str, str] | str | None = None,
+    free: Sequence[str] = (),
 ) -> Robot:
     """Load a serial arm from a URDF file or a bundled name.
+
+    With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
+    manipulator, a dual-arm robot, a humanoid): the actuated joints on the
+    path BASE -> TIP are the robot's joints; every other actuated joint is
+    locked (at its ``lock`` value, else at 0 clipped into its limits);
+    links rigidly attached to the chain (a gripper, a camera, the other
+    joints of a hand) are carried as load; everything upstream of BASE is
+    fixed to the world. The model's base frame is BASE's: gravity, given
+    in the URDF's root (world) frame, is expressed in it, and so are link
+    positions and obstacles.
+
+    The gripper rule: gripper-like joints (named like a finger, gripper,
+    jaw, claw, hand, thumb; followed by a mimic joint; two prismatic
+    fingers) at the end of the chain (nothing actuated below them) are
+    locked, with or without ``chain=``; ``free=`` keeps them.
 
     Args:
         name_or_path: A bundled robot name (see :func:`bundled_robots`, e.g.
@@ -338,13 +406,18 @@ def load_robot(
         lock: Actuated joints to lock at a fixed position in [rad], e.g.
             grippers. Locked joints become fixed joints, are not part of
             ``joint_names``, and carry no rotor model.
+        chain: ``(BASE_LINK, TIP_LINK)`` (or ``"BASE_LINK:TIP_LINK"``):
+            the arm to pick out of the URDF, see above.
+        free: Joints the gripper rule would lock, kept as robot joints.
 
     Returns:
         The :class:`Robot`.
 
     Raises:
         URDFError: File not found, malformed XML, not a serial chain, a
-            Pinocchio failure.
+            Pinocchio failure; with ``chain=``: an unknown link, a tip not
+            downstream of the base, a chain without actuated joints (the
+            message lists the candidate tips).
         DriveError: Missing or non-physical drive data.
         UnknownJointError: ``drives`` or ``lock`` names a joint the URDF
             does not have.
@@ -366,10 +439,31 @@ def load_robot(
     root = tree.getroot()
     if root.tag != "robot":
         raise URDFError(f"root element is <{root.tag}>, expected <robot>", str(path))
-    robot = _build(root, str(path), path, gravity, drives, default_drive, rotor_model, lock)
+    selection = _chain_arg(chain), tuple(free or ())
+    robot = _build(
+        root, str(path), path, gravity, drives, default_drive, rotor_model, lock, selection
+    )
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
     return robot
+
+
+def _chain_arg(chain: Any) -> tuple[str, str] | None:
+    """``chain=`` as ``(BASE, TIP)``."""
+    if chain is None:
+        return None
+    if isinstance(chain, str):
+        parts = chain.split(":")
+    else:
+        try:
+            parts = list(chain)
+        except TypeError:
+            parts = []
+    if len(parts) != 2 or not all(isinstance(p, str) and p.strip() for p in parts):
+        raise InvalidInputError(
+            f"chain must be (BASE_LINK, TIP_LINK) or 'BASE_LINK:TIP_LINK', got {chain!r}"
+        )
+    return parts[0].strip(), parts[1].strip()
 
 
 def _resolve(
@@ -484,13 +578,23 @@ def _build(
     default_drive: Any,
     rotor_model: str,
     lock: Mapping[str, float] | None,
+    selection: tuple[tuple[str, str] | None, tuple[str, ...]] = (None, ()),
 ) -> Robot:
     """The :class:`Robot` of a parsed URDF: validate, lock, drives, limits, rotors, Pinocchio."""
     root = copy.deepcopy(root)
     tree = read_tree(root, where)
     lock = check_lock(tree, lock)
-    actuated, child_link = serial_chain(tree, lock)
+    chain, free = selection
+    sel = _select(tree, lock, chain, free)
+    actuated, lock = sel.joints, sel.locked
     freeze_locked(tree, lock)
+    g_world = _gravity_vector(gravity)
+    base_pose = None
+    if chain is not None:
+        pose = world_pose(tree, chain[0])
+        base_pose = pose.homogeneous
+        g_world = pose.rotation.T @ g_world
+        tree = reroot(tree, root, chain[0])
     joints = tree.joints
     drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where)
     vlim, lower, upper = _limits(joints, actuated, drive_objs, where)
@@ -499,7 +603,7 @@ def _build(
         add_rotors(root, joints, actuated, drive_objs, where)
     xml = etree.tostring(root, encoding="unicode")
     model = _pinocchio_model(xml, joints, actuated, drive_objs, rotor_model, where)
-    model.gravity.linear = _gravity_vector(gravity)
+    model.gravity.linear = g_world
     return Robot(
         name=root.get("name", "robot"),
         joint_names=tuple(actuated),
@@ -511,11 +615,44 @@ def _build(
         rotor_model=rotor_model,
         model=model,
         source=path,
-        end_effector=end_effector(tree, child_link[actuated[-1]]),
+        end_effector=sel.tip if chain else end_effector(tree, tree.child(actuated[-1])),
         locked=MappingProxyType({k: float(v) for k, v in lock.items()}),
         plane=detect_plane(joints, actuated),
         urdf_xml=xml,
+        chain=chain,
+        gripper_locked=tuple(sel.gripper),
+        load_links=tuple(sel.load) if chain else (),
+        world_links=tuple(sel.world) if chain else (),
+        base_pose=None if base_pose is None else _readonly(base_pose),
     )
+
+
+def _select(
+    tree: Tree, lock: Mapping[str, float], chain: tuple[str, str] | None, free: Sequence[str]
+) -> Chain:
+    """The robot's joints and the locked ones: the chosen chain, or the URDF's serial chain.
+
+    Both apply the gripper rule (:func:`ptpopt.model.urdf.gripper_joints`).
+    """
+    if chain is not None:
+        ok = chain[0] in tree.links and chain[1] in tree.links
+        path = set(tree.root_path(chain[1])) - set(tree.root_path(chain[0])) if ok else set()
+        check_types(tree, [n for n in tree.joints if n not in path])
+        return select_chain(tree, chain[0], chain[1], lock, free)
+    actuated, _ = serial_chain(tree, lock)
+    for name in free:
+        if name not in actuated:
+            raise UnknownJointError(name, actuated)
+    gripper = gripper_joints(tree, actuated, free)
+    if len(gripper) == len(actuated):
+        raise URDFError(
+            f"every actuated joint ({', '.join(actuated)}) is gripper-like and locked by "
+            "the gripper rule; keep them with free=[...] / --free JOINT",
+            tree.where,
+        )
+    locked = {**lock, **{g: lock_value(tree, g) for g in gripper}}
+    kept = actuated[: len(actuated) - len(gripper)]
+    return Chain("", "", kept, locked, gripper, [], [])
 
 
 def _gravity_vector(gravity: Any) -> np.ndarray:

@@ -7,6 +7,7 @@ it; :func:`ptpopt.model.robot.load_robot` calls these steps in order.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +19,9 @@ from lxml import etree
 from ..exceptions import InvalidInputError, JointLimitViolation, UnknownJointError, URDFError
 
 ACTUATED_TYPES = ("revolute", "continuous", "prismatic")
+
+GRIPPER_NAME = re.compile(r"finger|gripper|jaw|claw|hand|thumb|knuckle|grasp|pinch", re.IGNORECASE)
+"""Joint names that read like a gripper or a finger (see :func:`is_gripper_like`)."""
 
 
 def num(x: Any) -> str:
@@ -82,6 +86,33 @@ class Tree:
             out.add(self.joint_of_child[link])
             link = self.parent_of[link]
         return out
+
+    def root_path(self, link: str) -> list[str]:
+        """The joints from the root down to ``link``, in order."""
+        out = []
+        while link in self.parent_of:
+            out.append(self.joint_of_child[link])
+            link = self.parent_of[link]
+        return out[::-1]
+
+    def child_joints(self, link: str) -> list[str]:
+        """The joints whose parent is ``link``, in URDF order."""
+        return [n for n, j in self.joints.items() if j.find("parent").get("link") == link]
+
+    def subtree(self, link: str) -> list[str]:
+        """``link`` and every link below it, depth first."""
+        out, todo = [], [link]
+        while todo:
+            here = todo.pop()
+            out.append(here)
+            todo.extend(
+                self.joints[j].find("child").get("link") for j in self.child_joints(here)[::-1]
+            )
+        return out
+
+    def child(self, joint: str) -> str:
+        """The child link of ``joint``."""
+        return self.joints[joint].find("child").get("link")
 
 
 def read_tree(root: Any, where: str) -> Tree:
@@ -175,13 +206,7 @@ def serial_chain(tree: Tree, lock: Mapping[str, float]) -> tuple[list[str], dict
             joint, or actuated joints on different branches.
     """
     where, joints = tree.where, tree.joints
-    for name, j in joints.items():
-        if j.get("type") not in ACTUATED_TYPES + ("fixed", "floating", "planar"):
-            raise URDFError(f"joint {name!r} has unknown type {j.get('type')!r}", where)
-        if j.get("type") in ("floating", "planar"):
-            raise URDFError(
-                f"joint {name!r} is {j.get('type')}: ptpopt handles fixed-base arms", where
-            )
+    check_types(tree, None)
     actuated = [n for n in actuated_joints(tree) if n not in lock]
     if not actuated:
         raise URDFError("no actuated (revolute, continuous, prismatic) joints", where)
@@ -189,12 +214,40 @@ def serial_chain(tree: Tree, lock: Mapping[str, float]) -> tuple[list[str], dict
     actuated.sort(key=lambda n: tree.depth(child_link[n]))
     for prev, nxt in zip(actuated, actuated[1:]):
         if prev not in tree.ancestors(child_link[nxt]):
+            root = [n for n in tree.links if n not in tree.parent_of][0]
             raise URDFError(
                 f"not a serial chain: actuated joints {prev!r} and {nxt!r} are on "
-                "different branches (lock one of them with lock={...})",
+                "different branches (pick the arm with chain=(BASE, TIP) / --chain "
+                f"BASE:TIP, or lock joints with lock={{...}}); base {root!r}, "
+                f"{_tips_text(tree, root)}",
                 where,
             )
     return actuated, child_link
+
+
+def check_types(tree: Tree, off_chain: Sequence[str] | None) -> None:
+    """Known joint types only, and no floating or planar joint in the arm.
+
+    Args:
+        tree: The URDF's tree.
+        off_chain: ``None`` (no chain selected: no floating or planar joint
+            anywhere) or the joints not on the selected chain, whose floating
+            or planar joints become fixed (at identity).
+
+    Raises:
+        URDFError: An unknown type, or a floating/planar joint in the arm.
+    """
+    for name, j in tree.joints.items():
+        kind = j.get("type")
+        if kind not in ACTUATED_TYPES + ("fixed", "floating", "planar"):
+            raise URDFError(f"joint {name!r} has unknown type {kind!r}", tree.where)
+        if kind in ("floating", "planar"):
+            if off_chain is not None and name in off_chain:
+                j.set("type", "fixed")
+                continue
+            raise URDFError(
+                f"joint {name!r} is {kind}: ptpopt handles fixed-base arms", tree.where
+            )
 
 
 def freeze_locked(tree: Tree, lock: Mapping[str, float]) -> None:
@@ -287,3 +340,235 @@ def detect_plane(joints: Mapping[str, Any], actuated: Sequence[str]) -> tuple[in
     normal = axes.pop()
     rest = [k for k in range(3) if k != normal]
     return (rest[0], rest[1])
+
+
+# ---------------------------------------------------------------- chain selection
+
+
+@dataclass
+class Chain:
+    """The arm chosen inside a URDF, and what happens to the rest of it.
+
+    Attributes:
+        base: The link the arm is mounted on (fixed to the world).
+        tip: The link at the arm's end (the end effector).
+        joints: The actuated joints on the path ``base`` -> ``tip`` that the
+            robot keeps, base to tip.
+        locked: Every other actuated joint, with its value: the ``lock``
+            values, else 0 (clipped into the joint's limits).
+        gripper: The joints of ``locked`` locked by the gripper rule.
+        load: Links that move with the chain but are not on its path (side
+            branches, what hangs below the tip): carried as rigid load.
+        world: Links fixed to the world: upstream of ``base``, branches off
+            it, ``base`` itself.
+    """
+
+    base: str
+    tip: str
+    joints: list[str]
+    locked: dict[str, float]
+    gripper: list[str]
+    load: list[str]
+    world: list[str]
+
+
+def mimic_followers(tree: Tree, joint: str) -> list[str]:
+    """Joints that mimic ``joint``."""
+    return [
+        n for n, j in tree.joints.items()
+        if j.find("mimic") is not None and j.find("mimic").get("joint") == joint
+    ]
+
+
+def is_gripper_like(tree: Tree, joint: str) -> bool:
+    """Whether an end joint looks like a gripper's or a finger's, not an arm's.
+
+    Named like one (:data:`GRIPPER_NAME`: finger, gripper, jaw, claw, hand,
+    thumb, knuckle, grasp, pinch), or followed by a mimic joint (the second
+    finger of a parallel gripper), or a prismatic joint with a prismatic or
+    mimic sibling (two fingers). A lone prismatic end joint, e.g. the z axis
+    of a gantry, is an arm joint.
+    """
+    j = tree.joints[joint]
+    if GRIPPER_NAME.search(joint) or mimic_followers(tree, joint):
+        return True
+    if j.get("type") != "prismatic":
+        return False
+    parent = j.find("parent").get("link")
+    siblings = [s for s in tree.child_joints(parent) if s != joint]
+    return any(
+        tree.joints[s].get("type") == "prismatic" or tree.joints[s].find("mimic") is not None
+        for s in siblings
+    )
+
+
+def gripper_joints(tree: Tree, joints: Sequence[str], free: Sequence[str]) -> list[str]:
+    """The end joints of ``joints`` (base to tip) locked by the gripper rule.
+
+    From the tip inwards, while the last remaining joint is gripper-like
+    (:func:`is_gripper_like`) and not in ``free``. Everything below it is
+    then locked, so its subtree carries no further actuated joint.
+    """
+    out: list[str] = []
+    for name in reversed(joints):
+        if name in free or not is_gripper_like(tree, name):
+            break
+        out.append(name)
+    return out[::-1]
+
+
+def lock_value(tree: Tree, joint: str) -> float:
+    """Where a joint nobody asked about is locked: 0, clipped into its limits."""
+    j = tree.joints[joint]
+    lim = j.find("limit")
+    if j.get("type") == "continuous" or lim is None:
+        return 0.0
+    lo = float_attr(lim, "lower", -math.inf, f"joint {joint!r}")
+    hi = float_attr(lim, "upper", math.inf, f"joint {joint!r}")
+    return float(min(max(0.0, lo), hi)) if lo <= hi else 0.0
+
+
+def candidate_tips(tree: Tree, base: str) -> list[str]:
+    """Links below ``base`` that end an arm: the child of an actuated arm joint
+    (not gripper-like) below which no further actuated arm joint follows."""
+    below = set(tree.subtree(base)) - {base}
+    arm = [
+        n for n in actuated_joints(tree)
+        if tree.child(n) in below and not is_gripper_like(tree, n)
+    ]
+    out = []
+    for n in arm:
+        sub = set(tree.subtree(tree.child(n)))
+        if not any(tree.child(m) in sub for m in arm if m != n):
+            out.append(tree.child(n))
+    return out
+
+
+def _tips_text(tree: Tree, base: str) -> str:
+    tips = candidate_tips(tree, base) if base in tree.links else []
+    if not tips:
+        return "no actuated chain below it"
+    more = f" (+{len(tips) - 20} more)" if len(tips) > 20 else ""
+    return "candidate tips: " + ", ".join(tips[:20]) + more
+
+
+def _check_link(tree: Tree, link: str, role: str, base: str | None) -> None:
+    if link in tree.links:
+        return
+    import difflib
+
+    near = difflib.get_close_matches(link, tree.links, n=5, cutoff=0.5)
+    hint = f"; did you mean {', '.join(near)}?" if near else ""
+    root = [n for n in tree.links if n not in tree.parent_of][0]
+    tips = _tips_text(tree, base if base in tree.links else root)
+    raise URDFError(f"chain {role} link {link!r} is not a link of the URDF{hint}; {tips}", tree.where)
+
+
+def select_chain(
+    tree: Tree,
+    base: str,
+    tip: str,
+    lock: Mapping[str, float],
+    free: Sequence[str] = (),
+) -> Chain:
+    """The arm ``base`` -> ``tip`` of a URDF: its joints, the locked rest, the load.
+
+    Args:
+        tree: The URDF's tree.
+        base: The link the arm is mounted on.
+        tip: The link at its end.
+        lock: Checked lock values (:func:`check_lock`); they win over the
+            defaults, also for joints of the chain (which then leave it).
+        free: Gripper-like end joints to keep (see :func:`gripper_joints`).
+
+    Raises:
+        URDFError: An unknown link, a tip not downstream of the base, a
+            chain without actuated joints (each naming the candidate tips).
+        UnknownJointError: A ``free`` joint that is not on the chain.
+    """
+    _check_link(tree, base, "base", None)
+    _check_link(tree, tip, "tip", base)
+    full = tree.root_path(tip)
+    upstream = tree.root_path(base)
+    if tip == base or full[: len(upstream)] != upstream:
+        raise URDFError(
+            f"chain tip {tip!r} is not downstream of base {base!r}; {_tips_text(tree, base)}",
+            tree.where,
+        )
+    path = full[len(upstream):]
+    actuated = actuated_joints(tree)
+    on_path = [n for n in path if n in set(actuated)]
+    for name in free:
+        if name not in on_path:
+            raise UnknownJointError(name, on_path)
+    kept = [n for n in on_path if n not in lock]
+    gripper = gripper_joints(tree, kept, free)
+    kept = kept[: len(kept) - len(gripper)]
+    if not kept:
+        what = f"actuated joints {', '.join(on_path)} are all locked" if on_path else "no actuated joint"
+        raise URDFError(
+            f"chain {base!r} -> {tip!r} has {what} (path: {', '.join(path)}); "
+            f"{_tips_text(tree, base)}",
+            tree.where,
+        )
+    locked = {n: float(lock[n]) if n in lock else lock_value(tree, n) for n in actuated if n not in kept}
+    moving = set(tree.subtree(tree.child(kept[0])))
+    path_links = {tree.child(n) for n in path} | {base}
+    load = [link for link in tree.links if link in moving and link not in path_links]
+    world = [link for link in tree.links if link not in moving]
+    return Chain(base, tip, kept, locked, gripper, load, world)
+
+
+def world_rotation(tree: Tree, link: str) -> np.ndarray:
+    """Rotation world <- ``link`` through fixed joints (after :func:`freeze_locked`)."""
+    return world_pose(tree, link).rotation
+
+
+def world_pose(tree: Tree, link: str) -> Any:
+    """Placement (``pin.SE3``) of ``link`` in the root frame, all joints on the way fixed."""
+    pose = pin.SE3.Identity()
+    for name in tree.root_path(link):
+        j = tree.joints[name]
+        if j.get("type") != "fixed":
+            raise URDFError(f"joint {name!r} upstream of the chain's base is not fixed", tree.where)
+        pose = pose * joint_origin(j, tree.where)
+    return pose
+
+
+def joint_origin(joint: Any, where: str) -> Any:
+    """The ``<origin>`` of a joint as ``pin.SE3``."""
+    origin = joint.find("origin")
+    xyz = vec(origin, "xyz", "0 0 0", where)
+    rpy = vec(origin, "rpy", "0 0 0", where)
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+
+
+def reroot(tree: Tree, root: Any, base: str) -> Tree:
+    """Make ``base`` the root: reverse the (fixed) joints between it and the old root.
+
+    Links keep their frames (inertias, visuals and collisions are given in
+    them); a reversed joint's origin is the inverse of the original one.
+
+    Raises:
+        URDFError: A joint on the way is not fixed (e.g. a mimic joint of a
+            chain joint upstream of the base).
+    """
+    for name in tree.root_path(base):
+        j = tree.joints[name]
+        if j.get("type") != "fixed":
+            raise URDFError(
+                f"joint {name!r} upstream of the chain's base {base!r} still moves "
+                "(a mimic joint of a chain joint?); it cannot be fixed to the world",
+                tree.where,
+            )
+        inv = joint_origin(j, tree.where).inverse()
+        origin = j.find("origin")
+        if origin is None:
+            origin = etree.SubElement(j, "origin")
+        origin.set("xyz", " ".join(num(x) for x in inv.translation))
+        origin.set("rpy", " ".join(num(x) for x in pin.rpy.matrixToRpy(inv.rotation)))
+        p, c = j.find("parent"), j.find("child")
+        parent, child = p.get("link"), c.get("link")
+        p.set("link", child)
+        c.set("link", parent)
+    return read_tree(root, tree.where)
