@@ -80,6 +80,7 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
         help="explicit gravity vector in the base frame [m/s^2]",
     )
     p.add_argument("--drives", metavar="TOML", help="drive sidecar file overriding the URDF's")
+    _add_chain_args(p)
     p.add_argument(
         "--rotor-model",
         choices=("exact", "armature"),
@@ -107,7 +108,41 @@ def _load(args: argparse.Namespace) -> Any:
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
         gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
-    return load_robot(args.robot, gravity=gravity, drives=args.drives, rotor_model=args.rotor_model)
+    return load_robot(
+        args.robot,
+        gravity=gravity,
+        drives=args.drives,
+        rotor_model=args.rotor_model,
+        **_chain_kwargs(args),
+    )
+
+
+def _add_chain_args(p: argparse.ArgumentParser) -> None:
+    """``--chain BASE:TIP`` and ``--free JOINT`` (see ``load_robot(chain=, free=)``)."""
+    p.add_argument(
+        "--chain",
+        metavar="BASE:TIP",
+        help="the arm inside a larger URDF: joints on the path BASE->TIP move, "
+        "every other joint is locked (at 0), gravity is expressed in BASE's frame",
+    )
+    p.add_argument(
+        "--free",
+        metavar="JOINT",
+        action="append",
+        default=[],
+        help="keep a gripper-like end joint that the gripper rule locks (repeatable)",
+    )
+
+
+def _chain_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``chain``/``free`` keywords of :func:`load_robot` from ``--chain``/``--free``."""
+    out: dict[str, Any] = {"free": tuple(getattr(args, "free", None) or ())}
+    chain = getattr(args, "chain", None)
+    if chain is not None:
+        if chain.count(":") != 1:
+            raise InvalidInputError(f"--chain expects BASE_LINK:TIP_LINK, got {chain!r}")
+        out["chain"] = chain
+    return out
 
 
 def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:

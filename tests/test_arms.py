@@ -150,11 +150,14 @@ def test_missing_drive_names_the_joint(tmp_path) -> None:
     assert "elbow_joint" in str(info.value)
 
 
-def test_z1_without_lock_fails_on_gripper() -> None:
+def test_z1_without_lock_gripper_rule_locks_gripper() -> None:
     spec = arm_spec("z1")
     assert spec is not None
+    robot = load_robot(spec.urdf, drives=spec.sidecar)
+    assert robot.gripper_locked == ("jointGripper",) and robot.n_joints == 6
+    # kept with free=, the gripper needs drive data the sidecar does not have
     with pytest.raises(DriveError) as info:
-        load_robot(spec.urdf, drives=spec.sidecar)
+        load_robot(spec.urdf, drives=spec.sidecar, free=["jointGripper"])
     assert info.value.joint == "jointGripper"
 
 

@@ -447,7 +447,11 @@ def candidate_tips(tree: Tree, base: str) -> list[str]:
 def _tips_text(tree: Tree, base: str) -> str:
     tips = candidate_tips(tree, base) if base in tree.links else []
     if not tips:
-        return "no actuated chain below it"
+        root = [n for n in tree.links if n not in tree.parent_of][0]
+        tips = candidate_tips(tree, root) if base != root else []
+        if not tips:
+            return f"no actuated arm joint below {base!r}"
+        return f"no actuated arm joint below {base!r}; candidate tips below {root!r}: " + ", ".join(tips[:20])
     more = f" (+{len(tips) - 20} more)" if len(tips) > 20 else ""
     return "candidate tips: " + ", ".join(tips[:20]) + more
 

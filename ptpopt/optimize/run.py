@@ -159,6 +159,7 @@ def _recorded_options(
         "collision": collision is not False and collision is not None,
         "energy_model": dict(model.__dict__) if isinstance(model, EnergyModel) else str(model),
         "min_clearance": s.min_clearance,
+        "chain": robot.chain_record(),
     }
 
 
