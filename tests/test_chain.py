@@ -28,30 +28,61 @@ SO101 = ERD / "so_arm_description/urdf/so101.urdf"
 
 # illustrative drives for URDFs without drive data (rotor inertia 0: the
 # chain model must then be exactly the URDF's rigid-body model)
-RIGID = dict(gear_ratio=100, rotor_inertia=0.0, torque_constant=0.1, resistance=1.0,
-             motor_speed_limit=300.0)
+RIGID = dict(
+    gear_ratio=100, rotor_inertia=0.0, torque_constant=0.1, resistance=1.0, motor_speed_limit=300.0
+)
 DRIVE = {**RIGID, "rotor_inertia": 1e-5}
 FAST = dict(grid=(2, 3), sweeps=1, maxiter=10, polish_starts=1, collision=False)
 
 # name -> (URDF, chain, lock, start, goal)
 CASES = {
     # mobile manipulator: wheels, torso lift, head, a 7-joint arm and a hand
-    "tiago": (TIAGO, ("torso_lift_link", "arm_7_link"), {"torso_lift_joint": 0.2, "head_1_joint": 0.5},
-              (0.5, 0.2, 0.0, 1.0, 0.0, 0.3, 0.0), (1.2, -0.5, 0.8, 1.8, 0.8, -0.3, 0.6)),
+    "tiago": (
+        TIAGO,
+        ("torso_lift_link", "arm_7_link"),
+        {"torso_lift_joint": 0.2, "head_1_joint": 0.5},
+        (0.5, 0.2, 0.0, 1.0, 0.0, 0.3, 0.0),
+        (1.2, -0.5, 0.8, 1.8, 0.8, -0.3, 0.6),
+    ),
     # the same arm seen from a base that is rotated (arm_1, arm_2 locked)
-    "tiago_tilted": (TIAGO, ("arm_2_link", "arm_7_link"), {"arm_1_joint": 0.4, "arm_2_joint": 0.7},
-                     (0.0, 1.0, 0.0, 0.3, 0.0), (0.8, 1.8, 0.8, -0.3, 0.6)),
+    "tiago_tilted": (
+        TIAGO,
+        ("arm_2_link", "arm_7_link"),
+        {"arm_1_joint": 0.4, "arm_2_joint": 0.7},
+        (0.0, 1.0, 0.0, 0.3, 0.0),
+        (0.8, 1.8, 0.8, -0.3, 0.6),
+    ),
     # dual-arm robots: the right arm of TIAGo++, the left arm of Baxter
-    "tiago_dual": (TIAGO_DUAL, ("torso_lift_link", "arm_right_7_link"), {"arm_left_4_joint": 1.0},
-                   (0.5, 0.2, 0.0, 1.0, 0.0, 0.3, 0.0), (1.2, -0.5, 0.8, 1.8, 0.8, -0.3, 0.6)),
-    "baxter": (BAXTER, ("left_arm_mount", "left_gripper"), {"right_s1": -0.5, "l_gripper_l_finger_joint": 0.01},
-               (0.0, -0.5, 0.0, 1.0, 0.0, 0.5, 0.0), (0.8, 0.3, 0.5, 1.8, 0.5, 1.0, 0.8)),
+    "tiago_dual": (
+        TIAGO_DUAL,
+        ("torso_lift_link", "arm_right_7_link"),
+        {"arm_left_4_joint": 1.0},
+        (0.5, 0.2, 0.0, 1.0, 0.0, 0.3, 0.0),
+        (1.2, -0.5, 0.8, 1.8, 0.8, -0.3, 0.6),
+    ),
+    "baxter": (
+        BAXTER,
+        ("left_arm_mount", "left_gripper"),
+        {"right_s1": -0.5, "l_gripper_l_finger_joint": 0.01},
+        (0.0, -0.5, 0.0, 1.0, 0.0, 0.5, 0.0),
+        (0.8, 0.3, 0.5, 1.8, 0.5, 1.0, 0.8),
+    ),
     # a humanoid's arm, the torso bent: BASE is tilted, gravity is not along -z
-    "talos": (TALOS, ("torso_2_link", "arm_left_7_link"), {"torso_1_joint": 0.2, "torso_2_joint": 0.3},
-              (-0.2, 0.5, 0.0, -1.0, 0.0, 0.0, 0.0), (0.3, 1.2, 0.6, -0.4, 0.5, 0.4, 0.3)),
+    "talos": (
+        TALOS,
+        ("torso_2_link", "arm_left_7_link"),
+        {"torso_1_joint": 0.2, "torso_2_joint": 0.3},
+        (-0.2, 0.5, 0.0, -1.0, 0.0, 0.0, 0.0),
+        (0.3, 1.2, 0.6, -0.4, 0.5, 0.4, 0.3),
+    ),
     # a hobby arm whose chain ends in the gripper's jaw: the gripper is locked
-    "so101": (SO101, ("base_link", "moving_jaw_so101_v1_link"), {},
-              (-0.5, -0.5, 0.5, 0.3, 0.0), (0.6, 0.3, -0.2, -0.3, 1.0)),
+    "so101": (
+        SO101,
+        ("base_link", "moving_jaw_so101_v1_link"),
+        {},
+        (-0.5, -0.5, 0.5, 0.3, 0.0),
+        (0.6, 0.3, -0.2, -0.3, 1.0),
+    ),
 }
 
 
@@ -92,12 +123,16 @@ def test_chain_torques_equal_rnea_of_the_full_urdf(case):
         qf, vf, af = _full_state(full, robot, q, v, a)
         tau_full = pin.rnea(full, data, qf, vf, af)
         idx = [full.joints[full.getJointId(n)].idx_v for n in robot.joint_names]
-        np.testing.assert_allclose(robot.inverse_dynamics(q, v, a), tau_full[idx], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            robot.inverse_dynamics(q, v, a), tau_full[idx], rtol=0, atol=1e-10
+        )
         # positions are in BASE's frame, whose world pose is base_pose
         pin.framesForwardKinematics(full, data, qf)
         world = data.oMf[full.getFrameId(chain[1])].translation
         local = robot.link_positions(q)
-        np.testing.assert_allclose(robot.base_pose[:3, :3] @ local + robot.base_pose[:3, 3], world, atol=1e-10)
+        np.testing.assert_allclose(
+            robot.base_pose[:3, :3] @ local + robot.base_pose[:3, 3], world, atol=1e-10
+        )
     # gravity is the world's, expressed in BASE's frame
     np.testing.assert_allclose(robot.base_pose[:3, :3] @ robot.gravity, [0, 0, -9.81], atol=1e-12)
 
@@ -134,7 +169,9 @@ def test_load_side_branches_and_world():
     assert "hand_palm_link" in robot.load_links and "wrist_ft_link" in robot.load_links
     assert robot.locked["hand_index_flex_1_joint"] == 0.0
     # the mobile base, head and wheels are fixed to the world
-    assert {"base_link", "head_2_link", "wheel_left_link", "torso_lift_link"} <= set(robot.world_links)
+    assert {"base_link", "head_2_link", "wheel_left_link", "torso_lift_link"} <= set(
+        robot.world_links
+    )
     assert not {"arm_1_link", "arm_7_link"} & set(robot.load_links)
     # 0 outside a joint's limits: locked at the nearest limit
     talos = ptpopt.load_robot(TALOS, chain=("torso_2_link", "arm_left_7_link"), default_drive=RIGID)
@@ -149,19 +186,28 @@ def test_chain_errors_name_links_and_candidate_tips():
     assert "wheel_left_link" not in str(info.value)  # tips below BASE only
     with pytest.raises(URDFError, match=r"base link 'torso'.*did you mean"):
         ptpopt.load_robot(TIAGO, chain=("torso", "arm_7_link"), default_drive=RIGID)
-    with pytest.raises(URDFError, match=r"'torso_2_link' is not downstream of base 'arm_left_7_link'"):
+    with pytest.raises(
+        URDFError, match=r"'torso_2_link' is not downstream of base 'arm_left_7_link'"
+    ):
         ptpopt.load_robot(TALOS, chain=("arm_left_7_link", "torso_2_link"), default_drive=RIGID)
     with pytest.raises(URDFError, match=r"'arm_left_1_link' is not downstream.*arm_right_7_link"):
         ptpopt.load_robot(TALOS, chain=("arm_right_1_link", "arm_left_1_link"), default_drive=RIGID)
     with pytest.raises(URDFError, match=r"no actuated joint.*arm_left_7_link"):
-        ptpopt.load_robot(TALOS, chain=("arm_left_7_link", "gripper_left_base_link"), default_drive=RIGID)
+        ptpopt.load_robot(
+            TALOS, chain=("arm_left_7_link", "gripper_left_base_link"), default_drive=RIGID
+        )
     # a chain of gripper joints only: locked by the gripper rule, the message says so
     with pytest.raises(URDFError, match=r"all locked"):
-        ptpopt.load_robot(TALOS, chain=("arm_left_7_link", "gripper_left_motor_double_link"),
-                          default_drive=RIGID)
+        ptpopt.load_robot(
+            TALOS, chain=("arm_left_7_link", "gripper_left_motor_double_link"), default_drive=RIGID
+        )
     with pytest.raises(UnknownJointError, match="head_1_joint"):
-        ptpopt.load_robot(TIAGO, chain=("torso_lift_link", "arm_7_link"), free=["head_1_joint"],
-                          default_drive=RIGID)
+        ptpopt.load_robot(
+            TIAGO,
+            chain=("torso_lift_link", "arm_7_link"),
+            free=["head_1_joint"],
+            default_drive=RIGID,
+        )
     for bad in ("torso_lift_link", ("a", "b", "c"), 3, ("a", "")):
         with pytest.raises(InvalidInputError, match="chain must be"):
             ptpopt.load_robot(TIAGO, chain=bad, default_drive=RIGID)
@@ -176,10 +222,16 @@ def test_gripper_rule_on_so101_and_bundled_arms():
     assert so.n_joints == 5 and so.gripper_locked == ("gripper",) and so.locked == {"gripper": 0.0}
     kept = ptpopt.load_robot(SO101, default_drive=RIGID, free=["gripper"])
     assert kept.joint_names[-1] == "gripper" and not kept.gripper_locked
-    ch = ptpopt.load_robot(SO101, chain=("base_link", "moving_jaw_so101_v1_link"), default_drive=RIGID)
+    ch = ptpopt.load_robot(
+        SO101, chain=("base_link", "moving_jaw_so101_v1_link"), default_drive=RIGID
+    )
     assert ch.gripper_locked == ("gripper",) and ch.end_effector == "moving_jaw_so101_v1_link"
-    assert ptpopt.load_robot(SO101, chain="base_link:moving_jaw_so101_v1_link",
-                             free=["gripper"], default_drive=RIGID).n_joints == 6
+    assert (
+        ptpopt.load_robot(
+            SO101, chain="base_link:moving_jaw_so101_v1_link", free=["gripper"], default_drive=RIGID
+        ).n_joints
+        == 6
+    )
     # bundled arms from their URDFs, without their lock lists: the rule finds the grippers
     found = {}
     for name in ("ur5", "panda", "xarm7", "kinova", "z1"):
@@ -187,10 +239,17 @@ def test_gripper_rule_on_so101_and_bundled_arms():
         robot = ptpopt.load_robot(spec.urdf, drives=spec.sidecar)
         found[name] = robot.gripper_locked
         assert robot.joint_names == ptpopt.load_robot(name).joint_names
-    assert found == {"ur5": (), "panda": ("panda_finger_joint1",), "xarm7": (), "kinova": (),
-                     "z1": ("jointGripper",)}
+    assert found == {
+        "ur5": (),
+        "panda": ("panda_finger_joint1",),
+        "xarm7": (),
+        "kinova": (),
+        "z1": ("jointGripper",),
+    }
     # a parallel gripper at the chain's end: prismatic, with a mimic follower
-    bx = ptpopt.load_robot(BAXTER, chain=("left_arm_mount", "l_gripper_l_finger"), default_drive=RIGID)
+    bx = ptpopt.load_robot(
+        BAXTER, chain=("left_arm_mount", "l_gripper_l_finger"), default_drive=RIGID
+    )
     assert bx.gripper_locked == ("l_gripper_l_finger_joint",) and bx.n_joints == 7
 
 
@@ -216,7 +275,12 @@ def test_a_lone_prismatic_end_joint_is_an_arm_joint(tmp_path: Path):
 def test_cli_info_and_optimize_with_chain(tmp_path: Path, capsys):
     drives = tmp_path / "defaults.drives.toml"
     drives.write_text("[defaults]\n" + "".join(f"{k} = {v}\n" for k, v in DRIVE.items()))
-    assert main(["info", str(TALOS), "--chain", "torso_2_link:arm_left_7_link", "--drives", str(drives)]) == 0
+    assert (
+        main(
+            ["info", str(TALOS), "--chain", "torso_2_link:arm_left_7_link", "--drives", str(drives)]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "chain torso_2_link -> arm_left_7_link: arm_left_1_joint" in out
     assert "torso_1_joint=0" in out and "leg_right_6_joint=0" in out
@@ -226,13 +290,30 @@ def test_cli_info_and_optimize_with_chain(tmp_path: Path, capsys):
     assert main(["info", str(SO101), "--drives", str(drives), "--free", "gripper"]) == 0
     assert "\ngripper " in capsys.readouterr().out
     out_json = tmp_path / "so101.json"
-    rc = main(["optimize", str(SO101), "--chain", "base_link:moving_jaw_so101_v1_link",
-               "--drives", str(drives), "--no-collision", "--start", "-0.5,-0.5,0.5,0.3,0",
-               "--goal", "0.6,0.3,-0.2,-0.3,1", "--json", str(out_json)])
+    rc = main(
+        [
+            "optimize",
+            str(SO101),
+            "--chain",
+            "base_link:moving_jaw_so101_v1_link",
+            "--drives",
+            str(drives),
+            "--no-collision",
+            "--start",
+            "-0.5,-0.5,0.5,0.3,0",
+            "--goal",
+            "0.6,0.3,-0.2,-0.3,1",
+            "--json",
+            str(out_json),
+        ]
+    )
     assert rc == 0
     rec = json.loads(out_json.read_text())["options"]["chain"]
     assert rec["base"] == "base_link" and rec["gripper_locked"] == ["gripper"]
-    assert main(["info", str(TIAGO), "--chain", "torso_lift_link:arm_9_link", "--drives", str(drives)]) == 2
+    assert (
+        main(["info", str(TIAGO), "--chain", "torso_lift_link:arm_9_link", "--drives", str(drives)])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "arm_9_link" in err and "candidate tips: head_2_link, arm_7_link" in err
     assert main(["info", str(TIAGO), "--chain", "torso_lift_link", "--drives", str(drives)]) == 2

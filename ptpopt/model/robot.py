@@ -293,7 +293,9 @@ class Robot:
                 f"{self.velocity_limit[k]:>15.4g}{lim:>22}"
             )
         if self.chain is not None:
-            lines.insert(1, f"chain {self.chain[0]} -> {self.chain[1]}: {', '.join(self.joint_names)}")
+            lines.insert(
+                1, f"chain {self.chain[0]} -> {self.chain[1]}: {', '.join(self.joint_names)}"
+            )
         if self.locked:
             locked = ", ".join(f"{k}={v:g}" for k, v in self.locked.items())
             lines.append(f"locked joints: {locked}")
@@ -669,5 +671,3 @@ def _gravity_vector(gravity: Any) -> np.ndarray:
             f"gravity must be True, False or a finite 3-vector, got {gravity!r}"
         )
     return g
-
-

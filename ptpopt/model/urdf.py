@@ -51,6 +51,7 @@ def vec(el: Any, attr: str, default: str, where: str) -> np.ndarray:
         raise URDFError(f"{where}: {attr}={raw!r} is not a vector of 3 numbers")
     return out
 
+
 @dataclass
 class Tree:
     """The validated kinematic tree of a URDF.
@@ -245,9 +246,7 @@ def check_types(tree: Tree, off_chain: Sequence[str] | None) -> None:
             if off_chain is not None and name in off_chain:
                 j.set("type", "fixed")
                 continue
-            raise URDFError(
-                f"joint {name!r} is {kind}: ptpopt handles fixed-base arms", tree.where
-            )
+            raise URDFError(f"joint {name!r} is {kind}: ptpopt handles fixed-base arms", tree.where)
 
 
 def freeze_locked(tree: Tree, lock: Mapping[str, float]) -> None:
@@ -288,6 +287,7 @@ def freeze_joint(joint: Any, value: float, where: str) -> None:
     for tag in ("limit", "axis", "dynamics", "safety_controller", "calibration"):
         for el in joint.findall(tag):
             joint.remove(el)
+
 
 def unlimit_continuous(joints: Mapping[str, Any], actuated: Sequence[str]) -> None:
     """Continuous joints become revolute joints without position limits."""
@@ -375,7 +375,8 @@ class Chain:
 def mimic_followers(tree: Tree, joint: str) -> list[str]:
     """Joints that mimic ``joint``."""
     return [
-        n for n, j in tree.joints.items()
+        n
+        for n, j in tree.joints.items()
         if j.find("mimic") is not None and j.find("mimic").get("joint") == joint
     ]
 
@@ -433,8 +434,7 @@ def candidate_tips(tree: Tree, base: str) -> list[str]:
     (not gripper-like) below which no further actuated arm joint follows."""
     below = set(tree.subtree(base)) - {base}
     arm = [
-        n for n in actuated_joints(tree)
-        if tree.child(n) in below and not is_gripper_like(tree, n)
+        n for n in actuated_joints(tree) if tree.child(n) in below and not is_gripper_like(tree, n)
     ]
     out = []
     for n in arm:
@@ -451,7 +451,9 @@ def _tips_text(tree: Tree, base: str) -> str:
         tips = candidate_tips(tree, root) if base != root else []
         if not tips:
             return f"no actuated arm joint below {base!r}"
-        return f"no actuated arm joint below {base!r}; candidate tips below {root!r}: " + ", ".join(tips[:20])
+        return f"no actuated arm joint below {base!r}; candidate tips below {root!r}: " + ", ".join(
+            tips[:20]
+        )
     more = f" (+{len(tips) - 20} more)" if len(tips) > 20 else ""
     return "candidate tips: " + ", ".join(tips[:20]) + more
 
@@ -465,7 +467,9 @@ def _check_link(tree: Tree, link: str, role: str, base: str | None) -> None:
     hint = f"; did you mean {', '.join(near)}?" if near else ""
     root = [n for n in tree.links if n not in tree.parent_of][0]
     tips = _tips_text(tree, base if base in tree.links else root)
-    raise URDFError(f"chain {role} link {link!r} is not a link of the URDF{hint}; {tips}", tree.where)
+    raise URDFError(
+        f"chain {role} link {link!r} is not a link of the URDF{hint}; {tips}", tree.where
+    )
 
 
 def select_chain(
@@ -499,7 +503,7 @@ def select_chain(
             f"chain tip {tip!r} is not downstream of base {base!r}; {_tips_text(tree, base)}",
             tree.where,
         )
-    path = full[len(upstream):]
+    path = full[len(upstream) :]
     actuated = actuated_joints(tree)
     on_path = [n for n in path if n in set(actuated)]
     for name in free:
@@ -509,13 +513,19 @@ def select_chain(
     gripper = gripper_joints(tree, kept, free)
     kept = kept[: len(kept) - len(gripper)]
     if not kept:
-        what = f"actuated joints {', '.join(on_path)} are all locked" if on_path else "no actuated joint"
+        what = (
+            f"actuated joints {', '.join(on_path)} are all locked"
+            if on_path
+            else "no actuated joint"
+        )
         raise URDFError(
             f"chain {base!r} -> {tip!r} has {what} (path: {', '.join(path)}); "
             f"{_tips_text(tree, base)}",
             tree.where,
         )
-    locked = {n: float(lock[n]) if n in lock else lock_value(tree, n) for n in actuated if n not in kept}
+    locked = {
+        n: float(lock[n]) if n in lock else lock_value(tree, n) for n in actuated if n not in kept
+    }
     moving = set(tree.subtree(tree.child(kept[0])))
     path_links = {tree.child(n) for n in path} | {base}
     load = [link for link in tree.links if link in moving and link not in path_links]
