@@ -317,3 +317,14 @@ def test_cli_info_and_optimize_with_chain(tmp_path: Path, capsys):
     err = capsys.readouterr().err
     assert "arm_9_link" in err and "candidate tips: head_2_link, arm_7_link" in err
     assert main(["info", str(TIAGO), "--chain", "torso_lift_link", "--drives", str(drives)]) == 2
+
+
+def test_the_collision_checker_sees_the_rest_of_the_robot():
+    from ptpopt.collision import CollisionChecker
+
+    robot = ptpopt.load_robot(TALOS, chain=("torso_2_link", "arm_left_7_link"), default_drive=RIGID)
+    pairs = {frozenset(p) for p in CollisionChecker(robot).pairs}
+    # the moving arm against the other arm and the legs, fixed to the world
+    assert frozenset(("arm_left_4_link", "arm_right_4_link")) in pairs
+    assert frozenset(("arm_left_7_link", "leg_left_3_link")) in pairs
+    assert frozenset(("arm_right_4_link", "leg_left_3_link")) not in pairs  # both fixed
