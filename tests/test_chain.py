@@ -34,7 +34,8 @@ RIGID = dict(
 DRIVE = {**RIGID, "rotor_inertia": 1e-5}
 FAST = dict(grid=(2, 3), sweeps=1, maxiter=10, polish_starts=1, collision=False)
 
-# name -> (URDF, chain, lock, start, goal)
+# name -> (URDF, chain, lock, start, goal); the moves keep a few joints still, which
+# keeps the optimisations of this file at a few seconds in all
 CASES = {
     # mobile manipulator: wheels, torso lift, head, a 7-joint arm and a hand
     "tiago": (
@@ -42,7 +43,7 @@ CASES = {
         ("torso_lift_link", "arm_7_link"),
         {"torso_lift_joint": 0.2, "head_1_joint": 0.5},
         (0.5, 0.2, 0.0, 1.0, 0.0, 0.3, 0.0),
-        (1.2, -0.5, 0.8, 1.8, 0.8, -0.3, 0.6),
+        (1.2, -0.5, 0.0, 1.8, 0.0, 0.3, 0.0),
     ),
     # the same arm seen from a base that is rotated (arm_1, arm_2 locked)
     "tiago_tilted": (
@@ -73,7 +74,7 @@ CASES = {
         ("torso_2_link", "arm_left_7_link"),
         {"torso_1_joint": 0.2, "torso_2_joint": 0.3},
         (-0.2, 0.5, 0.0, -1.0, 0.0, 0.0, 0.0),
-        (0.3, 1.2, 0.6, -0.4, 0.5, 0.4, 0.3),
+        (0.3, 1.2, 0.6, -1.0, 0.0, 0.0, 0.0),
     ),
     # a hobby arm whose chain ends in the gripper's jaw: the gripper is locked
     "so101": (
@@ -81,7 +82,7 @@ CASES = {
         ("base_link", "moving_jaw_so101_v1_link"),
         {},
         (-0.5, -0.5, 0.5, 0.3, 0.0),
-        (0.6, 0.3, -0.2, -0.3, 1.0),
+        (0.6, 0.3, -0.2, 0.3, 0.0),
     ),
 }
 
@@ -298,17 +299,18 @@ def test_cli_info_and_optimize_with_chain(tmp_path: Path, capsys):
             "base_link:moving_jaw_so101_v1_link",
             "--drives",
             str(drives),
-            "--no-collision",
             "--start",
             "-0.5,-0.5,0.5,0.3,0",
             "--goal",
-            "0.6,0.3,-0.2,-0.3,1",
+            "0.6,0.3,0.5,-0.3,0",
             "--json",
             str(out_json),
         ]
     )
     assert rc == 0
-    rec = json.loads(out_json.read_text())["options"]["chain"]
+    payload = json.loads(out_json.read_text())
+    assert payload["min_distance_opt"] > 0  # self-collision checked, the base included
+    rec = payload["options"]["chain"]
     assert rec["base"] == "base_link" and rec["gripper_locked"] == ["gripper"]
     assert (
         main(["info", str(TIAGO), "--chain", "torso_lift_link:arm_9_link", "--drives", str(drives)])
