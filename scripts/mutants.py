@@ -1,0 +1,567 @@
+#!/usr/bin/env python3
+"""Mutation check: plant plausible defects one at a time and see whether the tests notice.
+
+Each mutant is an exact text replacement in one file of the package (one or
+more ``(old, new)`` edits, every ``old`` found exactly once). It is applied in
+a throwaway copy of the repository (``.git`` and caches left out), and the
+relevant test files are run there::
+
+    CI=1 PYTHONPATH=<copy> python -m pytest -q -x -p no:cacheprovider <tests>
+
+One line per mutant: ``NAME caught TEST`` (the first failing test), ``NAME
+survived`` (every test passed: a blind spot), or ``NAME error: ...`` (the
+mutant could not be applied, e.g. its ``old`` text drifted after a refactor,
+or the run broke down). Before the mutants, the union of their test files is
+run once on the unmutated copy (``--no-baseline`` skips that): a suite that
+already fails would "catch" every mutant.
+
+Usage::
+
+    python scripts/mutants.py                 # every mutant
+    python scripts/mutants.py --list          # the names
+    python scripts/mutants.py --check         # every edit still applies (no tests run)
+    python scripts/mutants.py --only NAME ... # some of them
+    python scripts/mutants.py --jobs 2        # in parallel
+
+Exit status 0 only when every mutant run is caught (none survived, none
+errored); 1 otherwise; 2 for a bad command line or a failing baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository whose package is mutated (this script's checkout)."""
+
+TIMEOUT = 1200.0
+"""Seconds a mutant's test run may take before it counts as an error."""
+
+IGNORE = shutil.ignore_patterns(
+    ".git", "__pycache__", ".pytest_cache", ".hypothesis", ".mypy_cache", ".ruff_cache",
+    "*.egg-info", "build", "dist", "*.pyc",
+)  # fmt: skip
+"""What the throwaway copy leaves out."""
+
+# test files, fastest and most pointed first (pytest runs them in this order, -x)
+ENERGY = ("tests/test_contract_energy.py", "tests/test_energy.py")
+OPTIMIZE = ("tests/test_contract_optimize.py", "tests/test_optimize.py")
+ROBOT = ("tests/test_robot.py", "tests/test_contract_energy.py")
+LIMITS = ("tests/test_limits.py",)
+COLLISION = ("tests/test_collision.py", "tests/test_limits.py")
+CONSOLE = ("tests/test_console.py", "tests/test_cli.py")
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One planted defect.
+
+    Attributes:
+        name: Short identifier (``--only``).
+        path: File relative to the repository root.
+        edits: ``(old, new)`` replacements; each ``old`` must occur exactly once.
+        tests: Test files to run (relative to the root), in order.
+        what: One line: the defect in words.
+    """
+
+    name: str
+    path: str
+    edits: tuple[tuple[str, str], ...]
+    tests: tuple[str, ...]
+    what: str
+
+
+def m(name: str, path: str, edits, tests, what: str) -> Mutant:
+    """A :class:`Mutant`; ``edits`` may be a single ``(old, new)`` pair."""
+    if isinstance(edits[0], str):
+        edits = (edits,)
+    return Mutant(name, path, tuple(tuple(e) for e in edits), tuple(tests), what)
+
+
+MUTANTS: tuple[Mutant, ...] = (
+    # --- issue 17's fourteen ---------------------------------------------------------
+    m(
+        "shared_bus_per_motor",
+        "ptpopt/energy/integrate.py",
+        (
+            'bus_power = power.sum(axis=2) if model.bus == "shared" else None',
+            "bus_power = None",
+        ),
+        ENERGY,
+        "the shared DC bus computed as separate per-motor supplies",
+    ),
+    m(
+        "speed_margin_sign",
+        "ptpopt/problem.py",
+        (
+            "vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)",
+            "vlim = self.robot.velocity_limit[ks] * (1 + SPEED_MARGIN)",
+        ),
+        OPTIMIZE,
+        "the speed-limit margin with the wrong sign (1 + SPEED_MARGIN)",
+    ),
+    m(
+        "gauss_legendre_off_by_one",
+        "ptpopt/energy/integrate.py",
+        (
+            (
+                "    Q = quadrature(nodes)\n    drv = drives or DriveArrays.of(robot)",
+                "    nodes = nodes - 1\n    Q = quadrature(nodes)\n"
+                "    drv = drives or DriveArrays.of(robot)",
+            ),
+        ),
+        ENERGY,
+        "Gauss-Legendre nodes off by one (7 instead of 8)",
+    ),
+    m(
+        "rotor_as_armature",
+        "ptpopt/model/robot.py",
+        (
+            ('    if rotor_model == "exact":\n', "    if False:\n"),
+            (
+                'if rotor_model == "armature" or joints[jname].get("type") == "prismatic":',
+                "if True:",
+            ),
+        ),
+        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        'the rotor model silently the armature model (rotor_model="exact" ignored)',
+    ),
+    m(
+        "eta_ignored",
+        "ptpopt/energy/electrical.py",
+        (
+            "np.array([1.0 / (d.efficiency * d.gear_ratio * d.torque_constant) for d in ds]),",
+            "np.array([1.0 / (d.gear_ratio * d.torque_constant) for d in ds]),",
+        ),
+        ENERGY,
+        "the drive efficiency eta ignored in the current",
+    ),
+    m(
+        "positive_part_dropped",
+        "ptpopt/energy/integrate.py",
+        ("pos = positive_part(power, Q, hw[..., 0])", "pos = (power @ Q.w) * hw[..., 0]"),
+        ENERGY,
+        "max(P, 0) dropped: braking power credited back",
+    ),
+    m(
+        "gravity_sign",
+        "ptpopt/model/robot.py",
+        (
+            "return np.array([0.0, 0.0, -STANDARD_GRAVITY])",
+            "return np.array([0.0, 0.0, STANDARD_GRAVITY])",
+        ),
+        ROBOT,
+        "gravity pointing up",
+    ),
+    m(
+        "h2_formula",
+        "ptpopt/laws/double_trapezoid.py",
+        (
+            "    h2 = h1 * alpha / (duration - alpha)\n",
+            "    h2 = h1 * (duration - alpha) / duration\n",
+        ),
+        ("tests/test_motion_laws.py",) + OPTIMIZE,
+        "the second lobe's height h2 not h1 alpha / (T - alpha)",
+    ),
+    m(
+        "collision_check_skipped",
+        "ptpopt/constraints.py",
+        (
+            "if not issues and self.checker is not None:",
+            "if False:",
+        ),
+        LIMITS,
+        "the candidate's collision check skipped",
+    ),
+    m(
+        "no_refinement_between_samples",
+        "ptpopt/collision.py",
+        (
+            "if self.n_pairs and refine and refine < dt and len(t) > 1:",
+            "if False:",
+        ),
+        COLLISION,
+        "collision distances only at the coarse samples (no refinement)",
+    ),
+    m(
+        "grid_peaks",
+        "ptpopt/energy/integrate.py",
+        (
+            'state, nodes=nodes, peaks="refined", model=model)',
+            "state, nodes=nodes, peaks=True, model=model)",
+        ),
+        ("tests/test_limits.py",),
+        "peak torque/current/voltage taken on the grid, not refined",
+    ),
+    m(
+        "position_check_removed",
+        "ptpopt/problem.py",
+        (
+            "if qk.min() < self.robot.lower[k] or qk.max() > self.robot.upper[k]:",
+            "if False:",
+        ),
+        ("tests/test_optimize.py",),
+        "the exact position-limit check removed",
+    ),
+    m(
+        "speed_check_ge",
+        "ptpopt/problem.py",
+        (
+            "if vmax[k] > self.robot.velocity_limit[k]:",
+            "if vmax[k] >= self.robot.velocity_limit[k]:",
+        ),
+        OPTIMIZE,
+        "'>=' instead of '>' in the exact speed check (a joint at its limit rejected)",
+    ),
+    # --- more ------------------------------------------------------------------------
+    m(
+        "drive_from_wrong_joint",
+        "ptpopt/energy/electrical.py",
+        (
+            "ds = [robot.drives[n] for n in robot.joint_names]",
+            "ds = [robot.drives[n] for n in reversed(robot.joint_names)]",
+        ),
+        ENERGY,
+        "drive constants read from the other joint",
+    ),
+    m(
+        "mass_matrix_diagonal_doubled",
+        "ptpopt/model/robot.py",
+        (
+            "return np.triu(M) + np.triu(M, 1).T",
+            "return np.triu(M) + np.triu(M).T",
+        ),
+        ("tests/test_robot.py",),
+        "M(q) symmetrised with the diagonal counted twice",
+    ),
+    m(
+        "coriolis_transposed",
+        "ptpopt/model/robot.py",
+        (
+            "return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, v))",
+            "return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, v)).T",
+        ),
+        ("tests/test_robot.py",),
+        "the Coriolis matrix C(q, v) transposed (C^T v is not C v)",
+    ),
+    m(
+        "rotor_on_child_link",
+        "ptpopt/model/rotors.py",
+        (
+            'etree.SubElement(rj, "parent", link=joint.find("parent").get("link"))',
+            'etree.SubElement(rj, "parent", link=joint.find("child").get("link"))',
+        ),
+        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        "the rotor mounted on the joint's child link: wrong rotor coupling term",
+    ),
+    m(
+        "rotor_mimic_ratio_one",
+        "ptpopt/model/rotors.py",
+        (
+            'rj, "mimic", joint=joint.get("name"), multiplier=num(drive.gear_ratio), offset="0"',
+            'rj, "mimic", joint=joint.get("name"), multiplier="1", offset="0"',
+        ),
+        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        "the rotor turning at the joint speed, not kr times it",
+    ),
+    m(
+        "bottleneck_fastest_joint",
+        "ptpopt/problem.py",
+        (
+            "np.flatnonzero(T_each >= T * (1 - 1e-9))",
+            "np.flatnonzero(T_each <= T_each.min() * (1 + 1e-9))",
+        ),
+        OPTIMIZE,
+        "the bottleneck chosen as the joint that needs the least time",
+    ),
+    m(
+        "cycle_time_rounded_down",
+        "ptpopt/problem.py",
+        ("        T *= 1 + 2.0**-50\n", "        T *= 1 - 2.0**-50\n"),
+        OPTIMIZE,
+        "the cycle time nudged down, not up, when the reference exceeds a limit",
+    ),
+    m(
+        "reference_ta_of_cruise",
+        "ptpopt/problem.py",
+        ("        Ta = f * T\n    else:", "        Ta = f * float(need.max())\n    else:"),
+        OPTIMIZE,
+        "the reference's Ta a fraction of the cruise time, not of T",
+    ),
+    m(
+        "accel_time_counted_twice",
+        "ptpopt/problem.py",
+        ("        T_each = need + Ta\n", "        T_each = need + 2 * Ta\n"),
+        ("tests/test_optimize.py",),
+        "accel_time in seconds: T = |dq|/v + 2 Ta (no joint then at its limit)",
+    ),
+    m(
+        "csv_columns_order",
+        "ptpopt/outputs/writers.py",
+        (
+            '[f"{k}_{n}" for k in ("q", "v", "a", "tau") for n in names]',
+            '[f"{k}_{n}" for n in names for k in ("q", "v", "a", "tau")]',
+        ),
+        CONSOLE,
+        "CSV header per joint while the rows are per quantity",
+    ),
+    m(
+        "recovery_ignored",
+        "ptpopt/energy/integrate.py",
+        (
+            '"drawn": drawn_pos - model.recovery * (drawn_pos - drawn_net),',
+            '"drawn": drawn_pos,',
+        ),
+        ENERGY,
+        "the energy model's recovery ignored",
+    ),
+    m(
+        "inductance_voltage_dropped",
+        "ptpopt/energy/electrical.py",
+        (
+            "volt = volt + drv.inductance[:, None] * didt",
+            "volt = volt",
+        ),
+        ENERGY + ("tests/test_mutant_kills_energy.py",),
+        "La di/dt dropped from the armature voltage (only the current steps kept)",
+    ),
+    m(
+        "inductive_jumps_dropped",
+        "ptpopt/energy/integrate.py",
+        (
+            "total = total + np.maximum(jumps, 0).sum(axis=1)",
+            "total = total",
+        ),
+        ENERGY,
+        "the energy of the current steps at the breakpoints dropped",
+    ),
+    m(
+        "sign_change_root_at_midpoint",
+        "ptpopt/energy/quadrature.py",
+        (
+            "Fr = legval_rows(r, coef @ Q.integ)",
+            "Fr = legval_rows(0.5 * (s0 + s1), coef @ Q.integ)",
+        ),
+        ENERGY,
+        "a sign change of the power placed at its grid cell's midpoint",
+    ),
+    m(
+        "sign_change_wrong_side",
+        "ptpopt/energy/quadrature.py",
+        (
+            "np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)",
+            "np.where(a0 >= 0, F1[row, col] - Fr, Fr - F0[row, col])",
+        ),
+        ENERGY,
+        "the positive side of a sign change swapped with the negative one",
+    ),
+    m(
+        "no_subdivision",
+        "ptpopt/energy/integrate.py",
+        (
+            "n = max(1, int(np.ceil(duration * float(np.max(robot.velocity_limit)) / MAX_SWEEP)))",
+            "n = 1",
+        ),
+        ENERGY,
+        "long pieces not subdivided (MAX_SWEEP ignored)",
+    ),
+    m(
+        "copper_without_resistance",
+        "ptpopt/energy/electrical.py",
+        (
+            "volt = drv.resistance[:, None] * cur + emf",
+            "volt = cur + emf",
+        ),
+        ENERGY,
+        "the copper term Ra i without Ra",
+    ),
+    m(
+        "drive_limit_ignored",
+        "ptpopt/constraints.py",
+        (
+            "if limit is not None and getattr(j, peak) > limit:",
+            "if limit is not None and getattr(j, peak) > 2 * limit:",
+        ),
+        LIMITS,
+        "drive limits checked at twice their value",
+    ),
+)
+
+
+@dataclass
+class Outcome:
+    """What one mutant's run found: ``kind`` is caught, survived or error."""
+
+    name: str
+    kind: str
+    detail: str
+    seconds: float
+
+    def line(self) -> str:
+        if self.kind == "caught":
+            return f"{self.name} caught {self.detail}"
+        if self.kind == "survived":
+            return f"{self.name} survived"
+        return f"{self.name} error: {self.detail}"
+
+
+def copy_tree(dest: Path) -> Path:
+    """A copy of the repository at ``dest/repo`` (no .git, no caches)."""
+    target = dest / "repo"
+    shutil.copytree(ROOT, target, ignore=IGNORE, symlinks=True)
+    return target
+
+
+def apply(mutant: Mutant, repo: Path) -> None:
+    """Apply ``mutant``'s edits in ``repo``; ``ValueError`` if an ``old`` is not there once."""
+    path = repo / mutant.path
+    if not path.is_file():
+        raise ValueError(f"{mutant.path} does not exist")
+    text = path.read_text()
+    for old, new in mutant.edits:
+        n = text.count(old)
+        if n != 1:
+            first = old.strip().splitlines()[0] if old.strip() else repr(old)
+            raise ValueError(f"{mutant.path}: {first!r} found {n} times, not once")
+        text = text.replace(old, new)
+    path.write_text(text)
+
+
+FAILED = re.compile(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", re.MULTILINE)
+"""pytest's short summary line ``FAILED <node id> - <message>`` (ids may hold spaces)."""
+
+
+def run_tests(repo: Path, tests: tuple[str, ...]) -> subprocess.CompletedProcess:
+    """``pytest -q -x`` on ``tests`` in ``repo`` with ``PYTHONPATH=repo`` and ``CI=1``."""
+    env = dict(os.environ, PYTHONPATH=str(repo), CI="1", PYTHONDONTWRITEBYTECODE="1")
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
+    return subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True, timeout=TIMEOUT)
+
+
+def first_failure(out: str) -> str:
+    """The first failing test id in pytest's short summary (or its last line)."""
+    hit = FAILED.search(out)
+    if hit:
+        return hit.group(1)
+    lines = [x for x in out.strip().splitlines() if x.strip()]
+    return f"(no test id; pytest said: {lines[-1] if lines else 'nothing'})"
+
+
+def run_mutant(mutant: Mutant) -> Outcome:
+    """Apply ``mutant`` in a fresh copy, run its tests, classify the result."""
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix=f"mutant-{mutant.name}-") as tmp:
+        repo = copy_tree(Path(tmp))
+        try:
+            apply(mutant, repo)
+        except ValueError as err:
+            return Outcome(mutant.name, "error", str(err), time.perf_counter() - t0)
+        missing = [t for t in mutant.tests if not (repo / t).is_file()]
+        if missing:
+            return Outcome(
+                mutant.name, "error", f"no test file {', '.join(missing)}",
+                time.perf_counter() - t0,
+            )  # fmt: skip
+        try:
+            proc = run_tests(repo, mutant.tests)
+        except subprocess.TimeoutExpired:
+            return Outcome(
+                mutant.name, "error", f"tests ran over {TIMEOUT:g} s", time.perf_counter() - t0
+            )
+    dt = time.perf_counter() - t0
+    out = proc.stdout + proc.stderr
+    if proc.returncode == 0:
+        return Outcome(mutant.name, "survived", "", dt)
+    if proc.returncode == 1:  # tests failed: the mutant is caught
+        return Outcome(mutant.name, "caught", first_failure(out), dt)
+    # 2 interrupted (a collection error under -x counts: the suite broke), 3+ internal
+    if proc.returncode == 2 and FAILED.search(out):
+        return Outcome(mutant.name, "caught", first_failure(out), dt)
+    tail = " | ".join(out.strip().splitlines()[-3:])
+    return Outcome(mutant.name, "error", f"pytest exit {proc.returncode}: {tail}", dt)
+
+
+def baseline(tests: list[str]) -> subprocess.CompletedProcess:
+    """The selected mutants' test files on an unmutated copy."""
+    with tempfile.TemporaryDirectory(prefix="mutant-baseline-") as tmp:
+        return run_tests(copy_tree(Path(tmp)), tuple(tests))
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--list", action="store_true", help="print the mutants' names and exit")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="only check that every edit applies (each old text found once) and exit",
+    )
+    p.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutants")
+    p.add_argument("--jobs", type=int, default=1, help="mutants run in parallel (default 1)")
+    p.add_argument("--no-baseline", action="store_true", help="skip the run on the unmutated copy")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    names = [x.name for x in MUTANTS]
+    assert len(set(names)) == len(names), "mutant names must be unique"
+    if args.list:
+        width = max(map(len, names))
+        for x in MUTANTS:
+            print(f"{x.name:<{width}}  {x.what}")
+        return 0
+    if args.check:
+        bad = 0
+        for x in MUTANTS:
+            text = (ROOT / x.path).read_text() if (ROOT / x.path).is_file() else ""
+            counts = [text.count(old) for old, _ in x.edits]
+            missing = [t for t in x.tests if not (ROOT / t).is_file()]
+            if any(c != 1 for c in counts) or missing:
+                bad += 1
+                print(f"{x.name} error: old text counts {counts} in {x.path}; missing {missing}")
+        print(f"{len(MUTANTS) - bad} of {len(MUTANTS)} mutants apply")
+        return 0 if bad == 0 else 1
+    if args.jobs < 1:
+        print("mutants: --jobs must be >= 1", file=sys.stderr)
+        return 2
+    chosen = list(MUTANTS)
+    if args.only:
+        unknown = [n for n in args.only if n not in names]
+        if unknown:
+            print(f"mutants: unknown mutant(s) {', '.join(unknown)} (see --list)", file=sys.stderr)
+            return 2
+        chosen = [x for x in MUTANTS if x.name in args.only]
+    t0 = time.perf_counter()
+    if not args.no_baseline:
+        tests = sorted({t for x in chosen for t in x.tests if (ROOT / t).is_file()})
+        proc = baseline(tests)
+        if proc.returncode != 0:
+            print(f"baseline failed (pytest exit {proc.returncode}) on the unmutated copy:")
+            print(first_failure(proc.stdout + proc.stderr))
+            return 2
+        print(f"baseline passed: {len(tests)} test files in {time.perf_counter() - t0:.0f} s")
+    results: list[Outcome] = []
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        for res in pool.map(run_mutant, chosen):
+            results.append(res)
+            print(f"{res.line()}  [{res.seconds:.0f} s]", flush=True)
+    counts = {k: sum(r.kind == k for r in results) for k in ("caught", "survived", "error")}
+    print(
+        f"{counts['caught']} caught, {counts['survived']} survived, {counts['error']} errors "
+        f"of {len(results)} mutants in {time.perf_counter() - t0:.0f} s"
+    )
+    return 0 if counts["caught"] == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""Tests written for mutants of ``scripts/mutants.py`` that the suite let through.
+
+Expected values come from dense grids of the robot's torques and the paper's
+electrical model written out here, never from ``ptpopt.energy``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptpopt
+from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from ptpopt.energy import energy
+
+from .independent import GRID, drive_constants, positive_part
+
+DENSE_RTOL = 1e-6
+"""Dense grid vs the package's quadrature (the grid's own error is ~2e-8 here)."""
+
+INDUCTANCE = (0.4, 0.6)
+"""``La`` of joint 1 and joint 2 in [H]: large, so that ``La di/dt`` inside the
+pieces changes each motor's energy by far more than :data:`DENSE_RTOL`, and
+unequal, so that one joint's ``La`` used for the other shows too."""
+
+
+def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
+    """Per-motor ``∫ max(P, 0) dt`` + ``sum max(1/2 La (i+^2 - i-^2), 0)`` [J].
+
+    ``P = (Ra i + La di/dt + kv kr qdot) i`` inside every piece between the
+    laws' breakpoints, ``di/dt`` by second-order finite differences on the
+    dense grid. Where the acceleration jumps the current steps from ``i-`` to
+    ``i+``, storing ``1/2 La (i+^2 - i-^2)`` in the inductance; a step up is
+    drawn from the supply, a step down is lost. Before the start and after the
+    goal the arm is at rest and the current holds gravity. ``voltage_term=False``
+    leaves ``La di/dt`` out of ``P`` (the steps stay).
+    """
+    c_i, ra, emf = drive_constants(robot)
+    la = np.asarray(inductance, dtype=float)
+    zero = np.zeros((1, robot.n_joints))
+
+    def holding(t):
+        q = traj.at_time(np.array([t]))[0]
+        return robot.inverse_dynamics(q, zero, zero)[0] * c_i
+
+    total = np.zeros(robot.n_joints)
+    before = holding(0.0)
+    edges = traj.breakpoints
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi - lo < 1e-12:
+            continue
+        t = np.linspace(lo, hi, n)
+        t[0], t[-1] = lo + 1e-13 * (hi - lo), hi - 1e-13 * (hi - lo)
+        q, v, a = traj.at_time(t)
+        i = robot.inverse_dynamics(q, v, a) * c_i
+        didt = np.gradient(i, t, axis=0, edge_order=2)
+        volt = ra * i + emf * v + (la * didt if voltage_term else 0.0)
+        total += positive_part(volt * i, t)
+        total += np.maximum(0.5 * la * (i[0] ** 2 - before**2), 0.0)
+        before = i[-1]
+    total += np.maximum(0.5 * la * (holding(traj.duration) ** 2 - before**2), 0.0)
+    return total
+
+
+@pytest.fixture(scope="module")
+def inductive_arm():
+    """The vertical 2R arm with large armature inductances."""
+    return ptpopt.load_robot(
+        "planar_2r",
+        gravity=True,
+        drives={
+            "joint1": {"inductance": INDUCTANCE[0]},
+            "joint2": {"inductance": INDUCTANCE[1]},
+        },
+    )
+
+
+def test_inductance_voltage_inside_the_pieces(inductive_arm):
+    """Catches: ``La di/dt`` dropped from the armature voltage (only the current
+    steps at the breakpoints counted). The older inductance test uses a motion
+    whose current is constant on every piece, where ``di/dt = 0``; here gravity
+    and the Coriolis terms make the current vary inside the pieces."""
+    robot = inductive_arm
+    assert tuple(robot.drives[j].inductance for j in robot.joint_names) == INDUCTANCE
+    T = 0.9
+    traj = Trajectory(
+        robot.joint_names,
+        (
+            Trapezoid(-0.5, 1.5, T, T / 3),
+            SumLaw(Trapezoid(0.8, -0.6, T, T / 3), DoubleTrapezoid(T, 0.3 * T, -2.0, 1 / 3)),
+        ),
+    )
+    expect = dense_with_inductance(robot, traj, INDUCTANCE)
+    without = dense_with_inductance(robot, traj, INDUCTANCE, voltage_term=False)
+    # the case discriminates: without La di/dt each motor's energy is clearly off
+    assert np.all(np.abs(without - expect) > 50 * DENSE_RTOL * expect), (without, expect)
+    # ... and so is the other joint's La
+    swapped = dense_with_inductance(robot, traj, INDUCTANCE[::-1])
+    assert np.all(np.abs(swapped - expect) > 50 * DENSE_RTOL * expect), (swapped, expect)
+    got = energy(robot, traj)
+    for j, e in zip(got.joints, expect):
+        assert j.total == pytest.approx(e, rel=DENSE_RTOL), j.joint
+    assert got.total == pytest.approx(expect.sum(), rel=DENSE_RTOL)
