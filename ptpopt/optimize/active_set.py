@@ -199,6 +199,10 @@ CROSS_JOINT_WALLS = False
 """Also treat coinciding breakpoints of two added laws as cell walls (measured: no lower
 energies on ur5 moves, 2.5x the cost; kinks between added laws are smaller)."""
 
+CELL_ITER = 40
+"""SQP iterations allowed in one order cell (a cell whose SQP does not settle by then is
+left to the walk, the stencil check and the pattern search)."""
+
 MAX_MOVES = 16
 """Most moves from one order cell to a neighbour in one descent."""
 
@@ -393,7 +397,7 @@ def slsqp_polish(
         jac=sobj.grad,
         method="SLSQP",
         constraints=constraints,
-        options={"maxiter": maxiter, "ftol": 1e-12},
+        options={"maxiter": min(maxiter, CELL_ITER), "ftol": 1e-12},
     )
     return np.asarray(sol.x, dtype=float), int(sol.nit), str(sol.message)
 
@@ -574,6 +578,7 @@ def polish_active_set(
     x = np.asarray(x0, dtype=float)
     sobj = ScaledObjective(obj, cons, nodes, scale)
     z = box_to_scaled(obj, cons, x[None])[0]
+    cheap = None
     if search_nodes is not None and search_nodes < nodes:
         cheap = ScaledObjective(obj, cons, search_nodes, scale)
         z, message = cell_descent(cheap, z, bps, maxiter)
@@ -592,7 +597,10 @@ def polish_active_set(
         if better is None:
             sobj.cell = bps.cell(zx[:nf], cross=True)  # every kink counts in the check
             return PolishOutcome(x, sobj.nit, True, kkt_residual(sobj, zx), "")
-        z, message = cell_descent(sobj, box_to_scaled(obj, cons, better[None])[0], bps, maxiter)
+        # descend again on the cheaper quadrature; the stencil judges on the final one
+        descent = cheap if cheap is not None else sobj
+        z, message = cell_descent(descent, box_to_scaled(obj, cons, better[None])[0], bps, maxiter)
+        sobj.nit = descent.nit
         candidates = [better, scaled_to_box(obj, cons, z[None])[0]]
     E = obj(np.stack(candidates), nodes)
     x = candidates[int(np.argmin(E))]
