@@ -1,25 +1,119 @@
-"""Plain-file outputs: the sampled trajectories as CSV, results as JSON."""
+"""Plain-file outputs: the sampled trajectories as CSV, results as JSON.
+
+Every file is written atomically: to a temporary file beside its target,
+renamed onto the target only once it is complete, so a full disk or an
+interrupted run never leaves a file cut mid-row. :class:`StagedOutputs`
+extends that to several outputs at once (all of them, or none).
+"""
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
+import os
+import secrets
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
+from ..exceptions import InvalidInputError, PtpoptError
 
-def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> None:
+CSV_MAX_ROWS = 2_000_000
+"""Most data rows :func:`write_csv` writes (both laws together).
+
+About 0.4 GB for a 2-joint arm and 1.2 GB for a 7-joint one; a smaller
+``dt`` than that is almost certainly a typo (``--dt 1e-7`` on a 0.75 s move
+would be 15 million rows, 2.5 GB)."""
+
+
+def temp_path(target: str | os.PathLike[str]) -> Path:
+    """A fresh temporary path beside ``target`` (same folder, same suffix).
+
+    Hidden (leading dot) and unique; on the same file system as ``target``,
+    so :func:`os.replace` onto it is atomic.
+    """
+    t = Path(target)
+    return t.with_name(f".{t.name}.{secrets.token_hex(4)}.tmp{t.suffix}")
+
+
+def _discard(path: Path) -> None:
+    with suppress(OSError):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink()
+
+
+@contextmanager
+def atomic_text(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[TextIO]:
+    """Open a temporary file beside ``path`` for writing; rename it onto ``path`` on success.
+
+    On any error the temporary file is removed and ``path`` is untouched.
+    """
+    target = Path(path)
+    tmp = temp_path(target)
+    try:
+        with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        _discard(tmp)
+        raise
+
+
+def csv_rows(result: Any, dt: float) -> int:
+    """Data rows :func:`write_csv` would write for ``result`` every ``dt`` [s]."""
+    return int(sum(len(traj.sample(dt)) for traj in (result.reference, result.optimal)))
+
+
+def check_csv_rows(result: Any, dt: float, max_rows: int = CSV_MAX_ROWS) -> int:
+    """The row count of the CSV, or :class:`InvalidInputError` above ``max_rows``."""
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
+        raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
+    n = int(sum(np.floor(traj.duration / dt) + 2 for traj in (result.reference, result.optimal)))
+    if n > max_rows:  # estimate first: sampling 10^7 points just to count them is slow
+        raise InvalidInputError(
+            f"dt = {dt:g} s would write about {n:,} CSV rows (T = {result.duration:g} s, "
+            f"two laws), more than the limit of {max_rows:,} rows; use a larger dt"
+        )
+    rows = csv_rows(result, dt)
+    if rows > max_rows:
+        raise InvalidInputError(
+            f"dt = {dt:g} s would write {rows:,} CSV rows (T = {result.duration:g} s, "
+            f"two laws), more than the limit of {max_rows:,} rows; use a larger dt"
+        )
+    return rows
+
+
+def write_csv(
+    path: str | os.PathLike[str],
+    robot: Any,
+    result: Any,
+    dt: float = 1e-3,
+    *,
+    max_rows: int = CSV_MAX_ROWS,
+) -> None:
     """Write reference and optimal trajectories sampled every ``dt`` [s].
 
     Columns: ``law,t,q_<joint>...,v_<joint>...,a_<joint>...,tau_<joint>...``
     in [s], [rad], [rad/s], [rad/s^2], [N m]; ``t = 0`` and ``t = T`` are
-    always included.
+    always included. Written atomically (see the module docstring).
+
+    Raises:
+        InvalidInputError: More than ``max_rows`` rows (:data:`CSV_MAX_ROWS`).
+        OSError: The file cannot be written (``path`` is then untouched).
     """
+    check_csv_rows(result, dt, max_rows)
     names = robot.joint_names
     header = ["law", "t"] + [f"{k}_{n}" for k in ("q", "v", "a", "tau") for n in names]
-    with open(path, "w", newline="") as fh:
+    with atomic_text(path, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for label, traj in (("reference", result.reference), ("optimal", result.optimal)):
@@ -33,6 +127,133 @@ def write_csv(path: str | Path, robot: Any, result: Any, dt: float = 1e-3) -> No
                 )
 
 
-def write_json(path: str | Path, payload: Any) -> None:
-    """Write ``payload`` as indented JSON with a final newline."""
-    Path(path).write_text(json.dumps(payload, indent=2) + "\n")
+def write_json(path: str | os.PathLike[str], payload: Any) -> None:
+    """Write ``payload`` as indented JSON with a final newline, atomically."""
+    text = json.dumps(payload, indent=2) + "\n"
+    with atomic_text(path) as fh:
+        fh.write(text)
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file's bytes, as hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_target(path: str | os.PathLike[str], folder: bool = False) -> None:
+    """Raise :class:`PtpoptError` if ``path`` cannot become an output file (or ``folder``).
+
+    Cheap checks only, for use before long work: the nearest existing
+    ancestor must be a folder, and the target itself a file (a folder).
+    """
+    t = Path(path)
+    if t.exists() and t.is_dir() != folder:
+        what = "not a folder" if folder else "a folder"
+        raise PtpoptError(f"cannot write {t}: it is {what}")
+    p = t.parent
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    if not p.is_dir():
+        raise PtpoptError(f"cannot write {t}: {p} is not a folder")
+
+
+class StagedOutputs:
+    """Several output files written all together, or not at all.
+
+    Each output is first written to a temporary path beside its target
+    (:meth:`file` for one file, :meth:`directory` for a folder of files);
+    :meth:`commit` renames them all onto their targets, :meth:`discard`
+    removes every temporary and every folder this object created. Missing
+    parent folders of every target are created (one rule for all outputs).
+    Used as a context manager, an exception discards.
+    """
+
+    def __init__(self) -> None:
+        self._files: list[tuple[Path, Path]] = []
+        self._dirs: list[tuple[Path, Path]] = []
+        self._made: list[Path] = []
+
+    def __enter__(self) -> StagedOutputs:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is not None:
+            self.discard()
+
+    def _parents(self, target: Path) -> None:
+        check_target(target.parent, folder=True)
+        missing = []
+        p = target.parent
+        while not p.exists() and p != p.parent:
+            missing.append(p)
+            p = p.parent
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as err:
+                raise PtpoptError(f"cannot create folder {d}: {err}") from None
+            self._made.append(d)
+
+    def file(self, target: str | os.PathLike[str]) -> Path:
+        """The temporary path to write ``target``'s content to."""
+        t = Path(target)
+        check_target(t)
+        self._parents(t)
+        tmp = temp_path(t)
+        self._files.append((tmp, t))
+        return tmp
+
+    def directory(self, target: str | os.PathLike[str]) -> Path:
+        """A temporary folder whose files go into ``target`` (same relative paths)."""
+        t = Path(target)
+        check_target(t, folder=True)
+        self._parents(t / "x")
+        tmp = temp_path(t)
+        try:
+            tmp.mkdir()
+        except OSError as err:
+            raise PtpoptError(f"cannot create folder {tmp}: {err}") from None
+        self._dirs.append((tmp, t))
+        return tmp
+
+    def commit(self) -> None:
+        """Rename every staged output onto its target.
+
+        If a rename fails, the outputs already renamed are removed again (best
+        effort) and the error is raised.
+        """
+        moves = [(tmp, final) for tmp, final in self._files]
+        for tmp, final in self._dirs:
+            for f in sorted(tmp.rglob("*")):
+                if f.is_file():
+                    moves.append((f, final / f.relative_to(tmp)))
+        done: list[Path] = []
+        try:
+            for src, dst in moves:
+                if not src.is_file():
+                    raise PtpoptError(f"output {dst} was not written")
+                self._parents(dst)
+                os.replace(src, dst)
+                done.append(dst)
+        except BaseException:
+            for d in done:
+                _discard(d)
+            self.discard()
+            raise
+        for tmp, _ in self._dirs:
+            _discard(tmp)
+        self._files, self._dirs, self._made = [], [], []
+
+    def discard(self) -> None:
+        """Remove every temporary output and the folders created for them."""
+        for tmp, _ in self._files + self._dirs:
+            _discard(tmp)
+        for d in reversed(self._made):
+            with suppress(OSError):
+                d.rmdir()
+        self._files, self._dirs, self._made = [], [], []
