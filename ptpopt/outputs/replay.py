@@ -177,14 +177,14 @@ def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray
     return out
 
 
-def _parts(robot: Any, which: str) -> list[_Part]:
-    """All visual (or collision) elements of the robot's links."""
+def _urdf(robot: Any) -> Any:
+    """The robot's URDF parsed by yourdfpy, meshes not loaded."""
     import io
 
     import yourdfpy
 
     try:
-        urdf = yourdfpy.URDF.load(
+        return yourdfpy.URDF.load(
             io.BytesIO(robot.urdf_xml.encode()),
             build_scene_graph=False,
             load_meshes=False,
@@ -192,6 +192,58 @@ def _parts(robot: Any, which: str) -> list[_Part]:
         )
     except Exception as err:
         raise URDFError(f"yourdfpy cannot parse the robot's URDF: {err}") from None
+
+
+def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
+    """Mesh URIs of the ``which`` elements that cannot be found on disk."""
+    from ..model.library import resolve_package_uri
+
+    out = []
+    for link in urdf.robot.links:
+        for el in link.visuals if which == "visual" else link.collisions:
+            mesh = getattr(el.geometry, "mesh", None)
+            if mesh is None:
+                continue
+            try:
+                resolve_package_uri(mesh.filename, robot.source)
+            except URDFError:
+                out.append(str(mesh.filename))
+    return sorted(set(out))
+
+
+def check_meshes(robot: Any, meshes: str = "auto") -> None:
+    """Fail before any work if a mesh file the replay needs is missing.
+
+    Args:
+        robot: The :class:`ptpopt.Robot` to draw.
+        meshes: The mesh mode of :func:`replay_html`.
+
+    Raises:
+        InvalidInputError: ``meshes`` is not one of :data:`MESH_MODES`.
+        URDFError: A needed mesh file is not found; the message names it
+            and suggests ``meshes='collision'`` when those meshes are all there.
+    """
+    if meshes not in MESH_MODES:
+        raise InvalidInputError(f"meshes must be one of {', '.join(MESH_MODES)}, got {meshes!r}")
+    urdf = _urdf(robot)
+    has_collision = any(link.collisions for link in urdf.robot.links)
+    which = "collision" if meshes == "collision" and has_collision else "visual"
+    missing = _missing(urdf, robot, which)
+    if not missing:
+        return
+    shown = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+    hint = ""
+    if which == "visual" and has_collision and not _missing(urdf, robot, "collision"):
+        hint = "; the collision meshes are all there: draw them with meshes='collision'"
+    raise URDFError(
+        f"{len(missing)} {which} mesh file(s) not found for the replay: {shown}{hint}",
+        str(robot.source) if robot.source else None,
+    )
+
+
+def _parts(robot: Any, which: str) -> list[_Part]:
+    """All visual (or collision) elements of the robot's links."""
+    urdf = _urdf(robot)
     materials = {m.name: m for m in urdf.robot.materials}
     parts: list[_Part] = []
     cache: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, int | None]]] = {}
@@ -987,6 +1039,7 @@ def replay_html_cases(
             )
         label, robot, result = case
         _check_case(label, robot, result)
+        check_meshes(robot, meshes)
         built.append(_Case(str(label), robot, result, case_slug(str(label), k, numbered=True)))
     if title is None:
         title = (
