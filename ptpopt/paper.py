@@ -109,6 +109,7 @@ def compare_laws(
     knots: int | None = None,
     bound: bool = True,
     bound_nodes: int = 120,
+    results: list[tuple[PaperCase, Robot, dict[str, Any]]] | None = None,
 ) -> str:
     """Per case: E_ref, the paper's law, a richer law, the reshaped bottleneck, the bounds.
 
@@ -121,6 +122,9 @@ def compare_laws(
         knots: Its knot count (default: the law's own).
         bound: Also compute the bounds (needs casadi, ``ptpopt[bound]``).
         bound_nodes: Intervals of the bounds' finest mesh.
+        results: If given, one ``(case, robot, {"paper": Result, "law": Result,
+            "reshaped": Result, "bound_a": float, "bound_b": float})`` per case
+            is appended to it (for files written from the same run).
 
     Returns:
         The table as text.
@@ -154,6 +158,15 @@ def compare_laws(
         if bound:
             ea = energy_bound(robot, q0, q1, variant="a", nodes=bound_nodes).energy
             eb = energy_bound(robot, q0, q1, variant="b", nodes=bound_nodes).energy
+
+        if results is not None:
+            results.append(
+                (
+                    case,
+                    robot,
+                    {"paper": paper, "law": rich, "reshaped": resh, "bound_a": ea, "bound_b": eb},
+                )
+            )
 
         def share(e: float, b: float, e_ref: float = e_ref) -> str:
             return f"{(e_ref - e) / (e_ref - b):8.1%}" if np.isfinite(b) else f"{'-':>8}"
