@@ -1,17 +1,31 @@
-"""Command-line interface: ``ptpopt optimize|paper|info|robots``.
+"""Command-line interface: ``ptpopt optimize|bound|paper|info|robots``.
 
-Errors in the input print one line on stderr and exit with status 2
-(argparse's convention for usage errors); an optimisation whose result is
-not a success exits with status 1.
+Conventions, one helper per concern:
+
+* input: number lists are strict (``0.5,1``: no spaces, no empty items, no
+  NaN or infinity); errors name the flags the user typed, never the API's
+  argument names (:func:`cli_message`);
+* errors in the input print one line on stderr and exit with status 2
+  (argparse's convention for usage errors); a result that is not a success
+  (an optimisation with ``success`` False, a bound IPOPT did not converge
+  on) prints its reason on stderr and exits with status 1;
+* outputs (``--json``, ``--csv``, ``--html``, ``--plots``) are written all
+  or none: each to a temporary file beside its target, renamed once every
+  requested output is complete; missing parent folders are created for all;
+* a closed stdout (``ptpopt paper | head -1``) ends printing quietly; the
+  requested files are still written.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
 import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,20 +36,50 @@ from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, PtpoptError
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
-from .outputs.writers import write_csv, write_json
+from .outputs.writers import (
+    CSV_MAX_ROWS,
+    StagedOutputs,
+    check_csv_rows,
+    check_target,
+    file_sha256,
+    write_csv,
+    write_json,
+)
 from .version import __version__
 
-VALUE_OPTIONS = ("--start", "--goal", "--start-xy", "--goal-xy", "--gravity-vector")
-_NUMBER_LIST = re.compile(r"^-[0-9.]")
+# --------------------------------------------------------------------------
+# number input
+
+VALUE_OPTIONS = (
+    "--start",
+    "--goal",
+    "--start-xy",
+    "--goal-xy",
+    "--gravity-vector",
+    "--accel-fraction",
+    "--accel-time",
+    "--min-clearance",
+    "--recovery",
+    "--dt",
+)
+"""Options whose value may start with ``-`` (a negative number, ``-inf``)."""
+
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.|inf|nan)", re.IGNORECASE)
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_NONFINITE = re.compile(r"^[+-]?(inf|infinity|nan)$", re.IGNORECASE)
 
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
-    """Let ``--start -0.68,1.91`` work: glue a negative value to its option."""
+    """Let ``--start -0.68,1.91`` (and ``--start -inf,1``) reach the flag's own check.
+
+    argparse takes a value starting with ``-`` for an option; gluing it to its
+    option (``--start=-0.68,1.91``) keeps it a value.
+    """
     out: list[str] = []
     i = 0
     while i < len(argv):
         tok = argv[i]
-        if tok in VALUE_OPTIONS and i + 1 < len(argv) and _NUMBER_LIST.match(argv[i + 1]):
+        if tok in VALUE_OPTIONS and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
             out.append(f"{tok}={argv[i + 1]}")
             i += 2
             continue
@@ -44,18 +88,123 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _floats(text: str, what: str, n: int | None = None) -> np.ndarray:
-    try:
-        values = np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
-    except ValueError:
+def _number(text: str, flag: str) -> float:
+    """One finite number, strictly parsed; :class:`InvalidInputError` naming ``flag``."""
+    if _NONFINITE.match(text):
+        raise InvalidInputError(f"{flag}: values must be finite numbers, got {text!r}")
+    if not _NUMBER.match(text):
+        what = "an empty value" if text == "" else repr(text)
+        raise InvalidInputError(f"{flag}: {what} is not a number")
+    return float(text)
+
+
+def _floats(text: str, flag: str, n: int | None = None) -> np.ndarray:
+    """A comma-separated list of finite numbers, e.g. ``0.5,1`` (no spaces)."""
+    if re.search(r"\s", text):
         raise InvalidInputError(
-            f"{what}: {text!r} is not a comma-separated list of numbers"
-        ) from None
+            f"{flag}: {text!r} contains a space; give the values comma-separated "
+            "without spaces, e.g. 0.5,1"
+        )
+    items = text.split(",")
+    for x in items:
+        if _NONFINITE.match(x):
+            raise InvalidInputError(f"{flag}: values must be finite numbers, got {x!r} in {text!r}")
+        if not _NUMBER.match(x):
+            what = "an empty value" if x == "" else f"{x!r} is not a number"
+            raise InvalidInputError(
+                f"{flag}: {text!r} is not a comma-separated list of numbers ({what})"
+            )
+    values = np.array([float(x) for x in items])
     if n is not None and values.size != n:
-        raise InvalidInputError(f"{what}: expected {n} values, got {values.size} ({text!r})")
-    if not np.all(np.isfinite(values)):
-        raise InvalidInputError(f"{what}: values must be finite, got {text!r}")
+        raise InvalidInputError(f"{flag}: expected {n} values, got {values.size} ({text!r})")
     return values
+
+
+def _finite_float(text: str) -> float:
+    """argparse type of the scalar number flags: finite floats only."""
+    if _NONFINITE.match(text.strip()):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``ptpopt optimize: error: ...``)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+# --------------------------------------------------------------------------
+# messages: API argument names -> the flags the user typed
+
+_FLAG_NAMES: tuple[tuple[str, str], ...] = (
+    (r"\block=\{\.\.\.\}", "--lock JOINT=VALUE[,...]"),
+    (r"\bdefault_drive=\.\.\.", "--default-drive FILE.toml"),
+    (r"\bdefault_drive=", "--default-drive FILE.toml"),
+    (r"\bdrives=<sidecar\.toml>", "--drives FILE.toml"),
+    (r"\blaw='([\w-]+)'", r"--law \1"),
+    (r"\bmeshes='(\w+)'", r"--meshes \1"),
+    (r"\bnodes=(\d+)", r"--nodes \1"),
+    (r"\baccel_fraction\b", "--accel-fraction"),
+    (r"\baccel_time\b", "--accel-time"),
+    (r"\bmin_clearance\b", "--min-clearance"),
+    (r"\breshape_bottleneck\b", "--reshape-bottleneck"),
+    (r"\brotor_model\b", "--rotor-model"),
+    (r"^knots\b", "--knots"),
+    (r"^recovery\b", "--recovery"),
+    (r"^dt = ", "--dt "),
+    (r"^dt\b", "--dt"),
+    (r"; use a larger dt$", "; use a larger --dt"),
+)
+
+
+def cli_message(message: str) -> str:
+    """An API error message with its argument names replaced by the CLI's flags."""
+    for pattern, flag in _FLAG_NAMES:
+        message = re.sub(pattern, flag, message)
+    return message
+
+
+# --------------------------------------------------------------------------
+# stdout that may be closed early (``| head -1``)
+
+_stdout_open = True
+
+
+def _say(*lines: str) -> None:
+    """Print to stdout; once the reader has gone, print nothing more."""
+    global _stdout_open
+    if not _stdout_open:
+        return
+    try:
+        for line in lines:
+            print(line)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _stdout_open = False
+        _silence_stdout()
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's last flush is quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
+def _fail(message: str) -> None:
+    """A failure's reason, one line on stderr."""
+    print(f"ptpopt: {message}", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------
+# robot and move
 
 
 def _add_robot_args(p: argparse.ArgumentParser) -> None:
@@ -81,6 +230,19 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--drives", metavar="TOML", help="drive sidecar file overriding the URDF's")
     p.add_argument(
+        "--default-drive",
+        metavar="FILE.toml",
+        help="drive for joints with no drive data: a TOML file with the fields of a "
+        "[drives.<joint>] table (gear_ratio, rotor_inertia, torque_constant, resistance, ...)",
+    )
+    p.add_argument(
+        "--lock",
+        metavar="JOINT=VALUE[,...]",
+        action="append",
+        help="lock joints at a position [rad] (e.g. one branch of a branching URDF); "
+        "may be repeated; adds to a bundled arm's own locks",
+    )
+    p.add_argument(
         "--rotor-model",
         choices=("exact", "armature"),
         default="exact",
@@ -89,7 +251,7 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_move_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--start", help="start joint values [rad], comma-separated")
+    p.add_argument("--start", help="start joint values [rad], comma-separated, e.g. 0.5,1")
     p.add_argument("--goal", help="goal joint values [rad], comma-separated")
     p.add_argument("--start-xy", help="planar arms: start tip position x,y [m] in the arm's plane")
     p.add_argument("--goal-xy", help="planar arms: goal tip position x,y [m]")
@@ -101,13 +263,75 @@ def _add_move_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _locks(args: argparse.Namespace) -> dict[str, float] | None:
+    """``--lock j1=0.1,j2=0`` (repeatable) over a bundled arm's own locks; ``None`` if none."""
+    if not getattr(args, "lock", None):
+        return None
+    from .model.library import arm_spec
+
+    spec = arm_spec(args.robot) if os.sep not in args.robot else None
+    out: dict[str, float] = dict(spec.lock) if spec is not None else {}
+    given: set[str] = set()
+    for text in args.lock:
+        if re.search(r"\s", text):
+            raise InvalidInputError(
+                f"--lock: {text!r} contains a space; give JOINT=VALUE pairs comma-separated "
+                "without spaces, e.g. --lock finger1=0,finger2=0"
+            )
+        for item in text.split(","):
+            name, eq, value = item.partition("=")
+            if not eq or not name:
+                raise InvalidInputError(f"--lock: {item!r} is not JOINT=VALUE (in --lock {text})")
+            if name in given:
+                raise InvalidInputError(f"--lock: joint {name!r} is given twice")
+            given.add(name)
+            out[name] = _number(value, f"--lock {name}")
+    return out
+
+
+def _default_drive(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The ``--default-drive`` TOML file's fields, checked against the drive's."""
+    path = getattr(args, "default_drive", None)
+    if not path:
+        return None
+    from ._toml import read_toml
+    from .exceptions import DriveError
+    from .model.drives import FIELDS
+
+    if not Path(path).is_file():
+        raise InvalidInputError(f"--default-drive: file not found: {path}")
+    data = read_toml(path, "--default-drive file", DriveError)
+    if "drives" in data or "defaults" in data:
+        data = data.get("defaults", {})  # a whole sidecar: take its [defaults]
+    unknown = sorted(k for k in data if k not in FIELDS)
+    if unknown:
+        raise InvalidInputError(
+            f"--default-drive {path}: unknown field(s) {', '.join(unknown)}; "
+            f"a drive has {', '.join(FIELDS)}"
+        )
+    tables = sorted(k for k, v in data.items() if isinstance(v, dict))
+    if tables:
+        raise InvalidInputError(
+            f"--default-drive {path}: expected the fields of one drive at the top level, "
+            f"found table(s) {', '.join(tables)}"
+        )
+    return dict(data)
+
+
 def _load(args: argparse.Namespace) -> Any:
     from .model.robot import load_robot
 
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
         gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
-    return load_robot(args.robot, gravity=gravity, drives=args.drives, rotor_model=args.rotor_model)
+    return load_robot(
+        args.robot,
+        gravity=gravity,
+        drives=args.drives,
+        rotor_model=args.rotor_model,
+        lock=_locks(args),
+        default_drive=_default_drive(args),
+    )
 
 
 def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -133,19 +357,144 @@ def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]
     return q0, q1
 
 
+def _provenance(args: argparse.Namespace, robot: Any) -> dict[str, Any]:
+    """What the JSON records about the run: robot, URDF and its hash, version, options."""
+    from .model.library import arm_spec
+
+    argument = str(getattr(args, "robot", robot.name))
+    spec = arm_spec(argument) if os.sep not in argument else None
+    drives = getattr(args, "drives", None) or (str(spec.sidecar) if spec is not None else None)
+    src = robot.source
+
+    def sha(p: Any) -> str | None:
+        return file_sha256(p) if p and Path(p).is_file() else None
+
+    options = {
+        k: v
+        for k, v in sorted(vars(args).items())
+        if k not in ("func", "command") and v is not None
+    }
+    return {
+        "robot": {
+            "name": robot.name,
+            "argument": argument,
+            "urdf": str(src) if src else None,
+            "urdf_sha256": sha(src),
+            "drives": str(drives) if drives else None,
+            "drives_sha256": sha(drives),
+            "default_drive": getattr(args, "default_drive", None),
+            "locked": dict(robot.locked),
+            "joint_names": list(robot.joint_names),
+        },
+        "ptpopt_version": __version__,
+        "command": args.command,
+        "cli_options": options,
+    }
+
+
+# --------------------------------------------------------------------------
+# outputs: checked before the work, written all or none after it
+
+
+def _precheck_outputs(args: argparse.Namespace, robots: Sequence[Any]) -> None:
+    """Refuse, before any optimisation, outputs that cannot be made."""
+    for flag in ("json", "csv", "html", "plots"):
+        if getattr(args, flag, None):
+            check_target(getattr(args, flag), folder=flag == "plots")
+    html = getattr(args, "html", None)
+    if html:
+        if Path(html).suffix.lower() not in (".html", ".htm"):
+            raise InvalidInputError(
+                f"--html: the replay is an HTML file; give a path ending in .html, got {html}"
+            )
+        from .outputs.replay import check_meshes
+
+        for robot in {id(r): r for r in robots}.values():
+            check_meshes(robot, getattr(args, "meshes", "auto"))
+    if getattr(args, "plots", None) and importlib.util.find_spec("matplotlib") is None:
+        raise InvalidInputError('--plots needs matplotlib: pip install "ptpopt[plot]"')
+
+
+def _write_one(target: str, write: Callable[[], Any]) -> Any:
+    """Run a staged write; an OS error names the requested file, not the temporary one."""
+    try:
+        return write()
+    except OSError as err:
+        raise PtpoptError(f"cannot write {target}: {err.strerror or err}") from None
+
+
+def _write_outputs(
+    args: argparse.Namespace,
+    cases: list[tuple[str, Any, Any]],
+    payload: Any = None,
+    csv: tuple[Any, Any] | None = None,
+) -> list[str]:
+    """Write every requested output, all or none; returns the lines to print."""
+    lines: list[str] = []
+    html, plots = getattr(args, "html", None), getattr(args, "plots", None)
+    with StagedOutputs() as staged:
+        if getattr(args, "json", None):
+            tmp = staged.file(args.json)
+            _write_one(args.json, lambda: write_json(tmp, payload))
+            lines.append(f"wrote {args.json}")
+        if csv is not None and getattr(args, "csv", None):
+            tmp = staged.file(args.csv)
+            _write_one(args.csv, lambda: write_csv(tmp, csv[0], csv[1], args.dt))
+            lines.append(f"wrote {args.csv}")
+        if html:
+            _write_one(html, lambda: _replay(args, cases, staged.file(html)))
+            lines.append(f"wrote {html}")
+        if plots:
+            files = _write_one(plots, lambda: _plots(cases, staged.directory(plots)))
+            lines.append(f"wrote {len(files)} figures to {plots}")
+        staged.commit()
+    return lines
+
+
+def _replay(args: argparse.Namespace, cases: list[tuple[str, Any, Any]], path: Path) -> Path:
+    from .outputs.replay import replay_html, replay_html_cases
+
+    meshes = getattr(args, "meshes", "auto")
+    if len(cases) == 1:
+        return replay_html(cases[0][1], cases[0][2], path, meshes=meshes)
+    return replay_html_cases(cases, path, title="The paper's cases (a)-(d)", meshes=meshes)
+
+
+def _plots(cases: list[tuple[str, Any, Any]], directory: Path) -> list[Path]:
+    from .outputs.plots import write_plots, write_plots_cases
+
+    if len(cases) == 1:
+        return write_plots(cases[0][1], cases[0][2], directory)
+    return write_plots_cases(cases, directory)
+
+
+def _verdict(results: Sequence[Any]) -> int:
+    """Exit status of optimisation results: 1, with each reason on stderr, unless all succeed."""
+    code = 0
+    for r in results:
+        if not r.success:
+            _fail(f"not a success (status {int(r.status)}): {r.message}")
+            code = 1
+    return code
+
+
+# --------------------------------------------------------------------------
+# commands
+
+
 def _check_dt(dt: float) -> None:
     if not (np.isfinite(dt) and dt > 0):
         raise InvalidInputError(f"--dt must be a finite time > 0 s, got {dt}")
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
+    from .energy import EnergyModel
     from .optimize import optimize
 
     _check_dt(args.dt)
     robot = _load(args)
     q0, q1 = _move(args, robot)
-    from .energy import EnergyModel
-
+    _precheck_outputs(args, [robot])
     res = optimize(
         robot,
         q0,
@@ -160,86 +509,96 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         knots=args.knots,
         reshape_bottleneck=args.reshape_bottleneck,
     )
-    print(f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}")
-    print(f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}")
-    print(f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}")
-    print(res.summary())
-    if args.json:
-        write_json(args.json, res.to_dict())
-        print(f"wrote {args.json}")
     if args.csv:
-        write_csv(args.csv, robot, res, args.dt)
-        print(f"wrote {args.csv}")
-    _outputs(args, [(robot.name, robot, res)])
-    return 0 if res.success else 1
+        check_csv_rows(res, args.dt)  # before anything is printed or written
+    _say(
+        f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}",
+        f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}",
+        f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}",
+        res.summary(),
+    )
+    payload = {**res.to_dict(), **_provenance(args, robot)} if args.json else None
+    _say(*_write_outputs(args, [(robot.name, robot, res)], payload, csv=(robot, res)))
+    return _verdict([res])
 
 
-def _outputs(args: argparse.Namespace, cases: list[tuple[str, Any, Any]]) -> None:
-    if getattr(args, "html", None):
-        from .outputs.replay import replay_html, replay_html_cases
+def _paper_entry(case: Any) -> dict[str, Any]:
+    return {
+        "case": case.label,
+        "elbow": case.elbow,
+        "gravity": case.gravity,
+        "paper": {
+            "E_ref_mJ": case.paper_e_ref,
+            "E_opt_mJ": case.paper_e_opt,
+            "saving_percent": case.paper_saving,
+            "h1": case.paper_h1,
+            "alpha": case.paper_alpha,
+        },
+    }
 
-        meshes = getattr(args, "meshes", "auto")
-        if len(cases) == 1:
-            path = replay_html(cases[0][1], cases[0][2], args.html, meshes=meshes)
-        else:
-            path = replay_html_cases(
-                cases, args.html, title="The paper's cases (a)-(d)", meshes=meshes
-            )
-        print(f"wrote {path}")
-    if getattr(args, "plots", None):
-        from .outputs.plots import write_plots, write_plots_cases
 
-        if len(cases) == 1:
-            files = write_plots(cases[0][1], cases[0][2], args.plots)
-        else:
-            files = write_plots_cases(cases, args.plots)
-        print(f"wrote {len(files)} figures to {args.plots}")
+def _case_label(case: Any) -> str:
+    return f"case ({case.label}) {case.elbow}, gravity {'on' if case.gravity else 'off'}"
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import compare_laws, run_paper, table
+    from .paper import run_paper, table
 
+    _precheck_outputs(args, [])
     if args.law != "double-trapezoid":
-        print(compare_laws(args.law, knots=args.knots, bound=not args.no_bound))
-        return 0
-
+        return _paper_law(args)
+    if args.knots is not None or args.no_bound:
+        raise InvalidInputError("--knots and --no-bound need --law piecewise-linear")
     t0 = time.perf_counter()
     results = run_paper(accel_fraction=args.accel_fraction)
     wall = time.perf_counter() - t0
-    print("The paper's four cases (Table 3) on robots/planar_2r.urdf, Table 1 taken literally,")
-    print(
+    _say(
+        "The paper's four cases (Table 3) on robots/planar_2r.urdf, Table 1 taken literally,",
         f"Ta = {args.accel_fraction or 1 / 3:.4g} T. "
-        "Our energies in J; the paper's in mJ as published."
+        "Our energies in J; the paper's in mJ as published.",
+        table(results),
+        f"optimised in {wall:.3f} s",
     )
-    print(table(results))
-    print(f"optimised in {wall:.3f} s")
+    payload = None
+    if args.json:
+        payload = [
+            {**_paper_entry(c), "result": r.to_dict(), **_provenance(args, rb)}
+            for c, rb, r in results
+        ]
+    _say(*_write_outputs(args, [(_case_label(c), rb, r) for c, rb, r in results], payload))
+    return _verdict([r for _, _, r in results])
+
+
+def _paper_law(args: argparse.Namespace) -> int:
+    """``paper --law L``: the comparison table; files hold the law ``L`` results."""
+    from .paper import compare_laws
+
+    if args.accel_fraction is not None:
+        raise InvalidInputError(f"--accel-fraction is not used with --law {args.law}")
+    rows: list[tuple[Any, Any, dict[str, Any]]] = []
+    _say(compare_laws(args.law, knots=args.knots, bound=not args.no_bound, results=rows))
+
+    def energy(x: float) -> float | None:
+        return float(x) if np.isfinite(x) else None
+
+    payload = None
     if args.json:
         payload = [
             {
-                "case": c.label,
-                "elbow": c.elbow,
-                "gravity": c.gravity,
-                "paper": {
-                    "E_ref_mJ": c.paper_e_ref,
-                    "E_opt_mJ": c.paper_e_opt,
-                    "saving_percent": c.paper_saving,
-                    "h1": c.paper_h1,
-                    "alpha": c.paper_alpha,
-                },
-                "result": r.to_dict(),
+                **_paper_entry(c),
+                "law": args.law,
+                "result": r["law"].to_dict(),
+                "paper_law": r["paper"].to_dict(),
+                "reshaped": r["reshaped"].to_dict(),
+                "bound_a": energy(r["bound_a"]),
+                "bound_b": energy(r["bound_b"]),
+                **_provenance(args, rb),
             }
-            for c, _, r in results
+            for c, rb, r in rows
         ]
-        write_json(args.json, payload)
-        print(f"wrote {args.json}")
-    _outputs(
-        args,
-        [
-            (f"case ({c.label}) {c.elbow}, gravity {'on' if c.gravity else 'off'}", rb, r)
-            for c, rb, r in results
-        ],
-    )
-    return 0 if all(r.success for _, _, r in results) else 1
+    cases = [(f"{_case_label(c)}, {args.law}", rb, r["law"]) for c, rb, r in rows]
+    _say(*_write_outputs(args, cases, payload))
+    return _verdict([r["law"] for _, _, r in rows])
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
@@ -249,43 +608,60 @@ def _cmd_bound(args: argparse.Namespace) -> int:
     robot = _load(args)
     q0, q1 = _move(args, robot)
     res = optimize(robot, q0, q1, accel_fraction=args.accel_fraction, collision=False)
-    print(
+    _say(
         f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
         f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)"
     )
+    code = 0
     for variant in args.variant:
         b = energy_bound(
-            robot, q0, q1, variant=variant, accel_fraction=args.accel_fraction, nodes=args.nodes
+            robot,
+            q0,
+            q1,
+            variant=variant,
+            accel_fraction=args.accel_fraction,
+            nodes=args.nodes,
+            max_iter=args.max_iter,
         )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
-        print(
-            f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
-            f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); "
+        verdict = (
             f"the planner captures {share:.1f} % of the available saving"
+            if b.success
+            else "NOT CONVERGED: not a bound"
         )
-    return 0
+        _say(
+            f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
+            f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); {verdict}"
+        )
+        if not b.success:
+            _fail(
+                f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
+                "is not a bound (try a larger --max-iter or a coarser --nodes)"
+            )
+            code = 1
+    return code
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
     from .problem import build_problem
 
     robot = _load(args)
-    print(robot.summary())
+    _say(robot.summary())
     q0 = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
     q1 = np.clip(q0 + 0.5, robot.lower, robot.upper)
     prob = build_problem(robot, q0, q1)
     t = np.linspace(0, prob.duration, 6)
     q, v, a = prob.reference.at_time(t)
     tau = robot.inverse_dynamics(q, v, a)
-    print(
+    _say(
         f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
         "(trapezoids, Ta = T/3); joint torques [N m], rotors included:"
     )
     w = max(12, *(len(n) + 2 for n in robot.joint_names))
-    print(f"{'t [s]':>8}" + "".join(f"{n:>{w}}" for n in robot.joint_names))
+    _say(f"{'t [s]':>8}" + "".join(f"{n:>{w}}" for n in robot.joint_names))
     for k in range(len(t)):
-        print(f"{t[k]:>8.4f}" + "".join(f"{x:>{w}.5g}" for x in tau[k]))
+        _say(f"{t[k]:>8.4f}" + "".join(f"{x:>{w}.5g}" for x in tau[k]))
     return 0
 
 
@@ -296,13 +672,17 @@ def _cmd_robots(args: argparse.Namespace) -> int:
     for name, path in bundled_robots().items():
         spec = arm_spec(name)
         what = spec.description if spec else "bundled with ptpopt"
-        print(f"{name:<10}{what:<80}{path.name}")
+        _say(f"{name:<10}{what:<80}{path.name}")
     return 0
+
+
+# --------------------------------------------------------------------------
+# parser
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ptpopt`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ptpopt",
         description="Energy-saving point-to-point motions at unchanged cycle time.",
     )
@@ -322,6 +702,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_output_args(p: argparse.ArgumentParser, json_help: str, html_help: str) -> None:
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.add_argument("--html", metavar="PATH", help=html_help)
+    p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
+
+
 def _add_optimize_parser(sub: Any) -> None:
     p = sub.add_parser("optimize", help="optimise one move of a robot")
     _add_robot_args(p)
@@ -339,11 +725,22 @@ def _add_optimize_parser(sub: Any) -> None:
         help="piecewise-linear law: also reshape the bottleneck's ramps",
     )
     acc = p.add_mutually_exclusive_group()
-    acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
-    acc.add_argument("--accel-time", type=float, help="Ta of the reference in [s]")
-    p.add_argument("--json", metavar="PATH", help="write the whole result as JSON")
+    acc.add_argument(
+        "--accel-fraction", type=_finite_float, help="Ta/T of the reference (default 1/3)"
+    )
+    acc.add_argument("--accel-time", type=_finite_float, help="Ta of the reference in [s]")
+    _add_output_args(
+        p,
+        "write the whole result as JSON (with robot, URDF hash, version, options)",
+        "write an offline HTML replay (meshcat)",
+    )
     p.add_argument("--csv", metavar="PATH", help="write sampled reference and optimal trajectories")
-    p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
+    p.add_argument(
+        "--dt",
+        type=_finite_float,
+        default=1e-3,
+        help=f"CSV sample time [s] (default 0.001; at most {CSV_MAX_ROWS:,} rows are written)",
+    )
     p.add_argument(
         "--bus",
         choices=BUSES,
@@ -352,7 +749,7 @@ def _add_optimize_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--recovery",
-        type=float,
+        type=_finite_float,
         default=0.0,
         help="fraction of braking energy returned by storage (default 0)",
     )
@@ -370,18 +767,16 @@ def _add_optimize_parser(sub: Any) -> None:
     p.add_argument("--obstacles", metavar="TOML", help="static obstacles (boxes, spheres...)")
     p.add_argument(
         "--min-clearance",
-        type=float,
+        type=_finite_float,
         default=0.0,
         help="smallest distance the motion keeps from collision [m] (default 0)",
     )
-    p.add_argument("--html", metavar="PATH", help="write an offline HTML replay (meshcat)")
     p.add_argument(
         "--meshes",
         default="auto",
         choices=MESH_MODES,
         help="meshes in the HTML replay (auto keeps files small)",
     )
-    p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
     p.set_defaults(func=_cmd_optimize)
 
 
@@ -389,7 +784,9 @@ def _add_bound_parser(sub: Any) -> None:
     p = sub.add_parser("bound", help="energy lower bound by direct transcription (casadi)")
     _add_robot_args(p)
     _add_move_args(p)
-    p.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
+    p.add_argument(
+        "--accel-fraction", type=_finite_float, help="Ta/T of the reference (default 1/3)"
+    )
     p.add_argument(
         "--variant",
         nargs="+",
@@ -400,37 +797,68 @@ def _add_bound_parser(sub: Any) -> None:
     p.add_argument(
         "--nodes", type=int, default=BOUND_INTERVALS, help="intervals of the finest mesh"
     )
+    p.add_argument(
+        "--max-iter",
+        type=int,
+        default=500,
+        help="IPOPT's iteration limit per mesh (default 500); a bound IPOPT did not "
+        "converge on exits with status 1",
+    )
     p.set_defaults(func=_cmd_bound)
 
 
 def _add_paper_parser(sub: Any) -> None:
-    p = sub.add_parser("paper", help="the paper's four cases, Table 4 style")
+    p = sub.add_parser(
+        "paper", help="the paper's four cases (Table 3), beside its published results"
+    )
     p.add_argument(
         "--law",
         default="double-trapezoid",
         choices=sorted(LAWS),
-        help="with a richer law: compare it, the reshaped bottleneck and the bounds",
+        help="with a richer law: compare it, the reshaped bottleneck and the bounds "
+        "(the files then hold that law's results)",
     )
     p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
     p.add_argument("--no-bound", action="store_true", help="with --law: skip the bounds")
-    p.add_argument("--accel-fraction", type=float, default=None, help="Ta/T (default 1/3)")
-    p.add_argument("--json", metavar="PATH", help="write all four results as JSON")
-    p.add_argument("--html", metavar="PATH", help="write one offline HTML page with all cases")
-    p.add_argument("--plots", metavar="DIR", help="write PNG figures (needs matplotlib)")
+    p.add_argument("--accel-fraction", type=_finite_float, default=None, help="Ta/T (default 1/3)")
+    _add_output_args(
+        p, "write all four results as JSON", "write one offline HTML page with all cases"
+    )
     p.set_defaults(func=_cmd_paper)
+
+
+# --------------------------------------------------------------------------
+# entry point
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ptpopt`` command; returns the exit status."""
+    global _stdout_open
+    _stdout_open = True
+    try:
+        code = _run(sys.argv[1:] if argv is None else argv)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:  # the reader of stdout has gone: nothing to tell it
+        _silence_stdout()
+        return 0
+    except SystemExit:  # --help, --version, usage errors: flush quietly too
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _silence_stdout()
+        raise
+
+
+def _run(argv: Sequence[str]) -> int:
     parser = build_parser()
-    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
+    args = parser.parse_args(_join_negative_values(argv))
     try:
         return int(args.func(args))
-    except PtpoptError as err:
-        print(f"ptpopt: error: {err}", file=sys.stderr)
-        return 2
-    except OSError as err:
-        print(f"ptpopt: error: {err}", file=sys.stderr)
+    except BrokenPipeError:
+        raise
+    except (PtpoptError, OSError) as err:
+        print(f"ptpopt: error: {cli_message(str(err))}", file=sys.stderr)
         return 2
 
 

@@ -204,7 +204,8 @@ def test_result_that_is_not_a_success_exits_1(ptpopt_cmd, tmp_path):
         str(js),
     )
     assert p.returncode == 1, p.stdout + p.stderr
-    assert p.stderr == ""
+    # the numbers on stdout, the failure's reason (one line) on stderr
     assert "violates a drive limit" in p.stdout
+    assert len(p.stderr.splitlines()) == 1 and "violates a drive limit" in p.stderr
     data = json.loads(js.read_text())
     assert data["success"] is False and data["status"] == 3
