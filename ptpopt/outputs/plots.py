@@ -426,7 +426,8 @@ def write_plots_cases(
             va="bottom",
             fontsize="small",
         )
-    ax.set_xticks(x, [str(c[0]) for c in items], fontsize="small")
+    # one bar pair per 1.4 in: wrap each label to its slot so neighbours never overlap
+    ax.set_xticks(x, [_wrap(str(c[0]), TICK_CHARS) for c in items], fontsize="small")
     ax.set_ylabel("energy drawn [J]")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(loc="best", fontsize="small")
@@ -446,6 +447,18 @@ def write_plots_cases(
         fig.tight_layout()
         written.append(_save(plt, fig, out_dir / "cases_paths.png"))
     return written
+
+
+TICK_CHARS = 16
+"""Characters per line of a case label under its bars in ``cases_energy.png``
+(a 1.4 in slot at matplotlib's "small" font holds about 18)."""
+
+
+def _wrap(text: str, width: int) -> str:
+    """``text`` on lines of at most ``width`` characters (long words are split)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width, break_on_hyphens=True)) or text
 
 
 def _save(plt: Any, fig: Any, path: Path) -> Path:

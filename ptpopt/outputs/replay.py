@@ -863,18 +863,32 @@ _BOOT = r"""
 })();
 """
 
+CONTROLS_WIDTH = 245 + 15
+"""Width in [px] meshcat's controls panel takes at the page's top right
+(dat.gui's default 245 px, placed at ``right: 0``, plus 15 px for a scroll bar)."""
+
+LEGEND_LEFT = 8
+"""The legend's distance from the left edge in [px]."""
+
+LEGEND_CLEAR = LEGEND_LEFT + CONTROLS_WIDTH + 24
+"""The legend is at most ``100vw - LEGEND_CLEAR`` px wide (its padding
+included), so it ends 24 px left of the controls panel at any window width
+(at 800 x 600 it ends at 508 px; the panel starts at 555 px); long case labels wrap."""
+
 _STYLE = """
 body { margin: 0; font-family: sans-serif; }
 #meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
-#ptpopt-legend { position: absolute; left: 8px; top: 8px; padding: 6px 10px;
+#ptpopt-legend { position: absolute; left: LEGEND_LEFTpx; top: 8px; padding: 6px 10px;
+  box-sizing: border-box; max-width: calc(100vw - LEGEND_CLEARpx);
   background: rgba(255,255,255,0.85); border-radius: 4px; font-size: 13px;
   line-height: 1.35; }
 #ptpopt-legend h1 { font-size: 14px; margin: 0 0 4px 0; }
 #ptpopt-legend .sw { display: inline-block; width: 18px; height: 8px; margin-right: 4px; }
 #ptpopt-legend table { border-collapse: collapse; }
 #ptpopt-legend td { padding: 0 6px 0 0; white-space: nowrap; }
+#ptpopt-legend td:first-child { white-space: normal; }
 #ptpopt-status { display: none; }
-"""
+""".replace("LEGEND_LEFT", str(LEGEND_LEFT)).replace("LEGEND_CLEAR", str(LEGEND_CLEAR))
 
 
 def _legend(meta: dict[str, Any]) -> str:
