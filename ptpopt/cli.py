@@ -637,7 +637,7 @@ def _cmd_bound(args: argparse.Namespace) -> int:
         if not b.success:
             _fail(
                 f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
-                "is not a bound (try a larger --max-iter or a coarser --nodes)"
+                "is not a bound (try a larger --max-iter)"
             )
             code = 1
     return code
@@ -808,8 +808,11 @@ def _add_bound_parser(sub: Any) -> None:
 
 
 def _add_paper_parser(sub: Any) -> None:
+    what = "the paper's four cases (Table 3), beside its published results"
     p = sub.add_parser(
-        "paper", help="the paper's four cases (Table 3), beside its published results"
+        "paper",
+        help=what,
+        description=f"Run {what}, on the bundled planar 2R arm.",
     )
     p.add_argument(
         "--law",
