@@ -164,3 +164,19 @@ def test_head_one_exits_quietly(args):
     )  # fmt: skip
     assert p.stderr == "", p.stderr
     assert p.returncode == 0 and len(p.stdout.splitlines()) == 1
+
+
+def test_the_writers_follow_the_same_folder_rule_and_leave_no_temporary(tmp_path, arm):
+    """write_json / write_csv create missing folders, like the replay and the plots."""
+    import ptpopt
+    from ptpopt.outputs.writers import write_csv, write_json
+
+    res = ptpopt.optimize(arm, [-0.68, 1.91], [1.07, 1.32])
+    write_json(tmp_path / "a" / "r.json", {"x": 1})
+    write_csv(tmp_path / "b" / "c" / "r.csv", arm, res, 0.01)
+    assert json.loads((tmp_path / "a" / "r.json").read_text()) == {"x": 1}
+    assert (tmp_path / "b" / "c" / "r.csv").read_text().startswith("law,t,")
+    assert leftovers(tmp_path) == ["a", "a/r.json", "b", "b/c", "b/c/r.csv"]
+    with pytest.raises(ptpopt.InvalidInputError, match="rows"):
+        write_csv(tmp_path / "big.csv", arm, res, 1e-7)
+    assert not (tmp_path / "big.csv").exists()

@@ -53,9 +53,12 @@ def _discard(path: Path) -> None:
 def atomic_text(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[TextIO]:
     """Open a temporary file beside ``path`` for writing; rename it onto ``path`` on success.
 
-    On any error the temporary file is removed and ``path`` is untouched.
+    Missing parent folders are created (as :func:`~ptpopt.outputs.replay_html`
+    and :func:`~ptpopt.outputs.plots.write_plots` do). On any error the
+    temporary file is removed and ``path`` is untouched.
     """
     target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(target)
     try:
         with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
@@ -104,7 +107,8 @@ def write_csv(
 
     Columns: ``law,t,q_<joint>...,v_<joint>...,a_<joint>...,tau_<joint>...``
     in [s], [rad], [rad/s], [rad/s^2], [N m]; ``t = 0`` and ``t = T`` are
-    always included. Written atomically (see the module docstring).
+    always included. Written atomically (see the module docstring); missing
+    parent folders are created.
 
     Raises:
         InvalidInputError: More than ``max_rows`` rows (:data:`CSV_MAX_ROWS`).
@@ -128,7 +132,7 @@ def write_csv(
 
 
 def write_json(path: str | os.PathLike[str], payload: Any) -> None:
-    """Write ``payload`` as indented JSON with a final newline, atomically."""
+    """Write ``payload`` as indented JSON with a final newline, atomically (folders created)."""
     text = json.dumps(payload, indent=2) + "\n"
     with atomic_text(path) as fh:
         fh.write(text)
