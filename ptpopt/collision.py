@@ -53,8 +53,34 @@ read from a small TOML file (:func:`load_obstacles`)::
 Every obstacle is checked against every robot geometry except those fixed
 to the base (which cannot move relative to it).
 
-Configurations are checked one sample at a time: a trajectory check is
-exact only at its samples, so use a small ``dt`` or a ``margin`` [m].
+**Trajectories are checked between samples too, by a bound.** At
+construction the checker computes, for every checked pair, how fast the
+distance between its two geometries can change per unit joint speed: each
+joint between the pair's bodies (those upstream of one body and not of the
+other) moves every point of a geometry at most ``|q'| * reach``, where the
+*reach* is the geometry's largest distance from that joint's axis origin,
+bounded from the model's joint placements and the geometry's bounding
+sphere (triangle inequality along the chain; prismatic joints add their
+travel). :meth:`CollisionChecker.check_trajectory` samples coarsely
+(``dt``, 10 ms by default), bounds each joint's speed on each sample
+interval exactly (the laws' velocities are piecewise linear: the largest
+``|q'|`` is at an end of the interval or at a breakpoint inside it) and
+so bounds how fast each pair's distance ``d`` can change, ``|d'| <= L``.
+A sample at ``t_i`` with distance ``d_i`` then keeps the pair clear of the
+margin on ``|t - t_i| < (d_i - margin - tol) / L``; the intervals these
+balls do not cover are sampled again where they are uncovered, until they
+are covered or a sample comes closer than the margin. The guarantee of a
+``collision_free`` result: **no contact, and a clearance of at least the
+margin, at every instant of the motion** (not only at the samples), for
+the geometry checked (convex hulls contain their meshes, so this holds for
+the meshes too), up to coal's distance tolerance ``tol`` (1e-6 m), which
+the bound subtracts. A gap that the bound cannot certify with samples
+``min_step`` apart (0.1 ms by default: a clearance within about
+``L * min_step / 2``, a fraction of a millimetre, of the margin) is
+reported as not collision-free: the check errs on the safe side.
+
+Configurations given as samples (:meth:`CollisionChecker.min_distance`,
+:meth:`CollisionChecker.first_collision`) are checked at those samples only.
 """
 
 from __future__ import annotations
@@ -62,6 +88,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,6 +103,23 @@ from ._toml import read_toml
 from .exceptions import InvalidInputError, URDFError
 from .model.library import arm_spec_for_urdf, resolve_package_uri
 from .model.robot import Robot
+
+DEFAULT_DT = 0.01
+"""Coarse sample step of :meth:`CollisionChecker.check_trajectory` in [s]."""
+
+DEFAULT_MIN_STEP = 1e-4
+"""Shortest interval [s] the trajectory check refines to before it gives up
+certifying a gap (and reports the trajectory as not collision-free)."""
+
+DISTANCE_TOLERANCE = 1e-6
+"""Accuracy of coal's distances in [m] (its GJK tolerance), subtracted by the bound."""
+
+_REVOLUTE = frozenset(
+    ["JointModelR" + a for a in "XYZ"]
+    + ["JointModelRUB" + a for a in "XYZ"]
+    + ["JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned"]
+)
+_PRISMATIC = frozenset(["JointModelP" + a for a in "XYZ"] + ["JointModelPrismaticUnaligned"])
 
 SHAPES = {"box": "size = [x, y, z]", "sphere": "radius", "cylinder": "radius, length"}
 """Obstacle shapes and the keys that size them (all in [m])."""
@@ -199,15 +243,21 @@ class TrajectoryCheck:
     """Outcome of :meth:`CollisionChecker.check_trajectory`.
 
     Attributes:
-        collision_free: No sample is closer than the checker's margin.
+        collision_free: Certified by the bound between samples: no contact
+            and a distance above ``margin`` at every instant of the motion.
         min_distance: Smallest signed distance over all samples in [m].
         time_of_min: Time of that sample in [s].
         closest_pair: The two bodies (link or obstacle names) at that time.
-        first_collision_time: Time of the first sample closer than the
-            margin in [s], or ``None``.
-        first_collision_pair: The closest bodies then, or ``None``.
-        times: Sample times in [s], read-only.
+        first_collision_time: Time of the first sample not farther than the
+            margin, or of the first gap the bound could not certify, in [s];
+            ``None`` when collision-free.
+        first_collision_pair: The bodies concerned then, or ``None``.
+        times: Sample times in [s] (coarse and refined), sorted, read-only.
         distances: Signed minimum distance at each sample in [m], read-only.
+        margin: The clearance checked in [m].
+        certified: ``False`` when some gap could not be certified although
+            no sample came closer than the margin (then ``collision_free``
+            is ``False`` too: the check errs on the safe side).
     """
 
     collision_free: bool
@@ -218,6 +268,29 @@ class TrajectoryCheck:
     first_collision_pair: tuple[str, str] | None
     times: np.ndarray = field(repr=False)
     distances: np.ndarray = field(repr=False)
+    margin: float = 0.0
+    certified: bool = True
+
+    def describe(self) -> str:
+        """One line: why the check failed (or the clearance kept)."""
+        pair = " and ".join(self.closest_pair)
+        if self.collision_free:
+            return f"clearance {self.min_distance:.4g} m > {self.margin:g} m ({pair})"
+        if self.certified or self.min_distance <= self.margin:
+            return (
+                f"collision or clearance {self.min_distance:.4g} m <= {self.margin:g} m "
+                f"({pair} at t = {self.time_of_min:.4g} s)"
+            )
+        where = " and ".join(self.first_collision_pair or ("", ""))
+        return (
+            f"clearance > {self.margin:g} m not certified between samples "
+            f"({where} near t = {self.first_collision_time:.4g} s; smallest sampled "
+            f"{self.min_distance:.4g} m)"
+        )
+
+
+_CHECKERS: weakref.WeakKeyDictionary[Any, dict[Any, Any]] = weakref.WeakKeyDictionary()
+"""Checkers built by :meth:`CollisionChecker.for_robot`, per robot and obstacle set."""
 
 
 class CollisionChecker:
@@ -310,6 +383,34 @@ class CollisionChecker:
         self.pairs: tuple[tuple[str, str], ...] = tuple(
             self._pair_names(k) for k in range(len(geom.collisionPairs))
         )
+        self.pair_rates = _pair_rates(model, self._geom, robot.urdf_xml)
+        """``(n_joints, n_pairs)``: a bound on ``|d'|`` of each pair per rad/s
+        (or m/s) of each joint [m/rad], see the module docstring."""
+
+    @classmethod
+    def for_robot(
+        cls,
+        robot: Robot,
+        obstacles: str | os.PathLike[str] | Sequence[Obstacle] | None = None,
+    ) -> CollisionChecker:
+        """A checker with default options, built once per robot and obstacle set.
+
+        :func:`ptpopt.optimize` checks through this: the geometry (meshes
+        read, convex hulls and pair bounds computed) is built on the first
+        call for a robot and reused while the robot lives. The checker keeps
+        scratch data: do not share it between threads.
+
+        Args:
+            robot: The robot.
+            obstacles: As for the constructor; a TOML file is read on every
+                call (and the checker reused when its obstacles are the same).
+        """
+        obs = _obstacle_tuple(obstacles)
+        per_robot = _CHECKERS.setdefault(robot, {})
+        checker = per_robot.get(obs)
+        if checker is None:
+            checker = per_robot[obs] = cls(robot, obstacles=obs)
+        return checker
 
     def _drop_touching(self, allowed: list[np.ndarray], n_robot: int) -> None:
         """Drop the self-collision pairs that touch at any of the ``allowed`` configurations."""
@@ -445,74 +546,195 @@ class CollisionChecker:
         return None
 
     def check_trajectory(
-        self, trajectory: Any, dt: float = 0.005, refine: float = 2.5e-4, near: float = 0.02
+        self,
+        trajectory: Any,
+        dt: float = DEFAULT_DT,
+        *,
+        margin: float | None = None,
+        min_step: float = DEFAULT_MIN_STEP,
     ) -> TrajectoryCheck:
-        """Check a trajectory at the sample times ``0, dt, ..., T``, refined near contact.
+        """Check a trajectory at every instant: coarse samples, refined where the bound needs it.
 
-        Every sample interval next to a sample within ``near`` of the
-        smallest distance (or of the margin) is sampled again every
-        ``refine`` seconds, so that a dip between coarse samples is found:
-        the distance is smooth in time, so what a refined interval can still
-        hide is of order ``|d''| refine^2 / 8``, below a micron for arm
-        speeds.
+        Samples ``0, dt, ..., T``; on each sample interval every pair's
+        distance changes at most at the rate :attr:`pair_rates` times the
+        joints' largest speeds there (exact for piecewise-linear
+        velocities). Where the balls ``|t - t_i| < (d_i - margin - tol) / L``
+        around the samples do not cover an interval, the uncovered middle is
+        sampled again, until it is covered (certified) or a sample is not
+        farther than the margin. See the module docstring for the guarantee.
 
         Args:
-            trajectory: Anything with ``sample(dt)`` and ``at_time(t)``, such
-                as :class:`ptpopt.laws.Trajectory` or
-                ``result.optimal``.
+            trajectory: Anything with ``sample(dt)``, ``at_time(t)`` returning
+                ``(q, v, a)``, and ``breakpoints`` (the times where the
+                piecewise-linear velocities kink), such as
+                :class:`ptpopt.laws.Trajectory` or ``result.optimal``.
+                Without ``breakpoints``, the speed bound is the larger of the
+                robot's speed limits and the sampled speeds.
             dt: Coarse sample step in [s].
-            refine: Fine sample step in [s] near the closest approaches.
-            near: Distance band in [m] above the minimum (or the margin) whose
-                intervals are refined.
+            margin: Clearance in [m] to certify; default the checker's
+                ``margin``. A distance must be *greater* than it: with 0,
+                touching is a collision.
+            min_step: Shortest interval in [s] refined to; a gap the bound
+                still cannot certify there is reported as not collision-free.
 
         Returns:
             The :class:`TrajectoryCheck`.
 
         Raises:
-            InvalidInputError: ``dt <= 0`` or joint count mismatch.
+            InvalidInputError: ``dt <= 0``, bad margin or joint count mismatch.
         """
+        margin = self.margin if margin is None else margin
+        if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin >= 0):
+            raise InvalidInputError(f"margin must be a finite number >= 0, got {margin!r}")
+        if not (isinstance(min_step, (int, float)) and min_step > 0):
+            raise InvalidInputError(f"min_step must be a time > 0 s, got {min_step!r}")
         t = np.asarray(trajectory.sample(dt), dtype=float)
-        q = np.asarray(trajectory.at_time(t)[0], dtype=float)
-        Q = self._check_q(q, "trajectory positions")
-        dist, idx = self._closest(Q)
-        if self.n_pairs and refine and refine < dt and len(t) > 1:
-            band = max(float(dist.min()), self.margin) + near
-            close = np.flatnonzero(dist < band)
-            if close.size:
-                lo = t[np.maximum(close - 1, 0)]
-                hi = t[np.minimum(close + 1, len(t) - 1)]
-                n = max(2, int(np.ceil(2 * dt / refine)) + 1)
-                fine = np.unique((lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n)).ravel())
-                fine = np.setdiff1d(fine, t)
-                if fine.size:
-                    qf = np.asarray(trajectory.at_time(fine)[0], dtype=float)
-                    df, jf = self._closest(self._check_q(qf, "trajectory positions"))
-                    order = np.argsort(np.concatenate([t, fine]), kind="stable")
-                    t = np.concatenate([t, fine])[order]
-                    dist = np.concatenate([dist, df])[order]
-                    idx = np.concatenate([idx, jf])[order]
+        q, v, _ = trajectory.at_time(t)
+        Q = self._check_q(np.asarray(q, dtype=float), "trajectory positions")
+        if self.n_pairs == 0:
+            return self._report(t, np.full(len(t), math.inf), np.full(len(t), -1), margin, None)
+        D = self._all_pair_distances(Q)
+        dist, idx = D.min(axis=1), D.argmin(axis=1)
+        bad: tuple[float, int] | None = None  # (time, pair) of the first failure
+        hit = np.flatnonzero(dist <= margin)
+        if hit.size:
+            bad = (float(t[hit[0]]), int(idx[hit[0]]))
+        extra_t: list[float] = []
+        extra_d: list[float] = []
+        extra_i: list[int] = []
+        if len(t) > 1:
+            rate = self._speed_bound(trajectory, t, np.asarray(v, dtype=float)) @ self.pair_rates
+            bad = self._refine(
+                trajectory, t, D, rate, margin, min_step, bad, (extra_t, extra_d, extra_i)
+            )
+        if extra_t:
+            t = np.concatenate([t, extra_t])
+            dist = np.concatenate([dist, extra_d])
+            idx = np.concatenate([idx, extra_i])
+            order = np.argsort(t, kind="stable")
+            t, dist, idx = t[order], dist[order], idx[order]
+        return self._report(t, dist, idx, margin, bad)
+
+    def _report(
+        self,
+        t: np.ndarray,
+        dist: np.ndarray,
+        idx: np.ndarray,
+        margin: float,
+        bad: tuple[float, int] | None,
+    ) -> TrajectoryCheck:
         if self.n_pairs == 0:
             k_min, pair_min = 0, ("", "")
         else:
             k_min = int(np.argmin(dist))
             pair_min = self._pair_names(int(idx[k_min]))
-        hit = np.flatnonzero(dist < self.margin)
-        first_t, first_pair = None, None
-        if hit.size:
-            first_t, first_pair = float(t[hit[0]]), self._pair_names(int(idx[hit[0]]))
+        min_d = float(dist[k_min]) if len(dist) else math.inf
+        certified = bad is None or min_d <= margin
         times = t.copy()
         times.setflags(write=False)
+        dist = np.array(dist, dtype=float)
         dist.setflags(write=False)
         return TrajectoryCheck(
-            collision_free=first_t is None,
-            min_distance=float(dist[k_min]) if len(dist) else math.inf,
+            collision_free=bad is None,
+            min_distance=min_d,
             time_of_min=float(t[k_min]),
             closest_pair=pair_min,
-            first_collision_time=first_t,
-            first_collision_pair=first_pair,
+            first_collision_time=None if bad is None else bad[0],
+            first_collision_pair=None if bad is None else self._pair_names(bad[1]),
             times=times,
             distances=dist,
+            margin=float(margin),
+            certified=certified,
         )
+
+    def _all_pair_distances(self, Q: np.ndarray) -> np.ndarray:
+        """Signed distance of every pair at every sample, ``(n_samples, n_pairs)``."""
+        out = np.empty((len(Q), self.n_pairs))
+        model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
+        results = gdata.distanceResults
+        for s, q in enumerate(Q):
+            pin.computeDistances(model, data, geom, gdata, q)
+            out[s] = [r.min_distance for r in results]
+        return out
+
+    def _speed_bound(self, trajectory: Any, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Largest ``|q'|`` of each joint on each sample interval, ``(n - 1, n_joints)``."""
+        w = np.maximum(np.abs(v[:-1]), np.abs(v[1:]))
+        tb = getattr(trajectory, "breakpoints", None)
+        if tb is None:
+            return np.maximum(w, np.maximum(self.robot.velocity_limit, np.abs(v).max(axis=0)))
+        tb = np.asarray(tb, dtype=float)
+        tb = tb[(tb > t[0]) & (tb < t[-1])]
+        if tb.size:
+            vb = np.abs(np.asarray(trajectory.at_time(tb)[1], dtype=float)).reshape(len(tb), -1)
+            k = np.clip(np.searchsorted(t, tb, side="right") - 1, 0, len(t) - 2)
+            np.maximum.at(w, k, vb)
+        return w
+
+    def _refine(
+        self,
+        trajectory: Any,
+        t: np.ndarray,
+        D: np.ndarray,
+        rate: np.ndarray,
+        margin: float,
+        min_step: float,
+        bad: tuple[float, int] | None,
+        out: tuple[list[float], list[float], list[int]],
+    ) -> tuple[float, int] | None:
+        """Sample the intervals the bound does not certify; the first failure.
+
+        ``D``: pair distances at ``t``; ``rate``: ``|d'|`` bound per interval
+        and pair. Each sample certifies ``|t - t_s| < gap / rate`` around it.
+        Appends the new samples (time, min distance, closest pair) to ``out``.
+        """
+        gap = D - margin - DISTANCE_TOLERANCE
+        with np.errstate(divide="ignore", invalid="ignore"):
+            left = np.where(gap[:-1] > 0, gap[:-1] / rate, 0.0)
+            right = np.where(gap[1:] > 0, gap[1:] / rate, 0.0)
+        h = np.diff(t)
+        open_ = left + right <= h[:, None]  # (interval, pair) not certified
+        todo = []  # (start, end, interval, pairs) of uncovered segments
+        for i in np.flatnonzero(open_.any(axis=1)):
+            pairs = np.flatnonzero(open_[i])
+            todo.append((t[i] + left[i, pairs].min(), t[i + 1] - right[i, pairs].min(), i, pairs))
+        model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
+        results = gdata.distanceResults
+        while todo:
+            if bad is not None:
+                todo = [seg for seg in todo if seg[0] < bad[0]]
+                if not todo:
+                    break
+            mids = np.array([0.5 * (a + b) for a, b, _, _ in todo])
+            Qm = self._check_q(
+                np.asarray(trajectory.at_time(mids)[0], dtype=float), "trajectory positions"
+            )
+            nxt = []
+            for (a, b, i, pairs), tm, q in zip(todo, mids, Qm):
+                k = pin.computeDistances(model, data, geom, gdata, q)
+                dmin = results[k].min_distance
+                out[0].append(float(tm))
+                out[1].append(dmin)
+                out[2].append(k)
+                if dmin <= margin:
+                    if bad is None or tm < bad[0]:
+                        bad = (float(tm), k)
+                    continue
+                g = np.array([results[int(p)].min_distance for p in pairs]) - margin
+                g -= DISTANCE_TOLERANCE
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    radius = np.where(g > 0, g / rate[i, pairs], 0.0)
+                r = float(radius.min())
+                if b - a < min_step and 2 * r < b - a:
+                    if bad is None or a < bad[0]:
+                        bad = (float(a), int(pairs[int(np.argmin(radius))]))
+                    continue
+                if tm - r > a:
+                    nxt.append((a, tm - r, i, pairs))
+                if tm + r < b:
+                    nxt.append((tm + r, b, i, pairs))
+            todo = nxt
+        return bad
 
     def summary(self) -> str:
         """A short description: geometries, pairs and what was dropped."""
@@ -549,6 +771,88 @@ def _robot_geometry(robot: Robot, visual_fallback: bool, convex: bool) -> tuple[
                 g.geometry.buildConvexHull(True, "Qt")
                 g.geometry = g.geometry.convex
     return geom, fallback_links
+
+
+def _pair_rates(model: Any, geom: Any, urdf_xml: str) -> np.ndarray:
+    """Bound on each pair's ``|d'|`` per unit speed of each joint, ``(nv, n_pairs)`` [m/rad].
+
+    A revolute joint ``k`` turning at ``w`` moves a point ``p`` at
+    ``|w| |axis x (p - o_k)| <= |w| |p - o_k|``, and ``|p - o_k|`` is at most
+    the sum of the joint placements' lengths from ``k`` to the geometry's
+    joint (prismatic joints add their travel) plus the distance from that
+    joint to the centre of the geometry's bounding sphere plus its radius
+    (rotations keep lengths). A prismatic joint moves every point at ``|w|``.
+    Distance is unchanged by a rigid motion of both geometries, so only the
+    joints upstream of one geometry and not of the other count; each moves
+    the distance at most at its own rate. Joints of other kinds, and mimic
+    joints not found in the URDF, get an infinite rate (nothing certified).
+    """
+    nv = model.nv
+    mimic = _urdf_mimics(urdf_xml)
+    step = np.zeros(model.njoints)  # |o_k - o_parent(k)| bound
+    kind: list[tuple[str, int, float]] = [("fixed", 0, 0.0)]  # (kind, velocity index, scale)
+    for k in range(1, model.njoints):
+        jm, name = model.joints[k], model.names[k]
+        short, scale = jm.shortname(), 1.0
+        if short == "JointModelMimic" and name in mimic:
+            short, scale = mimic[name]
+        step[k] = np.linalg.norm(model.jointPlacements[k].translation)
+        if short in _REVOLUTE:
+            kind.append(("revolute", jm.idx_v, abs(scale)))
+        elif short in _PRISMATIC:
+            lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+            step[k] += abs(scale) * max(abs(lo), abs(hi))
+            kind.append(("prismatic", jm.idx_v, abs(scale)))
+        else:
+            kind.append(("other", jm.idx_v if 0 <= jm.idx_v < nv else -1, math.inf))
+    per_geom = []
+    for g in geom.geometryObjects:
+        shape = g.geometry
+        shape.computeLocalAABB()
+        centre = g.placement.translation + g.placement.rotation @ np.asarray(shape.aabb_center)
+        lever = float(np.linalg.norm(centre)) + float(shape.aabb_radius)
+        coef: dict[int, tuple[int, float]] = {}
+        chain = list(model.supports[g.parentJoint])
+        for k in reversed(chain[1:]):  # from the geometry's joint towards the base
+            what, iv, scale = kind[k]
+            if what == "revolute":
+                coef[k] = (iv, scale * lever)
+            elif what == "prismatic":
+                coef[k] = (iv, scale)
+            else:
+                coef[k] = (iv, math.inf)
+            lever += step[k]
+        per_geom.append(coef)
+    rates = np.zeros((nv, len(geom.collisionPairs)))
+    for p, cp in enumerate(geom.collisionPairs):
+        ca, cb = per_geom[cp.first], per_geom[cp.second]
+        for mine, other in ((ca, cb), (cb, ca)):
+            for k, (iv, c) in mine.items():
+                if k in other:
+                    continue  # moves both geometries together
+                if iv < 0:
+                    rates[:, p] = math.inf
+                else:
+                    rates[iv, p] += c
+    return rates
+
+
+def _urdf_mimics(urdf_xml: str) -> dict[str, tuple[str, float]]:
+    """Mimic joints of the URDF: name -> (Pinocchio kind of the joint, multiplier)."""
+    try:
+        root = etree.fromstring(urdf_xml.encode())
+    except etree.XMLSyntaxError:  # pragma: no cover - load_robot wrote it
+        return {}
+    out = {}
+    for j in root.iter("joint"):
+        m = j.find("mimic")
+        if m is None:
+            continue
+        kind = {"revolute": "JointModelRX", "continuous": "JointModelRX"}.get(
+            j.get("type", ""), "JointModelPX" if j.get("type") == "prismatic" else "other"
+        )
+        out[j.get("name")] = (kind, float(m.get("multiplier", 1.0)))
+    return out
 
 
 def _obstacle_tuple(obstacles: Any) -> tuple[Obstacle, ...]:
