@@ -6,7 +6,8 @@ The search keeps every candidate inside the exact box of speed limits
 * drive limits (motor torque, current, bus voltage; :data:`LIMIT_FIELDS`),
   penalised during the search and checked exactly on the result;
 * collisions and clearance (:class:`ptpopt.collision.CollisionChecker`),
-  checked only on the result;
+  checked only on the result, at every instant (by a bound between samples),
+  with the clearance ``min_clearance`` (default :data:`DEFAULT_CLEARANCE`);
 * :class:`CandidateValidator`: every law's candidate goes through the same
   checks (limits -> energy -> drive limits -> collision), and a candidate
   that fails is scaled back by bisection towards a motion that passed.
@@ -32,6 +33,15 @@ LIMIT_FIELDS = (
     ("peak_voltage", "bus_voltage", "V"),
 )
 """(breakdown peak, drive limit, unit) of the limits beyond speed."""
+
+DEFAULT_CLEARANCE = 1e-3
+"""Clearance in [m] a successful motion keeps when ``min_clearance`` is not given.
+
+A motion passes the collision check only when its distance to collision is
+*greater* than the clearance at every instant (certified between samples by
+:meth:`ptpopt.collision.CollisionChecker.check_trajectory`'s bound); 1 mm by
+default, so that a returned motion never touches. ``min_clearance=0``
+given explicitly still means no contact (distance > 0)."""
 
 BISECTION_STEPS = 30
 """Bisection steps of the scale-back of a candidate that fails a check."""
@@ -87,7 +97,19 @@ def collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:
         if obstacles is not None:
             raise InvalidInputError("give obstacles to the CollisionChecker, not to optimize")
         return collision
-    return CollisionChecker(robot, obstacles=obstacles)
+    return CollisionChecker.for_robot(robot, obstacles)
+
+
+def clearance_issue(checker: Any, traj: Trajectory, clearance: float) -> tuple[str, float]:
+    """Whether ``traj`` keeps more than ``clearance`` [m] at every instant.
+
+    Returns:
+        ``(issue, min_distance)``: ``issue`` is ``""`` when the check's bound
+        certifies the clearance, else what failed (pair, distance, time);
+        ``min_distance`` is the smallest sampled distance [m].
+    """
+    check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))
+    return ("" if check.collision_free else check.describe()), check.min_distance
 
 
 @dataclass(frozen=True)
@@ -117,7 +139,7 @@ class CandidateValidator:
     Args:
         problem: The PTP problem (speed and position limits).
         checker: A collision checker or ``None``.
-        clearance: Smallest distance in [m] a motion must keep.
+        clearance: Distance in [m] a motion must stay above at every instant.
         model: The energy model of the breakdowns.
         nodes: Gauss-Legendre nodes per piece of the breakdowns.
     """
@@ -141,13 +163,9 @@ class CandidateValidator:
         issues += drive_violations(p.robot, bd)
         dist = None
         if not issues and self.checker is not None:
-            check = self.checker.check_trajectory(traj)
-            dist = check.min_distance
-            if dist < self.clearance:
-                issues.append(
-                    f"collision or clearance {dist:.4g} m < {self.clearance:g} m "
-                    f"({' and '.join(check.closest_pair)} at t = {check.time_of_min:.4g} s)"
-                )
+            issue, dist = clearance_issue(self.checker, traj, self.clearance)
+            if issue:
+                issues.append(issue)
         return issues, bd, dist
 
     def validate(

@@ -109,7 +109,7 @@ def optimize(
     nodes: int = DEFAULT_NODES,
     collision: Any = True,
     obstacles: Any = None,
-    min_clearance: float = 0.0,
+    min_clearance: float | None = None,
     energy_model: EnergyModel = PAPER_MODEL,
     law_options: Any = None,
     knots: int | None = None,
@@ -139,7 +139,11 @@ def optimize(
             ``True`` (default), ``False``, or a checker to use.
         obstacles: Static obstacles for the check: a TOML file or a sequence
             of :class:`ptpopt.collision.Obstacle`.
-        min_clearance: Smallest distance in [m] the returned motion keeps.
+        min_clearance: Clearance in [m]: the returned motion's distance to
+            collision stays greater than it at every instant (certified
+            between samples by a bound, see :mod:`ptpopt.collision`).
+            Default ``None``: :data:`ptpopt.constraints.DEFAULT_CLEARANCE`
+            (1 mm); ``0`` means no contact (distance > 0).
         energy_model: How power becomes energy drawn (per-motor resistors as
             in the paper, a shared DC bus, storage, the gearbox direction);
             see :class:`ptpopt.energy.EnergyModel`.

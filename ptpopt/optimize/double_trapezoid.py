@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import drive_violations, has_drive_limits
+from ..constraints import clearance_issue, drive_violations, has_drive_limits
 from ..laws import SumLaw
 from .result import JointParameters, Result, Status, build_result
 from .run import Run
@@ -37,14 +37,12 @@ def check_reference(run: Run) -> Result | None:
             status=Status.REFERENCE_INVALID,
         )
     if run.checker is not None:
-        check = run.checker.check_trajectory(problem.reference)
-        run.distance_ref = check.min_distance
         clearance = run.settings.min_clearance
-        if check.min_distance < clearance:
-            pair = " and ".join(check.closest_pair)
+        issue, run.distance_ref = clearance_issue(run.checker, problem.reference, clearance)
+        if issue:
             return run.reference(
-                f"the reference motion collides or comes closer than {clearance:g} m "
-                f"({pair}, {check.min_distance:.4g} m at t = {check.time_of_min:.4g} s)",
+                f"the reference motion collides or comes closer than the clearance "
+                f"{clearance:g} m: {issue}",
                 success=False,
                 status=Status.REFERENCE_INVALID,
             )

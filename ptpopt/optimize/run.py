@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import CandidateValidator, collision_checker
+from ..constraints import DEFAULT_CLEARANCE, CandidateValidator, collision_checker
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
@@ -33,7 +33,8 @@ class SearchSettings:
         polish_starts: Grid minima the local polish starts from.
         maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
-        min_clearance: Smallest distance in [m] the returned motion keeps.
+        min_clearance: Distance in [m] the returned motion stays above at
+            every instant (``None`` given: :data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
         energy_model: The :class:`~ptpopt.energy.EnergyModel`.
     """
 
@@ -110,6 +111,8 @@ def _settings(
     """Validate the shared options; defaults that depend on the free joints filled in."""
     if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 2:
         raise InvalidInputError(f"nodes must be an integer >= 2, got {nodes!r}")
+    if min_clearance is None:
+        min_clearance = DEFAULT_CLEARANCE
     if not (
         isinstance(min_clearance, (int, float))
         and np.isfinite(min_clearance)
@@ -179,7 +182,7 @@ def prepare(
     nodes: int = DEFAULT_NODES,
     collision: Any = True,
     obstacles: Any = None,
-    min_clearance: float = 0.0,
+    min_clearance: float | None = None,
     energy_model: EnergyModel = PAPER_MODEL,
     t_start: float | None = None,
 ) -> Run:
@@ -215,5 +218,5 @@ def prepare(
             f"(Ta = {problem.accel_time:.3g} s); use a longer accel_time or accel_fraction"
         )
     checker = collision_checker(robot, collision, obstacles)
-    validator = CandidateValidator(problem, checker, min_clearance, energy_model, nodes)
+    validator = CandidateValidator(problem, checker, settings.min_clearance, energy_model, nodes)
     return Run(problem, ref, settings, options, t0, checker, validator)
