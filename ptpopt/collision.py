@@ -62,7 +62,7 @@ other) moves every point of a geometry at most ``|q'| * reach``, where the
 bounded from the model's joint placements and the geometry's bounding
 sphere (triangle inequality along the chain; prismatic joints add their
 travel). :meth:`CollisionChecker.check_trajectory` samples coarsely
-(``dt``, 10 ms by default), bounds each joint's speed on each sample
+(``dt``, 20 ms by default), bounds each joint's speed on each sample
 interval exactly (the laws' velocities are piecewise linear: the largest
 ``|q'|`` is at an end of the interval or at a breakpoint inside it) and
 so bounds how fast each pair's distance ``d`` can change, ``|d'| <= L``.
@@ -104,7 +104,7 @@ from .exceptions import InvalidInputError, URDFError
 from .model.library import arm_spec_for_urdf, resolve_package_uri
 from .model.robot import Robot
 
-DEFAULT_DT = 0.01
+DEFAULT_DT = 0.02
 """Coarse sample step of :meth:`CollisionChecker.check_trajectory` in [s]."""
 
 DEFAULT_MIN_STEP = 1e-4
@@ -593,8 +593,10 @@ class CollisionChecker:
         Q = self._check_q(np.asarray(q, dtype=float), "trajectory positions")
         if self.n_pairs == 0:
             return self._report(t, np.full(len(t), math.inf), np.full(len(t), -1), margin, None)
-        D = self._all_pair_distances(Q)
-        dist, idx = D.min(axis=1), D.argmin(axis=1)
+        rate = np.zeros((0, self.n_pairs))
+        if len(t) > 1:
+            rate = self._speed_bound(trajectory, t, np.asarray(v, dtype=float)) @ self.pair_rates
+        D, dist, idx = self._sample_distances(Q, t, rate, margin)
         bad: tuple[float, int] | None = None  # (time, pair) of the first failure
         hit = np.flatnonzero(dist <= margin)
         if hit.size:
@@ -603,7 +605,6 @@ class CollisionChecker:
         extra_d: list[float] = []
         extra_i: list[int] = []
         if len(t) > 1:
-            rate = self._speed_bound(trajectory, t, np.asarray(v, dtype=float)) @ self.pair_rates
             bad = self._refine(
                 trajectory, t, D, rate, margin, min_step, bad, (extra_t, extra_d, extra_i)
             )
@@ -647,15 +648,37 @@ class CollisionChecker:
             certified=certified,
         )
 
-    def _all_pair_distances(self, Q: np.ndarray) -> np.ndarray:
-        """Signed distance of every pair at every sample, ``(n_samples, n_pairs)``."""
-        out = np.empty((len(Q), self.n_pairs))
+    def _sample_distances(
+        self, Q: np.ndarray, t: np.ndarray, rate: np.ndarray, margin: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pair distances (or a lower bound), min distance and closest pair per sample.
+
+        Every pair's distance is read only at samples close enough for it to
+        matter: where the smallest distance alone certifies both neighbouring
+        intervals for every pair, that smallest distance (a lower bound of
+        every pair's) stands in for all of them, which keeps the bound valid.
+        """
+        n, P = len(Q), self.n_pairs
+        D = np.empty((n, P))
+        dist = np.empty(n)
+        idx = np.empty(n, dtype=int)
+        reach = np.zeros(n)  # gap above which a sample certifies both intervals alone
+        if n > 1:
+            step = rate.max(axis=1) * np.diff(t)
+            reach[:-1] = step
+            reach[1:] = np.maximum(reach[1:], step)
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
         results = gdata.distanceResults
+        floor = margin + DISTANCE_TOLERANCE
         for s, q in enumerate(Q):
-            pin.computeDistances(model, data, geom, gdata, q)
-            out[s] = [r.min_distance for r in results]
-        return out
+            k = pin.computeDistances(model, data, geom, gdata, q)
+            d = results[k].min_distance
+            dist[s], idx[s] = d, k
+            if d - floor > reach[s]:
+                D[s] = d
+            else:
+                D[s] = [r.min_distance for r in results]
+        return D, dist, idx
 
     def _speed_bound(self, trajectory: Any, t: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Largest ``|q'|`` of each joint on each sample interval, ``(n - 1, n_joints)``."""

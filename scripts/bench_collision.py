@@ -9,9 +9,10 @@ the kind of motion the optimiser validates. The script prints, per arm:
 
 - the time to build the :class:`~ptpopt.collision.CollisionChecker` (and, when
   the checker cache exists, the time to get it again);
-- the median, p90, max and total wall time of ``check_trajectory`` with its
-  default arguments and the margin ``--margin`` (default 1 mm), and the
-  number of distance evaluations (samples) it made;
+- the median, p90, max and total wall time (and total process CPU time,
+  steadier on a shared machine) of ``check_trajectory`` with its default
+  arguments and the margin ``--margin`` (default 1 mm), best of
+  ``--repeat``, and the number of distance evaluations (samples) it made;
 - how many trajectories it found collision-free.
 
 Run it on two versions to compare (``PYTHONPATH=<tree> python
@@ -79,15 +80,17 @@ def bench_arm(name, moves, seed, margin, repeat):
         cached(robot)
         again = time.perf_counter() - t0
     trajs = trajectories(robot, moves, seed)
-    walls, samples, free = [], [], 0
+    walls, cpus, samples, free = [], [], [], 0
     for _, traj in trajs:
         checker.check_trajectory(traj)  # warm
-        best = float("inf")
+        best, best_cpu = float("inf"), float("inf")
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             check = checker.check_trajectory(traj)
             best = min(best, time.perf_counter() - t0)
+            best_cpu = min(best_cpu, time.process_time() - c0)
         walls.append(best)
+        cpus.append(best_cpu)
         samples.append(len(check.times))
         free += bool(check.collision_free)
     walls_ms = np.array(walls) * 1e3
@@ -95,7 +98,8 @@ def bench_arm(name, moves, seed, margin, repeat):
         f"{name:6s} {len(trajs):3d} trajectories ({checker.n_pairs} pairs): "
         f"median {statistics.median(walls_ms):7.2f} ms, "
         f"p90 {np.percentile(walls_ms, 90):7.2f} ms, max {walls_ms.max():7.2f} ms, "
-        f"total {walls_ms.sum():8.1f} ms; samples median {int(statistics.median(samples))}, "
+        f"total {walls_ms.sum():8.1f} ms (CPU {sum(cpus) * 1e3:.1f} ms); "
+        f"samples median {int(statistics.median(samples))}, "
         f"max {max(samples)}; collision-free {free}/{len(trajs)}; "
         f"checker build {build * 1e3:.1f} ms"
     )
