@@ -253,7 +253,9 @@ class TrajectoryCheck:
             ``None`` when collision-free.
         first_collision_pair: The bodies concerned then, or ``None``.
         times: Sample times in [s] (coarse and refined), sorted, read-only.
-        distances: Signed minimum distance at each sample in [m], read-only.
+        distances: Signed distance at each sample in [m], read-only: the
+            smallest over all pairs at the coarse samples, the distance of
+            the one pair refined at a refined sample.
         margin: The clearance checked in [m].
         certified: ``False`` when some gap could not be certified although
             no sample came closer than the margin (then ``collision_free``
@@ -705,58 +707,61 @@ class CollisionChecker:
         bad: tuple[float, int] | None,
         out: tuple[list[float], list[float], list[int]],
     ) -> tuple[float, int] | None:
-        """Sample the intervals the bound does not certify; the first failure.
+        """Sample, pair by pair, the parts of intervals the bound does not certify.
 
-        ``D``: pair distances at ``t``; ``rate``: ``|d'|`` bound per interval
-        and pair. Each sample certifies ``|t - t_s| < gap / rate`` around it.
-        Appends the new samples (time, min distance, closest pair) to ``out``.
+        ``D``: pair distances (or lower bounds) at ``t``; ``rate``: ``|d'|``
+        bound per interval and pair. A sample with gap ``g`` above the margin
+        certifies ``|t - t_s| < g / rate`` for its pair; an uncovered segment
+        is sampled in its middle and what the new ball leaves is split off,
+        until nothing is left, a sample is not farther than the margin (a
+        collision), or a segment shorter than ``min_step`` stays uncovered
+        (not certified). Appends the new samples (time, distance, pair) to
+        ``out`` and returns the first failure ``(time, pair)``.
         """
         gap = D - margin - DISTANCE_TOLERANCE
         with np.errstate(divide="ignore", invalid="ignore"):
             left = np.where(gap[:-1] > 0, gap[:-1] / rate, 0.0)
             right = np.where(gap[1:] > 0, gap[1:] / rate, 0.0)
-        h = np.diff(t)
-        open_ = left + right <= h[:, None]  # (interval, pair) not certified
-        todo = []  # (start, end, interval, pairs) of uncovered segments
-        for i in np.flatnonzero(open_.any(axis=1)):
-            pairs = np.flatnonzero(open_[i])
-            todo.append((t[i] + left[i, pairs].min(), t[i + 1] - right[i, pairs].min(), i, pairs))
+        iv, pv = np.nonzero(left + right <= np.diff(t)[:, None])  # (interval, pair) open
+        a = t[iv] + left[iv, pv]
+        b = t[iv + 1] - right[iv, pv]
+        r_seg = rate[iv, pv]
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
-        results = gdata.distanceResults
-        while todo:
+        while a.size:
             if bad is not None:
-                todo = [seg for seg in todo if seg[0] < bad[0]]
-                if not todo:
+                keep = a < bad[0]
+                a, b, pv, r_seg = a[keep], b[keep], pv[keep], r_seg[keep]
+                if not a.size:
                     break
-            mids = np.array([0.5 * (a + b) for a, b, _, _ in todo])
+            mid = 0.5 * (a + b)
             Qm = self._check_q(
-                np.asarray(trajectory.at_time(mids)[0], dtype=float), "trajectory positions"
+                np.asarray(trajectory.at_time(mid)[0], dtype=float), "trajectory positions"
             )
-            nxt = []
-            for (a, b, i, pairs), tm, q in zip(todo, mids, Qm):
-                k = pin.computeDistances(model, data, geom, gdata, q)
-                dmin = results[k].min_distance
-                out[0].append(float(tm))
-                out[1].append(dmin)
-                out[2].append(k)
-                if dmin <= margin:
-                    if bad is None or tm < bad[0]:
-                        bad = (float(tm), k)
-                    continue
-                g = np.array([results[int(p)].min_distance for p in pairs]) - margin
-                g -= DISTANCE_TOLERANCE
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    radius = np.where(g > 0, g / rate[i, pairs], 0.0)
-                r = float(radius.min())
-                if b - a < min_step and 2 * r < b - a:
-                    if bad is None or a < bad[0]:
-                        bad = (float(a), int(pairs[int(np.argmin(radius))]))
-                    continue
-                if tm - r > a:
-                    nxt.append((a, tm - r, i, pairs))
-                if tm + r < b:
-                    nxt.append((tm + r, b, i, pairs))
-            todo = nxt
+            d = np.empty(len(mid))
+            for s, (q, pair) in enumerate(zip(Qm, pv.tolist())):
+                pin.updateGeometryPlacements(model, data, geom, gdata, q)
+                d[s] = pin.computeDistance(geom, gdata, pair).min_distance
+            out[0].extend(mid.tolist())
+            out[1].extend(d.tolist())
+            out[2].extend(pv.tolist())
+            hit = d <= margin
+            g = d - margin - DISTANCE_TOLERANCE
+            with np.errstate(divide="ignore", invalid="ignore"):
+                radius = np.where(g > 0, g / r_seg, 0.0)
+            stuck = ~hit & (b - a < min_step) & (2 * radius <= b - a)
+            for when, which in ((mid, hit), (a, stuck)):
+                if which.any():
+                    k = int(np.argmin(np.where(which, when, np.inf)))
+                    if bad is None or when[k] < bad[0]:
+                        bad = (float(when[k]), int(pv[k]))
+            go = ~hit & ~stuck
+            lo, hi = mid - radius, mid + radius
+            first = go & (lo > a)
+            second = go & (hi < b)
+            a = np.concatenate([a[first], hi[second]])
+            b = np.concatenate([lo[first], b[second]])
+            pv = np.concatenate([pv[first], pv[second]])
+            r_seg = np.concatenate([r_seg[first], r_seg[second]])
         return bad
 
     def summary(self) -> str:
