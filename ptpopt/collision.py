@@ -88,6 +88,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import threading
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -291,8 +292,9 @@ class TrajectoryCheck:
         )
 
 
-_CHECKERS: weakref.WeakKeyDictionary[Any, dict[Any, Any]] = weakref.WeakKeyDictionary()
-"""Checkers built by :meth:`CollisionChecker.for_robot`, per robot and obstacle set."""
+_CHECKERS = threading.local()
+"""Checkers built by :meth:`CollisionChecker.for_robot`: per thread (a checker
+keeps scratch data), per robot (weakly) and per obstacle set."""
 
 
 class CollisionChecker:
@@ -399,8 +401,8 @@ class CollisionChecker:
 
         :func:`ptpopt.optimize` checks through this: the geometry (meshes
         read, convex hulls and pair bounds computed) is built on the first
-        call for a robot and reused while the robot lives. The checker keeps
-        scratch data: do not share it between threads.
+        call for a robot and reused while the robot lives. A checker keeps
+        scratch data, so each thread gets its own.
 
         Args:
             robot: The robot.
@@ -408,7 +410,10 @@ class CollisionChecker:
                 call (and the checker reused when its obstacles are the same).
         """
         obs = _obstacle_tuple(obstacles)
-        per_robot = _CHECKERS.setdefault(robot, {})
+        cache = getattr(_CHECKERS, "by_robot", None)
+        if cache is None:
+            cache = _CHECKERS.by_robot = weakref.WeakKeyDictionary()
+        per_robot = cache.setdefault(robot, {})
         checker = per_robot.get(obs)
         if checker is None:
             checker = per_robot[obs] = cls(robot, obstacles=obs)

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pinocchio as pin
@@ -150,6 +151,12 @@ def test_checker_cached_per_robot_and_obstacles(ur5) -> None:
     b = CollisionChecker.for_robot(ur5, [ball])
     assert b is not a and CollisionChecker.for_robot(ur5, (ball,)) is b
     assert b.obstacles == (ball,)
+    # a checker keeps scratch data: another thread gets its own
+    other = []
+    worker = threading.Thread(target=lambda: other.append(CollisionChecker.for_robot(ur5)))
+    worker.start()
+    worker.join()
+    assert other[0] is not a and other[0].pairs == a.pairs
 
 
 def test_default_clearance_recorded_and_zero_means_no_contact() -> None:
