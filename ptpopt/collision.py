@@ -602,7 +602,10 @@ class CollisionChecker:
             return self._report(t, np.full(len(t), math.inf), np.full(len(t), -1), margin, None)
         rate = np.zeros((0, self.n_pairs))
         if len(t) > 1:
-            rate = self._speed_bound(trajectory, t, np.asarray(v, dtype=float)) @ self.pair_rates
+            speed = self._speed_bound(trajectory, t, np.asarray(v, dtype=float))
+            with np.errstate(invalid="ignore"):
+                rate = speed @ self.pair_rates
+            rate[np.isnan(rate)] = math.inf  # 0 x inf: a joint kind without a bound
         D, dist, idx = self._sample_distances(Q, t, rate, margin)
         bad: tuple[float, int] | None = None  # (time, pair) of the first failure
         hit = np.flatnonzero(dist <= margin)
