@@ -798,8 +798,9 @@ def _add_optimize_parser(sub: Any) -> None:
     p.add_argument(
         "--min-clearance",
         type=_finite_float,
-        default=0.0,
-        help="smallest distance the motion keeps from collision [m] (default 0)",
+        default=None,
+        help="smallest distance the motion keeps from collision [m] "
+        "(default: ptpopt.constraints.DEFAULT_CLEARANCE, 1 mm; 0 means no contact)",
     )
     p.add_argument(
         "--meshes",
