@@ -579,41 +579,56 @@ def parse_robots(text: str) -> dict[str, int]:
     return out
 
 
-def split_counts(weights: Mapping[str, int], n: int) -> dict[str, int]:
-    """``n`` moves split in proportion to ``weights`` (largest remainders)."""
-    total = sum(weights.values())
-    raw = {k: n * w / total for k, w in weights.items()}
-    out = {k: int(math.floor(v)) for k, v in raw.items()}
-    for k in sorted(raw, key=lambda k: raw[k] - out[k], reverse=True)[: n - sum(out.values())]:
-        out[k] += 1
+def reduced(weights: Mapping[str, int]) -> dict[str, int]:
+    """``weights`` divided by their greatest common divisor, zeros dropped."""
+    g = 0
+    for w in weights.values():
+        g = math.gcd(g, int(w))
+    return {k: int(w) // g for k, w in weights.items() if w > 0}
+
+
+def categories(weights: Mapping[str, int], n: int) -> list[str]:
+    """``n`` robot categories in proportion to ``weights``, evenly interleaved.
+
+    Smooth weighted round robin: every prefix is within one move per category
+    of the exact proportions, so the plan of ``n`` moves is a prefix of the plan
+    of more (a file of 3000 moves resumes into one of 10 000).
+    """
+    w = reduced(weights)
+    total = sum(w.values())
+    credit = dict.fromkeys(w, 0)
+    out = []
+    for _ in range(n):
+        for c in w:
+            credit[c] += w[c]
+        best = max(w, key=lambda c: credit[c])
+        credit[best] -= total
+        out.append(best)
     return out
 
 
-def make_plan(counts: Mapping[str, int], seed: int, fixed: bool = True) -> list[Case]:
-    """The planned moves: fixed reproductions first, then the seeded random moves."""
+def make_plan(weights: Mapping[str, int], n: int, seed: int, fixed: bool = True) -> list[Case]:
+    """The planned moves: fixed reproductions first, then ``n`` seeded random moves."""
     plan: list[Case] = []
     if fixed:
         for name, robot, qs, qg in FIXED:
-            if counts.get(robot.split("-")[0], 0) > 0:
+            if weights.get(robot.split("-")[0], 0) > 0:
                 plan.append(Case(len(plan), robot, f"fixed:{name}", qs, qg))
-        if counts.get("planar_2r", 0) > 0:
+        if weights.get("planar_2r", 0) > 0:
             for elbow in ("righty", "lefty"):
                 for robot in ("planar_2r", "planar_2r-flat"):
                     plan.append(Case(len(plan), robot, f"fixed:paper-{elbow}"))
             # the paper's case (a) with armature inductance La > 0 on the drives (documented,
             # but no bundled arm has it)
             plan.append(Case(len(plan), "planar_2r-la", "fixed:paper-righty"))
-    cats = [c for c, k in counts.items() for _ in range(k)]
-    rng = np.random.default_rng([seed, 0xF022])
-    rng.shuffle(cats)
-    for cat in cats:
+    for cat in categories(weights, n):
         i = len(plan)
         sub = np.random.default_rng([seed, i, 1])
         if cat == "planar_2r":
             key = "planar_2r" if sub.random() < 0.5 else "planar_2r-flat"
         elif cat == "chain":
-            n = int(sub.integers(CHAIN_JOINTS[0], CHAIN_JOINTS[1] + 1))
-            key = f"chain{n}-{int(sub.integers(0, CHAIN_SEEDS))}"
+            nj = int(sub.integers(CHAIN_JOINTS[0], CHAIN_JOINTS[1] + 1))
+            key = f"chain{nj}-{int(sub.integers(0, CHAIN_SEEDS))}"
         else:
             key = cat
         u = sub.random()
@@ -819,7 +834,9 @@ def run_cases(
 # the JSONL file (resumable)
 
 
-def read_done(path: Path, header: dict[str, Any]) -> dict[int, dict[str, Any]]:
+def read_done(
+    path: Path, header: dict[str, Any], truncate: bool = True
+) -> dict[int, dict[str, Any]]:
     """Records already in ``path`` (written with the same ``header``); a cut last line is dropped.
 
     Raises:
@@ -861,7 +878,7 @@ def read_done(path: Path, header: dict[str, Any]) -> dict[int, dict[str, Any]]:
             records[int(obj["index"])] = obj
         good_end = end
         pos = end
-    if good_end < len(raw):
+    if truncate and good_end < len(raw):
         with open(path, "r+b") as f:
             f.truncate(good_end)
     if not seen_header:
@@ -920,7 +937,9 @@ def _fmt(v: float | None, key: str) -> str:
     return f"{v:.3g}"
 
 
-def report(records: Sequence[dict[str, Any]], wall: float | None = None) -> tuple[str, int]:
+def report(
+    records: Sequence[dict[str, Any]], wall: float | None = None, planned: int | None = None
+) -> tuple[str, int]:
     """The printed report and the number of violations."""
     rows = aggregate(records)
     by_index = {int(r["index"]): r for r in records}
@@ -970,6 +989,8 @@ def report(records: Sequence[dict[str, Any]], wall: float | None = None) -> tupl
     )
     if wall is not None:
         lines.append(f"wall time of this run: {wall:.1f} s")
+    if planned is not None and planned != len(records):
+        lines.append(f"INCOMPLETE: {len(records)} of {planned} planned moves in this table")
     # the violations, with reproductions
     bad_moves = sorted({i for row in rows.values() for i in row.bad})
     if bad_moves:
@@ -1028,14 +1049,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--robots",
         default=None,
-        help="mix, e.g. planar_2r:7000,ur5:1000,panda:1000,chain:1000 (counts; scaled to --n "
-        "when it is given)",
+        help="mix, e.g. planar_2r:7000,ur5:1000,panda:1000,chain:1000 (counts; proportions "
+        "when --n or --quick is given)",
     )
     ap.add_argument("--workers", type=int, default=1, help="processes (spawn), default 1")
     ap.add_argument("--out", type=Path, default=None, help="JSONL file, one move per line")
     ap.add_argument("--no-fixed", action="store_true", help="leave out the fixed reproductions")
     ap.add_argument("--subintervals", type=int, default=SUBINTERVALS, help=argparse.SUPPRESS)
     ap.add_argument("--strict", action="store_true", help="exit 1 when there are violations")
+    ap.add_argument(
+        "--report", action="store_true", help="only print the table of what --out holds"
+    )
     ap.add_argument("--progress", type=float, default=30.0, help="seconds between progress lines")
     args = ap.parse_args(argv)
 
@@ -1050,19 +1074,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = sum(DEFAULT_ROBOTS.values())
     if n < 0:
         raise SystemExit("fuzz.py: --n must be >= 0")
-    counts = split_counts(weights, n)
-    plan = make_plan(counts, args.seed, fixed=not args.no_fixed)
+    plan = make_plan(weights, n, args.seed, fixed=not args.no_fixed)
+    counts: dict[str, int] = {}
+    for c in plan:
+        if not c.kind.startswith("fixed:"):
+            counts[c.category] = counts.get(c.category, 0) + 1
     header = {
         "seed": args.seed,
-        "counts": counts,
+        "weights": reduced(weights),
         "fixed": not args.no_fixed,
         "subintervals": args.subintervals,
         "ptpopt": ptpopt.__version__,
     }
     print(
-        f"fuzz.py: {len(plan)} moves ({sum(counts.values())} random: "
+        f"fuzz.py: {len(plan)} moves ({n} random: "
         + ", ".join(f"{k} {v}" for k, v in counts.items())
-        + f"; {len(plan) - sum(counts.values())} fixed), seed {args.seed}, "
+        + f"; {len(plan) - n} fixed), seed {args.seed}, "
         f"{args.workers} worker(s), ptpopt {ptpopt.__version__} from "
         f"{Path(ptpopt.__file__).parent}",
         flush=True,
@@ -1073,14 +1100,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = None
         if args.out is not None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
-            done = read_done(args.out, header)
+            done = read_done(args.out, header, truncate=not args.report)
             if done:
-                print(f"resuming {args.out}: {len(done)} moves done", flush=True)
-            out = stack.enter_context(open(args.out, "a", encoding="utf-8"))
-            if args.out.stat().st_size == 0:
-                out.write(json.dumps({"header": header}) + "\n")
-                out.flush()
-        todo = [c for c in plan if c.index not in done]
+                print(f"{args.out}: {len(done)} moves done", flush=True)
+            if not args.report:
+                out = stack.enter_context(open(args.out, "a", encoding="utf-8"))
+                if args.out.stat().st_size == 0:
+                    out.write(json.dumps({"header": header}) + "\n")
+                    out.flush()
+        for c in plan:
+            r = done.get(c.index)
+            if r is not None and (r["robot"], r["kind"]) != (c.robot, c.kind):
+                raise SystemExit(f"fuzz.py: {args.out}: move {c.index} is not this plan's")
+        todo = [] if args.report else [c for c in plan if c.index not in done]
         records = [done[c.index] for c in plan if c.index in done]
         for rec in run_cases(todo, args.seed, args.workers, args.subintervals):
             records.append(rec)
@@ -1096,7 +1128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     flush=True,
                 )
     records.sort(key=lambda r: int(r["index"]))
-    text, total = report(records, time.perf_counter() - t0)
+    text, total = report(records, None if args.report else time.perf_counter() - t0, len(plan))
     print(text, flush=True)
     return 1 if (args.strict and total > 0) else 0
 

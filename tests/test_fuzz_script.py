@@ -188,6 +188,12 @@ def test_smoke_run_streams_and_resumes(fuzz, tmp_path, capsys):
         second[second.index("guarantee") : second.index("VIOLATIONS")].split("\n")[:15]
         == (table.split("\n")[:15])
     )
+    # more moves, same file: the three are kept; --report only reads
+    fuzz.main([*args[:2], "--n", "4", *args[2:]])
+    assert "3 moves done" in capsys.readouterr().out
+    assert len(out.read_text().splitlines()) == 5
+    assert fuzz.main([*args, "--report"]) == 0
+    assert "INCOMPLETE: 3 of 3" not in capsys.readouterr().out
     # other options, same file: refused
     with pytest.raises(SystemExit):
         fuzz.main(["--robots", "planar_2r:3", "--no-fixed", "--seed", "6", "--out", str(out)])
@@ -210,11 +216,15 @@ def test_strict_exit_status(fuzz, monkeypatch, capsys):
     assert fuzz.main([*args, "--strict"]) == 1
 
 
-def test_plan_is_seeded_and_mixed(fuzz):
-    counts = fuzz.split_counts(fuzz.DEFAULT_ROBOTS, 200)
+def test_plan_is_seeded_mixed_and_prefix_stable(fuzz):
+    a, b = fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 200, 3), fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 200, 3)
+    assert a == b and a != fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 200, 4)
+    assert fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 1000, 3)[: len(a)] == a
+    counts = {}
+    for c in a:
+        if not c.kind.startswith("fixed:"):
+            counts[c.category] = counts.get(c.category, 0) + 1
     assert counts == {"planar_2r": 140, "ur5": 20, "panda": 20, "chain": 20}
-    a, b = fuzz.make_plan(counts, 3), fuzz.make_plan(counts, 3)
-    assert a == b and a != fuzz.make_plan(counts, 4)
     assert a[0].kind.startswith("fixed:issue13-2")
     kinds = {c.kind for c in a}
     assert {"uniform", "short", "tie"} <= kinds
