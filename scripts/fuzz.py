@@ -9,7 +9,8 @@ README states, with code of its own that uses only the public API:
 
 ==  ===========================================================================
 0   the checker's premise: the acceleration is constant between
-    ``trajectory.breakpoints`` (what makes checks 3, 4 and 6 exact)
+    ``trajectory.breakpoints`` (what makes checks 3, 4 and 6 exact), tested at
+    every integration node of every piece longer than 1e-9 T
 1a  ``q(0) = q_start`` and ``q(T) = q_goal`` within 1e-12 rad (both motions)
 1b  ``v(0) = v(T) = 0`` exactly (both motions)
 2a  ``result.duration``, the reference's and the optimum's ``T`` are the same
@@ -57,18 +58,24 @@ moves (some joints move 1e-11 to 1e-2 rad, below and above ptpopt's 1e-9
 "stationary" threshold); 15 % near-bottleneck ties (a second joint needs the
 bottleneck's time times ``1 - eps``, ``eps`` 0 or 1e-13 to 1e-2); the
 ``planar_2r`` moves with gravity on or off at random. Fixed reproductions
-(issue 13's moves, the paper's four cases) come first unless ``--no-fixed``.
+come first unless ``--no-fixed``: issue 13's moves (near-zero ``E_opt``, UR5
+clearance 0, a short move), the paper's four cases, and the paper's case (a)
+with 5 mH of armature inductance on both drives (``planar_2r-la``: ``La`` is
+documented, but no bundled arm has it).
 
 Output: a table per guarantee (cases checked, violations, worst value,
 tolerance), per-robot status counts and timing, the violating moves with a
 reproduction, and ``VIOLATIONS: N``. With ``--out FILE.jsonl`` every move is
 written as one JSON line as soon as it is done (flushed); a rerun with the
 same file and options skips the moves already done (a cut last line is
-redone). Exit status 0 for a completed run, with ``--strict`` 1 when N > 0.
+redone); the plan of ``n`` moves is a prefix of the plan of more, so a larger
+``--n`` on the same file continues it. ``--report`` only prints the table of
+what the file holds (it may be read while a run writes it). Exit status 0
+for a completed run, with ``--strict`` 1 when N > 0.
 
 Run: ``python scripts/fuzz.py [--quick] [--n 10000] [--seed 0]
 [--robots planar_2r:7000,ur5:1000,panda:1000,chain:1000] [--workers 2]
-[--out fuzz.jsonl] [--strict]``.
+[--out fuzz.jsonl] [--report] [--strict]``.
 """
 
 from __future__ import annotations
