@@ -8,6 +8,7 @@ Gauss-Legendre rule, never from the package's output.
 
 from __future__ import annotations
 
+import functools
 import numpy as np
 import pytest
 from numpy.polynomial import legendre as L
@@ -143,8 +144,23 @@ def test_nodes_per_piece_are_exactly_m(oscillating_hold, m):
     # the case discriminates: m - 1 and m + 1 nodes give clearly other sums
     for other in (m - 1, m + 1):
         assert abs(_gauss_legendre_joint1(robot, traj, edges, other)[0] - mine) > 1e-7 * mine
-    got = energy(robot, traj, nodes=m)["joint1"].total
+    # the fixed rule (the optimiser's inner loop) uses exactly m nodes ...
+    got = energy(robot, traj, nodes=m, adaptive=False)["joint1"].total
     assert got == pytest.approx(mine, rel=1e-12, abs=0)
+    # ... and the adaptive energy starts from m and converges whatever m is
+    assert energy(robot, traj, nodes=m)["joint1"].total == pytest.approx(
+        _dense_joint1(robot, traj), rel=1e-8
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _dense_joint1_cached(key):
+    robot, traj = key
+    return float(dense_energies(robot, traj, n=40001)["joints"][0])
+
+
+def _dense_joint1(robot, traj):
+    return _dense_joint1_cached((robot, traj))
 
 
 # --- 4. end to end: closed-form dynamics, edited drives, dense grid ---------------

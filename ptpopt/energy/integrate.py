@@ -15,17 +15,28 @@ motor's own resistor, as in the paper.
 Integration. The integrand is smooth between consecutive breakpoints of the
 laws (where accelerations jump), except where a motor's power changes sign.
 On each piece the power is sampled at ``nodes`` Gauss-Legendre nodes and
-replaced by its interpolating polynomial; the integral of that polynomial's
-positive part is computed exactly, with its sign changes located by a fine
-grid and Newton steps. Where the power does not change sign this is plain
-Gauss-Legendre quadrature. With the default of :data:`DEFAULT_NODES` nodes
-per piece the energy is within 1e-6 relative of a very fine reference on the
-paper's cases (``tests/test_energy.py``; ``scripts/bench.py`` prints the
-error against the node count).
+replaced by its interpolating polynomial, whose positive part is integrated
+exactly. Where the power does not change sign this is plain Gauss-Legendre
+quadrature.
+
+* :func:`piecewise_energy` (the optimiser's batched inner loop) uses this
+  fixed rule, sign changes bracketed on a grid: fast, no error control.
+* :func:`energy` (every energy a result reports) is adaptive: all roots of
+  each interpolant are found (colleague-matrix eigenvalues), each piece is
+  compared with its two halves and halved again where they disagree by more
+  than its share of an absolute tolerance ``atol`` [J]; without one,
+  :data:`DEFAULT_RTOL` times the motion's own ``sum_j ∫ |P_j| dt``. A caller
+  comparing motions passes one ``atol`` for all (relative to the reference's
+  energy), so that a near-zero optimum is as accurate in joules as the
+  reference (issue 13: a 2.5e-5 J optimum was off by 1.3e-6 J, positive
+  power inside one grid cell of the fixed rule). The error against
+  an independent dense integration is tested on random moves
+  (``tests/test_energy_adaptive.py``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -34,7 +45,14 @@ import numpy as np
 from ..exceptions import InvalidInputError
 from .electrical import DriveArrays, armature_voltage, motor_current
 from .model import PAPER_MODEL, EnergyBreakdown, EnergyModel, breakdown_from_arrays
-from .quadrature import grid_peak, positive_part, quadrature, refined_peak
+from .quadrature import (
+    Quadrature,
+    grid_peak,
+    positive_part,
+    positive_part_exact,
+    quadrature,
+    refined_peak,
+)
 
 if TYPE_CHECKING:
     from ..laws import Trajectory
@@ -51,6 +69,20 @@ the joint angles, and 8 nodes per piece keep 1e-6 only over a limited sweep
 (measured: 7e-6 over a 4.4 rad cruise, 5e-9 when it is halved)."""
 
 
+DEFAULT_RTOL = 1e-9
+"""Default tolerance of :func:`energy` relative to the motion's ``sum_j ∫ |P_j| dt``.
+
+``∫ |P|`` can exceed the drawn energy many times over (a motion that mostly
+brakes: 44 times on the near-zero optimum of issue 13), so the default is kept
+well below the 1e-6 of ``E_ref`` that the optimiser's results promise."""
+
+MAX_DEPTH = 24
+"""Most times :func:`energy` halves a piece of the laws (then it stops, estimate reported)."""
+
+ROUNDOFF = 1e-13
+"""A piece whose estimate is below this times its own ``∫ |P|`` is accepted (rounding)."""
+
+
 StateFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
@@ -63,10 +95,13 @@ def piecewise_energy(
     drives: DriveArrays | None = None,
     model: EnergyModel = PAPER_MODEL,
 ) -> dict[str, np.ndarray]:
-    """Energy of a batch of motions, integrated piece by piece.
+    """Energy of a batch of motions, integrated piece by piece with a fixed rule.
 
     The inner loop of the optimiser: one batched RNEA call for every node of
-    every piece of every motion, and numpy around it.
+    every piece of every motion, and numpy around it. No error control: sign
+    changes of the power are bracketed on a grid of :data:`GRID` points per
+    piece (a positive bump inside one grid cell is missed); :func:`energy`
+    is the adaptive, error-controlled evaluation.
 
     Args:
         robot: The robot.
@@ -91,10 +126,47 @@ def piecewise_energy(
     """
     Q = quadrature(nodes)
     drv = drives or DriveArrays.of(robot)
-    K, P1 = edges.shape
-    P = P1 - 1
+    pc = _pieces(robot, edges[:, :-1], edges[:, 1:], state, Q, drv, model, positive_part)
+    jumps = None
+    if pc["has_l"]:
+        jumps = _inductive_jumps(robot, edges, state, pc["cur"], Q, drv)  # (K, P + 1, nj)
+    return _assemble(
+        {k: v.sum(axis=1) for k, v in pc.items() if k in _SUMMED and v is not None},
+        jumps,
+        model,
+        peaks and (refined_peak if peaks == "refined" else grid_peak),
+        pc["cur"],
+        pc["volt"],
+        Q,
+        drv,
+    )
+
+
+_SUMMED = ("pos", "copper", "electromechanical", "inductive", "bus")
+"""Per-piece integrals that :func:`_assemble` sums over pieces."""
+
+
+def _pieces(
+    robot: Robot,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    state: StateFn,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+    positive: Callable[..., np.ndarray],
+) -> dict[str, Any]:
+    """Per-piece integrals of ``K`` motions on pieces ``[lo, hi]`` of shape ``(K, P)``.
+
+    Returns ``pos``, ``copper``, ``electromechanical``, ``inductive`` of shape
+    ``(K, P, nj)`` (each motor's ``∫ max(P, 0)`` and the parts of ``∫ P``),
+    ``bus`` ``(K, P)`` (``∫ max(sum_j P_j, 0)``, shared bus only, else
+    ``None``), the node values ``cur``, ``volt``, ``power`` ``(K, P, nj, m)``
+    and ``has_l`` (some drive has an inductance).
+    """
+    nodes = len(Q.x)
+    K, P = lo.shape
     nj = robot.n_joints
-    lo, hi = edges[:, :-1], edges[:, 1:]
     half = 0.5 * (hi - lo)  # (K, P)
     t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (K, P, m)
     q, v, a = state(t)
@@ -109,26 +181,45 @@ def piecewise_energy(
     didt = (cur @ Q.deriv) / np.where(half > 0, half, np.inf)[..., None, None] if has_l else None
     volt, emf = armature_voltage(cur, vel, drv, didt)
     power = volt * cur
-    wq = Q.w * hw  # (K, P, 1, m)
-    copper = ((cur * cur) @ Q.w * half[..., None]).sum(axis=1) * drv.resistance
-    electromech = ((emf * cur) @ Q.w * half[..., None]).sum(axis=1)
     if has_l:
-        inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1).sum(axis=1)
+        wq = Q.w * hw  # (K, P, 1, m)
+        inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1)
     else:
-        inductive = np.zeros((K, nj))
-    pos = positive_part(power, Q, hw[..., 0])  # (K, P, nj)
-    total = pos.sum(axis=1)
-    bus_power = power.sum(axis=2) if model.bus == "shared" else None
-    jumps = None
-    if has_l:
-        jumps = _inductive_jumps(robot, edges, state, cur, Q, drv)  # (K, P + 1, nj)
+        inductive = np.zeros((K, P, nj))
+    return {
+        "pos": positive(power, Q, hw[..., 0]),
+        "copper": ((cur * cur) @ Q.w * half[..., None]) * drv.resistance,
+        "electromechanical": (emf * cur) @ Q.w * half[..., None],
+        "inductive": inductive,
+        "bus": positive(power.sum(axis=2), Q, half) if model.bus == "shared" else None,
+        "cur": cur,
+        "volt": volt,
+        "power": power,
+        "has_l": has_l,
+    }
+
+
+def _assemble(
+    sums: dict[str, np.ndarray],
+    jumps: np.ndarray | None,
+    model: EnergyModel,
+    peak: Callable[..., np.ndarray] | None | bool,
+    cur: np.ndarray,
+    volt: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+) -> dict[str, np.ndarray]:
+    """The output arrays of :func:`piecewise_energy` from integrals summed over pieces."""
+    total, copper, electromech = sums["pos"], sums["copper"], sums["electromechanical"]
+    inductive = sums["inductive"]
+    if jumps is not None:
         total = total + np.maximum(jumps, 0).sum(axis=1)
         inductive = inductive + jumps.sum(axis=1)
     net = copper + electromech + inductive  # ∫ P dt per motor
-    if bus_power is None:
+    if model.bus != "shared":
         drawn_pos, drawn_net = total.sum(axis=1), net.sum(axis=1)
     else:
-        drawn_pos = positive_part(bus_power, Q, half).sum(axis=1)
+        drawn_pos = sums["bus"]
         if jumps is not None:
             drawn_pos = drawn_pos + np.maximum(jumps.sum(axis=2), 0).sum(axis=1)
         drawn_net = net.sum(axis=1)
@@ -141,8 +232,8 @@ def piecewise_energy(
         # storage returns a fraction r of what braking gives back
         "drawn": drawn_pos - model.recovery * (drawn_pos - drawn_net),
     }
-    if peaks:
-        peak = refined_peak if peaks == "refined" else grid_peak
+    if peak:
+        assert callable(peak)
         out["peak_current"] = peak(cur, Q)
         out["peak_torque"] = out["peak_current"] * drv.torque_constant
         out["peak_voltage"] = peak(volt, Q)
@@ -161,25 +252,71 @@ def energy(
     *,
     nodes: int = DEFAULT_NODES,
     model: EnergyModel = PAPER_MODEL,
+    atol: float | None = None,
+    rtol: float = DEFAULT_RTOL,
+    adaptive: bool = True,
 ) -> EnergyBreakdown:
-    """Electrical energy drawn by each motor along ``trajectory``.
+    """Electrical energy drawn by each motor along ``trajectory``, error-controlled.
+
+    The motion is cut at the laws' breakpoints (and by :func:`subdivision`);
+    each piece is integrated with ``nodes`` Gauss-Legendre nodes and again as
+    two halves, every sign change of the power located exactly
+    (:func:`~.quadrature.positive_part_exact`). Where the two disagree by
+    more than the piece's share of the tolerance (``atol`` times its length
+    over ``T``) the halves are split again, up to :data:`MAX_DEPTH` times.
+    The halves' values are returned; the disagreement of their parent bounds
+    their error in practice (it is the error of the coarser rule).
 
     Args:
         robot: The robot (its drives and dynamics).
         trajectory: One law per joint of ``robot``, in the same order.
-        nodes: Gauss-Legendre nodes per piece between breakpoints.
+        nodes: Gauss-Legendre nodes per piece (the starting count; with
+            ``adaptive=False`` the only one).
         model: The :class:`EnergyModel` (default: the paper's).
+        atol: Absolute tolerance in [J] on every returned energy (each
+            motor's, their parts, the drawn total). Default: ``rtol`` times
+            the motion's own ``sum_j ∫ |P_j| dt`` (the scale of what is
+            integrated, so cancellation-free; it is at least the total). To
+            compare motions pass one ``atol`` relative to the *reference's*
+            energy, so that a near-zero optimum is as accurate, in joules,
+            as the reference.
+        rtol: Relative tolerance of the default ``atol``.
+        adaptive: ``False``: the fixed ``nodes``-point rule on every piece,
+            signs bracketed on a grid, as the optimiser's inner loop
+            (:func:`piecewise_energy`): no error control.
 
     Returns:
-        The :class:`EnergyBreakdown` (energies in [J]).
+        The :class:`EnergyBreakdown` (energies in [J]); its ``error_estimate``
+        is the summed estimate of the pieces (``None`` when not adaptive).
 
     Raises:
-        InvalidInputError: The trajectory's joints are not the robot's.
+        InvalidInputError: The trajectory's joints are not the robot's, or a
+            bad tolerance.
     """
     if tuple(trajectory.joint_names) != tuple(robot.joint_names):
         raise InvalidInputError(
             f"trajectory joints {trajectory.joint_names} are not the robot's {robot.joint_names}"
         )
+    for name, tol in (("atol", atol), ("rtol", rtol)):
+        if tol is not None and not (
+            isinstance(tol, (int, float, np.floating)) and not isinstance(tol, bool) and tol >= 0
+        ):
+            raise InvalidInputError(f"{name} must be a number >= 0, got {tol!r}")
+    edges = _edges(robot, trajectory, model)
+
+    def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return trajectory.at_time(t)
+
+    if not adaptive:
+        res = piecewise_energy(robot, edges[None], state, nodes=nodes, peaks="refined", model=model)
+        return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
+    res, err = _adaptive_energy(robot, edges, state, quadrature(nodes), model, atol, rtol)
+    bd = breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
+    return dataclasses.replace(bd, error_estimate=err)
+
+
+def _edges(robot: Robot, trajectory: Trajectory, model: EnergyModel) -> np.ndarray:
+    """Piece boundaries: the laws' breakpoints, :func:`subdivision`, current jumps."""
     edges = np.unique(
         np.concatenate([trajectory.breakpoints, subdivision(robot, trajectory.duration)])
     )
@@ -191,13 +328,96 @@ def energy(
         with np.errstate(divide="ignore", invalid="ignore"):
             tz = edges[:-1, None] + np.where(cross, v0 / (v0 - v1), 0) * np.diff(edges)[:, None]
         edges = np.unique(np.concatenate([edges, tz[cross]]))
-    edges = edges[None, :]
+    return edges
 
-    def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return trajectory.at_time(t)
 
-    res = piecewise_energy(robot, edges, state, nodes=nodes, peaks="refined", model=model)
-    return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
+_KEPT = ("pos", "copper", "electromechanical", "inductive", "bus", "cur", "volt")
+"""Per-piece arrays the adaptive loop carries (piece axis first)."""
+
+
+def _adaptive_energy(
+    robot: Robot,
+    edges: np.ndarray,
+    state: StateFn,
+    Q: Quadrature,
+    model: EnergyModel,
+    atol: float | None,
+    rtol: float,
+) -> tuple[dict[str, np.ndarray], float]:
+    """The arrays of :func:`piecewise_energy` (one motion) by adaptive bisection, and the error estimate."""
+    drv = DriveArrays.of(robot)
+    has_l = bool(np.any(drv.inductance > 0))
+
+    def pieces(lo: np.ndarray, hi: np.ndarray) -> dict[str, np.ndarray]:
+        pc = _pieces(robot, lo[None], hi[None], state, Q, drv, model, positive_part_exact)
+        return {k: pc[k][0] for k in _KEPT if pc[k] is not None}
+
+    lo, hi = edges[:-1], edges[1:]
+    T = float(edges[-1] - edges[0])
+    first = np.ones(len(lo), dtype=bool)  # the piece starts at an edge of the laws
+    par = pieces(lo, hi)
+    # ∫ |P_j| = 2 ∫ max(P_j, 0) - ∫ P_j, per piece summed over joints: the scale
+    scale = (2 * par["pos"] - par["copper"] - par["electromechanical"] - par["inductive"]).sum(1)
+    scale = np.abs(scale)
+    tol = float(atol) if atol is not None else rtol * float(scale.sum())
+    done: list[tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
+    err = 0.0
+    for depth in range(MAX_DEPTH + 1):
+        mid = 0.5 * (lo + hi)
+        clo, chi = np.stack([lo, mid], 1).ravel(), np.stack([mid, hi], 1).ravel()
+        ch = pieces(clo, chi)
+        est = _disagreement(par, ch, drv, Q, has_l)
+        share = tol * (hi - lo) / T if T > 0 else np.zeros_like(lo)
+        ok = (est <= np.maximum(share, ROUNDOFF * scale)) | (mid <= lo) | (mid >= hi)
+        if depth == MAX_DEPTH:
+            ok[:] = True
+        err += float(est[ok].sum())
+        kids = np.stack([ok, ok], 1).ravel()
+        cfirst = np.stack([first, np.zeros_like(first)], 1).ravel()
+        done.append((clo[kids], chi[kids], cfirst[kids], {k: v[kids] for k, v in ch.items()}))
+        if ok.all():
+            break
+        again = ~kids
+        lo, hi, first = clo[again], chi[again], cfirst[again]
+        par = {k: v[again] for k, v in ch.items()}
+        scale = np.repeat(scale[~ok] / 2, 2)
+    lo = np.concatenate([d[0] for d in done])
+    order = np.argsort(lo, kind="stable")
+    hi = np.concatenate([d[1] for d in done])[order]
+    first = np.concatenate([d[2] for d in done])[order]
+    arr = {k: np.concatenate([d[3][k] for d in done])[order] for k in done[0][3]}
+    sums = {k: arr[k].sum(axis=0)[None] for k in _SUMMED if k in arr}
+    jumps = None
+    if has_l:
+        fine = np.concatenate([lo[order], hi[-1:]])[None]
+        jumps = _inductive_jumps(robot, fine, state, arr["cur"][None], Q, drv)
+        # the current is continuous where a piece was only split
+        jumps = jumps * np.concatenate([[True], first[1:], [True]])[None, :, None]
+    res = _assemble(sums, jumps, model, refined_peak, arr["cur"][None], arr["volt"][None], Q, drv)
+    return res, err
+
+
+def _disagreement(
+    par: dict[str, np.ndarray], ch: dict[str, np.ndarray], drv: DriveArrays, Q: Quadrature, has_l: bool
+) -> np.ndarray:
+    """Per parent piece, ``sum_j`` of ``|parent - its two halves|`` over every integral, [J]."""
+    n = len(par["pos"])
+    est = np.zeros(n)
+    for k in ("pos", "copper", "electromechanical", "inductive", "bus"):
+        if k in par:
+            d = np.abs(par[k] - ch[k].reshape((n, 2) + ch[k].shape[1:]).sum(axis=1))
+            est += d.reshape(n, -1).sum(axis=1)
+    if has_l:
+        # the current at the ends, and the mismatch where the halves meet
+        pe = par["cur"] @ Q.to_grid[:, [0, -1]]  # (n, nj, 2)
+        ce = (ch["cur"] @ Q.to_grid[:, [0, -1]]).reshape(n, 2, -1, 2)
+        sq = (
+            np.abs(pe[..., 0] ** 2 - ce[:, 0, :, 0] ** 2)
+            + np.abs(pe[..., 1] ** 2 - ce[:, 1, :, 1] ** 2)
+            + np.abs(ce[:, 0, :, 1] ** 2 - ce[:, 1, :, 0] ** 2)
+        )
+        est += (0.5 * drv.inductance * sq).sum(axis=1)
+    return est
 
 
 def _inductive_jumps(

@@ -105,11 +105,14 @@ class EnergyBreakdown:
         drawn: Energy drawn from the supply under ``model`` in [J]; for the
             paper's model the sum of the joints' totals.
         model: The :class:`EnergyModel` used.
+        error_estimate: Estimated absolute error of every energy in [J]
+            (adaptive :func:`~ptpopt.energy.energy`), ``None`` if not estimated.
     """
 
     joints: tuple[JointEnergy, ...]
     drawn: float | None = None
     model: EnergyModel = PAPER_MODEL
+    error_estimate: float | None = None
 
     @property
     def total(self) -> float:

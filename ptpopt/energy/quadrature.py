@@ -137,3 +137,90 @@ def positive_part_mixed(f: np.ndarray, Q: Quadrature) -> np.ndarray:
 def legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """Evaluate row ``k`` of Legendre coefficients at ``x[k]``."""
     return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
+
+
+ROOT_IMAG = 1e-3
+"""Eigenvalues of the colleague matrix with ``|imag|`` up to this are taken as real roots.
+
+Generous on purpose: a spurious root only splits an interval whose sign is then
+read at its midpoint, while a real root judged complex would lose a sign change
+(the eigenvalues of a double root are perturbed by ``~sqrt(eps)``)."""
+
+TRIM = 1e-14
+"""Legendre coefficients below this times the largest are dropped before root finding."""
+
+
+def positive_part_exact(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
+    """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece, with every root found.
+
+    Unlike :func:`positive_part`, which brackets sign changes on a grid of
+    :data:`GRID` points (and so misses a positive bump inside one grid cell),
+    the real roots of ``p`` in ``[-1, 1]`` are all computed: as eigenvalues of
+    the Legendre colleague matrix, Newton-polished. Pieces where the
+    coefficients bound ``p`` to one sign (``|c_0| >= sum_k>0 |c_k|``) skip the
+    eigenvalues. The sign of ``p`` between consecutive roots is read at their
+    midpoint, so a spurious near-real root costs nothing.
+
+    Args, returns: as :func:`positive_part`.
+    """
+    shape = f.shape[:-1]
+    m = f.shape[-1]
+    F = f.reshape(-1, m)
+    coef = F @ Q.to_coef  # (M, m)
+    rest = np.abs(coef[:, 1:]).sum(axis=1)
+    out = np.where(coef[:, 0] - rest >= 0, F @ Q.w, 0.0)
+    mixed = np.abs(coef[:, 0]) < rest
+    if np.any(mixed):
+        idx = np.flatnonzero(mixed)
+        out[idx] = _positive_part_roots(coef[idx], Q)
+    return out.reshape(shape) * half
+
+
+def _positive_part_roots(coef: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``∫_{-1}^{1} max(p, 0)`` for rows of Legendre coefficients (M, m), roots by eigenvalues."""
+    M, m = coef.shape
+    big = np.abs(coef).max(axis=1, keepdims=True)
+    keep = np.abs(coef) > TRIM * big
+    deg = np.where(keep.any(axis=1), m - 1 - np.argmax(keep[:, ::-1], axis=1), 0)
+    roots = np.ones((M, m - 1))  # padding at the end point: empty intervals
+    for d in np.unique(deg):
+        if d < 1:
+            continue
+        rows = np.flatnonzero(deg == d)
+        ev = np.linalg.eigvals(_colleague(coef[rows, : d + 1]))  # (R, d)
+        real = (np.abs(ev.imag) <= ROOT_IMAG) & (np.abs(ev.real) <= 1.0)
+        roots[rows, :d] = np.where(real, ev.real, 1.0)
+    roots = _polish(roots, coef, Q)
+    b = np.concatenate([-np.ones((M, 1)), np.sort(roots, axis=1), np.ones((M, 1))], axis=1)
+    mid = 0.5 * (b[:, 1:] + b[:, :-1])
+    sign = np.einsum("kxj,kj->kx", L.legvander(mid, m - 1), coef) > 0
+    anti = np.einsum("kxj,kj->kx", L.legvander(b, m), coef @ Q.integ)
+    return np.where(sign, np.diff(anti, axis=1), 0.0).sum(axis=1)
+
+
+def _colleague(c: np.ndarray) -> np.ndarray:
+    """Batched scaled Legendre companion matrices of rows ``c`` (R, d + 1), as numpy's legcompanion."""
+    R, n = c.shape[0], c.shape[1] - 1
+    scl = 1.0 / np.sqrt(2 * np.arange(n) + 1)
+    mat = np.zeros((n, n))
+    if n > 1:
+        off = np.arange(1, n) * scl[: n - 1] * scl[1:n]
+        mat[np.arange(n - 1), np.arange(1, n)] = off
+        mat[np.arange(1, n), np.arange(n - 1)] = off
+    mats = np.broadcast_to(mat, (R, n, n)).copy()
+    mats[:, :, -1] -= (c[:, :-1] / c[:, -1:]) * (scl / scl[-1]) * (n / (2 * n - 1))
+    return mats
+
+
+def _polish(r: np.ndarray, coef: np.ndarray, Q: Quadrature, steps: int = 2) -> np.ndarray:
+    """Newton steps on the roots ``r`` (M, k) of rows ``coef``; a step that does not help is dropped."""
+    m = coef.shape[1]
+    both = np.stack([coef, coef @ Q.der_coef], axis=-1)  # (M, m, 2): p and p'
+    val, der = np.einsum("kxj,kjd->kxd", L.legvander(r, m - 1), both).transpose(2, 0, 1)
+    for _ in range(steps):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rn = np.clip(r - val / der, -1.0, 1.0)
+        vn, dn = np.einsum("kxj,kjd->kxd", L.legvander(rn, m - 1), both).transpose(2, 0, 1)
+        good = np.isfinite(rn) & (np.abs(rn - r) < 1e-2) & (np.abs(vn) < np.abs(val))
+        r, val, der = np.where(good, rn, r), np.where(good, vn, val), np.where(good, dn, der)
+    return r
