@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -30,8 +30,15 @@ ALPHA_RANGE = (0.02, 0.98)
 SPEED_MARGIN = 1e-10
 """Relative margin kept below the speed limit, so rounding never crosses it."""
 
-POSITION_GRID = 129
-"""Time samples used to bound ``h1`` by the position limits (then checked exactly)."""
+POSITION_MARGIN = 1e-9
+"""Margin kept inside the position limits by :meth:`PTPProblem.h1_bounds`, relative
+to the joint's range (at least 1 rad), so that rounding never crosses them."""
+
+POSITION_ITER = 60
+"""Most bracketing steps of the position bound's root find (it converges in ~5)."""
+
+POSITION_RTOL = 1e-13
+"""Relative width of the bracket at which the position bound's root find stops."""
 
 MIN_ACCEL_TIME = 1e-4
 """Shortest acceleration time accepted in [s] (shorter ramps mean absurd torques)."""
@@ -92,8 +99,15 @@ class PTPProblem:
         The joint velocity ``v_ref(t) + h1 s(t)`` is piecewise linear in
         ``t`` and linear in ``h1``, so ``max_t |v| <= v_lim`` holds for all
         ``t`` iff it holds at the breakpoints of both laws: an intersection of
-        linear constraints on ``h1``. Position limits are enforced on a dense
-        time grid here and verified exactly by :meth:`violations`.
+        linear constraints on ``h1``. The position ``q_ref(t) + h1 d(t)`` is
+        piecewise quadratic in ``t``; its extremes lie at the breakpoints and
+        where the velocity crosses zero, which moves with ``h1``. At each ``t``
+        it is affine in ``h1``, so the worst excursion beyond the limits,
+        ``F(h1) = max_t max(q - hi, lo - q)``, is convex in ``h1`` and the
+        feasible ``h1`` form an interval around 0 whose ends are the roots of
+        ``F``: found exactly (from the breakpoints and the zero crossings) by
+        :func:`_position_interval`, inside the limits by
+        :data:`POSITION_MARGIN`.
 
         Args:
             k: A joint index, or a sequence of indices matching the last axis
@@ -121,12 +135,12 @@ class PTPProblem:
             ],
             axis=-1,
         )  # (..., nk, 11): where the executed velocity can peak
-        _, s, _ = double_trapezoid(tb, T, a[..., None], 1.0, r)
-        _, unit, _ = lobe(tb, 0.0, T, Ta / T, 1.0)  # reference velocity per unit peak
+        d, s, _ = double_trapezoid(tb, T, a[..., None], 1.0, r)
+        dref, unit, _ = lobe(tb, 0.0, T, Ta / T, 1.0)  # reference per unit peak
         lb, ub = _interval(vpk[:, None] * unit, s, -vlim[:, None], vlim[:, None])
         # The added displacement has the sign of h1 and at most |h1| alpha (1 - r)
         # (the first lobe's): position limits that cannot bind at the speed
-        # bounds are skipped, the others are bounded on a dense time grid.
+        # bounds are skipped, the others bound h1 exactly (_position_interval).
         lo, hi = self.robot.lower[ks], self.robot.upper[ks]
         reach = np.maximum(-lb, ub) * a * (1 - r)
         need = (lo > np.minimum(starts, starts + disp) - reach) | (
@@ -134,18 +148,26 @@ class PTPProblem:
         )
         if np.any(need):
             idx = np.nonzero(need)
-            j = idx[-1]  # joint (last axis) of each entry that needs the grid
-            an = a[idx]
-            grid = np.linspace(0, T, POSITION_GRID)
-            td = np.concatenate([tb[idx], np.broadcast_to(grid, an.shape + grid.shape)], axis=-1)
-            d, _, _ = double_trapezoid(td, T, an[:, None], 1.0, r)
-            dref, _, _ = lobe(td, 0.0, T, Ta / T, 1.0)
-            qb = starts[j, None] + vpk[j, None] * dref
+            j = idx[-1]  # joint (last axis) of each entry the limits may bind
+            order = np.argsort(tb[idx], axis=-1, kind="stable")
+
+            def sort(x: np.ndarray) -> np.ndarray:
+                return np.take_along_axis(x[idx], order, axis=-1)
+
             width = np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0)
-            span = 1e-9 * np.maximum(1.0, width[j])
-            plb, pub = _interval(qb, d, (lo[j] + span)[:, None], (hi[j] - span)[:, None])
-            lb[idx] = np.maximum(lb[idx], plb)
-            ub[idx] = np.minimum(ub[idx], pub)
+            span = POSITION_MARGIN * np.maximum(1.0, width[j])
+            low, high = lo[j] + span, hi[j] - span
+            law = _Piecewise.of(
+                sort(tb),
+                starts[j, None] + vpk[j, None] * sort(dref),
+                vpk[j, None] * sort(unit),
+                sort(d),
+                sort(s),
+                low,
+                high,
+            )
+            lb[idx] = np.maximum(lb[idx], -_position_interval(law, -1.0, -lb[idx]))
+            ub[idx] = np.minimum(ub[idx], _position_interval(law, 1.0, ub[idx]))
         lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
         if single:
             return lb[..., 0], ub[..., 0]
@@ -192,6 +214,108 @@ class PTPProblem:
                     f"[{self.robot.lower[k]:.6g}, {self.robot.upper[k]:.6g}]"
                 )
         return out
+
+
+class _Piecewise(NamedTuple):
+    """One joint's executed law at its sorted breakpoints, per entry ``(N, B)``.
+
+    Position ``qr + h d`` and velocity ``vr + h s`` at times ``t``; the
+    velocity is linear between consecutive times. ``low``, ``high``: the
+    limits ``(N,)``; ``dt`` the piece lengths and ``curv`` the added law's
+    acceleration on each piece ``(N, B - 1)``.
+    """
+
+    qr: np.ndarray
+    vr: np.ndarray
+    d: np.ndarray
+    s: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    dt: np.ndarray
+    curv: np.ndarray
+
+    @classmethod
+    def of(cls, t: np.ndarray, qr: np.ndarray, vr: np.ndarray, d: np.ndarray, s: np.ndarray,
+           low: np.ndarray, high: np.ndarray) -> _Piecewise:  # fmt: skip
+        """From the values at sorted times ``t``."""
+        dt = np.diff(t, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            curv = np.where(dt > 0, np.diff(s, axis=-1) / dt, 0.0)
+        return cls(qr, vr, d, s, low, high, dt, curv)
+
+
+def _excursion(law: _Piecewise, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``F(h) = max_t max(q - high, low - q)`` and a subgradient ``dF/dh``, exactly.
+
+    The position is piecewise quadratic in ``t``: its extremes are at the
+    breakpoints and where the (piecewise linear) velocity crosses zero, at
+    ``q0 + v0 tau / 2``. ``F`` is convex in ``h`` (a maximum of functions
+    affine in ``h``); by the envelope theorem its slope is ``+-d`` at the
+    maximising time.
+    """
+    hh = h[:, None]
+    q = law.qr + hh * law.d
+    v = law.vr + hh * law.s
+    v0, v1 = v[:, :-1], v[:, 1:]
+    cross = (v0 * v1 < 0) & (law.dt > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(cross, v0 / (v0 - v1) * law.dt, 0.0)
+    # at a crossing, else the piece's start again (tau = 0)
+    qa = np.concatenate([q, q[:, :-1] + 0.5 * v0 * tau], axis=1)
+    da = np.concatenate([law.d, law.d[:, :-1] + (law.s[:, :-1] + 0.5 * law.curv * tau) * tau], 1)
+    rows = np.arange(len(h))
+    kmax, kmin = np.argmax(qa, axis=1), np.argmin(qa, axis=1)
+    up, dn = qa[rows, kmax] - law.high, law.low - qa[rows, kmin]
+    return np.maximum(up, dn), np.where(up >= dn, da[rows, kmax], -da[rows, kmin])
+
+
+def _position_interval(law: _Piecewise, sign: float, bound: np.ndarray) -> np.ndarray:
+    """Largest ``u`` in ``[0, bound]`` with ``F(sign u) <= 0`` (0 if ``F(0) > 0``).
+
+    ``G(u) = F(sign u)`` is convex, so its chord over a bracket ``[a, b]``
+    (``G(a) <= 0 < G(b)``) lies above it and crosses zero at a feasible point,
+    while its tangent at ``b`` lies below it and crosses zero at an infeasible
+    one (or the root). Each step evaluates both and the bracket's midpoint and
+    keeps the tightest bracket; the feasible end is returned.
+    """
+    b = np.where(np.isfinite(bound), np.maximum(bound, 0.0), 0.0)
+    a = np.zeros_like(b)
+    both, gb = _excursion(_tile(law, 2), np.concatenate([a, sign * b]))
+    Fa, Fb, gb = both[: len(b)], both[len(b) :], sign * gb[len(b) :]
+    start_out = Fa > 0  # the reference itself is outside: no room on this side
+    ftol = 8 * np.finfo(float).eps * np.maximum(np.abs(law.qr).max(axis=1), 1.0)
+    active = ~start_out & (Fb > 0)
+    law3 = _tile(law, 3)
+    cols = np.arange(len(b))
+    for _ in range(POSITION_ITER):
+        if not np.any(active):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            chord = a - Fa * (b - a) / (Fb - Fa)
+            newton = b - Fb / gb
+        chord = np.clip(np.where(active, chord, a), a, b)
+        newton = np.clip(np.where(active & (gb > 0) & np.isfinite(newton), newton, b), a, b)
+        pts = np.stack([chord, 0.5 * (a + b), newton])  # (3, N)
+        Fp, gp = _excursion(law3, sign * pts.ravel())
+        Fp, gp = Fp.reshape(3, -1), sign * gp.reshape(3, -1)
+        ok = (Fp <= 0) & active
+        bad = (Fp > 0) & active
+        ka = np.argmax(np.where(ok, pts, -np.inf), axis=0)
+        kb = np.argmin(np.where(bad, pts, np.inf), axis=0)
+        take_a = ok[ka, cols] & (pts[ka, cols] > a)
+        take_b = bad[kb, cols] & (pts[kb, cols] < b)
+        a, Fa = np.where(take_a, pts[ka, cols], a), np.where(take_a, Fp[ka, cols], Fa)
+        b, Fb = np.where(take_b, pts[kb, cols], b), np.where(take_b, Fp[kb, cols], Fb)
+        gb = np.where(take_b, gp[kb, cols], gb)
+        # done at 1e-13 relative, at the root to rounding, or when nothing moves
+        active &= (b - a > POSITION_RTOL * b) & (Fa < -ftol) & (take_a | take_b)
+    # b never moved where G(bound) <= 0: the speed bound holds; else the feasible end
+    return np.where(start_out, 0.0, np.where(Fb <= 0, b, a))
+
+
+def _tile(law: _Piecewise, n: int) -> _Piecewise:
+    """``law`` repeated ``n`` times along the entries."""
+    return _Piecewise(*(np.tile(x, (n,) + (1,) * (x.ndim - 1)) for x in law))
 
 
 def _interval(c: np.ndarray, s: np.ndarray, low: Any, high: Any) -> tuple[np.ndarray, np.ndarray]:
