@@ -41,7 +41,10 @@ def powers_on_grid(robot, traj, torque: Callable | None = None, n: int = GRID, c
         if hi - lo < 1e-12:
             continue
         t = np.linspace(lo, hi, n)
-        t[0], t[-1] = lo + 1e-13 * (hi - lo), hi - 1e-13 * (hi - lo)
+        # strictly inside: on a short piece 1e-13 of its length is below one ulp
+        # of t, and the end sample then took the next phase's acceleration
+        inset = max(1e-13 * (hi - lo), 16 * np.spacing(abs(hi)))
+        t[0], t[-1] = lo + inset, hi - inset
         q, v, a = traj.at_time(t)
         i = torque(q, v, a) * c_i
         yield t, (ra * i + emf * v) * i

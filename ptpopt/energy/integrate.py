@@ -355,7 +355,15 @@ def _adaptive_energy(
     lo, hi = edges[:-1], edges[1:]
     T = float(edges[-1] - edges[0])
     first = np.ones(len(lo), dtype=bool)  # the piece starts at an edge of the laws
-    par = pieces(lo, hi)
+    n = len(lo)
+    mid = 0.5 * (lo + hi)
+    # the pieces and their halves in one call (one RNEA, one evaluation of the laws)
+    both = pieces(
+        np.concatenate([lo, np.stack([lo, mid], 1).ravel()]),
+        np.concatenate([hi, np.stack([mid, hi], 1).ravel()]),
+    )
+    par = {k: v[:n] for k, v in both.items()}
+    ch: dict[str, np.ndarray] | None = {k: v[n:] for k, v in both.items()}
     # ∫ |P_j| = 2 ∫ max(P_j, 0) - ∫ P_j, per piece summed over joints: the scale
     scale = (2 * par["pos"] - par["copper"] - par["electromechanical"] - par["inductive"]).sum(1)
     scale = np.abs(scale)
@@ -365,7 +373,8 @@ def _adaptive_energy(
     for depth in range(MAX_DEPTH + 1):
         mid = 0.5 * (lo + hi)
         clo, chi = np.stack([lo, mid], 1).ravel(), np.stack([mid, hi], 1).ravel()
-        ch = pieces(clo, chi)
+        if ch is None:
+            ch = pieces(clo, chi)
         est = _disagreement(par, ch, drv, Q, has_l)
         share = tol * (hi - lo) / T if T > 0 else np.zeros_like(lo)
         ok = (est <= np.maximum(share, ROUNDOFF * scale)) | (mid <= lo) | (mid >= hi)
@@ -379,7 +388,7 @@ def _adaptive_energy(
             break
         again = ~kids
         lo, hi, first = clo[again], chi[again], cfirst[again]
-        par = {k: v[again] for k, v in ch.items()}
+        par, ch = {k: v[again] for k, v in ch.items()}, None
         scale = np.repeat(scale[~ok] / 2, 2)
     lo = np.concatenate([d[0] for d in done])
     order = np.argsort(lo, kind="stable")

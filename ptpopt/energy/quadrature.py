@@ -59,18 +59,34 @@ def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return np.abs(f @ Q.to_grid).max(axis=(1, 3))
 
 
+REFINE = 64
+"""Intervals of the refined window (two grid cells) in :func:`refined_peak`."""
+
+
+@lru_cache(maxsize=16)
+def _windows(m: int) -> np.ndarray:
+    """Node values -> interpolant on the window around each grid point ``k``, (G, m, REFINE + 1).
+
+    The window spans the grid cells on both sides of ``k`` (one at the ends).
+    """
+    Q = quadrature(m)
+    k = np.arange(GRID)
+    lo, hi = Q.grid[np.maximum(k - 1, 0)], Q.grid[np.minimum(k + 1, GRID - 1)]
+    x = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, REFINE + 1)  # (G, R)
+    # Q.to_coef maps node values (rows) to Legendre coefficients
+    return np.einsum("gxc,mc->gmx", L.legvander(x, m - 1), Q.to_coef)
+
+
 def refined_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     """``max |p|`` with the grid maximum of every piece refined 32-fold."""
     K, P, nj, m = f.shape
     g = np.abs(f @ Q.to_grid)  # (K, P, nj, G)
-    k = np.argmax(g, axis=-1)
-    lo = Q.grid[np.maximum(k - 1, 0)]
-    hi = Q.grid[np.minimum(k + 1, len(Q.grid) - 1)]
-    x = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 65)
-    coef = f @ Q.to_coef  # (K, P, nj, m)
-    vals = np.einsum("kpjxm,kpjm->kpjx", L.legvander(x, m - 1), coef)
-    best = np.maximum(np.abs(vals).max(axis=-1), g.max(axis=-1))
-    return best.max(axis=1)
+    k = np.argmax(g, axis=-1).ravel()
+    # (no BLAS here: a batched product of this size goes multithreaded and crawls
+    # on a loaded machine)
+    vals = np.einsum("rm,rmx->rx", f.reshape(-1, m), _windows(m)[k])
+    best = np.maximum(np.abs(vals).max(axis=-1), g.reshape(-1, g.shape[-1]).max(axis=-1))
+    return best.reshape(K, P, nj).max(axis=1)
 
 
 def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
@@ -156,7 +172,7 @@ def positive_part_exact(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.nd
     Unlike :func:`positive_part`, which brackets sign changes on a grid of
     :data:`GRID` points (and so misses a positive bump inside one grid cell),
     the real roots of ``p`` in ``[-1, 1]`` are all computed: as eigenvalues of
-    the Legendre colleague matrix, Newton-polished. Pieces where the
+    the Legendre colleague matrix. Pieces where the
     coefficients bound ``p`` to one sign (``|c_0| >= sum_k>0 |c_k|``) skip the
     eigenvalues. The sign of ``p`` between consecutive roots is read at their
     midpoint, so a spurious near-real root costs nothing.
@@ -190,7 +206,7 @@ def _positive_part_roots(coef: np.ndarray, Q: Quadrature) -> np.ndarray:
         ev = np.linalg.eigvals(_colleague(coef[rows, : d + 1]))  # (R, d)
         real = (np.abs(ev.imag) <= ROOT_IMAG) & (np.abs(ev.real) <= 1.0)
         roots[rows, :d] = np.where(real, ev.real, 1.0)
-    roots = _polish(roots, coef, Q)
+    # (no polishing: a root off by delta moves the integral by ~|p'| delta^2)
     b = np.concatenate([-np.ones((M, 1)), np.sort(roots, axis=1), np.ones((M, 1))], axis=1)
     mid = 0.5 * (b[:, 1:] + b[:, :-1])
     sign = np.einsum("kxj,kj->kx", L.legvander(mid, m - 1), coef) > 0
@@ -210,17 +226,3 @@ def _colleague(c: np.ndarray) -> np.ndarray:
     mats = np.broadcast_to(mat, (R, n, n)).copy()
     mats[:, :, -1] -= (c[:, :-1] / c[:, -1:]) * (scl / scl[-1]) * (n / (2 * n - 1))
     return mats
-
-
-def _polish(r: np.ndarray, coef: np.ndarray, Q: Quadrature, steps: int = 2) -> np.ndarray:
-    """Newton steps on the roots ``r`` (M, k) of rows ``coef``; a step that does not help is dropped."""
-    m = coef.shape[1]
-    both = np.stack([coef, coef @ Q.der_coef], axis=-1)  # (M, m, 2): p and p'
-    val, der = np.einsum("kxj,kjd->kxd", L.legvander(r, m - 1), both).transpose(2, 0, 1)
-    for _ in range(steps):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rn = np.clip(r - val / der, -1.0, 1.0)
-        vn, dn = np.einsum("kxj,kjd->kxd", L.legvander(rn, m - 1), both).transpose(2, 0, 1)
-        good = np.isfinite(rn) & (np.abs(rn - r) < 1e-2) & (np.abs(vn) < np.abs(val))
-        r, val, der = np.where(good, rn, r), np.where(good, vn, val), np.where(good, dn, der)
-    return r
