@@ -9,6 +9,7 @@ Gauss-Legendre rule, never from the package's output.
 from __future__ import annotations
 
 import functools
+
 import numpy as np
 import pytest
 from numpy.polynomial import legendre as L

@@ -344,7 +344,7 @@ def _adaptive_energy(
     atol: float | None,
     rtol: float,
 ) -> tuple[dict[str, np.ndarray], float]:
-    """The arrays of :func:`piecewise_energy` (one motion) by adaptive bisection, and the error estimate."""
+    """The arrays of :func:`piecewise_energy` (one motion) by adaptive bisection, and the error."""
     drv = DriveArrays.of(robot)
     has_l = bool(np.any(drv.inductance > 0))
 
@@ -407,7 +407,11 @@ def _adaptive_energy(
 
 
 def _disagreement(
-    par: dict[str, np.ndarray], ch: dict[str, np.ndarray], drv: DriveArrays, Q: Quadrature, has_l: bool
+    par: dict[str, np.ndarray],
+    ch: dict[str, np.ndarray],
+    drv: DriveArrays,
+    Q: Quadrature,
+    has_l: bool,
 ) -> np.ndarray:
     """Per parent piece, ``sum_j`` of ``|parent - its two halves|`` over every integral, [J]."""
     n = len(par["pos"])

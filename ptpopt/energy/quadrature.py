@@ -215,7 +215,7 @@ def _positive_part_roots(coef: np.ndarray, Q: Quadrature) -> np.ndarray:
 
 
 def _colleague(c: np.ndarray) -> np.ndarray:
-    """Batched scaled Legendre companion matrices of rows ``c`` (R, d + 1), as numpy's legcompanion."""
+    """Batched scaled Legendre companion matrices of rows ``c`` (R, d + 1), as legcompanion."""
     R, n = c.shape[0], c.shape[1] - 1
     scl = 1.0 / np.sqrt(2 * np.arange(n) + 1)
     mat = np.zeros((n, n))
