@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, example, given, seed, settings
 from hypothesis import strategies as st
 
 import ptpopt
@@ -82,8 +82,9 @@ def test_tolerance_is_absolute(arm):
         energy(arm, res.optimal, atol=-1.0)
 
 
+@seed(13)  # the same examples every run (CI derandomises anyway)
 @settings(
-    max_examples=12,
+    max_examples=20,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
@@ -113,8 +114,9 @@ def test_random_2r_moves(arm, arm_flat, bottleneck, log_big, ratio, signs, centr
     check_energies(robot, res)
 
 
+@seed(13)
 @settings(
-    max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
     n=st.integers(3, 5),
