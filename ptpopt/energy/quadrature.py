@@ -59,18 +59,34 @@ def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return np.abs(f @ Q.to_grid).max(axis=(1, 3))
 
 
+REFINE = 64
+"""Intervals of the refined window (two grid cells) in :func:`refined_peak`."""
+
+
+@lru_cache(maxsize=16)
+def _windows(m: int) -> np.ndarray:
+    """Node values -> interpolant on the window around each grid point ``k``, (G, m, REFINE + 1).
+
+    The window spans the grid cells on both sides of ``k`` (one at the ends).
+    """
+    Q = quadrature(m)
+    k = np.arange(GRID)
+    lo, hi = Q.grid[np.maximum(k - 1, 0)], Q.grid[np.minimum(k + 1, GRID - 1)]
+    x = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, REFINE + 1)  # (G, R)
+    # Q.to_coef maps node values (rows) to Legendre coefficients
+    return np.einsum("gxc,mc->gmx", L.legvander(x, m - 1), Q.to_coef)
+
+
 def refined_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     """``max |p|`` with the grid maximum of every piece refined 32-fold."""
     K, P, nj, m = f.shape
     g = np.abs(f @ Q.to_grid)  # (K, P, nj, G)
-    k = np.argmax(g, axis=-1)
-    lo = Q.grid[np.maximum(k - 1, 0)]
-    hi = Q.grid[np.minimum(k + 1, len(Q.grid) - 1)]
-    x = lo[..., None] + (hi - lo)[..., None] * np.linspace(0.0, 1.0, 65)
-    coef = f @ Q.to_coef  # (K, P, nj, m)
-    vals = np.einsum("kpjxm,kpjm->kpjx", L.legvander(x, m - 1), coef)
-    best = np.maximum(np.abs(vals).max(axis=-1), g.max(axis=-1))
-    return best.max(axis=1)
+    k = np.argmax(g, axis=-1).ravel()
+    # (no BLAS here: a batched product of this size goes multithreaded and crawls
+    # on a loaded machine)
+    vals = np.einsum("rm,rmx->rx", f.reshape(-1, m), _windows(m)[k])
+    best = np.maximum(np.abs(vals).max(axis=-1), g.reshape(-1, g.shape[-1]).max(axis=-1))
+    return best.reshape(K, P, nj).max(axis=1)
 
 
 def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
@@ -137,3 +153,76 @@ def positive_part_mixed(f: np.ndarray, Q: Quadrature) -> np.ndarray:
 def legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """Evaluate row ``k`` of Legendre coefficients at ``x[k]``."""
     return np.einsum("kj,kj->k", L.legvander(x, coef.shape[1] - 1), coef)
+
+
+ROOT_IMAG = 1e-3
+"""Eigenvalues of the colleague matrix with ``|imag|`` up to this are taken as real roots.
+
+Generous on purpose: a spurious root only splits an interval whose sign is then
+read at its midpoint, while a real root judged complex would lose a sign change
+(the eigenvalues of a double root are perturbed by ``~sqrt(eps)``)."""
+
+TRIM = 1e-14
+"""Legendre coefficients below this times the largest are dropped before root finding."""
+
+
+def positive_part_exact(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
+    """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece, with every root found.
+
+    Unlike :func:`positive_part`, which brackets sign changes on a grid of
+    :data:`GRID` points (and so misses a positive bump inside one grid cell),
+    the real roots of ``p`` in ``[-1, 1]`` are all computed: as eigenvalues of
+    the Legendre colleague matrix. Pieces where the
+    coefficients bound ``p`` to one sign (``|c_0| >= sum_k>0 |c_k|``) skip the
+    eigenvalues. The sign of ``p`` between consecutive roots is read at their
+    midpoint, so a spurious near-real root costs nothing.
+
+    Args, returns: as :func:`positive_part`.
+    """
+    shape = f.shape[:-1]
+    m = f.shape[-1]
+    F = f.reshape(-1, m)
+    coef = F @ Q.to_coef  # (M, m)
+    rest = np.abs(coef[:, 1:]).sum(axis=1)
+    out = np.where(coef[:, 0] - rest >= 0, F @ Q.w, 0.0)
+    mixed = np.abs(coef[:, 0]) < rest
+    if np.any(mixed):
+        idx = np.flatnonzero(mixed)
+        out[idx] = _positive_part_roots(coef[idx], Q)
+    return out.reshape(shape) * half
+
+
+def _positive_part_roots(coef: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``∫_{-1}^{1} max(p, 0)`` for rows of Legendre coefficients (M, m), roots by eigenvalues."""
+    M, m = coef.shape
+    big = np.abs(coef).max(axis=1, keepdims=True)
+    keep = np.abs(coef) > TRIM * big
+    deg = np.where(keep.any(axis=1), m - 1 - np.argmax(keep[:, ::-1], axis=1), 0)
+    roots = np.ones((M, m - 1))  # padding at the end point: empty intervals
+    for d in np.unique(deg):
+        if d < 1:
+            continue
+        rows = np.flatnonzero(deg == d)
+        ev = np.linalg.eigvals(_colleague(coef[rows, : d + 1]))  # (R, d)
+        real = (np.abs(ev.imag) <= ROOT_IMAG) & (np.abs(ev.real) <= 1.0)
+        roots[rows, :d] = np.where(real, ev.real, 1.0)
+    # (no polishing: a root off by delta moves the integral by ~|p'| delta^2)
+    b = np.concatenate([-np.ones((M, 1)), np.sort(roots, axis=1), np.ones((M, 1))], axis=1)
+    mid = 0.5 * (b[:, 1:] + b[:, :-1])
+    sign = np.einsum("kxj,kj->kx", L.legvander(mid, m - 1), coef) > 0
+    anti = np.einsum("kxj,kj->kx", L.legvander(b, m), coef @ Q.integ)
+    return np.where(sign, np.diff(anti, axis=1), 0.0).sum(axis=1)
+
+
+def _colleague(c: np.ndarray) -> np.ndarray:
+    """Batched scaled Legendre companion matrices of rows ``c`` (R, d + 1), as legcompanion."""
+    R, n = c.shape[0], c.shape[1] - 1
+    scl = 1.0 / np.sqrt(2 * np.arange(n) + 1)
+    mat = np.zeros((n, n))
+    if n > 1:
+        off = np.arange(1, n) * scl[: n - 1] * scl[1:n]
+        mat[np.arange(n - 1), np.arange(1, n)] = off
+        mat[np.arange(1, n), np.arange(n - 1)] = off
+    mats = np.broadcast_to(mat, (R, n, n)).copy()
+    mats[:, :, -1] -= (c[:, :-1] / c[:, -1:]) * (scl / scl[-1]) * (n / (2 * n - 1))
+    return mats
