@@ -181,3 +181,29 @@ def test_shared_bus_never_draws_more(arm):
     assert per_motor.total == pytest.approx(sum(j.total for j in per_motor.joints), rel=1e-12)
     with pytest.raises(ptpopt.InvalidInputError, match="bus"):
         EnergyModel(bus="ac")
+
+
+def test_search_with_armature_inductance_runs_and_agrees_with_energy():
+    """La > 0 (documented, no bundled arm has it): the batched search used to raise
+    'cannot reshape array' in the current-jump term (found by scripts/fuzz.py)."""
+    import dataclasses
+
+    import ptpopt
+    from ptpopt.paper import TABLE4, case_robot_and_move
+
+    _, q0, q1 = case_robot_and_move(TABLE4[0])
+    base = ptpopt.load_robot("planar_2r")
+    drives = {n: dataclasses.replace(d, inductance=5e-3) for n, d in base.drives.items()}
+    robot = ptpopt.load_robot("planar_2r", drives=drives)
+    res = ptpopt.optimize(robot, q0, q1)
+    assert res.success and res.energy_opt < res.energy_ref
+    # the inductive energy is there, and the search's batched path (per-piece states,
+    # fixed nodes) gives the reported (adaptive energy()) value of the returned motion
+    assert any(abs(j.inductive) > 0 for j in res.breakdown_opt.joints)
+    from ptpopt.optimize.search import BatchObjective
+    from ptpopt.problem import build_problem
+
+    obj = BatchObjective(build_problem(robot, q0, q1))
+    p = res.parameters[0]
+    batched = obj.energy_ah(np.array([[p.alpha]]), np.array([[p.h1]]), 16)[0]
+    assert batched == pytest.approx(res.energy_opt, rel=1e-6)

@@ -442,20 +442,16 @@ def _inductive_jumps(
     """
     K, nj = edges.shape[0], robot.n_joints
     ends = cur @ Q.to_grid[:, [0, -1]]  # (K, P, nj, 2): start, end of each piece
-    q0, _, _ = state(edges[:, :1, None])
-    q1, _, _ = state(edges[:, -1:, None])
-    rest0 = (
-        robot.rnea_columns(
-            q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T, 0 * q0.reshape(K, nj).T
-        ).T
-        * drv.current_per_torque
-    )
-    rest1 = (
-        robot.rnea_columns(
-            q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T, 0 * q1.reshape(K, nj).T
-        ).T
-        * drv.current_per_torque
-    )
+    # the start and goal positions, asked of ``state`` in its own (K, P, m)
+    # shape (one time per piece: its start, then its end); a state function
+    # of the search is defined per piece and cannot take other shapes
+    q_lo, _, _ = state(edges[:, :-1, None])
+    q_hi, _, _ = state(edges[:, 1:, None])
+    q0 = np.ascontiguousarray(q_lo[:, 0, 0, :])  # (K, nj)
+    q1 = np.ascontiguousarray(q_hi[:, -1, 0, :])
+    zero = np.zeros((nj, K))
+    rest0 = robot.rnea_columns(q0.T, zero, zero).T * drv.current_per_torque
+    rest1 = robot.rnea_columns(q1.T, zero, zero).T * drv.current_per_torque
     before = np.concatenate([rest0[:, None, :], ends[:, :, :, 1]], axis=1)
     after = np.concatenate([ends[:, :, :, 0], rest1[:, None, :]], axis=1)
     return 0.5 * drv.inductance * (after**2 - before**2)
