@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from ..model.robot import Robot
     from .model import EnergyModel
 
+
 @dataclass(frozen=True)
 class DriveArrays:
     """Drive constants as arrays over joints (for vectorised evaluation)."""

@@ -48,6 +48,7 @@ from .model import PAPER_MODEL, EnergyBreakdown, EnergyModel, breakdown_from_arr
 from .quadrature import (
     Quadrature,
     grid_peak,
+    node_peak,
     positive_part,
     positive_part_exact,
     quadrature,
@@ -113,7 +114,9 @@ def piecewise_energy(
         nodes: Gauss-Legendre nodes per piece.
         peaks: Also return peak motor torque, current and voltage: ``True``
             for the maxima on the bracketing grid, ``"refined"`` to refine
-            each piece's grid maximum 32-fold (what :func:`energy` does).
+            each piece's grid maximum 32-fold (what :func:`energy` does),
+            ``"nodes"`` for the maxima at the nodes and piece ends only (the
+            search's penalty, which keeps a margin for what lies between).
         drives: Precomputed :class:`DriveArrays` (optional).
         model: The :class:`EnergyModel` (default: the paper's).
 
@@ -134,7 +137,7 @@ def piecewise_energy(
         {k: v.sum(axis=1) for k, v in pc.items() if k in _SUMMED and v is not None},
         jumps,
         model,
-        peaks and (refined_peak if peaks == "refined" else grid_peak),
+        peaks and {"refined": refined_peak, "nodes": node_peak}.get(str(peaks), grid_peak),
         pc["cur"],
         pc["volt"],
         Q,

@@ -59,6 +59,13 @@ def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return np.abs(f @ Q.to_grid).max(axis=(1, 3))
 
 
+def node_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``max |p|`` over the nodes and the ends of every piece (cheap; may miss the peak
+    between nodes by a little: the search's drive-limit penalty only, with a margin)."""
+    ends = np.abs(f @ Q.to_grid[:, [0, -1]]).max(axis=-1)
+    return np.maximum(np.abs(f).max(axis=-1), ends).max(axis=1)
+
+
 REFINE = 64
 """Intervals of the refined window (two grid cells) in :func:`refined_peak`."""
 

@@ -61,6 +61,11 @@ FINE_U = 6
 DROP_RTOL = 1e-3
 """After 3 iterations, a polish start this much (relative) above the best is dropped."""
 
+NODE_PEAK_MARGIN = 1e-3
+"""The search reads peaks at the nodes and piece ends only (cheap) and penalises from this far
+(relative) below each drive limit, so what lies between nodes stays inside; the returned
+motion's peaks are checked exactly (refined) all the same."""
+
 PENALTY = 10.0
 """Weight of drive-limit excess in the search, per unit of relative excess, x E_ref."""
 
@@ -178,13 +183,17 @@ class BatchObjective:
         self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES
     ) -> np.ndarray:
         """Like calling the objective, for ``alpha`` [s] and ``h1`` [rad/s] of ``(K, n_free)``."""
-        res = self.evaluate_ah(alpha, h1, nodes, peaks=self.penalty)
+        res = self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
         if self.penalty:
-            return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
+            return penalised(
+                self.problem.robot, res, res["drawn"], self.e_ref, margin=NODE_PEAK_MARGIN
+            )
         return res["drawn"]
 
 
-def penalised(robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: float) -> np.ndarray:
+def penalised(
+    robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: float, margin: float = 1e-9
+) -> np.ndarray:
     """``E`` plus :data:`PENALTY` ``* e_ref`` per unit of relative drive-limit excess.
 
     Args:
@@ -194,11 +203,12 @@ def penalised(robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: fl
             :func:`ptpopt.energy.piecewise_energy`), ``(K, n_joints)`` each.
         E: Energies of the ``K`` candidates in [J].
         e_ref: Scale of the penalty in [J] (the reference energy).
+        margin: Relative margin below each limit where the penalty starts.
     """
     excess = np.zeros_like(E)
     for peak, lim, _ in LIMIT_FIELDS:
         limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
-        excess += np.maximum(res[peak] / (limit * (1 - 1e-9)) - 1.0, 0.0).sum(axis=1)
+        excess += np.maximum(res[peak] / (limit * (1 - margin)) - 1.0, 0.0).sum(axis=1)
     return E + PENALTY * e_ref * excess
 
 
