@@ -114,7 +114,8 @@ def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
     # classify on the bracketing grid (ends included), not on the nodes alone:
     # the interpolant can rise above zero between two negative nodes, and the
     # optimiser then finds motions whose positive power falls between nodes
-    fg = f @ Q.to_grid
+    # (with two nodes the interpolant is linear: its ends decide, exactly)
+    fg = f @ (Q.to_grid[:, [0, -1]] if f.shape[-1] == 2 else Q.to_grid)
     lo = np.minimum(f.min(axis=-1), fg.min(axis=-1))
     hi = np.maximum(f.max(axis=-1), fg.max(axis=-1))
     out = np.where(lo >= 0, f @ Q.w, 0.0)

@@ -363,6 +363,36 @@ class ScaledObjective:
         return (E[1:] - E[0]) / h
 
 
+def linear_rows(cell: np.ndarray | None, nf: int) -> tuple[np.ndarray, np.ndarray]:
+    """``ALPHA_RANGE`` and an order cell as rows ``G z + g >= 0`` for SLSQP.
+
+    A wall between an added law's breakpoint and the reference's bounds one
+    ``alpha`` alone: all such walls and ``ALPHA_RANGE`` are folded into one
+    lower and one upper bound per ``alpha`` (parallel rows make SLSQP's
+    subproblem degenerate: 3.9 ms instead of 0.014 ms per call, measured);
+    walls between two added laws stay rows of their own. Rows, not
+    ``bounds=``: scipy's SLSQP is ~35x slower per iteration with bounds
+    (measured, scipy 1.17), and linear rows are met exactly by every step.
+    """
+    lo, hi = np.full(nf, ALPHA_RANGE[0]), np.full(nf, ALPHA_RANGE[1])
+    general = np.zeros((0, nf + 1))
+    if cell is not None and len(cell):
+        nonzero = cell[:, :-1] != 0
+        single = nonzero.sum(axis=1) == 1
+        for row in cell[single]:
+            f = int(np.flatnonzero(row[:-1])[0])
+            bound = -row[-1] / row[f]
+            if row[f] > 0:
+                lo[f] = max(lo[f], bound)
+            else:
+                hi[f] = min(hi[f], bound)
+        general = cell[~single]
+    eye = np.hstack([np.eye(nf), np.zeros((nf, nf))])
+    G = np.vstack([eye, -eye, np.hstack([general[:, :-1], np.zeros((len(general), nf))])])
+    g = np.concatenate([-lo, hi, general[:, -1]])
+    return G, g
+
+
 def slsqp_polish(
     sobj: ScaledObjective, z0: np.ndarray, maxiter: int, cell: np.ndarray | None
 ) -> tuple[np.ndarray, int, str]:
@@ -378,15 +408,7 @@ def slsqp_polish(
     nf = len(cons.vlim)
     z0 = np.concatenate([np.clip(z0[:nf], *ALPHA_RANGE), z0[nf:]])
     sobj.cell = cell
-    # ALPHA_RANGE as linear rows, not ``bounds=``: scipy's SLSQP is ~35x slower
-    # per iteration with bounds (measured, scipy 1.17); linear rows are met
-    # exactly by every step, and the speed limits bound h1
-    eye = np.hstack([np.eye(nf), np.zeros((nf, nf))])
-    G = np.vstack([eye, -eye])
-    g = np.concatenate([np.full(nf, -ALPHA_RANGE[0]), np.full(nf, ALPHA_RANGE[1])])
-    if cell is not None and len(cell):
-        G = np.vstack([G, np.hstack([cell[:, :-1], np.zeros((len(cell), nf))])])
-        g = np.concatenate([g, cell[:, -1]])
+    G, g = linear_rows(cell, nf)
     constraints = [
         {"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian},
         {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
