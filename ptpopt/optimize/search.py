@@ -72,6 +72,9 @@ PENALTY = 10.0
 KINK_ITER = 12
 """Block-Newton iterations allowed after L-BFGS-B stops at a kink (several joints)."""
 
+VALLEY_ITER = 30
+"""L-BFGS-B iterations in box coordinates before the cell descent (several free joints)."""
+
 STATIONARY_RTOL = 1e-8
 """A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
 
@@ -546,12 +549,19 @@ def polish(
     if len(starts) > 1:
         x0 = active_set.screen_starts(obj, starts, COARSE_NODES, e_ref, maxiter)
         candidates.append(x0)
+    if VALLEY_ITER:
+        # a quasi-Newton run in the box first, blind to the kinks: it travels down
+        # valleys that cross many of them fast; the cell descent then settles exactly
+        sol = _joint_polish(obj, x0, SEARCH_NODES, e_ref, VALLEY_ITER)
+        nit += int(sol.nit)
+        x0 = sol.x.reshape(x0.shape)
+        candidates.append(x0)
     out = active_set.polish_active_set(
         obj, x0, nodes, e_ref, maxiter, _stencil_improvement, search_nodes=SEARCH_NODES
     )
     candidates.append(out.x)
     if out.converged:
-        return candidates, out.nit, True, messages, Certificate(True, out.kkt, out.x)
+        return candidates, nit + out.nit, True, messages, Certificate(True, out.kkt, out.x)
     # a kink the cells do not know (two added laws' breakpoints meeting):
     # the pattern search of block-Newton creeps along it, then the stencil again
     xs, n_it = _block_newton(obj, out.x[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
@@ -561,4 +571,4 @@ def polish(
     kkt = active_set.kkt_at(obj, x, nodes, e_ref)
     if not ok:
         messages.append(out.message)
-    return candidates, out.nit + n_it, ok, messages, Certificate(ok, kkt, x)
+    return candidates, nit + out.nit + n_it, ok, messages, Certificate(ok, kkt, x)
