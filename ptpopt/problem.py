@@ -212,6 +212,7 @@ def build_problem(
     accel_time: float | None = None,
     accel_ratio: float | None = None,
     optimize_stationary: bool = False,
+    duration: float | None = None,
 ) -> PTPProblem:
     """Validate a move and build its reference motion.
 
@@ -230,12 +231,17 @@ def build_problem(
             ``Ta / T``.
         optimize_stationary: Also add a law to joints that do not move in
             the reference (default: they stay still).
+        duration: Cycle time ``T`` in [s], at least the minimum (default:
+            the minimum). Every trapezoid is stretched to ``T`` keeping its
+            ``Ta / T`` (what a controller's speed override does), so no joint
+            reaches its speed limit and every moving joint gets a law.
 
     Returns:
         The :class:`PTPProblem`.
 
     Raises:
-        InvalidInputError: Bad shapes, NaN, a zero-length move, bad options.
+        InvalidInputError: Bad shapes, NaN, a zero-length move, bad options,
+            a ``duration`` below the minimum (the message states it).
         JointLimitViolation: Start or goal outside the joint limits.
     """
     q0 = np.array(robot.check_within_limits(q_start, "start"))
@@ -282,6 +288,8 @@ def build_problem(
         T *= 1 + 2.0**-50
         if accel_time is None:
             Ta = f * T
+    if duration is not None:
+        T, Ta, T_each = _stretched(T, Ta, T_each, duration)
     ratio = Ta / T if accel_ratio is None else float(accel_ratio)
     if not (math.isfinite(ratio) and 0 < ratio <= 0.5):
         raise InvalidInputError(f"accel_ratio must be in (0, 1/2], got {accel_ratio}")
@@ -297,3 +305,36 @@ def build_problem(
     return PTPProblem(
         robot, q0, q1, T, Ta, ratio, bottleneck, free, Trajectory(robot.joint_names, laws)
     )
+
+
+DURATION_RTOL = 1e-9
+"""A ``duration`` this close below the minimum is taken as the minimum (printed values)."""
+
+
+def min_duration(robot: Robot, q_start: Any, q_goal: Any, **options: Any) -> float:
+    """The shortest cycle time ``T`` in [s] of a move (its bottleneck at the speed limit).
+
+    ``options`` as :func:`build_problem` (``accel_fraction``, ``accel_time``).
+    """
+    return build_problem(robot, q_start, q_goal, **options).duration
+
+
+def _stretched(
+    T: float, Ta: float, T_each: np.ndarray, duration: Any
+) -> tuple[float, float, np.ndarray]:
+    """``T``, ``Ta`` and the per-joint needs of the reference stretched to ``duration``."""
+    try:
+        D = float(duration)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"duration must be a number of seconds, got {duration!r}") from None
+    if not math.isfinite(D):
+        raise InvalidInputError(f"duration must be finite, got {duration!r}")
+    if D < T * (1 - DURATION_RTOL):
+        raise InvalidInputError(
+            f"duration {D:.9g} s is shorter than the move's minimum {T:.9g} s "
+            "(its bottleneck joint at the speed limit)"
+        )
+    if D <= T:
+        return T, Ta, T_each  # the minimum itself: bit-identical to duration=None
+    scale = D / T
+    return D, Ta * scale, T_each  # T_each < D: nobody is at the speed limit

@@ -114,6 +114,7 @@ def optimize(
     law_options: Any = None,
     knots: int | None = None,
     reshape_bottleneck: bool = False,
+    duration: float | None = None,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
 
@@ -153,6 +154,11 @@ def optimize(
         reshape_bottleneck: Compatibility path for ``law_options``: with
             ``law="piecewise-linear"``, also reshape the bottleneck joint's
             acceleration and braking within its limit.
+        duration: Cycle time ``T`` in [s], at least the move's minimum
+            (default the minimum): the reference trapezoids are stretched to
+            ``T`` with the same ``Ta / T`` (a speed override), so every
+            moving joint, the former bottleneck included, has margin and may
+            get an added law.
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
     drives) are constraints: penalised in the search, checked exactly on the
@@ -167,7 +173,8 @@ def optimize(
         ``status=2`` with the best motion found.
 
     Raises:
-        InvalidInputError: Bad shapes or options, NaN, zero-length move.
+        InvalidInputError: Bad shapes or options, NaN, zero-length move, a
+            ``duration`` below the minimum (the message states the minimum).
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
@@ -182,6 +189,6 @@ def optimize(
         accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, grid=grid,
         sweeps=sweeps, polish_starts=polish_starts, maxiter=maxiter, nodes=nodes,
         collision=collision, obstacles=obstacles, min_clearance=min_clearance,
-        energy_model=energy_model, t_start=t_start,
+        energy_model=energy_model, t_start=t_start, duration=duration,
     )  # fmt: skip
     return solver.solve(run, options)

@@ -182,6 +182,7 @@ def prepare(
     min_clearance: float = 0.0,
     energy_model: EnergyModel = PAPER_MODEL,
     t_start: float | None = None,
+    duration: float | None = None,
 ) -> Run:
     """Build the problem, validate the shared options, evaluate the reference.
 
@@ -201,6 +202,7 @@ def prepare(
         accel_time=accel_time,
         accel_ratio=accel_ratio,
         optimize_stationary=optimize_stationary,
+        duration=duration,
     )
     settings = _settings(
         problem, grid, sweeps, polish_starts, maxiter, nodes, min_clearance, energy_model
