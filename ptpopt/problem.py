@@ -231,17 +231,13 @@ def build_problem(
             ``Ta / T``.
         optimize_stationary: Also add a law to joints that do not move in
             the reference (default: they stay still).
-        duration: Cycle time ``T`` in [s], at least the minimum (default:
-            the minimum). Every trapezoid is stretched to ``T`` keeping its
-            ``Ta / T`` (what a controller's speed override does), so no joint
-            reaches its speed limit and every moving joint gets a law.
+        duration: ``T`` in [s] >= the minimum (default); see :func:`_stretched`.
 
     Returns:
         The :class:`PTPProblem`.
 
     Raises:
-        InvalidInputError: Bad shapes, NaN, a zero-length move, bad options,
-            a ``duration`` below the minimum (the message states it).
+        InvalidInputError: Bad shapes, NaN, zero-length move, bad options or duration.
         JointLimitViolation: Start or goal outside the joint limits.
     """
     q0 = np.array(robot.check_within_limits(q_start, "start"))
@@ -322,7 +318,13 @@ def min_duration(robot: Robot, q_start: Any, q_goal: Any, **options: Any) -> flo
 def _stretched(
     T: float, Ta: float, T_each: np.ndarray, duration: Any
 ) -> tuple[float, float, np.ndarray]:
-    """``T``, ``Ta`` and the per-joint needs of the reference stretched to ``duration``."""
+    """``T``, ``Ta`` and the per-joint needs of the reference stretched to ``duration``.
+
+    Every trapezoid is stretched to ``duration`` keeping its ``Ta / T`` (what
+    a controller's speed override does), so no joint reaches its speed limit
+    and every moving joint, the former bottleneck included, may get a law.
+    Below the minimum is an error that states the minimum.
+    """
     try:
         D = float(duration)
     except (TypeError, ValueError):
