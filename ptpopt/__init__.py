@@ -35,6 +35,7 @@ from .optimize import available_laws, optimize
 from .optimize.result import JointParameters, Result, Status
 from .outputs.replay import replay_html, replay_html_cases
 from .problem import PTPProblem, build_problem
+from .program import ProgramError, ProgramResult, optimize_program
 from .version import __version__
 
 __all__ = [
@@ -51,6 +52,8 @@ __all__ = [
     "MotionLaw",
     "PTPProblem",
     "PiecewiseLinearLaw",
+    "ProgramError",
+    "ProgramResult",
     "PtpoptError",
     "Result",
     "Robot",
@@ -67,6 +70,7 @@ __all__ = [
     "energy",
     "load_robot",
     "optimize",
+    "optimize_program",
     "planar_ik",
     "replay_html",
     "replay_html_cases",

@@ -273,7 +273,14 @@ class Robot:
         return "\n".join(lines)
 
 
+THREADS_ENV = "PTPOPT_THREADS"
+"""Environment variable: threads of the batched RNEA (a program's workers set 1)."""
+
+
 def _n_threads() -> int:
+    env = os.environ.get(THREADS_ENV, "").strip()
+    if env.isdigit() and int(env) >= 1:
+        return int(env)
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux

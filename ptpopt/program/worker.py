@@ -1,0 +1,228 @@
+"""What runs in a worker: the robot loaded once, one thread, one move per task.
+
+Workers get a :class:`RobotSpec` (the robot's source and load options), never
+the :class:`~ptpopt.Robot` itself, and load it once (an executor's
+initializer, or lazily on the first task in a Dask worker). Tasks and their
+records are plain data, so any :class:`concurrent.futures.Executor` can run
+them: a local process pool, Dask's ``Client.get_executor()``, Ray's pool.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import os
+import time
+import traceback
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import PtpoptError
+from ..model.robot import THREADS_ENV, Robot, load_robot
+from ..version import __version__
+
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", THREADS_ENV)
+"""Environment variables a worker sets to 1 (BLAS, OpenMP, Pinocchio's RNEA)."""
+
+FAILED = -1
+"""``status`` of a move that raised (its ``message`` says why)."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """How a worker loads the robot: :func:`ptpopt.load_robot`'s arguments.
+
+    Attributes:
+        source: Bundled name or URDF path.
+        gravity: Gravity vector in [m/s^2].
+        drives: Drive data by joint (``None``: the robot's own), or a TOML path.
+        rotor_model: ``"exact"`` or ``"armature"``.
+        lock: Locked joints and their values (``None``: the robot's default).
+        name: The robot's name after loading.
+    """
+
+    source: str
+    gravity: tuple[float, ...]
+    drives: Any = None
+    rotor_model: str = "exact"
+    lock: Any = None
+    name: str | None = None
+
+    @classmethod
+    def of(cls, robot: Robot) -> RobotSpec | None:
+        """The spec that reloads ``robot`` (``None`` when it has no source file)."""
+        if robot.source is None:
+            return None
+        return cls(
+            str(robot.source),
+            tuple(float(g) for g in robot.gravity),
+            dict(robot.drives),
+            robot.rotor_model,
+            dict(robot.locked),
+            robot.name,
+        )
+
+    def load(self) -> Robot:
+        """Load the robot (a process keeps one per spec)."""
+        key = self.key
+        if key not in _ROBOTS:
+            robot = load_robot(
+                self.source,
+                gravity=list(self.gravity),
+                drives=self.drives,
+                rotor_model=self.rotor_model,
+                lock=self.lock,
+            )
+            if self.name is not None and robot.name != self.name:
+                robot = dataclasses.replace(robot, name=self.name)
+            _ROBOTS[key] = robot
+        return _ROBOTS[key]
+
+    @property
+    def key(self) -> str:
+        """A digest of the spec (the cache key)."""
+        return hashlib.sha256(repr(self).encode()).hexdigest()[:16]
+
+
+_ROBOTS: dict[str, Robot] = {}
+
+
+def same_robot(a: Robot, b: Robot) -> bool:
+    """Whether two robots have the same joints, limits, drives and dynamics (bit for bit)."""
+    if a.joint_names != b.joint_names or dict(a.drives) != dict(b.drives):
+        return False
+    for f in ("velocity_limit", "lower", "upper", "gravity"):
+        if not np.array_equal(getattr(a, f), getattr(b, f)):
+            return False
+    rng = np.random.default_rng(0)
+    q, v, acc = (rng.uniform(-1, 1, (3, a.n_joints)) for _ in range(3))
+    return bool(np.array_equal(a.inverse_dynamics(q, v, acc), b.inverse_dynamics(q, v, acc)))
+
+
+@contextlib.contextmanager
+def single_thread_env() -> Iterator[None]:
+    """Set :data:`THREAD_ENV` to 1 while worker processes are started (they inherit it)."""
+    saved = {k: os.environ.get(k) for k in THREAD_ENV}
+    os.environ.update({k: "1" for k in THREAD_ENV})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def init_worker(spec: RobotSpec) -> None:
+    """A worker's initializer: one thread, the robot loaded once."""
+    os.environ.update({k: "1" for k in THREAD_ENV})
+    with contextlib.suppress(ImportError):
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    spec.load()
+
+
+@dataclass(frozen=True)
+class MoveTask:
+    """One move to optimise: plain data, picklable.
+
+    Attributes:
+        index: Move ``k`` goes from waypoint ``k`` to ``k + 1``.
+        q_start: Start in [rad].
+        q_goal: Goal in [rad].
+        duration: ``T`` in [s].
+        min_duration: The move's minimum ``T`` in [s].
+        options: Keyword arguments of :func:`ptpopt.optimize`.
+        spec: How to load the robot.
+        threads: RNEA threads in the worker (``None``: leave as is).
+        tag: What the move is for (``"move"``, or a curve sample ``"curve:1.25"``).
+    """
+
+    index: int
+    q_start: tuple[float, ...]
+    q_goal: tuple[float, ...]
+    duration: float
+    min_duration: float
+    options: Mapping[str, Any]
+    spec: RobotSpec | None
+    threads: int | None = 1
+    tag: str = "move"
+
+    @property
+    def key(self) -> str:
+        """Hash of everything the move's result depends on (resume matches it)."""
+        payload = {
+            "index": self.index,
+            "q_start": [repr(x) for x in self.q_start],
+            "q_goal": [repr(x) for x in self.q_goal],
+            "duration": repr(self.duration),
+            "options": sorted((k, repr(v)) for k, v in self.options.items()),
+            "robot": repr(self.spec),
+            "tag": self.tag,
+            "version": __version__,
+        }
+        return hashlib.sha256(json.dumps(payload).encode()).hexdigest()[:24]
+
+
+def record_of(task: MoveTask, result: Any = None, error: BaseException | None = None,
+              kind: str = "") -> dict[str, Any]:  # fmt: skip
+    """The JSON line of a finished (or failed) move."""
+    rec: dict[str, Any] = {
+        "index": task.index,
+        "tag": task.tag,
+        "key": task.key,
+        "duration": task.duration,
+        "min_duration": task.min_duration,
+        "q_start": list(task.q_start),
+        "q_goal": list(task.q_goal),
+    }
+    if result is not None:
+        rec.update(
+            energy_ref=result.energy_ref,
+            energy_opt=result.energy_opt,
+            status=int(result.status),
+            success=bool(result.success),
+            message=result.message,
+            parameters={p.joint: [p.alpha, p.h1, p.h2] for p in result.parameters},
+            wall_time=result.wall_time,
+        )
+    else:
+        rec.update(
+            energy_ref=None, energy_opt=None, status=FAILED, success=False,
+            message=f"{type(error).__name__}: {error}", error=kind or "exception",
+        )  # fmt: skip
+    return rec
+
+
+def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, Any], Any]:
+    """Optimise one move; returns its record and the :class:`~ptpopt.Result` (or ``None``).
+
+    A move that raises is returned as a record with ``status = -1`` and the
+    message (bad input: ``error = "invalid"``, anything else ``"exception"``).
+    """
+    from ..optimize import optimize
+
+    if task.threads is not None:
+        os.environ[THREADS_ENV] = str(task.threads)
+    t0 = time.perf_counter()
+    try:
+        rb = robot if robot is not None else task.spec.load()  # type: ignore[union-attr]
+        res = optimize(rb, np.array(task.q_start), np.array(task.q_goal),
+                       duration=task.duration, **task.options)  # fmt: skip
+    except PtpoptError as err:
+        return record_of(task, error=err, kind="invalid"), None
+    except Exception as err:  # noqa: BLE001 - recorded, the program goes on
+        rec = record_of(task, error=err, kind="exception")
+        rec["traceback"] = traceback.format_exc(limit=5)
+        return rec, None
+    rec = record_of(task, res)
+    rec["worker"] = os.getpid()
+    rec["wall_time"] = time.perf_counter() - t0
+    return rec, res
