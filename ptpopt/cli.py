@@ -1,4 +1,4 @@
-"""Command-line interface: ``ptpopt optimize|paper|info|robots``.
+"""Command-line interface: ``ptpopt optimize|program|paper|info|robots``.
 
 Errors in the input print one line on stderr and exit with status 2
 (argparse's convention for usage errors); an optimisation whose result is
@@ -20,6 +20,7 @@ from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .bound import VARIANTS
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, PtpoptError
+from .cli_program import add_program_parser
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
 from .outputs.writers import write_csv, write_json
@@ -312,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optimize_parser(sub)
     _add_bound_parser(sub)
     _add_paper_parser(sub)
+    add_program_parser(sub, _add_robot_args, _load)
 
     p = sub.add_parser("info", help="model summary and torques along a sample move")
     _add_robot_args(p)

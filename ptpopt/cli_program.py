@@ -1,0 +1,95 @@
+"""``ptpopt program ROBOT PROGRAM.csv``: optimise a whole robot program (issue 12).
+
+Registered by :func:`ptpopt.cli.build_parser`, which hands over its robot
+arguments and loader (so this module does not import the CLI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from .optimize.registry import LAWS
+
+
+def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
+    """Add the ``program`` subcommand to ``sub``."""
+    p = sub.add_parser("program", help="optimise every move of a robot program (CSV)")
+    add_robot_args(p)
+    p.add_argument("program", help="CSV: one waypoint per row, columns named after the joints")
+    p.add_argument("--cycle-time", type=float, help="one pass takes this long [s]: share the slack")
+    p.add_argument("--brakes", action="store_true", help="brakes hold the arm while it waits")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local processes (default the usable cores; "
+                       "0 = this process)")  # fmt: skip
+    where.add_argument("--dask", metavar="ADDRESS", help="a running Dask scheduler")
+    p.add_argument("--out", metavar="PATH", help="JSON Lines, one move per line (resumes)")
+    p.add_argument("--json", metavar="PATH", help="write the summary as JSON")
+    p.add_argument("--csv", metavar="PATH", help="write the program's sampled trajectory")
+    p.add_argument("--dt", type=float, default=1e-3, help="CSV sample time [s] (default 0.001)")
+    p.add_argument("--html", metavar="PATH", help="write an HTML replay of the first moves")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--law", default="double-trapezoid", choices=sorted(LAWS))
+    acc = p.add_mutually_exclusive_group()
+    acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
+    acc.add_argument("--accel-time", type=float, help="Ta of the reference in [s]")
+    p.add_argument("--no-collision", action="store_true", help="no collision check")
+    p.set_defaults(func=lambda args: run_program_command(args, load))
+
+
+def run_program_command(args: argparse.Namespace, load: Callable) -> int:
+    """Run ``ptpopt program``; 0 when every move succeeded, 1 otherwise."""
+    from .exceptions import InvalidInputError
+    from .outputs.writers import write_json
+    from .program import optimize_program
+    from .program.engine import dask_executor
+    from .program.outputs import move_results, write_program_csv, write_program_html
+
+    if not (args.dt > 0):
+        raise InvalidInputError(f"--dt must be a finite time > 0 s, got {args.dt}")
+    robot = load(args)
+    options: dict[str, Any] = {"law": args.law, "collision": not args.no_collision}
+    for k in ("accel_fraction", "accel_time"):
+        if getattr(args, k) is not None:
+            options[k] = getattr(args, k)
+    client = None
+    executor: Any = None
+    if args.dask:
+        executor, client = dask_executor(args.dask)
+    elif args.workers == 0:
+        executor = "inline"
+    try:
+        res = optimize_program(
+            robot, args.program, cycle_time=args.cycle_time, executor=executor,
+            workers=args.workers or None, progress=None if args.quiet else "auto",
+            out=args.out, brakes=args.brakes, **options,
+        )  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+    s = res.summary
+    print(f"robot {robot.name!r}: {s['moves']} moves, cycle time {s['cycle_time']:.6g} s "
+          f"(minimum {s['min_cycle_time']:.6g} s)")  # fmt: skip
+    print(f"E_ref = {s['energy_ref_total']:.6g} J, E_opt = {s['energy_opt_total']:.6g} J "
+          f"(holding {s['energy_hold']:.3g} J)")  # fmt: skip
+    for name, b in s.get("baselines", {}).items():
+        print(f"baseline {name}: {b['energy_opt_total']:.6g} J with ptpopt's moves, "
+              f"{b['energy_ref_total']:.6g} J with the reference moves")  # fmt: skip
+    for m in res.moves:
+        if not m.get("success"):
+            print(f"move {m['index']} failed: {m['message']}", file=sys.stderr)
+    if args.out:
+        print(f"wrote {args.out}")
+    if args.json:
+        write_json(args.json, s)
+        print(f"wrote {args.json}")
+    if args.csv or args.html:
+        results = move_results(robot, res, options)
+        if args.csv:
+            write_program_csv(args.csv, robot, res, results, args.dt)
+            print(f"wrote {args.csv}")
+        if args.html:
+            print(f"wrote {write_program_html(args.html, robot, res, results)}")
+    return 0 if res.success else 1
