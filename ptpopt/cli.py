@@ -18,9 +18,9 @@ import numpy as np
 
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .bound import VARIANTS
+from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, PtpoptError
-from .cli_program import add_program_parser
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
 from .outputs.writers import write_csv, write_json

@@ -32,9 +32,7 @@ def test_stretched_reference_is_a_speed_override(robot) -> None:  # type: ignore
     assert b.duration == 1.5 * a.duration
     assert b.accel_time / b.duration == pytest.approx(a.accel_time / a.duration, rel=1e-15)
     assert b.bottleneck == () and b.free == (0, 1)  # the former bottleneck has margin
-    np.testing.assert_allclose(
-        b.reference.peak_speed(), a.reference.peak_speed() / 1.5, rtol=1e-12
-    )
+    np.testing.assert_allclose(b.reference.peak_speed(), a.reference.peak_speed() / 1.5, rtol=1e-12)
     q, _, _ = b.reference.at_time(np.array([b.duration]))
     np.testing.assert_allclose(q[0], Q1, atol=1e-12)
     # with accel_time given, Ta is stretched by the same factor

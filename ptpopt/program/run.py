@@ -63,7 +63,12 @@ class _Runner:
     """Tasks -> records through the executor, the journal and the progress."""
 
     def __init__(self, executor: Executor, remake: Any, journal: Journal, progress: Progress):
-        self.executor, self.remake, self.journal, self.progress = executor, remake, journal, progress
+        self.executor, self.remake, self.journal, self.progress = (
+            executor,
+            remake,
+            journal,
+            progress,
+        )
         self.results: dict[str, Any] = {}
 
     def run(self, tasks: list[MoveTask]) -> dict[str, dict[str, Any]]:
@@ -166,8 +171,8 @@ def optimize_program(
     opts = dict(optimize_options)
 
     def task(k: int, T: float, tag: str = "move") -> MoveTask:
-        return MoveTask(k, tuple(prog.waypoints[k].tolist()), tuple(prog.waypoints[k + 1].tolist()),
-                        float(T), float(prog.min_duration[k]), opts, spec, threads, tag)  # fmt: skip
+        q0, q1 = tuple(prog.waypoints[k].tolist()), tuple(prog.waypoints[k + 1].tolist())
+        return MoveTask(k, q0, q1, float(T), float(prog.min_duration[k]), opts, spec, threads, tag)
 
     try:
         plan = _plan(prog, cycle_time, power, task, out, ex, remake, progress)
@@ -209,20 +214,26 @@ def _plan(prog: Program, cycle_time: Any, power: np.ndarray, task: Any, out: Any
     runner = _Runner(ex, remake, Journal(None, set()), Progress(0))
     n = prog.n_moves
     asked = [prog.move_duration(k) for k in range(n)]
-    durations = np.array([a if a is not None else prog.min_duration[k] for k, a in enumerate(asked)])
+    durations = np.array(
+        [a if a is not None else prog.min_duration[k] for k, a in enumerate(asked)]
+    )
     plan: dict[str, Any] = {"runner": runner, "wait": (n, 0.0), "reused": {}}
     if cycle_time is not None:
         C = float(cycle_time)
         free = [k for k in range(n) if asked[k] is None]
         fixed = float(sum(a for a in asked if a is not None))
         least = fixed + float(prog.dwell.sum()) + float(prog.min_duration[free].sum())
-        if not (math.isfinite(C) and C >= least * (1 - 1e-9)):
+        if not (math.isfinite(C) and least * (1 - 1e-9) <= C):
             raise InvalidInputError(
                 f"cycle time {cycle_time} s is below the program's minimum {least:.6g} s "
                 "(every move at its minimum, plus the dwells)"
             )
         slack = max(C - least, 0.0)
-        s = (C - fixed - float(prog.dwell.sum())) / float(prog.min_duration[free].sum()) if free else 1.0
+        s = (
+            (C - fixed - float(prog.dwell.sum())) / float(prog.min_duration[free].sum())
+            if free
+            else 1.0
+        )
         factors = sorted(set(FACTORS) | {s})
         ctasks = [task(k, f * prog.min_duration[k], f"curve:{f!r}") for k in free for f in factors]
         with Journal(curves_path(out), {t.key for t in ctasks}) as cj:
