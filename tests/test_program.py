@@ -267,3 +267,51 @@ def test_plain_progress_lines(robot, capsys) -> None:  # type: ignore[no-untyped
     optimize_program(robot, W[:2], executor="inline", progress="plain", **OPTS)
     err = capsys.readouterr().err
     assert "moves 1/1: move 0" in err and "ETA" in err
+
+
+def test_a_killed_worker_is_retried(robot, inline) -> None:  # type: ignore[no-untyped-def]
+    import threading
+
+    from ptpopt.program import RobotSpec, local_pool
+    from ptpopt.program.engine import run_tasks
+    from ptpopt.program.worker import MoveTask
+
+    spec = RobotSpec.of(robot)
+    tasks = [
+        MoveTask(k, tuple(W[k]), tuple(W[k + 1]), m["duration"], m["min_duration"], OPTS, spec)
+        for k, m in enumerate(inline.moves)
+    ]
+    pool, made = local_pool(spec, 2), []
+    got: dict[int, dict] = {}
+    th = threading.Thread(
+        target=run_tasks,
+        args=(tasks, pool, lambda rec, res: got.setdefault(rec["index"], rec)),
+        kwargs={"remake": lambda: made.append(local_pool(spec, 2)) or made[-1]},
+    )
+    th.start()
+    deadline = time.monotonic() + 30
+    while not pool._processes and time.monotonic() < deadline:  # the workers start
+        time.sleep(0.01)
+    os.kill(next(iter(pool._processes)), signal.SIGKILL)
+    th.join(120)
+    for p in [pool, *made]:
+        p.shutdown()
+    assert made, "the broken pool was not replaced"
+    assert [got[k]["energy_opt"] for k in range(2)] == [m["energy_opt"] for m in inline.moves]
+
+
+def test_tqdm_progress(capsys) -> None:  # type: ignore[no-untyped-def]
+    import io
+
+    from ptpopt.program.progress import Progress
+
+    buf = io.StringIO()
+    p = Progress(2, "tqdm", stream=buf)
+    for k in range(2):
+        p.update({"index": k, "duration": 1.0, "energy_opt": 1.0})
+    p.close()
+    assert "2/2" in buf.getvalue()
+    assert Progress(2, True, stream=io.StringIO()).mode == "plain"  # not a terminal
+    q = Progress(1, None, stream=buf)
+    q.update({"index": 0, "duration": 1.0})
+    assert q.mode == "none"
