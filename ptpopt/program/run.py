@@ -174,9 +174,10 @@ def optimize_program(
         q0, q1 = tuple(prog.waypoints[k].tolist()), tuple(prog.waypoints[k + 1].tolist())
         return MoveTask(k, q0, q1, float(T), float(prog.min_duration[k]), opts, spec, threads, tag)
 
+    runner = _Runner(ex, remake, Journal(None, set()), Progress(0))
+    failed = True
     try:
-        plan = _plan(prog, cycle_time, power, task, out, ex, remake, progress)
-        runner = plan.pop("runner")
+        plan = _plan(prog, cycle_time, power, task, out, runner, progress)
         journal = Journal(out, {t.key for t in plan["tasks"]})
         with journal:
             for k, key in plan["reused"].items():  # a move that ends on a curve sample
@@ -190,9 +191,10 @@ def optimize_program(
             runner.progress = Progress(len(plan["tasks"]), progress)
             recs = runner.run(plan["tasks"])
             runner.progress.close()
+        failed = False
     finally:
-        if owned:
-            (runner.executor if "runner" in locals() else ex).shutdown(wait=True)
+        if owned:  # interrupted: do not wait for the moves in flight
+            runner.executor.shutdown(wait=not failed, cancel_futures=failed)
     moves = [recs[t.key] for t in plan["tasks"]]
     results = [runner.results.get(t.key) for t in plan["tasks"]]
     res = ProgramResult(prog, moves, results, plan["durations"], plan["wait"])
@@ -209,15 +211,14 @@ def curves_path(out: str | Path | None) -> Path | None:
 
 
 def _plan(prog: Program, cycle_time: Any, power: np.ndarray, task: Any, out: Any,
-          ex: Executor, remake: Any, progress: Any) -> dict[str, Any]:  # fmt: skip
+          runner: _Runner, progress: Any) -> dict[str, Any]:  # fmt: skip
     """The moves' durations (the slack shared out with ``cycle_time``) and their tasks."""
-    runner = _Runner(ex, remake, Journal(None, set()), Progress(0))
     n = prog.n_moves
     asked = [prog.move_duration(k) for k in range(n)]
     durations = np.array(
         [a if a is not None else prog.min_duration[k] for k, a in enumerate(asked)]
     )
-    plan: dict[str, Any] = {"runner": runner, "wait": (n, 0.0), "reused": {}}
+    plan: dict[str, Any] = {"wait": (n, 0.0), "reused": {}}
     if cycle_time is not None:
         C = float(cycle_time)
         free = [k for k in range(n) if asked[k] is None]
