@@ -21,6 +21,8 @@ from ptpopt.exceptions import InvalidInputError
 from ptpopt.program import ProgramError, holding_power, optimize_program, read_program
 from ptpopt.program.slack import allocate, lower_hull
 
+from .conftest import require
+
 ROOT = Path(__file__).resolve().parents[1]
 W = [[0.2, 0.5], [1.0, 1.2], [0.3, 0.1]]  # two short planar_2r moves
 OPTS = {"collision": False}
@@ -151,7 +153,7 @@ def test_executors_give_bit_identical_results(robot, inline) -> None:  # type: i
 
 
 def test_dask_local_cluster(robot, inline) -> None:  # type: ignore[no-untyped-def]
-    distributed = pytest.importorskip("distributed")
+    distributed = require("distributed")  # the test extra installs it; CI must not skip
     with (
         distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                  host="127.0.0.1", dashboard_address=None) as cluster,
