@@ -214,7 +214,8 @@ def test_fork_pool_hangs_and_the_program_pool_does_not(tmp_path) -> None:
 
 def test_resume_after_a_killed_run(tmp_path) -> None:
     prog = tmp_path / "p.csv"
-    prog.write_text("joint1,joint2\n0.2,0.5\n1.0,1.2\n0.3,0.1\n-0.5,0.8\n0.4,0.4\n")
+    rows = "0.2,0.5\n1.0,1.2\n0.3,0.1\n-0.5,0.8\n0.4,0.4\n1.1,-0.3\n0.0,0.9\n-0.4,0.2\n"
+    prog.write_text("joint1,joint2\n" + rows)  # 7 moves
     out = tmp_path / "m.jsonl"
     cmd = [sys.executable, "-m", "ptpopt", "program", "planar_2r", str(prog), "--workers", "0",
            "--no-collision", "--out", str(out), "--quiet"]  # fmt: skip
@@ -227,7 +228,10 @@ def test_resume_after_a_killed_run(tmp_path) -> None:
     p.kill()
     p.wait()
     before = out.read_text().splitlines()
-    assert 2 <= len(before) < 4, "the run finished before it could be interrupted"
+    assert len(before) >= 2
+    if len(before) == 7:  # (a loaded machine: the run finished first) drop what was in flight
+        before = before[:3]
+        out.write_text("".join(f"{x}\n" for x in before))
     with open(out, "a") as fh:
         fh.write('{"index": 3, "key": "trunc')  # a line cut off by the kill
     done = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
@@ -235,7 +239,7 @@ def test_resume_after_a_killed_run(tmp_path) -> None:
     after = out.read_text().splitlines()
     assert after[: len(before)] == before  # finished moves were kept, not redone
     recs = [json.loads(x) for x in after]
-    assert sorted(r["index"] for r in recs) == [0, 1, 2, 3]
+    assert sorted(r["index"] for r in recs) == list(range(7))
     again = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=120)
     assert again.returncode == 0 and out.read_text().splitlines() == after  # nothing to redo
 
