@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..energy import PAPER_MODEL
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, PtpoptError
 from ..model.robot import Robot, load_robot
 from .engine import InlineExecutor, local_pool, run_tasks
 from .journal import Journal
@@ -92,7 +92,11 @@ def _executor(executor: Any, spec: RobotSpec | None, robot: Robot, workers: Any)
     """``(executor, remake, owned, threads)``."""
     if executor in ("inline", "serial"):
         return InlineExecutor(), None, False, None
-    if spec is None or not same_robot(robot, spec.load()):
+    try:
+        reloadable = spec is not None and same_robot(robot, spec.load())
+    except PtpoptError:  # e.g. a temporary URDF that is gone
+        reloadable = False
+    if not reloadable:
         if executor is None:
             warnings.warn(
                 "the robot cannot be reloaded from its source in a worker "
