@@ -109,7 +109,7 @@ def optimize(
     nodes: int = DEFAULT_NODES,
     collision: Any = True,
     obstacles: Any = None,
-    min_clearance: float = 0.0,
+    min_clearance: float | None = None,
     energy_model: EnergyModel = PAPER_MODEL,
     law_options: Any = None,
     knots: int | None = None,
@@ -140,7 +140,11 @@ def optimize(
             ``True`` (default), ``False``, or a checker to use.
         obstacles: Static obstacles for the check: a TOML file or a sequence
             of :class:`ptpopt.collision.Obstacle`.
-        min_clearance: Smallest distance in [m] the returned motion keeps.
+        min_clearance: Clearance in [m]: the returned motion's distance to
+            collision stays greater than it at every instant (certified
+            between samples by a bound, see :mod:`ptpopt.collision`).
+            Default ``None``: :data:`ptpopt.constraints.DEFAULT_CLEARANCE`
+            (1 mm); ``0`` means no contact (distance > 0).
         energy_model: How power becomes energy drawn (per-motor resistors as
             in the paper, a shared DC bus, storage, the gearbox direction);
             see :class:`ptpopt.energy.EnergyModel`.
@@ -154,11 +158,7 @@ def optimize(
         reshape_bottleneck: Compatibility path for ``law_options``: with
             ``law="piecewise-linear"``, also reshape the bottleneck joint's
             acceleration and braking within its limit.
-        duration: Cycle time ``T`` in [s], at least the move's minimum
-            (default the minimum): the reference trapezoids are stretched to
-            ``T`` with the same ``Ta / T`` (a speed override), so every
-            moving joint, the former bottleneck included, has margin and may
-            get an added law.
+        duration: ``T`` >= the minimum [s]: a speed override (:func:`~ptpopt.build_problem`).
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
     drives) are constraints: penalised in the search, checked exactly on the
@@ -173,8 +173,7 @@ def optimize(
         ``status=2`` with the best motion found.
 
     Raises:
-        InvalidInputError: Bad shapes or options, NaN, zero-length move, a
-            ``duration`` below the minimum (the message states the minimum).
+        InvalidInputError: Bad shapes or options, NaN, zero-length move, short duration.
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()

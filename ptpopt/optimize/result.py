@@ -115,6 +115,15 @@ class Result:
         min_distance_ref: Smallest collision distance along the reference in
             [m] (``None`` when not checked); negative means penetration.
         min_distance_opt: The same along the returned motion.
+        certificate: First-order optimality evidence of the returned motion
+            (``law="double-trapezoid"``): ``stencil`` (True when no feasible
+            stencil point around it is lower by ``stencil_rtol``) and
+            ``kkt_residual`` (KKT residual in ``(alpha / T, h1 / v_lim)``
+            under the speed and position limits, in units of ``E_ref`` per
+            unit: a feasible step of length ``d`` lowers the energy by at
+            most about ``residual * d * E_ref`` to first order). ``None``
+            when the returned motion is not the polished point (the
+            reference, or a motion scaled back by a check).
     """
 
     success: bool
@@ -142,6 +151,7 @@ class Result:
     wall_time: float = 0.0
     min_distance_ref: float | None = None
     min_distance_opt: float | None = None
+    certificate: dict[str, Any] | None = None
 
     @property
     def saving(self) -> float:
@@ -170,6 +180,12 @@ class Result:
             lines.append(
                 f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
                 f"optimal {self.min_distance_opt * 1e3:.1f} mm"
+            )
+        if self.certificate is not None:
+            c = self.certificate
+            lines.append(
+                f"local optimum: stencil check {'passed' if c['stencil'] else 'FAILED'} "
+                f"(rtol {c['stencil_rtol']:g}), KKT residual {c['kkt_residual']:.2g}"
             )
         lines.append(
             f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
@@ -207,6 +223,7 @@ class Result:
             "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
             "min_distance_ref": self.min_distance_ref,
             "min_distance_opt": self.min_distance_opt,
+            "certificate": self.certificate,
             "nit": self.nit,
             "nfev": self.nfev,
             "wall_time": self.wall_time,
@@ -232,6 +249,7 @@ def build_result(
     distance_opt: float | None,
     success: bool = True,
     free: tuple[str, ...] | None = None,
+    certificate: dict[str, Any] | None = None,
 ) -> Result:
     """The :class:`Result` of ``problem`` with ``optimal`` (breakdowns ``ref``, ``opt``).
 
@@ -254,6 +272,7 @@ def build_result(
         distance_opt: The same along ``optimal``.
         success: Whether the result is valid (False only with status 3).
         free: Joints carrying an added law; default the problem's free joints.
+        certificate: Optimality evidence of ``optimal`` (see :attr:`Result.certificate`).
     """
     return Result(
         success=success,
@@ -281,4 +300,5 @@ def build_result(
         wall_time=time.perf_counter() - t_start,
         min_distance_ref=distance_ref,
         min_distance_opt=distance_opt,
+        certificate=certificate,
     )
