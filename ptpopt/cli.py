@@ -1,4 +1,4 @@
-"""Command-line interface: ``ptpopt optimize|bound|paper|info|robots``.
+"""Command-line interface: ``ptpopt optimize|bound|paper|program|info|robots``.
 
 Conventions, one helper per concern:
 
@@ -32,6 +32,7 @@ import numpy as np
 
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .bound import VARIANTS
+from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, PtpoptError
 from .optimize.registry import LAWS
@@ -722,6 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optimize_parser(sub)
     _add_bound_parser(sub)
     _add_paper_parser(sub)
+    add_program_parser(sub, _add_robot_args, _load)
 
     p = sub.add_parser("info", help="model summary and torques along a sample move")
     _add_robot_args(p)

@@ -114,6 +114,7 @@ def optimize(
     law_options: Any = None,
     knots: int | None = None,
     reshape_bottleneck: bool = False,
+    duration: float | None = None,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
 
@@ -157,6 +158,7 @@ def optimize(
         reshape_bottleneck: Compatibility path for ``law_options``: with
             ``law="piecewise-linear"``, also reshape the bottleneck joint's
             acceleration and braking within its limit.
+        duration: ``T`` >= the minimum [s]: a speed override (:func:`~ptpopt.build_problem`).
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
     drives) are constraints: penalised in the search, checked exactly on the
@@ -171,7 +173,7 @@ def optimize(
         ``status=2`` with the best motion found.
 
     Raises:
-        InvalidInputError: Bad shapes or options, NaN, zero-length move.
+        InvalidInputError: Bad shapes or options, NaN, zero-length move, short duration.
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
@@ -186,6 +188,6 @@ def optimize(
         accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, grid=grid,
         sweeps=sweeps, polish_starts=polish_starts, maxiter=maxiter, nodes=nodes,
         collision=collision, obstacles=obstacles, min_clearance=min_clearance,
-        energy_model=energy_model, t_start=t_start,
+        energy_model=energy_model, t_start=t_start, duration=duration,
     )  # fmt: skip
     return solver.solve(run, options)

@@ -186,6 +186,7 @@ def prepare(
     min_clearance: float | None = None,
     energy_model: EnergyModel = PAPER_MODEL,
     t_start: float | None = None,
+    duration: float | None = None,
 ) -> Run:
     """Build the problem, validate the shared options, evaluate the reference.
 
@@ -205,6 +206,7 @@ def prepare(
         accel_time=accel_time,
         accel_ratio=accel_ratio,
         optimize_stationary=optimize_stationary,
+        duration=duration,
     )
     settings = _settings(
         problem, grid, sweeps, polish_starts, maxiter, nodes, min_clearance, energy_model
