@@ -58,7 +58,7 @@ ENERGY = ("tests/test_contract_energy.py", "tests/test_energy.py")
 OPTIMIZE = ("tests/test_contract_optimize.py", "tests/test_optimize.py")
 ROBOT = ("tests/test_robot.py", "tests/test_contract_energy.py")
 LIMITS = ("tests/test_limits.py",)
-COLLISION = ("tests/test_collision.py", "tests/test_limits.py")
+COLLISION = ("tests/test_collision.py", "tests/test_collision_bound.py", "tests/test_limits.py")
 CONSOLE = ("tests/test_console.py", "tests/test_cli.py")
 
 
@@ -94,8 +94,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "shared_bus_per_motor",
         "ptpopt/energy/integrate.py",
         (
-            'bus_power = power.sum(axis=2) if model.bus == "shared" else None',
-            "bus_power = None",
+            '"bus": positive(power.sum(axis=2), Q, half) if model.bus == "shared" else None,',
+            '"bus": positive(power, Q, hw[..., 0]).sum(axis=2) if model.bus == "shared" else None,',
         ),
         ENERGY,
         "the shared DC bus computed as separate per-motor supplies",
@@ -149,7 +149,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "positive_part_dropped",
         "ptpopt/energy/integrate.py",
-        ("pos = positive_part(power, Q, hw[..., 0])", "pos = (power @ Q.w) * hw[..., 0]"),
+        ('"pos": positive(power, Q, hw[..., 0]),', '"pos": (power @ Q.w) * hw[..., 0],'),
         ENERGY,
         "max(P, 0) dropped: braking power credited back",
     ),
@@ -187,8 +187,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "no_refinement_between_samples",
         "ptpopt/collision.py",
         (
-            "if self.n_pairs and refine and refine < dt and len(t) > 1:",
-            "if False:",
+            "        if len(t) > 1:\n            bad = self._refine(",
+            "        if False:\n            bad = self._refine(",
         ),
         COLLISION,
         "collision distances only at the coarse samples (no refinement)",
