@@ -128,8 +128,9 @@ def optimize(
         accel_ratio: ``t_alpha`` of the added lobes; default ``Ta / T``.
         optimize_stationary: Also add laws to joints that do not move.
         grid: Coarse grid per joint: points in ``alpha`` and in ``u``;
-            default ``(24, 17)`` with one free joint, ``(12, 9)`` with more
-            (each is searched in turn, so the cost grows linearly with N).
+            default ``(16, 13)`` with one free joint (plus fine values of
+            ``u`` near 0), ``(12, 9)`` with more (each is searched in turn,
+            so the cost grows linearly with N).
         sweeps: Passes of the per-joint coarse search over the joints.
         polish_starts: Grid minima the local polish starts from; default 3
             with one free joint, 1 with more.

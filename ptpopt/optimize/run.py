@@ -123,7 +123,7 @@ def _settings(
         )
     single = len(problem.free) <= 1
     if grid is None:
-        grid = (24, 17) if single else (12, 9)
+        grid = (16, 13) if single else (12, 9)
     if polish_starts is None:
         polish_starts = 3 if single else 1
     try:
