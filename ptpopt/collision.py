@@ -307,8 +307,9 @@ class CollisionChecker:
             sequence of :class:`Obstacle`; ``None`` for none.
         srdf: An SRDF path whose ``<disable_collisions>`` pairs are skipped;
             ``"auto"`` (default) uses the bundled arm's SRDF when the robot
-            is one (see :func:`ptpopt.model.library.arm_spec_for_urdf`); ``None``
-            for none.
+            is one (see :func:`ptpopt.model.library.arm_spec_for_urdf`), else
+            the SRDF beside the URDF in the ROS layout (:func:`sibling_srdf`);
+            ``None`` for none.
         allowed_at: Configurations in [rad], shape ``(n_joints,)`` or
             ``(n, n_joints)``, at which touching self-collision pairs are
             dropped. ``"auto"`` (default): the bundled arm's home pose, and
@@ -365,6 +366,8 @@ class CollisionChecker:
         joint_of = [g.parentJoint for g in geom.geometryObjects]
         spec = arm_spec_for_urdf(robot.source) if srdf == "auto" else None
         srdf_path = (spec.srdf if spec else None) if srdf == "auto" else srdf
+        if srdf == "auto" and srdf_path is None and robot.source is not None:
+            srdf_path = sibling_srdf(Path(robot.source))
         disabled = _srdf_disabled_pairs(srdf_path) if srdf_path is not None else set()
         self.srdf = Path(srdf_path) if srdf_path is not None else None
         pairs = _candidate_pairs(
@@ -953,6 +956,23 @@ def _collision_xml(robot: Robot, visual_fallback: bool) -> tuple[str, tuple[str,
         if uri:
             mesh.set("filename", str(resolve_package_uri(uri, robot.source)))
     return etree.tostring(root, encoding="unicode"), tuple(fallback)
+
+
+def sibling_srdf(urdf: Path) -> Path | None:
+    """The SRDF of a URDF in the ROS package layout, or ``None``.
+
+    ``pkg/urdf/NAME.urdf`` (or ``pkg/robots/``) and ``pkg/srdf/*.srdf``: the
+    SRDF whose name is the longest prefix of the URDF's (``talos.srdf`` for
+    ``talos_reduced.urdf``), or the only one there.
+    """
+    folder = urdf.parent.parent / "srdf"
+    if not folder.is_dir():
+        return None
+    found = sorted(folder.glob("*.srdf"))
+    named = [p for p in found if urdf.stem.startswith(p.stem)]
+    if named:
+        return max(named, key=lambda p: len(p.stem))
+    return found[0] if len(found) == 1 else None
 
 
 def _srdf_disabled_pairs(path: str | os.PathLike[str]) -> set[frozenset[str]]:

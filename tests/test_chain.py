@@ -325,8 +325,39 @@ def test_the_collision_checker_sees_the_rest_of_the_robot():
     from ptpopt.collision import CollisionChecker
 
     robot = ptpopt.load_robot(TALOS, chain=("torso_2_link", "arm_left_7_link"), default_drive=RIGID)
-    pairs = {frozenset(p) for p in CollisionChecker(robot).pairs}
+    pairs = {frozenset(p) for p in CollisionChecker(robot, srdf=None).pairs}
     # the moving arm against the other arm and the legs, fixed to the world
     assert frozenset(("arm_left_4_link", "arm_right_4_link")) in pairs
     assert frozenset(("arm_left_7_link", "leg_left_3_link")) in pairs
     assert frozenset(("arm_right_4_link", "leg_left_3_link")) not in pairs  # both fixed
+    # by default the SRDF beside the URDF drops the pairs it disables, and only those
+    from ptpopt.collision import _srdf_disabled_pairs, sibling_srdf
+
+    disabled = _srdf_disabled_pairs(sibling_srdf(TALOS))
+    default = {frozenset(p) for p in CollisionChecker(robot).pairs}
+    assert default == pairs - disabled
+    assert frozenset(("arm_left_5_link", "arm_left_7_link")) in disabled & pairs
+
+
+def test_sibling_srdf_is_found_in_the_ros_layout():
+    from ptpopt.collision import sibling_srdf
+
+    assert sibling_srdf(TALOS) == TALOS.parent.parent / "srdf" / "talos.srdf"
+    assert sibling_srdf(BAXTER).suffix == ".srdf"
+
+
+def test_talos_arm_optimises_from_the_cli_with_its_srdf(tmp_path: Path):
+    """The convex hulls of arm_left_5/7 overlap at the start pose; TALOS's SRDF disables
+    that pair. Without the SRDF the reference 'collides' (status 3, exit 1)."""
+    import subprocess
+    import sys
+
+    drive = tmp_path / "drive.toml"
+    drive.write_text("".join(f"{k} = {v}\n" for k, v in DRIVE.items()))
+    cmd = [sys.executable, "-m", "ptpopt", "optimize", str(TALOS)]
+    cmd += ["--chain", "torso_2_link:arm_left_7_link", "--default-drive", str(drive)]
+    cmd += ["--lock", "torso_1_joint=0.2,torso_2_joint=0.3"]
+    cmd += ["--start=-0.2,0.5,0,-1,0,0,0", "--goal", "0.3,1.2,0.6,-1,0,0,0"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "optimised" in out.stdout
