@@ -142,6 +142,8 @@ class CandidateValidator:
         clearance: Distance in [m] a motion must stay above at every instant.
         model: The energy model of the breakdowns.
         nodes: Gauss-Legendre nodes per piece of the breakdowns.
+        energy_atol: Absolute tolerance of the breakdowns' energies in [J]
+            (see :func:`ptpopt.energy.energy`); ``None`` for its default.
     """
 
     def __init__(
@@ -151,15 +153,16 @@ class CandidateValidator:
         clearance: float,
         model: EnergyModel = PAPER_MODEL,
         nodes: int = DEFAULT_NODES,
+        energy_atol: float | None = None,
     ) -> None:
         self.problem, self.checker, self.clearance = problem, checker, clearance
-        self.model, self.nodes = model, nodes
+        self.model, self.nodes, self.energy_atol = model, nodes, energy_atol
 
     def problems(self, traj: Trajectory) -> tuple[list[str], EnergyBreakdown, float | None]:
         """Failed checks of ``traj``, its breakdown and its smallest distance [m]."""
         p = self.problem
         issues = p.violations(traj)
-        bd = energy(p.robot, traj, model=self.model, nodes=self.nodes)
+        bd = energy(p.robot, traj, model=self.model, nodes=self.nodes, atol=self.energy_atol)
         issues += drive_violations(p.robot, bd)
         dist = None
         if not issues and self.checker is not None:
@@ -168,9 +171,7 @@ class CandidateValidator:
                 issues.append(issue)
         return issues, bd, dist
 
-    def validate(
-        self, candidate: Trajectory, scaled: Callable[[float], Trajectory]
-    ) -> Validated:
+    def validate(self, candidate: Trajectory, scaled: Callable[[float], Trajectory]) -> Validated:
         """The candidate if it passes every check, else the furthest scaled motion that does.
 
         Position limits are sampled in the search and drive limits penalised,

@@ -197,8 +197,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "grid_peaks",
         "ptpopt/energy/integrate.py",
         (
-            'state, nodes=nodes, peaks="refined", model=model)',
-            "state, nodes=nodes, peaks=True, model=model)",
+            "res = _assemble(sums, jumps, model, refined_peak, arr",
+            "res = _assemble(sums, jumps, model, grid_peak, arr",
         ),
         ("tests/test_limits.py",),
         "peak torque/current/voltage taken on the grid, not refined",
@@ -210,7 +210,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "if qk.min() < self.robot.lower[k] or qk.max() > self.robot.upper[k]:",
             "if False:",
         ),
-        ("tests/test_optimize.py",),
+        ("tests/test_optimize.py", "tests/test_position_bounds.py"),
         "the exact position-limit check removed",
     ),
     m(

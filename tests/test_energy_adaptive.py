@@ -131,3 +131,17 @@ def test_random_chains(chain_factory, n, seed, log_scale):
     # a short search (the final energies are what is tested, not the optimum)
     res = ptpopt.optimize(robot, q0, q1, collision=False, grid=(6, 5), sweeps=1, maxiter=30)
     check_energies(robot, res, n=2001)
+
+
+def test_micro_joule_reference_is_as_accurate_relative_to_itself(arm):
+    """scripts/fuzz.py #412: a near-tie move whose reference draws 1.46 uJ while
+    far more power flows back and forth: the default tolerance (relative to
+    sum_j ∫|P_j|) left E_ref 2.8e-6 of itself off; optimize() now asks every
+    energy of a run to 1e-7 of E_ref in joules."""
+    res = ptpopt.optimize(
+        arm,
+        [0.5227189354536654, -2.4334181843222846],
+        [-1.772808352373096, -0.13789089660073683],
+    )
+    assert res.energy_ref < 1e-5
+    check_energies(arm, res, n=16001)

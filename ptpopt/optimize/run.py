@@ -23,6 +23,11 @@ from ..problem import PTPProblem, build_problem
 from .result import Result, Status, build_result
 
 
+ENERGY_ATOL_OF_REF = 1e-7
+"""Absolute tolerance of every energy of a run, as a fraction of the reference's (the
+contract is 1e-6 of E_ref on any move; ``scripts/fuzz.py`` counts it)."""
+
+
 @dataclass(frozen=True)
 class SearchSettings:
     """The search options every law shares, validated.
@@ -215,11 +220,18 @@ def prepare(
     if not isinstance(energy_model, EnergyModel):
         raise InvalidInputError(f"energy_model must be an EnergyModel, got {energy_model!r}")
     ref = energy(robot, problem.reference, nodes=nodes, model=energy_model)
+    # every energy of this run to ENERGY_ATOL_OF_REF of the reference's, in joules:
+    # the default tolerance scales with sum_j ∫|P_j|, which can be far above E_ref
+    atol = ENERGY_ATOL_OF_REF * ref.total if np.isfinite(ref.total) and ref.total > 0 else None
+    if atol is not None and (ref.error_estimate is None or ref.error_estimate > atol):
+        ref = energy(robot, problem.reference, nodes=nodes, model=energy_model, atol=atol)
     if not np.isfinite(ref.total):
         raise InvalidInputError(
             "the reference motion's energy is not finite: its accelerations are too large "
             f"(Ta = {problem.accel_time:.3g} s); use a longer accel_time or accel_fraction"
         )
     checker = collision_checker(robot, collision, obstacles)
-    validator = CandidateValidator(problem, checker, settings.min_clearance, energy_model, nodes)
+    validator = CandidateValidator(
+        problem, checker, settings.min_clearance, energy_model, nodes, energy_atol=atol
+    )
     return Run(problem, ref, settings, options, t0, checker, validator)
