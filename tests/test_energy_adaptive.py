@@ -74,7 +74,9 @@ def test_tolerance_is_absolute(arm):
     """``atol`` is in joules: a looser one is honoured and estimated, a tighter one costs more."""
     res = ptpopt.optimize(arm, [1.0, 0.5], [-1.0, -0.5], accel_fraction=0.5)
     true, _ = truth(arm, res.optimal)
-    for atol in (1e-6, 1e-9, 1e-12):
+    # (1e-11 J, not 1e-12: on a motion of ~1 J that is rounding level, where the
+    # halving stops at MAX_DEPTH with an estimate a little above it)
+    for atol in (1e-6, 1e-9, 1e-11):
         bd = energy(arm, res.optimal, atol=atol)
         assert abs(bd.total - true) <= max(atol, 1e-11)
         assert bd.error_estimate <= atol
