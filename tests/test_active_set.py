@@ -138,3 +138,14 @@ def test_own_nnls_matches_scipy():
         _, r_ref = scipy_nnls(A, b)
         assert np.all(x >= 0)
         assert abs(np.linalg.norm(A @ x - b) - r_ref) < 1e-10
+
+
+def test_several_starts_are_screened_and_the_result_certified(chain_problem):
+    """polish_starts > 1: each start gets a short SQP, the best is polished."""
+    p = chain_problem
+    one = ptpopt.optimize(p.robot, p.q_start, p.q_goal, collision=False)
+    three = ptpopt.optimize(p.robot, p.q_start, p.q_goal, collision=False, polish_starts=3)
+    for res in (one, three):
+        assert res.status == 0 and res.certificate["stencil"]
+        assert p.violations(res.optimal) == []
+        assert res.energy_opt < res.energy_ref

@@ -191,10 +191,6 @@ PROBE = 1e-4
 SCREEN_ITER = 12
 """SQP iterations each start gets before the best one is polished (see :func:`screen_starts`)."""
 
-FINAL_SQP = False
-"""Repeat the last cell's SQP on the final quadrature before the stencil check (measured:
-no lower energies; the stencil check catches what the cheaper quadrature leaves)."""
-
 CROSS_JOINT_WALLS = False
 """Also treat coinciding breakpoints of two added laws as cell walls (measured: no lower
 energies on ur5 moves, 2.5x the cost; kinks between added laws are smaller)."""
@@ -605,9 +601,7 @@ def polish_active_set(
         cheap = ScaledObjective(obj, cons, search_nodes, scale)
         z, message = cell_descent(cheap, z, bps, maxiter)
         sobj.nit = cheap.nit
-        sobj.cell = cheap.cell
-        if FINAL_SQP:
-            z, _, message = slsqp_polish(sobj, z, maxiter, cheap.cell)
+        sobj.cell = cheap.cell  # the stencil below judges on the final quadrature
     else:
         z, message = cell_descent(sobj, z, bps, maxiter)
     candidates = [x, scaled_to_box(obj, cons, z[None])[0]]
