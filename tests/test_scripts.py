@@ -32,3 +32,8 @@ def test_replay_script_writes_a_page(tmp_path):
 def test_arms_savings_script_runs():
     text = run(str(SCRIPTS / "05_arms_savings.py"))
     assert "ur5" in text and "panda" in text
+
+
+def test_profile_script_counts_the_inverse_dynamics():
+    text = run(str(SCRIPTS / "profile_move.py"), "chain3", "0", "--top", "3")
+    assert "RNEA calls" in text and "certificate" in text
