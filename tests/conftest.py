@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import shutil
@@ -108,3 +109,41 @@ def chain_factory(tmp_path_factory):
         return cache[key]
 
     return make
+
+
+def pytest_sessionfinish(session, exitstatus):  # noqa: ARG001
+    """Report (and stop) what the tests left running: child processes, threads.
+
+    A worker or browser a test leaves behind can keep the interpreter from
+    exiting (``concurrent.futures`` joins its pools at exit) or CI's output
+    pipe open; named here, it is found in the log instead of as a CI timeout.
+    multiprocessing's resource tracker is expected: it ends with this process.
+    """
+    import sys
+    import threading
+
+    try:
+        import psutil
+    except ImportError:  # pragma: no cover - psutil comes with distributed
+        return
+    kids = [
+        p
+        for p in psutil.Process().children(recursive=True)
+        if "resource_tracker" not in " ".join(_cmdline(p))
+    ]
+    threads = [t.name for t in threading.enumerate() if t.is_alive() and not t.daemon]
+    threads = [t for t in threads if t != threading.main_thread().name]
+    for p in kids:
+        print(f"\nconftest: a test left process {p.pid} running: "
+              f"{' '.join(_cmdline(p))[:200]} (killed)", file=sys.stderr)  # fmt: skip
+        with contextlib.suppress(psutil.Error):
+            p.kill()
+    if threads:
+        print(f"\nconftest: non-daemon threads still alive: {threads}", file=sys.stderr)
+
+
+def _cmdline(p) -> list[str]:
+    try:
+        return p.cmdline()
+    except Exception:  # noqa: BLE001 - it may have just exited
+        return ["?"]
