@@ -9,9 +9,10 @@ Conventions, one helper per concern:
   (argparse's convention for usage errors); a result that is not a success
   (an optimisation with ``success`` False, a bound IPOPT did not converge
   on) prints its reason on stderr and exits with status 1;
-* outputs (``--json``, ``--csv``, ``--html``, ``--plots``) are written all
-  or none: each to a temporary file beside its target, renamed once every
-  requested output is complete; missing parent folders are created for all;
+* outputs (``--json``, ``--csv``, ``--html``, ``--plots``, ``--ros-yaml``,
+  ``--rosbag``) are written all or none: each to a temporary file beside its
+  target, renamed once every requested output is complete; missing parent
+  folders are created for all;
 * a closed stdout (``ptpopt paper | head -1``) ends printing quietly; the
   requested files are still written.
 """
@@ -34,9 +35,10 @@ from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .bound import VARIANTS
 from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
-from .exceptions import InvalidInputError, PtpoptError
+from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
+from .outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
 from .outputs.writers import (
     CSV_MAX_ROWS,
     StagedOutputs,
@@ -444,6 +446,29 @@ def _precheck_outputs(args: argparse.Namespace, robots: Sequence[Any]) -> None:
             check_meshes(robot, getattr(args, "meshes", "auto"))
     if getattr(args, "plots", None) and importlib.util.find_spec("matplotlib") is None:
         raise InvalidInputError('--plots needs matplotlib: pip install "ptpopt[plot]"')
+    _precheck_ros(args)
+
+
+def _precheck_ros(args: argparse.Namespace) -> None:
+    """Refuse ROS outputs that cannot be made: flags without their output, a bag that exists."""
+    path, bag = getattr(args, "ros_yaml", None), getattr(args, "rosbag", None)
+    if getattr(args, "ros_yaml_goal", False) and not path:
+        raise InvalidInputError("--ros-yaml-goal needs --ros-yaml PATH")
+    if getattr(args, "ros_law", None) and not (path or bag):
+        raise InvalidInputError("--ros-law needs --ros-yaml PATH or --rosbag DIR")
+    if path:
+        check_target(path)
+        if importlib.util.find_spec("yaml") is None:
+            raise MissingDependencyError("--ros-yaml", "PyYAML", "ros")
+    if bag:
+        if Path(bag).exists() or Path(bag).is_symlink():
+            raise InvalidInputError(
+                f"--rosbag: {bag} already exists; a rosbag2 is written to a new folder: "
+                "remove it or give another path"
+            )
+        check_target(bag, folder=True)
+        if importlib.util.find_spec("rosbags") is None:
+            raise MissingDependencyError("--rosbag", "rosbags", "ros")
 
 
 def _write_one(target: str, write: Callable[[], Any]) -> Any:
@@ -472,6 +497,8 @@ def _write_outputs(
             tmp = staged.file(args.csv)
             _write_one(args.csv, lambda: write_csv(tmp, csv[0], csv[1], args.dt))
             lines.append(f"wrote {args.csv}")
+        if csv is not None:
+            lines += _write_ros(args, staged, csv[0], csv[1])
         if html:
             _write_one(html, lambda: _replay(args, cases, staged.file(html)))
             lines.append(f"wrote {html}")
@@ -479,6 +506,25 @@ def _write_outputs(
             files = _write_one(plots, lambda: _plots(cases, staged.directory(plots)))
             lines.append(f"wrote {len(files)} figures to {plots}")
         staged.commit()
+    return lines
+
+
+def _write_ros(args: argparse.Namespace, staged: StagedOutputs, robot: Any, res: Any) -> list[str]:
+    """Stage ``--ros-yaml`` and ``--rosbag`` (the points of ``--csv``, one law)."""
+    from .outputs.ros import write_ros_yaml, write_rosbag
+
+    lines: list[str] = []
+    law = getattr(args, "ros_law", None) or "optimal"
+    path, bag = getattr(args, "ros_yaml", None), getattr(args, "rosbag", None)
+    if path:
+        tmp = staged.file(path)
+        goal = bool(getattr(args, "ros_yaml_goal", False))
+        _write_one(path, lambda: write_ros_yaml(tmp, robot, res, args.dt, law, goal=goal))
+        lines.append(f"wrote {path}")
+    if bag:
+        folder = staged.new_directory(bag)
+        _write_one(bag, lambda: write_rosbag(folder, robot, res, args.dt, law))
+        lines.append(f"wrote {bag}")
     return lines
 
 
@@ -542,6 +588,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     )
     if args.csv:
         check_csv_rows(res, args.dt)  # before anything is printed or written
+    if args.ros_yaml or args.rosbag:
+        check_ros_points(res, args.dt)
     _say(
         f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}",
         f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}",
@@ -771,8 +819,10 @@ def _add_optimize_parser(sub: Any) -> None:
         "--dt",
         type=_finite_float,
         default=1e-3,
-        help=f"CSV sample time [s] (default 0.001; at most {CSV_MAX_ROWS:,} rows are written)",
+        help="sample time [s] of --csv, --ros-yaml and --rosbag (default 0.001; "
+        f"at most {CSV_MAX_ROWS:,} CSV rows are written)",
     )
+    _add_ros_args(p)
     p.add_argument(
         "--bus",
         choices=BUSES,
@@ -811,6 +861,35 @@ def _add_optimize_parser(sub: Any) -> None:
         help="meshes in the HTML replay (auto keeps files small)",
     )
     p.set_defaults(func=_cmd_optimize)
+
+
+def _add_ros_args(p: argparse.ArgumentParser) -> None:
+    """``--ros-yaml``, ``--ros-yaml-goal``, ``--rosbag``, ``--ros-law`` (need ptpopt[ros])."""
+    g = p.add_argument_group("ROS 2 outputs (need ptpopt[ros]; one point every --dt)")
+    g.add_argument(
+        "--ros-yaml",
+        metavar="PATH",
+        help="write the motion as a trajectory_msgs/msg/JointTrajectory in YAML "
+        "(positions, velocities, accelerations, effort [N m], time_from_start)",
+    )
+    g.add_argument(
+        "--ros-yaml-goal",
+        action="store_true",
+        help="--ros-yaml: write a control_msgs/action/FollowJointTrajectory goal "
+        "(the same message under trajectory:) for ros2 action send_goal",
+    )
+    g.add_argument(
+        "--rosbag",
+        metavar="DIR",
+        help=f"write a rosbag2 (MCAP storage) with the message on {ROS_TOPIC}; DIR must not exist",
+    )
+    g.add_argument(
+        "--ros-law",
+        "--ros-yaml-law",
+        dest="ros_law",
+        choices=ROS_LAWS,
+        help="the motion that --ros-yaml and --rosbag hold (default: optimal)",
+    )
 
 
 def _add_bound_parser(sub: Any) -> None:

@@ -99,3 +99,18 @@ class SolverUnavailableError(PtpoptError, ImportError):
             "(or pip install casadi)"
         )
         super().__init__(f"{msg}; {detail}" if detail else msg)
+
+
+class MissingDependencyError(PtpoptError, ImportError):
+    """An optional third-party package that a feature needs is not installed.
+
+    Attributes:
+        feature: What needs it (e.g. ``"writing a rosbag2"``).
+        package: The package's name on PyPI.
+        extra: The ptpopt extra that installs it (``pip install "ptpopt[extra]"``).
+    """
+
+    def __init__(self, feature: str, package: str, extra: str) -> None:
+        """Build the message: what needs which package, and the install command."""
+        self.feature, self.package, self.extra = feature, package, extra
+        super().__init__(f'{feature} needs {package}: pip install "ptpopt[{extra}]"')

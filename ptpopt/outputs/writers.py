@@ -95,6 +95,22 @@ def check_csv_rows(result: Any, dt: float, max_rows: int = CSV_MAX_ROWS) -> int:
     return rows
 
 
+def sampled(
+    robot: Any, traj: Any, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, q, v, a, tau)`` of ``traj`` every ``dt`` [s]: what :func:`write_csv` writes.
+
+    ``t = traj.sample(dt)`` (``0, dt, 2 dt, ..., T``, ``T`` always the last
+    sample) in [s]; ``q, v, a`` in [rad], [rad/s], [rad/s^2] and the joint
+    torques ``tau = robot.inverse_dynamics(q, v, a)`` in [N m] (rotors
+    included), each of shape ``(len(t), n_joints)``. The one sampling rule
+    of every sampled output (CSV, ROS trajectories).
+    """
+    t = traj.sample(dt)
+    q, v, a = traj.at_time(t)
+    return t, q, v, a, robot.inverse_dynamics(q, v, a)
+
+
 def write_csv(
     path: str | os.PathLike[str],
     robot: Any,
@@ -121,9 +137,7 @@ def write_csv(
         w = csv.writer(fh)
         w.writerow(header)
         for label, traj in (("reference", result.reference), ("optimal", result.optimal)):
-            t = traj.sample(dt)
-            q, v, a = traj.at_time(t)
-            tau = robot.inverse_dynamics(q, v, a)
+            t, q, v, a, tau = sampled(robot, traj, dt)
             for k in range(len(t)):
                 w.writerow(
                     [label, repr(float(t[k]))]
@@ -168,7 +182,8 @@ class StagedOutputs:
     """Several output files written all together, or not at all.
 
     Each output is first written to a temporary path beside its target
-    (:meth:`file` for one file, :meth:`directory` for a folder of files);
+    (:meth:`file` for one file, :meth:`directory` for a folder of files,
+    :meth:`new_directory` for a folder that must not exist yet);
     :meth:`commit` renames them all onto their targets, :meth:`discard`
     removes every temporary and every folder this object created. Missing
     parent folders of every target are created (one rule for all outputs).
@@ -178,6 +193,7 @@ class StagedOutputs:
     def __init__(self) -> None:
         self._files: list[tuple[Path, Path]] = []
         self._dirs: list[tuple[Path, Path]] = []
+        self._new: list[tuple[Path, Path]] = []
         self._made: list[Path] = []
 
     def __enter__(self) -> StagedOutputs:
@@ -225,6 +241,26 @@ class StagedOutputs:
         self._dirs.append((tmp, t))
         return tmp
 
+    def new_directory(self, target: str | os.PathLike[str]) -> Path:
+        """A path, not existing yet, at which to create the folder ``target`` whole.
+
+        For folders that a library insists on creating itself (a rosbag2).
+        The path has ``target``'s own name, inside a hidden temporary folder
+        beside ``target``; :meth:`commit` renames it onto ``target``, which
+        must not exist, now or then (:class:`PtpoptError` otherwise).
+        """
+        t = Path(target)
+        if t.exists() or t.is_symlink():
+            raise PtpoptError(f"cannot write {t}: it already exists")
+        self._parents(t)
+        holder = temp_path(t)
+        try:
+            holder.mkdir()
+        except OSError as err:
+            raise PtpoptError(f"cannot create folder {holder}: {err}") from None
+        self._new.append((holder, t))
+        return holder / t.name
+
     def commit(self) -> None:
         """Rename every staged output onto its target.
 
@@ -244,20 +280,31 @@ class StagedOutputs:
                 self._parents(dst)
                 os.replace(src, dst)
                 done.append(dst)
+            for holder, dst in self._new:
+                self._rename_new(holder / dst.name, dst)
+                done.append(dst)
         except BaseException:
             for d in done:
                 _discard(d)
             self.discard()
             raise
-        for tmp, _ in self._dirs:
+        for tmp, _ in self._dirs + self._new:
             _discard(tmp)
-        self._files, self._dirs, self._made = [], [], []
+        self._files, self._dirs, self._new, self._made = [], [], [], []
+
+    def _rename_new(self, src: Path, dst: Path) -> None:
+        if not src.is_dir():
+            raise PtpoptError(f"output {dst} was not written")
+        if dst.exists() or dst.is_symlink():  # os.rename would replace an empty folder
+            raise PtpoptError(f"cannot write {dst}: it already exists")
+        self._parents(dst)
+        os.rename(src, dst)
 
     def discard(self) -> None:
         """Remove every temporary output and the folders created for them."""
-        for tmp, _ in self._files + self._dirs:
+        for tmp, _ in self._files + self._dirs + self._new:
             _discard(tmp)
         for d in reversed(self._made):
             with suppress(OSError):
                 d.rmdir()
-        self._files, self._dirs, self._made = [], [], []
+        self._files, self._dirs, self._new, self._made = [], [], [], []
