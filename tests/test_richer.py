@@ -151,3 +151,47 @@ def test_reshaped_bottleneck(paper_results: dict[str, tuple], label: str) -> Non
     for name in res.bottleneck:
         assert name in res.free  # it carries an added law
     assert res.energy_opt <= rich.energy_opt
+
+
+MODELS = {
+    "shared": dict(bus="shared"),
+    "recovery": dict(recovery=0.5),
+    "shared+recovery+physical": dict(bus="shared", recovery=0.3, gearbox="physical"),
+}
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_richer_with_every_energy_model(name: str) -> None:
+    """Issue 15 item 4: the piecewise-linear law minimises the model's drawn energy.
+
+    The returned energies are checked against the independent dense-grid
+    integration (tests/independent.py) for the paper-direction gearbox, and
+    against :func:`energy` under the same model in every case; the law never
+    does worse than the double trapezoid under that model.
+    """
+    from ptpopt.energy import EnergyModel
+
+    from .independent import dense_energies
+
+    model = EnergyModel(**MODELS[name])
+    robot, q0, q1 = case_robot_and_move(CASES["b"])
+    planner = optimize(robot, q0, q1, energy_model=model)
+    rich = optimize(robot, q0, q1, energy_model=model, law="piecewise-linear")
+    assert rich.success, rich.message
+    assert rich.duration == planner.duration
+    assert rich.breakdown_opt.model == model and rich.breakdown_ref.model == model
+    # strictly better here (measured: 9 %, 5 %, 9 % below the double trapezoid)
+    assert rich.energy_opt < planner.energy_opt
+    assert rich.energy_ref == pytest.approx(planner.energy_ref, rel=1e-12)
+    assert energy(robot, rich.optimal, model=model).total == pytest.approx(
+        rich.energy_opt, rel=1e-9
+    )
+    qs, vs, _ = rich.optimal.at_time(np.array([0.0, rich.duration]))
+    np.testing.assert_allclose(qs, [q0, q1], atol=POS_ATOL)
+    _, vb, _ = rich.optimal.at_time(rich.optimal.breakpoints)
+    assert np.all(np.abs(vb) <= robot.velocity_limit * (1 + SPEED_EPS))
+    if model.gearbox == "paper":
+        d = dense_energies(robot, rich.optimal)
+        pos = d["shared"] if model.bus == "shared" else d["per_motor"]
+        drawn = pos - model.recovery * (pos - d["net"])
+        assert rich.energy_opt == pytest.approx(drawn, rel=1e-6)

@@ -179,8 +179,6 @@ def optimize(
     """
     t_start = time.perf_counter()
     solver = get_solver(law)
-    if solver.paper_model_only and energy_model != PAPER_MODEL:
-        raise InvalidInputError(f"law={law!r} supports the paper's energy model only")
     options = law_options_for(
         solver, law_options, knots=knots, reshape_bottleneck=reshape_bottleneck
     )

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.polynomial import legendre as L
 
 from ..constraints import has_drive_limits
-from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, piecewise_energy
+from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
 from ..exceptions import InvalidInputError
 from ..laws import SumLaw, Trajectory
 from ..laws.piecewise_linear import (
@@ -166,6 +166,7 @@ class KnotObjective:
         joints: Indices of the joints that carry an added law.
         knots: Interior knot times in [s], shape ``(K,)``.
         penalty: Penalise drive-limit excess (as :class:`ptpopt.optimize.BatchObjective`).
+        model: The :class:`~ptpopt.energy.EnergyModel` whose drawn energy is minimised.
 
     Call with ``W`` of shape ``(B, len(joints), K)`` knot velocities in
     [rad/s]; returns ``(B,)`` energies in [J]. The reference and the hat
@@ -174,9 +175,15 @@ class KnotObjective:
     """
 
     def __init__(
-        self, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, penalty: bool = False
+        self,
+        problem: PTPProblem,
+        joints: tuple[int, ...],
+        knots: np.ndarray,
+        penalty: bool = False,
+        model: EnergyModel = PAPER_MODEL,
     ) -> None:
         self.problem = problem
+        self.model = model
         self.joints = joints
         self.knots = knots
         self.T = problem.duration
@@ -230,8 +237,9 @@ class KnotObjective:
         edges = np.broadcast_to(self.edges, (B, self.edges.size))
         self.nfev += B
         return piecewise_energy(
-            self.problem.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives
-        )
+            self.problem.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives,
+            model=self.model,
+        )  # fmt: skip
 
     def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
         """Total energy in [J] of each candidate, shape ``(B,)`` (penalised if asked)."""
@@ -393,8 +401,6 @@ def optimize_richer(
     if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
         raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
     options = {k: v for k, v in options.items() if k != "law"}
-    if options.get("energy_model", PAPER_MODEL) != PAPER_MODEL:
-        raise InvalidInputError("law='piecewise-linear' supports the paper's energy model only")
     run = prepare(robot, q_start, q_goal, law="piecewise-linear", t_start=t_start, **options)
     return solve(run, law_options)
 
@@ -421,6 +427,7 @@ def _search_phases(
     o: PiecewiseLinearOptions,
     e_ref: float,
     nodes: int,
+    model: EnergyModel = PAPER_MODEL,
 ) -> tuple[list[np.ndarray], int, int, bool, list[str]]:
     """SLSQP in phases; returns ``(candidates, nit, nfev, converged, messages)``.
 
@@ -436,8 +443,9 @@ def _search_phases(
     for phase in phases:
         sub = [joints.index(k) for k in phase]
         found, it, ok, msgs, nf = _solve_phase(
-            problem, phase, tk, [W[sub] for W in starts], o.slsqp_maxiter, o.ftol, e_ref, nodes
-        )
+            problem, phase, tk, [W[sub] for W in starts], o.slsqp_maxiter, o.ftol, e_ref, nodes,
+            model,
+        )  # fmt: skip
         nit, nfev, converged, why = nit + it, nfev + nf, converged and ok, why + msgs
         for W in found:
             full = np.zeros_like(W_dt)
@@ -482,11 +490,12 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots), extra_knots)
     e_ref = base.energy_ref
     W_dt, starts = _starts_on_knots(base, problem, joints, tk, o)
+    model = run.settings.energy_model
     candidates, nit, nf, converged, why = _search_phases(
-        problem, joints, tk, W_dt, starts, o, e_ref, nodes
+        problem, joints, tk, W_dt, starts, o, e_ref, nodes, model
     )
     nfev = base.nfev + nf
-    obj = KnotObjective(problem, joints, tk, penalty=has_drive_limits(robot))
+    obj = KnotObjective(problem, joints, tk, penalty=has_drive_limits(robot), model=model)
     obj.e_ref = e_ref
     E = obj(np.stack(candidates), nodes)
     nfev += obj.nfev
@@ -539,6 +548,7 @@ def _solve_phase(
     ftol: float,
     e_ref: float,
     nodes: int,
+    model: EnergyModel = PAPER_MODEL,
 ) -> tuple[list[np.ndarray], int, bool, list[str], int]:
     """SLSQP over the knot velocities of ``joints`` from each start.
 
@@ -554,7 +564,7 @@ def _solve_phase(
     N = zero_displacement_basis(T, knots)
     nz, nf = N.shape[1], len(joints)
     scale = robot.velocity_limit[list(joints)].astype(float)
-    obj = KnotObjective(problem, joints, knots, penalty=has_drive_limits(robot))
+    obj = KnotObjective(problem, joints, knots, penalty=has_drive_limits(robot), model=model)
     obj.e_ref = e_ref
 
     def to_W(X: np.ndarray) -> np.ndarray:

@@ -26,14 +26,12 @@ class LawSolver:
         description: One line for :func:`ptpopt.available_laws` and the CLI.
         solve: ``solve(run, options) -> Result``.
         options_type: The frozen dataclass of the law's own options.
-        paper_model_only: Whether the law supports only the paper's energy model.
     """
 
     name: str
     description: str
     solve: Callable[[Run, Any], Result]
     options_type: type
-    paper_model_only: bool = False
 
 
 SOLVERS: dict[str, LawSolver] = {
@@ -49,7 +47,6 @@ SOLVERS: dict[str, LawSolver] = {
         "optimised by SLSQP from the double-trapezoid optimum (ptpopt.richer)",
         piecewise_linear.solve,
         piecewise_linear.PiecewiseLinearOptions,
-        paper_model_only=True,
     ),
 }
 """Law name -> solver."""
