@@ -34,12 +34,17 @@ class UnknownJointError(PtpoptError):
     Attributes:
         joint: The name that was asked for.
         available: The names the robot does have.
+        where: The file or element that named it, if any (prefixes the message).
     """
 
-    def __init__(self, joint: str, available: Sequence[str]) -> None:
+    def __init__(self, joint: str, available: Sequence[str], where: str = "") -> None:
         self.joint = joint
         self.available = tuple(available)
-        super().__init__(f"unknown joint {joint!r}; the robot has: {', '.join(self.available)}")
+        self.where = where
+        prefix = f"{where}: " if where else ""
+        super().__init__(
+            f"{prefix}unknown joint {joint!r}; the robot has: {', '.join(self.available)}"
+        )
 
 
 class DriveError(PtpoptError):

@@ -1,6 +1,6 @@
 """Drive data: DC motor plus gearbox, one per actuated joint.
 
-A drive is read from three places, later ones overriding earlier ones:
+A drive's fields are read from these sources:
 
 1. the standard ROS ``<transmission>`` element of the URDF, for the gear
    ratio (``<mechanicalReduction>``);
@@ -12,13 +12,26 @@ A drive is read from three places, later ones overriding earlier ones:
                        torque_constant="1.5" resistance="1.5"
                        motor_speed_limit="418.879"/>
 
-3. a TOML sidecar file, for a URDF you cannot or do not want to edit::
+3. Drake's ``<drake:rotor_inertia>`` and ``<drake:gear_ratio>`` in a
+   transmission's ``<actuator>``, and an SRDF's ``<rotor_params>``
+   (Pinocchio's ``loadRotorParameters`` format, ``load_robot(srdf=...)``),
+   see :mod:`ptpopt.model.drive_sources`;
+4. a TOML sidecar file, for a URDF you cannot or do not want to edit::
 
        [defaults]            # optional, applied to every actuated joint
        efficiency = 0.9
        [drives.joint1]
        gear_ratio = 120
        rotor_inertia = 6e-7  # [kg m^2], motor side
+
+Precedence, field by field: the sidecar (or a ``drives=`` mapping) is an
+explicit override and wins over everything; the ptpopt element, the Drake
+tags and the SRDF are of equal standing: where two of them give the same
+field of a joint, the values must agree (to 1e-12 relative), else
+:class:`DriveError` names the joint, the field and both sources; any of
+them wins over ``<mechanicalReduction>``, a ros_control value that many
+URDFs leave at a placeholder 1. ``[defaults]`` and ``default_drive=`` fill
+only fields that no source gives.
 
 Attribute and key names are the field names of :class:`Drive`. All values
 are SI: [kg m^2], [N m/A], [V s/rad], [ohm], [H], [rad/s], [N m], [A], [V].
@@ -36,6 +49,7 @@ from typing import Any
 
 from .._toml import read_toml
 from ..exceptions import DriveError, UnknownJointError, URDFError
+from .drive_sources import Layer, drake_drive_data, merge_layers, srdf_drive_data
 
 NAMESPACE = "urn:ptpopt:drive"
 """XML namespace of the ``<ptpopt:drive>`` URDF extension element."""
@@ -194,26 +208,35 @@ def _fields(drive: Drive) -> dict[str, Any]:
 
 def urdf_drive_data(
     root: Any, actuated: list[str], lock: Mapping[str, float], where: str
-) -> dict[str, dict[str, Any]]:
+) -> tuple[dict[str, dict[str, Any]], list[Layer]]:
     """Drive fields per actuated joint from the URDF, which loses them.
 
-    Reads ``<transmission>`` (``mechanicalReduction`` as ``gear_ratio``),
-    then ``<ptpopt:drive>`` elements; removes both, and every other element
-    of the ptpopt namespace, from ``root`` (Pinocchio does not know them).
+    Reads ``<transmission>`` (``mechanicalReduction`` as ``gear_ratio``, and
+    Drake's tags), then ``<ptpopt:drive>`` elements; removes the
+    transmissions and every element of the ptpopt namespace from ``root``
+    (Pinocchio does not know them).
+
+    Returns:
+        ``(reductions, layers)``: the ``<mechanicalReduction>`` gear ratios
+        (the lowest-ranked source) and the layers of equal standing (the
+        ptpopt elements, the Drake tags).
 
     Raises:
-        URDFError: A reduction that is not a number, a drive without joint.
+        URDFError: A reduction that is not a number, a drive without joint,
+            bad Drake tags (:func:`ptpopt.model.drive_sources.drake_drive_data`).
         UnknownJointError: A drive for a joint that is not actuated.
     """
-    raw: dict[str, dict[str, Any]] = {n: {} for n in actuated}
+    joint_names = [j.get("name") for j in root.findall("joint")]
+    drake = drake_drive_data(root, joint_names, actuated, where)
+    ros: dict[str, dict[str, Any]] = {n: {} for n in actuated}
     for tr in root.findall("transmission"):
         for tj in tr.findall("joint"):
             jname = tj.get("name")
             reds = tr.findall(".//mechanicalReduction")
-            if jname in raw and reds:
+            if jname in ros and reds:
                 try:
                     # the sign only gives the motor's direction (e.g. TIAGo's arm_6)
-                    raw[jname]["gear_ratio"] = abs(float(reds[0].text))
+                    ros[jname]["gear_ratio"] = abs(float(reds[0].text))
                 except (TypeError, ValueError):
                     raise URDFError(
                         f"transmission of joint {jname!r}: mechanicalReduction "
@@ -221,19 +244,21 @@ def urdf_drive_data(
                         where,
                     ) from None
         root.remove(tr)
+    ext: dict[str, dict[str, Any]] = {}
     for el in root.findall(f"{{{NAMESPACE}}}drive"):
         jname = el.get("joint")
         if jname is None:
             raise URDFError("a <ptpopt:drive> element has no joint attribute", where)
-        if jname not in raw:
+        if jname not in ros:
             if jname in lock:
                 continue
             raise UnknownJointError(jname, actuated)
-        raw[jname].update({k: v for k, v in el.attrib.items() if k != "joint"})
+        ext.setdefault(jname, {}).update({k: v for k, v in el.attrib.items() if k != "joint"})
     for el in root:
         if isinstance(el.tag, str) and el.tag.startswith(f"{{{NAMESPACE}}}"):
             root.remove(el)
-    return raw
+    layers: list[Layer] = [(f"<ptpopt:drive> in {where}", ext), (f"Drake's tags in {where}", drake)]
+    return ros, layers
 
 
 def _external_drive_data(
@@ -241,10 +266,10 @@ def _external_drive_data(
     drives: Any,
     lock: Mapping[str, float],
     actuated: list[str],
-) -> tuple[dict[str, Any], str]:
+) -> tuple[dict[str, Any], str | None]:
     """Merge a sidecar or mapping over ``raw``; returns ``(defaults, source)``."""
     defaults: dict[str, Any] = {}
-    source = "the URDF"
+    source = None
     if isinstance(drives, (str, os.PathLike)):
         per_joint, defaults = read_sidecar(drives)
         source = f"{os.fspath(drives)}"
@@ -273,8 +298,9 @@ def collect_drives(
     drives: Any,
     default_drive: Any,
     where: str,
+    srdf: str | os.PathLike[str] | None = None,
 ) -> dict[str, Drive]:
-    """The :class:`Drive` of every actuated joint: transmission < URDF extension < sidecar.
+    """The :class:`Drive` of every actuated joint, by the precedence of the module doc.
 
     Args:
         root: The URDF tree (drive elements are removed from it).
@@ -285,13 +311,27 @@ def collect_drives(
         default_drive: Fallback fields (or a :class:`Drive`) for joints with
             none, or ``None``.
         where: The URDF's path, for messages.
+        srdf: An SRDF whose ``<rotor_params>`` give rotor inertias and gear
+            ratios, or ``None``.
 
     Raises:
-        DriveError: A joint with no drive data, or non-physical data.
+        DriveError: A joint with no drive data, non-physical data, or two
+            sources of equal standing that disagree.
         UnknownJointError: Drive data for a joint that is not actuated.
+        URDFError: A bad SRDF or bad Drake tags.
     """
-    raw = urdf_drive_data(root, actuated, lock, where)
-    defaults, source = _external_drive_data(raw, drives, lock, actuated)
+    joint_names = [j.get("name") for j in root.findall("joint")]
+    raw, layers = urdf_drive_data(root, actuated, lock, where)
+    if srdf is not None:
+        layers.append(
+            (f"<rotor_params> in {os.fspath(srdf)}", srdf_drive_data(srdf, joint_names, actuated))
+        )
+    merged, labels = merge_layers(actuated, layers)
+    for jname in actuated:
+        if raw[jname]:
+            labels[jname].insert(0, f"<mechanicalReduction> in {where}")
+        raw[jname].update(merged[jname])
+    defaults, override = _external_drive_data(raw, drives, lock, actuated)
     if isinstance(default_drive, Drive):
         default_drive = _fields(default_drive)
     if default_drive is not None:
@@ -305,5 +345,6 @@ def collect_drives(
                 "pass drives=<sidecar.toml>, or opt into default_drive=...)",
                 jname,
             )
+        source = ", ".join(labels[jname] + ([override] if override else [])) or where
         drive_objs[jname] = drive_from_mapping(jname, {**defaults, **values}, source)
     return drive_objs
