@@ -29,6 +29,7 @@ import copy
 import dataclasses
 import math
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
@@ -51,6 +52,7 @@ from ..exceptions import (
 )
 from .drives import Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
+from .moveit import read_joint_limits
 from .rotors import ROTOR_SUFFIX, add_rotors
 from .urdf import (
     Chain,
@@ -70,6 +72,7 @@ from .urdf import (
     unlimit_continuous,
     world_pose,
 )
+from .xacro_files import expand_xacro, is_xacro
 
 STANDARD_GRAVITY = 9.81
 """Magnitude of gravity in [m/s^2] used by ``gravity=True``."""
@@ -378,8 +381,12 @@ def load_robot(
     lock: Mapping[str, float] | None = None,
     chain: tuple[str, str] | str | None = None,
     free: Sequence[str] = (),
+    srdf: str | os.PathLike[str] | None = None,
+    joint_limits: str | os.PathLike[str] | None = None,
+    xacro_args: Mapping[str, Any] | None = None,
+    package_path: Sequence[str | os.PathLike[str]] = (),
 ) -> Robot:
-    """Load a serial arm from a URDF file or a bundled name.
+    """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
     With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
     manipulator, a dual-arm robot, a humanoid): the actuated joints on the
@@ -398,7 +405,9 @@ def load_robot(
 
     Args:
         name_or_path: A bundled robot name (see :func:`bundled_robots`, e.g.
-            ``"planar_2r"``) or the path of a URDF file.
+            ``"planar_2r"``) or the path of a URDF file, or of a xacro file
+            (``*.xacro``, expanded with the ``xacro`` package, see
+            :mod:`ptpopt.model.xacro_files`).
         gravity: ``True`` for ``[0, 0, -9.81]`` m/s^2 in the base frame,
             ``False`` for none, or an explicit 3-vector in [m/s^2] for arms
             mounted other ways.
@@ -418,6 +427,16 @@ def load_robot(
         chain: ``(BASE_LINK, TIP_LINK)`` (or ``"BASE_LINK:TIP_LINK"``):
             the arm to pick out of the URDF, see above.
         free: Joints the gripper rule would lock, kept as robot joints.
+        srdf: An SRDF whose ``<rotor_params>`` (Pinocchio's
+            ``loadRotorParameters`` format) give rotor inertias and gear
+            ratios; merged with the URDF's drive data by the rules of
+            :mod:`ptpopt.model.drives` (a disagreement is an error).
+        joint_limits: A MoveIt ``joint_limits.yaml`` whose ``max_velocity``
+            narrows a joint's speed limit (the stricter wins, see
+            :mod:`ptpopt.model.moveit`).
+        xacro_args: ``$(arg NAME)`` values of a xacro file.
+        package_path: Folders where a xacro file's ``$(find PKG)`` looks
+            first, before ``ROS_PACKAGE_PATH``.
 
     Returns:
         The :class:`Robot`.
@@ -427,10 +446,12 @@ def load_robot(
             Pinocchio failure; with ``chain=``: an unknown link, a tip not
             downstream of the base, a chain without actuated joints (the
             message lists the candidate tips).
-        DriveError: Missing or non-physical drive data.
-        UnknownJointError: ``drives`` or ``lock`` names a joint the URDF
-            does not have.
-        InvalidInputError: Bad ``gravity`` or ``rotor_model``.
+        DriveError: Missing or non-physical drive data, or two drive data
+            sources that disagree.
+        UnknownJointError: ``drives``, ``lock``, ``srdf`` or
+            ``joint_limits`` names a joint the URDF does not have.
+        InvalidInputError: Bad ``gravity``, ``rotor_model``, joint limits
+            file, ``xacro_args`` or ``package_path``.
     """
     if rotor_model not in ("exact", "armature"):
         raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
@@ -439,22 +460,50 @@ def load_robot(
         drives = sidecar
     if lock is None:
         lock = default_lock
-    try:
-        tree = etree.parse(str(path), etree.XMLParser(remove_comments=True))
-    except OSError as err:
-        raise URDFError(f"cannot read file: {err}", str(path)) from None
-    except etree.XMLSyntaxError as err:
-        raise URDFError(f"malformed XML: {err}", str(path)) from None
-    root = tree.getroot()
-    if root.tag != "robot":
-        raise URDFError(f"root element is <{root.tag}>, expected <robot>", str(path))
+    root = _read_root(path, xacro_args, package_path)
     selection = _chain_arg(chain), tuple(free or ())
-    robot = _build(
-        root, str(path), path, gravity, drives, default_drive, rotor_model, lock, selection
-    )
+    options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
+    robot = _build(root, str(path), path, *options)
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
     return robot
+
+
+_NAMESPACE_HINTS = {
+    "drake": 'xmlns:drake="http://drake.mit.edu"',
+    "ptpopt": 'xmlns:ptpopt="urn:ptpopt:drive"',
+    "xacro": 'xmlns:xacro="http://www.ros.org/wiki/xacro"',
+}
+
+
+def _read_root(
+    path: Path, xacro_args: Mapping[str, Any] | None, package_path: Sequence[Any]
+) -> Any:
+    """The ``<robot>`` element of a URDF file, or of a xacro file's expansion."""
+    where = str(path)
+    xacro = is_xacro(path)
+    if not xacro and (xacro_args or package_path):
+        raise InvalidInputError(
+            "xacro_args / --xacro-arg and package_path / --package-path apply to "
+            f".xacro files only, not to {where}"
+        )
+    parser = etree.XMLParser(remove_comments=True)
+    try:
+        if xacro:
+            text = expand_xacro(path, xacro_args, package_path)
+            root = etree.fromstring(text.encode("utf-8"), parser)
+        else:
+            root = etree.parse(where, parser).getroot()
+    except OSError as err:
+        raise URDFError(f"cannot read file: {err}", where) from None
+    except etree.XMLSyntaxError as err:
+        prefix = re.search(r"Namespace prefix (\w+)", str(err))
+        hint = _NAMESPACE_HINTS.get(prefix.group(1), "") if prefix else ""
+        hint = f" (declare it on <robot>: {hint})" if hint else ""
+        raise URDFError(f"malformed XML: {err}{hint}", where) from None
+    if root.tag != "robot":
+        raise URDFError(f"root element is <{root.tag}>, expected <robot>", where)
+    return root
 
 
 def _chain_arg(chain: Any) -> tuple[str, str] | None:
@@ -491,7 +540,7 @@ def _resolve(
     bundled = bundled_robots()
     if path.is_file():
         return path, None, None, None
-    if path.suffix.lower() in (".urdf", ".xml") or os.sep in text:
+    if path.suffix.lower() in (".urdf", ".xml", ".xacro") or os.sep in text:
         raise URDFError("file not found", text)
     raise URDFError(
         f"{text!r} is neither a URDF file nor a bundled robot; bundled: {', '.join(bundled)}"
@@ -499,9 +548,13 @@ def _resolve(
 
 
 def _limits(
-    joints: Mapping[str, Any], actuated: Sequence[str], drives: Mapping[str, Drive], where: str
+    joints: Mapping[str, Any],
+    actuated: Sequence[str],
+    drives: Mapping[str, Drive],
+    where: str,
+    v_file: Mapping[str, float],
 ) -> tuple[list[float], list[float], list[float]]:
-    """Speed limits (URDF and motor, the lower wins) and position limits per joint."""
+    """Speed limits (URDF, motor, joint limits file: the lowest wins) and position limits."""
     vlim, lower, upper = [], [], []
     for jname in actuated:
         j = joints[jname]
@@ -513,11 +566,11 @@ def _limits(
             if urdf_v <= 0:  # some URDFs write 0 for "not specified"
                 urdf_v = math.inf
         motor_v = d.motor_speed_limit / d.gear_ratio if d.motor_speed_limit else math.inf
-        v = min(urdf_v, motor_v)
+        v = min(urdf_v, motor_v, v_file.get(jname, math.inf))
         if not (math.isfinite(v) and v > 0):
             raise DriveError(
-                "no usable speed limit: give motor_speed_limit in the drive or "
-                "<limit velocity> in the URDF",
+                "no usable speed limit: give motor_speed_limit in the drive, "
+                "<limit velocity> in the URDF or max_velocity in a joint limits file",
                 jname,
             )
         vlim.append(v)
@@ -588,8 +641,12 @@ def _build(
     rotor_model: str,
     lock: Mapping[str, float] | None,
     selection: tuple[tuple[str, str] | None, tuple[str, ...]] = (None, ()),
+    files: tuple[Any, Any] = (None, None),
 ) -> Robot:
-    """The :class:`Robot` of a parsed URDF: validate, lock, drives, limits, rotors, Pinocchio."""
+    """The :class:`Robot` of a parsed URDF: validate, lock, drives, limits, rotors, Pinocchio.
+
+    ``files`` is ``(srdf, joint_limits)`` of :func:`load_robot`.
+    """
     root = copy.deepcopy(root)
     tree = read_tree(root, where)
     lock = check_lock(tree, lock)
@@ -605,8 +662,10 @@ def _build(
         g_world = pose.rotation.T @ g_world
         tree = reroot(tree, root, chain[0])
     joints = tree.joints
-    drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where)
-    vlim, lower, upper = _limits(joints, actuated, drive_objs, where)
+    srdf, joint_limits = files
+    drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where, srdf)
+    v_file = {} if joint_limits is None else read_joint_limits(joint_limits, list(joints), actuated)
+    vlim, lower, upper = _limits(joints, actuated, drive_objs, where, v_file)
     unlimit_continuous(joints, actuated)
     if rotor_model == "exact":
         add_rotors(root, joints, actuated, drive_objs, where)

@@ -1,0 +1,142 @@
+"""MoveIt's ``joint_limits.yaml``: velocity limits that narrow the URDF's.
+
+The file MoveIt's Setup Assistant writes (``config/joint_limits.yaml``)::
+
+    default_velocity_scaling_factor: 0.1
+    joint_limits:
+      joint1:
+        has_velocity_limits: true
+        max_velocity: 2.0          # [rad/s] ([m/s] for a prismatic joint)
+        has_acceleration_limits: false
+        max_acceleration: 0
+
+ptpopt uses ``max_velocity`` only, and the **stricter** of it, the URDF's
+``<limit velocity>`` and the motor's limit over the gear ratio wins: a file
+can narrow a joint's speed limit but never raise it past what the URDF or
+the drive allows. (MoveIt itself replaces the URDF's value.) As in MoveIt,
+``max_velocity`` without ``has_velocity_limits`` counts as a limit, and
+``has_velocity_limits: false`` leaves the joint untouched. Acceleration,
+jerk, effort and position entries and the scaling factors are accepted and
+ignored (ptpopt's motion laws have no such limits).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import InvalidInputError, UnknownJointError
+
+KNOWN_KEYS = (
+    "has_position_limits",
+    "min_position",
+    "max_position",
+    "has_velocity_limits",
+    "max_velocity",
+    "has_acceleration_limits",
+    "max_acceleration",
+    "has_deceleration_limits",
+    "max_deceleration",
+    "has_jerk_limits",
+    "max_jerk",
+    "has_effort_limits",
+    "max_effort",
+    "angle_wraparound",
+    "has_soft_limits",
+    "k_position",
+    "k_velocity",
+    "soft_lower_limit",
+    "soft_upper_limit",
+)
+"""Keys of a joint's entry (MoveIt's and ros2_control's joint limits); others are errors."""
+
+
+def _load_yaml(path: Path) -> Any:
+    try:
+        import yaml
+    except ImportError:  # pragma: no cover - PyYAML is a dependency
+        raise InvalidInputError("joint limits files need PyYAML: pip install pyyaml") from None
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InvalidInputError(f"joint limits file not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise InvalidInputError(f"cannot read joint limits file {path}: {err}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        detail = " ".join(str(err).split())
+        raise InvalidInputError(f"joint limits file {path} is not valid YAML: {detail}") from None
+
+
+def _max_velocity(entry: Any, jname: str, where: str) -> float | None:
+    """The entry's velocity limit in [rad/s] or [m/s], ``None`` when it sets none."""
+    if not isinstance(entry, Mapping):
+        raise InvalidInputError(f"{where}: joint {jname!r} must map keys to values, got {entry!r}")
+    unknown = sorted(str(k) for k in entry if k not in KNOWN_KEYS)
+    if unknown:
+        raise InvalidInputError(
+            f"{where}: joint {jname!r}: unknown key(s) {', '.join(unknown)}; "
+            f"known keys: {', '.join(KNOWN_KEYS)}"
+        )
+    has = entry.get("has_velocity_limits", "max_velocity" in entry)
+    if not isinstance(has, bool):
+        raise InvalidInputError(
+            f"{where}: joint {jname!r}: has_velocity_limits must be true or false, got {has!r}"
+        )
+    if not has:
+        return None
+    if "max_velocity" not in entry:
+        raise InvalidInputError(
+            f"{where}: joint {jname!r}: has_velocity_limits is true but max_velocity is missing"
+        )
+    value = entry["max_velocity"]
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not (ok and math.isfinite(value) and value > 0):
+        raise InvalidInputError(
+            f"{where}: joint {jname!r}: max_velocity must be a finite number > 0, got {value!r}"
+        )
+    return float(value)
+
+
+def read_joint_limits(
+    path: str | os.PathLike[str], joint_names: Sequence[str], actuated: Sequence[str]
+) -> dict[str, float]:
+    """The velocity limits of a MoveIt ``joint_limits.yaml``, by joint.
+
+    Args:
+        path: The YAML file.
+        joint_names: Every joint of the URDF.
+        actuated: The robot's joints; entries of other joints of the URDF
+            (locked ones, fixed ones, a gripper's) are ignored.
+
+    Returns:
+        Joint -> ``max_velocity`` in [rad/s] ([m/s] for prismatic joints), for
+        the robot's joints whose entry sets a velocity limit.
+
+    Raises:
+        InvalidInputError: Missing file, bad YAML, no ``joint_limits``
+            mapping, an unknown key, a bad ``has_velocity_limits`` or
+            ``max_velocity``.
+        UnknownJointError: A joint the URDF does not have.
+    """
+    where = f"joint limits file {os.fspath(path)}"
+    data = _load_yaml(Path(path))
+    limits = data.get("joint_limits") if isinstance(data, Mapping) else None
+    if not isinstance(limits, Mapping):
+        raise InvalidInputError(
+            f"{where}: expected a top-level 'joint_limits:' mapping of joint names "
+            "(MoveIt's joint_limits.yaml)"
+        )
+    out: dict[str, float] = {}
+    for jname, entry in limits.items():
+        jname = str(jname)
+        if jname not in joint_names:
+            raise UnknownJointError(jname, actuated, where)
+        v = _max_velocity(entry, jname, where)
+        if v is not None and jname in actuated:
+            out[jname] = v
+    return out
