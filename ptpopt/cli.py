@@ -250,6 +250,51 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
         default="exact",
         help="rotor bodies (exact, default) or reflected inertia only",
     )
+    _add_ecosystem_args(p)
+
+
+def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
+    """``--srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path`` (see ``load_robot``)."""
+    p.add_argument(
+        "--srdf",
+        metavar="FILE.srdf",
+        help="rotor inertia and gear ratio per joint from an SRDF's <rotor_params> "
+        "(Pinocchio's loadRotorParameters format); must agree with the URDF's drive data",
+    )
+    p.add_argument(
+        "--joint-limits",
+        metavar="FILE.yaml",
+        help="MoveIt joint_limits.yaml: its max_velocity narrows a joint's speed limit "
+        "(the stricter of it, the URDF's and the motor's wins)",
+    )
+    p.add_argument(
+        "--xacro-arg",
+        metavar="NAME:=VALUE",
+        action="append",
+        default=[],
+        help="an argument of a .xacro robot file (repeatable)",
+    )
+    p.add_argument(
+        "--package-path",
+        metavar="DIR",
+        action="append",
+        default=[],
+        help="where a .xacro file's $(find PKG) looks for packages, before "
+        "ROS_PACKAGE_PATH (repeatable)",
+    )
+
+
+def _xacro_args(args: argparse.Namespace) -> dict[str, str] | None:
+    """``--xacro-arg NAME:=VALUE`` (repeatable) as a mapping; ``None`` if none."""
+    out: dict[str, str] = {}
+    for text in getattr(args, "xacro_arg", None) or ():
+        name, sep, value = text.partition(":=")
+        if not sep or not name.strip():
+            raise InvalidInputError(f"--xacro-arg: {text!r} is not NAME:=VALUE")
+        if name in out:
+            raise InvalidInputError(f"--xacro-arg: {name!r} is given twice")
+        out[name] = value
+    return out or None
 
 
 def _add_move_args(p: argparse.ArgumentParser) -> None:
@@ -333,6 +378,10 @@ def _load(args: argparse.Namespace) -> Any:
         rotor_model=args.rotor_model,
         lock=_locks(args),
         default_drive=_default_drive(args),
+        srdf=getattr(args, "srdf", None),
+        joint_limits=getattr(args, "joint_limits", None),
+        xacro_args=_xacro_args(args),
+        package_path=tuple(getattr(args, "package_path", None) or ()),
         **_chain_kwargs(args),
     )
 
