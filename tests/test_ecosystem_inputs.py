@@ -11,6 +11,7 @@ import json
 import re
 from pathlib import Path
 
+import pinocchio as pin
 import pytest
 
 import ptpopt
@@ -218,7 +219,14 @@ def test_srdf_mass_is_the_rotor_inertia(tmp_path):
     robot = ptpopt.load_robot(urdf, srdf=srdf, drives=electrical(tmp_path))
     assert robot.drives["joint1"].rotor_inertia == 2.5e-6
     assert robot.drives["joint1"].gear_ratio == 90.0
-    assert robot.drives["joint1"].reflected_inertia == pytest.approx(90.0**2 * 2.5e-6)
+    # Pinocchio's own reader agrees: its rotorInertia, rotorGearRatio and armature
+    model = pin.buildModelFromUrdf(str(urdf))
+    pin.loadRotorParameters(model, str(srdf), False)
+    for name in robot.joint_names:
+        k = model.joints[model.getJointId(name)].idx_v
+        d = robot.drives[name]
+        assert (model.rotorInertia[k], model.rotorGearRatio[k]) == (d.rotor_inertia, d.gear_ratio)
+        assert model.armature[k] == pytest.approx(d.reflected_inertia, rel=1e-15)
 
 
 def test_srdf_conflict_with_drake_names_both(tmp_path):
@@ -459,6 +467,7 @@ def test_cli_joint_limits_end_to_end(tmp_path):
 
 
 def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch):
+    require("xacro")
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     line = one_error_line(run_cli("info", str(XACRO), "--xacro-arg", "gear_ratio=120"))
     assert "--xacro-arg" in line and "NAME:=VALUE" in line

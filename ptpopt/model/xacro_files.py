@@ -53,7 +53,7 @@ def search_folders(package_path: Sequence[str | os.PathLike[str]] = ()) -> list[
     """
     folders = []
     for entry in package_path:
-        folder = Path(entry).resolve()
+        folder = Path(entry).expanduser().resolve()
         if not folder.is_dir():
             raise InvalidInputError(
                 f"package_path / --package-path: {os.fspath(entry)!r} is not a folder"
