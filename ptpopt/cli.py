@@ -256,9 +256,9 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
-    """``--srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path`` (see ``load_robot``)."""
+    """Flags ``--rotor-srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path``."""
     p.add_argument(
-        "--srdf",
+        "--rotor-srdf",
         metavar="FILE.srdf",
         help="rotor inertia and gear ratio per joint from an SRDF's <rotor_params> "
         "(Pinocchio's loadRotorParameters format); must agree with the URDF's drive data",
@@ -380,7 +380,7 @@ def _load(args: argparse.Namespace) -> Any:
         rotor_model=args.rotor_model,
         lock=_locks(args),
         default_drive=_default_drive(args),
-        srdf=getattr(args, "srdf", None),
+        srdf=getattr(args, "rotor_srdf", None),
         joint_limits=getattr(args, "joint_limits", None),
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),

@@ -437,7 +437,7 @@ def test_cli_xacro_and_srdf_end_to_end(tmp_path, bundled):
         "gear_ratio:=120",
         "--package-path",
         str(PACKAGES),
-        "--srdf",
+        "--rotor-srdf",
         str(srdf),
         *MOVE,
         "--json",
@@ -477,7 +477,8 @@ def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch):
     line = one_error_line(run_cli("info", "planar_2r", "--joint-limits", str(bad)))
     assert "unknown joint 'elbow'" in line and str(bad) in line
     urdf = write(tmp_path, "drake.urdf", with_drake(bundled_text(), im="1e-6"))
-    line = one_error_line(run_cli("optimize", str(urdf), *MOVE, "--srdf", str(tmp_path / "x.srdf")))
+    missing = str(tmp_path / "x.srdf")
+    line = one_error_line(run_cli("optimize", str(urdf), *MOVE, "--rotor-srdf", missing))
     assert "SRDF file not found" in line
     line = one_error_line(run_cli("optimize", str(urdf), *MOVE))
     assert "rotor_inertia" in line and "<ptpopt:drive>" in line and "Drake's tags" in line
