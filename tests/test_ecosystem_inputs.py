@@ -483,3 +483,22 @@ def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch):
     line = one_error_line(run_cli("optimize", str(urdf), *MOVE))
     assert "rotor_inertia" in line and "<ptpopt:drive>" in line and "Drake's tags" in line
     assert "--drives FILE.toml" in line
+
+
+def test_program_workers_reload_what_the_new_inputs_shaped(tmp_path):
+    """A worker process rebuilds the robot from its spec: the MoveIt limits and
+    xacro arguments travel with it (else the program falls back to one process)."""
+    from ptpopt.program.worker import RobotSpec, same_robot
+
+    path = write(tmp_path, "joint_limits.yaml", LIMITS.format(v1=2.0, has2="true", v2=10))
+    for robot in (
+        ptpopt.load_robot("planar_2r", joint_limits=path),
+        ptpopt.load_robot(XACRO, xacro_args={"gear_ratio": "100"}, package_path=[PACKAGES]),
+    ):
+        spec = RobotSpec.of(robot)
+        assert spec is not None and spec.options  # recorded ...
+        again = spec.load()
+        assert again is not robot and same_robot(robot, again)  # ... and enough
+        bare = RobotSpec(spec.source, spec.gravity, spec.drives, spec.rotor_model, spec.lock)
+        if "joint_limits" in robot.load_options:  # without them the limits differ
+            assert not same_robot(robot, bare.load())

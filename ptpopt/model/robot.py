@@ -115,6 +115,11 @@ class Robot:
         base_pose: With ``chain=``: the 4x4 placement of BASE in the URDF's
             root (world) frame, the other joints at their locked values.
             Positions of :meth:`link_positions` are in BASE's frame.
+        load_options: The :func:`load_robot` arguments beyond the drives,
+            gravity, rotor model and locks that shaped this robot (``chain``,
+            ``free``, ``srdf``, ``joint_limits``, ``xacro_args``,
+            ``package_path``; only those given), so that a worker process
+            can load the same robot again.
     """
 
     name: str
@@ -136,6 +141,7 @@ class Robot:
     load_links: tuple[str, ...] = field(default=(), repr=False)
     world_links: tuple[str, ...] = field(default=(), repr=False)
     base_pose: np.ndarray | None = field(default=None, repr=False)
+    load_options: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def n_joints(self) -> int:
@@ -464,6 +470,9 @@ def load_robot(
     selection = _chain_arg(chain), tuple(free or ())
     options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
     robot = _build(root, str(path), path, *options)
+    given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
+                 xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
+    robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
     return robot

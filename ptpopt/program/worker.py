@@ -44,6 +44,8 @@ class RobotSpec:
         rotor_model: ``"exact"`` or ``"armature"``.
         lock: Locked joints and their values (``None``: the robot's default).
         name: The robot's name after loading.
+        options: The robot's :attr:`~ptpopt.Robot.load_options` (chain,
+            free joints, SRDF, MoveIt limits, xacro arguments), as pairs.
     """
 
     source: str
@@ -52,6 +54,7 @@ class RobotSpec:
     rotor_model: str = "exact"
     lock: Any = None
     name: str | None = None
+    options: tuple[tuple[str, Any], ...] = ()
 
     @classmethod
     def of(cls, robot: Robot) -> RobotSpec | None:
@@ -65,6 +68,7 @@ class RobotSpec:
             robot.rotor_model,
             dict(robot.locked),
             robot.name,
+            tuple(sorted(robot.load_options.items())),
         )
 
     def load(self) -> Robot:
@@ -77,6 +81,7 @@ class RobotSpec:
                 drives=self.drives,
                 rotor_model=self.rotor_model,
                 lock=self.lock,
+                **dict(self.options),
             )
             if self.name is not None and robot.name != self.name:
                 robot = dataclasses.replace(robot, name=self.name)
