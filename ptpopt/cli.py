@@ -674,11 +674,36 @@ def _cmd_bound(args: argparse.Namespace) -> int:
     return code
 
 
+def _drive_lines(robot: Any) -> list[str]:
+    """Each drive field of each joint: value, unit and a numbered source (listed after)."""
+    from .model.drives import drive_rows
+
+    notes: dict[str, int] = {}
+    lines = ["\ndrive data, joint by joint: value, unit, (source k), the sources listed below"]
+    for name in robot.joint_names:
+        d = robot.drives[name]
+        lines.append(name)
+        for field, value, unit, source in drive_rows(d):
+            k = notes.setdefault(source or "not recorded", len(notes) + 1)
+            extra = ""
+            if field == "peak_torque" and d.joint_peak_torque is not None:
+                extra = f" (= {d.joint_peak_torque:.5g} N m at the joint)"
+            elif field == "rotor_inertia":
+                extra = f" (kr^2 Im = {d.reflected_inertia:.4g} kg m^2 at the joint)"
+            elif field == "motor_speed_limit":
+                extra = f" (= {value / d.gear_ratio:.5g} rad/s at the joint)"
+            lines.append(f"  {field:<18}{value:<11.6g} {unit}{extra}  (source {k})")
+    lines.append("sources:")
+    lines += [f"  {k}: {source}" for source, k in notes.items()]
+    return lines
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .problem import build_problem
 
     robot = _load(args)
     _say(robot.summary())
+    _say(*_drive_lines(robot))
     q0 = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
     q1 = np.clip(q0 + 0.5, robot.lower, robot.upper)
     prob = build_problem(robot, q0, q1)

@@ -104,6 +104,7 @@ def test_sidecar_values_are_the_file_values(name: str) -> None:
     data = tomllib.loads(spec.sidecar.read_text())
     for joint, values in data["drives"].items():
         merged = {**data.get("defaults", {}), **values}
+        merged.pop("sources", None)  # where the numbers come from, not numbers
         for key, value in merged.items():
             assert getattr(robot.drives[joint], key) == pytest.approx(value), (joint, key)
 
@@ -113,7 +114,7 @@ def test_sidecar_is_consistent_with_the_urdf(name: str) -> None:
     spec = arm_spec(name)
     assert spec is not None
     text = spec.sidecar.read_text()
-    assert "ILLUSTRATIVE VALUES, NOT MANUFACTURER DATA" in text
+    assert "ILLUSTRATIVE VALUES, NOT MANUFACTURER DATA, except where" in text
     assert "drives=" in text  # says how to supply your own
     data = tomllib.loads(text)
     defaults = data["defaults"]
@@ -127,8 +128,7 @@ def test_sidecar_is_consistent_with_the_urdf(name: str) -> None:
         # motor speed = URDF joint speed x gear ratio (rounded up to 0.1 rad/s)
         assert vel * kr - 1e-9 <= d["motor_speed_limit"] < vel * kr + 0.1 + 1e-9, joint
         joint_peak = d["peak_torque"] * kr * d["efficiency"]
-        assert joint_peak <= effort * 1.005, joint  # never above the URDF effort
-        if name != "ur3":  # ur3_robot.urdf carries UR10 efforts, see its sidecar
+        if not name.startswith("ur"):  # UR arms: UR's published torques, test_drive_sources.py
             assert joint_peak == pytest.approx(effort, rel=5e-3), joint
         assert d["max_current"] == pytest.approx(d["peak_torque"] / d["torque_constant"], rel=5e-3)
         emf = d["torque_constant"] * d["motor_speed_limit"]

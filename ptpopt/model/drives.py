@@ -22,6 +22,26 @@ A drive is read from three places, later ones overriding earlier ones:
 
 Attribute and key names are the field names of :class:`Drive`. All values
 are SI: [kg m^2], [N m/A], [V s/rad], [ohm], [H], [rad/s], [N m], [A], [V].
+
+Where each number comes from. A sidecar may say where each number comes
+from, in optional ``sources`` tables of strings (a publication, a data
+sheet, a public model file, or the word ``illustrative``)::
+
+    [sources]                  # file level, per field, for every joint
+    default = "illustrative"   # any field not named here
+    peak_torque = "UR max joint torque (...) / (gear_ratio * efficiency)"
+    [defaults.sources]         # for the values of [defaults]
+    efficiency = "illustrative"
+    [drives.joint1.sources]    # one joint's own values
+    gear_ratio = "data sheet XY-100, p. 3"
+
+A value from ``[drives.<joint>]`` takes its source from
+``[drives.<joint>.sources]``, then ``[sources]`` (the field, then
+``default``); a value from ``[defaults]`` from ``[defaults.sources]``, then
+``[sources]``. A sidecar without sources (every file written before them)
+loads as before, each of its values sourced ``"user file <path>"``. Values
+from the URDF are sourced ``"URDF <path>: <transmission>"`` or
+``"URDF <path>: <ptpopt:drive>"``. :attr:`Drive.sources` keeps the result.
 """
 
 from __future__ import annotations
@@ -30,7 +50,7 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +79,10 @@ class Drive:
         peak_torque: Optional motor-side peak torque in [N m].
         max_current: Optional armature current limit in [A].
         bus_voltage: Optional armature voltage limit in [V].
+        sources: Where each set field's value comes from, by field name (a
+            publication, data sheet, model file, ``"illustrative"``, or
+            ``"user file <path>"``; see the module docstring). Not compared
+            nor hashed: two drives with the same numbers are equal.
     """
 
     gear_ratio: float
@@ -72,9 +96,12 @@ class Drive:
     peak_torque: float | None = None
     max_current: float | None = None
     bus_voltage: float | None = None
+    sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         """Validate the numbers; raise :class:`DriveError` if not physical."""
+        _check_sources(self.sources, "sources")
+        object.__setattr__(self, "sources", dict(self.sources))  # a copy the caller cannot edit
         positive = ("gear_ratio", "torque_constant")
         nonneg = ("rotor_inertia", "resistance", "inductance")
         optional_positive = (
@@ -114,18 +141,90 @@ class Drive:
         """Rotor inertia seen at the joint, ``kr^2 Im``, in [kg m^2]."""
         return self.gear_ratio**2 * self.rotor_inertia
 
+    @property
+    def joint_peak_torque(self) -> float | None:
+        """``peak_torque`` seen at the joint, ``peak_torque * kr * eta``, in [N m].
 
-FIELDS = tuple(f.name for f in dataclasses.fields(Drive))
-REQUIRED = tuple(f.name for f in dataclasses.fields(Drive) if f.default is dataclasses.MISSING)
+        The motor torque is ``tau / (eta kr)`` (paper eq. 10), so this is the
+        joint torque at which the motor reaches ``peak_torque`` (rotor
+        inertia aside); ``None`` without a ``peak_torque``.
+        """
+        if self.peak_torque is None:
+            return None
+        return self.peak_torque * self.gear_ratio * self.efficiency
+
+    def source(self, name: str) -> str:
+        """Where field ``name``'s value comes from (``""`` when not recorded)."""
+        return self.sources.get(name, "")
 
 
-def drive_from_mapping(joint: str, values: Mapping[str, Any], where: str = "") -> Drive:
+FIELDS = tuple(f.name for f in dataclasses.fields(Drive) if f.name != "sources")
+"""The numeric fields of :class:`Drive` (the keys of a drive table)."""
+REQUIRED = tuple(
+    f.name
+    for f in dataclasses.fields(Drive)
+    if f.default is dataclasses.MISSING and f.name in FIELDS
+)
+UNITS = {
+    "gear_ratio": "1 (motor speed / joint speed)",
+    "rotor_inertia": "kg m^2, motor side",
+    "torque_constant": "N m/A",
+    "resistance": "ohm",
+    "efficiency": "1",
+    "back_emf_constant": "V s/rad",
+    "inductance": "H",
+    "motor_speed_limit": "rad/s, motor side",
+    "peak_torque": "N m, motor side",
+    "max_current": "A",
+    "bus_voltage": "V",
+}
+"""The unit of each field of :class:`Drive`."""
+ILLUSTRATIVE = "illustrative"
+"""The source of a number that is not from a publication, data sheet or model file."""
+DEFAULT_SOURCE = "ptpopt default (Drive field default, not given)"
+"""The source of a field left at its default (``efficiency`` 1, ``inductance`` 0)."""
+SOURCE_DEFAULT_KEY = "default"
+"""Key of a ``[sources]`` table for every field it does not name."""
+
+
+def _check_sources(sources: Any, where: str, default_key: bool = False) -> None:
+    """Raise :class:`DriveError` unless ``sources`` maps field names to non-empty strings."""
+    if not isinstance(sources, Mapping):
+        raise DriveError(f"{where} must be a table of strings, got {sources!r}")
+    valid = (*FIELDS, SOURCE_DEFAULT_KEY) if default_key else FIELDS
+    for key, value in sources.items():
+        if key not in valid:
+            raise DriveError(
+                f"{where}: {key!r} is not a drive field; valid keys: {', '.join(valid)}"
+            )
+        if not isinstance(value, str) or not value.strip():
+            raise DriveError(f"{where}: the source of {key} must be a non-empty string")
+
+
+def drive_rows(drive: Drive) -> list[tuple[str, float, str, str]]:
+    """``(field, value, unit, source)`` of each set field of ``drive``, in field order."""
+    rows = []
+    for name in FIELDS:
+        value = getattr(drive, name)
+        if value is not None:
+            rows.append((name, float(value), UNITS[name], drive.source(name)))
+    return rows
+
+
+def drive_from_mapping(
+    joint: str,
+    values: Mapping[str, Any],
+    where: str = "",
+    sources: Mapping[str, str] | None = None,
+) -> Drive:
     """Build a :class:`Drive` from a mapping of field names to numbers.
 
     Args:
         joint: Joint name, for error messages.
         values: Field name to value; strings are parsed as floats.
         where: Where the values came from, for error messages.
+        sources: Where each value comes from, by field name (kept in
+            :attr:`Drive.sources`); fields it does not name get ``where``.
 
     Raises:
         DriveError: Unknown key, unparsable number, missing required field or
@@ -150,32 +249,73 @@ def drive_from_mapping(joint: str, values: Mapping[str, Any], where: str = "") -
     missing = [name for name in REQUIRED if name not in parsed]
     if missing:
         raise DriveError(f"missing drive data: {', '.join(missing)}{suffix}", joint)
+    given = dict(sources or {})
+    src = {k: given.get(k) or (where or "not recorded") for k in parsed}
+    for f in dataclasses.fields(Drive):  # numbers nobody gave: the field's default
+        if f.name in FIELDS and f.name not in parsed and f.default is not None:
+            src[f.name] = DEFAULT_SOURCE
     try:
-        return Drive(**parsed)
+        return Drive(**parsed, sources=src)
     except DriveError as err:
         raise DriveError(f"{err}{suffix}", joint) from None
 
 
-def read_sidecar(path: str | Path) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
-    """Read a TOML drive sidecar file.
+@dataclass(frozen=True)
+class Sidecar:
+    """A TOML drive sidecar file, read (see the module docstring).
+
+    Attributes:
+        path: The file.
+        drives: The ``[drives.<joint>]`` tables (without their ``sources``).
+        defaults: The ``[defaults]`` table (without its ``sources``).
+        sources: Per joint of ``drives``, the source of each of its values.
+        default_sources: The source of each value of ``defaults``.
+    """
+
+    path: Path
+    drives: dict[str, dict[str, Any]]
+    defaults: dict[str, Any]
+    sources: dict[str, dict[str, str]]
+    default_sources: dict[str, str]
+
+
+def _pop_sources(table: dict[str, Any], where: str) -> dict[str, str]:
+    """Remove and check the ``sources`` sub-table of ``table``."""
+    src = table.pop("sources", {})
+    _check_sources(src, where)
+    return dict(src)
+
+
+def _resolve_sources(
+    values: Mapping[str, Any], own: Mapping[str, str], file_level: Mapping[str, str], user: str
+) -> dict[str, str]:
+    """The source of each of ``values``: its own table's, the file's field, default, ``user``."""
+    fallback = file_level.get(SOURCE_DEFAULT_KEY, user)
+    return {k: own.get(k) or file_level.get(k) or fallback for k in values}
+
+
+def load_sidecar(path: str | Path) -> Sidecar:
+    """Read a TOML drive sidecar file with the sources of its numbers.
 
     Args:
         path: Path of the TOML file.
 
     Returns:
-        ``(per_joint, defaults)``: the ``[drives.<joint>]`` tables and the
-        ``[defaults]`` table (empty if absent).
+        The :class:`Sidecar`; a value without a source in the file is
+        sourced ``"user file <path>"``.
 
     Raises:
-        DriveError: Missing file, bad TOML, or an unexpected layout.
+        DriveError: Missing file, bad TOML, an unexpected layout, or a
+            ``sources`` table with a key that is not a drive field or a
+            value that is not a non-empty string.
     """
     path = Path(path)
     data = read_toml(path, "drive file", DriveError)
-    extra = sorted(set(data) - {"drives", "defaults", "meta"})
+    extra = sorted(set(data) - {"drives", "defaults", "meta", "sources"})
     if extra:
         raise DriveError(
             f"drive file {path}: unexpected table(s) {', '.join(extra)}; "
-            "expected [defaults], [drives.<joint>] and optionally [meta]"
+            "expected [defaults], [drives.<joint>] and optionally [meta] and [sources]"
         )
     drives = data.get("drives", {})
     defaults = data.get("defaults", {})
@@ -183,29 +323,48 @@ def read_sidecar(path: str | Path) -> tuple[dict[str, dict[str, Any]], dict[str,
         raise DriveError(f"drive file {path}: [drives] must hold one table per joint")
     if not isinstance(defaults, dict):
         raise DriveError(f"drive file {path}: [defaults] must be a table")
-    return {str(k): dict(v) for k, v in drives.items()}, dict(defaults)
+    file_level = data.get("sources", {})
+    _check_sources(file_level, f"drive file {path}: [sources]", default_key=True)
+    user = f"user file {path}"
+    defaults = dict(defaults)
+    own = _pop_sources(defaults, f"drive file {path}: [defaults.sources]")
+    default_sources = _resolve_sources(defaults, own, file_level, user)
+    per_joint: dict[str, dict[str, Any]] = {}
+    sources: dict[str, dict[str, str]] = {}
+    for jname, table in drives.items():
+        values = dict(table)
+        own = _pop_sources(values, f"drive file {path}: [drives.{jname}.sources]")
+        per_joint[str(jname)] = values
+        sources[str(jname)] = _resolve_sources(values, own, file_level, user)
+    return Sidecar(path, per_joint, defaults, sources, default_sources)
+
+
+def read_sidecar(path: str | Path) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Read a TOML drive sidecar file (its numbers; :func:`load_sidecar` adds their sources).
+
+    Args:
+        path: Path of the TOML file.
+
+    Returns:
+        ``(per_joint, defaults)``: the ``[drives.<joint>]`` tables and the
+        ``[defaults]`` table (empty if absent), without ``sources`` tables.
+
+    Raises:
+        DriveError: Missing file, bad TOML, or an unexpected layout.
+    """
+    side = load_sidecar(path)
+    return side.drives, side.defaults
 
 
 def _fields(drive: Drive) -> dict[str, Any]:
-    """The fields of ``drive`` that are set, as a mapping."""
-    names = drive.__dataclass_fields__
-    return {k: getattr(drive, k) for k in names if getattr(drive, k) is not None}
+    """The numeric fields of ``drive`` that are set, as a mapping."""
+    return {k: getattr(drive, k) for k in FIELDS if getattr(drive, k) is not None}
 
 
-def urdf_drive_data(
-    root: Any, actuated: list[str], lock: Mapping[str, float], where: str
-) -> dict[str, dict[str, Any]]:
-    """Drive fields per actuated joint from the URDF, which loses them.
-
-    Reads ``<transmission>`` (``mechanicalReduction`` as ``gear_ratio``),
-    then ``<ptpopt:drive>`` elements; removes both, and every other element
-    of the ptpopt namespace, from ``root`` (Pinocchio does not know them).
-
-    Raises:
-        URDFError: A reduction that is not a number, a drive without joint.
-        UnknownJointError: A drive for a joint that is not actuated.
-    """
-    raw: dict[str, dict[str, Any]] = {n: {} for n in actuated}
+def _transmission_data(
+    root: Any, raw: dict[str, dict[str, Any]], origin: dict[str, dict[str, str]], where: str
+) -> None:
+    """``gear_ratio`` from each ``<transmission>`` (removed from ``root``)."""
     for tr in root.findall("transmission"):
         for tj in tr.findall("joint"):
             jname = tj.get("name")
@@ -220,7 +379,37 @@ def urdf_drive_data(
                         f"{reds[0].text!r} is not a number",
                         where,
                     ) from None
+                origin[jname]["gear_ratio"] = f"URDF {where}: <transmission> mechanicalReduction"
         root.remove(tr)
+
+
+def urdf_drive_data(
+    root: Any,
+    actuated: list[str],
+    lock: Mapping[str, float],
+    where: str,
+    origin: dict[str, dict[str, str]] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Drive fields per actuated joint from the URDF, which loses them.
+
+    Reads ``<transmission>`` (``mechanicalReduction`` as ``gear_ratio``),
+    then ``<ptpopt:drive>`` elements; removes both, and every other element
+    of the ptpopt namespace, from ``root`` (Pinocchio does not know them).
+
+    Args:
+        root: The URDF tree.
+        actuated: The actuated joints.
+        lock: Locked joints (their drive data is ignored).
+        where: The URDF's path, for messages and sources.
+        origin: If given, filled with the source of each value, per joint.
+
+    Raises:
+        URDFError: A reduction that is not a number, a drive without joint.
+        UnknownJointError: A drive for a joint that is not actuated.
+    """
+    raw: dict[str, dict[str, Any]] = {n: {} for n in actuated}
+    org: dict[str, dict[str, str]] = {n: {} for n in actuated}
+    _transmission_data(root, raw, org, where)
     for el in root.findall(f"{{{NAMESPACE}}}drive"):
         jname = el.get("joint")
         if jname is None:
@@ -229,41 +418,47 @@ def urdf_drive_data(
             if jname in lock:
                 continue
             raise UnknownJointError(jname, actuated)
-        raw[jname].update({k: v for k, v in el.attrib.items() if k != "joint"})
+        values = {k: v for k, v in el.attrib.items() if k != "joint"}
+        raw[jname].update(values)
+        org[jname].update(dict.fromkeys(values, f"URDF {where}: <ptpopt:drive>"))
     for el in root:
         if isinstance(el.tag, str) and el.tag.startswith(f"{{{NAMESPACE}}}"):
             root.remove(el)
+    if origin is not None:
+        origin.update(org)
     return raw
 
 
 def _external_drive_data(
     raw: dict[str, dict[str, Any]],
+    origin: dict[str, dict[str, str]],
     drives: Any,
     lock: Mapping[str, float],
     actuated: list[str],
-) -> tuple[dict[str, Any], str]:
-    """Merge a sidecar or mapping over ``raw``; returns ``(defaults, source)``."""
-    defaults: dict[str, Any] = {}
-    source = "the URDF"
+) -> tuple[dict[str, Any], dict[str, str], str]:
+    """Merge a sidecar or mapping over ``raw``; ``(defaults, their sources, where)``."""
     if isinstance(drives, (str, os.PathLike)):
-        per_joint, defaults = read_sidecar(drives)
-        source = f"{os.fspath(drives)}"
-        for jname, values in per_joint.items():
+        side = load_sidecar(drives)
+        for jname, values in side.drives.items():
             if jname not in raw:
                 if jname in lock:
                     continue
                 raise UnknownJointError(jname, actuated)
             raw[jname].update(values)
-    elif drives is not None:
-        source = "the drives mapping"
+            origin[jname].update(side.sources[jname])
+        return side.defaults, side.default_sources, os.fspath(drives)
+    if drives is not None:
         for jname, value in drives.items():
             if jname not in raw:
                 raise UnknownJointError(jname, actuated)
             if isinstance(value, Drive):
                 raw[jname] = _fields(value)
+                origin[jname] = {k: value.source(k) or "drives mapping" for k in raw[jname]}
             else:
                 raw[jname].update(value)
-    return defaults, source
+                origin[jname].update(dict.fromkeys(value, "drives mapping"))
+        return {}, {}, "the drives mapping"
+    return {}, {}, "the URDF"
 
 
 def collect_drives(
@@ -275,6 +470,8 @@ def collect_drives(
     where: str,
 ) -> dict[str, Drive]:
     """The :class:`Drive` of every actuated joint: transmission < URDF extension < sidecar.
+
+    Each drive keeps where its numbers come from in :attr:`Drive.sources`.
 
     Args:
         root: The URDF tree (drive elements are removed from it).
@@ -290,12 +487,17 @@ def collect_drives(
         DriveError: A joint with no drive data, or non-physical data.
         UnknownJointError: Drive data for a joint that is not actuated.
     """
-    raw = urdf_drive_data(root, actuated, lock, where)
-    defaults, source = _external_drive_data(raw, drives, lock, actuated)
-    if isinstance(default_drive, Drive):
-        default_drive = _fields(default_drive)
+    origin: dict[str, dict[str, str]] = {}
+    raw = urdf_drive_data(root, actuated, lock, where, origin)
+    defaults, default_origin, source = _external_drive_data(raw, origin, drives, lock, actuated)
     if default_drive is not None:
+        if isinstance(default_drive, Drive):
+            fallback = {k: default_drive.source(k) or "default_drive" for k in FIELDS}
+            default_drive = _fields(default_drive)
+        else:
+            fallback = dict.fromkeys(default_drive, "default_drive")
         defaults = {**defaults, **default_drive}
+        default_origin = {**default_origin, **{k: fallback[k] for k in default_drive}}
     drive_objs: dict[str, Drive] = {}
     for jname in actuated:
         values = raw[jname]
@@ -305,5 +507,6 @@ def collect_drives(
                 "pass drives=<sidecar.toml>, or opt into default_drive=...)",
                 jname,
             )
-        drive_objs[jname] = drive_from_mapping(jname, {**defaults, **values}, source)
+        sources = {**default_origin, **origin[jname]}
+        drive_objs[jname] = drive_from_mapping(jname, {**defaults, **values}, source, sources)
     return drive_objs
