@@ -7,8 +7,11 @@ through the installed distribution's file list (``importlib.metadata``), and
 The registry of bundled arms (:func:`bundled_arm_names`, :func:`arm_spec`)
 pairs each example-robot-data URDF with its SRDF, the joints to lock
 (grippers) and a TOML drive sidecar in ptpopt's ``robots/`` folder. The
-sidecars hold *illustrative* drive data, not manufacturer data; pass your own
-with ``load_robot(spec.urdf, drives="mine.drives.toml", lock=spec.lock)``.
+sidecars hold mostly *illustrative* drive data, not manufacturer data; each
+number names its source in the files' ``[sources]`` tables (published joint
+torques for the UR arms and the Panda, URDF values, or ``illustrative``), kept
+in :attr:`ptpopt.Drive.sources`. Pass your own with
+``load_robot(spec.urdf, drives="mine.drives.toml", lock=spec.lock)``.
 """
 
 from __future__ import annotations
@@ -91,7 +94,7 @@ class ArmSpec:
         srdf: Absolute path of an SRDF whose ``<disable_collisions>`` pairs
             the collision checker uses, or ``None``.
         sidecar: Absolute path of the TOML drive sidecar in ptpopt's
-            ``robots/`` folder (illustrative values, see the file header).
+            ``robots/`` folder (each value with its source, see the file header).
         lock: Joints locked for planning, with their position in [rad] ([m]
             for prismatic joints): grippers and fingers.
         home: A collision-free configuration within the joint limits in [rad],
