@@ -476,7 +476,8 @@ def _write_outputs(
             _write_one(html, lambda: _replay(args, cases, staged.file(html)))
             lines.append(f"wrote {html}")
         if plots:
-            files = _write_one(plots, lambda: _plots(cases, staged.directory(plots)))
+            obstacles = getattr(args, "obstacles", None)
+            files = _write_one(plots, lambda: _plots(cases, staged.directory(plots), obstacles))
             lines.append(f"wrote {len(files)} figures to {plots}")
         staged.commit()
     return lines
@@ -486,17 +487,20 @@ def _replay(args: argparse.Namespace, cases: list[tuple[str, Any, Any]], path: P
     from .outputs.replay import replay_html, replay_html_cases
 
     meshes = getattr(args, "meshes", "auto")
+    obstacles = getattr(args, "obstacles", None)
     if len(cases) == 1:
-        return replay_html(cases[0][1], cases[0][2], path, meshes=meshes)
-    return replay_html_cases(cases, path, title="The paper's cases (a)-(d)", meshes=meshes)
+        return replay_html(cases[0][1], cases[0][2], path, meshes=meshes, obstacles=obstacles)
+    return replay_html_cases(
+        cases, path, title="The paper's cases (a)-(d)", meshes=meshes, obstacles=obstacles
+    )
 
 
-def _plots(cases: list[tuple[str, Any, Any]], directory: Path) -> list[Path]:
+def _plots(cases: list[tuple[str, Any, Any]], directory: Path, obstacles: Any = None) -> list[Path]:
     from .outputs.plots import write_plots, write_plots_cases
 
     if len(cases) == 1:
-        return write_plots(cases[0][1], cases[0][2], directory)
-    return write_plots_cases(cases, directory)
+        return write_plots(cases[0][1], cases[0][2], directory, obstacles=obstacles)
+    return write_plots_cases(cases, directory, obstacles=obstacles)
 
 
 def _verdict(results: Sequence[Any]) -> int:

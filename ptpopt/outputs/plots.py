@@ -15,7 +15,8 @@ r"""PNG figures of a result: speeds, motor power, energy, tip path (matplotlib).
   :data:`SAMPLES` samples (the model of :mod:`ptpopt.energy`);
 * ``energy.png``: cumulative energy drawn, ``∫ Σ_j max(P_j, 0) dt`` [J];
 * ``path.png`` (planar arms only, ``robot.plane`` set): the end-effector
-  paths in the arm's plane [m], with the arm drawn at start and goal;
+  paths in the arm's plane [m], with the arm drawn at start and goal and the
+  obstacles (if given) cut by the arm's plane, translucent amber;
 * ``overview.png``: the four panels on one page.
 
 matplotlib is imported only when a function here is called, with the
@@ -35,6 +36,7 @@ import numpy as np
 from ..energy import DriveArrays, armature_voltage, motor_current
 from ..exceptions import InvalidInputError, PtpoptError
 from .naming import case_slug
+from .obstacles import obstacle_list, plane_section
 
 SAMPLES = 2001
 """Samples of each motion used for the power and energy curves."""
@@ -42,6 +44,8 @@ SAMPLES = 2001
 REFERENCE_STYLE = {"color": "#3b7dd8", "linestyle": "--", "label": "reference"}
 OPTIMAL_STYLE = {"color": "#d9443b", "linestyle": "-", "label": "optimal"}
 _AXIS = "xyz"
+OBSTACLE_STYLE = {"facecolor": "#e3a21a", "edgecolor": "#a06d00", "alpha": 0.35, "linewidth": 1}
+"""How the obstacles' sections are drawn in ``path.png``."""
 _DPI = 110
 
 
@@ -189,8 +193,34 @@ def _arm_points(robot: Any, q: np.ndarray) -> np.ndarray:
     return np.array(pts)
 
 
-def _path_axes(ax: Any, robot: Any, result: Any) -> None:
+def _obstacle_patches(ax: Any, robot: Any, q: Any, obstacles: tuple) -> None:
+    """The obstacles' sections by the arm's plane (through the arm at ``q``), as patches."""
+    from matplotlib.patches import Circle, Polygon
+
     a, b = robot.plane
+    n = ({0, 1, 2} - {a, b}).pop()
+    offset = float(np.mean(_arm_points(robot, q)[:, n]))
+    first = True
+    for o in obstacles:
+        cut = plane_section(o, (a, b), offset)
+        if cut is None:  # the plane misses it: the arm cannot touch it
+            continue
+        label = "obstacles (section by the arm's plane)" if first else None
+        if cut[0] == "circle":
+            patch = Circle(cut[1], cut[2], label=label, **OBSTACLE_STYLE)
+        else:
+            patch = Polygon(cut[1], closed=True, label=label, **OBSTACLE_STYLE)
+        patch.set_gid(f"obstacle:{o.name}")
+        ax.add_patch(patch)
+        cx, cy = cut[1] if cut[0] == "circle" else cut[1].mean(axis=0)
+        ax.annotate(o.name, (cx, cy), ha="center", va="center", fontsize="x-small")
+        first = False
+
+
+def _path_axes(ax: Any, robot: Any, result: Any, obstacles: tuple = ()) -> None:
+    a, b = robot.plane
+    if obstacles:
+        _obstacle_patches(ax, robot, result.q_start, obstacles)
     t = np.linspace(0.0, result.duration, 200)
     for name, style in (("reference", REFERENCE_STYLE), ("optimal", OPTIMAL_STYLE)):
         q, _, _ = getattr(result, name).at_time(t)
@@ -222,12 +252,46 @@ def _curves(robot: Any, result: Any) -> dict[str, Any]:
     return {name: motor_power(robot, getattr(result, name)) for name in ("reference", "optimal")}
 
 
+def path_figure(robot: Any, result: Any, *, obstacles: Any = None, title: str | None = None) -> Any:
+    """The figure of ``path.png``: end-effector paths in a planar arm's plane.
+
+    Args:
+        robot: A planar :class:`ptpopt.Robot` (``robot.plane`` set).
+        result: Its :class:`ptpopt.result.Result`.
+        obstacles: Obstacles to draw (a TOML file or
+            :class:`ptpopt.collision.Obstacle` objects): their sections by
+            the plane through the arm, as translucent patches (a circle for a
+            sphere, a polygon for a box or cylinder); one the plane misses is
+            not drawn.
+        title: Figure title; default the robot's name.
+
+    Returns:
+        The matplotlib figure (close it with ``matplotlib.pyplot.close``).
+
+    Raises:
+        InvalidInputError: A robot that is not planar, a result of another
+            robot, or bad obstacles.
+        PtpoptError: matplotlib is missing.
+    """
+    _check(robot, result)
+    if robot.plane is None:
+        raise InvalidInputError(f"robot {robot.name!r} is not planar: it has no path plot")
+    obs = obstacle_list(obstacles)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _path_axes(ax, robot, result, obs)
+    fig.suptitle(title or robot.name)
+    fig.tight_layout()
+    return fig
+
+
 def write_plots(
     robot: Any,
     result: Any,
     directory: str | os.PathLike[str],
     *,
     title: str | None = None,
+    obstacles: Any = None,
 ) -> list[Path]:
     """Write PNG figures of a result into a folder.
 
@@ -237,16 +301,20 @@ def write_plots(
         directory: Output folder, created if missing. Existing files of the
             same names are overwritten.
         title: Figure title prefix; default the robot's name.
+        obstacles: Obstacles drawn in the path plots of a planar arm (see
+            :func:`path_figure`); ``None`` draws none.
 
     Returns:
         The paths written: ``velocity.png``, ``power.png``, ``energy.png``,
         ``path.png`` (planar arms only) and ``overview.png``, in that order.
 
     Raises:
-        InvalidInputError: A result that does not belong to the robot.
+        InvalidInputError: A result that does not belong to the robot, or
+            bad obstacles.
         PtpoptError: matplotlib is missing or the folder cannot be written.
     """
     _check(robot, result)
+    obs = obstacle_list(obstacles)
     plt = _pyplot()
     out_dir = Path(directory)
     try:
@@ -292,17 +360,15 @@ def write_plots(
     save(fig, "energy.png")
 
     if robot.plane is not None:
-        fig, ax = plt.subplots(figsize=(6, 6))
-        _path_axes(ax, robot, result)
-        fig.suptitle(name)
-        fig.tight_layout()
-        save(fig, "path.png")
+        save(path_figure(robot, result, obstacles=obs, title=name), "path.png")
 
-    save(_overview(plt, robot, result, curves, name), "overview.png")
+    save(_overview(plt, robot, result, curves, name, obs), "overview.png")
     return written
 
 
-def _overview(plt: Any, robot: Any, result: Any, curves: dict[str, Any], name: str) -> Any:
+def _overview(
+    plt: Any, robot: Any, result: Any, curves: dict[str, Any], name: str, obstacles: tuple = ()
+) -> Any:
     """One page: speeds, total power, energy, path (or per-joint energy)."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
     ax = axes[0, 0]
@@ -336,7 +402,7 @@ def _overview(plt: Any, robot: Any, result: Any, curves: dict[str, Any], name: s
 
     ax = axes[1, 1]
     if robot.plane is not None:
-        _path_axes(ax, robot, result)
+        _path_axes(ax, robot, result, obstacles)
     else:
         x = np.arange(robot.n_joints)
         e = {}
@@ -362,6 +428,8 @@ def _overview(plt: Any, robot: Any, result: Any, curves: dict[str, Any], name: s
 def write_plots_cases(
     cases: Sequence[tuple[str, Any, Any]],
     directory: str | os.PathLike[str],
+    *,
+    obstacles: Any = None,
 ) -> list[Path]:
     """Write :func:`write_plots` figures for several cases, plus a comparison.
 
@@ -374,6 +442,8 @@ def write_plots_cases(
     Args:
         cases: ``(label, robot, result)`` triples.
         directory: Output folder, created if missing.
+        obstacles: Obstacles drawn in every case's path plots (see
+            :func:`path_figure`).
 
     Returns:
         All paths written.
@@ -391,6 +461,7 @@ def write_plots_cases(
                 f"case {k} must be a (label, robot, result) triple, got {case!r}"
             )
         _check(case[1], case[2])
+    obs = obstacle_list(obstacles)
     out_dir = Path(directory)
     written: list[Path] = []
     slugs: list[str] = []
@@ -399,7 +470,7 @@ def write_plots_cases(
         if slug in slugs:
             slug = f"{slug}_{k}"
         slugs.append(slug)
-        written += write_plots(robot, result, out_dir / slug, title=str(label))
+        written += write_plots(robot, result, out_dir / slug, title=str(label), obstacles=obs)
     plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(1.5 + 1.4 * len(items), 4))
@@ -440,7 +511,7 @@ def write_plots_cases(
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.5 * ncol, 4.5 * nrow), squeeze=False)
         for k, (label, robot, result) in enumerate(items):
             ax = axes.flat[k]
-            _path_axes(ax, robot, result)
+            _path_axes(ax, robot, result, obs)
             ax.set_title(f"{label}: −{result.saving_percent:.1f} %")
         for ax in list(axes.flat)[len(items) :]:
             ax.set_visible(False)

@@ -70,6 +70,7 @@ import numpy as np
 
 from ..exceptions import InvalidInputError, PtpoptError, URDFError
 from .naming import case_slug
+from .obstacles import obstacle_corners, obstacle_list, obstacle_pose
 
 MESH_BUDGET = 1_500_000
 """Raw mesh bytes (all copies of all meshes on the page) for ``"auto"``.
@@ -90,6 +91,12 @@ no colour of their own (red, as in the paper)."""
 
 REFERENCE_OPACITY = 0.3
 """Opacity of the reference ghost."""
+
+OBSTACLE_COLOR = 0xE3A21A
+"""RGB colour of the static obstacles (amber)."""
+
+OBSTACLE_OPACITY = 0.35
+"""Opacity of the obstacles: translucent, so that the arm behind them shows."""
 
 END_HOLD = 0.5
 """Time in [s] the final pose is held before the animation loops."""
@@ -592,8 +599,11 @@ def _part_box(p: _Part) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _sample_motions(c: _Case, parts: list[_Part], fps: float) -> None:
-    """Poses and paths of one case's motions, and its bounding box (``c.lo``, ``c.hi``)."""
+def _sample_motions(c: _Case, parts: list[_Part], fps: float, obstacles: tuple = ()) -> None:
+    """Poses and paths of one case's motions, and its bounding box (``c.lo``, ``c.hi``).
+
+    The box holds the obstacles too, so that the camera frames them.
+    """
     links = sorted({p.link for p in parts} | {c.robot.end_effector})
     frames = _link_frames(c.robot, links)
     c.times = c.result.optimal.sample(1.0 / fps)
@@ -616,8 +626,27 @@ def _sample_motions(c: _Case, parts: list[_Part], fps: float) -> None:
                 np.einsum("nij,kj->nki", P[:, :3, :3], corners).reshape(-1, 3)
                 + np.repeat(P[:, :3, 3], len(corners), axis=0)
             )
+    pts.extend(obstacle_corners(o) for o in obstacles)
     allp = np.concatenate(pts)
     c.lo, c.hi = allp.min(axis=0), allp.max(axis=0)
+
+
+def _draw_obstacles(rec: _Recorder, base: tuple[str, ...], obstacles: tuple) -> None:
+    """The static obstacles of one case, translucent, under ``base/obstacles/<name>``."""
+    from meshcat import geometry as g
+
+    for k, o in enumerate(obstacles):
+        part = _Part("obstacles", obstacle_pose(o), o.shape, tuple(o.size))
+        obj, origin = _part_object(part, OBSTACLE_COLOR, ghost=False)
+        obj = g.Mesh(
+            obj.geometry,
+            g.MeshPhongMaterial(
+                color=OBSTACLE_COLOR, opacity=OBSTACLE_OPACITY, transparent=True, depthWrite=False
+            ),
+        )
+        path = base + ("obstacles", case_slug(o.name, k))
+        rec.set_object(path, obj)
+        rec.set_transform(path, origin)
 
 
 def _layout(cases: list[_Case]) -> tuple[int, np.ndarray, np.ndarray]:
@@ -714,10 +743,21 @@ def _camera(robot: Any, half: np.ndarray) -> dict[str, Any]:
 
 
 def _meta(
-    cases: list[_Case], title: str, fps: float, camera: Any, modes: Any, ncol: int
-) -> dict[str, Any]:
+    cases: list[_Case], title: str, fps: float, camera: Any, modes: Any, ncol: int,
+    obstacles: tuple = (),
+) -> dict[str, Any]:  # fmt: skip
     """The page's metadata (also embedded in the page, see :func:`read_replay_meta`)."""
     return {
+        "obstacles": [
+            {
+                "name": o.name,
+                "shape": o.shape,
+                "size": list(o.size),
+                "position": list(o.position),
+                "rpy": list(o.rpy),
+            }
+            for o in obstacles
+        ],
         "ptpopt": _version(),
         "title": title,
         "fps": fps,
@@ -744,7 +784,7 @@ def _meta(
 
 
 def _render_cases(
-    cases: list[_Case], *, fps: float, title: str, meshes: str
+    cases: list[_Case], *, fps: float, title: str, meshes: str, obstacles: tuple = ()
 ) -> tuple[str, dict[str, Any]]:
     """Build the HTML page text and its metadata."""
     from meshcat.animation import Animation
@@ -755,7 +795,7 @@ def _render_cases(
     parts_of, mode_of = _scene_parts(cases, meshes)
     max_T = max(c.result.duration for c in cases)
     for c in cases:
-        _sample_motions(c, parts_of[id(c.robot)], fps)
+        _sample_motions(c, parts_of[id(c.robot)], fps, obstacles)
     ncol, lo, hi = _layout(cases)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
@@ -769,6 +809,7 @@ def _render_cases(
     n_hold = (max_T + END_HOLD) * fps
     for c in cases:
         _animate_case(rec, anim, c, parts_of[id(c.robot)], root, fps, n_hold, tube_r)
+        _draw_obstacles(rec, root + (c.slug,), obstacles)
     # floor grid below the scene, axes hidden (the base is not at the origin)
     G = np.eye(4)
     G[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]  # meshcat's own grid rotation (x-y plane)
@@ -776,7 +817,8 @@ def _render_cases(
     rec.set_transform(("Grid",), G)
     rec.set_property(("Axes",), "visible", False)
     rec.send(SetAnimation(anim, play=True, repetitions=1_000_000))
-    meta = _meta(cases, title, fps, _camera(cases[0].robot, half), mode_of.values(), ncol)
+    camera = _camera(cases[0].robot, half)
+    meta = _meta(cases, title, fps, camera, mode_of.values(), ncol, obstacles)
     return _page(rec.commands, meta), meta
 
 
@@ -904,11 +946,18 @@ def _legend(meta: dict[str, Any]) -> str:
             f"<td>E<sub>opt</sub> = {c['energy_opt']:.4g} J</td>"
             f"<td>&minus;{c['saving_percent']:.1f} %</td></tr>"
         )
+    obstacles = ""
+    if meta["obstacles"]:
+        names = html.escape(", ".join(o["name"] for o in meta["obstacles"]))
+        obstacles = (
+            f' &nbsp; <span class="sw" style="background:#{OBSTACLE_COLOR:06x};opacity:0.6">'
+            f"</span>obstacles ({names})"
+        )
     return (
         f'<div id="ptpopt-legend"><h1>{html.escape(meta["title"])}</h1>'
         f'<span class="sw" style="background:{ref};opacity:0.6"></span>reference '
         f'(translucent) &nbsp; <span class="sw" style="background:{opt}"></span>optimal '
-        f"(solid); lines: end-effector paths"
+        f"(solid); lines: end-effector paths{obstacles}"
         f"<table>{''.join(rows)}</table>"
         "<small>Play / pause / time: controls panel, folder Animations.</small></div>"
     )
@@ -964,6 +1013,7 @@ def replay_html(
     fps: float = 50,
     title: str | None = None,
     meshes: str = "auto",
+    obstacles: Any = None,
 ) -> Path:
     """Write an offline HTML replay of the reference and the optimal motion.
 
@@ -985,6 +1035,10 @@ def replay_html(
         title: Page title; default ``"<robot>: reference vs optimal"``.
         meshes: ``"auto"``, ``"visual"``, ``"collision"`` or ``"decimated"``
             (see the module docstring).
+        obstacles: Static obstacles to draw (translucent amber): an obstacle
+            TOML file or :class:`ptpopt.collision.Obstacle` objects, in the
+            base frame; ``None`` draws none. Listed in the legend and in the
+            page's metadata (``obstacles``).
 
     Returns:
         The path written.
@@ -1000,7 +1054,9 @@ def replay_html(
         URDFError: A mesh file cannot be found or read.
         PtpoptError: The file cannot be written.
     """
-    return replay_html_cases([("", robot, result)], path, fps=fps, title=title, meshes=meshes)
+    return replay_html_cases(
+        [("", robot, result)], path, fps=fps, title=title, meshes=meshes, obstacles=obstacles
+    )
 
 
 def replay_html_cases(
@@ -1010,6 +1066,7 @@ def replay_html_cases(
     fps: float = 50,
     title: str | None = None,
     meshes: str = "auto",
+    obstacles: Any = None,
 ) -> Path:
     """Write one offline HTML page replaying several cases side by side.
 
@@ -1027,6 +1084,7 @@ def replay_html_cases(
         fps: Key frames per second of motion time, in [1/s].
         title: Page title; default ``"ptpopt: reference vs optimal"``.
         meshes: Mesh mode, as in :func:`replay_html`.
+        obstacles: Static obstacles drawn in every case, as in :func:`replay_html`.
 
     Returns:
         The path written.
@@ -1035,11 +1093,12 @@ def replay_html_cases(
 
     Raises:
         InvalidInputError: No cases, a malformed case, bad ``fps``,
-            ``meshes`` or ``path``.
+            ``meshes``, ``path`` or ``obstacles``.
         URDFError: A mesh file cannot be found or read.
         PtpoptError: The file cannot be written.
     """
     fps = _check_fps(fps)
+    obs = obstacle_list(obstacles)
     if meshes not in MESH_MODES:
         raise InvalidInputError(f"meshes must be one of {', '.join(MESH_MODES)}, got {meshes!r}")
     items = list(cases)
@@ -1061,7 +1120,7 @@ def replay_html_cases(
             if len(built) == 1
             else "ptpopt: reference vs optimal"
         )
-    text, _ = _render_cases(built, fps=fps, title=title, meshes=meshes)
+    text, _ = _render_cases(built, fps=fps, title=title, meshes=meshes, obstacles=obs)
     return _write(text, path)
 
 
