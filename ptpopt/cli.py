@@ -503,6 +503,13 @@ def _plots(cases: list[tuple[str, Any, Any]], directory: Path, obstacles: Any = 
     return write_plots_cases(cases, directory, obstacles=obstacles)
 
 
+def _steps(args: argparse.Namespace, total: int, label: str) -> Any:
+    """A progress bar of ``total`` steps on stderr when it is a terminal (not with --quiet)."""
+    from .program.progress import Progress
+
+    return Progress(total, None if args.quiet else "tty", sys.stderr, label=label, unit="step")
+
+
 def _verdict(results: Sequence[Any]) -> int:
     """Exit status of optimisation results: 1, with each reason on stderr, unless all succeed."""
     code = 0
@@ -522,15 +529,12 @@ def _check_dt(dt: float) -> None:
         raise InvalidInputError(f"--dt must be a finite time > 0 s, got {dt}")
 
 
-def _cmd_optimize(args: argparse.Namespace) -> int:
+def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any:
+    """``optimize`` with the command line's options."""
     from .energy import EnergyModel
     from .optimize import optimize
 
-    _check_dt(args.dt)
-    robot = _load(args)
-    q0, q1 = _move(args, robot)
-    _precheck_outputs(args, [robot])
-    res = optimize(
+    return optimize(
         robot,
         q0,
         q1,
@@ -544,6 +548,17 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         knots=args.knots,
         reshape_bottleneck=args.reshape_bottleneck,
     )
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from .program.progress import Busy
+
+    _check_dt(args.dt)
+    robot = _load(args)
+    q0, q1 = _move(args, robot)
+    _precheck_outputs(args, [robot])
+    with Busy("optimizing", enabled=not args.quiet):
+        res = _optimize_one(args, robot, q0, q1)
     if args.csv:
         check_csv_rows(res, args.dt)  # before anything is printed or written
     _say(
@@ -611,7 +626,14 @@ def _paper_law(args: argparse.Namespace) -> int:
     if args.accel_fraction is not None:
         raise InvalidInputError(f"--accel-fraction is not used with --law {args.law}")
     rows: list[tuple[Any, Any, dict[str, Any]]] = []
-    _say(compare_laws(args.law, knots=args.knots, bound=not args.no_bound, results=rows))
+    bar = _steps(args, 4 * (3 + 2 * (not args.no_bound)), f"paper --law {args.law}")
+    try:
+        text = compare_laws(
+            args.law, knots=args.knots, bound=not args.no_bound, results=rows, progress=bar.advance
+        )
+    finally:
+        bar.close()
+    _say(text)
 
     def energy(x: float) -> float | None:
         return float(x) if np.isfinite(x) else None
@@ -637,18 +659,36 @@ def _paper_law(args: argparse.Namespace) -> int:
 
 
 def _cmd_bound(args: argparse.Namespace) -> int:
+    robot = _load(args)
+    q0, q1 = _move(args, robot)
+    levels = 2  # energy_bound's default: a coarse mesh, then the finest
+    bar = _steps(args, 1 + levels * len(args.variant), "bound")
+    try:
+        return _bounds(args, robot, q0, q1, levels, bar)
+    finally:
+        bar.close()
+
+
+def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int, bar: Any) -> int:
+    """The planner's result, then each ``--variant``'s bound, printed as they come."""
     from .bound import energy_bound
     from .optimize import optimize
 
-    robot = _load(args)
-    q0, q1 = _move(args, robot)
+    bar.step("planner")
     res = optimize(robot, q0, q1, accel_fraction=args.accel_fraction, collision=False)
-    _say(
-        f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
-        f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)"
-    )
+    bar.advance("planner")
+    with bar.paused():
+        _say(
+            f"robot {robot.name!r}: E_ref = {res.energy_ref:.6g} J, planner E_opt = "
+            f"{res.energy_opt:.6g} J (T = {res.duration:.6g} s)"
+        )
     code = 0
     for variant in args.variant:
+        bar.step(f"({variant}) mesh 1/{levels}")
+
+        def level_done(m: Any, v: str = variant) -> None:
+            bar.advance(f"({v}) mesh of {m.intervals} intervals: {m.status}")
+
         b = energy_bound(
             robot,
             q0,
@@ -656,7 +696,9 @@ def _cmd_bound(args: argparse.Namespace) -> int:
             variant=variant,
             accel_fraction=args.accel_fraction,
             nodes=args.nodes,
+            levels=levels,
             max_iter=args.max_iter,
+            callback=level_done,
         )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
@@ -665,16 +707,17 @@ def _cmd_bound(args: argparse.Namespace) -> int:
             if b.success
             else "NOT CONVERGED: not a bound"
         )
-        _say(
-            f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J "
-            f"(mesh change {b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); {verdict}"
-        )
-        if not b.success:
-            _fail(
-                f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
-                "is not a bound (try a larger --max-iter)"
+        with bar.paused():
+            _say(
+                f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J (mesh change "
+                f"{b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); {verdict}"
             )
-            code = 1
+            if not b.success:
+                _fail(
+                    f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
+                    "is not a bound (try a larger --max-iter)"
+                )
+                code = 1
     return code
 
 
@@ -839,6 +882,7 @@ def _add_optimize_parser(sub: Any) -> None:
         choices=MESH_MODES,
         help="meshes in the HTML replay (auto keeps files small)",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_optimize)
 
 
@@ -866,6 +910,7 @@ def _add_bound_parser(sub: Any) -> None:
         help="IPOPT's iteration limit per mesh (default 500); a bound IPOPT did not "
         "converge on exits with status 1",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_bound)
 
 
@@ -889,6 +934,7 @@ def _add_paper_parser(sub: Any) -> None:
     _add_output_args(
         p, "write all four results as JSON", "write one offline HTML page with all cases"
     )
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_paper)
 
 

@@ -9,6 +9,7 @@ be reproduced from Table 1 while the relative savings can be compared.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -110,6 +111,7 @@ def compare_laws(
     bound: bool = True,
     bound_nodes: int = 120,
     results: list[tuple[PaperCase, Robot, dict[str, Any]]] | None = None,
+    progress: Callable[[str], Any] | None = None,
 ) -> str:
     """Per case: E_ref, the paper's law, a richer law, the reshaped bottleneck, the bounds.
 
@@ -125,15 +127,20 @@ def compare_laws(
         results: If given, one ``(case, robot, {"paper": Result, "law": Result,
             "reshaped": Result, "bound_a": float, "bound_b": float})`` per case
             is appended to it (for files written from the same run).
+        progress: Called with a short label after each finished step (per
+            case: three optimisations, then two bounds with ``bound``):
+            ``4 * (3 + 2 * bound)`` calls in all.
 
     Returns:
         The table as text.
     """
     import time
 
-    def timed(fn: Any, *args: Any, **kwargs: Any) -> tuple[Any, float]:
+    def timed(fn: Any, *args: Any, what: str = "", **kwargs: Any) -> tuple[Any, float]:
         t0 = time.perf_counter()
         out = fn(*args, **kwargs)
+        if progress is not None:
+            progress(what)
         return out, time.perf_counter() - t0
 
     if bound:
@@ -150,14 +157,22 @@ def compare_laws(
     ]
     for case in TABLE4:
         robot, q0, q1 = case_robot_and_move(case)
-        paper, t_p = timed(optimize, robot, q0, q1)
-        rich, t_r = timed(optimize, robot, q0, q1, law=law, knots=knots)
-        resh, t_s = timed(optimize, robot, q0, q1, law=law, knots=knots, reshape_bottleneck=True)
+        tag = f"({case.label})"
+        paper, t_p = timed(optimize, robot, q0, q1, what=f"{tag} paper's law")
+        rich, t_r = timed(optimize, robot, q0, q1, law=law, knots=knots, what=f"{tag} {law}")
+        resh, t_s = timed(
+            optimize, robot, q0, q1, law=law, knots=knots, reshape_bottleneck=True,
+            what=f"{tag} reshaped bottleneck",
+        )  # fmt: skip
         e_ref = paper.energy_ref
         ea = eb = float("nan")
         if bound:
-            ea = energy_bound(robot, q0, q1, variant="a", nodes=bound_nodes).energy
-            eb = energy_bound(robot, q0, q1, variant="b", nodes=bound_nodes).energy
+            for variant in ("a", "b"):
+                b, _ = timed(
+                    energy_bound, robot, q0, q1, variant=variant, nodes=bound_nodes,
+                    what=f"{tag} bound ({variant})",
+                )  # fmt: skip
+                ea, eb = (b.energy, eb) if variant == "a" else (ea, b.energy)
 
         if results is not None:
             results.append(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -161,6 +162,7 @@ def _solve_levels(
     quad: int,
     tol: float,
     max_iter: int,
+    callback: Callable[[MeshLevel], Any] | None = None,
 ) -> tuple[list[MeshLevel], Solution, np.ndarray]:
     """Solve coarse to fine, each mesh from the previous solution."""
     robot, T, Ta = problem.robot, problem.duration, problem.accel_time
@@ -194,6 +196,8 @@ def _solve_levels(
                 time.perf_counter() - t_lev,
             )
         )
+        if callback is not None:
+            callback(mesh[-1])
         guess = (lambda t, f=state: f(t)[0], lambda t, f=state: f(t)[1], lambda t, f=state: f(t)[2])
     if sol is None:  # pragma: no cover - levels >= 1 is checked
         raise InvalidInputError("levels must be >= 1")
@@ -214,6 +218,7 @@ def energy_bound(
     tol: float = 1e-8,
     max_iter: int = 500,
     energy_model: EnergyModel = PAPER_MODEL,
+    callback: Callable[[MeshLevel], Any] | None = None,
 ) -> Bound:
     """The least energy of any smooth motion with the planner's constraints.
 
@@ -238,6 +243,8 @@ def energy_bound(
         max_iter: IPOPT's iteration limit per mesh.
         energy_model: Only the paper's model (per-motor resistors, eq. 10)
             is supported; any other is refused.
+        callback: Called with each :class:`MeshLevel` once it is solved
+            (``levels`` calls; e.g. to show progress).
 
     Returns:
         The :class:`Bound`. IPOPT failing to converge is reported in
@@ -265,7 +272,9 @@ def energy_bound(
         return ref.at_time(t)
 
     e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
-    mesh, sol, per_joint = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter)
+    mesh, sol, per_joint = _solve_levels(
+        ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback
+    )
     finest = mesh[-1]
     change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan
     success = all(m.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for m in mesh)
