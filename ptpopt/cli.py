@@ -507,7 +507,8 @@ def _steps(args: argparse.Namespace, total: int, label: str) -> Any:
     """A progress bar of ``total`` steps on stderr when it is a terminal (not with --quiet)."""
     from .program.progress import Progress
 
-    return Progress(total, None if args.quiet else "tty", sys.stderr, label=label, unit="step")
+    mode = None if args.quiet else "tty"
+    return Progress(total, mode, sys.stderr, label=label, unit="step", leave=False)
 
 
 def _verdict(results: Sequence[Any]) -> int:

@@ -243,8 +243,7 @@ def energy_bound(
         max_iter: IPOPT's iteration limit per mesh.
         energy_model: Only the paper's model (per-motor resistors, eq. 10)
             is supported; any other is refused.
-        callback: Called with each :class:`MeshLevel` once it is solved
-            (``levels`` calls; e.g. to show progress).
+        callback: Called with each :class:`MeshLevel` once solved (e.g. for progress).
 
     Returns:
         The :class:`Bound`. IPOPT failing to converge is reported in
@@ -272,9 +271,8 @@ def energy_bound(
         return ref.at_time(t)
 
     e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
-    mesh, sol, per_joint = _solve_levels(
-        ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback
-    )
+    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback)
+    mesh, sol, per_joint = solved
     finest = mesh[-1]
     change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan
     success = all(m.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for m in mesh)

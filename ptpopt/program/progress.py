@@ -29,10 +29,11 @@ class Progress:
         stream: Where to write (default ``sys.stderr``).
         label: What is being counted.
         unit: The unit tqdm shows (``"move"``, ``"step"``).
+        leave: Leave the finished bar on the terminal (``False``: erase it).
     """
 
     def __init__(self, total: int, mode: Any = None, stream: TextIO | None = None,
-                 label: str = "moves", unit: str = "move") -> None:  # fmt: skip
+                 label: str = "moves", unit: str = "move", leave: bool = True) -> None:  # fmt: skip
         self.total, self.done, self.label = total, 0, label
         self.stream = sys.stderr if stream is None else stream
         self.t0 = time.perf_counter()
@@ -42,7 +43,7 @@ class Progress:
         if self.mode == "tqdm":
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, unit=unit, file=self.stream, desc=label, leave=False)
+            self._bar = tqdm(total=total, unit=unit, file=self.stream, desc=label, leave=leave)
 
     @property
     def shown(self) -> bool:
