@@ -502,3 +502,17 @@ def test_program_workers_reload_what_the_new_inputs_shaped(tmp_path):
         bare = RobotSpec(spec.source, spec.gravity, spec.drives, spec.rotor_model, spec.lock)
         if "joint_limits" in robot.load_options:  # without them the limits differ
             assert not same_robot(robot, bare.load())
+
+
+def test_drake_and_srdf_numbers_carry_their_source(tmp_path):
+    """Drive.sources (``ptpopt info``) names the Drake tags and the SRDF."""
+    text = with_drake(without_drive_data(bundled_text()), joints=(1,))
+    urdf = write(tmp_path, "d.urdf", text)
+    srdf = write(tmp_path, "r.srdf", srdf_text())
+    robot = ptpopt.load_robot(urdf, drives=electrical(tmp_path), srdf=srdf)
+    d1 = robot.drives["joint1"]  # Drake and the SRDF agree on joint 1: the first one counts
+    assert d1.source("rotor_inertia") == f"URDF {urdf}: Drake's tags"
+    d2 = robot.drives["joint2"]  # only the SRDF has joint 2
+    assert d2.source("rotor_inertia") == f"SRDF {srdf}: <rotor_params>"
+    assert d2.source("gear_ratio") == f"SRDF {srdf}: <rotor_params>"
+    assert d2.source("resistance").startswith("user file ")

@@ -216,12 +216,13 @@ def _same(a: Any, b: Any) -> bool:
 
 def merge_layers(
     actuated: Sequence[str], layers: Sequence[Layer]
-) -> tuple[dict[str, dict[str, Any]], dict[str, list[str]]]:
+) -> tuple[dict[str, dict[str, Any]], dict[str, list[str]], dict[str, dict[str, str]]]:
     """Merge sources of equal standing field by field; they must agree where they overlap.
 
     Returns:
-        ``(values, labels)``: joint -> field -> value, and joint -> the
-        labels of the sources that gave that joint something.
+        ``(values, labels, origin)``: joint -> field -> value, joint -> the
+        labels of the sources that gave that joint something, and joint ->
+        field -> the label of the first source that gave it.
 
     Raises:
         DriveError: Two sources give one field of one joint different values
@@ -245,4 +246,4 @@ def merge_layers(
                 origin[jname].setdefault(key, label)
             if fields and label not in labels[jname]:
                 labels[jname].append(label)
-    return values, labels
+    return values, labels, origin
