@@ -19,6 +19,7 @@ import pytest
 import ptpopt
 from ptpopt.collision import CollisionChecker, Obstacle
 from ptpopt.energy import energy
+from ptpopt.model.drives import FIELDS
 from ptpopt.problem import build_problem
 from ptpopt.robot import robots_dir
 
@@ -99,11 +100,7 @@ def with_drives(
     lines = []
     for n, d in drives.items():
         lines.append(f"[drives.{n}]")
-        lines += [
-            f"{f.name} = {getattr(d, f.name)!r}"
-            for f in dataclasses.fields(d)
-            if getattr(d, f.name) is not None
-        ]
+        lines += [f"{k} = {getattr(d, k)!r}" for k in FIELDS if getattr(d, k) is not None]
     sidecar.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return ptpopt.load_robot(name, drives=sidecar)
 

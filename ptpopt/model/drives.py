@@ -472,9 +472,12 @@ def _external_drive_data(
             if isinstance(value, Drive):
                 raw[jname] = _fields(value)
                 origin[jname] = {k: value.source(k) or "drives mapping" for k in raw[jname]}
-            else:
+            else:  # a "sources" entry (a Drive's fields, round-tripped) gives sources
+                value = dict(value)
+                given = _pop_sources(value, f"drives[{jname!r}]['sources']")
                 raw[jname].update(value)
                 origin[jname].update(dict.fromkeys(value, "drives mapping"))
+                origin[jname].update(given)
         return {}, {}, "the drives mapping"
     return {}, {}, None
 
