@@ -350,7 +350,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "ptpopt/energy/quadrature.py",
         (
             "Fr = legval_rows(r, coef @ Q.integ)",
-            "Fr = legval_rows(0.5 * (s0 + s1), coef @ Q.integ)",
+            "Fr = legval_rows(0.5 * (Q.grid[col] + Q.grid[col + 1]), coef @ Q.integ)",
         ),
         ENERGY,
         "a sign change of the power placed at its grid cell's midpoint",

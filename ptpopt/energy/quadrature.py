@@ -136,26 +136,88 @@ def positive_part_mixed(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     contrib = np.where(p0 & p1, F1 - F0, 0.0)
     cross = p0 != p1
     row, col = np.nonzero(cross)
+    a0 = f0[row, col]
+    r = _roots(f[row], Q, col, a0, f1[row, col])
     coef = f[row] @ Q.to_coef  # (C, m) Legendre coefficients
+    Fr = legval_rows(r, coef @ Q.integ)
+    contrib[row, col] = np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)
+    return contrib.sum(axis=-1)
+
+
+def positive_part_weights(
+    f: np.ndarray, Q: Quadrature, half: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`positive_part` and its derivative with respect to the node values.
+
+    ``∫ max(p, 0)`` is ``sum_n f_n ∫_{p > 0} l_n``, with ``l_n`` the Lagrange
+    polynomial of node ``n``; the roots that bound ``{p > 0}`` move with
+    ``f`` but add nothing (``p = 0`` there), so ``∫_{p > 0} l_n`` is the
+    exact partial derivative. Same classification and roots as
+    :func:`positive_part`, so the value is the same function.
+
+    Returns:
+        ``(values, weights)``: integrals of shape ``f.shape[:-1]`` and
+        ``d values / d f`` of shape ``f.shape``.
+    """
+    fg = f @ (Q.to_grid[:, [0, -1]] if f.shape[-1] == 2 else Q.to_grid)
+    lo = np.minimum(f.min(axis=-1), fg.min(axis=-1))
+    hi = np.maximum(f.max(axis=-1), fg.max(axis=-1))
+    weights = np.where((lo >= 0)[..., None], Q.w, 0.0)
+    mixed = (lo < 0) & (hi > 0)
+    if np.any(mixed):
+        idx = np.nonzero(mixed)
+        weights[idx] = _mixed_weights(f[idx], Q)
+    h = np.broadcast_to(half, f.shape[:-1])[..., None]
+    weights = weights * h
+    return np.einsum("...m,...m->...", f, weights), weights
+
+
+def _mixed_weights(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """``∫_{p > 0} l_n`` on ``[-1, 1]`` for rows of node values ``f`` (M, m).
+
+    The positive set as :func:`positive_part_mixed` finds it: whole grid cells
+    where both ends are ``>= 0``, and the part of each cell with a sign change
+    on the positive side of its root (same Newton iterations).
+    """
+    fg = f @ Q.to_grid
+    p = fg >= 0
+    full = (p[:, :-1] & p[:, 1:]).astype(float)
+    G = Q.to_grid_int  # (m, G): antiderivative of each l_n on the grid
+    w = full @ (G[:, 1:] - G[:, :-1]).T  # (M, m)
+    row, col = np.nonzero(p[:, :-1] != p[:, 1:])
+    if row.size:
+        r = _roots(f[row], Q, col, fg[row, col], fg[row, col + 1])
+        anti = Q.to_coef @ Q.integ  # (m, m + 1): antiderivative coefficients of l_n
+        Lr = L.legvander(r, anti.shape[1] - 1) @ anti.T  # (C, m)
+        up = (fg[row, col] >= 0)[:, None]  # positive on the left of the root
+        part = np.where(up, Lr - G[:, col].T, G[:, col + 1].T - Lr)
+        np.add.at(w, row, part)
+    return w
+
+
+def _roots(
+    f: np.ndarray, Q: Quadrature, col: np.ndarray, a0: np.ndarray, a1: np.ndarray
+) -> np.ndarray:
+    """The sign change of each row's interpolant in grid cell ``col`` (as positive_part_mixed)."""
+    coef = f @ Q.to_coef
     s0, s1 = Q.grid[col], Q.grid[col + 1]
-    a0, a1 = f0[row, col], f1[row, col]
     r = s0 + (s1 - s0) * a0 / (a0 - a1)
     dc = coef @ Q.der_coef
     # Newton on the interpolant, safeguarded: the bracket shrinks around the sign
     # change and a step that leaves it bisects instead (a cell can hold a bump
-    # whose root is far from the linear estimate; clipping then lost the bump)
+    # whose root is far from the linear estimate; clipping then lost the bump).
+    # A step onto the bracket's end is kept: once converged, r sits on it, and
+    # bisecting then undid the convergence (roots were off by up to 1e-4)
     b0, b1 = s0.copy(), s1.copy()
     for _ in range(NEWTON_STEPS):
         val = legval_rows(r, coef)
         der = legval_rows(r, dc)
-        same = (val >= 0) == (a0 >= 0)  # r on the side of s0: the root is above r
+        same = (val >= 0) == (a0 >= 0)
         b0, b1 = np.where(same, r, b0), np.where(same, b1, r)
         with np.errstate(divide="ignore", invalid="ignore"):
             rn = r - val / der
-        r = np.where((rn > b0) & (rn < b1), rn, 0.5 * (b0 + b1))
-    Fr = legval_rows(r, coef @ Q.integ)
-    contrib[row, col] = np.where(a0 >= 0, Fr - F0[row, col], F1[row, col] - Fr)
-    return contrib.sum(axis=-1)
+        r = np.where((rn >= b0) & (rn <= b1), rn, 0.5 * (b0 + b1))
+    return r
 
 
 def legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
