@@ -48,6 +48,8 @@ from numpy.polynomial import legendre as L
 
 from ..constraints import has_drive_limits
 from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
+from ..energy.gradient import differentiable, node_sensitivities
+from ..energy.quadrature import quadrature
 from ..exceptions import InvalidInputError
 from ..laws import SumLaw, Trajectory
 from ..laws.piecewise_linear import (
@@ -70,6 +72,12 @@ bound-a saving captured with 8 / 12 / 16 / 20 uniform knots (plus the ramp,
 reference and planner knots) was at worst 88 / 95 / 97 / 98 %, at about
 0.3 / 0.4 / 0.5 / 0.8 s per case.
 """
+
+FTOL = 1e-10
+"""SLSQP's default tolerance on ``E / E_ref``. With exact gradients a looser
+1e-7 stopped it after a few dozen iterations, 9 % above where 1e-10 ends on
+the README's UR5 move (16.77 J against 15.33 J); the FD gradients' noise had
+kept it going."""
 
 FD_STEP = 1e-7
 """Forward-difference step of the gradient, relative to each joint's speed limit."""
@@ -248,6 +256,78 @@ class KnotObjective:
             return penalised(self.problem.robot, res, res["drawn"], self.e_ref)
         return res["drawn"]
 
+    def gradient(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray | None:
+        """``d E / d W`` [J s/rad] of one knot-velocity set ``W`` ``(len(joints), K)``.
+
+        The derivative of :meth:`__call__`'s function, from one motion: the
+        torque's Jacobian at the nodes by differences of the batched RNEA
+        (central in ``q``; in ``qdot`` central, exact for the quadratic; in
+        ``qddot`` one-sided, exact for the linear), chained with
+        :func:`ptpopt.energy.gradient.node_sensitivities` and the hat basis.
+        ``None`` where that does not apply: a drive with an inductance, or a
+        drive-limit penalty that is active at ``W`` (the caller then takes
+        finite differences).
+        """
+        if not differentiable(self.drives):
+            return None
+        W = np.asarray(W, dtype=float)
+        if self.penalty:
+            res = self.evaluate(W[None], nodes, peaks=True)
+            if penalised(self.problem.robot, res, res["drawn"], self.e_ref)[0] > res["drawn"][0]:
+                return None
+        _, ref, basis = self._tables(nodes)
+        cols = list(self.joints)
+        q, v, a = (r.copy() for r in ref)  # (P, m, nj) each
+        for x, M in zip((q, v, a), basis, strict=True):
+            x[..., cols] += np.einsum("pmk,fk->pmf", M, W)
+        tau, jac = _torque_jacobian(self.problem.robot, q, v, a, cols)
+        half = 0.5 * np.diff(self.edges)[None]  # (1, P)
+        _, d_tau, d_vel = node_sensitivities(
+            tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half,
+            quadrature(nodes), self.drives, self.model,
+        )  # fmt: skip
+        d_tau, d_vel = d_tau[0].transpose(0, 2, 1), d_vel[0].transpose(0, 2, 1)  # (P, m, nj)
+        grad = np.zeros((len(cols), self.knots.size))
+        for J, M, extra in zip(jac, basis, (None, d_vel[..., cols], None), strict=True):
+            G = np.einsum("pmj,pmjf->pmf", d_tau, J)
+            if extra is not None:
+                G = G + extra
+            grad += np.einsum("pmf,pmk->fk", G, M)
+        return grad
+
+
+JAC_STEP_Q = 1e-6
+"""Step [rad] of the central differences of the torque in ``q``."""
+
+
+def _torque_jacobian(
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, cols: list[int]
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Torque ``(..., nj)`` and its Jacobians ``(..., nj, len(cols))`` in ``q``, ``v``, ``a``.
+
+    One batched RNEA call for the state and its ``5 len(cols)`` perturbations.
+    The torque is quadratic in ``v`` and linear in ``a``, so those differences
+    are exact up to rounding; the step in ``v`` is 1 rad/s, in ``a`` 1 rad/s^2.
+    """
+    shape, nj, nf = q.shape, q.shape[-1], len(cols)
+    S = int(np.prod(shape[:-1]))
+    Q0, V0, A0 = (x.reshape(S, nj) for x in (q, v, a))
+    steps = ((0, JAC_STEP_Q), (0, -JAC_STEP_Q), (1, 1.0), (1, -1.0), (2, 1.0))
+    batch = [np.stack([Q0, V0, A0])]
+    for which, h in steps:
+        for f in cols:
+            x = np.stack([Q0, V0, A0])
+            x[which, :, f] += h
+            batch.append(x)
+    X = np.concatenate(batch, axis=1)  # (3, (1 + 5 nf) S, nj)
+    tau = robot.rnea_columns(X[0].T, X[1].T, X[2].T).T.reshape(1 + 5 * nf, S, nj)
+    t0, blocks = tau[0], tau[1:].reshape(5, nf, S, nj)
+    jq = (blocks[0] - blocks[1]) / (2 * JAC_STEP_Q)
+    jv = (blocks[2] - blocks[3]) / 2.0
+    ja = blocks[4] - t0
+    jac = tuple(j.transpose(1, 2, 0).reshape(shape + (nf,)) for j in (jq, jv, ja))
+    return t0.reshape(shape), jac  # type: ignore[return-value]
+
 
 def linear_constraints(
     problem: PTPProblem,
@@ -325,7 +405,7 @@ class PiecewiseLinearOptions:
     include_breakpoints: bool = True
     from_reference: bool = False
     slsqp_maxiter: int = 200
-    ftol: float = 1e-7
+    ftol: float = FTOL
 
     def __post_init__(self) -> None:
         """Validate the knot count."""
@@ -356,7 +436,7 @@ def optimize_richer(
     include_breakpoints: bool = True,
     from_reference: bool = False,
     slsqp_maxiter: int = 200,
-    ftol: float = 1e-7,
+    ftol: float = FTOL,
     **options: Any,
 ) -> Result:
     """Minimum-energy motion with a piecewise-linear added law, same cycle time.
@@ -571,15 +651,18 @@ def _solve_phase(
         Z = X.reshape(X.shape[0], nf, nz) * scale[:, None]
         return np.einsum("kz,bfz->bfk", N, Z)
 
+    def to_W_adjoint(g: np.ndarray) -> np.ndarray:  # d/dW (nf, K) -> d/dX (nf, nz)
+        return np.einsum("kz,fk->fz", N, g) * scale[:, None]
+
     G, h = linear_constraints(problem, joints, knots, N, scale, positions=False)
     found, nit, converged, why = [], 0, True, []
     for W0 in starts:
         x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(nf)])
-        x, it, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+        x, it, ok, msg = _search(obj, (to_W, to_W_adjoint), x0, G, h, e_ref, maxiter, ftol)
         if problem.violations(trajectory_from_knots(problem, joints, knots, to_W(x[None])[0])):
             # a position limit binds: impose them on a time grid and search again
             G, h = linear_constraints(problem, joints, knots, N, scale, positions=True)
-            x, it2, ok, msg = _search(obj, to_W, x0, G, h, e_ref, maxiter, ftol)
+            x, it2, ok, msg = _search(obj, (to_W, to_W_adjoint), x0, G, h, e_ref, maxiter, ftol)
             it += it2
         nit += it
         found.append(to_W(x[None])[0])
@@ -591,7 +674,7 @@ def _solve_phase(
 
 def _search(
     obj: KnotObjective,
-    to_W: Any,
+    maps: tuple[Any, Any],
     x0: np.ndarray,
     G: np.ndarray,
     h: np.ndarray,
@@ -601,8 +684,11 @@ def _search(
 ) -> tuple[np.ndarray, int, bool, str]:
     """SLSQP from ``x0`` on ``E / e_ref`` subject to ``G x <= h``.
 
-    Gradients are forward differences, all ``n + 1`` points in one batched
-    energy call; function-only calls (SLSQP's line search) cost one motion.
+    ``maps`` is ``(to_W, its adjoint)``: search variables to knot
+    velocities, and gradients back. Gradients are exact
+    (:meth:`KnotObjective.gradient`: one motion and the torque's Jacobian),
+    or, where that does not apply, forward differences with all ``n + 1``
+    points in one batched energy call.
     Whitening the variables by the Hessian was tried and measured worse: on
     these motions the energy is close to piecewise linear (mechanical work
     dominates copper loss) and its Hessian indefinite.
@@ -612,11 +698,16 @@ def _search(
     """
     n = x0.size
     slack = h - G @ x0
+    to_W, to_W_adjoint = maps
 
     def fun(y: np.ndarray) -> float:
         return float(obj(to_W((x0 + y)[None]), SEARCH_NODES)[0] / e_ref)
 
     def grad(y: np.ndarray) -> np.ndarray:
+        x = x0 + y
+        g = obj.gradient(to_W(x[None])[0], SEARCH_NODES)
+        if g is not None:  # chain rule through to_W (linear): W = N Z, Z = X scale
+            return (to_W_adjoint(g) / e_ref).ravel()
         Y = np.repeat(y[None], n + 1, axis=0)
         Y[np.arange(1, n + 1), np.arange(n)] += FD_STEP
         E = obj(to_W(x0 + Y), SEARCH_NODES) / e_ref
