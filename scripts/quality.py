@@ -94,7 +94,7 @@ def medians(recs: list[dict[str, Any]], cols: list[str]) -> list[str]:
     for c in cols:
         t = statistics.median(r[c]["time"] for r in ok) if ok else float("nan")
         line = f"  {c:<18} median time {t:6.2f} s"
-        shares = [s for s in (share(r, c) for r in ok) if s is not None]
+        shares = [s for s in (share(r, c) for r in ok) if s is not None and c != "bound_a"]
         if shares:
             line += f", median share of bound (a)'s saving {100 * statistics.median(shares):5.1f} %"
         if not c.startswith("bound"):

@@ -37,3 +37,15 @@ def test_arms_savings_script_runs():
 def test_profile_script_counts_the_inverse_dynamics():
     text = run(str(SCRIPTS / "profile_move.py"), "chain3", "0", "--top", "3")
     assert "RNEA calls" in text and "certificate" in text
+
+
+def test_quality_script_compares_the_laws(tmp_path):
+    import json
+
+    out = tmp_path / "q.json"
+    text = run(str(SCRIPTS / "quality.py"), "--arms", "chain3", "--moves", "2", "--json", str(out))
+    assert "double-trapezoid   median time" in text and "piecewise-linear   median time" in text
+    recs = json.loads(out.read_text())["chain3"]
+    assert len(recs) == 2
+    for r in recs:  # the richer law never does worse than the paper's, which never beats E_ref
+        assert r["piecewise-linear"]["energy"] <= r["double-trapezoid"]["energy"] <= r["e_ref"]
