@@ -213,14 +213,19 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     message (bad input: ``error = "invalid"``, anything else ``"exception"``).
     """
     from ..optimize import optimize
+    from ..optimize.piecewise_linear import single_threaded_blas
 
     if task.threads is not None:
         os.environ[THREADS_ENV] = str(task.threads)
+    # a worker that no initializer set up (Dask's) has a BLAS team per process:
+    # two such workers on two cores oversubscribe them (measured 0.81x the pool)
+    blas = single_threaded_blas() if task.threads == 1 else contextlib.nullcontext()
     t0 = time.perf_counter()
     try:
         rb = robot if robot is not None else task.spec.load()  # type: ignore[union-attr]
-        res = optimize(rb, np.array(task.q_start), np.array(task.q_goal),
-                       duration=task.duration, **task.options)  # fmt: skip
+        with blas:
+            res = optimize(rb, np.array(task.q_start), np.array(task.q_goal),
+                           duration=task.duration, **task.options)  # fmt: skip
     except PtpoptError as err:
         return record_of(task, error=err, kind="invalid"), None
     except Exception as err:  # noqa: BLE001 - recorded, the program goes on
