@@ -321,3 +321,30 @@ def test_tqdm_progress(capsys) -> None:  # type: ignore[no-untyped-def]
     q = Progress(1, None, stream=buf)
     q.update({"index": 0, "duration": 1.0})
     assert q.mode == "none"
+
+
+def test_a_move_in_an_uninitialised_worker_runs_with_one_blas_thread(robot, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Dask's workers get no initializer: each move holds BLAS to one thread itself."""
+    import contextlib
+    import importlib
+
+    from ptpopt.problem import build_problem
+    from ptpopt.program import RobotSpec
+    from ptpopt.program.worker import MoveTask, solve_move
+
+    entered: list[int] = []
+
+    @contextlib.contextmanager
+    def spy():  # type: ignore[no-untyped-def]
+        entered.append(1)
+        yield
+
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    monkeypatch.setattr(pl, "single_threaded_blas", spy)
+    spec = RobotSpec.of(robot)
+    T = build_problem(robot, np.array(W[0]), np.array(W[1])).duration
+    for threads, expect in ((1, 1), (None, 0)):
+        entered.clear()
+        task = MoveTask(0, tuple(W[0]), tuple(W[1]), T, T, OPTS, spec, threads)
+        rec, res = solve_move(task, robot)
+        assert rec["success"] and res is not None and len(entered) == expect
