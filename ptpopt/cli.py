@@ -797,6 +797,7 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
             levels=levels,
             max_iter=args.max_iter,
             callback=level_done,
+            start=res if args.warm_start else None,
         )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
@@ -1038,6 +1039,11 @@ def _add_bound_parser(sub: Any) -> None:
         default=500,
         help="IPOPT's iteration limit per mesh (default 500); a bound IPOPT did not "
         "converge on exits with status 1",
+    )
+    p.add_argument(
+        "--warm-start",
+        action="store_true",
+        help="start IPOPT at the planner's optimum instead of the reference motion",
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_bound)

@@ -155,6 +155,34 @@ def test_bad_input() -> None:
         energy_bound(robot, q0, q0)
 
 
+@pytest.mark.parametrize("name", ["b", "d"])
+def test_warm_start_from_the_planner_reaches_the_same_bound(
+    name: str, bounds_a: dict[str, object]
+) -> None:
+    """Starting IPOPT at ptpopt's optimum changes where it starts, not the problem."""
+    robot, q0, q1 = case(name)
+    cold = bounds_a[name]
+    res = optimize(robot, q0, q1, collision=False)
+    warm = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, start=res)
+    assert warm.success, warm.message
+    assert warm.energy <= res.energy_opt * (1 + 1e-6)  # it starts there and only descends
+    assert warm.energy == pytest.approx(cold.energy, rel=1e-3)  # the same local optimum
+    t = np.linspace(0, warm.duration, 2001)
+    qw, vw, _ = warm.at_time(t)
+    qr, vr, _ = res.reference.at_time(t)
+    k = [robot.joint_names.index(n) for n in res.bottleneck]
+    assert np.abs(qw[:, k] - qr[:, k]).max() < 1e-9  # variant a keeps the bottleneck's law
+
+
+def test_warm_start_must_be_a_motion_of_this_move() -> None:
+    robot, q0, q1 = case("b")
+    res = optimize(robot, q0, q1, collision=False)
+    with pytest.raises(InvalidInputError, match="Trajectory or a Result"):
+        energy_bound(robot, q0, q1, nodes=FAST_NODES, levels=1, start=np.zeros(2))
+    with pytest.raises(InvalidInputError, match="not a motion of this move"):
+        energy_bound(robot, q1, q0, nodes=FAST_NODES, levels=1, start=res)
+
+
 def test_missing_solver_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     robot, q0, q1 = case("b")
     monkeypatch.setitem(sys.modules, "casadi", None)

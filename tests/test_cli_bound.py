@@ -21,3 +21,15 @@ def test_a_converged_bound_exits_0():
     p = ptpopt("bound", "planar_2r", *MOVE, "--variant", "a", "--nodes", "30")
     assert p.returncode == 0 and p.stderr == "", p.stderr
     assert "Solve_Succeeded" in p.stdout and "the planner captures" in p.stdout
+
+
+def test_warm_start_gives_the_same_bound_from_the_planner_optimum():
+    cold = ptpopt("bound", "planar_2r", *MOVE, "--variant", "a", "--nodes", "30")
+    warm = ptpopt("bound", "planar_2r", *MOVE, "--variant", "a", "--nodes", "30", "--warm-start")
+    assert warm.returncode == 0 and warm.stderr == "", warm.stderr
+
+    def bound(out: str) -> float:
+        line = next(x for x in out.splitlines() if x.startswith("bound (a)"))
+        return float(line.split(":")[1].split("J")[0])
+
+    assert abs(bound(warm.stdout) - bound(cold.stdout)) <= 1e-3 * bound(cold.stdout)

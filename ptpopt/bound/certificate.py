@@ -153,6 +153,33 @@ def _check_arguments(
         )
 
 
+def _start_motion(start: Any, problem: PTPProblem) -> Any:
+    """The motion behind ``start`` (``None``, a Trajectory or a Result), checked."""
+    if start is None:
+        return None
+    motion = getattr(start, "optimal", start)
+    if not callable(getattr(motion, "at_time", None)):
+        raise InvalidInputError(
+            f"start must be a Trajectory or a Result, got {type(start).__name__}"
+        )
+    T = problem.duration
+    q, _, _ = motion.at_time(np.array([0.0, T]))
+    if np.shape(q) != (2, problem.robot.n_joints):
+        raise InvalidInputError(
+            f"start has {np.shape(q)[-1]} joints, the robot {problem.robot.n_joints}"
+        )
+    duration = getattr(motion, "duration", T)
+    if not (
+        math.isclose(duration, T, rel_tol=1e-9)
+        and np.allclose(q[0], problem.q_start, atol=1e-9)
+        and np.allclose(q[1], problem.q_goal, atol=1e-9)
+    ):
+        raise InvalidInputError(
+            "start is not a motion of this move (its duration, start or goal differ)"
+        )
+    return motion
+
+
 def _solve_levels(
     ca: Any,
     problem: PTPProblem,
@@ -163,14 +190,15 @@ def _solve_levels(
     tol: float,
     max_iter: int,
     callback: Callable[[MeshLevel], Any] | None = None,
+    start: Any = None,
 ) -> tuple[list[MeshLevel], Solution, np.ndarray]:
-    """Solve coarse to fine, each mesh from the previous solution."""
+    """Solve coarse to fine, each mesh from the previous solution (the first from ``start``)."""
     robot, T, Ta = problem.robot, problem.duration, problem.accel_time
-    ref = problem.reference
+    first = problem.reference if start is None else start
     guess: Any = (
-        lambda t: ref.at_time(t)[0],
-        lambda t: ref.at_time(t)[1],
-        lambda t: ref.at_time(t)[2],
+        lambda t: first.at_time(t)[0],
+        lambda t: first.at_time(t)[1],
+        lambda t: first.at_time(t)[2],
     )
     mesh: list[MeshLevel] = []
     sol: Solution | None = None
@@ -219,6 +247,7 @@ def energy_bound(
     max_iter: int = 500,
     energy_model: EnergyModel = PAPER_MODEL,
     callback: Callable[[MeshLevel], Any] | None = None,
+    start: Any = None,
 ) -> Bound:
     """The least energy of any smooth motion with the planner's constraints.
 
@@ -244,6 +273,12 @@ def energy_bound(
         energy_model: Only the paper's model (per-motor resistors, eq. 10)
             is supported; any other is refused.
         callback: Called with each :class:`MeshLevel` once solved (e.g. for progress).
+        start: Initial guess of the coarsest mesh: a motion of the same move
+            (a :class:`~ptpopt.laws.Trajectory`, or a :class:`~ptpopt.Result`,
+            whose ``optimal`` motion is taken), e.g. ptpopt's own optimum;
+            default the reference. Only IPOPT's starting point changes: the
+            problem is the same (in variant ``"a"`` the bottleneck joints keep
+            the reference law whatever ``start`` does).
 
     Returns:
         The :class:`Bound`. IPOPT failing to converge is reported in
@@ -271,7 +306,8 @@ def energy_bound(
         return ref.at_time(t)
 
     e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
-    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback)
+    start = _start_motion(start, problem)
+    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start)
     mesh, sol, per_joint = solved
     finest = mesh[-1]
     change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan

@@ -86,9 +86,7 @@ def law_options_for(solver: LawSolver, law_options: Any, **legacy: Any) -> Any:
             f"got {law_options!r}"
         )
     if given:
-        raise InvalidInputError(
-            f"give {', '.join(given)} in law_options or as keywords, not both"
-        )
+        raise InvalidInputError(f"give {', '.join(given)} in law_options or as keywords, not both")
     return law_options
 
 
