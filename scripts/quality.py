@@ -13,7 +13,10 @@ E_bound_a)``; then medians per arm. Moves whose reference is invalid
 (status 3: a drive limit or a collision) are listed and left out of the
 medians. ``--json PATH`` writes every record.
 
-Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b]``.
+With ``--warm-start`` the bounds start IPOPT at the piecewise-linear law's
+optimum instead of the reference (``energy_bound(..., start=result)``).
+
+Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--warm-start]``.
 """
 
 from __future__ import annotations
@@ -41,9 +44,15 @@ def timed(fn: Any, *args: Any, **kw: Any) -> tuple[Any, float]:
     return out, time.perf_counter() - t0
 
 
-def one_move(robot: Any, q0: Any, q1: Any, laws: list[str], bounds: list[str]) -> dict[str, Any]:
-    """Energies, times and statuses of every law (and bound) on one move."""
+def one_move(
+    robot: Any, q0: Any, q1: Any, laws: list[str], bounds: list[str], warm: bool = False
+) -> dict[str, Any]:
+    """Energies, times and statuses of every law (and bound) on one move.
+
+    With ``warm`` the bounds start IPOPT at the piecewise-linear law's optimum.
+    """
     rec: dict[str, Any] = {}
+    start = None
     for law in laws:
         kw: dict[str, Any] = {"law": "piecewise-linear" if law != "double-trapezoid" else law}
         if law == "reshaped":
@@ -52,13 +61,20 @@ def one_move(robot: Any, q0: Any, q1: Any, laws: list[str], bounds: list[str]) -
         rec["e_ref"] = res.energy_ref
         rec["status_ref_invalid"] = res.status == 3
         rec[law] = {"energy": res.energy_opt, "time": dt, "status": int(res.status)}
+        if law == "piecewise-linear" and warm:
+            start = res
     if rec.get("status_ref_invalid"):
         return rec
     for variant in bounds:
         from ptpopt.bound import energy_bound
 
-        b, dt = timed(energy_bound, robot, q0, q1, variant=variant)
-        rec[f"bound_{variant}"] = {"energy": b.energy, "time": dt, "success": bool(b.success)}
+        b, dt = timed(energy_bound, robot, q0, q1, variant=variant, start=start)
+        rec[f"bound_{variant}"] = {
+            "energy": b.energy,
+            "time": dt,
+            "success": bool(b.success),
+            "status": b.status,
+        }
     return rec
 
 
@@ -79,7 +95,8 @@ def row(k: int, rec: dict[str, Any], cols: list[str]) -> str:
         r = rec[c]
         parts.append(f"{r['energy']:>9.4f} {r['time']:>6.2f}")
         if c.startswith("bound"):
-            parts.append(" ok" if r["success"] else " NC")
+            solved = r.get("status", "Solve_Succeeded") == "Solve_Succeeded"
+            parts.append((" ok" if solved else " acc") if r["success"] else " NC")
         else:
             parts.append(f" {r['status']}")
             s = share(rec, c)
@@ -114,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--reshaped", action="store_true", help="also reshape the bottleneck")
     ap.add_argument("--bound", default="", help="bound variants to run, e.g. 'a' or 'a,b'")
+    ap.add_argument(
+        "--warm-start", action="store_true", help="bounds start at the piecewise-linear optimum"
+    )
     ap.add_argument("--json", type=Path, help="write every record here")
     args = ap.parse_args(argv)
     laws = ["double-trapezoid", "piecewise-linear"] + (["reshaped"] if args.reshaped else [])
@@ -130,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             print("move     E_ref  " + "  ".join(f"{c:>19}" for c in cols))
             recs = []
             for k, (q0, q1) in enumerate(moves):
-                rec = one_move(robot, q0, q1, laws, bounds)
+                rec = one_move(robot, q0, q1, laws, bounds, args.warm_start)
                 recs.append(rec)
                 print(row(k, rec, cols), flush=True)
             print("\n".join(medians(recs, cols)))
