@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from .conftest import require
+
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 
 
@@ -49,3 +51,21 @@ def test_quality_script_compares_the_laws(tmp_path):
     assert len(recs) == 2
     for r in recs:  # the richer law never does worse than the paper's, which never beats E_ref
         assert r["piecewise-linear"]["energy"] <= r["double-trapezoid"]["energy"] <= r["e_ref"]
+
+
+def test_gap_script_splits_the_gap_by_joint(tmp_path):
+    import json
+
+    require("casadi")  # the bound's solver
+    out = tmp_path / "g.json"
+    text = run(
+        str(SCRIPTS / "gap.py"), "--arms", "chain3", "--valid", "1", "--nodes", "30",
+        "--samples", "201", "--json", str(out),
+    )  # fmt: skip
+    assert "median share of the gap per joint" in text and "bound motions closer" in text
+    rec = [r for r in json.loads(out.read_text())["arms"]["chain3"] if not r.get("invalid")][0]
+    e = rec["energy"]
+    # per-motor energies add up to each motion's total, and the gap's shares to 1
+    assert sum(e["bound"]) == pytest.approx(rec["total"]["bound"], rel=1e-9)
+    assert sum(e["piecewise-linear"]) == pytest.approx(rec["total"]["piecewise-linear"], rel=1e-6)
+    assert rec["motions"]["bound"]["speed_ratio"][0] <= 1 + 1e-9
