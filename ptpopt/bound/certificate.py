@@ -298,17 +298,27 @@ def energy_bound(
     problem = build_problem(
         robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time
     )
-    T = problem.duration
     fixed = problem.bottleneck if variant == "a" else ()
-    ref = problem.reference
+    start = _start_motion(start, problem)
+    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start)
+    return _bound(problem, variant, *solved, t_start)
+
+
+def _bound(
+    problem: PTPProblem,
+    variant: str,
+    mesh: list[MeshLevel],
+    sol: Solution,
+    per_joint: np.ndarray,
+    t_start: float,
+) -> Bound:
+    """The :class:`Bound` of the solved meshes (the reference's energy on the same fine grid)."""
+    robot, T, ref = problem.robot, problem.duration, problem.reference
 
     def ref_state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return ref.at_time(t)
 
     e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
-    start = _start_motion(start, problem)
-    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start)
-    mesh, sol, per_joint = solved
     finest = mesh[-1]
     change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan
     success = all(m.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for m in mesh)
