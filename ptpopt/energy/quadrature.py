@@ -59,11 +59,37 @@ def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return np.abs(f @ Q.to_grid).max(axis=(1, 3))
 
 
+def last_axis_min(f: np.ndarray) -> np.ndarray:
+    """``f.min(axis=-1)`` for a short last axis (the nodes): slice by slice, ~10x faster."""
+    out = f[..., 0].copy()
+    for k in range(1, f.shape[-1]):
+        np.minimum(out, f[..., k], out=out)
+    return out
+
+
+def last_axis_max(f: np.ndarray) -> np.ndarray:
+    """``f.max(axis=-1)`` for a short last axis (see :func:`last_axis_min`)."""
+    out = f[..., 0].copy()
+    for k in range(1, f.shape[-1]):
+        np.maximum(out, f[..., k], out=out)
+    return out
+
+
+def _on_grid_first(f: np.ndarray, Q: Quadrature) -> np.ndarray:
+    """The node interpolants on the grid, grid axis first: ``(G, prod(f.shape[:-1]))``.
+
+    A reduction over the grid is then over the leading axis, which numpy does
+    several times faster than over a short trailing one.
+    """
+    return Q.to_grid.T @ f.reshape(-1, f.shape[-1]).T
+
+
 def node_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     """``max |p|`` over the nodes and the ends of every piece (cheap; may miss the peak
     between nodes by a little: the search's drive-limit penalty only, with a margin)."""
-    ends = np.abs(f @ Q.to_grid[:, [0, -1]]).max(axis=-1)
-    return np.maximum(np.abs(f).max(axis=-1), ends).max(axis=1)
+    ends = f @ Q.to_grid[:, [0, -1]]
+    peak = np.maximum(np.abs(ends[..., 0]), np.abs(ends[..., 1]))
+    return np.maximum(last_axis_max(np.abs(f)), peak).max(axis=1)
 
 
 REFINE = 64
@@ -96,6 +122,27 @@ def refined_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return best.reshape(K, P, nj).max(axis=1)
 
 
+def _value_range(f: np.ndarray, Q: Quadrature) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest value of each node interpolant on the nodes and the grid.
+
+    Classify on the bracketing grid (ends included), not on the nodes alone:
+    the interpolant can rise above zero between two negative nodes, and the
+    optimiser then finds motions whose positive power falls between nodes
+    (with two nodes the interpolant is linear: its ends decide, exactly).
+    """
+    shape = f.shape[:-1]
+    if f.shape[-1] == 2:
+        fg = f @ Q.to_grid[:, [0, -1]]
+        return (
+            np.minimum(last_axis_min(f), last_axis_min(fg)),
+            np.maximum(last_axis_max(f), last_axis_max(fg)),
+        )
+    fg = _on_grid_first(f, Q)
+    lo = np.minimum(last_axis_min(f), fg.min(axis=0).reshape(shape))
+    hi = np.maximum(last_axis_max(f), fg.max(axis=0).reshape(shape))
+    return lo, hi
+
+
 def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
     """``∫ max(p, 0)`` of the node interpolant ``p`` on each piece.
 
@@ -111,13 +158,7 @@ def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
     Returns:
         Integrals of shape ``f.shape[:-1]``.
     """
-    # classify on the bracketing grid (ends included), not on the nodes alone:
-    # the interpolant can rise above zero between two negative nodes, and the
-    # optimiser then finds motions whose positive power falls between nodes
-    # (with two nodes the interpolant is linear: its ends decide, exactly)
-    fg = f @ (Q.to_grid[:, [0, -1]] if f.shape[-1] == 2 else Q.to_grid)
-    lo = np.minimum(f.min(axis=-1), fg.min(axis=-1))
-    hi = np.maximum(f.max(axis=-1), fg.max(axis=-1))
+    lo, hi = _value_range(f, Q)
     out = np.where(lo >= 0, f @ Q.w, 0.0)
     mixed = (lo < 0) & (hi > 0)
     if np.any(mixed):
@@ -159,9 +200,7 @@ def positive_part_weights(
         ``(values, weights)``: integrals of shape ``f.shape[:-1]`` and
         ``d values / d f`` of shape ``f.shape``.
     """
-    fg = f @ (Q.to_grid[:, [0, -1]] if f.shape[-1] == 2 else Q.to_grid)
-    lo = np.minimum(f.min(axis=-1), fg.min(axis=-1))
-    hi = np.maximum(f.max(axis=-1), fg.max(axis=-1))
+    lo, hi = _value_range(f, Q)
     weights = np.where((lo >= 0)[..., None], Q.w, 0.0)
     mixed = (lo < 0) & (hi > 0)
     if np.any(mixed):
@@ -210,14 +249,31 @@ def _roots(
     # bisecting then undid the convergence (roots were off by up to 1e-4)
     b0, b1 = s0.copy(), s1.copy()
     for _ in range(NEWTON_STEPS):
-        val = legval_rows(r, coef)
-        der = legval_rows(r, dc)
+        # one Vandermonde matrix for the value and the derivative (as legval_rows twice)
+        vander = _legvander(r, coef.shape[1] - 1)
+        val = np.einsum("kj,kj->k", vander, coef)
+        der = np.einsum("kj,kj->k", vander, dc)
         same = (val >= 0) == (a0 >= 0)
         b0, b1 = np.where(same, r, b0), np.where(same, b1, r)
         with np.errstate(divide="ignore", invalid="ignore"):
             rn = r - val / der
         r = np.where((rn >= b0) & (rn <= b1), rn, 0.5 * (b0 + b1))
     return r
+
+
+def _legvander(x: np.ndarray, deg: int) -> np.ndarray:
+    """``numpy.polynomial.legendre.legvander`` for a 1-D float ``x``, without its checks.
+
+    The same recurrence in the same order (so the same numbers, bit for bit);
+    the inner loop of the root search calls it ``2 NEWTON_STEPS`` times.
+    """
+    v = np.empty((deg + 1, x.shape[0]))
+    v[0] = 1.0
+    if deg > 0:
+        v[1] = x
+        for i in range(2, deg + 1):
+            v[i] = (v[i - 1] * x * (2 * i - 1) - v[i - 2] * (i - 1)) / i
+    return v.T
 
 
 def legval_rows(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
