@@ -171,6 +171,27 @@ class CandidateValidator:
                 issues.append(issue)
         return issues, bd, dist
 
+    def passes(self, traj: Trajectory) -> tuple[EnergyBreakdown, float | None] | None:
+        """``(breakdown, min_distance)`` if ``traj`` passes every check, else ``None``.
+
+        The same checks as :meth:`problems`, stopped at the first failure
+        and with the collision check before the (adaptive) energy: the
+        scale-back's bisection only needs to know whether a step passes, and
+        half its steps fail, most often by a collision.
+        """
+        p = self.problem
+        if p.violations(traj):
+            return None
+        dist = None
+        if self.checker is not None:
+            issue, dist = clearance_issue(self.checker, traj, self.clearance)
+            if issue:
+                return None
+        bd = energy(p.robot, traj, model=self.model, nodes=self.nodes, atol=self.energy_atol)
+        if drive_violations(p.robot, bd):
+            return None
+        return bd, dist
+
     def validate(self, candidate: Trajectory, scaled: Callable[[float], Trajectory]) -> Validated:
         """The candidate if it passes every check, else the furthest scaled motion that does.
 
@@ -191,11 +212,11 @@ class CandidateValidator:
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (good + bad)
             t_mid = scaled(mid)
-            i_mid, b_mid, d_mid = self.problems(t_mid)
-            if i_mid:
+            passed = self.passes(t_mid)
+            if passed is None:
                 bad = mid
             else:
-                good, kept = mid, (t_mid, b_mid, d_mid)
+                good, kept = mid, (t_mid, *passed)
         if kept is None:
             return Validated(None, None, None, good, issues[0])
         return Validated(kept[0], kept[1], kept[2], good, issues[0])

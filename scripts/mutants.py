@@ -184,6 +184,16 @@ MUTANTS: tuple[Mutant, ...] = (
         "the candidate's collision check skipped",
     ),
     m(
+        "scale_back_collision_skipped",
+        "ptpopt/constraints.py",
+        (
+            "        if self.checker is not None:\n            issue, dist = clearance_issue(",
+            "        if False:\n            issue, dist = clearance_issue(",
+        ),
+        LIMITS,
+        "the scale-back's steps not checked for collisions",
+    ),
+    m(
         "no_refinement_between_samples",
         "ptpopt/collision.py",
         (
