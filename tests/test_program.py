@@ -348,3 +348,38 @@ def test_a_move_in_an_uninitialised_worker_runs_with_one_blas_thread(robot, monk
         task = MoveTask(0, tuple(W[0]), tuple(W[1]), T, T, OPTS, spec, threads)
         rec, res = solve_move(task, robot)
         assert rec["success"] and res is not None and len(entered) == expect
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_a_worker_keeps_its_arrays_on_the_heap_where_dask_asks_for_trimming() -> None:
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_, which turns every 1 MB array into an
+    mmap whose pages fault in again (measured 10 % more CPU per move); a tuned worker
+    reuses the heap, and still gives the memory back after each move."""
+    code = textwrap.dedent(
+        """
+        import resource
+        import numpy as np
+        from ptpopt.program.worker import release_memory, tune_allocator
+
+        def faults():
+            r0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            for _ in range(200):
+                a = np.ones(1 << 17)  # 1 MiB, written
+                del a
+            return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - r0
+
+        before = faults()
+        tuned = tune_allocator()
+        faults()
+        after = faults()
+        release_memory()
+        print(before, tuned, after, tune_allocator())
+        """
+    )
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=120, check=True).stdout.split()  # fmt: skip
+    before, tuned, after, again = int(out[0]), out[1], int(out[2]), out[3]
+    assert tuned == "True" and again == "True"  # once per process, idempotent
+    assert before > 200 * 128  # each 256-page array faulted in again
+    assert after < 1000  # the heap is reused

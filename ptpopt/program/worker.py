@@ -10,6 +10,7 @@ them: a local process pool, Dask's ``Client.get_executor()``, Ray's pool.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import hashlib
 import json
@@ -31,6 +32,15 @@ THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", THRE
 
 FAILED = -1
 """``status`` of a move that raised (its ``message`` says why)."""
+
+MMAP_THRESHOLD = 64 << 20
+"""glibc ``M_MMAP_THRESHOLD`` [bytes] a worker sets: a search's arrays come from the heap."""
+
+TRIM_THRESHOLD = 128 << 20
+"""glibc ``M_TRIM_THRESHOLD`` [bytes] a worker sets (freed memory is trimmed after each move
+instead, when the environment asks for trimming)."""
+
+_ALLOCATOR: dict[str, Any] = {}
 
 
 @dataclass(frozen=True)
@@ -124,9 +134,42 @@ def single_thread_env() -> Iterator[None]:
                 os.environ[k] = v
 
 
+def tune_allocator() -> bool:
+    """Keep a move's temporary arrays on the heap (glibc only; once per process).
+
+    A search allocates and frees the same arrays of 0.1-1 MB thousands of
+    times. glibc serves blocks above ``M_MMAP_THRESHOLD`` (128 KiB when
+    ``MALLOC_TRIM_THRESHOLD_`` is set, as Dask's nanny does) with a fresh
+    ``mmap`` each time, whose pages fault in again: measured 10 % more CPU
+    per move (7.28 -> 8.04 s for 8 UR5 moves in one spawned process). The
+    thresholds are raised here; :func:`release_memory` gives the freed
+    memory back after each move where the environment asked for trimming.
+
+    Returns:
+        Whether the allocator was tuned (``False`` without glibc).
+    """
+    if "libc" in _ALLOCATOR:
+        return _ALLOCATOR["libc"] is not None
+    libc = None
+    with contextlib.suppress(OSError, AttributeError):
+        lib = ctypes.CDLL(None)
+        if lib.mallopt(-3, MMAP_THRESHOLD) == 1 and lib.mallopt(-1, TRIM_THRESHOLD) == 1:
+            libc = lib  # M_MMAP_THRESHOLD = -3, M_TRIM_THRESHOLD = -1
+    _ALLOCATOR["libc"] = libc
+    return libc is not None
+
+
+def release_memory() -> None:
+    """``malloc_trim(0)`` when the environment asks for trimming (Dask's workers do)."""
+    libc = _ALLOCATOR.get("libc")
+    if libc is not None and "MALLOC_TRIM_THRESHOLD_" in os.environ:
+        libc.malloc_trim(0)
+
+
 def init_worker(spec: RobotSpec) -> None:
-    """A worker's initializer: one thread, the robot loaded once."""
+    """A worker's initializer: one thread, the allocator tuned, the robot loaded once."""
     os.environ.update({k: "1" for k in THREAD_ENV})
+    tune_allocator()
     with contextlib.suppress(ImportError):
         from threadpoolctl import threadpool_limits
 
@@ -220,6 +263,8 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     # a worker that no initializer set up (Dask's) has a BLAS team per process:
     # two such workers on two cores oversubscribe them (measured 0.81x the pool)
     blas = single_threaded_blas() if task.threads == 1 else contextlib.nullcontext()
+    if task.threads == 1:
+        tune_allocator()
     t0 = time.perf_counter()
     try:
         rb = robot if robot is not None else task.spec.load()  # type: ignore[union-attr]
@@ -232,6 +277,8 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
         rec = record_of(task, error=err, kind="exception")
         rec["traceback"] = traceback.format_exc(limit=5)
         return rec, None
+    finally:
+        release_memory()
     rec = record_of(task, res)
     rec["worker"] = os.getpid()
     rec["wall_time"] = time.perf_counter() - t0
