@@ -798,6 +798,7 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
             max_iter=args.max_iter,
             callback=level_done,
             start=res if args.warm_start else None,
+            collision=not args.no_collision,
         )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
@@ -811,6 +812,11 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
                 f"bound ({variant}): {b.energy:.6g} J +- {b.tolerance:.2g} J (mesh change "
                 f"{b.mesh_change:+.2g} J, {b.status}, {b.wall_time:.1f} s); {verdict}"
             )
+            if b.clearance_issue:
+                _say(
+                    f"  its motion does not keep the planner's clearance ({b.clearance_issue}): "
+                    "optimistic for collision-free motions"
+                )
             if not b.success:
                 _fail(
                     f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
@@ -1044,6 +1050,12 @@ def _add_bound_parser(sub: Any) -> None:
         "--warm-start",
         action="store_true",
         help="start IPOPT at the planner's optimum instead of the reference motion",
+    )
+    p.add_argument(
+        "--no-collision",
+        action="store_true",
+        help="do not check the bound's motion for collisions (the bound has no collision "
+        "constraint; by default it says when its motion comes closer than the clearance)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_bound)

@@ -174,6 +174,29 @@ def test_warm_start_from_the_planner_reaches_the_same_bound(
     assert np.abs(qw[:, k] - qr[:, k]).max() < 1e-9  # variant a keeps the bottleneck's law
 
 
+def test_the_bound_says_whether_its_motion_keeps_the_clearance(
+    bounds_a: dict[str, object],
+) -> None:
+    """The transcription has no collision constraint: the result checks its motion."""
+    from ptpopt.collision import CollisionChecker, Obstacle
+    from ptpopt.constraints import DEFAULT_CLEARANCE
+
+    robot, q0, q1 = case("b")
+    free = bounds_a["b"]
+    assert free.min_distance is not None and free.min_distance > DEFAULT_CLEARANCE
+    assert free.clearance_issue == "" and "optimistic" not in free.message
+    # a ball on the bound's own path: the same motion, now reported as colliding
+    q_mid, _, _ = free.at_time(0.5 * free.duration)
+    ball = Obstacle("ball", "sphere", (0.02,), tuple(robot.link_positions(q_mid)))
+    checker = CollisionChecker(robot, obstacles=[ball])
+    hit = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, collision=checker)
+    assert hit.energy == free.energy  # the problem is the same
+    assert hit.min_distance is not None and hit.min_distance < 0
+    assert "ball" in hit.clearance_issue and "optimistic" in hit.message
+    off = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, collision=False)
+    assert off.min_distance is None and off.clearance_issue == ""
+
+
 def test_warm_start_must_be_a_motion_of_this_move() -> None:
     robot, q0, q1 = case("b")
     res = optimize(robot, q0, q1, collision=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -10,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constraints import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError, SolverUnavailableError
 from ..model.robot import Robot
@@ -94,6 +96,13 @@ class Bound:
         energy_ref: Energy of the reference motion in [J] (same fine grid).
         bottleneck: Indices of the bottleneck joints.
         wall_time: Total time in [s].
+        min_distance: Smallest collision distance of the optimal motion in
+            [m] (the robot's collision checker, self-collision; ``None`` when
+            not checked). The transcription has no collision constraint.
+        clearance_issue: ``""`` when the optimal motion keeps the planner's
+            clearance at every instant (certified as the planner's own
+            results are), else where it does not: the bound is then
+            optimistic for this move's collision-free motions.
     """
 
     energy: float
@@ -115,6 +124,20 @@ class Bound:
     energy_ref: float = math.nan
     bottleneck: tuple[int, ...] = ()
     wall_time: float = 0.0
+    min_distance: float | None = None
+    clearance_issue: str = ""
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """The mesh nodes in [s]: where the piecewise-linear speeds kink."""
+        return self.t
+
+    def sample(self, dt: float = 1e-3) -> np.ndarray:
+        """Sample times ``0, dt, ..., T`` in [s] (``T`` included), as a Trajectory's."""
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
+        t = np.arange(int(np.floor(self.duration / dt + 1e-9)) + 1) * dt
+        return np.append(t, self.duration) if self.duration - t[-1] > 1e-12 else t
 
     def at_time(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations of the optimal motion.
@@ -248,6 +271,8 @@ def energy_bound(
     energy_model: EnergyModel = PAPER_MODEL,
     callback: Callable[[MeshLevel], Any] | None = None,
     start: Any = None,
+    collision: Any = True,
+    min_clearance: float | None = None,
 ) -> Bound:
     """The least energy of any smooth motion with the planner's constraints.
 
@@ -279,6 +304,14 @@ def energy_bound(
             default the reference. Only IPOPT's starting point changes: the
             problem is the same (in variant ``"a"`` the bottleneck joints keep
             the reference law whatever ``start`` does).
+        collision: Check the optimal motion for collisions afterwards
+            (``True``: the robot's self-collision checker, as
+            :func:`ptpopt.optimize`; a :class:`~ptpopt.collision.CollisionChecker`;
+            ``False``). The result says in :attr:`Bound.clearance_issue`
+            whether the motion keeps ``min_clearance``: the transcription
+            itself has no collision constraint.
+        min_clearance: Clearance in [m] of that check; default the
+            planner's (:data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
 
     Returns:
         The :class:`Bound`. IPOPT failing to converge is reported in
@@ -301,7 +334,24 @@ def energy_bound(
     fixed = problem.bottleneck if variant == "a" else ()
     start = _start_motion(start, problem)
     solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start)
-    return _bound(problem, variant, *solved, t_start)
+    bound = _bound(problem, variant, *solved, t_start)
+    return _with_clearance(bound, robot, collision, min_clearance)
+
+
+def _with_clearance(bound: Bound, robot: Robot, collision: Any, clearance: float | None) -> Bound:
+    """``bound`` with its motion's collision distance and clearance verdict."""
+    checker = collision_checker(robot, collision, None)
+    if checker is None or checker.n_pairs == 0:
+        return bound
+    clearance = DEFAULT_CLEARANCE if clearance is None else clearance
+    issue, dist = clearance_issue(checker, bound, clearance)
+    message = bound.message
+    if issue:
+        message += (
+            f"; its motion does not keep the planner's clearance {clearance:g} m ({issue}): "
+            "optimistic for collision-free motions"
+        )
+    return dataclasses.replace(bound, min_distance=dist, clearance_issue=issue, message=message)
 
 
 def _bound(
