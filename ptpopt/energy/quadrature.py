@@ -248,6 +248,9 @@ def _roots(
     # A step onto the bracket's end is kept: once converged, r sits on it, and
     # bisecting then undid the convergence (roots were off by up to 1e-4)
     b0, b1 = s0.copy(), s1.copy()
+    # Once a step leaves every r exactly where it was, the iteration is at a
+    # fixed point (the brackets were updated from those r): the remaining
+    # steps would not change it, and are skipped (same result, bit for bit).
     for _ in range(NEWTON_STEPS):
         # one Vandermonde matrix for the value and the derivative (as legval_rows twice)
         vander = _legvander(r, coef.shape[1] - 1)
@@ -257,7 +260,10 @@ def _roots(
         b0, b1 = np.where(same, r, b0), np.where(same, b1, r)
         with np.errstate(divide="ignore", invalid="ignore"):
             rn = r - val / der
-        r = np.where((rn >= b0) & (rn <= b1), rn, 0.5 * (b0 + b1))
+        new = np.where((rn >= b0) & (rn <= b1), rn, 0.5 * (b0 + b1))
+        if np.array_equal(new, r):
+            break
+        r = new
     return r
 
 

@@ -37,8 +37,9 @@ def lobe(
     r = np.multiply(ratio, length)
     rest = np.subtract(length, tau)  # time left in the lobe
     slope = np.divide(height, r)
-    rise = np.clip(tau, 0.0, r)  # time spent accelerating
-    fall = np.clip(r - rest, 0.0, r)  # time spent braking
+    # np.minimum(np.maximum(...)) is np.clip's definition, without its overhead
+    rise = np.minimum(np.maximum(tau, 0.0), r)  # time spent accelerating
+    fall = np.minimum(np.maximum(r - rest, 0.0), r)  # time spent braking
     with np.errstate(divide="ignore", invalid="ignore"):
         # (rise - fall) / r is exactly 1 while cruising: v never exceeds |height|
         v = (rise - fall) / r * height

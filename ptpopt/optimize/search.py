@@ -75,6 +75,10 @@ KINK_ITER = 12
 VALLEY_ITER = 30
 """L-BFGS-B iterations in box coordinates before the cell descent (several free joints)."""
 
+UNIQUE_MIN_ROWS = 32
+"""Candidate batches up to this size get their speed bounds row by row (``np.unique`` costs
+more than the duplicate rows of a gradient's batch); larger ones per distinct ``alpha``."""
+
 STATIONARY_RTOL = 1e-8
 """A local minimum is accepted when no nearby stencil point is lower by this (relative)."""
 
@@ -114,9 +118,12 @@ class BatchObjective:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
         p = self.problem
         alpha = X[..., 0] * p.duration
-        # the bounds depend on alpha only: a coarse grid has few distinct rows
-        rows, inverse = np.unique(alpha.reshape(-1, alpha.shape[-1]), axis=0, return_inverse=True)
-        lb, ub = (b[inverse.ravel()].reshape(alpha.shape) for b in p.h1_bounds(p.free, rows))
+        flat = alpha.reshape(-1, alpha.shape[-1])
+        if len(flat) <= UNIQUE_MIN_ROWS:  # a gradient's few rows: computing them all is cheaper
+            lb, ub = (b.reshape(alpha.shape) for b in p.h1_bounds(p.free, flat))
+        else:  # the bounds depend on alpha only: a coarse grid has few distinct rows
+            rows, inverse = np.unique(flat, axis=0, return_inverse=True)
+            lb, ub = (b[inverse.ravel()].reshape(alpha.shape) for b in p.h1_bounds(p.free, rows))
         u = X[..., 1]
         return alpha, np.where(u >= 0, u * ub, -u * lb)
 
@@ -159,8 +166,10 @@ class BatchObjective:
         # once per piece (start position and speed, middle acceleration), and
         # every node of the piece follows from q0 + v0 s + a s^2 / 2.
         lo = edges[:, :-1]
-        q_s, v_s, _ = laws(lo)
-        _, _, a_m = laws(0.5 * (lo + edges[:, 1:]))
+        P = lo.shape[1]
+        # piece starts and middles in one evaluation of the laws
+        q_b, v_b, a_b = laws(np.concatenate([lo, 0.5 * (lo + edges[:, 1:])], axis=1))
+        q_s, v_s, a_m = q_b[:, :P], v_b[:, :P], a_b[:, P:]
         q_s, v_s, a_m = q_s[:, :, None], v_s[:, :, None], a_m[:, :, None]
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
