@@ -14,6 +14,7 @@ import numpy as np
 from ..constraints import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError, SolverUnavailableError
+from ..laws.motion_law import sample_times
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
 from .check import fine_grid_energy, mesh_nodes, spline_at
@@ -134,10 +135,7 @@ class Bound:
 
     def sample(self, dt: float = 1e-3) -> np.ndarray:
         """Sample times ``0, dt, ..., T`` in [s] (``T`` included), as a Trajectory's."""
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
-        t = np.arange(int(np.floor(self.duration / dt + 1e-9)) + 1) * dt
-        return np.append(t, self.duration) if self.duration - t[-1] > 1e-12 else t
+        return sample_times(self.duration, dt)
 
     def at_time(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations of the optimal motion.

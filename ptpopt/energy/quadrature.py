@@ -59,20 +59,22 @@ def grid_peak(f: np.ndarray, Q: Quadrature) -> np.ndarray:
     return np.abs(f @ Q.to_grid).max(axis=(1, 3))
 
 
-def last_axis_min(f: np.ndarray) -> np.ndarray:
-    """``f.min(axis=-1)`` for a short last axis (the nodes): slice by slice, ~10x faster."""
+def _last_axis(f: np.ndarray, op: np.ufunc) -> np.ndarray:
+    """``op.reduce(f, axis=-1)`` slice by slice: ~10x faster for a short last axis (the nodes)."""
     out = f[..., 0].copy()
     for k in range(1, f.shape[-1]):
-        np.minimum(out, f[..., k], out=out)
+        op(out, f[..., k], out=out)
     return out
+
+
+def last_axis_min(f: np.ndarray) -> np.ndarray:
+    """``f.min(axis=-1)`` for a short last axis (see :func:`_last_axis`)."""
+    return _last_axis(f, np.minimum)
 
 
 def last_axis_max(f: np.ndarray) -> np.ndarray:
-    """``f.max(axis=-1)`` for a short last axis (see :func:`last_axis_min`)."""
-    out = f[..., 0].copy()
-    for k in range(1, f.shape[-1]):
-        np.maximum(out, f[..., k], out=out)
-    return out
+    """``f.max(axis=-1)`` for a short last axis (see :func:`_last_axis`)."""
+    return _last_axis(f, np.maximum)
 
 
 def _on_grid_first(f: np.ndarray, Q: Quadrature) -> np.ndarray:

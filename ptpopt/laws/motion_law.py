@@ -15,6 +15,28 @@ MAX_SAMPLES = 10_000_000
 """Most samples :meth:`Trajectory.sample` produces."""
 
 
+def sample_times(duration: float, dt: float = 1e-3) -> np.ndarray:
+    """Sample times ``0, dt, 2 dt, ..., duration`` in [s]; ``duration`` always included.
+
+    Raises:
+        InvalidInputError: ``dt`` not a finite time > 0, or more than
+            :data:`MAX_SAMPLES` samples.
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
+    if duration / dt > MAX_SAMPLES:
+        raise InvalidInputError(
+            f"dt = {dt:g} s gives more than {MAX_SAMPLES:,} samples over T = {duration:g} s"
+        )
+    n = int(np.floor(duration / dt + 1e-9))
+    t = np.arange(n + 1) * dt
+    if duration - t[-1] > 1e-12:
+        t = np.append(t, duration)
+    else:
+        t[-1] = duration
+    return t
+
+
 @runtime_checkable
 class MotionLaw(Protocol):
     """A one-joint motion law on ``[0, duration]``.
@@ -116,20 +138,7 @@ class Trajectory:
 
     def sample(self, dt: float = 1e-3) -> np.ndarray:
         """Sample times ``0, dt, 2 dt, ..., T`` in [s]; ``T`` always included."""
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise InvalidInputError(f"dt must be a finite time > 0 s, got {dt!r}")
-        if self.duration / dt > MAX_SAMPLES:
-            raise InvalidInputError(
-                f"dt = {dt:g} s gives more than {MAX_SAMPLES:,} samples "
-                f"over T = {self.duration:g} s"
-            )
-        n = int(np.floor(self.duration / dt + 1e-9))
-        t = np.arange(n + 1) * dt
-        if self.duration - t[-1] > 1e-12:
-            t = np.append(t, self.duration)
-        else:
-            t[-1] = self.duration
-        return t
+        return sample_times(self.duration, dt)
 
     def peak_speed(self) -> np.ndarray:
         """Exact ``max_t |v(t)|`` per joint in [rad/s] (velocity is piecewise linear)."""
