@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from .bound import HESSIANS, VARIANTS
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
-from .bound import VARIANTS
 from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
@@ -799,6 +799,7 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
             callback=level_done,
             start=res if args.warm_start else None,
             collision=not args.no_collision,
+            hessian=args.hessian,
         )
         avail = res.energy_ref - b.energy
         share = 100 * res.saving / avail if avail > 0 else float("nan")
@@ -1050,6 +1051,12 @@ def _add_bound_parser(sub: Any) -> None:
         "--warm-start",
         action="store_true",
         help="start IPOPT at the planner's optimum instead of the reference motion",
+    )
+    p.add_argument(
+        "--hessian",
+        default="exact",
+        choices=tuple(HESSIANS),
+        help="IPOPT's Hessian of the Lagrangian (default exact: batched RNEA differences)",
     )
     p.add_argument(
         "--no-collision",

@@ -166,7 +166,10 @@ def test_warm_start_from_the_planner_reaches_the_same_bound(
     warm = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, start=res)
     assert warm.success, warm.message
     assert warm.energy <= res.energy_opt * (1 + 1e-6)  # it starts there and only descends
-    assert warm.energy == pytest.approx(cold.energy, rel=1e-3)  # the same local optimum
+    # the same basin: the NLP is not convex and its local optima near the bound sit within
+    # 0.12 % of each other (case d, exact Hessian: 7.8203 J cold, 7.8297 J from the planner,
+    # 7.8266 J with other IPOPT mu_init)
+    assert warm.energy == pytest.approx(cold.energy, rel=2e-3)
     t = np.linspace(0, warm.duration, 2001)
     qw, vw, _ = warm.at_time(t)
     qr, vr, _ = res.reference.at_time(t)
@@ -226,3 +229,68 @@ def test_mesh_convergence_and_variants(name: str) -> None:
         assert bound.mesh[-1].intervals == 120 and bound.mesh[0].intervals == 60
     assert res.energy_opt >= a.energy - a.tolerance
     assert b.energy <= a.energy + a.tolerance + b.tolerance
+
+
+@pytest.mark.parametrize("arm", ["planar_2r", "ur5"])
+def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
+    """Dynamics.hessian against central differences of J(x)^T mu, every block."""
+    from ptpopt.bound.nlp import Dynamics
+
+    rng = np.random.default_rng(7)
+    robot = ptpopt.load_robot(arm)
+    n, P = robot.n_joints, 4
+    dyn = Dynamics(robot, P)
+    x = rng.uniform(-1.5, 1.5, (P, 3 * n))
+    mu = rng.normal(size=(P, n)) * np.geomspace(10, 0.1, n)  # mixed magnitudes
+    H = dyn.hessian(x.ravel(), mu.ravel())
+    ref = np.empty_like(H)
+    step = 1e-3
+    for c in range(3 * n):
+        e = np.zeros_like(x)
+        e[:, c] = step
+        jp = np.einsum("pcr,pr->pc", dyn.jacobian((x + e).ravel()), mu)
+        jm = np.einsum("pcr,pr->pc", dyn.jacobian((x - e).ravel()), mu)
+        ref[:, :, c] = (jp - jm) / (2 * step)
+    assert np.abs(ref).max() > 1.0  # the check has something to compare
+    np.testing.assert_allclose(H, H.transpose(0, 2, 1), rtol=0, atol=0)
+    np.testing.assert_allclose(H, ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+    np.testing.assert_array_equal(H[:, 2 * n :, n:], 0.0)  # linear in qddot, no qdot-qddot term
+
+
+def test_exact_hessian_reaches_the_limited_memory_bound() -> None:
+    """Same problem, two Hessians: the same bound on the 2R arm (case d, variant a)."""
+    robot, q0, q1 = case("d")
+    exact = energy_bound(robot, q0, q1, nodes=FAST_NODES, levels=1)
+    lbfgs = energy_bound(robot, q0, q1, nodes=FAST_NODES, levels=1, hessian="limited-memory")
+    assert exact.success and lbfgs.success, (exact.message, lbfgs.message)
+    assert exact.energy == pytest.approx(lbfgs.energy, rel=1e-5)
+    assert exact.mesh[-1].iterations < lbfgs.mesh[-1].iterations
+    with pytest.raises(InvalidInputError, match="hessian"):
+        energy_bound(robot, q0, q1, hessian="bfgs")
+
+
+def test_six_joint_bound_converges_with_the_exact_hessian() -> None:
+    """The README's UR5 move: IPOPT's full tolerance met (not merely "acceptable")."""
+    robot = ptpopt.load_robot("ur5")
+    q0 = [0, -1.57, 1.57, -1.57, -1.57, 0]
+    q1 = [1.2, -1.05, 1.22, -1.75, -1.57, 0.52]
+    b = energy_bound(robot, q0, q1, nodes=40, levels=1, collision=False)
+    assert b.status == "Solve_Succeeded" and b.success, b.message
+    assert b.mesh[-1].iterations < 100
+    assert b.energy < b.energy_ref
+    assert b.tolerance < 1e-2 * b.energy
+
+
+def test_stopping_at_the_acceptable_level_is_not_a_success(monkeypatch) -> None:
+    """Only IPOPT's full tolerance on the finest mesh counts as converged."""
+    import ptpopt.bound.certificate as certificate
+
+    solve = certificate.solve_mesh
+
+    def acceptable(*args, **kwargs):
+        return dataclasses.replace(solve(*args, **kwargs), status="Solved_To_Acceptable_Level")
+
+    monkeypatch.setattr(certificate, "solve_mesh", acceptable)
+    robot, q0, q1 = case("a")
+    b = energy_bound(robot, q0, q1, nodes=30, levels=1, collision=False)
+    assert not b.success and b.status == "Solved_To_Acceptable_Level"

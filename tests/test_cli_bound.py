@@ -33,3 +33,11 @@ def test_warm_start_gives_the_same_bound_from_the_planner_optimum():
         return float(line.split(":")[1].split("J")[0])
 
     assert abs(bound(warm.stdout) - bound(cold.stdout)) <= 1e-3 * bound(cold.stdout)
+
+
+def test_hessian_option():
+    """``--hessian`` picks IPOPT's Hessian; an unknown one is a usage error."""
+    p = ptpopt("bound", "planar_2r", *MOVE, "--variant", "a", "--nodes", "30", "--hessian", "exact")
+    assert p.returncode == 0 and "Solve_Succeeded" in p.stdout, p.stderr
+    bad = ptpopt("bound", "planar_2r", *MOVE, "--hessian", "bfgs")
+    assert bad.returncode == 2 and "--hessian" in bad.stderr

@@ -29,9 +29,13 @@ built from batched Pinocchio calls (exact differences in ``qdot`` and
 ``qddot``, where the torque is quadratic and linear; central differences in
 ``q``). ``max(P, 0)`` is replaced by a slack ``s >= P, s >= 0`` whose
 integral is minimised. The NLP is solved by IPOPT through CasADi
-(``pip install ptpopt[bound]``, i.e. ``casadi``) with a limited-memory
-Hessian, starting from the reference motion; each finer mesh starts from the
-coarser solution.
+(``pip install ptpopt[bound]``, i.e. ``casadi``) with the exact Hessian of
+the Lagrangian (CasADi differentiates the polynomial parts; the RNEA's
+second derivatives come from batched Pinocchio differences, exact in
+``qdot`` and ``qddot``, see :meth:`.nlp.Dynamics.hessian`), starting from
+the reference motion; each finer mesh starts from the coarser solution.
+``hessian="limited-memory"`` keeps IPOPT's L-BFGS approximation, which on
+6-joint arms stalls at the "acceptable" level.
 
 Variants. ``"a"``: the bottleneck joint(s) keep their reference trapezoid
 exactly and only the other joints move freely (the paper's setting, the
@@ -43,7 +47,9 @@ energy is recomputed independently on a uniform grid of :data:`CHECK_SAMPLES`
 samples with ``robot.inverse_dynamics``, ``max(P, 0)`` and the trapezoid
 rule; the difference from the NLP objective is reported as
 :attr:`Bound.tolerance`. The NLP is not convex, so IPOPT returns a local
-optimum; it is a lower bound on what the planner can reach in the sense that
+optimum (its local optima near the bound lie within 0.12 % of each other on
+the paper's case d, from different starts and barrier settings); it is a
+lower bound on what the planner can reach in the sense that
 no motion of the planner's family beat it in the tests
 (``tests/test_bound.py``), not a mathematical certificate.
 
@@ -55,9 +61,11 @@ decreases monotonically as the mesh is refined (a finer mesh is a larger
 class of motions), so the 120-interval value overestimates the continuous
 infimum by roughly the last change. The quadrature tolerance (NLP objective
 against the fine-grid check) is below 1e-3 relative on all four cases.
-Times: 0.3-1 s per mesh on the 2R arm (2 cores); a 6-joint UR5 move runs
-(16 s on 60 intervals, 55 s on 120) but IPOPT's limited-memory Hessian stops
-at the iteration limit there, so ``success`` is ``False``.
+Times: 0.3-1 s per mesh on the 2R arm (2 cores). On the README's UR5 move
+the exact Hessian converges (``Solve_Succeeded``) on both meshes in 36 and 37
+iterations, 5.6 s in all; the limited-memory Hessian hit its iteration limit
+on 60 intervals and stopped "acceptable" on 120, 38.9 s in all, at the same
+energy to 2e-6 relative.
 
 Layout: :mod:`.certificate` (:func:`energy_bound`, :class:`Bound`),
 :mod:`.nlp` (the transcription, solved by IPOPT), :mod:`.check` (the
@@ -67,6 +75,7 @@ independent fine-grid energy check).
 from ..exceptions import SolverUnavailableError
 from .certificate import (
     DEFAULT_NODES,
+    HESSIANS,
     MESH_INTERVALS,
     VARIANTS,
     Bound,
@@ -79,6 +88,7 @@ from .check import CHECK_SAMPLES, fine_grid_energy, mesh_nodes, spline_at
 __all__ = [
     "CHECK_SAMPLES",
     "DEFAULT_NODES",
+    "HESSIANS",
     "MESH_INTERVALS",
     "VARIANTS",
     "Bound",

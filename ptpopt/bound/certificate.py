@@ -26,6 +26,12 @@ DEFAULT_NODES = 120
 MESH_INTERVALS = DEFAULT_NODES
 """The same number under a name that says what it counts (mesh intervals)."""
 
+HESSIANS = {
+    "exact": "the Lagrangian's Hessian from batched RNEA differences (Dynamics.hessian)",
+    "limited-memory": "IPOPT's L-BFGS approximation (slower, rarely reaches Solve_Succeeded)",
+}
+"""The Hessians IPOPT can use."""
+
 VARIANTS = {
     "a": "bottleneck joint(s) keep the reference trapezoid; the others are free",
     "b": "every joint is free",
@@ -84,7 +90,8 @@ class Bound:
         joint_energy: Energy per joint in [J] (fine grid), read-only.
         joint_names: Joint names.
         variant: ``"a"`` or ``"b"`` (see :data:`VARIANTS`).
-        success: IPOPT converged on every mesh.
+        success: IPOPT converged on the finest mesh (``Solve_Succeeded``:
+            its tolerance ``tol`` met; "acceptable level" does not count).
         status: IPOPT's return status on the finest mesh.
         message: Human-readable summary.
         duration: Cycle time ``T`` in [s].
@@ -151,9 +158,17 @@ class Bound:
 
 
 def _check_arguments(
-    robot: Robot, variant: str, nodes: Any, levels: Any, quad: Any, energy_model: Any
+    robot: Robot,
+    variant: str,
+    nodes: Any,
+    levels: Any,
+    quad: Any,
+    energy_model: Any,
+    hessian: Any = "exact",
 ) -> None:
     """Refuse bad options and what the transcription cannot honour."""
+    if hessian not in HESSIANS:
+        raise InvalidInputError(f"unknown hessian {hessian!r}; available: {', '.join(HESSIANS)}")
     if variant not in VARIANTS:
         raise InvalidInputError(f"unknown variant {variant!r}; available: {', '.join(VARIANTS)}")
     for name, val, low in (("nodes", nodes, 3), ("levels", levels, 1), ("quad", quad, 1)):
@@ -212,6 +227,7 @@ def _solve_levels(
     max_iter: int,
     callback: Callable[[MeshLevel], Any] | None = None,
     start: Any = None,
+    hessian: str = "exact",
 ) -> tuple[list[MeshLevel], Solution, np.ndarray]:
     """Solve coarse to fine, each mesh from the previous solution (the first from ``start``)."""
     robot, T, Ta = problem.robot, problem.duration, problem.accel_time
@@ -228,7 +244,9 @@ def _solve_levels(
         t_lev = time.perf_counter()
         n_lev = max(3, nodes >> (levels - 1 - lev))
         tn = mesh_nodes(T, Ta, n_lev)
-        sol = solve_mesh(ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0)
+        sol = solve_mesh(
+            ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0, hessian=hessian
+        )
         s = sol
 
         def state(t: np.ndarray, s: Solution = s) -> tuple[np.ndarray, ...]:
@@ -271,6 +289,7 @@ def energy_bound(
     start: Any = None,
     collision: Any = True,
     min_clearance: float | None = None,
+    hessian: str = "exact",
 ) -> Bound:
     """The least energy of any smooth motion with the planner's constraints.
 
@@ -310,6 +329,8 @@ def energy_bound(
             itself has no collision constraint.
         min_clearance: Clearance in [m] of that check; default the
             planner's (:data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
+        hessian: IPOPT's Hessian of the Lagrangian, one of :data:`HESSIANS`:
+            ``"exact"`` (default) or ``"limited-memory"``.
 
     Returns:
         The :class:`Bound`. IPOPT failing to converge is reported in
@@ -324,14 +345,16 @@ def energy_bound(
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
-    _check_arguments(robot, variant, nodes, levels, quad, energy_model)
+    _check_arguments(robot, variant, nodes, levels, quad, energy_model, hessian)
     ca = load_casadi()
     problem = build_problem(
         robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time
     )
     fixed = problem.bottleneck if variant == "a" else ()
     start = _start_motion(start, problem)
-    solved = _solve_levels(ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start)
+    solved = _solve_levels(
+        ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start, hessian
+    )
     bound = _bound(problem, variant, *solved, t_start)
     return _with_clearance(bound, robot, collision, min_clearance)
 
@@ -369,7 +392,7 @@ def _bound(
     e_ref = float(fine_grid_energy(robot, ref_state, T, breakpoints=ref.breakpoints).sum())
     finest = mesh[-1]
     change = finest.energy - mesh[-2].energy if len(mesh) > 1 else math.nan
-    success = all(m.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for m in mesh)
+    success = finest.status == "Solve_Succeeded"
     per_joint.setflags(write=False)
     for arr in (sol.t, sol.q, sol.v, sol.a):
         arr.setflags(write=False)

@@ -20,6 +20,9 @@ from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
 
+HESS_STEP = 1e-4
+"""Central-difference step in ``q`` [rad] of :meth:`Dynamics.hessian`."""
+
 
 class Dynamics:
     """Batched RNEA with a finite-difference Jacobian, for CasADi callbacks.
@@ -68,6 +71,89 @@ class Dynamics:
         da = T[:, 4 * n + 1 :] - base[:, None]
         J = np.concatenate([dq, dv, da], axis=1)  # (r, c, p)
         return J.transpose(2, 1, 0)
+
+    def hessian(self, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """Blocks ``H[p] = d^2 (mu_p . tau(x_p)) / dx_p^2``, shape ``(P, 3n, 3n)``.
+
+        The torque is quadratic in ``qdot`` and linear in ``qddot``
+        (``tau = M(q) qddot + c(q, qdot) + g(q)``), so every block but the
+        ``q``-``q`` one comes from exact differences in ``qdot`` and ``qddot``
+        (and ``M`` symmetric), differenced once in ``q`` (central, step
+        :data:`HESS_STEP`); the ``q``-``q`` block is a central second
+        difference of ``mu . tau``. One batched RNEA call, ``O(n^2)`` samples
+        per point (263 for 6 joints).
+        """
+        q, v, a = self.split(x)
+        n, P = self.n, self.npts
+        mu = np.asarray(mu, dtype=float).reshape(P, n).T  # (n, P)
+        scale = np.abs(mu).max(axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        mu_hat = mu / scale
+        h = HESS_STEP
+        eye = np.eye(n)
+        zero = np.zeros_like(q)
+        cases: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(q, zero, zero)]
+        # qdot-qdot: the quadratic form c(q, .), at unit speeds
+        cases += [(q, eye[:, [i]] + zero, zero) for i in range(n)]
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        cases += [(q, eye[:, [i]] + eye[:, [j]] + zero, zero) for i, j in pairs]
+        # q-qddot: d/dq_i of M(q) mu
+        for i in range(n):
+            for s in (1.0, -1.0):
+                qs = q + s * h * eye[:, [i]]
+                cases += [(qs, zero, mu_hat), (qs, zero, zero)]
+        # q-qdot: d/dq_i of d(mu . tau)/dqdot_k = mu . (tau(v + e_k) - tau(v - e_k)) / 2
+        for i in range(n):
+            for s in (1.0, -1.0):
+                qs = q + s * h * eye[:, [i]]
+                for k in range(n):
+                    cases += [(qs, v + eye[:, [k]], zero), (qs, v - eye[:, [k]], zero)]
+        # q-q: second differences of mu . tau at (v, a)
+        cases.append((q, v, a))
+        for i in range(n):
+            cases += [(q + s * h * eye[:, [i]], v, a) for s in (1.0, -1.0)]
+        for i, j in pairs:
+            for si, sj in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
+                cases.append((q + h * (si * eye[:, [i]] + sj * eye[:, [j]]), v, a))
+        tau = self.robot.rnea_columns(
+            np.hstack([c[0] for c in cases]),
+            np.hstack([c[1] for c in cases]),
+            np.hstack([c[2] for c in cases]),
+        )
+        self.calls += 1
+        T = tau.reshape(n, len(cases), P)
+        phi = np.einsum("rcp,rp->cp", T, mu)  # mu . tau per case and point
+        H = np.zeros((P, 3 * n, 3 * n))
+        o = 1
+        c1 = phi[o : o + n] - phi[0]  # c(e_i) . mu
+        o += n
+        Hvv = np.zeros((P, n, n))
+        Hvv[:, range(n), range(n)] = 2.0 * c1.T
+        for k, (i, j) in enumerate(pairs):
+            Hvv[:, i, j] = Hvv[:, j, i] = phi[o + k] - phi[0] - c1[i] - c1[j]
+        o += len(pairs)
+        Mmu = (T[:, o : o + 4 * n : 2] - T[:, o + 1 : o + 4 * n : 2]) * scale  # (r, 2n, P)
+        o += 4 * n
+        Hqa = (Mmu[:, 0::2] - Mmu[:, 1::2]) / (2 * h)  # (k, i, P): d (M mu)_k / dq_i
+        dv = 0.5 * (phi[o : o + 4 * n * n : 2] - phi[o + 1 : o + 4 * n * n : 2])
+        dv = dv.reshape(n, 2, n, P)  # (i, sign, k, P)
+        o += 4 * n * n
+        Hqv = (dv[:, 0] - dv[:, 1]) / (2 * h)  # (i, k, P)
+        f0 = phi[o]
+        fi = phi[o + 1 : o + 1 + 2 * n].reshape(n, 2, P)
+        o += 1 + 2 * n
+        Hqq = np.zeros((P, n, n))
+        Hqq[:, range(n), range(n)] = ((fi[:, 0] + fi[:, 1] - 2 * f0) / h**2).T
+        for k, (i, j) in enumerate(pairs):
+            pp, pm, mp, mm = phi[o + 4 * k : o + 4 * k + 4]
+            Hqq[:, i, j] = Hqq[:, j, i] = (pp - pm - mp + mm) / (4 * h * h)
+        H[:, :n, :n] = Hqq
+        H[:, :n, n : 2 * n] = Hqv.transpose(2, 0, 1)
+        H[:, n : 2 * n, :n] = Hqv.transpose(2, 1, 0)
+        H[:, :n, 2 * n :] = Hqa.transpose(2, 1, 0)
+        H[:, 2 * n :, :n] = Hqa.transpose(2, 0, 1)
+        H[:, n : 2 * n, n : 2 * n] = Hvv
+        return H
 
 
 def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
@@ -139,6 +225,40 @@ def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     rnea = Rnea()
     keep.append(rnea)
     return rnea
+
+
+def hessian_callback(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
+    """The CasADi callback ``(x, mu) -> blockdiag(d^2 (mu_p . tau(x_p)) / dx_p^2)``."""
+    n, P = dyn.n, dyn.npts
+    b = 3 * n
+    # dense 3n x 3n blocks; nonzeros column-major, i.e. in (p, column, row) order
+    sp = ca.diagcat(*[ca.Sparsity.dense(b, b)] * P)
+
+    class Hess(ca.Callback):  # type: ignore[misc]
+        def __init__(self) -> None:
+            ca.Callback.__init__(self)
+            self.construct("rnea_hess", {})
+
+        def get_n_in(self) -> int:
+            return 2
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(b * P if i == 0 else n * P, 1)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return sp
+
+        def eval(self, arg: Any) -> Any:
+            H = dyn.hessian(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
+            # H[p, r, c]; nonzeros in (p, c, r) order, symmetric so the same
+            return [ca.DM(sp, H.transpose(0, 2, 1).ravel())]
+
+    hess = Hess()
+    keep.append(hess)
+    return hess
 
 
 @dataclass
@@ -215,8 +335,14 @@ def _mesh_and_guess(problem: PTPProblem, tn: np.ndarray, guess: Any, quad: int) 
     )
 
 
-def _nlp(ca: Any, robot: Robot, m: _Mesh, keep: list[Any]) -> tuple[Any, Any, Any, Any, Any]:
-    """Variables, objective and constraints ``(wvars, objective, g, lbg, ubg)`` of one mesh."""
+def _nlp(
+    ca: Any, robot: Robot, m: _Mesh, keep: list[Any], exact: bool = False
+) -> tuple[Any, Any, Any, Any, Any, Any]:
+    """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
+
+    ``hess_lag`` is the exact Hessian of the Lagrangian (``None`` unless
+    ``exact``).
+    """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
     drv = DriveArrays.of(robot)
@@ -244,7 +370,7 @@ def _nlp(ca: Any, robot: Robot, m: _Mesh, keep: list[Any]) -> tuple[Any, Any, An
     dyn = Dynamics(robot, P)
     rnea = rnea_callbacks(ca, dyn, keep)
     X = ca.reshape(ca.vertcat(Qp, Vp, Ap), 3 * n * P, 1)
-    tau_fn = ca.reshape(rnea(X), n, P)
+    tau_fn = ca.MX.sym("tau_rnea", n, P)  # stands for RNEA(X) until the end
 
     g, lbg, ubg = [], [], []
 
@@ -280,7 +406,51 @@ def _nlp(ca: Any, robot: Robot, m: _Mesh, keep: list[Any]) -> tuple[Any, Any, An
             add(expr / cap, -1.0, 1.0)
     objective = (ca.sum1(S) @ ca.DM(m.wp)) / m.e_scale
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
-    return wvars, objective, ca.vertcat(*g), np.concatenate(lbg), np.concatenate(ubg)
+    g_ph = ca.vertcat(*g)
+    g_all = ca.substitute(g_ph, tau_fn, ca.reshape(rnea(X), n, P))
+    hess = None
+    if exact:
+        hess = _hess_lag(ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep)
+    return wvars, objective, g_all, np.concatenate(lbg), np.concatenate(ubg), hess
+
+
+def _hess_lag(
+    ca: Any,
+    wvars: Any,
+    objective: Any,
+    g_ph: Any,
+    tau_fn: Any,
+    X: Any,
+    offset: int,
+    s_tau: np.ndarray,
+    dyn: Dynamics,
+    keep: list[Any],
+) -> Any:
+    """IPOPT's exact Hessian of the Lagrangian (CasADi's ``hess_lag`` option).
+
+    Everything but the RNEA is polynomial in the variables and differentiated
+    by CasADi; the RNEA rows ``(tau - RNEA(X)) / s_tau`` (from ``offset`` in
+    ``g``) add ``Mx^T blockdiag(d^2 (mu_p . RNEA(X_p))) Mx`` with ``X = Mx w``
+    and ``mu = -lam / s_tau`` (:meth:`Dynamics.hessian`).
+    """
+    n, P = dyn.n, dyn.npts
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", g_ph.shape[0])
+    par = ca.MX.sym("p", 0)
+    lag = lam_f * objective + ca.dot(lam_g, g_ph)
+    h_sym = ca.hessian(lag, wvars)[0]
+    h_sym = ca.substitute(h_sym, tau_fn, ca.MX.zeros(n, P))
+    mu = -ca.vec(ca.diag(ca.DM(1 / s_tau)) @ ca.reshape(lam_g[offset : offset + n * P], n, P))
+    mx = ca.Function("mx", [wvars], [ca.jacobian(X, wvars)])(ca.DM.zeros(wvars.shape[0]))
+    h_x = hessian_callback(ca, dyn, keep)(X, mu)
+    h = h_sym + ca.mtimes([mx.T, h_x, mx])
+    return ca.Function(
+        "nlp_hess_l",
+        [wvars, par, lam_f, lam_g],
+        [ca.triu(h)],
+        ["x", "p", "lam_f", "lam_g"],
+        ["triu_hess_gamma_x_x"],
+    )
 
 
 def _flat(*mats: np.ndarray) -> np.ndarray:
@@ -325,8 +495,14 @@ def _variable_bounds(
     return lbx, ubx, np.clip(x0, lbx, ubx)
 
 
-def ipopt_options(tol: float, max_iter: int, warm: bool) -> dict[str, Any]:
-    """IPOPT's options: limited-memory Hessian, quiet; ``warm`` lowers the initial barrier."""
+def ipopt_options(
+    tol: float, max_iter: int, warm: bool, hessian: str = "limited-memory"
+) -> dict[str, Any]:
+    """IPOPT's options, quiet; ``warm`` lowers the initial barrier.
+
+    ``hessian``: ``"exact"`` (the caller passes ``hess_lag``) or
+    ``"limited-memory"`` (IPOPT's L-BFGS approximation).
+    """
     opts: dict[str, Any] = {
         "ipopt.tol": tol,
         "ipopt.acceptable_tol": 1e-5,
@@ -335,12 +511,13 @@ def ipopt_options(tol: float, max_iter: int, warm: bool) -> dict[str, Any]:
         "ipopt.constr_viol_tol": 1e-9,
         "ipopt.acceptable_constr_viol_tol": 1e-9,
         "ipopt.max_iter": max_iter,
-        "ipopt.hessian_approximation": "limited-memory",
-        "ipopt.limited_memory_max_history": 20,
+        "ipopt.hessian_approximation": hessian,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,
     }
+    if hessian == "limited-memory":
+        opts["ipopt.limited_memory_max_history"] = 20
     if warm:
         opts["ipopt.mu_init"] = 1e-4
     return opts
@@ -356,6 +533,7 @@ def solve_mesh(
     tol: float,
     max_iter: int,
     warm: bool,
+    hessian: str = "limited-memory",
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -369,14 +547,19 @@ def solve_mesh(
         tol: IPOPT's tolerance.
         max_iter: IPOPT's iteration limit.
         warm: Whether ``guess`` is a coarser mesh's solution.
+        hessian: ``"exact"`` (:meth:`Dynamics.hessian` inside CasADi's
+            ``hess_lag``) or ``"limited-memory"``.
     """
     robot = problem.robot
     n, N = robot.n_joints, len(tn) - 1
     m = _mesh_and_guess(problem, tn, guess, quad)
     keep: list[Any] = []
-    wvars, objective, g, lbg, ubg = _nlp(ca, robot, m, keep)
+    exact = hessian == "exact"
+    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact)
     lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
-    opts = ipopt_options(tol, max_iter, warm)
+    opts = ipopt_options(tol, max_iter, warm, hessian)
+    if exact:
+        opts["hess_lag"] = hess
     solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
