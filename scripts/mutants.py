@@ -405,6 +405,34 @@ MUTANTS: tuple[Mutant, ...] = (
         LIMITS,
         "drive limits checked at twice their value",
     ),
+    # --- issue 15: the bound's exact Hessian and the transcription start -------------
+    m(
+        "hessian_qq_block_dropped",
+        "ptpopt/bound/nlp.py",
+        ("        H[:, :n, :n] = Hqq\n", "        H[:, :n, :n] = 0.0 * Hqq\n"),
+        ("tests/test_bound.py",),
+        "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
+    ),
+    m(
+        "acceptable_counts_as_converged",
+        "ptpopt/bound/certificate.py",
+        (
+            '    success = finest.status == "Solve_Succeeded"',
+            '    success = finest.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")',
+        ),
+        ("tests/test_bound.py",),
+        "a bound IPOPT stopped at its 'acceptable' level reported as converged",
+    ),
+    m(
+        "transcription_start_discarded",
+        "ptpopt/optimize/piecewise_linear.py",
+        (
+            "    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note",
+            "    return starts, note",
+        ),
+        ("tests/test_transcription_start.py",),
+        "the transcription's start computed but the search started from the double trapezoid",
+    ),
 )
 
 

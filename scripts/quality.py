@@ -78,9 +78,9 @@ def one_move(
     return rec
 
 
-def share(rec: dict[str, Any], law: str) -> float | None:
-    """The law's share of bound (a)'s saving (``None`` without bound a)."""
-    b = rec.get("bound_a")
+def share(rec: dict[str, Any], law: str, bound: str = "bound_a") -> float | None:
+    """The law's share of the bound's saving (``None`` without that bound)."""
+    b = rec.get(bound)
     if b is None or law not in rec or rec["e_ref"] <= b["energy"]:
         return None
     return (rec["e_ref"] - rec[law]["energy"]) / (rec["e_ref"] - b["energy"])
@@ -114,6 +114,9 @@ def medians(recs: list[dict[str, Any]], cols: list[str]) -> list[str]:
         shares = [s for s in (share(r, c) for r in ok) if s is not None and c != "bound_a"]
         if shares:
             line += f", median share of bound (a)'s saving {100 * statistics.median(shares):5.1f} %"
+        shares_b = [s for s in (share(r, c, "bound_b") for r in ok) if s is not None]
+        if c == "reshaped" and shares_b:
+            line += f", of bound (b)'s {100 * statistics.median(shares_b):5.1f} %"
         if not c.startswith("bound"):
             early = sum(r[c]["status"] != 0 for r in ok)
             line += f", status != 0: {early}"

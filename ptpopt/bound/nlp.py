@@ -336,12 +336,17 @@ def _mesh_and_guess(problem: PTPProblem, tn: np.ndarray, guess: Any, quad: int) 
 
 
 def _nlp(
-    ca: Any, robot: Robot, m: _Mesh, keep: list[Any], exact: bool = False
+    ca: Any,
+    robot: Robot,
+    m: _Mesh,
+    keep: list[Any],
+    exact: bool = False,
+    limit_scale: float = 1.0,
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
     ``hess_lag`` is the exact Hessian of the Lagrangian (``None`` unless
-    ``exact``).
+    ``exact``); the drive limits are scaled by ``limit_scale``.
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -403,7 +408,7 @@ def _nlp(
         if math.isfinite(lim["bus_voltage"][j]):
             caps.append((volt[j, :], lim["bus_voltage"][j]))
         for expr, cap in caps:
-            add(expr / cap, -1.0, 1.0)
+            add(expr / cap, -limit_scale, limit_scale)
     objective = (ca.sum1(S) @ ca.DM(m.wp)) / m.e_scale
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
     g_ph = ca.vertcat(*g)
@@ -534,6 +539,7 @@ def solve_mesh(
     max_iter: int,
     warm: bool,
     hessian: str = "limited-memory",
+    limit_scale: float = 1.0,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -549,13 +555,14 @@ def solve_mesh(
         warm: Whether ``guess`` is a coarser mesh's solution.
         hessian: ``"exact"`` (:meth:`Dynamics.hessian` inside CasADi's
             ``hess_lag``) or ``"limited-memory"``.
+        limit_scale: Factor on every drive limit (below 1: a margin).
     """
     robot = problem.robot
     n, N = robot.n_joints, len(tn) - 1
     m = _mesh_and_guess(problem, tn, guess, quad)
     keep: list[Any] = []
     exact = hessian == "exact"
-    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact)
+    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact, limit_scale)
     lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
     opts = ipopt_options(tol, max_iter, warm, hessian)
     if exact:

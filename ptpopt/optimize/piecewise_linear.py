@@ -21,10 +21,16 @@ and are imposed on a time grid, then checked exactly on the result.
 
 Search. The equality is removed by writing ``w_k = N z_k`` with ``N`` an
 orthonormal basis of ``c``'s complement. SLSQP (linear inequality
-constraints) optimises all joints' ``z`` together, from the double-trapezoid
-optimum of the double-trapezoid solver and from the reference, with
-forward-difference gradients computed in one batched
-:func:`ptpopt.energy.piecewise_energy` call per iteration.
+constraints) optimises all joints' ``z`` together with exact gradients
+(:meth:`KnotObjective.gradient`). It starts from the direct transcription's
+optimum on the uniform knots (:mod:`ptpopt.optimize.transcription_start`:
+IPOPT with the exact Hessian, started at the double-trapezoid optimum) where
+that applies, else from the double-trapezoid optimum (and, with
+``from_reference``, also from the reference). SLSQP alone stays in the
+double trapezoid's basin: on the Panda's move 0 of ``scripts/quality.py`` it
+ends at 12.48 J where the transcription's start ends at 8.61 J (bound (a)
+7.98 J). The result is never worse than the double-trapezoid optimum, whose
+breakpoints are knots.
 
 Reshaping the bottleneck (``reshape_bottleneck=True``). The bottleneck is at
 its speed limit only while cruising; the same law added to it can make it
@@ -50,7 +56,7 @@ from ..constraints import has_drive_limits
 from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
 from ..energy.gradient import differentiable, node_sensitivities
 from ..energy.quadrature import quadrature
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, SolverUnavailableError
 from ..laws import SumLaw, Trajectory
 from ..laws.piecewise_linear import (
     PiecewiseLinearLaw,
@@ -59,7 +65,7 @@ from ..laws.piecewise_linear import (
 )
 from ..model.robot import Robot
 from ..problem import SPEED_MARGIN, PTPProblem
-from . import double_trapezoid
+from . import double_trapezoid, transcription_start
 from .result import Result, Status, build_result
 from .run import Run, prepare
 from .search import SEARCH_NODES, penalised
@@ -398,6 +404,13 @@ class PiecewiseLinearOptions:
             the same energies on the paper's cases, at twice the time.
         slsqp_maxiter: Iteration limit of each SLSQP run.
         ftol: SLSQP's tolerance on the (relative) energy.
+        transcription_start: Start SLSQP from the direct transcription's
+            optimum (IPOPT with the exact Hessian on the uniform knots and
+            ``Ta``, ``T - Ta``; :mod:`ptpopt.optimize.transcription_start`)
+            instead of the double-trapezoid optimum. ``None`` (default): where
+            it applies (CasADi installed, the paper's energy model, no
+            inductance); ``True``: required (an error where it does not
+            apply); ``False``: never.
     """
 
     knots: int = DEFAULT_KNOTS
@@ -406,12 +419,17 @@ class PiecewiseLinearOptions:
     from_reference: bool = False
     slsqp_maxiter: int = 200
     ftol: float = FTOL
+    transcription_start: bool | None = None
 
     def __post_init__(self) -> None:
         """Validate the knot count."""
         k = self.knots
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
             raise InvalidInputError(f"knots must be an integer >= 0, got {k!r}")
+        if self.transcription_start not in (None, True, False):
+            raise InvalidInputError(
+                f"transcription_start must be None, True or False, got {self.transcription_start!r}"
+            )
 
     def recorded(self) -> dict[str, Any]:
         """The entries written to :attr:`Result.options`."""
@@ -423,6 +441,7 @@ class PiecewiseLinearOptions:
             "from_reference": bool(self.from_reference),
             "slsqp_maxiter": int(self.slsqp_maxiter),
             "ftol": float(self.ftol),
+            "transcription_start": self.transcription_start,
         }
 
 
@@ -437,6 +456,7 @@ def optimize_richer(
     from_reference: bool = False,
     slsqp_maxiter: int = 200,
     ftol: float = FTOL,
+    transcription_start: bool | None = None,
     **options: Any,
 ) -> Result:
     """Minimum-energy motion with a piecewise-linear added law, same cycle time.
@@ -454,6 +474,7 @@ def optimize_richer(
         from_reference: See :class:`PiecewiseLinearOptions`.
         slsqp_maxiter: See :class:`PiecewiseLinearOptions`.
         ftol: See :class:`PiecewiseLinearOptions`.
+        transcription_start: See :class:`PiecewiseLinearOptions`.
         **options: The shared options of :func:`ptpopt.optimize`
             (``accel_fraction``, ``accel_time``, ``accel_ratio``,
             ``optimize_stationary``, ``grid``, ``sweeps``, ``polish_starts``,
@@ -476,7 +497,13 @@ def optimize_richer(
     """
     t_start = time.perf_counter()
     law_options = PiecewiseLinearOptions(
-        knots, reshape_bottleneck, include_breakpoints, from_reference, slsqp_maxiter, ftol
+        knots,
+        reshape_bottleneck,
+        include_breakpoints,
+        from_reference,
+        slsqp_maxiter,
+        ftol,
+        transcription_start,
     )
     if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
         raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
@@ -496,6 +523,38 @@ def _starts_on_knots(
     if o.from_reference and base.status != Status.REFERENCE_KEPT:
         starts.append(np.zeros_like(W_dt))
     return W_dt, starts
+
+
+FELL_BACK = "searched from the double-trapezoid optimum"
+
+
+def _transcription_starts(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    o: PiecewiseLinearOptions,
+    base: Result,
+    model: EnergyModel,
+    starts: list[np.ndarray],
+) -> tuple[list[np.ndarray], str]:
+    """``starts`` with the transcription's optimum in place of the planner's, and a note.
+
+    The note is empty where the start was not tried, ends with
+    :data:`FELL_BACK` where IPOPT's point was not usable.
+    """
+    if o.transcription_start is False:
+        return starts, ""
+    why = transcription_start.unsupported(problem, model)
+    if why is not None:
+        if o.transcription_start:
+            err = SolverUnavailableError if "CasADi" in why else InvalidInputError
+            raise err(f"transcription_start=True, but {why}")
+        return starts, ""
+    mesh = knot_times(problem.duration, problem.accel_time, int(o.knots))
+    W, note = transcription_start.transcription_start(problem, joints, mesh, tk, base.optimal)
+    if W is None:
+        return starts, f"{note}; {FELL_BACK}"
+    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note
 
 
 def _search_phases(
@@ -571,6 +630,8 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     e_ref = base.energy_ref
     W_dt, starts = _starts_on_knots(base, problem, joints, tk, o)
     model = run.settings.energy_model
+    starts, start_note = _transcription_starts(problem, joints, tk, o, base, model, starts)
+    opts["transcription_start"] = bool(start_note) and not start_note.endswith(FELL_BACK)
     candidates, nit, nf, converged, why = _search_phases(
         problem, joints, tk, W_dt, starts, o, e_ref, nodes, model
     )
@@ -595,6 +656,8 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
         why_not = note or "the piecewise-linear search did not improve on the double trapezoid"
         return dataclasses.replace(planner_result(why_not), nit=base.nit + nit, nfev=nfev)
     message = f"optimised (piecewise-linear law, {tk.size} interior knots)"
+    if start_note:
+        message += "; " + start_note
     if note:
         message += "; " + note
     if not converged:

@@ -1,0 +1,111 @@
+"""The piecewise-linear law's start from the direct transcription (issue 15, item 2).
+
+The transcription (IPOPT, exact Hessian) leaves the double trapezoid's basin
+where SLSQP alone does not; these tests check that it is used where it
+applies, falls back where it cannot, and what it buys on a Panda move.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ptpopt
+from ptpopt.energy import EnergyModel
+from ptpopt.exceptions import InvalidInputError
+from ptpopt.optimize import optimize
+from ptpopt.optimize import transcription_start as ts
+from ptpopt.optimize.piecewise_linear import FELL_BACK, PiecewiseLinearOptions
+from ptpopt.paper import TABLE4, case_robot_and_move
+
+from .conftest import require
+
+require("casadi")  # the start's solver (ptpopt[bound]); fails under CI when missing
+
+SPEED_EPS = 1e-9  # relative slack on the speed limit
+
+# Panda move 0 of scripts/quality.py (seed 11), rounded to 0.1 mrad
+PANDA_Q0 = [-1.2914, -0.0015, 0.3529, -2.4197, -1.2241, 2.8361, -1.4935]
+PANDA_Q1 = [-1.2872, 0.9484, 0.4238, -1.8068, 0.0396, 2.2359, -0.7812]
+
+
+def _case(label: str):
+    case = next(c for c in TABLE4 if c.label == label)
+    return case_robot_and_move(case)
+
+
+def test_used_by_default_and_recorded() -> None:
+    robot, q0, q1 = _case("b")
+    res = optimize(robot, q0, q1, law="piecewise-linear")
+    assert res.options["transcription_start"] is True
+    assert "transcription start: IPOPT Solve_Succeeded" in res.message
+    off = optimize(
+        robot, q0, q1, law="piecewise-linear",
+        law_options=PiecewiseLinearOptions(transcription_start=False),
+    )  # fmt: skip
+    assert off.options["transcription_start"] is False
+    assert "transcription" not in off.message
+    # on the paper's case the two starts end at the same optimum (measured: equal to 1e-5 J)
+    assert res.energy_opt == pytest.approx(off.energy_opt, rel=1e-4)
+
+
+@pytest.mark.parametrize("label", [c.label for c in TABLE4])
+def test_the_contract_holds_from_the_start(label: str) -> None:
+    """Speed limit, T, start and goal of the result, as for every law."""
+    robot, q0, q1 = _case(label)
+    res = optimize(robot, q0, q1, law="piecewise-linear")
+    assert res.options["transcription_start"] is True
+    t = np.linspace(0.0, res.duration, 4001)
+    q, v, _ = res.optimal.at_time(t)
+    assert np.all(np.abs(v) <= robot.velocity_limit * (1 + SPEED_EPS))
+    np.testing.assert_allclose(q[0], q0, atol=1e-12)
+    np.testing.assert_allclose(q[-1], q1, atol=1e-12)
+    assert res.duration == res.reference.duration
+    assert res.energy_opt <= res.energy_ref
+
+
+def test_falls_back_when_ipopt_gives_nothing_usable(monkeypatch) -> None:
+    import ptpopt.bound.nlp as nlp
+
+    solve = nlp.solve_mesh
+
+    def infeasible(*args, **kwargs):
+        return dataclasses.replace(solve(*args, **kwargs), status="Infeasible_Problem_Detected")
+
+    monkeypatch.setattr(nlp, "solve_mesh", infeasible)
+    robot, q0, q1 = _case("b")
+    res = optimize(robot, q0, q1, law="piecewise-linear")
+    assert FELL_BACK in res.message and "Infeasible_Problem_Detected" in res.message
+    assert res.options["transcription_start"] is False
+    off = optimize(
+        robot, q0, q1, law="piecewise-linear",
+        law_options=PiecewiseLinearOptions(transcription_start=False),
+    )  # fmt: skip
+    assert res.energy_opt == off.energy_opt  # the same search as without the start
+
+
+def test_not_tried_where_the_transcription_does_not_model_the_energy() -> None:
+    robot, q0, q1 = _case("b")
+    shared = EnergyModel(bus="shared")
+    res = optimize(robot, q0, q1, law="piecewise-linear", energy_model=shared)
+    assert res.options["transcription_start"] is False
+    with pytest.raises(InvalidInputError, match="transcription_start=True.*paper's energy"):
+        optimize(
+            robot, q0, q1, law="piecewise-linear", energy_model=shared,
+            law_options=PiecewiseLinearOptions(transcription_start=True),
+        )  # fmt: skip
+    with pytest.raises(InvalidInputError, match="transcription_start"):
+        PiecewiseLinearOptions(transcription_start="yes")  # type: ignore[arg-type]
+    assert ts.unsupported(ptpopt.build_problem(robot, q0, q1), shared) is not None
+
+
+def test_it_leaves_the_double_trapezoids_basin_on_a_panda_move() -> None:
+    """Measured: 12.48 J from the double trapezoid's optimum, 8.61 J from this start
+    (bound (a) 7.98 J on the unrounded move): the start must land below 10 J."""
+    robot = ptpopt.load_robot("panda")
+    res = optimize(robot, PANDA_Q0, PANDA_Q1, law="piecewise-linear")
+    assert res.options["transcription_start"] is True, res.message
+    assert res.success, res.message
+    assert res.energy_opt < 10.0
