@@ -725,8 +725,10 @@ def get_robot(key: str) -> Any:
     return _ROBOTS[key]
 
 
-def run_case(case: Case, seed: int, subintervals: int = SUBINTERVALS) -> dict[str, Any]:
-    """Optimise one planned move and check its result: the JSON record of the move."""
+def run_case(
+    case: Case, seed: int, subintervals: int = SUBINTERVALS, law: str = "double-trapezoid"
+) -> dict[str, Any]:
+    """Optimise one planned move with ``law`` and check its result: the move's JSON record."""
     rec: dict[str, Any] = {"index": case.index, "robot": case.robot, "kind": case.kind}
     try:
         robot = get_robot(case.robot)
@@ -738,7 +740,7 @@ def run_case(case: Case, seed: int, subintervals: int = SUBINTERVALS) -> dict[st
     rec["q_start"], rec["q_goal"] = qs.tolist(), qg.tolist()
     t0 = time.perf_counter()
     try:
-        result = ptpopt.optimize(robot, qs, qg)
+        result = ptpopt.optimize(robot, qs, qg, law=law)
     except Exception as err:  # noqa: BLE001 - any exception is counted
         rec["t_opt"] = time.perf_counter() - t0
         rec["checks"] = {"raised": 1.0}
@@ -788,7 +790,7 @@ def _init_worker(counter: Any, pin: bool) -> None:
         os.sched_setaffinity(0, {cpus[k % len(cpus)]})
 
 
-def _run_task(args: tuple[Case, int, int]) -> dict[str, Any]:
+def _run_task(args: tuple[Case, int, int, str]) -> dict[str, Any]:
     return run_case(*args)
 
 
@@ -796,12 +798,16 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def run_cases(
-    cases: Sequence[Case], seed: int, workers: int, subintervals: int = SUBINTERVALS
+    cases: Sequence[Case],
+    seed: int,
+    workers: int,
+    subintervals: int = SUBINTERVALS,
+    law: str = "double-trapezoid",
 ) -> Iterable[dict[str, Any]]:
     """Records of ``cases`` as they complete (any order)."""
     if workers <= 1:
         for c in cases:
-            yield run_case(c, seed, subintervals)
+            yield run_case(c, seed, subintervals, law)
         return
     old = {v: os.environ.get(v) for v in THREAD_VARS}
     for v in THREAD_VARS:
@@ -819,7 +825,7 @@ def run_cases(
             todo = iter(cases)
             running: set[cf.Future[dict[str, Any]]] = set()
             for c in todo:
-                running.add(pool.submit(_run_task, (c, seed, subintervals)))
+                running.add(pool.submit(_run_task, (c, seed, subintervals, law)))
                 if len(running) >= 4 * workers:
                     break
             while running:
@@ -828,7 +834,7 @@ def run_cases(
                     yield f.result()
                     nxt = next(todo, None)
                     if nxt is not None:
-                        running.add(pool.submit(_run_task, (nxt, seed, subintervals)))
+                        running.add(pool.submit(_run_task, (nxt, seed, subintervals, law)))
     finally:
         for v, val in old.items():
             if val is None:
@@ -1060,6 +1066,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "when --n or --quick is given)",
     )
     ap.add_argument("--workers", type=int, default=1, help="processes (spawn), default 1")
+    ap.add_argument(
+        "--law",
+        default="double-trapezoid",
+        choices=("double-trapezoid", "piecewise-linear"),
+        help="the law optimised (default the paper's double trapezoid)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="JSONL file, one move per line")
     ap.add_argument("--no-fixed", action="store_true", help="leave out the fixed reproductions")
     ap.add_argument("--subintervals", type=int, default=SUBINTERVALS, help=argparse.SUPPRESS)
@@ -1093,6 +1105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "subintervals": args.subintervals,
         "ptpopt": ptpopt.__version__,
     }
+    if args.law != "double-trapezoid":  # files of the default law keep their old header
+        header["law"] = args.law
     print(
         f"fuzz.py: {len(plan)} moves ({n} random: "
         + ", ".join(f"{k} {v}" for k, v in counts.items())
@@ -1121,7 +1135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise SystemExit(f"fuzz.py: {args.out}: move {c.index} is not this plan's")
         todo = [] if args.report else [c for c in plan if c.index not in done]
         records = [done[c.index] for c in plan if c.index in done]
-        for rec in run_cases(todo, args.seed, args.workers, args.subintervals):
+        for rec in run_cases(todo, args.seed, args.workers, args.subintervals, args.law):
             records.append(rec)
             if out is not None:
                 out.write(json.dumps(rec) + "\n")
