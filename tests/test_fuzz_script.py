@@ -200,7 +200,7 @@ def test_smoke_run_streams_and_resumes(fuzz, tmp_path, capsys):
 
 
 def test_strict_exit_status(fuzz, monkeypatch, capsys):
-    def one_bad(case, seed, subintervals=0):
+    def one_bad(case, seed, subintervals=0, law="double-trapezoid"):
         return {
             "index": case.index,
             "robot": case.robot,
