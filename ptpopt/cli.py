@@ -819,9 +819,14 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
                     "optimistic for collision-free motions"
                 )
             if not b.success:
+                hint = (
+                    "IPOPT stopped at its acceptable level, not its tolerance; try --hessian exact"
+                    if b.status == "Solved_To_Acceptable_Level"
+                    else "try a larger --max-iter"
+                )
                 _fail(
                     f"bound ({variant}): IPOPT did not converge ({b.status}); {b.energy:.6g} J "
-                    "is not a bound (try a larger --max-iter)"
+                    f"is not a bound ({hint})"
                 )
                 code = 1
     return code

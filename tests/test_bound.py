@@ -294,3 +294,37 @@ def test_stopping_at_the_acceptable_level_is_not_a_success(monkeypatch) -> None:
     robot, q0, q1 = case("a")
     b = energy_bound(robot, q0, q1, nodes=30, levels=1, collision=False)
     assert not b.success and b.status == "Solved_To_Acceptable_Level"
+
+
+def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian() -> None:
+    """The assembled IPOPT Hessian against differences of CasADi's gradient of the Lagrangian.
+
+    Both joints of the 2R arm move (no joint is fixed in the NLP itself), so the
+    blocks that couple joints, the multiplier mapping and the sparsity order all count.
+    """
+    from ptpopt.bound import load_casadi, mesh_nodes
+    from ptpopt.bound import nlp
+
+    ca = load_casadi()
+    rng = np.random.default_rng(0)
+    robot = ptpopt.load_robot("planar_2r")
+    problem = build_problem(robot, [0.1, 0.5], [1.0, -0.3])
+    ref = problem.reference
+    guess = tuple((lambda t, i=i: ref.at_time(t)[i]) for i in range(3))
+    tn = mesh_nodes(problem.duration, problem.accel_time, 6)
+    m = nlp._mesh_and_guess(problem, tn, guess, 2)
+    w, f, g, _, _, hess = nlp._nlp(ca, robot, m, [], True)
+    lam_f, lam = 0.7, rng.normal(size=g.shape[0])
+    x = 0.3 * rng.normal(size=w.shape[0])
+    grad = ca.Function("grad", [w], [ca.gradient(lam_f * f + ca.dot(ca.DM(lam), g), w)])
+    H = np.array(ca.densify(hess(x, [], lam_f, lam)))
+    H = np.triu(H) + np.triu(H, 1).T
+    eps = 1e-5
+    ref_h = np.empty_like(H)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = eps
+        ref_h[:, i] = (np.array(grad(x + e)).ravel() - np.array(grad(x - e)).ravel()) / (2 * eps)
+    ref_h = 0.5 * (ref_h + ref_h.T)
+    assert np.abs(ref_h).max() > 1.0
+    np.testing.assert_allclose(H, ref_h, rtol=0, atol=1e-5 * np.abs(ref_h).max())

@@ -39,13 +39,13 @@ def _case(label: str):
 def test_used_by_default_and_recorded() -> None:
     robot, q0, q1 = _case("b")
     res = optimize(robot, q0, q1, law="piecewise-linear")
-    assert res.options["transcription_start"] is True
+    assert res.options["transcription_start_used"] is True
     assert "transcription start: IPOPT Solve_Succeeded" in res.message
     off = optimize(
         robot, q0, q1, law="piecewise-linear",
         law_options=PiecewiseLinearOptions(transcription_start=False),
     )  # fmt: skip
-    assert off.options["transcription_start"] is False
+    assert off.options["transcription_start_used"] is False
     assert "transcription" not in off.message
     # on the paper's case the two starts end at the same optimum (measured: equal to 1e-5 J)
     assert res.energy_opt == pytest.approx(off.energy_opt, rel=1e-4)
@@ -56,7 +56,7 @@ def test_the_contract_holds_from_the_start(label: str) -> None:
     """Speed limit, T, start and goal of the result, as for every law."""
     robot, q0, q1 = _case(label)
     res = optimize(robot, q0, q1, law="piecewise-linear")
-    assert res.options["transcription_start"] is True
+    assert res.options["transcription_start_used"] is True
     t = np.linspace(0.0, res.duration, 4001)
     q, v, _ = res.optimal.at_time(t)
     assert np.all(np.abs(v) <= robot.velocity_limit * (1 + SPEED_EPS))
@@ -78,7 +78,7 @@ def test_falls_back_when_ipopt_gives_nothing_usable(monkeypatch) -> None:
     robot, q0, q1 = _case("b")
     res = optimize(robot, q0, q1, law="piecewise-linear")
     assert FELL_BACK in res.message and "Infeasible_Problem_Detected" in res.message
-    assert res.options["transcription_start"] is False
+    assert res.options["transcription_start_used"] is False
     off = optimize(
         robot, q0, q1, law="piecewise-linear",
         law_options=PiecewiseLinearOptions(transcription_start=False),
@@ -90,7 +90,7 @@ def test_not_tried_where_the_transcription_does_not_model_the_energy() -> None:
     robot, q0, q1 = _case("b")
     shared = EnergyModel(bus="shared")
     res = optimize(robot, q0, q1, law="piecewise-linear", energy_model=shared)
-    assert res.options["transcription_start"] is False
+    assert res.options["transcription_start_used"] is False
     with pytest.raises(InvalidInputError, match="transcription_start=True.*paper's energy"):
         optimize(
             robot, q0, q1, law="piecewise-linear", energy_model=shared,
@@ -106,6 +106,27 @@ def test_it_leaves_the_double_trapezoids_basin_on_a_panda_move() -> None:
     (bound (a) 7.98 J on the unrounded move): the start must land below 10 J."""
     robot = ptpopt.load_robot("panda")
     res = optimize(robot, PANDA_Q0, PANDA_Q1, law="piecewise-linear")
-    assert res.options["transcription_start"] is True, res.message
+    assert res.options["transcription_start_used"] is True, res.message
     assert res.success, res.message
     assert res.energy_opt < 10.0
+
+
+def test_the_start_keeps_position_limits_between_mesh_nodes() -> None:
+    """panda_joint6 ends 3 mrad from its upper limit: between nodes the quadratic q of the
+    transcription overshot it by 2.5 mrad before the limits were imposed at its Gauss points."""
+    import importlib
+
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    robot = ptpopt.load_robot("panda")
+    q0 = [-2.8, -1.70, 0.3, -0.08, -1.2, 3.70, -1.5]
+    q1 = [-1.2, 1.70, 0.4, -1.8, 0.04, 0.05, -0.78]
+    res = optimize(robot, q0, q1, collision=False)  # the double-trapezoid optimum
+    problem = ptpopt.build_problem(robot, q0, q1)
+    joints = tuple(sorted(problem.free))
+    T, Ta = problem.duration, problem.accel_time
+    tk = pl.knot_times(T, Ta, pl.DEFAULT_KNOTS)
+    W, note = ts.transcription_start(problem, joints, tk, tk, res.optimal)
+    assert W is not None, note
+    q, _, _ = pl.trajectory_from_knots(problem, joints, tk, W).at_time(np.linspace(0, T, 20001))
+    excess = max(float(np.max(q - robot.upper)), float(np.max(robot.lower - q)))
+    assert excess < 2e-4  # [rad]; measured 2e-5 now, 2.5e-3 without the Gauss-point limits

@@ -8,6 +8,7 @@ RNEA through CasADi callbacks (:func:`rnea_callbacks`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from ..constraints import LIMIT_FIELDS
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
+from .check import spline_at
 
 HESS_STEP = 1e-4
 """Central-difference step in ``q`` [rad] of :meth:`Dynamics.hessian`."""
@@ -342,11 +344,13 @@ def _nlp(
     keep: list[Any],
     exact: bool = False,
     limit_scale: float = 1.0,
+    positions: bool = False,
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
     ``hess_lag`` is the exact Hessian of the Lagrangian (``None`` unless
-    ``exact``); the drive limits are scaled by ``limit_scale``.
+    ``exact``); the drive limits are scaled by ``limit_scale``; with
+    ``positions`` the position limits also hold at the quadrature points.
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -409,6 +413,11 @@ def _nlp(
             caps.append((volt[j, :], lim["bus_voltage"][j]))
         for expr, cap in caps:
             add(expr / cap, -limit_scale, limit_scale)
+    # position limits at the quadrature points too (the nodes are bounded in lbx/ubx):
+    # between nodes the quadratic q can overshoot a limit that binds
+    bounded = [j for j in range(n) if np.isfinite(robot.lower[j]) or np.isfinite(robot.upper[j])]
+    if positions and bounded:
+        add(Qp[bounded, :], np.tile(robot.lower[bounded], P), np.tile(robot.upper[bounded], P))
     objective = (ca.sum1(S) @ ca.DM(m.wp)) / m.e_scale
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
     g_ph = ca.vertcat(*g)
@@ -556,13 +565,57 @@ def solve_mesh(
         hessian: ``"exact"`` (:meth:`Dynamics.hessian` inside CasADi's
             ``hess_lag``) or ``"limited-memory"``.
         limit_scale: Factor on every drive limit (below 1: a margin).
+
+    Position limits hold at the nodes; where the solution leaves one between
+    nodes, the NLP is solved again from it with the limits imposed at the
+    quadrature points too (the iterations of both solves are counted).
     """
+    sol = _solve_once(
+        ca, problem, tn, guess, fixed, quad, tol, max_iter, warm, hessian, limit_scale, False
+    )
+    if not leaves_position_limits(problem.robot, sol):
+        return sol
+    # a limit binds between nodes: impose it at the quadrature points too, from here
+    # (only then: inactive constraints change IPOPT's path and can change its local optimum)
+    first = sol
+    start = tuple(
+        (lambda t, i=i: spline_at(first.t, first.q, first.v, first.a, t)[i]) for i in range(3)
+    )
+    sol = _solve_once(
+        ca, problem, tn, start, fixed, quad, tol, max_iter, True, hessian, limit_scale, True
+    )
+    return dataclasses.replace(sol, iterations=sol.iterations + first.iterations)
+
+
+def leaves_position_limits(robot: Robot, sol: Solution, per_interval: int = 16) -> bool:
+    """Whether the solution's piecewise-quadratic ``q`` leaves a position limit between nodes."""
+    u = np.linspace(0.0, 1.0, per_interval + 1)[1:-1]
+    t = (sol.t[:-1, None] + np.diff(sol.t)[:, None] * u[None]).ravel()
+    q, _, _ = spline_at(sol.t, sol.q, sol.v, sol.a, t)
+    return bool(np.any(q > robot.upper) or np.any(q < robot.lower))
+
+
+def _solve_once(
+    ca: Any,
+    problem: PTPProblem,
+    tn: np.ndarray,
+    guess: Any,
+    fixed: Sequence[int],
+    quad: int,
+    tol: float,
+    max_iter: int,
+    warm: bool,
+    hessian: str,
+    limit_scale: float,
+    positions: bool,
+) -> Solution:
+    """One IPOPT solve of one mesh's NLP (see :func:`solve_mesh`)."""
     robot = problem.robot
     n, N = robot.n_joints, len(tn) - 1
     m = _mesh_and_guess(problem, tn, guess, quad)
     keep: list[Any] = []
     exact = hessian == "exact"
-    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact, limit_scale)
+    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact, limit_scale, positions)
     lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
     opts = ipopt_options(tol, max_iter, warm, hessian)
     if exact:

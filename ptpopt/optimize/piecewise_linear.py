@@ -159,6 +159,7 @@ def knot_times(duration: float, accel_time: float, knots: int, extra: Any = ()) 
     Ta = float(accel_time)
     d = RAMP * T
     ramps = [d, T - d, Ta - d, Ta + d, T - Ta - d, T - Ta + d] if d > 0 else []
+    ramps = [t for t in ramps if 0.0 < t < T]  # Ta < T/120: no ramp knot before 0
     cands = [Ta, T - Ta, *np.ravel(extra), *ramps, *np.linspace(0, T, knots + 2)[1:-1]]
     kept = [0.0, T]
     for t in cands:
@@ -399,9 +400,9 @@ class PiecewiseLinearOptions:
             exceeding their speed limit (bound variant ``"b"``'s setting).
         include_breakpoints: Put the double-trapezoid optimum's breakpoints
             among the knots, so the result is never worse than it.
-        from_reference: Also start a search from the reference (the
-            double-trapezoid optimum is always a start); measured to find
-            the same energies on the paper's cases, at twice the time.
+        from_reference: Also start a search from the reference (besides the
+            transcription's or the double-trapezoid optimum); measured to
+            find the same energies on the paper's cases, at twice the time.
         slsqp_maxiter: Iteration limit of each SLSQP run.
         ftol: SLSQP's tolerance on the (relative) energy.
         transcription_start: Start SLSQP from the direct transcription's
@@ -409,8 +410,10 @@ class PiecewiseLinearOptions:
             ``Ta``, ``T - Ta``; :mod:`ptpopt.optimize.transcription_start`)
             instead of the double-trapezoid optimum. ``None`` (default): where
             it applies (CasADi installed, the paper's energy model, no
-            inductance); ``True``: required (an error where it does not
-            apply); ``False``: never.
+            inductance); ``True``: an error where it does not apply (an
+            IPOPT point that is not usable still falls back, as the message
+            says); ``False``: never. ``Result.options["transcription_start_used"]``
+            says whether the search started there.
     """
 
     knots: int = DEFAULT_KNOTS
@@ -607,6 +610,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     base = double_trapezoid.solve(run)
     opts = dict(base.options)
     opts.update(o.recorded())
+    opts["transcription_start_used"] = False
     t_start = run.t_start
 
     def planner_result(note: str) -> Result:
@@ -631,7 +635,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     W_dt, starts = _starts_on_knots(base, problem, joints, tk, o)
     model = run.settings.energy_model
     starts, start_note = _transcription_starts(problem, joints, tk, o, base, model, starts)
-    opts["transcription_start"] = bool(start_note) and not start_note.endswith(FELL_BACK)
+    opts["transcription_start_used"] = bool(start_note) and not start_note.endswith(FELL_BACK)
     candidates, nit, nf, converged, why = _search_phases(
         problem, joints, tk, W_dt, starts, o, e_ref, nodes, model
     )
