@@ -80,10 +80,12 @@ class Dynamics:
         The torque is quadratic in ``qdot`` and linear in ``qddot``
         (``tau = M(q) qddot + c(q, qdot) + g(q)``), so every block but the
         ``q``-``q`` one comes from exact differences in ``qdot`` and ``qddot``
-        (and ``M`` symmetric), differenced once in ``q`` (central, step
-        :data:`HESS_STEP`); the ``q``-``q`` block is a central second
-        difference of ``mu . tau``. One batched RNEA call, ``O(n^2)`` samples
-        per point (263 for 6 joints).
+        (and ``M`` symmetric), differenced once in ``q`` (forward, step
+        :data:`HESS_STEP`); the ``q``-``q`` block is a forward second
+        difference of ``mu . tau``. Forward differences (error ~1e-4
+        relative) took IPOPT the same iterations to the same optimum as
+        central ones on the UR5 moves tried, at 147 instead of 263 RNEA
+        samples per point for 6 joints. One batched RNEA call.
         """
         q, v, a = self.split(x)
         n, P = self.n, self.npts
@@ -94,29 +96,25 @@ class Dynamics:
         h = HESS_STEP
         eye = np.eye(n)
         zero = np.zeros_like(q)
-        cases: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(q, zero, zero)]
-        # qdot-qdot: the quadratic form c(q, .), at unit speeds
-        cases += [(q, eye[:, [i]] + zero, zero) for i in range(n)]
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        shifted = [q + h * eye[:, [i]] for i in range(n)]
+        # qdot-qdot: the quadratic form c(q, .), at unit speeds
+        cases: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(q, zero, zero)]
+        cases += [(q, eye[:, [i]] + zero, zero) for i in range(n)]
         cases += [(q, eye[:, [i]] + eye[:, [j]] + zero, zero) for i, j in pairs]
         # q-qddot: d/dq_i of M(q) mu
-        for i in range(n):
-            for s in (1.0, -1.0):
-                qs = q + s * h * eye[:, [i]]
-                cases += [(qs, zero, mu_hat), (qs, zero, zero)]
+        cases.append((q, zero, mu_hat))
+        for qs in shifted:
+            cases += [(qs, zero, mu_hat), (qs, zero, zero)]
         # q-qdot: d/dq_i of d(mu . tau)/dqdot_k = mu . (tau(v + e_k) - tau(v - e_k)) / 2
-        for i in range(n):
-            for s in (1.0, -1.0):
-                qs = q + s * h * eye[:, [i]]
-                for k in range(n):
-                    cases += [(qs, v + eye[:, [k]], zero), (qs, v - eye[:, [k]], zero)]
+        for qs in [q, *shifted]:
+            for k in range(n):
+                cases += [(qs, v + eye[:, [k]], zero), (qs, v - eye[:, [k]], zero)]
         # q-q: second differences of mu . tau at (v, a)
         cases.append((q, v, a))
         for i in range(n):
-            cases += [(q + s * h * eye[:, [i]], v, a) for s in (1.0, -1.0)]
-        for i, j in pairs:
-            for si, sj in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
-                cases.append((q + h * (si * eye[:, [i]] + sj * eye[:, [j]]), v, a))
+            cases += [(shifted[i], v, a), (q + 2 * h * eye[:, [i]], v, a)]
+        cases += [(q + h * (eye[:, [i]] + eye[:, [j]]), v, a) for i, j in pairs]
         tau = self.robot.rnea_columns(
             np.hstack([c[0] for c in cases]),
             np.hstack([c[1] for c in cases]),
@@ -125,7 +123,6 @@ class Dynamics:
         self.calls += 1
         T = tau.reshape(n, len(cases), P)
         phi = np.einsum("rcp,rp->cp", T, mu)  # mu . tau per case and point
-        H = np.zeros((P, 3 * n, 3 * n))
         o = 1
         c1 = phi[o : o + n] - phi[0]  # c(e_i) . mu
         o += n
@@ -134,21 +131,23 @@ class Dynamics:
         for k, (i, j) in enumerate(pairs):
             Hvv[:, i, j] = Hvv[:, j, i] = phi[o + k] - phi[0] - c1[i] - c1[j]
         o += len(pairs)
-        Mmu = (T[:, o : o + 4 * n : 2] - T[:, o + 1 : o + 4 * n : 2]) * scale  # (r, 2n, P)
-        o += 4 * n
-        Hqa = (Mmu[:, 0::2] - Mmu[:, 1::2]) / (2 * h)  # (k, i, P): d (M mu)_k / dq_i
-        dv = 0.5 * (phi[o : o + 4 * n * n : 2] - phi[o + 1 : o + 4 * n * n : 2])
-        dv = dv.reshape(n, 2, n, P)  # (i, sign, k, P)
-        o += 4 * n * n
-        Hqv = (dv[:, 0] - dv[:, 1]) / (2 * h)  # (i, k, P)
+        m_mu0 = (T[:, o] - T[:, 0]) * scale  # (r, P): M(q) mu
+        o += 1
+        m_mu = (T[:, o : o + 2 * n : 2] - T[:, o + 1 : o + 2 * n : 2]) * scale  # (r, i, P)
+        o += 2 * n
+        Hqa = (m_mu - m_mu0[:, None]) / h  # (k, i, P): d (M mu)_k / dq_i
+        dv = 0.5 * (phi[o : o + 2 * n * (n + 1) : 2] - phi[o + 1 : o + 2 * n * (n + 1) : 2])
+        dv = dv.reshape(n + 1, n, P)  # (shift: none then q_i, k, P)
+        o += 2 * n * (n + 1)
+        Hqv = (dv[1:] - dv[0]) / h  # (i, k, P)
         f0 = phi[o]
-        fi = phi[o + 1 : o + 1 + 2 * n].reshape(n, 2, P)
+        fi = phi[o + 1 : o + 1 + 2 * n].reshape(n, 2, P)  # (i, [h, 2h], P)
         o += 1 + 2 * n
         Hqq = np.zeros((P, n, n))
-        Hqq[:, range(n), range(n)] = ((fi[:, 0] + fi[:, 1] - 2 * f0) / h**2).T
+        Hqq[:, range(n), range(n)] = ((fi[:, 1] - 2 * fi[:, 0] + f0) / h**2).T
         for k, (i, j) in enumerate(pairs):
-            pp, pm, mp, mm = phi[o + 4 * k : o + 4 * k + 4]
-            Hqq[:, i, j] = Hqq[:, j, i] = (pp - pm - mp + mm) / (4 * h * h)
+            Hqq[:, i, j] = Hqq[:, j, i] = (phi[o + k] - fi[i, 0] - fi[j, 0] + f0) / (h * h)
+        H = np.zeros((P, 3 * n, 3 * n))
         H[:, :n, :n] = Hqq
         H[:, :n, n : 2 * n] = Hqv.transpose(2, 0, 1)
         H[:, n : 2 * n, :n] = Hqv.transpose(2, 1, 0)
