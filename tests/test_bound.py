@@ -303,8 +303,7 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian() -> None:
     Both joints of the 2R arm move (no joint is fixed in the NLP itself), so the
     blocks that couple joints, the multiplier mapping and the sparsity order all count.
     """
-    from ptpopt.bound import load_casadi, mesh_nodes
-    from ptpopt.bound import nlp
+    from ptpopt.bound import load_casadi, mesh_nodes, nlp
 
     ca = load_casadi()
     rng = np.random.default_rng(0)

@@ -32,7 +32,7 @@ integral is minimised. The NLP is solved by IPOPT through CasADi
 (``pip install ptpopt[bound]``, i.e. ``casadi``) with the exact Hessian of
 the Lagrangian (CasADi differentiates the polynomial parts; the RNEA's
 second derivatives come from batched Pinocchio differences, exact in
-``qdot`` and ``qddot``, see :meth:`.nlp.Dynamics.hessian`), starting from
+``qdot`` and ``qddot``, forward in ``q``, see :meth:`.nlp.Dynamics.hessian`), starting from
 the reference motion; each finer mesh starts from the coarser solution.
 ``hessian="limited-memory"`` keeps IPOPT's L-BFGS approximation, which on
 6-joint arms stalls at the "acceptable" level.
