@@ -641,9 +641,28 @@ def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any
         obstacles=args.obstacles,
         min_clearance=args.min_clearance,
         energy_model=EnergyModel(bus=args.bus, recovery=args.recovery, gearbox=args.gearbox),
-        knots=args.knots,
-        reshape_bottleneck=args.reshape_bottleneck,
+        **_law_keywords(args),
     )
+
+
+def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
+    """``knots`` / ``reshape_bottleneck``, or ``law_options`` with ``--transcription-start``."""
+    kw: dict[str, Any] = {"knots": args.knots, "reshape_bottleneck": args.reshape_bottleneck}
+    start = getattr(args, "transcription_start", "auto")
+    if start == "auto":
+        return kw
+    if args.law != "piecewise-linear":
+        raise InvalidInputError("--transcription-start needs --law piecewise-linear")
+    from .optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
+
+    knots = DEFAULT_KNOTS if args.knots is None else args.knots
+    return {
+        "law_options": PiecewiseLinearOptions(
+            knots=knots,
+            reshape_bottleneck=args.reshape_bottleneck,
+            transcription_start=start == "on",
+        )
+    }
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -934,6 +953,13 @@ def _add_optimize_parser(sub: Any) -> None:
         help="zero-displacement law family (default: the paper's)",
     )
     p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--transcription-start",
+        default="auto",
+        choices=("auto", "on", "off"),
+        help="piecewise-linear law: start from the direct transcription's optimum (IPOPT; "
+        "auto: where CasADi is installed and the energy model is the paper's)",
+    )
     p.add_argument(
         "--reshape-bottleneck",
         action="store_true",

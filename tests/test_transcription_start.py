@@ -130,3 +130,23 @@ def test_the_start_keeps_position_limits_between_mesh_nodes() -> None:
     q, _, _ = pl.trajectory_from_knots(problem, joints, tk, W).at_time(np.linspace(0, T, 20001))
     excess = max(float(np.max(q - robot.upper)), float(np.max(robot.lower - q)))
     assert excess < 2e-4  # [rad]; measured 2e-5 now, 2.5e-3 without the Gauss-point limits
+
+
+@pytest.mark.parametrize(("flag", "used"), [("off", False), ("on", True), ("auto", True)])
+def test_cli_switch(tmp_path, flag: str, used: bool) -> None:
+    import json
+
+    from .cli_run import MOVE
+    from .cli_run import ptpopt as run
+
+    out = tmp_path / "r.json"
+    p = run(
+        "optimize", "planar_2r", *MOVE, "--law", "piecewise-linear",
+        "--transcription-start", flag, "--json", str(out),
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    opts = json.loads(out.read_text())["options"]
+    assert opts["transcription_start_used"] is used
+    bad = run("optimize", "planar_2r", *MOVE, "--transcription-start", "off")
+    assert bad.returncode == 2
+    assert "--transcription-start needs --law piecewise-linear" in bad.stderr
