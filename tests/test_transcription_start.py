@@ -102,7 +102,7 @@ def test_not_tried_where_the_transcription_does_not_model_the_energy() -> None:
 
 
 def test_it_leaves_the_double_trapezoids_basin_on_a_panda_move() -> None:
-    """Measured: 12.48 J from the double trapezoid's optimum, 8.61 J from this start
+    """Measured: 12.48 J from the double trapezoid's optimum, 8.63 J from this start
     (bound (a) 7.98 J on the unrounded move): the start must land below 10 J."""
     robot = ptpopt.load_robot("panda")
     res = optimize(robot, PANDA_Q0, PANDA_Q1, law="piecewise-linear")

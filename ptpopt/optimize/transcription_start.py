@@ -6,7 +6,7 @@ mesh nodes and zero at ``0`` and ``T``: on a mesh whose nodes are among the
 law's knots, it is the piecewise-linear law's own family of motions. Solved
 with its exact Hessian, IPOPT leaves the double trapezoid's basin where SLSQP
 does not (the Panda's move 0 of ``scripts/quality.py``: 12.47 J from the
-double-trapezoid optimum, 8.28 J from this start, bound 7.98 J), so SLSQP
+double-trapezoid optimum, 8.37 J from this start, bound 7.98 J), so SLSQP
 then only polishes: its energy integral is ptpopt's own (adaptive, exact at
 the kinks), the transcription's a two-point Gauss rule per interval.
 
@@ -35,7 +35,7 @@ START_QUAD = 2
 LIMIT_SCALE = 0.98
 """Drive limits of the start, as a fraction of the drives' (a start on a limit
 would make the search's drive-limit penalty active, and its gradient a
-finite difference: 20 s instead of 7 s on a Panda move)."""
+finite difference: 24 s instead of 10 s on a Panda move)."""
 
 USABLE = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
 """IPOPT statuses whose point is taken as a start (anything else falls back)."""
