@@ -18,7 +18,7 @@ from ..laws.motion_law import sample_times
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
 from .check import fine_grid_energy, mesh_nodes, spline_at
-from .nlp import Solution, solve_mesh
+from .nlp import Solution, solve_mesh, split_state
 
 DEFAULT_NODES = 120
 """Intervals of the finest mesh used by :func:`energy_bound`."""
@@ -232,11 +232,7 @@ def _solve_levels(
     """Solve coarse to fine, each mesh from the previous solution (the first from ``start``)."""
     robot, T, Ta = problem.robot, problem.duration, problem.accel_time
     first = problem.reference if start is None else start
-    guess: Any = (
-        lambda t: first.at_time(t)[0],
-        lambda t: first.at_time(t)[1],
-        lambda t: first.at_time(t)[2],
-    )
+    guess: Any = split_state(first.at_time)
     mesh: list[MeshLevel] = []
     sol: Solution | None = None
     per_joint = np.zeros(robot.n_joints)
@@ -265,7 +261,7 @@ def _solve_levels(
         )
         if callback is not None:
             callback(mesh[-1])
-        guess = (lambda t, f=state: f(t)[0], lambda t, f=state: f(t)[1], lambda t, f=state: f(t)[2])
+        guess = split_state(state)
     if sol is None:  # pragma: no cover - levels >= 1 is checked
         raise InvalidInputError("levels must be >= 1")
     return mesh, sol, per_joint

@@ -157,6 +157,34 @@ class Dynamics:
         return H
 
 
+def _callback_class(ca: Any) -> Any:
+    """A CasADi callback of fixed input and output sparsities that calls ``fn(*inputs)``."""
+
+    class Numeric(ca.Callback):  # type: ignore[misc]
+        def __init__(self, name: str, sp_in: list[Any], sp_out: Any, fn: Any) -> None:
+            ca.Callback.__init__(self)
+            self.sp_in, self.sp_out, self.fn = sp_in, sp_out, fn
+            self.construct(name, {})
+
+        def get_n_in(self) -> int:
+            return len(self.sp_in)
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return self.sp_in[i]
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return self.sp_out
+
+        def eval(self, arg: Any) -> Any:
+            values = self.fn(*(np.asarray(a).ravel() for a in arg))
+            return [ca.DM(self.sp_out, values)]
+
+    return Numeric
+
+
 def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     """The CasADi callbacks of the RNEA and its Jacobian (kept alive by ``keep``)."""
     n, P = dyn.n, dyn.npts
@@ -167,48 +195,10 @@ def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
         n
     )[None, None, :]
     jac_sp = ca.Sparsity.triplet(n * P, 3 * n * P, rows.ravel().tolist(), cols.ravel().tolist())
+    x_sp = ca.Sparsity.dense(3 * n * P, 1)
+    numeric = _callback_class(ca)
 
-    class Jac(ca.Callback):  # type: ignore[misc]
-        def __init__(self) -> None:
-            ca.Callback.__init__(self)
-            self.construct("rnea_jac", {})
-
-        def get_n_in(self) -> int:
-            return 2
-
-        def get_n_out(self) -> int:
-            return 1
-
-        def get_sparsity_in(self, i: int) -> Any:
-            return ca.Sparsity.dense(3 * n * P, 1) if i == 0 else ca.Sparsity(n * P, 1)
-
-        def get_sparsity_out(self, i: int) -> Any:
-            return jac_sp
-
-        def eval(self, arg: Any) -> Any:
-            J = dyn.jacobian(np.asarray(arg[0]).ravel())
-            return [ca.DM(jac_sp, J.ravel())]
-
-    class Rnea(ca.Callback):  # type: ignore[misc]
-        def __init__(self) -> None:
-            ca.Callback.__init__(self)
-            self.construct("rnea", {})
-
-        def get_n_in(self) -> int:
-            return 1
-
-        def get_n_out(self) -> int:
-            return 1
-
-        def get_sparsity_in(self, i: int) -> Any:
-            return ca.Sparsity.dense(3 * n * P, 1)
-
-        def get_sparsity_out(self, i: int) -> Any:
-            return ca.Sparsity.dense(n * P, 1)
-
-        def eval(self, arg: Any) -> Any:
-            return [ca.DM(dyn.tau(np.asarray(arg[0]).ravel()))]
-
+    class Rnea(numeric):  # type: ignore[misc, valid-type]
         def has_jacobian(self) -> bool:
             return True
 
@@ -219,11 +209,16 @@ def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
             return jac_sp
 
         def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
-            jac = Jac()
+            jac = numeric(
+                "rnea_jac",
+                [x_sp, ca.Sparsity(n * P, 1)],
+                jac_sp,
+                lambda x, _out: dyn.jacobian(x).ravel(),
+            )
             keep.append(jac)
             return jac
 
-    rnea = Rnea()
+    rnea = Rnea("rnea", [x_sp], ca.Sparsity.dense(n * P, 1), dyn.tau)
     keep.append(rnea)
     return rnea
 
@@ -232,32 +227,15 @@ def hessian_callback(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     """The CasADi callback ``(x, mu) -> blockdiag(d^2 (mu_p . tau(x_p)) / dx_p^2)``."""
     n, P = dyn.n, dyn.npts
     b = 3 * n
-    # dense 3n x 3n blocks; nonzeros column-major, i.e. in (p, column, row) order
+    # dense 3n x 3n blocks; nonzeros column-major, i.e. in (p, column, row) order;
+    # H[p, r, c] is symmetric, so its C-order ravel is that order too
     sp = ca.diagcat(*[ca.Sparsity.dense(b, b)] * P)
-
-    class Hess(ca.Callback):  # type: ignore[misc]
-        def __init__(self) -> None:
-            ca.Callback.__init__(self)
-            self.construct("rnea_hess", {})
-
-        def get_n_in(self) -> int:
-            return 2
-
-        def get_n_out(self) -> int:
-            return 1
-
-        def get_sparsity_in(self, i: int) -> Any:
-            return ca.Sparsity.dense(b * P if i == 0 else n * P, 1)
-
-        def get_sparsity_out(self, i: int) -> Any:
-            return sp
-
-        def eval(self, arg: Any) -> Any:
-            H = dyn.hessian(np.asarray(arg[0]).ravel(), np.asarray(arg[1]).ravel())
-            # H[p, r, c]; nonzeros in (p, c, r) order, symmetric so the same
-            return [ca.DM(sp, H.transpose(0, 2, 1).ravel())]
-
-    hess = Hess()
+    hess = _callback_class(ca)(
+        "rnea_hess",
+        [ca.Sparsity.dense(b * P, 1), ca.Sparsity.dense(n * P, 1)],
+        sp,
+        lambda x, mu: dyn.hessian(x, mu).transpose(0, 2, 1).ravel(),
+    )
     keep.append(hess)
     return hess
 
@@ -577,13 +555,16 @@ def solve_mesh(
     # a limit binds between nodes: impose it at the quadrature points too, from here
     # (only then: inactive constraints change IPOPT's path and can change its local optimum)
     first = sol
-    start = tuple(
-        (lambda t, i=i: spline_at(first.t, first.q, first.v, first.a, t)[i]) for i in range(3)
-    )
+    start = split_state(lambda t: spline_at(first.t, first.q, first.v, first.a, t))
     sol = _solve_once(
         ca, problem, tn, start, fixed, quad, tol, max_iter, True, hessian, limit_scale, True
     )
     return dataclasses.replace(sol, iterations=sol.iterations + first.iterations)
+
+
+def split_state(state: Any) -> tuple[Any, Any, Any]:
+    """The guess :func:`solve_mesh` takes, ``(q(t), v(t), a(t))``, from ``state(t)``."""
+    return (lambda t: state(t)[0], lambda t: state(t)[1], lambda t: state(t)[2])
 
 
 def leaves_position_limits(robot: Robot, sol: Solution, per_interval: int = 16) -> bool:

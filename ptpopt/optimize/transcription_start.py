@@ -80,17 +80,13 @@ def transcription_start(
         usable; ``note`` is IPOPT's status and iterations.
     """
     from ..bound import load_casadi
-    from ..bound.nlp import solve_mesh
+    from ..bound.nlp import solve_mesh, split_state
 
     ca = load_casadi()
     T = problem.duration
     tn = np.concatenate([[0.0], np.asarray(mesh_knots, dtype=float), [T]])
     fixed = tuple(k for k in range(problem.robot.n_joints) if k not in joints)
-    start = (
-        lambda t: guess.at_time(t)[0],
-        lambda t: guess.at_time(t)[1],
-        lambda t: guess.at_time(t)[2],
-    )
+    start = split_state(guess.at_time)
     try:
         sol = solve_mesh(
             ca, problem, tn, start, fixed, START_QUAD, START_TOL, START_MAX_ITER, False, "exact",
