@@ -10,6 +10,7 @@ the dynamics (:meth:`Robot.inverse_dynamics`) and a separately built
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from pathlib import Path
 
@@ -221,10 +222,32 @@ def test_obstacle_on_the_optimum_is_avoided(ur5, ur5_free) -> None:
     # still saves energy, but less than the optimum that goes through the ball
     assert ur5_free.energy_opt < res.energy_opt < res.energy_ref
     assert res.energy_opt == pytest.approx(energy(ur5, res.optimal).total, rel=1e-12)
-    # the message says what happened: the ball was hit and the laws scaled back
+    # the message says what happened: the ball was hit, then the clearance was
+    # a constraint of the search (or, failing that, the laws were scaled back)
     assert "collision" in res.message and "ball" in res.message
-    assert "scaled by" in res.message
+    assert "clearance was then a constraint" in res.message or "scaled by" in res.message
     assert_drive_limits(ur5, res)
+
+
+def test_clearance_constraint_beats_the_scale_back(ur5, ur5_free, monkeypatch) -> None:
+    """Imposing the clearance in the search keeps more saving than scaling all laws back."""
+    dt_mod = importlib.import_module("ptpopt.optimize.double_trapezoid")
+    res = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL], min_clearance=CLEARANCE)
+    assert "clearance was then a constraint" in res.message, res.message
+    monkeypatch.setattr(dt_mod, "_clearance_constrained", lambda *a, **k: None)
+    scaled = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL], min_clearance=CLEARANCE)
+    assert "scaled by" in scaled.message and "constraint" not in scaled.message
+    for r in (res, scaled):
+        check_contract(ur5, r)
+        assert r.min_distance_opt is not None and r.min_distance_opt >= CLEARANCE
+        fine = CollisionChecker(ur5, obstacles=[BALL]).check_trajectory(
+            r.optimal, dt=COLLISION_DT, margin=CLEARANCE
+        )
+        assert fine.collision_free, (fine.min_distance, fine.closest_pair)
+    # measured: 18.84 J against 20.90 J, 8.8 % of E_ref (23.32 J) lower; the
+    # optimum through the ball is lower still
+    assert res.energy_opt < scaled.energy_opt - 0.02 * res.energy_ref
+    assert ur5_free.energy_opt < res.energy_opt
 
 
 # Regression: collisions were once checked only at 5 ms samples, so the
@@ -232,7 +255,7 @@ def test_obstacle_on_the_optimum_is_avoided(ur5, ur5_free) -> None:
 def test_obstacle_avoided_between_samples_without_clearance(ur5) -> None:
     res = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL])
     assert res.success and res.min_distance_opt is not None and res.min_distance_opt >= 0
-    assert "scaled by" in res.message
+    assert "clearance was then a constraint" in res.message or "scaled by" in res.message
     fine = CollisionChecker(ur5, obstacles=[BALL]).check_trajectory(res.optimal, dt=COLLISION_DT)
     assert fine.min_distance >= 0, (fine.min_distance, fine.closest_pair, fine.time_of_min)
 

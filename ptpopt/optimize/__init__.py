@@ -5,6 +5,7 @@
   (:func:`~.run.prepare`), what every solver starts from;
 * :mod:`.search`: the double-trapezoid search (coarse grid, polish);
 * :mod:`.double_trapezoid`: the paper's law;
+* :mod:`.clearance`: the clearance as a constraint of that law's polish, where it binds;
 * :mod:`.piecewise_linear`: the piecewise-linear added law (SLSQP);
 * :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
 """

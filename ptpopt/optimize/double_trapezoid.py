@@ -4,7 +4,9 @@ The solver of ``law="double-trapezoid"``. It checks the reference (drive
 limits, collisions), runs the search of :mod:`.search` through its small
 surface (:class:`~.search.BatchObjective`, :func:`~.search.search_starts`,
 :func:`~.search.polish`), then validates the best candidates exactly and
-builds the :class:`~.result.Result`.
+builds the :class:`~.result.Result`. When the best candidate comes closer
+than the clearance, the clearance becomes a constraint of one more polish
+(:mod:`.clearance`) from its scaled-back motion.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from ..constraints import clearance_issue, drive_violations, has_drive_limits
 from ..laws import SumLaw
+from .clearance import clearance_polish
 from .result import JointParameters, Result, Status, build_result
 from .run import Run
 from .search import BatchObjective, polish, search_starts
@@ -83,9 +86,46 @@ def _best_valid(
             notes.append(note)
         if best is None or found.breakdown.total < best[1].total:
             best = (found.trajectory, found.breakdown, found.min_distance, alpha, note, C[i])
+        if note and rank == 0 and run.checker is not None:
+            # the clearance as a constraint, from the scaled-back motion: lower than
+            # the others' scale-backs, which are not tried then
+            better = _clearance_constrained(run, obj, alpha, h1 * found.scale, found.issue)
+            if better is not None and better[1].total < best[1].total:
+                best = better
+                notes[:1] = [best[4]]
+                break
         if not note:  # the lowest candidate that passes as it is: the others are higher
             break
     return best, notes
+
+
+def _clearance_constrained(
+    run: Run, obj: BatchObjective, alpha: np.ndarray, h1: np.ndarray, issue: str
+) -> tuple[Any, ...] | None:
+    """The clearance polish (:mod:`.clearance`) from a scaled-back motion, validated."""
+    from .active_set import Constraints, scaled_to_box
+
+    problem, s = run.problem, run.settings
+    cons = Constraints.of(problem)
+    x0 = scaled_to_box(obj, cons, cons.scale(alpha[None], h1[None]))[0]
+    out = clearance_polish(run, obj, x0, s.nodes, run.ref.total)
+    if not np.all(np.isfinite(out.x)):
+        return None
+    a1, b1 = (arr[0] for arr in obj.parameters(out.x[None]))
+    found = run.validator.validate(
+        problem.trajectory(a1, b1),
+        lambda f: problem.trajectory(alpha + f * (a1 - alpha), h1 + f * (b1 - h1)),
+    )
+    if found.trajectory is None:
+        return None
+    run.nit += out.nit
+    note = (
+        f"the unconstrained optimum failed a check ({issue}); the clearance was then a "
+        f"constraint of the search at {out.samples} times ({out.nit} SLSQP iterations)"
+    )
+    if found.issue:
+        note += f", and its end point was scaled back by {found.scale:.4g} towards its start"
+    return (found.trajectory, found.breakdown, found.min_distance, a1, note, out.x)
 
 
 def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tuple]:

@@ -1,0 +1,154 @@
+r"""The clearance as a constraint of the paper's law, where it binds.
+
+The search of :mod:`.search` does not see collisions: a candidate that comes
+closer than the clearance is scaled back by the validator (one factor on all
+added laws, bisection), which can give away most of the saving when only one
+joint's added law causes the contact. Here, from that scaled-back motion
+(which keeps the clearance), SLSQP minimises the same energy in the scaled
+variables of :mod:`.active_set` ``(alpha / T, h1 / v_lim)`` under the speed
+and position limits and
+
+.. math::
+
+    d(q(t_s)) \ge c + \delta \qquad t_s \in \{0, \Delta t, \dots, T\},\;
+    d_0(t_s) < c + \delta + b,
+
+with ``d`` the smallest distance between the checker's pairs [m], ``c`` the
+clearance, ``\delta`` = :data:`SAMPLE_MARGIN` (room for what dips between
+samples), ``\Delta t`` = :data:`SAMPLE_DT`, and only at the times where the
+start's distance ``d_0`` is within ``b`` = :data:`BAND` of the floor. Its Jacobian is taken by
+forward differences of the distances (no inverse dynamics involved). The
+result goes through the validator's exact checks like every candidate; it is
+kept only if it passes them (or its own scale-back from the start does) and
+draws less energy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..laws.double_trapezoid import double_trapezoid
+from ..problem import ALPHA_RANGE
+from .active_set import Constraints, ScaledObjective, box_to_scaled, linear_rows, scaled_to_box
+
+SAMPLE_DT = 0.02
+"""Step [s] of the times where the distance is constrained (the checker's coarse step)."""
+
+SAMPLE_MARGIN = 2e-3
+"""Distance [m] above the clearance kept at the samples, for what dips between them."""
+
+BAND = 0.02
+"""Only the sample times where the start's distance is within this [m] of the floor are
+constrained (the exact check of the end point sees every instant)."""
+
+JAC_STEP = 1e-5
+"""Forward-difference step of the distances in the scaled variables."""
+
+MAX_ITER = 30
+"""SLSQP iterations of the clearance polish."""
+
+
+@dataclass(frozen=True)
+class ClearanceOutcome:
+    """What :func:`clearance_polish` found.
+
+    Attributes:
+        x: Box coordinates ``(nf, 2)`` of SLSQP's end point.
+        nit: SLSQP iterations.
+        success: SLSQP reported convergence.
+        samples: Times where the distance was constrained.
+        message: SLSQP's message.
+    """
+
+    x: np.ndarray
+    nit: int
+    success: bool
+    samples: int
+    message: str
+
+
+class Distances:
+    """Smallest pair distance [m] at fixed times, for many parameter sets at once."""
+
+    def __init__(self, run: Any, cons: Constraints) -> None:
+        problem = run.problem
+        self.problem, self.cons, self.checker = problem, cons, run.checker
+        T = problem.duration
+        n = max(2, int(np.ceil(T / SAMPLE_DT)) + 1)
+        self.t = np.linspace(0.0, T, n)
+        q, _, _ = problem.reference.at_time(self.t)
+        self.q_ref = np.asarray(q, dtype=float)  # (n, nj)
+        self.free = list(problem.free)
+        self.evals = 0
+
+    def restrict(self, z: np.ndarray, below: float) -> None:
+        """Keep only the sample times where the distance at ``z`` is below ``below`` [m]."""
+        keep = self(z[None])[0] < below
+        self.t, self.q_ref = self.t[keep], self.q_ref[keep]
+
+    def __call__(self, Z: np.ndarray) -> np.ndarray:
+        """Distances ``(K, n_samples)`` for scaled points ``Z`` ``(K, 2 nf)``."""
+        p = self.problem
+        alpha, h1 = self.cons.unscale(np.atleast_2d(Z))
+        alpha = np.clip(alpha, ALPHA_RANGE[0] * p.duration, ALPHA_RANGE[1] * p.duration)
+        d, _, _ = double_trapezoid(self.t[None, :, None], p.duration, alpha[:, None, :], 1.0,
+                                   p.accel_ratio)  # fmt: skip
+        Q = np.repeat(self.q_ref[None], len(alpha), axis=0)
+        Q[..., self.free] += h1[:, None, :] * d  # (K, n, nj)
+        self.evals += len(alpha)
+        out = self.checker.min_distance(Q.reshape(-1, Q.shape[-1]))
+        return np.asarray(out, dtype=float).reshape(len(alpha), -1)
+
+
+def clearance_polish(
+    run: Any, obj: Any, x0: np.ndarray, nodes: int, scale: float, maxiter: int = MAX_ITER
+) -> ClearanceOutcome:
+    """SLSQP on the energy with the clearance at every sample time, from ``x0``.
+
+    Args:
+        run: The prepared run (its problem, checker and clearance).
+        obj: The :class:`~ptpopt.optimize.search.BatchObjective`.
+        x0: Start in box coordinates ``(nf, 2)``; should keep the clearance.
+        nodes: Gauss-Legendre nodes per piece of the energies.
+        scale: Energy scale in [J] (the reference's energy).
+        maxiter: SLSQP iteration limit.
+    """
+    from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
+
+    cons = Constraints.of(run.problem)
+    nf = len(cons.vlim)
+    dist = Distances(run, cons)
+    floor = run.settings.min_clearance + SAMPLE_MARGIN
+    sobj = ScaledObjective(obj, cons, nodes, scale)
+    G, g = linear_rows(None, nf)
+    z0 = box_to_scaled(obj, cons, np.asarray(x0, dtype=float)[None])[0]
+    dist.restrict(z0, floor + BAND)
+    if len(dist.t) == 0:  # nothing near: the start is as good as it gets here
+        return ClearanceOutcome(np.asarray(x0, dtype=float), 0, False, 0, "no sample near contact")
+
+    def clear(z: np.ndarray) -> np.ndarray:
+        return dist(z[None])[0] - floor
+
+    def clear_jac(z: np.ndarray) -> np.ndarray:
+        Z = np.repeat(z[None], 1 + z.size, axis=0)
+        Z[np.arange(1, z.size + 1), np.arange(z.size)] += JAC_STEP
+        D = dist(Z)
+        return ((D[1:] - D[0]) / JAC_STEP).T
+
+    sol = minimize(
+        sobj.fun,
+        z0,
+        jac=sobj.grad,
+        method="SLSQP",
+        constraints=[
+            {"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian},
+            {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
+            {"type": "ineq", "fun": clear, "jac": clear_jac},
+        ],
+        options={"maxiter": maxiter, "ftol": 1e-10},
+    )
+    x = scaled_to_box(obj, cons, np.asarray(sol.x, dtype=float)[None])[0]
+    return ClearanceOutcome(x, int(sol.nit), bool(sol.success), len(dist.t), str(sol.message))
