@@ -433,6 +433,13 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_transcription_start.py",),
         "the transcription's start computed but the search started from the double trapezoid",
     ),
+    m(
+        "clearance_constraint_dropped",
+        "ptpopt/optimize/clearance.py",
+        ("        return dist(z[None])[0] - floor", "        return np.ones(len(dist.t))"),
+        ("tests/test_limits.py",),
+        "the clearance polish run without its clearance constraint (the scale-back repairs it)",
+    ),
 )
 
 
