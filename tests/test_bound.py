@@ -16,6 +16,7 @@ from ptpopt.bound import (
     energy_bound,
     fine_grid_energy,
 )
+from ptpopt.constraints import DEFAULT_CLEARANCE
 from ptpopt.energy import energy
 from ptpopt.exceptions import InvalidInputError, PtpoptError
 from ptpopt.optimize import optimize
@@ -177,27 +178,83 @@ def test_warm_start_from_the_planner_reaches_the_same_bound(
     assert np.abs(qw[:, k] - qr[:, k]).max() < 1e-9  # variant a keeps the bottleneck's law
 
 
-def test_the_bound_says_whether_its_motion_keeps_the_clearance(
-    bounds_a: dict[str, object],
-) -> None:
-    """The transcription has no collision constraint: the result checks its motion."""
-    from ptpopt.collision import CollisionChecker, Obstacle
-    from ptpopt.constraints import DEFAULT_CLEARANCE
+def test_the_bound_keeps_the_clearance() -> None:
+    """A ball on the bound's own path (off the reference's): the bound goes around it."""
+    from ptpopt.collision import CollisionChecker
 
-    robot, q0, q1 = case("b")
-    free = bounds_a["b"]
-    assert free.min_distance is not None and free.min_distance > DEFAULT_CLEARANCE
-    assert free.clearance_issue == "" and "optimistic" not in free.message
-    # a ball on the bound's own path: the same motion, now reported as colliding
-    q_mid, _, _ = free.at_time(0.5 * free.duration)
+    from .test_limits import BALL, UR5_MOVE
+
+    robot = ptpopt.load_robot("ur5")
+    checker = CollisionChecker(robot, obstacles=[BALL])
+    free = energy_bound(robot, *UR5_MOVE, nodes=40, levels=1, collision=False)
+    assert free.success and free.min_distance is None
+    assert checker.check_trajectory(free).min_distance < -0.02  # through the ball
+    hit = energy_bound(robot, *UR5_MOVE, nodes=40, levels=1, collision=checker)
+    # measured: Solve_Succeeded, 165 iterations in all, 16.18 J against 14.97 J
+    assert hit.clearance_issue == "" and "optimistic" not in hit.message, hit.message
+    fine = checker.check_trajectory(hit, dt=1e-3, margin=DEFAULT_CLEARANCE)
+    assert fine.collision_free, (fine.min_distance, fine.closest_pair)
+    assert free.energy < hit.energy < hit.energy_ref  # it pays for going around
+
+
+def test_a_reference_that_collides_gets_no_clearance_constraint() -> None:
+    """The planner refuses such a move; the bound solves it unconstrained and says why."""
+    from ptpopt.collision import CollisionChecker, Obstacle
+
+    robot, q0, q1 = case("a")
+    ref = build_problem(robot, q0, q1).reference
+    q_mid, _, _ = ref.at_time(0.5 * ref.duration)
     ball = Obstacle("ball", "sphere", (0.02,), tuple(robot.link_positions(q_mid)))
-    checker = CollisionChecker(robot, obstacles=[ball])
-    hit = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, collision=checker)
-    assert hit.energy == free.energy  # the problem is the same
-    assert hit.min_distance is not None and hit.min_distance < 0
-    assert "ball" in hit.clearance_issue and "optimistic" in hit.message
-    off = energy_bound(robot, q0, q1, variant="a", nodes=FAST_NODES, levels=1, collision=False)
-    assert off.min_distance is None and off.clearance_issue == ""
+    b = energy_bound(
+        robot,
+        q0,
+        q1,
+        nodes=FAST_NODES,
+        levels=1,
+        collision=CollisionChecker(robot, obstacles=[ball]),
+    )
+    assert b.success and "the reference itself comes closer" in b.message
+    off = energy_bound(robot, q0, q1, nodes=FAST_NODES, levels=1, collision=False)
+    assert b.energy == off.energy  # the same problem: nothing was imposed
+
+
+def test_distance_derivatives_match_differences() -> None:
+    """The clearance rows' Jacobian and Hessian callbacks, on a UR5 contact."""
+    ca = pytest.importorskip("casadi")
+    from ptpopt.bound import nlp
+    from ptpopt.collision import CollisionChecker
+
+    robot = ptpopt.load_robot("ur5")
+    clear = nlp.Clearance(CollisionChecker(robot), 1e-3)
+    # the forearm in the wrist (-1.9 cm): scripts/bench_arms.py's ur5 move 23, its
+    # optimum without collision checks at 0.48 s
+    base = np.array([-0.366, 3.08, -2.297, 0.814, -2.417, 2.912])
+    q = base + np.linspace(-0.05, 0.05, 4)[:, None] * np.array([0, 0, 0, 1, 1, 1])
+    K, n = q.shape
+    keep: list = []
+    x = ca.MX.sym("x", n * K)
+    cb = nlp.distance_callback(ca, clear, n, K, keep)
+    jac = np.asarray(ca.Function("J", [x], [ca.jacobian(cb(x), x)])(q.ravel()))
+    fd = np.zeros_like(jac)
+    for i in range(n * K):
+        e = np.zeros(n * K)
+        e[i] = 1e-6
+        fd[:, i] = (clear.distances((q.ravel() + e).reshape(K, n)) - clear.distances(
+            (q.ravel() - e).reshape(K, n))) / 2e-6  # fmt: skip
+    assert np.abs(fd).max() > 1e-3  # the wrist joints move the distance
+    np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-6 * np.abs(fd).max())
+    lam = np.array([1.0, -2.0, 0.5, 3.0])
+    H = nlp.distance_hessian(clear, q, lam)
+    for k in range(K):
+
+        def grad(y: np.ndarray) -> np.ndarray:
+            step = np.eye(n) * 1e-6
+            return (clear.distances(y + step) - clear.distances(y - step)) / 2e-6
+
+        ref = np.stack([(grad(q[k] + h) - grad(q[k] - h)) / 2e-4 for h in np.eye(n) * 1e-4], axis=1)
+        np.testing.assert_allclose(
+            H[k], lam[k] * 0.5 * (ref + ref.T), atol=1e-3 * np.abs(ref).max() * abs(lam[k]) + 1e-9
+        )
 
 
 def test_warm_start_must_be_a_motion_of_this_move() -> None:

@@ -18,7 +18,7 @@ from ..laws.motion_law import sample_times
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
 from .check import fine_grid_energy, mesh_nodes, spline_at
-from .nlp import Solution, solve_mesh, split_state
+from .nlp import Clearance, Solution, solve_mesh, split_state
 
 DEFAULT_NODES = 120
 """Intervals of the finest mesh used by :func:`energy_bound`."""
@@ -106,7 +106,8 @@ class Bound:
         wall_time: Total time in [s].
         min_distance: Smallest collision distance of the optimal motion in
             [m] (the robot's collision checker, self-collision; ``None`` when
-            not checked). The transcription has no collision constraint.
+            not checked). The transcription constrains it near contact, at
+            the mesh nodes and quadrature points.
         clearance_issue: ``""`` when the optimal motion keeps the planner's
             clearance at every instant (certified as the planner's own
             results are), else where it does not: the bound is then
@@ -228,6 +229,7 @@ def _solve_levels(
     callback: Callable[[MeshLevel], Any] | None = None,
     start: Any = None,
     hessian: str = "exact",
+    clearance: Clearance | None = None,
 ) -> tuple[list[MeshLevel], Solution, np.ndarray]:
     """Solve coarse to fine, each mesh from the previous solution (the first from ``start``)."""
     robot, T, Ta = problem.robot, problem.duration, problem.accel_time
@@ -241,8 +243,9 @@ def _solve_levels(
         n_lev = max(3, nodes >> (levels - 1 - lev))
         tn = mesh_nodes(T, Ta, n_lev)
         sol = solve_mesh(
-            ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0, hessian=hessian
-        )
+            ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0, hessian=hessian,
+            clearance=clearance, clear_first=sol is not None and sol.constrained > 0,
+        )  # fmt: skip
         s = sol
 
         def state(t: np.ndarray, s: Solution = s) -> tuple[np.ndarray, ...]:
@@ -317,13 +320,18 @@ def energy_bound(
             default the reference. Only IPOPT's starting point changes: the
             problem is the same (in variant ``"a"`` the bottleneck joints keep
             the reference law whatever ``start`` does).
-        collision: Check the optimal motion for collisions afterwards
-            (``True``: the robot's self-collision checker, as
-            :func:`ptpopt.optimize`; a :class:`~ptpopt.collision.CollisionChecker`;
-            ``False``). The result says in :attr:`Bound.clearance_issue`
-            whether the motion keeps ``min_clearance``: the transcription
-            itself has no collision constraint.
-        min_clearance: Clearance in [m] of that check; default the
+        collision: Keep the planner's clearance (``True``: the robot's
+            self-collision checker, as :func:`ptpopt.optimize`; a
+            :class:`~ptpopt.collision.CollisionChecker`; ``False``: no
+            collision constraint and no check). Where a mesh's solution comes
+            closer than ``min_clearance``, that mesh is solved again with the
+            distance constrained near contact (see
+            :func:`~ptpopt.bound.nlp.solve_mesh`); the final motion is then
+            checked at every instant as the planner's results are, and
+            :attr:`Bound.clearance_issue` says whether it keeps the clearance.
+            A move whose reference already comes closer (which the planner
+            refuses) gets no constraint, only that check.
+        min_clearance: Clearance in [m] of that constraint; default the
             planner's (:data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
         hessian: IPOPT's Hessian of the Lagrangian, one of :data:`HESSIANS`:
             ``"exact"`` (default) or ``"limited-memory"``.
@@ -348,19 +356,31 @@ def energy_bound(
     )
     fixed = problem.bottleneck if variant == "a" else ()
     start = _start_motion(start, problem)
-    solved = _solve_levels(
-        ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start, hessian
-    )
-    bound = _bound(problem, variant, *solved, t_start)
-    return _with_clearance(bound, robot, collision, min_clearance)
-
-
-def _with_clearance(bound: Bound, robot: Robot, collision: Any, clearance: float | None) -> Bound:
-    """``bound`` with its motion's collision distance and clearance verdict."""
     checker = collision_checker(robot, collision, None)
+    clearance = DEFAULT_CLEARANCE if min_clearance is None else min_clearance
+    keep_clear, ref_issue = None, ""
+    if checker is not None and checker.n_pairs > 0:
+        ref_issue, _ = clearance_issue(checker, problem.reference, clearance)
+        # a reference that already comes too close (the planner refuses it): no constraint
+        keep_clear = None if ref_issue else Clearance(checker, clearance)
+    solved = _solve_levels(
+        ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start, hessian,
+        keep_clear,
+    )  # fmt: skip
+    bound = _bound(problem, variant, *solved, t_start)
+    if ref_issue:
+        bound = dataclasses.replace(
+            bound,
+            message=bound.message + f"; no clearance constraint: the reference itself comes "
+            f"closer than {clearance:g} m ({ref_issue})",
+        )
+    return _with_clearance(bound, checker, clearance)
+
+
+def _with_clearance(bound: Bound, checker: Any, clearance: float) -> Bound:
+    """``bound`` with its motion's collision distance and clearance verdict."""
     if checker is None or checker.n_pairs == 0:
         return bound
-    clearance = DEFAULT_CLEARANCE if clearance is None else clearance
     issue, dist = clearance_issue(checker, bound, clearance)
     message = bound.message
     if issue:

@@ -240,6 +240,119 @@ def hessian_callback(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     return hess
 
 
+CLEARANCE_MARGIN = 2e-3
+"""Distance [m] above the clearance kept at the constrained points (room between them)."""
+
+CLEARANCE_BAND = 0.02
+"""Points whose distance on the first solution is within this [m] of the floor are constrained."""
+
+DIST_STEP = 1e-5
+"""Central-difference step [rad] of the collision distance in ``q`` (forward differences
+left IPOPT's dual infeasibility at 4e-8, above its tolerance). Measured on a UR5 move
+(ur5 23 of ``scripts/bench_arms.py``): 227 iterations on the fine mesh with 1e-5, 500
+(the limit) with 1e-6; the convex hulls' distance kinks where its closest features
+change, so what a smaller step gains in accuracy it loses in IPOPT's path."""
+
+DIST_SCALE = 0.01
+"""Scale [m] of the distance rows of the NLP."""
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """The clearance the bound's motion must keep, and the checker that measures it.
+
+    Attributes:
+        checker: A :class:`~ptpopt.collision.CollisionChecker`.
+        clearance: Distance in [m] the motion must stay above.
+    """
+
+    checker: Any
+    clearance: float
+
+    def distances(self, q: np.ndarray) -> np.ndarray:
+        """Smallest pair distance [m] at each row of ``q`` ``(K, n)``."""
+        return np.asarray(self.checker.min_distance(q), dtype=float)
+
+    def keeps(self, sol: Solution, per_interval: int = 8) -> bool:
+        """Whether the solution keeps the clearance plus half the margin at dense samples."""
+        u = np.linspace(0.0, 1.0, per_interval + 1)[:-1]
+        t = np.append((sol.t[:-1, None] + np.diff(sol.t)[:, None] * u[None]).ravel(), sol.t[-1])
+        q, _, _ = spline_at(sol.t, sol.q, sol.v, sol.a, t)
+        return bool(self.distances(q).min() > self.clearance + 0.5 * CLEARANCE_MARGIN)
+
+
+def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]) -> Any:
+    """CasADi callback ``q (n K) -> distances (K)``, its Jacobian by central differences.
+
+    Each point's distance depends on that point's ``q`` only: the Jacobian is
+    block diagonal, ``2 n`` distance evaluations per point.
+    """
+    rows = np.repeat(np.arange(K), n)
+    cols = np.arange(n * K)
+    jac_sp = ca.Sparsity.triplet(K, n * K, rows.tolist(), cols.tolist())
+    x_sp = ca.Sparsity.dense(n * K, 1)
+    numeric = _callback_class(ca)
+
+    def dist(x: np.ndarray) -> np.ndarray:
+        return clear.distances(x.reshape(K, n))
+
+    def jac(x: np.ndarray, _out: Any) -> np.ndarray:
+        q = x.reshape(K, n)
+        Qs = np.repeat(q[None], 2 * n, axis=0)  # (2 n, K, n)
+        Qs[np.arange(n), :, np.arange(n)] += DIST_STEP
+        Qs[n + np.arange(n), :, np.arange(n)] -= DIST_STEP
+        D = clear.distances(Qs.reshape(-1, n)).reshape(2 * n, K)
+        return ((D[:n] - D[n:]) / (2 * DIST_STEP)).T.ravel()  # (K, n): row-major = triplet order
+
+    class Distance(numeric):  # type: ignore[misc, valid-type]
+        def has_jacobian(self) -> bool:
+            return True
+
+        def has_jac_sparsity(self, oind: int, iind: int) -> bool:
+            return True
+
+        def get_jac_sparsity(self, oind: int, iind: int, symmetric: bool) -> Any:
+            return jac_sp
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            cb = numeric("distance_jac", [x_sp, ca.Sparsity(K, 1)], jac_sp, jac)
+            keep.append(cb)
+            return cb
+
+    cb = Distance("distance", [x_sp], ca.Sparsity.dense(K, 1), dist)
+    keep.append(cb)
+    return cb
+
+
+def distance_hessian(clear: Clearance, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """``lam_k d^2 d_k / dq_k^2`` per point, ``(K, n, n)``, by central differences.
+
+    Args:
+        clear: The clearance (its checker's distances).
+        q: Points ``(K, n)``.
+        lam: Weight of each point's distance ``(K,)``.
+    """
+    K, n = q.shape
+    h = HESS_STEP
+    eye = np.eye(n) * h
+    shifts = [np.zeros(n)] + [s * eye[i] for i in range(n) for s in (1, -1)]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    shifts += [
+        a * eye[i] + b * eye[j] for i, j in pairs for a, b in ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    ]
+    S = np.asarray(shifts)  # (M, n)
+    D = clear.distances((q[:, None, :] + S[None]).reshape(-1, n)).reshape(K, len(S))
+    H = np.zeros((K, n, n))
+    d0 = D[:, 0]
+    for i in range(n):
+        H[:, i, i] = (D[:, 1 + 2 * i] - 2 * d0 + D[:, 2 + 2 * i]) / h**2
+    base = 1 + 2 * n
+    for k, (i, j) in enumerate(pairs):
+        pp, pm, mp, mm = (D[:, base + 4 * k + c] for c in range(4))
+        H[:, i, j] = H[:, j, i] = (pp - pm - mp + mm) / (4 * h**2)
+    return H * lam[:, None, None]
+
+
 @dataclass
 class Solution:
     """IPOPT's solution on one mesh (node values, interval accelerations)."""
@@ -252,6 +365,7 @@ class Solution:
     status: str
     success: bool
     iterations: int
+    constrained: int = 0  # mesh nodes where the collision distance was constrained
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
@@ -322,12 +436,16 @@ def _nlp(
     exact: bool = False,
     limit_scale: float = 1.0,
     positions: bool = False,
+    clear: tuple[Clearance, np.ndarray] | None = None,
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
     ``hess_lag`` is the exact Hessian of the Lagrangian (``None`` unless
     ``exact``); the drive limits are scaled by ``limit_scale``; with
     ``positions`` the position limits also hold at the quadrature points.
+    With ``clear = (clearance, idx)`` the collision distance stays above the
+    clearance plus :data:`CLEARANCE_MARGIN` at the mesh nodes ``idx`` (rows
+    after all others).
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -399,9 +517,20 @@ def _nlp(
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
     g_ph = ca.vertcat(*g)
     g_all = ca.substitute(g_ph, tau_fn, ca.reshape(rnea(X), n, P))
+    if clear is not None:
+        spec, idx = clear
+        pts = ca.vec(Q[:, [int(i) for i in idx]])
+        dist = distance_callback(ca, spec, n, len(idx), keep)(pts)
+        floor = spec.clearance + CLEARANCE_MARGIN
+        g_all = ca.vertcat(g_all, (dist - floor) / DIST_SCALE)
+        lbg.append(np.zeros(len(idx)))
+        ubg.append(np.full(len(idx), math.inf))
     hess = None
     if exact:
-        hess = _hess_lag(ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep)
+        extra = None if clear is None else (clear[0], pts, len(clear[1]))
+        hess = _hess_lag(
+            ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep, extra
+        )
     return wvars, objective, g_all, np.concatenate(lbg), np.concatenate(ubg), hess
 
 
@@ -416,25 +545,42 @@ def _hess_lag(
     s_tau: np.ndarray,
     dyn: Dynamics,
     keep: list[Any],
+    extra: tuple[Clearance, Any, int] | None = None,
 ) -> Any:
     """IPOPT's exact Hessian of the Lagrangian (CasADi's ``hess_lag`` option).
 
     Everything but the RNEA is polynomial in the variables and differentiated
     by CasADi; the RNEA rows ``(tau - RNEA(X)) / s_tau`` (from ``offset`` in
     ``g``) add ``Mx^T blockdiag(d^2 (mu_p . RNEA(X_p))) Mx`` with ``X = Mx w``
-    and ``mu = -lam / s_tau`` (:meth:`Dynamics.hessian`).
+    and ``mu = -lam / s_tau`` (:meth:`Dynamics.hessian`). With ``extra =
+    (clearance, pts, K)``, the last ``K`` rows of the NLP's ``g`` are the
+    scaled collision distances at the points ``pts`` (linear in the
+    variables), whose curvature :func:`distance_hessian` adds the same way.
     """
+    n_extra = 0 if extra is None else extra[2]
     n, P = dyn.n, dyn.npts
     lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", g_ph.shape[0])
+    lam_g = ca.MX.sym("lam_g", g_ph.shape[0] + n_extra)  # the last n_extra rows: no curvature
     par = ca.MX.sym("p", 0)
-    lag = lam_f * objective + ca.dot(lam_g, g_ph)
+    lag = lam_f * objective + ca.dot(lam_g[: g_ph.shape[0]], g_ph)
     h_sym = ca.hessian(lag, wvars)[0]
     h_sym = ca.substitute(h_sym, tau_fn, ca.MX.zeros(n, P))
     mu = -ca.vec(ca.diag(ca.DM(1 / s_tau)) @ ca.reshape(lam_g[offset : offset + n * P], n, P))
     mx = ca.Function("mx", [wvars], [ca.jacobian(X, wvars)])(ca.DM.zeros(wvars.shape[0]))
     h_x = hessian_callback(ca, dyn, keep)(X, mu)
     h = h_sym + ca.mtimes([mx.T, h_x, mx])
+    if extra is not None:
+        clear, pts, K = extra
+        mq = ca.Function("mq", [wvars], [ca.jacobian(pts, wvars)])(ca.DM.zeros(wvars.shape[0]))
+        sp = ca.diagcat(*[ca.Sparsity.dense(n, n)] * K)
+        h_d = _callback_class(ca)(
+            "distance_hess",
+            [ca.Sparsity.dense(n * K, 1), ca.Sparsity.dense(K, 1)],
+            sp,
+            lambda x, lam: distance_hessian(clear, x.reshape(K, n), lam).ravel(),
+        )
+        keep.append(h_d)
+        h = h + ca.mtimes([mq.T, h_d(pts, lam_g[g_ph.shape[0] :] / DIST_SCALE), mq])
     return ca.Function(
         "nlp_hess_l",
         [wvars, par, lam_f, lam_g],
@@ -526,6 +672,8 @@ def solve_mesh(
     warm: bool,
     hessian: str = "limited-memory",
     limit_scale: float = 1.0,
+    clearance: Clearance | None = None,
+    clear_first: bool = False,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -542,24 +690,65 @@ def solve_mesh(
         hessian: ``"exact"`` (:meth:`Dynamics.hessian` inside CasADi's
             ``hess_lag``) or ``"limited-memory"``.
         limit_scale: Factor on every drive limit (below 1: a margin).
+        clearance: The collision clearance to keep (``None``: none).
+        clear_first: Impose it from the first solve, at the nodes where
+            ``guess`` is near contact (when a coarser mesh needed it).
 
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
-    quadrature points too (the iterations of both solves are counted).
+    quadrature points too. Likewise, where the solution comes closer than
+    ``clearance`` (plus half :data:`CLEARANCE_MARGIN`, at 8 samples per
+    interval), it is solved again from it with the distance constrained at
+    the nodes that came within :data:`CLEARANCE_BAND` of the floor. Only
+    then: inactive constraints change IPOPT's path and can change its local
+    optimum. The iterations of all solves are counted.
     """
-    sol = _solve_once(
-        ca, problem, tn, guess, fixed, quad, tol, max_iter, warm, hessian, limit_scale, False
+    args = (ca, problem, tn)
+    rest = (fixed, quad, tol, max_iter)
+    near = None
+    if clearance is not None and clear_first:  # the coarser mesh needed it: impose it at once
+        near = (clearance, _near_contact(guess[0](tn), clearance))
+    sol = _solve_once(*args, guess, *rest, warm, hessian, limit_scale, False, near)
+    positions = leaves_position_limits(problem.robot, sol)
+    if positions:  # a limit binds between nodes: impose it at the quadrature points too
+        sol = _again(sol, *args, *rest, hessian, limit_scale, True, near)
+    if clearance is not None and not clearance.keeps(sol):
+        idx = _near_contact(sol.q, clearance)
+        if near is not None:
+            idx = np.union1d(idx, near[1])
+        sol = _again(sol, *args, *rest, hessian, limit_scale, positions, (clearance, idx))
+    elif near is not None:
+        sol = dataclasses.replace(sol, constrained=len(near[1]))
+    return sol
+
+
+def _again(sol: Solution, *args: Any) -> Solution:
+    """:func:`_solve_once` from ``sol``'s motion, warm; iterations of both counted."""
+    ca, problem, tn, fixed, quad, tol, max_iter, hessian, scale, positions, clear = args
+    start = split_state(lambda t: spline_at(sol.t, sol.q, sol.v, sol.a, t))
+    # from a motion that violates the new constraints IPOPT's default barrier does
+    # better than the warm one (UR5 move: 195 iterations against 342)
+    warm = clear is None
+    new = _solve_once(
+        ca, problem, tn, start, fixed, quad, tol, max_iter, warm, hessian, scale, positions, clear
     )
-    if not leaves_position_limits(problem.robot, sol):
-        return sol
-    # a limit binds between nodes: impose it at the quadrature points too, from here
-    # (only then: inactive constraints change IPOPT's path and can change its local optimum)
-    first = sol
-    start = split_state(lambda t: spline_at(first.t, first.q, first.v, first.a, t))
-    sol = _solve_once(
-        ca, problem, tn, start, fixed, quad, tol, max_iter, True, hessian, limit_scale, True
+    return dataclasses.replace(
+        new,
+        iterations=new.iterations + sol.iterations,
+        constrained=0 if clear is None else len(clear[1]),
     )
-    return dataclasses.replace(sol, iterations=sol.iterations + first.iterations)
+
+
+def _near_contact(q: np.ndarray, clearance: Clearance) -> np.ndarray:
+    """Mesh nodes (rows of ``q``) whose distance is within :data:`CLEARANCE_BAND` of the floor.
+
+    Nodes only: constraining the quadrature points as well (three nearly
+    dependent rows per interval) made IPOPT stop at the "acceptable" level
+    after 444 iterations on a UR5 move that the nodes alone solve in 320.
+    """
+    d = clearance.distances(np.asarray(q, dtype=float))
+    near = np.flatnonzero(d < clearance.clearance + CLEARANCE_MARGIN + CLEARANCE_BAND)
+    return near if len(near) else np.array([int(np.argmin(d))])
 
 
 def split_state(state: Any) -> tuple[Any, Any, Any]:
@@ -588,6 +777,7 @@ def _solve_once(
     hessian: str,
     limit_scale: float,
     positions: bool,
+    clear: tuple[Clearance, np.ndarray] | None = None,
 ) -> Solution:
     """One IPOPT solve of one mesh's NLP (see :func:`solve_mesh`)."""
     robot = problem.robot
@@ -595,7 +785,9 @@ def _solve_once(
     m = _mesh_and_guess(problem, tn, guess, quad)
     keep: list[Any] = []
     exact = hessian == "exact"
-    wvars, objective, g, lbg, ubg, hess = _nlp(ca, robot, m, keep, exact, limit_scale, positions)
+    wvars, objective, g, lbg, ubg, hess = _nlp(
+        ca, robot, m, keep, exact, limit_scale, positions, clear
+    )
     lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
     opts = ipopt_options(tol, max_iter, warm, hessian)
     if exact:
