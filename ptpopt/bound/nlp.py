@@ -196,9 +196,22 @@ def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     )[None, None, :]
     jac_sp = ca.Sparsity.triplet(n * P, 3 * n * P, rows.ravel().tolist(), cols.ravel().tolist())
     x_sp = ca.Sparsity.dense(3 * n * P, 1)
+    return differentiable_callback(
+        ca, "rnea", x_sp, ca.Sparsity.dense(n * P, 1), jac_sp, dyn.tau, dyn.jacobian, keep
+    )
+
+
+def differentiable_callback(
+    ca: Any, name: str, x_sp: Any, out_sp: Any, jac_sp: Any, fn: Any, jac: Any, keep: list[Any]
+) -> Any:
+    """A one-input CasADi callback ``fn(x)`` whose Jacobian is the callback ``jac(x)``.
+
+    ``jac(x)`` returns the Jacobian's nonzeros in the order of ``jac_sp``
+    (column-major); both callbacks are kept alive by ``keep``.
+    """
     numeric = _callback_class(ca)
 
-    class Rnea(numeric):  # type: ignore[misc, valid-type]
+    class WithJacobian(numeric):  # type: ignore[misc, valid-type]
         def has_jacobian(self) -> bool:
             return True
 
@@ -208,19 +221,19 @@ def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
         def get_jac_sparsity(self, oind: int, iind: int, symmetric: bool) -> Any:
             return jac_sp
 
-        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
-            jac = numeric(
-                "rnea_jac",
-                [x_sp, ca.Sparsity(n * P, 1)],
+        def get_jacobian(self, *_: Any) -> Any:
+            cb = numeric(
+                f"{name}_jac",
+                [x_sp, ca.Sparsity(out_sp.shape[0], 1)],
                 jac_sp,
-                lambda x, _out: dyn.jacobian(x).ravel(),
+                lambda x, _out: np.ravel(jac(x)),
             )
-            keep.append(jac)
-            return jac
+            keep.append(cb)
+            return cb
 
-    rnea = Rnea("rnea", [x_sp], ca.Sparsity.dense(n * P, 1), dyn.tau)
-    keep.append(rnea)
-    return rnea
+    cb = WithJacobian(name, [x_sp], out_sp, fn)
+    keep.append(cb)
+    return cb
 
 
 def hessian_callback(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
@@ -291,12 +304,11 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
     cols = np.arange(n * K)
     jac_sp = ca.Sparsity.triplet(K, n * K, rows.tolist(), cols.tolist())
     x_sp = ca.Sparsity.dense(n * K, 1)
-    numeric = _callback_class(ca)
 
     def dist(x: np.ndarray) -> np.ndarray:
         return clear.distances(x.reshape(K, n))
 
-    def jac(x: np.ndarray, _out: Any) -> np.ndarray:
+    def jac(x: np.ndarray) -> np.ndarray:
         q = x.reshape(K, n)
         Qs = np.repeat(q[None], 2 * n, axis=0)  # (2 n, K, n)
         Qs[np.arange(n), :, np.arange(n)] += DIST_STEP
@@ -304,24 +316,9 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
         D = clear.distances(Qs.reshape(-1, n)).reshape(2 * n, K)
         return ((D[:n] - D[n:]) / (2 * DIST_STEP)).T.ravel()  # (K, n): row-major = triplet order
 
-    class Distance(numeric):  # type: ignore[misc, valid-type]
-        def has_jacobian(self) -> bool:
-            return True
-
-        def has_jac_sparsity(self, oind: int, iind: int) -> bool:
-            return True
-
-        def get_jac_sparsity(self, oind: int, iind: int, symmetric: bool) -> Any:
-            return jac_sp
-
-        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
-            cb = numeric("distance_jac", [x_sp, ca.Sparsity(K, 1)], jac_sp, jac)
-            keep.append(cb)
-            return cb
-
-    cb = Distance("distance", [x_sp], ca.Sparsity.dense(K, 1), dist)
-    keep.append(cb)
-    return cb
+    return differentiable_callback(
+        ca, "distance", x_sp, ca.Sparsity.dense(K, 1), jac_sp, dist, jac, keep
+    )
 
 
 def distance_hessian(clear: Clearance, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
