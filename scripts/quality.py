@@ -16,6 +16,9 @@ medians. ``--json PATH`` writes every record.
 With ``--warm-start`` the bounds start IPOPT at the piecewise-linear law's
 optimum instead of the reference (``energy_bound(..., start=result)``).
 
+A bound marked ``c`` had the clearance as a constraint (its unconstrained motion
+came too close), ``!`` one whose motion does not keep it.
+
 Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--warm-start]``.
 """
 
@@ -74,6 +77,8 @@ def one_move(
             "time": dt,
             "success": bool(b.success),
             "status": b.status,
+            "clearance_points": int(b.clearance_points),
+            "clearance_issue": b.clearance_issue,
         }
     return rec
 
@@ -97,6 +102,10 @@ def row(k: int, rec: dict[str, Any], cols: list[str]) -> str:
         if c.startswith("bound"):
             solved = r.get("status", "Solve_Succeeded") == "Solve_Succeeded"
             parts.append((" ok" if solved else " acc") if r["success"] else " NC")
+            if r.get("clearance_points"):  # the clearance was a constraint of this bound
+                parts.append("c")
+            if r.get("clearance_issue"):
+                parts.append("!")
         else:
             parts.append(f" {r['status']}")
             s = share(rec, c)
@@ -122,6 +131,11 @@ def medians(recs: list[dict[str, Any]], cols: list[str]) -> list[str]:
             line += f", status != 0: {early}"
         else:
             line += f", not converged: {sum(not r[c]['success'] for r in ok)}"
+            constrained = sum(bool(r[c].get("clearance_points")) for r in ok)
+            line += f", clearance a constraint (c): {constrained}"
+            line += (
+                f", clearance not kept (!): {sum(bool(r[c].get('clearance_issue')) for r in ok)}"
+            )
         out.append(line)
     return out
 

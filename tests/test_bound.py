@@ -192,6 +192,8 @@ def test_the_bound_keeps_the_clearance() -> None:
     hit = energy_bound(robot, *UR5_MOVE, nodes=40, levels=1, collision=checker)
     # measured: Solve_Succeeded, 165 iterations in all, 16.18 J against 14.97 J
     assert hit.clearance_issue == "" and "optimistic" not in hit.message, hit.message
+    assert hit.clearance_points > 0 and "a constraint at" in hit.message
+    assert free.clearance_points == 0
     fine = checker.check_trajectory(hit, dt=1e-3, margin=DEFAULT_CLEARANCE)
     assert fine.collision_free, (fine.min_distance, fine.closest_pair)
     assert free.energy < hit.energy < hit.energy_ref  # it pays for going around

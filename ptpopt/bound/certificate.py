@@ -108,6 +108,9 @@ class Bound:
             [m] (the robot's collision checker, self-collision; ``None`` when
             not checked). The transcription constrains it near contact, at
             the mesh nodes and quadrature points.
+        clearance_points: Mesh nodes of the finest mesh where the collision
+            distance was a constraint (0: the clearance did not bind, or no
+            collision check).
         clearance_issue: ``""`` when the optimal motion keeps the planner's
             clearance at every instant (certified as the planner's own
             results are), else where it does not: the bound is then
@@ -135,6 +138,7 @@ class Bound:
     wall_time: float = 0.0
     min_distance: float | None = None
     clearance_issue: str = ""
+    clearance_points: int = 0
 
     @property
     def breakpoints(self) -> np.ndarray:
@@ -416,6 +420,8 @@ def _bound(
         f"variant {variant}: {finest.energy:.6g} J on {finest.intervals} intervals "
         f"(NLP {finest.energy_nlp:.6g} J; previous mesh {change:+.3g} J); IPOPT: {finest.status}"
     )
+    if sol.constrained:
+        msg += f"; the clearance was a constraint at {sol.constrained} mesh nodes"
     return Bound(
         energy=finest.energy,
         energy_nlp=finest.energy_nlp,
@@ -436,4 +442,5 @@ def _bound(
         energy_ref=e_ref,
         bottleneck=problem.bottleneck,
         wall_time=time.perf_counter() - t_start,
+        clearance_points=sol.constrained,
     )
