@@ -1,0 +1,198 @@
+"""What bounds the double-trapezoid search's time (issue 11): its inverse dynamics, measured.
+
+For each arm, on the seeded random moves of ``scripts/bench_arms.py`` (seed
+11, each joint in 20-80 % of its range, default options), prints:
+
+1. the cost of one inverse-dynamics sample (a column of
+   ``Robot.rnea_columns``): on a large batch with every core (the unit of
+   issue 11's target, as ``bench_arms.py`` measures it), and at the batch
+   sizes the search uses (one candidate, one 11-candidate gradient) on one
+   thread, which is how the search runs them (below ``PARALLEL_MIN_BATCH``;
+   measured in optimize(), two threads on those batches made the search 1.36x
+   slower: waking the second thread costs more than it saves);
+   also with ``rotor_model="armature"`` (rotor inertia on the diagonal only),
+   to show what the exact rotor bodies cost;
+2. per move, median over the valid moves: wall time, inverse-dynamics
+   samples computed, and the time those samples take at the search's batch
+   sizes (a floor for any search that makes the same evaluations), next to
+   the target's budget (150 000 samples at the large-batch unit);
+3. the same per phase of the search (coarse grid, box L-BFGS-B, active-set
+   SQP, block-Newton, clearance polish, exact validation).
+
+Run: ``python scripts/cost_floor.py [--arms ur5,panda] [--moves 20]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bench_arms  # noqa: E402
+
+import ptpopt  # noqa: E402
+
+TARGET_SAMPLES = 150_000
+"""Issue 11's median target, in inverse-dynamics samples."""
+
+PHASES = (
+    ("ptpopt.optimize.search", "_coarse_search", "coarse grid"),
+    ("ptpopt.optimize.search", "_joint_polish", "L-BFGS-B (box)"),
+    ("ptpopt.optimize.active_set", "polish_active_set", "active-set SQP"),
+    ("ptpopt.optimize.search", "_block_newton", "block-Newton"),
+    ("ptpopt.optimize.double_trapezoid", "_clearance_constrained", "clearance polish"),
+    ("ptpopt.optimize.double_trapezoid", "_best_valid", "exact validation"),
+)
+
+
+def per_sample(robot: Any, n: int, threads: int, repeat: int = 50) -> float:
+    """Seconds per column of Pinocchio's batched RNEA on ``n`` columns, ``threads`` threads."""
+    import pinocchio as pin
+
+    rng = np.random.default_rng(0)
+    cols = [np.asfortranarray(rng.uniform(-1, 1, (robot.n_joints, n))) for _ in range(3)]
+    out = np.empty((robot.n_joints, n), order="F")
+    pool = pin.ModelPool(robot.model, threads)
+    pin.rneaInParallel(threads, pool, *cols, out)
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            pin.rneaInParallel(threads, pool, *cols, out)
+        best = min(best, (time.perf_counter() - t0) / repeat)
+    return best / n
+
+
+class Meter:
+    """Wall time, evaluations and RNEA samples per phase of ``optimize()``."""
+
+    def __init__(self, robot: Any) -> None:
+        self.samples = 0
+        self.calls: list[int] = []
+        self.phase: dict[str, list[float]] = {}
+        original = robot.rnea_columns
+
+        def counting(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+            self.samples += q.shape[1]
+            self.calls.append(q.shape[1])
+            return original(q, v, a)
+
+        object.__setattr__(robot, "rnea_columns", counting)  # the robot is a frozen dataclass
+        self._active: list[str] = []
+        for mod_name, fn_name, label in PHASES:
+            self._wrap(importlib.import_module(mod_name), fn_name, label)
+
+    def _wrap(self, mod: Any, name: str, label: str) -> None:
+        fn = getattr(mod, name)
+        meter = self
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            meter._active.append(label)  # nested phases count in the innermost only
+            t0, s0 = time.perf_counter(), meter.samples
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt, ds = time.perf_counter() - t0, meter.samples - s0
+                meter._active.pop()
+                rec = meter.phase.setdefault(label, [0.0, 0.0])
+                rec[0] += dt
+                rec[1] += ds
+                for parent in meter._active:  # take it out of the enclosing phases
+                    p = meter.phase.setdefault(parent, [0.0, 0.0])
+                    p[0] -= dt
+                    p[1] -= ds
+
+        setattr(mod, name, timed)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the figures."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arms", default="ur5,panda")
+    ap.add_argument("--moves", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=11)
+    args = ap.parse_args(argv)
+    print(f"ptpopt {ptpopt.__version__}; seed {args.seed}, {args.moves} moves per arm")
+    with tempfile.TemporaryDirectory() as tmp:
+        for arm in args.arms.split(","):
+            robot = bench_arms.robot_for(arm, Path(tmp))
+            unit = bench_arms.id_sample_cost(robot)
+            arm_name = arm if not arm.startswith("chain") else None
+            armature = ptpopt.load_robot(arm_name, rotor_model="armature") if arm_name else None
+            print(f"\n{arm} ({robot.n_joints} joints, {robot.model.njoints - 1} Pinocchio joints)")
+            print(f"  one sample, large batch, all cores (the target's unit): {unit * 1e9:6.0f} ns")
+            for n in (124, 1364):
+                line = f"  one sample, batch {n:5d}, 1 thread (as the search): "
+                line += f"{per_sample(robot, n, 1) * 1e9:7.0f} ns"
+                if armature is not None:
+                    line += f"  (armature rotors {per_sample(armature, n, 1) * 1e9:5.0f} ns)"
+                print(line)
+            moves = bench_arms.random_moves(robot, args.moves, args.seed)
+            ptpopt.optimize(robot, *moves[0])  # warm-up, before the meter
+            meter = Meter(robot)
+            walls, samples, floors = [], [], []
+            phases: dict[str, list[float]] = {}
+            valid = 0
+            for q0, q1 in moves:
+                meter.samples, meter.calls, meter.phase = 0, [], {}
+                t0 = time.perf_counter()
+                res = ptpopt.optimize(robot, q0, q1)
+                wall = time.perf_counter() - t0
+                if res.status == 3:
+                    continue
+                valid += 1
+                walls.append(wall)
+                samples.append(meter.samples)
+                one = per_sample_cache(robot, meter.calls)
+                floors.append(one)
+                for k, (t, s) in meter.phase.items():
+                    phases.setdefault(k, []).append(t)
+                    phases.setdefault(k + " samples", []).append(s)
+            med = statistics.median
+            print(f"  valid moves: {valid} of {len(moves)}")
+            print(f"  median wall time per move:           {med(walls):7.3f} s")
+            print(f"  median inverse-dynamics samples:     {med(samples):9,.0f}")
+            print(f"  their time at the search's batches:  {med(floors):7.3f} s  (a floor)")
+            print(
+                f"  the target: {TARGET_SAMPLES:,} samples x {unit * 1e9:.0f} ns = "
+                f"{TARGET_SAMPLES * unit:.3f} s; samples needed / target: "
+                f"{med(samples) / TARGET_SAMPLES:.1f}x"
+            )
+            print("  per phase, mean over the valid moves (nested phases counted once):")
+            for _, _, label in PHASES:
+                if label in phases:
+                    t = float(np.mean(phases[label]))
+                    s = float(np.mean(phases[label + " samples"]))
+                    print(f"    {label:<18} {t * 1e3:8.1f} ms  {s:10,.0f} samples")
+    return 0
+
+
+_COST: dict[tuple[int, int, int], float] = {}
+
+
+def per_sample_cache(robot: Any, calls: list[int]) -> float:
+    """Time of the RNEA calls ``calls`` (their batch sizes) on one thread, from a small table."""
+    from ptpopt.model.robot import PARALLEL_MIN_BATCH, _n_threads
+
+    total = 0.0
+    for n in calls:
+        size = 1 << max(0, int(np.ceil(np.log2(max(n, 1)))))  # nearest power of two above
+        threads = _n_threads() if n >= PARALLEL_MIN_BATCH else 1  # as rnea_columns runs it
+        key = (id(robot), size, threads)
+        if key not in _COST:
+            _COST[key] = per_sample(robot, size, threads, repeat=10)
+        total += n * _COST[key]
+    return total
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
