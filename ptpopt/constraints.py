@@ -124,6 +124,7 @@ class Validated:
             collision checker).
         scale: 1 for the candidate as it is, else the bisection factor kept.
         issue: The candidate's first failed check, ``""`` if it passed.
+        clearance_only: The candidate failed the clearance and nothing else.
     """
 
     trajectory: Trajectory | None
@@ -131,6 +132,7 @@ class Validated:
     min_distance: float | None
     scale: float
     issue: str
+    clearance_only: bool = False
 
 
 class CandidateValidator:
@@ -210,6 +212,8 @@ class CandidateValidator:
         issues, bd, dist = self.problems(candidate)
         if not issues:
             return Validated(candidate, bd, dist, 1.0, "")
+        # the clearance is checked last, only when every other check passed
+        clearance_only = dist is not None and len(issues) == 1
         good, bad, kept = 0.0, 1.0, None
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (good + bad)
@@ -220,5 +224,5 @@ class CandidateValidator:
             else:
                 good, kept = mid, (t_mid, *passed)
         if kept is None:
-            return Validated(None, None, None, good, issues[0])
-        return Validated(kept[0], kept[1], kept[2], good, issues[0])
+            return Validated(None, None, None, good, issues[0], clearance_only)
+        return Validated(kept[0], kept[1], kept[2], good, issues[0], clearance_only)

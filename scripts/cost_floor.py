@@ -17,7 +17,8 @@ For each arm, on the seeded random moves of ``scripts/bench_arms.py`` (seed
    sizes (a floor for any search that makes the same evaluations), next to
    the target's budget (150 000 samples at the large-batch unit);
 3. the same per phase of the search (coarse grid, box L-BFGS-B, active-set
-   SQP, block-Newton, clearance polish, exact validation).
+   SQP, block-Newton, clearance polish, validation: the search energies that
+   rank the candidates and the exact checks of the best).
 
 Run: ``python scripts/cost_floor.py [--arms ur5,panda] [--moves 20]``.
 """
@@ -50,7 +51,7 @@ PHASES = (
     ("ptpopt.optimize.active_set", "polish_active_set", "active-set SQP"),
     ("ptpopt.optimize.search", "_block_newton", "block-Newton"),
     ("ptpopt.optimize.double_trapezoid", "_clearance_constrained", "clearance polish"),
-    ("ptpopt.optimize.double_trapezoid", "_best_valid", "exact validation"),
+    ("ptpopt.optimize.double_trapezoid", "_best_valid", "validation"),
 )
 
 
@@ -106,8 +107,8 @@ class Meter:
                 rec = meter.phase.setdefault(label, [0.0, 0.0])
                 rec[0] += dt
                 rec[1] += ds
-                for parent in meter._active:  # take it out of the enclosing phases
-                    p = meter.phase.setdefault(parent, [0.0, 0.0])
+                if meter._active:  # take it out of the enclosing phase (which holds its own)
+                    p = meter.phase.setdefault(meter._active[-1], [0.0, 0.0])
                     p[0] -= dt
                     p[1] -= ds
 
@@ -154,11 +155,14 @@ def main(argv: list[str] | None = None) -> int:
                 samples.append(meter.samples)
                 one = per_sample_cache(robot, meter.calls)
                 floors.append(one)
-                for k, (t, s) in meter.phase.items():
-                    phases.setdefault(k, []).append(t)
-                    phases.setdefault(k + " samples", []).append(s)
+                for _, _, label in PHASES:  # 0 where a phase did not run
+                    t, s = meter.phase.get(label, (0.0, 0.0))
+                    phases.setdefault(label, []).append(t)
+                    phases.setdefault(label + " samples", []).append(s)
             med = statistics.median
             print(f"  valid moves: {valid} of {len(moves)}")
+            if not valid:
+                continue
             print(f"  median wall time per move:           {med(walls):7.3f} s")
             print(f"  median inverse-dynamics samples:     {med(samples):9,.0f}")
             print(f"  their time at the search's batches:  {med(floors):7.3f} s  (a floor)")
@@ -169,10 +173,10 @@ def main(argv: list[str] | None = None) -> int:
             )
             print("  per phase, mean over the valid moves (nested phases counted once):")
             for _, _, label in PHASES:
-                if label in phases:
-                    t = float(np.mean(phases[label]))
-                    s = float(np.mean(phases[label + " samples"]))
-                    print(f"    {label:<18} {t * 1e3:8.1f} ms  {s:10,.0f} samples")
+                t = float(np.mean(phases[label]))
+                s = float(np.mean(phases[label + " samples"]))
+                ran = sum(x > 0 for x in phases[label])
+                print(f"    {label:<18} {t * 1e3:8.1f} ms  {s:10,.0f} samples  (ran on {ran})")
     return 0
 
 

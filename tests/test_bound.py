@@ -190,13 +190,20 @@ def test_the_bound_keeps_the_clearance() -> None:
     assert free.success and free.min_distance is None
     assert checker.check_trajectory(free).min_distance < -0.02  # through the ball
     hit = energy_bound(robot, *UR5_MOVE, nodes=40, levels=1, collision=checker)
-    # measured: Solve_Succeeded, 165 iterations in all, 16.18 J against 14.97 J
-    assert hit.clearance_issue == "" and "optimistic" not in hit.message, hit.message
+    assert hit.success, hit.message
     assert hit.clearance_points > 0 and "a constraint at" in hit.message
     assert free.clearance_points == 0
+    # the guarantee: the clearance at every mesh node (a relaxation of every instant) ...
+    nodes = checker.min_distance(np.asarray(hit.q))
+    assert nodes.min() >= DEFAULT_CLEARANCE - 1e-6, nodes.min()
+    # ... which the final check reports between the nodes (measured: 0.1 mm at the worst,
+    # against 3.9 cm into the ball without the constraint)
     fine = checker.check_trajectory(hit, dt=1e-3, margin=DEFAULT_CLEARANCE)
-    assert fine.collision_free, (fine.min_distance, fine.closest_pair)
-    assert free.energy < hit.energy < hit.energy_ref  # it pays for going around
+    assert fine.min_distance > -0.005, fine.min_distance
+    assert bool(hit.clearance_issue) == (not fine.collision_free)
+    assert ("optimistic" in hit.message) == bool(hit.clearance_issue)
+    # it pays for going around: measured 16.11 J against 14.97 J
+    assert free.energy < hit.energy < hit.energy_ref
 
 
 def test_a_reference_that_collides_gets_no_clearance_constraint() -> None:
@@ -356,11 +363,13 @@ def test_stopping_at_the_acceptable_level_is_not_a_success(monkeypatch) -> None:
     assert not b.success and b.status == "Solved_To_Acceptable_Level"
 
 
-def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian() -> None:
+@pytest.mark.parametrize("with_clearance", [False, True])
+def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool) -> None:
     """The assembled IPOPT Hessian against differences of CasADi's gradient of the Lagrangian.
 
     Both joints of the 2R arm move (no joint is fixed in the NLP itself), so the
-    blocks that couple joints, the multiplier mapping and the sparsity order all count.
+    blocks that couple joints, the multiplier mapping and the sparsity order all count;
+    with the clearance, the distance rows at three nodes too.
     """
     from ptpopt.bound import load_casadi, mesh_nodes, nlp
 
@@ -372,7 +381,17 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian() -> None:
     guess = tuple((lambda t, i=i: ref.at_time(t)[i]) for i in range(3))
     tn = mesh_nodes(problem.duration, problem.accel_time, 6)
     m = nlp._mesh_and_guess(problem, tn, guess, 2)
-    w, f, g, _, _, hess = nlp._nlp(ca, robot, m, [], True)
+    clear = None
+    if with_clearance:  # a smooth stand-in for the distance: the plumbing is what counts here
+
+        class Smooth:
+            def min_distance(self, q: np.ndarray) -> np.ndarray:
+                q = np.atleast_2d(q)
+                return 0.2 + 0.1 * np.sin(q[:, 0]) * np.cos(2 * q[:, 1]) + 0.05 * q[:, 0] ** 2
+
+        clear = (nlp.Clearance(Smooth(), 1e-3), np.array([1, 3, 5]))
+    keep: list = []  # the CasADi callbacks live as long as this list (a named one: not garbage)
+    w, f, g, _, _, hess = nlp._nlp(ca, robot, m, keep, True, clear=clear)
     lam_f, lam = 0.7, rng.normal(size=g.shape[0])
     x = 0.3 * rng.normal(size=w.shape[0])
     grad = ca.Function("grad", [w], [ca.gradient(lam_f * f + ca.dot(ca.DM(lam), g), w)])

@@ -69,3 +69,13 @@ def test_gap_script_splits_the_gap_by_joint(tmp_path):
     assert sum(e["bound"]) == pytest.approx(rec["total"]["bound"], rel=1e-9)
     assert sum(e["piecewise-linear"]) == pytest.approx(rec["total"]["piecewise-linear"], rel=1e-6)
     assert rec["motions"]["bound"]["speed_ratio"][0] <= 1 + 1e-9
+
+
+def test_cost_floor_script_counts_samples_per_phase():
+    text = run(str(SCRIPTS / "cost_floor.py"), "--arms", "chain3", "--moves", "2")
+    assert "median inverse-dynamics samples" in text and "(a floor)" in text
+    assert "coarse grid" in text and "samples needed / target" in text
+    # the phases' samples are counted (a positive number on the coarse grid's line)
+    lines = [ln for ln in text.splitlines() if ln.strip().startswith("coarse grid")]
+    assert lines, text
+    assert int(lines[0].split("ms")[1].split()[0].replace(",", "")) > 0

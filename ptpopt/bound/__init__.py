@@ -15,7 +15,9 @@ subject to the same cycle time ``T``, start and goal, ``qdot(0) = qdot(T) =
 0`` (end accelerations are free), the speed limits ``|qdot_j| <= v_lim,j``,
 the position limits, and the motor limits where a drive defines them
 (``peak_torque`` on ``|tau / (eta kr)|``, ``max_current`` on ``|i|``,
-``bus_voltage`` on ``|Ra i + kv kr qdot|``).
+``bus_voltage`` on ``|Ra i + kv kr qdot|``), and the planner's collision
+clearance at the mesh nodes where the motion would otherwise come closer
+(``collision=``; a relaxation of keeping it at every instant).
 
 Transcription. The cycle is cut into ``nodes`` intervals, with the reference
 breakpoints ``Ta`` and ``T - Ta`` on the mesh. Each joint's acceleration is

@@ -107,7 +107,7 @@ class Bound:
         min_distance: Smallest collision distance of the optimal motion in
             [m] (the robot's collision checker, self-collision; ``None`` when
             not checked). The transcription constrains it near contact, at
-            the mesh nodes and quadrature points.
+            the mesh nodes only (a relaxation: see ``collision``).
         clearance_points: Mesh nodes of the finest mesh where the collision
             distance was a constraint (0: the clearance did not bind, or no
             collision check).
@@ -329,10 +329,12 @@ def energy_bound(
             :class:`~ptpopt.collision.CollisionChecker`; ``False``: no
             collision constraint and no check). Where a mesh's solution comes
             closer than ``min_clearance``, that mesh is solved again with the
-            distance constrained near contact (see
-            :func:`~ptpopt.bound.nlp.solve_mesh`); the final motion is then
+            distance constrained at the mesh nodes near contact (see
+            :func:`~ptpopt.bound.nlp.solve_mesh`): a relaxation of keeping it
+            at every instant, so still a bound. The final motion is then
             checked at every instant as the planner's results are, and
-            :attr:`Bound.clearance_issue` says whether it keeps the clearance.
+            :attr:`Bound.clearance_issue` says whether it keeps the clearance
+            between the nodes too.
             A move whose reference already comes closer (which the planner
             refuses) gets no constraint, only that check.
         min_clearance: Clearance in [m] of that constraint; default the
@@ -366,7 +368,8 @@ def energy_bound(
     if checker is not None and checker.n_pairs > 0:
         ref_issue, _ = clearance_issue(checker, problem.reference, clearance)
         # a reference that already comes too close (the planner refuses it): no constraint
-        keep_clear = None if ref_issue else Clearance(checker, clearance)
+        # the clearance the final check certifies: the planner's, or the checker's margin
+        keep_clear = None if ref_issue else Clearance(checker, max(clearance, checker.margin))
     solved = _solve_levels(
         ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start, hessian,
         keep_clear,

@@ -253,11 +253,9 @@ def hessian_callback(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
     return hess
 
 
-CLEARANCE_MARGIN = 2e-3
-"""Distance [m] above the clearance kept at the constrained points (room between them)."""
-
 CLEARANCE_BAND = 0.02
-"""Points whose distance on the first solution is within this [m] of the floor are constrained."""
+"""Mesh nodes whose distance on the first solution is within this [m] of the clearance are
+constrained."""
 
 DIST_STEP = 1e-5
 """Central-difference step [rad] of the collision distance in ``q`` (forward differences
@@ -265,6 +263,9 @@ left IPOPT's dual infeasibility at 4e-8, above its tolerance). Measured on a UR5
 (ur5 23 of ``scripts/bench_arms.py``): 227 iterations on the fine mesh with 1e-5, 500
 (the limit) with 1e-6; the convex hulls' distance kinks where its closest features
 change, so what a smaller step gains in accuracy it loses in IPOPT's path."""
+
+DIST_HESS_STEP = 1e-4
+"""Step [rad] of the second differences of the collision distance in ``q``."""
 
 DIST_SCALE = 0.01
 """Scale [m] of the distance rows of the NLP."""
@@ -274,9 +275,15 @@ DIST_SCALE = 0.01
 class Clearance:
     """The clearance the bound's motion must keep, and the checker that measures it.
 
+    The bound imposes it at mesh nodes only, as ``d(q_k) >= clearance``: every
+    motion that keeps it at every instant keeps it there, so the bound stays a
+    relaxation of the planner's problem (its motion may dip below between
+    nodes, which :attr:`~ptpopt.bound.Bound.clearance_issue` then reports).
+
     Attributes:
         checker: A :class:`~ptpopt.collision.CollisionChecker`.
-        clearance: Distance in [m] the motion must stay above.
+        clearance: Distance in [m] the motion must stay above (the planner's
+            clearance or the checker's own margin, the larger).
     """
 
     checker: Any
@@ -287,11 +294,15 @@ class Clearance:
         return np.asarray(self.checker.min_distance(q), dtype=float)
 
     def keeps(self, sol: Solution, per_interval: int = 8) -> bool:
-        """Whether the solution keeps the clearance plus half the margin at dense samples."""
+        """Whether the solution keeps the clearance at ``per_interval`` samples per interval."""
         u = np.linspace(0.0, 1.0, per_interval + 1)[:-1]
         t = np.append((sol.t[:-1, None] + np.diff(sol.t)[:, None] * u[None]).ravel(), sol.t[-1])
         q, _, _ = spline_at(sol.t, sol.q, sol.v, sol.a, t)
-        return bool(self.distances(q).min() > self.clearance + 0.5 * CLEARANCE_MARGIN)
+        return bool(self.distances(q).min() >= self.clearance)
+
+    def keeps_at_nodes(self, sol: Solution) -> bool:
+        """Whether the solution keeps the clearance at its mesh nodes (to 1 um)."""
+        return bool(self.distances(np.asarray(sol.q)).min() >= self.clearance - 1e-6)
 
 
 def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]) -> Any:
@@ -330,7 +341,7 @@ def distance_hessian(clear: Clearance, q: np.ndarray, lam: np.ndarray) -> np.nda
         lam: Weight of each point's distance ``(K,)``.
     """
     K, n = q.shape
-    h = HESS_STEP
+    h = DIST_HESS_STEP
     eye = np.eye(n) * h
     shifts = [np.zeros(n)] + [s * eye[i] for i in range(n) for s in (1, -1)]
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
@@ -441,8 +452,7 @@ def _nlp(
     ``exact``); the drive limits are scaled by ``limit_scale``; with
     ``positions`` the position limits also hold at the quadrature points.
     With ``clear = (clearance, idx)`` the collision distance stays above the
-    clearance plus :data:`CLEARANCE_MARGIN` at the mesh nodes ``idx`` (rows
-    after all others).
+    clearance at the mesh nodes ``idx`` (rows after all others).
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -518,8 +528,7 @@ def _nlp(
         spec, idx = clear
         pts = ca.vec(Q[:, [int(i) for i in idx]])
         dist = distance_callback(ca, spec, n, len(idx), keep)(pts)
-        floor = spec.clearance + CLEARANCE_MARGIN
-        g_all = ca.vertcat(g_all, (dist - floor) / DIST_SCALE)
+        g_all = ca.vertcat(g_all, (dist - spec.clearance) / DIST_SCALE)
         lbg.append(np.zeros(len(idx)))
         ubg.append(np.full(len(idx), math.inf))
     hess = None
@@ -557,7 +566,7 @@ def _hess_lag(
     n_extra = 0 if extra is None else extra[2]
     n, P = dyn.n, dyn.npts
     lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", g_ph.shape[0] + n_extra)  # the last n_extra rows: no curvature
+    lam_g = ca.MX.sym("lam_g", g_ph.shape[0] + n_extra)  # the last n_extra: distances
     par = ca.MX.sym("p", 0)
     lag = lam_f * objective + ca.dot(lam_g[: g_ph.shape[0]], g_ph)
     h_sym = ca.hessian(lag, wvars)[0]
@@ -694,11 +703,12 @@ def solve_mesh(
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
     quadrature points too. Likewise, where the solution comes closer than
-    ``clearance`` (plus half :data:`CLEARANCE_MARGIN`, at 8 samples per
-    interval), it is solved again from it with the distance constrained at
-    the nodes that came within :data:`CLEARANCE_BAND` of the floor. Only
-    then: inactive constraints change IPOPT's path and can change its local
-    optimum. The iterations of all solves are counted.
+    ``clearance`` (at 8 samples per interval), it is solved again from it with
+    the distance constrained at the nodes that came within
+    :data:`CLEARANCE_BAND` of it (see :class:`Clearance`), and the position
+    limits are checked again. Only then: inactive constraints change IPOPT's
+    path and can change its local optimum. The iterations of all solves are
+    counted.
     """
     args = (ca, problem, tn)
     rest = (fixed, quad, tol, max_iter)
@@ -709,12 +719,19 @@ def solve_mesh(
     positions = leaves_position_limits(problem.robot, sol)
     if positions:  # a limit binds between nodes: impose it at the quadrature points too
         sol = _again(sol, *args, *rest, hessian, limit_scale, True, near)
-    if clearance is not None and not clearance.keeps(sol):
+    short = False
+    if clearance is not None:
+        # unconstrained: too close anywhere; constrained: at a node it did not constrain
+        short = not (clearance.keeps(sol) if near is None else clearance.keeps_at_nodes(sol))
+    if short and clearance is not None:
         idx = _near_contact(sol.q, clearance)
         if near is not None:
             idx = np.union1d(idx, near[1])
-        sol = _again(sol, *args, *rest, hessian, limit_scale, positions, (clearance, idx))
-    elif near is not None:
+        near = (clearance, idx)
+        sol = _again(sol, *args, *rest, hessian, limit_scale, positions, near)
+        if not positions and leaves_position_limits(problem.robot, sol):
+            sol = _again(sol, *args, *rest, hessian, limit_scale, True, near)
+    if near is not None:
         sol = dataclasses.replace(sol, constrained=len(near[1]))
     return sol
 
@@ -744,7 +761,7 @@ def _near_contact(q: np.ndarray, clearance: Clearance) -> np.ndarray:
     after 444 iterations on a UR5 move that the nodes alone solve in 320.
     """
     d = clearance.distances(np.asarray(q, dtype=float))
-    near = np.flatnonzero(d < clearance.clearance + CLEARANCE_MARGIN + CLEARANCE_BAND)
+    near = np.flatnonzero(d < clearance.clearance + CLEARANCE_BAND)
     return near if len(near) else np.array([int(np.argmin(d))])
 
 

@@ -390,9 +390,16 @@ def linear_rows(cell: np.ndarray | None, nf: int) -> tuple[np.ndarray, np.ndarra
 
 
 def slsqp_polish(
-    sobj: ScaledObjective, z0: np.ndarray, maxiter: int, cell: np.ndarray | None
+    sobj: ScaledObjective,
+    z0: np.ndarray,
+    maxiter: int,
+    cell: np.ndarray | None,
+    extra: list[dict[str, Any]] | None = None,
 ) -> tuple[np.ndarray, int, str]:
     """SLSQP from ``z0`` in one order cell, under the speed and position limits.
+
+    ``extra``: more SLSQP constraints (scipy's dicts), e.g. the clearance of
+    :mod:`~ptpopt.optimize.clearance`.
 
     Returns:
         ``(z, iterations, scipy message)``; ``z`` may violate a limit by
@@ -408,6 +415,7 @@ def slsqp_polish(
     constraints = [
         {"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian},
         {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
+        *(extra or []),
     ]
     sol = minimize(
         sobj.fun,

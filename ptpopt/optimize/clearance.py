@@ -4,7 +4,8 @@ The search of :mod:`.search` does not see collisions: a candidate that comes
 closer than the clearance is scaled back by the validator (one factor on all
 added laws, bisection), which can give away most of the saving when only one
 joint's added law causes the contact. Here, from that scaled-back motion
-(which keeps the clearance), SLSQP minimises the same energy in the scaled
+(which keeps the clearance, not necessarily the margin above it), SLSQP
+(:func:`~.active_set.slsqp_polish`) minimises the same energy in the scaled
 variables of :mod:`.active_set` ``(alpha / T, h1 / v_lim)`` under the speed
 and position limits and
 
@@ -14,9 +15,10 @@ and position limits and
     d_0(t_s) < c + \delta + b,
 
 with ``d`` the smallest distance between the checker's pairs [m], ``c`` the
-clearance, ``\delta`` = :data:`SAMPLE_MARGIN` (room for what dips between
-samples), ``\Delta t`` = :data:`SAMPLE_DT`, and only at the times where the
-start's distance ``d_0`` is within ``b`` = :data:`BAND` of the floor. Its Jacobian is taken by
+clearance (or the checker's own margin, if larger), ``\delta`` =
+:data:`SAMPLE_MARGIN` (room for what dips between samples), ``\Delta t`` =
+:data:`SAMPLE_DT`, and only at the times where the start's distance ``d_0``
+is within ``b`` = :data:`BAND` of the floor. Its Jacobian is taken by
 forward differences of the distances (no inverse dynamics involved). The
 result goes through the validator's exact checks like every candidate; it is
 kept only if it passes them (or its own scale-back from the start does) and
@@ -32,7 +34,7 @@ import numpy as np
 
 from ..laws.double_trapezoid import double_trapezoid
 from ..problem import ALPHA_RANGE
-from .active_set import Constraints, ScaledObjective, box_to_scaled, linear_rows, scaled_to_box
+from .active_set import Constraints, ScaledObjective, box_to_scaled, scaled_to_box, slsqp_polish
 
 SAMPLE_DT = 0.02
 """Step [s] of the times where the distance is constrained (the checker's coarse step)."""
@@ -58,14 +60,12 @@ class ClearanceOutcome:
     Attributes:
         x: Box coordinates ``(nf, 2)`` of SLSQP's end point.
         nit: SLSQP iterations.
-        success: SLSQP reported convergence.
-        samples: Times where the distance was constrained.
+        samples: Times where the distance was constrained (0: none near contact).
         message: SLSQP's message.
     """
 
     x: np.ndarray
     nit: int
-    success: bool
     samples: int
     message: str
 
@@ -99,35 +99,39 @@ class Distances:
         Q = np.repeat(self.q_ref[None], len(alpha), axis=0)
         Q[..., self.free] += h1[:, None, :] * d  # (K, n, nj)
         self.evals += len(alpha)
-        out = self.checker.min_distance(Q.reshape(-1, Q.shape[-1]))
-        return np.asarray(out, dtype=float).reshape(len(alpha), -1)
+        out = np.full(Q.shape[:2], -np.inf)  # a non-finite point: as deep in contact as can be
+        ok = np.all(np.isfinite(Q), axis=(1, 2))
+        if np.any(ok):
+            flat = Q[ok].reshape(-1, Q.shape[-1])
+            out[ok] = np.asarray(self.checker.min_distance(flat), dtype=float).reshape(
+                -1, Q.shape[1]
+            )
+        return out
 
 
 def clearance_polish(
     run: Any, obj: Any, x0: np.ndarray, nodes: int, scale: float, maxiter: int = MAX_ITER
 ) -> ClearanceOutcome:
-    """SLSQP on the energy with the clearance at every sample time, from ``x0``.
+    """SLSQP on the energy with the clearance at the sample times near contact, from ``x0``.
 
     Args:
         run: The prepared run (its problem, checker and clearance).
         obj: The :class:`~ptpopt.optimize.search.BatchObjective`.
-        x0: Start in box coordinates ``(nf, 2)``; should keep the clearance.
+        x0: Start in box coordinates ``(nf, 2)``: a motion that keeps the
+            clearance (not necessarily the margin above it).
         nodes: Gauss-Legendre nodes per piece of the energies.
         scale: Energy scale in [J] (the reference's energy).
         maxiter: SLSQP iteration limit.
     """
-    from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
-
     cons = Constraints.of(run.problem)
-    nf = len(cons.vlim)
     dist = Distances(run, cons)
-    floor = run.settings.min_clearance + SAMPLE_MARGIN
+    # the exact check certifies the larger of the clearance and the checker's own margin
+    floor = max(run.settings.min_clearance, run.checker.margin) + SAMPLE_MARGIN
     sobj = ScaledObjective(obj, cons, nodes, scale)
-    G, g = linear_rows(None, nf)
     z0 = box_to_scaled(obj, cons, np.asarray(x0, dtype=float)[None])[0]
     dist.restrict(z0, floor + BAND)
     if len(dist.t) == 0:  # nothing near: the start is as good as it gets here
-        return ClearanceOutcome(np.asarray(x0, dtype=float), 0, False, 0, "no sample near contact")
+        return ClearanceOutcome(np.asarray(x0, dtype=float), 0, 0, "no sample near contact")
 
     def clear(z: np.ndarray) -> np.ndarray:
         return dist(z[None])[0] - floor
@@ -138,17 +142,8 @@ def clearance_polish(
         D = dist(Z)
         return ((D[1:] - D[0]) / JAC_STEP).T
 
-    sol = minimize(
-        sobj.fun,
-        z0,
-        jac=sobj.grad,
-        method="SLSQP",
-        constraints=[
-            {"type": "ineq", "fun": lambda z: cons.values(z[None])[0], "jac": cons.jacobian},
-            {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
-            {"type": "ineq", "fun": clear, "jac": clear_jac},
-        ],
-        options={"maxiter": maxiter, "ftol": 1e-10},
+    z, nit, message = slsqp_polish(
+        sobj, z0, maxiter, None, extra=[{"type": "ineq", "fun": clear, "jac": clear_jac}]
     )
-    x = scaled_to_box(obj, cons, np.asarray(sol.x, dtype=float)[None])[0]
-    return ClearanceOutcome(x, int(sol.nit), bool(sol.success), len(dist.t), str(sol.message))
+    x = scaled_to_box(obj, cons, z[None])[0]
+    return ClearanceOutcome(x, nit, len(dist.t), message)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..constraints import clearance_issue, drive_violations, has_drive_limits
+from ..exceptions import PtpoptError
 from ..laws import SumLaw
 from .clearance import clearance_polish
 from .result import JointParameters, Result, Status, build_result
@@ -64,11 +65,15 @@ def _best_valid(
 ) -> tuple[Any, list[str]]:
     """The lowest candidate that passes every check (scaled back if needed)."""
     problem = run.problem
-    order = np.argsort(obj(C, run.settings.nodes))
+    E = obj(C, run.settings.nodes)
+    order = np.argsort(E)
     run.nfev = obj.nfev
     best = None
+    polished = False
     notes: list[str] = []
     for rank, i in enumerate(order[: max(3, n_starts)]):
+        if polished and E[i] >= best[1].total:  # type: ignore[index]
+            break  # after the clearance polish: no higher candidate can win
         alpha, h1 = (arr[0] for arr in obj.parameters(C[i][None]))
         found = run.validator.validate(
             problem.trajectory(alpha, h1),
@@ -86,14 +91,14 @@ def _best_valid(
             notes.append(note)
         if best is None or found.breakdown.total < best[1].total:
             best = (found.trajectory, found.breakdown, found.min_distance, alpha, note, C[i])
-        if note and rank == 0 and run.checker is not None:
-            # the clearance as a constraint, from the scaled-back motion: lower than
-            # the others' scale-backs, which are not tried then
+        if note and rank == 0 and found.clearance_only:
+            # the clearance as a constraint, from the scaled-back motion; then only
+            # candidates whose search energy is lower still are tried
             better = _clearance_constrained(run, obj, alpha, h1 * found.scale, found.issue)
             if better is not None and better[1].total < best[1].total:
-                best = better
+                best, polished = better, True
                 notes[:1] = [best[4]]
-                break
+                continue
         if not note:  # the lowest candidate that passes as it is: the others are higher
             break
     return best, notes
@@ -108,8 +113,11 @@ def _clearance_constrained(
     problem, s = run.problem, run.settings
     cons = Constraints.of(problem)
     x0 = scaled_to_box(obj, cons, cons.scale(alpha[None], h1[None]))[0]
-    out = clearance_polish(run, obj, x0, s.nodes, run.ref.total)
-    if not np.all(np.isfinite(out.x)):
+    try:
+        out = clearance_polish(run, obj, x0, s.nodes, run.ref.total)
+    except PtpoptError:  # e.g. a non-finite SLSQP iterate refused by the checker
+        return None
+    if out.samples == 0 or not np.all(np.isfinite(out.x)):
         return None
     a1, b1 = (arr[0] for arr in obj.parameters(out.x[None]))
     found = run.validator.validate(
@@ -118,6 +126,7 @@ def _clearance_constrained(
     )
     if found.trajectory is None:
         return None
+    a_kept = alpha + found.scale * (a1 - alpha)  # the returned motion's, scaled back or not
     run.nit += out.nit
     note = (
         f"the unconstrained optimum failed a check ({issue}); the clearance was then a "
@@ -125,7 +134,10 @@ def _clearance_constrained(
     )
     if found.issue:
         note += f", and its end point was scaled back by {found.scale:.4g} towards its start"
-    return (found.trajectory, found.breakdown, found.min_distance, a1, note, out.x)
+    x_kept = scaled_to_box(
+        obj, cons, cons.scale(a_kept[None], (h1 + found.scale * (b1 - h1))[None])
+    )
+    return (found.trajectory, found.breakdown, found.min_distance, a_kept, note, x_kept[0])
 
 
 def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tuple]:
