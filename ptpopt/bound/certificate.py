@@ -364,32 +364,43 @@ def energy_bound(
     start = _start_motion(start, problem)
     checker = collision_checker(robot, collision, None)
     clearance = DEFAULT_CLEARANCE if min_clearance is None else min_clearance
-    keep_clear, ref_issue = None, ""
-    if checker is not None and checker.n_pairs > 0:
-        ref_issue, _ = clearance_issue(checker, problem.reference, clearance)
-        # a reference that already comes too close (the planner refuses it): no constraint
-        # the clearance the final check certifies: the planner's, or the checker's margin
-        keep_clear = None if ref_issue else Clearance(checker, max(clearance, checker.margin))
+    keep_clear, ref_issue = _clearance_constraint(problem, checker, clearance)
     solved = _solve_levels(
         ca, problem, fixed, nodes, levels, quad, tol, max_iter, callback, start, hessian,
         keep_clear,
     )  # fmt: skip
     bound = _bound(problem, variant, *solved, t_start)
+    return _with_clearance(bound, checker, clearance, ref_issue)
+
+
+def _clearance_constraint(
+    problem: PTPProblem, checker: Any, clearance: float
+) -> tuple[Clearance | None, str]:
+    """The clearance to impose (``None``: none), and why not when the reference collides.
+
+    A reference that already comes too close (the planner refuses it) gets no
+    constraint. The clearance is the one the final check certifies: the
+    planner's, or the checker's own margin if larger.
+    """
+    if checker is None or checker.n_pairs == 0:
+        return None, ""
+    ref_issue, _ = clearance_issue(checker, problem.reference, clearance)
     if ref_issue:
-        bound = dataclasses.replace(
-            bound,
-            message=bound.message + f"; no clearance constraint: the reference itself comes "
-            f"closer than {clearance:g} m ({ref_issue})",
-        )
-    return _with_clearance(bound, checker, clearance)
+        return None, ref_issue
+    return Clearance(checker, max(clearance, checker.margin)), ""
 
 
-def _with_clearance(bound: Bound, checker: Any, clearance: float) -> Bound:
+def _with_clearance(bound: Bound, checker: Any, clearance: float, ref_issue: str = "") -> Bound:
     """``bound`` with its motion's collision distance and clearance verdict."""
     if checker is None or checker.n_pairs == 0:
         return bound
     issue, dist = clearance_issue(checker, bound, clearance)
     message = bound.message
+    if ref_issue:
+        message += (
+            f"; no clearance constraint: the reference itself comes closer than "
+            f"{clearance:g} m ({ref_issue})"
+        )
     if issue:
         message += (
             f"; its motion does not keep the planner's clearance {clearance:g} m ({issue}): "

@@ -524,20 +524,32 @@ def _nlp(
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
     g_ph = ca.vertcat(*g)
     g_all = ca.substitute(g_ph, tau_fn, ca.reshape(rnea(X), n, P))
+    extra = None
     if clear is not None:
-        spec, idx = clear
-        pts = ca.vec(Q[:, [int(i) for i in idx]])
-        dist = distance_callback(ca, spec, n, len(idx), keep)(pts)
-        g_all = ca.vertcat(g_all, (dist - spec.clearance) / DIST_SCALE)
-        lbg.append(np.zeros(len(idx)))
-        ubg.append(np.full(len(idx), math.inf))
+        rows, extra = _distance_rows(ca, Q, clear, keep)
+        g_all = ca.vertcat(g_all, rows)
+        lbg.append(np.zeros(extra[2]))
+        ubg.append(np.full(extra[2], math.inf))
     hess = None
     if exact:
-        extra = None if clear is None else (clear[0], pts, len(clear[1]))
         hess = _hess_lag(
             ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep, extra
         )
     return wvars, objective, g_all, np.concatenate(lbg), np.concatenate(ubg), hess
+
+
+def _distance_rows(
+    ca: Any, Q: Any, clear: tuple[Clearance, np.ndarray], keep: list[Any]
+) -> tuple[Any, tuple[Clearance, Any, int]]:
+    """The NLP rows ``(d(q_k) - clearance) / DIST_SCALE >= 0`` at the nodes ``clear[1]``.
+
+    Returns the rows and ``(clearance, points, K)`` for :func:`_hess_lag`.
+    """
+    spec, idx = clear
+    n = Q.shape[0]
+    pts = ca.vec(Q[:, [int(i) for i in idx]])
+    dist = distance_callback(ca, spec, n, len(idx), keep)(pts)
+    return (dist - spec.clearance) / DIST_SCALE, (spec, pts, len(idx))
 
 
 def _hess_lag(
