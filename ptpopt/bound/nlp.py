@@ -722,15 +722,14 @@ def solve_mesh(
     path and can change its local optimum. The iterations of all solves are
     counted.
     """
-    args = (ca, problem, tn)
-    rest = (fixed, quad, tol, max_iter)
+    run = _MeshSolve(ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale)
     near = None
     if clearance is not None and clear_first:  # the coarser mesh needed it: impose it at once
         near = (clearance, _near_contact(guess[0](tn), clearance))
-    sol = _solve_once(*args, guess, *rest, warm, hessian, limit_scale, False, near)
+    sol = run.once(guess, warm, False, near)
     positions = leaves_position_limits(problem.robot, sol)
     if positions:  # a limit binds between nodes: impose it at the quadrature points too
-        sol = _again(sol, *args, *rest, hessian, limit_scale, True, near)
+        sol = run.again(sol, True, near)
     short = False
     if clearance is not None:
         # unconstrained: too close anywhere; constrained: at a node it did not constrain
@@ -740,29 +739,50 @@ def solve_mesh(
         if near is not None:
             idx = np.union1d(idx, near[1])
         near = (clearance, idx)
-        sol = _again(sol, *args, *rest, hessian, limit_scale, positions, near)
+        sol = run.again(sol, positions, near)
         if not positions and leaves_position_limits(problem.robot, sol):
-            sol = _again(sol, *args, *rest, hessian, limit_scale, True, near)
+            sol = run.again(sol, True, near)
     if near is not None:
         sol = dataclasses.replace(sol, constrained=len(near[1]))
     return sol
 
 
-def _again(sol: Solution, *args: Any) -> Solution:
-    """:func:`_solve_once` from ``sol``'s motion, warm; iterations of both counted."""
-    ca, problem, tn, fixed, quad, tol, max_iter, hessian, scale, positions, clear = args
-    start = split_state(lambda t: spline_at(sol.t, sol.q, sol.v, sol.a, t))
-    # from a motion that violates the new constraints IPOPT's default barrier does
-    # better than the warm one (UR5 move: 195 iterations against 342)
-    warm = clear is None
-    new = _solve_once(
-        ca, problem, tn, start, fixed, quad, tol, max_iter, warm, hessian, scale, positions, clear
-    )
-    return dataclasses.replace(
-        new,
-        iterations=new.iterations + sol.iterations,
-        constrained=0 if clear is None else len(clear[1]),
-    )
+@dataclass(frozen=True)
+class _MeshSolve:
+    """What every IPOPT solve of one mesh shares (see :func:`solve_mesh`)."""
+
+    ca: Any
+    problem: PTPProblem
+    tn: np.ndarray
+    fixed: tuple[int, ...]
+    quad: int
+    tol: float
+    max_iter: int
+    hessian: str
+    limit_scale: float
+
+    def once(
+        self, guess: Any, warm: bool, positions: bool, clear: tuple[Clearance, np.ndarray] | None
+    ) -> Solution:
+        """One solve from ``guess``."""
+        return _solve_once(
+            self.ca, self.problem, self.tn, guess, self.fixed, self.quad, self.tol,
+            self.max_iter, warm, self.hessian, self.limit_scale, positions, clear,
+        )  # fmt: skip
+
+    def again(
+        self, sol: Solution, positions: bool, clear: tuple[Clearance, np.ndarray] | None
+    ) -> Solution:
+        """A solve from ``sol``'s motion; the iterations of both counted."""
+        start = split_state(lambda t: spline_at(sol.t, sol.q, sol.v, sol.a, t))
+        # from a motion that violates the new constraints IPOPT's default barrier does
+        # better than the warm one (UR5 move: 195 iterations against 342)
+        new = self.once(start, clear is None, positions, clear)
+        return dataclasses.replace(
+            new,
+            iterations=new.iterations + sol.iterations,
+            constrained=0 if clear is None else len(clear[1]),
+        )
 
 
 def _near_contact(q: np.ndarray, clearance: Clearance) -> np.ndarray:
