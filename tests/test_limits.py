@@ -411,3 +411,23 @@ def test_every_limit_holds_at_every_sample(name) -> None:
         t, s = sampled_drive_state(robot, traj, dt=1e-5)
         sampled_e = np.trapezoid(np.maximum(s["power"], 0.0), t, axis=0).sum()
         assert sampled_e == pytest.approx(e, rel=ENERGY_RTOL)
+
+
+def test_clearance_distances_of_a_non_finite_point_count_as_contact(ur5) -> None:
+    """A NaN SLSQP iterate gets a finite, failing distance, not an error from the checker."""
+    from types import SimpleNamespace
+
+    from ptpopt.optimize.active_set import Constraints
+    from ptpopt.optimize.clearance import Distances
+
+    problem = build_problem(ur5, *UR5_MOVE)
+    run = SimpleNamespace(problem=problem, checker=CollisionChecker(ur5))
+    dist = Distances(run, Constraints.of(problem))
+    nf = len(problem.free)
+    Z = np.zeros((2, 2 * nf))
+    Z[:, :nf] = 0.5
+    Z[1, nf] = np.nan
+    out = dist(Z)
+    assert out.shape == (2, len(dist.t))
+    assert np.all(np.isfinite(out[0])) and out[0].min() > 0  # h1 = 0: the reference, clear
+    assert np.all(out[1] == -1.0)

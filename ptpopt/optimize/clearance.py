@@ -99,7 +99,7 @@ class Distances:
         Q = np.repeat(self.q_ref[None], len(alpha), axis=0)
         Q[..., self.free] += h1[:, None, :] * d  # (K, n, nj)
         self.evals += len(alpha)
-        out = np.full(Q.shape[:2], -np.inf)  # a non-finite point: as deep in contact as can be
+        out = np.full(Q.shape[:2], -1.0)  # a non-finite point: 1 m deep in contact (finite)
         ok = np.all(np.isfinite(Q), axis=(1, 2))
         if np.any(ok):
             flat = Q[ok].reshape(-1, Q.shape[-1])

@@ -115,7 +115,7 @@ def _clearance_constrained(
     x0 = scaled_to_box(obj, cons, cons.scale(alpha[None], h1[None]))[0]
     try:
         out = clearance_polish(run, obj, x0, s.nodes, run.ref.total)
-    except PtpoptError:  # e.g. a non-finite SLSQP iterate refused by the checker
+    except (PtpoptError, ValueError):  # e.g. SLSQP refusing a non-finite value
         return None
     if out.samples == 0 or not np.all(np.isfinite(out.x)):
         return None
