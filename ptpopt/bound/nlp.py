@@ -764,11 +764,46 @@ class _MeshSolve:
     def once(
         self, guess: Any, warm: bool, positions: bool, clear: tuple[Clearance, np.ndarray] | None
     ) -> Solution:
-        """One solve from ``guess``."""
-        return _solve_once(
-            self.ca, self.problem, self.tn, guess, self.fixed, self.quad, self.tol,
-            self.max_iter, warm, self.hessian, self.limit_scale, positions, clear,
-        )  # fmt: skip
+        """One IPOPT solve from ``guess`` (``warm``: a lower initial barrier)."""
+        ca = self.ca
+        problem, tn = self.problem, self.tn
+        robot = problem.robot
+        n, N = robot.n_joints, len(tn) - 1
+        m = _mesh_and_guess(problem, tn, guess, self.quad)
+        keep: list[Any] = []
+        exact = self.hessian == "exact"
+        wvars, objective, g, lbg, ubg, hess = _nlp(
+            ca, robot, m, keep, exact, self.limit_scale, positions, clear
+        )
+        lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed)
+        opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
+        if exact:
+            opts["hess_lag"] = hess
+        solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        xs = np.asarray(sol["x"]).ravel()
+        o = 0
+
+        def take(rows_: int, cols_: int) -> np.ndarray:
+            nonlocal o
+            out = xs[o : o + rows_ * cols_].reshape(cols_, rows_).T
+            o += rows_ * cols_
+            return out
+
+        q_s = take(n, N + 1).T
+        v_s = take(n, N + 1).T * m.s_v
+        a_s = take(n, N).T * m.s_a
+        return Solution(
+            tn,
+            q_s,
+            v_s,
+            a_s,
+            float(sol["f"]) * m.e_scale,
+            str(stats.get("return_status", "")),
+            bool(stats.get("success", False)),
+            int(stats.get("iter_count", 0)),
+        )
 
     def again(
         self, sol: Solution, positions: bool, clear: tuple[Clearance, np.ndarray] | None
@@ -808,58 +843,3 @@ def leaves_position_limits(robot: Robot, sol: Solution, per_interval: int = 16) 
     t = (sol.t[:-1, None] + np.diff(sol.t)[:, None] * u[None]).ravel()
     q, _, _ = spline_at(sol.t, sol.q, sol.v, sol.a, t)
     return bool(np.any(q > robot.upper) or np.any(q < robot.lower))
-
-
-def _solve_once(
-    ca: Any,
-    problem: PTPProblem,
-    tn: np.ndarray,
-    guess: Any,
-    fixed: Sequence[int],
-    quad: int,
-    tol: float,
-    max_iter: int,
-    warm: bool,
-    hessian: str,
-    limit_scale: float,
-    positions: bool,
-    clear: tuple[Clearance, np.ndarray] | None = None,
-) -> Solution:
-    """One IPOPT solve of one mesh's NLP (see :func:`solve_mesh`)."""
-    robot = problem.robot
-    n, N = robot.n_joints, len(tn) - 1
-    m = _mesh_and_guess(problem, tn, guess, quad)
-    keep: list[Any] = []
-    exact = hessian == "exact"
-    wvars, objective, g, lbg, ubg, hess = _nlp(
-        ca, robot, m, keep, exact, limit_scale, positions, clear
-    )
-    lbx, ubx, x0 = _variable_bounds(problem, m, fixed)
-    opts = ipopt_options(tol, max_iter, warm, hessian)
-    if exact:
-        opts["hess_lag"] = hess
-    solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    xs = np.asarray(sol["x"]).ravel()
-    o = 0
-
-    def take(rows_: int, cols_: int) -> np.ndarray:
-        nonlocal o
-        out = xs[o : o + rows_ * cols_].reshape(cols_, rows_).T
-        o += rows_ * cols_
-        return out
-
-    q_s = take(n, N + 1).T
-    v_s = take(n, N + 1).T * m.s_v
-    a_s = take(n, N).T * m.s_a
-    return Solution(
-        tn,
-        q_s,
-        v_s,
-        a_s,
-        float(sol["f"]) * m.e_scale,
-        str(stats.get("return_status", "")),
-        bool(stats.get("success", False)),
-        int(stats.get("iter_count", 0)),
-    )
