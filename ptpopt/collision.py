@@ -89,6 +89,7 @@ import copy
 import math
 import os
 import threading
+import warnings
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -377,6 +378,7 @@ class CollisionChecker:
             geom.addCollisionPair(pin.CollisionPair(i, j))
         self._names = names
         self._gdata = self._new_data()
+        self._gdata_near: Any = None  # see _near_data
         if isinstance(allowed_at, str) and allowed_at == "auto":
             use_home = spec is not None and bool(spec.home) and not disabled
             allowed = list(self._check_q(spec.home, "home")) if use_home else []
@@ -449,6 +451,24 @@ class CollisionChecker:
             req.enable_signed_distance = True
         return gdata
 
+    def _near_data(self) -> Any:
+        """Scratch data of :meth:`min_distance_near`: coal without its cached GJK guess.
+
+        With the cache (coal's default) a penetration depth depends on the
+        query before it, by up to 5e-7 m on the UR5's hulls: noise that a
+        difference quotient with a 1e-4 rad step turns into 5e-3 m/rad, and
+        a second difference into 50 m/rad^2. Without it a distance is a
+        function of the configuration alone, at 10-30 % more time per query.
+        """
+        if self._gdata_near is None:
+            gdata = self._new_data()
+            with warnings.catch_warnings():  # deprecated in coal 3, still the switch
+                warnings.simplefilter("ignore", DeprecationWarning)
+                for req in gdata.distanceRequests:
+                    req.enable_cached_gjk_guess = False
+            self._gdata_near = gdata
+        return self._gdata_near
+
     def _pair_names(self, k: int) -> tuple[str, str]:
         cp = self._geom.collisionPairs[k]
         return (self._names[cp.first], self._names[cp.second])
@@ -509,6 +529,61 @@ class CollisionChecker:
             InvalidInputError: Wrong shape or non-finite values.
         """
         return self._closest(self._check_q(q_samples))[0]
+
+    def min_distance_near(self, q_base: Any, q_near: Any) -> np.ndarray:
+        """:meth:`min_distance` at configurations close to given ones, cheaper.
+
+        For finite differences: at each base configuration every pair is
+        computed once; at its neighbours only the pairs that can be the
+        closest there. Pair ``p`` is left out where its distance at the base
+        minus its largest change, ``|dq| @`` :attr:`pair_rates` (``|dq|`` the
+        largest displacement of each joint over the neighbours), stays above
+        the closest pair's plus its own largest change plus twice coal's
+        tolerance. The values are those of :meth:`min_distance` to coal's
+        accuracy: within 3e-17 m on 2400 seeded Panda and UR5 neighbours,
+        within :data:`DISTANCE_TOLERANCE` for penetration depths, which
+        :meth:`min_distance` computes with coal's cached guess (the same query
+        twice can differ by 5e-7 m) and this method without it: its values
+        depend on the configuration alone (see :meth:`_near_data`). On the
+        Panda's 44 pairs, 30 bases with 40 neighbours each at steps up to
+        1e-4 rad: 5-6 ms against 21 ms.
+
+        Args:
+            q_base: Joint positions in [rad], ``(K, n_joints)``.
+            q_near: Their neighbours in [rad], ``(K, M, n_joints)``.
+
+        Returns:
+            Distances in [m], ``(K, M)``: ``min_distance(q_near[k])`` in row ``k``.
+
+        Raises:
+            InvalidInputError: Wrong shapes or non-finite values.
+        """
+        B = self._check_q(q_base, "q_base")
+        near = np.asarray(q_near, dtype=float)
+        if near.ndim != 3 or near.shape[0] != len(B) or near.shape[2] != B.shape[1]:
+            raise InvalidInputError(
+                f"q_near must have shape ({len(B)}, n_near, {B.shape[1]}), got {near.shape}"
+            )
+        self._check_q(near.reshape(-1, B.shape[1]), "q_near")
+        out = np.full(near.shape[:2], math.inf)
+        if self.n_pairs == 0:
+            return out
+        model, data, geom, gdata = self._model, self._data, self._geom, self._near_data()
+        results = gdata.distanceResults
+        for s, q in enumerate(B):
+            k = pin.computeDistances(model, data, geom, gdata, q)
+            d = np.array([r.min_distance for r in results])
+            with np.errstate(invalid="ignore"):
+                change = np.abs(near[s] - q).max(axis=0, initial=0.0) @ self.pair_rates
+            change[np.isnan(change)] = math.inf  # 0 x inf: a joint kind without a bound
+            ceiling = d[k] + change[k] + 2 * DISTANCE_TOLERANCE
+            candidates = [int(p) for p in np.flatnonzero(d - change <= ceiling)]
+            for m, x in enumerate(near[s]):
+                pin.updateGeometryPlacements(model, data, geom, gdata, x)
+                out[s, m] = min(
+                    pin.computeDistance(geom, gdata, p).min_distance for p in candidates
+                )
+        return out
 
     def _closest(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = np.full(len(Q), math.inf)

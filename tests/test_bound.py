@@ -206,6 +206,43 @@ def test_the_bound_keeps_the_clearance() -> None:
     assert free.energy < hit.energy < hit.energy_ref
 
 
+def test_the_clearance_carries_to_the_finer_mesh() -> None:
+    """Two meshes (20, 40 intervals) around the ball: the finer one imposes it at once.
+
+    Measured before the finer mesh took the coarser one's constrained nodes and
+    the distances' differences lost coal's cached guess: IPOPT stopped at its
+    iteration limit on the finer mesh (500 iterations); now Solve_Succeeded in 77 + 47.
+    """
+    from ptpopt.collision import CollisionChecker
+
+    from .test_limits import BALL, UR5_MOVE
+
+    robot = ptpopt.load_robot("ur5")
+    checker = CollisionChecker(robot, obstacles=[BALL])
+    two = energy_bound(robot, *UR5_MOVE, nodes=40, levels=2, collision=checker)
+    assert two.success and two.status == "Solve_Succeeded", two.message
+    assert [m.intervals for m in two.mesh] == [20, 40] and two.clearance_points > 0
+    assert checker.min_distance(np.asarray(two.q)).min() >= DEFAULT_CLEARANCE - 1e-6
+
+
+def test_clear_from_coarser_takes_the_neighbours_of_constrained_nodes() -> None:
+    """Every finer node within one coarse interval of a constrained node, and the guess's own."""
+    from ptpopt.bound import nlp
+
+    class Far:  # no node near contact: the guess adds its closest node only
+        def min_distance(self, q: np.ndarray) -> np.ndarray:
+            return 1.0 + np.atleast_2d(q)[:, 0]
+
+    t = np.linspace(0.0, 1.0, 5)
+    z = np.zeros((5, 2))
+    coarser = nlp.Solution(t, z, z, z[:-1], 0.0, "", True, 0, clear_nodes=(2,))
+    tn = np.linspace(0.0, 1.0, 9)
+    guess = (lambda tt: np.column_stack([1.0 - tt, tt]),)
+    got = nlp._clear_from_coarser(tn, guess, coarser, nlp.Clearance(Far(), 1e-3))
+    # within 0.25 s of t = 0.5: nodes 2..6; the guess's closest node: t = 1 (node 8)
+    assert got.tolist() == [2, 3, 4, 5, 6, 8]
+
+
 def test_a_reference_that_collides_gets_no_clearance_constraint() -> None:
     """The planner refuses such a move; the bound solves it unconstrained and says why."""
     from ptpopt.collision import CollisionChecker, Obstacle
@@ -388,6 +425,9 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool)
             def min_distance(self, q: np.ndarray) -> np.ndarray:
                 q = np.atleast_2d(q)
                 return 0.2 + 0.1 * np.sin(q[:, 0]) * np.cos(2 * q[:, 1]) + 0.05 * q[:, 0] ** 2
+
+            def min_distance_near(self, q: np.ndarray, near: np.ndarray) -> np.ndarray:
+                return self.min_distance(near.reshape(-1, near.shape[-1])).reshape(near.shape[:2])
 
         clear = (nlp.Clearance(Smooth(), 1e-3), np.array([1, 3, 5]))
     keep: list = []  # the CasADi callbacks live as long as this list (a named one: not garbage)

@@ -9,7 +9,7 @@ import pytest
 
 from ptpopt import InvalidInputError, load_robot
 from ptpopt.arms import arm_spec
-from ptpopt.collision import CollisionChecker, Obstacle, load_obstacles
+from ptpopt.collision import DISTANCE_TOLERANCE, CollisionChecker, Obstacle, load_obstacles
 from ptpopt.problem import build_problem
 from ptpopt.robot import robots_dir
 
@@ -144,6 +144,34 @@ def test_bad_configurations(checker) -> None:
         checker.min_distance(np.zeros(5))
     with pytest.raises(InvalidInputError, match="NaN"):
         checker.first_collision([np.nan] * 6)
+
+
+@pytest.mark.parametrize("step", [1e-5, 1e-4, 0.05, 0.5])
+def test_min_distance_near_equals_min_distance(checker, step) -> None:
+    """The difference quotients' distances: the closest pair only where it must be.
+
+    Around configurations near contact (UR5_WRIST_IN_BASE), at steps from
+    the bound's difference steps to half a radian, where the closest pair
+    changes among the neighbours and the pair filter must keep the new one.
+    """
+    rng = np.random.default_rng(7)
+    base = np.array(UR5_WRIST_IN_BASE) + rng.normal(scale=0.05, size=(6, 6))
+    near = base[:, None, :] + rng.normal(scale=step, size=(6, 25, 6))
+    want = checker.min_distance(near.reshape(-1, 6)).reshape(6, 25)
+    got = checker.min_distance_near(base, near)
+    # coal's penetration depths (these bases are 4 cm deep) move with its warm
+    # start by up to its tolerance: the same query twice differs by 5e-7 m here
+    np.testing.assert_allclose(got, want, rtol=0, atol=DISTANCE_TOLERANCE)
+    # and, unlike min_distance, they do not depend on the queries before them
+    assert np.array_equal(checker.min_distance_near(base[::-1], near[::-1])[::-1], got)
+    if step == 0.5:  # the test reaches the case it is for: several closest pairs per base
+        pairs = checker.pair_distances(near.reshape(-1, 6)).argmin(axis=1).reshape(6, 25)
+        assert max(len(set(row)) for row in pairs.tolist()) > 1
+    with pytest.raises(InvalidInputError, match="q_near must have shape"):
+        checker.min_distance_near(base, near[:, 0])
+    near[0, 0, 0] = np.nan
+    with pytest.raises(InvalidInputError, match="NaN"):
+        checker.min_distance_near(base, near)
 
 
 def test_planar_2r_uses_visual_geometry() -> None:

@@ -248,7 +248,7 @@ def _solve_levels(
         tn = mesh_nodes(T, Ta, n_lev)
         sol = solve_mesh(
             ca, problem, tn, guess, fixed, quad, tol, max_iter, warm=lev > 0, hessian=hessian,
-            clearance=clearance, clear_first=sol is not None and sol.constrained > 0,
+            clearance=clearance, coarser=sol,
         )  # fmt: skip
         s = sol
 

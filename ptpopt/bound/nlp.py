@@ -293,6 +293,12 @@ class Clearance:
         """Smallest pair distance [m] at each row of ``q`` ``(K, n)``."""
         return np.asarray(self.checker.min_distance(q), dtype=float)
 
+    def near(self, q: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+        """Smallest pair distance [m] at ``q_k + shifts_m``, ``(K, M)`` (``q`` ``(K, n)``)."""
+        return np.asarray(
+            self.checker.min_distance_near(q, q[:, None, :] + shifts[None]), dtype=float
+        )
+
     def keeps(self, sol: Solution, per_interval: int = 8) -> bool:
         """Whether the solution keeps the clearance at ``per_interval`` samples per interval."""
         u = np.linspace(0.0, 1.0, per_interval + 1)[:-1]
@@ -320,12 +326,10 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
         return clear.distances(x.reshape(K, n))
 
     def jac(x: np.ndarray) -> np.ndarray:
-        q = x.reshape(K, n)
-        Qs = np.repeat(q[None], 2 * n, axis=0)  # (2 n, K, n)
-        Qs[np.arange(n), :, np.arange(n)] += DIST_STEP
-        Qs[n + np.arange(n), :, np.arange(n)] -= DIST_STEP
-        D = clear.distances(Qs.reshape(-1, n)).reshape(2 * n, K)
-        return ((D[:n] - D[n:]) / (2 * DIST_STEP)).T.ravel()  # (K, n): row-major = triplet order
+        steps = np.eye(n) * DIST_STEP
+        D = clear.near(x.reshape(K, n), np.concatenate([steps, -steps]))  # (K, 2 n)
+        # (K, n) row-major: the triplet order
+        return ((D[:, :n] - D[:, n:]) / (2 * DIST_STEP)).ravel()
 
     return differentiable_callback(
         ca, "distance", x_sp, ca.Sparsity.dense(K, 1), jac_sp, dist, jac, keep
@@ -349,7 +353,7 @@ def distance_hessian(clear: Clearance, q: np.ndarray, lam: np.ndarray) -> np.nda
         a * eye[i] + b * eye[j] for i, j in pairs for a, b in ((1, 1), (1, -1), (-1, 1), (-1, -1))
     ]
     S = np.asarray(shifts)  # (M, n)
-    D = clear.distances((q[:, None, :] + S[None]).reshape(-1, n)).reshape(K, len(S))
+    D = clear.near(q, S)  # (K, len(S))
     H = np.zeros((K, n, n))
     d0 = D[:, 0]
     for i in range(n):
@@ -373,7 +377,12 @@ class Solution:
     status: str
     success: bool
     iterations: int
-    constrained: int = 0  # mesh nodes where the collision distance was constrained
+    clear_nodes: tuple[int, ...] = ()  # mesh nodes where the collision distance was constrained
+
+    @property
+    def constrained(self) -> int:
+        """How many mesh nodes had the collision distance as a constraint."""
+        return len(self.clear_nodes)
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
@@ -691,7 +700,7 @@ def solve_mesh(
     hessian: str = "limited-memory",
     limit_scale: float = 1.0,
     clearance: Clearance | None = None,
-    clear_first: bool = False,
+    coarser: Solution | None = None,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -709,23 +718,33 @@ def solve_mesh(
             ``hess_lag``) or ``"limited-memory"``.
         limit_scale: Factor on every drive limit (below 1: a margin).
         clearance: The collision clearance to keep (``None``: none).
-        clear_first: Impose it from the first solve, at the nodes where
-            ``guess`` is near contact (when a coarser mesh needed it).
+        coarser: The coarser mesh's solution (``guess``). Where it had the
+            clearance as a constraint, this mesh imposes it from its first
+            solve, at its nodes within one coarse interval of those the
+            coarser mesh constrained and where ``guess`` is near contact
+            (:func:`_clear_from_coarser`).
 
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
     quadrature points too. Likewise, where the solution comes closer than
-    ``clearance`` (at 8 samples per interval), it is solved again from it with
-    the distance constrained at the nodes that came within
-    :data:`CLEARANCE_BAND` of it (see :class:`Clearance`), and the position
-    limits are checked again. Only then: inactive constraints change IPOPT's
-    path and can change its local optimum. The iterations of all solves are
-    counted.
+    ``clearance`` (at 8 samples per interval), it is solved again with the
+    distance constrained at the nodes that came within :data:`CLEARANCE_BAND`
+    of it (see :class:`Clearance`), and the position limits are checked
+    again. That solve starts from ``guess``, which keeps the clearance, not
+    from the colliding solution, and with the warm barrier: measured lower
+    and in fewer iterations on the three constrained bounds of
+    ``scripts/quality.py`` (UR5 move 3 (a) 10.256 J in 40 iterations against
+    10.767 J in 61, (b) 9.004 J in 70 against 9.024 J in 162; Panda move 8
+    (b), 60 intervals, 50.466 J in 104 against 51.086 J in 136), the same on
+    the tests' ball. IPOPT's default barrier from the guess: 9.106 J in 79
+    on UR5 move 3 (b), 50.441 J in 130 on the Panda's move. Only then:
+    inactive constraints change IPOPT's path and can change its local
+    optimum. The iterations of all solves are counted.
     """
     run = _MeshSolve(ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale)
     near = None
-    if clearance is not None and clear_first:  # the coarser mesh needed it: impose it at once
-        near = (clearance, _near_contact(guess[0](tn), clearance))
+    if clearance is not None and coarser is not None and coarser.constrained:
+        near = (clearance, _clear_from_coarser(tn, guess, coarser, clearance))
     sol = run.once(guess, warm, False, near)
     positions = leaves_position_limits(problem.robot, sol)
     if positions:  # a limit binds between nodes: impose it at the quadrature points too
@@ -739,12 +758,35 @@ def solve_mesh(
         if near is not None:
             idx = np.union1d(idx, near[1])
         near = (clearance, idx)
-        sol = run.again(sol, positions, near)
+        # from the mesh's guess, which keeps the clearance (the reference, or the coarser
+        # mesh's motion), not from the colliding solution, with the warm barrier even on
+        # the coarsest mesh (see solve_mesh's docstring)
+        tried = sol.iterations
+        sol = run.once(guess, True, positions, near)
+        sol = dataclasses.replace(sol, iterations=sol.iterations + tried)
         if not positions and leaves_position_limits(problem.robot, sol):
             sol = run.again(sol, True, near)
     if near is not None:
-        sol = dataclasses.replace(sol, constrained=len(near[1]))
+        sol = dataclasses.replace(sol, clear_nodes=tuple(int(k) for k in near[1]))
     return sol
+
+
+def _clear_from_coarser(
+    tn: np.ndarray, guess: Any, coarser: Solution, clearance: Clearance
+) -> np.ndarray:
+    """Nodes of ``tn`` where a finer mesh imposes the clearance from its first solve.
+
+    Those within one interval of the coarser mesh of a node it constrained,
+    and those where ``guess`` is near contact. The guess alone was not
+    enough: the Panda's move 8 of ``scripts/quality.py`` (variant b) ends its
+    constrained 60-interval solve 3.8 cm clear of contact, so no node of the
+    120-interval guess was near; its first solve then went back into contact
+    and needed a second (243 iterations, 34 s) with the clearance at 37 nodes.
+    """
+    t_c = coarser.t[list(coarser.clear_nodes)]
+    reach = float(np.diff(coarser.t).max())
+    close = np.abs(tn[:, None] - t_c[None]).min(axis=1) <= reach * (1 + 1e-9)
+    return np.union1d(np.flatnonzero(close), _near_contact(guess[0](tn), clearance))
 
 
 @dataclass(frozen=True)
@@ -816,7 +858,7 @@ class _MeshSolve:
         return dataclasses.replace(
             new,
             iterations=new.iterations + sol.iterations,
-            constrained=0 if clear is None else len(clear[1]),
+            clear_nodes=() if clear is None else tuple(int(k) for k in clear[1]),
         )
 
 

@@ -89,8 +89,8 @@ class Distances:
         keep = self(z[None])[0] < below
         self.t, self.q_ref = self.t[keep], self.q_ref[keep]
 
-    def __call__(self, Z: np.ndarray) -> np.ndarray:
-        """Distances ``(K, n_samples)`` for scaled points ``Z`` ``(K, 2 nf)``."""
+    def configurations(self, Z: np.ndarray) -> np.ndarray:
+        """Joint positions ``(K, n_samples, n_joints)`` [rad] at the sample times."""
         p = self.problem
         alpha, h1 = self.cons.unscale(np.atleast_2d(Z))
         alpha = np.clip(alpha, ALPHA_RANGE[0] * p.duration, ALPHA_RANGE[1] * p.duration)
@@ -99,6 +99,25 @@ class Distances:
         Q = np.repeat(self.q_ref[None], len(alpha), axis=0)
         Q[..., self.free] += h1[:, None, :] * d  # (K, n, nj)
         self.evals += len(alpha)
+        return Q
+
+    def near(self, Z: np.ndarray) -> np.ndarray:
+        """As :meth:`__call__` for ``Z[0]`` and its neighbours ``Z[1:]`` (difference quotients).
+
+        Each sample time's distances come from
+        :meth:`~ptpopt.collision.CollisionChecker.min_distance_near`: at the
+        neighbours only the pairs that can be the closest there.
+        """
+        Q = self.configurations(Z)
+        if not np.all(np.isfinite(Q)):
+            return self._distances(Q)
+        return np.asarray(self.checker.min_distance_near(Q[0], Q.transpose(1, 0, 2))).T
+
+    def __call__(self, Z: np.ndarray) -> np.ndarray:
+        """Distances ``(K, n_samples)`` for scaled points ``Z`` ``(K, 2 nf)``."""
+        return self._distances(self.configurations(Z))
+
+    def _distances(self, Q: np.ndarray) -> np.ndarray:
         out = np.full(Q.shape[:2], -1.0)  # a non-finite point: 1 m deep in contact (finite)
         ok = np.all(np.isfinite(Q), axis=(1, 2))
         if np.any(ok):
@@ -139,7 +158,7 @@ def clearance_polish(
     def clear_jac(z: np.ndarray) -> np.ndarray:
         Z = np.repeat(z[None], 1 + z.size, axis=0)
         Z[np.arange(1, z.size + 1), np.arange(z.size)] += JAC_STEP
-        D = dist(Z)
+        D = dist.near(Z)
         return ((D[1:] - D[0]) / JAC_STEP).T
 
     z, nit, message = slsqp_polish(
