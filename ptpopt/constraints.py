@@ -63,12 +63,21 @@ def drive_violations(robot: Robot, breakdown: Any) -> list[str]:
         d = robot.drives[j.joint]
         for peak, lim, unit in LIMIT_FIELDS:
             limit = getattr(d, lim)
-            if limit is not None and getattr(j, peak) > limit:
+            value = getattr(j, peak)
+            if limit is not None and value > limit:
+                # the excess too: a search that ends on a limit exceeds it by 1e-7 or so,
+                # which six digits show as "0.967 N m > 0.967 N m"
                 out.append(
-                    f"{j.joint}: {peak.replace('_', ' ')} {getattr(j, peak):.6g} {unit} "
-                    f"> {lim.replace('_', ' ')} {limit:.6g} {unit}"
+                    f"{j.joint}: {peak.replace('_', ' ')} {value:.6g} {unit} "
+                    f"> {lim.replace('_', ' ')} {limit:.6g} {unit} "
+                    f"(by {(value - limit) / limit:.2g} of it)"
                 )
     return out
+
+
+def scale_text(scale: float) -> str:
+    """A scale-back factor for a message: ``1 - 3.1e-06`` where four digits would say ``1``."""
+    return f"{scale:.4g}" if not 0.9999 <= scale < 1.0 else f"1 - {1.0 - scale:.2g}"
 
 
 def collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:

@@ -431,3 +431,20 @@ def test_clearance_distances_of_a_non_finite_point_count_as_contact(ur5) -> None
     assert out.shape == (2, len(dist.t))
     assert np.all(np.isfinite(out[0])) and out[0].min() > 0  # h1 = 0: the reference, clear
     assert np.all(out[1] == -1.0)
+
+
+def test_messages_show_a_tiny_excess_and_a_tiny_scale_back(ur5) -> None:
+    """A search that ends on a limit exceeds it by 1e-7 or so; six digits would hide it."""
+    from types import SimpleNamespace
+
+    from ptpopt.constraints import drive_violations, scale_text
+
+    assert scale_text(0.5) == "0.5" and scale_text(1.0) == "1"
+    assert scale_text(1.0 - 3.1e-6) == "1 - 3.1e-06"  # not "1", which says nothing was scaled
+    name = ur5.joint_names[1]
+    limit = ur5.drives[name].peak_torque
+    joint = SimpleNamespace(joint=name, peak_torque=limit * (1 + 2e-7), peak_current=0.0,
+                            peak_voltage=0.0)  # fmt: skip
+    (msg,) = drive_violations(ur5, SimpleNamespace(joints=[joint]))
+    want = f"peak torque {limit:.6g} N m > peak torque {limit:.6g} N m (by 2e-07 of it)"
+    assert msg == f"{name}: {want}"

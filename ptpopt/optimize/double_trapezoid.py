@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import clearance_issue, drive_violations, has_drive_limits
+from ..constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
 from ..exceptions import PtpoptError
 from ..laws import SumLaw
 from .clearance import clearance_polish
@@ -85,7 +85,8 @@ def _best_valid(
         if found.issue:
             note = (
                 f"the unconstrained optimum failed a check ({found.issue}); "
-                f"returned its added laws scaled by {found.scale:.4g}, which pass every check"
+                f"returned its added laws scaled by {scale_text(found.scale)}, "
+                "which pass every check"
             )
         if note and rank == 0:
             notes.append(note)
@@ -133,7 +134,8 @@ def _clearance_constrained(
         f"constraint of the search at {out.samples} times ({out.nit} SLSQP iterations)"
     )
     if found.issue:
-        note += f", and its end point was scaled back by {found.scale:.4g} towards its start"
+        scaled = scale_text(found.scale)
+        note += f", and its end point was scaled back by {scaled} towards its start"
     x_kept = scaled_to_box(
         obj, cons, cons.scale(a_kept[None], (h1 + found.scale * (b1 - h1))[None])
     )

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import legendre as L
 
-from ..constraints import has_drive_limits
+from ..constraints import has_drive_limits, scale_text
 from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
 from ..energy.gradient import differentiable, node_sensitivities
 from ..energy.quadrature import quadrature
@@ -653,7 +653,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     if found.issue:
         note = (
             f"the piecewise-linear optimum failed a check ({found.issue}); returned the point "
-            f"{found.scale:.4g} of the way to it from the double-trapezoid optimum"
+            f"{scale_text(found.scale)} of the way to it from the double-trapezoid optimum"
         )
     traj, breakdown = found.trajectory, found.breakdown
     if traj is None or breakdown.total >= base.energy_opt:
