@@ -229,6 +229,16 @@ def test_obstacle_on_the_optimum_is_avoided(ur5, ur5_free) -> None:
     assert_drive_limits(ur5, res)
 
 
+def assert_keeps_the_clearance(ur5: ptpopt.Robot, r: ptpopt.Result) -> None:
+    """The contract, and the clearance from the ball as reported and on a 10x finer check."""
+    check_contract(ur5, r)
+    assert r.min_distance_opt is not None and r.min_distance_opt >= CLEARANCE
+    fine = CollisionChecker(ur5, obstacles=[BALL]).check_trajectory(
+        r.optimal, dt=COLLISION_DT, margin=CLEARANCE
+    )
+    assert fine.collision_free, (fine.min_distance, fine.closest_pair)
+
+
 def test_clearance_constraint_beats_the_scale_back(ur5, ur5_free, monkeypatch) -> None:
     """Imposing the clearance in the search keeps more saving than scaling all laws back."""
     dt_mod = importlib.import_module("ptpopt.optimize.double_trapezoid")
@@ -238,12 +248,7 @@ def test_clearance_constraint_beats_the_scale_back(ur5, ur5_free, monkeypatch) -
     scaled = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL], min_clearance=CLEARANCE)
     assert "scaled by" in scaled.message and "constraint" not in scaled.message
     for r in (res, scaled):
-        check_contract(ur5, r)
-        assert r.min_distance_opt is not None and r.min_distance_opt >= CLEARANCE
-        fine = CollisionChecker(ur5, obstacles=[BALL]).check_trajectory(
-            r.optimal, dt=COLLISION_DT, margin=CLEARANCE
-        )
-        assert fine.collision_free, (fine.min_distance, fine.closest_pair)
+        assert_keeps_the_clearance(ur5, r)
     # measured: 18.84 J against 20.90 J, 8.8 % of E_ref (23.32 J) lower; the
     # optimum through the ball is lower still
     assert res.energy_opt < scaled.energy_opt - 0.02 * res.energy_ref
@@ -448,3 +453,23 @@ def test_messages_show_a_tiny_excess_and_a_tiny_scale_back(ur5) -> None:
     (msg,) = drive_violations(ur5, SimpleNamespace(joints=[joint]))
     want = f"peak torque {limit:.6g} N m > peak torque {limit:.6g} N m (by 2e-07 of it)"
     assert msg == f"{name}: {want}"
+
+
+def test_piecewise_linear_law_imposes_the_clearance(ur5, monkeypatch) -> None:
+    """The richer law's search sees the clearance too: better than scaling it back."""
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    kw = {
+        "obstacles": [BALL],
+        "min_clearance": CLEARANCE,
+        "law": "piecewise-linear",
+    }
+    res = ptpopt.optimize(ur5, *UR5_MOVE, **kw)
+    assert "the clearance was a constraint of the search" in res.message, res.message
+    monkeypatch.setattr(pl._Phase, "keep_clearance", lambda *a, **k: None)
+    scaled = ptpopt.optimize(ur5, *UR5_MOVE, **kw)
+    assert "of the way to it" in scaled.message and "constraint" not in scaled.message
+    for r in (res, scaled):
+        assert_keeps_the_clearance(ur5, r)
+    # measured: 16.56 J against 18.79 J, 9.6 % of E_ref (23.32 J) lower
+    assert res.energy_opt < scaled.energy_opt - 0.05 * res.energy_ref, (
+        res.energy_opt, scaled.energy_opt)  # fmt: skip

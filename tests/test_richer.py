@@ -195,3 +195,26 @@ def test_richer_with_every_energy_model(name: str) -> None:
         pos = d["shared"] if model.bus == "shared" else d["per_motor"]
         drawn = pos - model.recovery * (pos - d["net"])
         assert rich.energy_opt == pytest.approx(drawn, rel=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_extreme_times_hold_every_position_peak(seed: int) -> None:
+    """Where the piecewise-quadratic positions peak: the times the position limits are imposed."""
+    import importlib
+
+    from ptpopt.problem import build_problem
+    from ptpopt.robot import load_robot
+
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    problem = build_problem(load_robot("planar_2r"), [0.1, 0.5], [1.0, -0.3])
+    T = problem.duration
+    tk = knot_times(T, problem.accel_time, 6)
+    rng = np.random.default_rng(seed)
+    W = rng.normal(scale=2.0, size=(2, tk.size))  # large: the velocities cross zero
+    traj = pl.trajectory_from_knots(problem, (0, 1), tk, W)
+    te = pl.extreme_times(traj)
+    assert np.all(np.isin(traj.breakpoints, te)) and te.size > len(traj.breakpoints)
+    dense = traj.at_time(np.linspace(0.0, T, 20001))[0]
+    at = traj.at_time(te)[0]
+    assert np.all(at.max(axis=0) >= dense.max(axis=0) - 1e-12)
+    assert np.all(at.min(axis=0) <= dense.min(axis=0) + 1e-12)

@@ -44,6 +44,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
+import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -52,7 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import legendre as L
 
-from ..constraints import has_drive_limits, scale_text
+from ..constraints import clearance_issue, has_drive_limits, scale_text
 from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
 from ..energy.gradient import differentiable, node_sensitivities
 from ..energy.quadrature import quadrature
@@ -66,6 +67,7 @@ from ..laws.piecewise_linear import (
 from ..model.robot import Robot
 from ..problem import SPEED_MARGIN, PTPProblem
 from . import double_trapezoid, transcription_start
+from .clearance import SAMPLE_MARGIN, KnotDistances
 from .result import Result, Status, build_result
 from .run import Run, prepare
 from .search import SEARCH_NODES, penalised
@@ -336,6 +338,37 @@ def _torque_jacobian(
     return t0.reshape(shape), jac  # type: ignore[return-value]
 
 
+POSITION_ROUNDS = 3
+"""Searches again with the position limits imposed (see :func:`extreme_times`)."""
+
+POSITION_MARGIN = 1e-6
+"""Room [rad or m] kept from a position limit where it is imposed: where the last
+solution's peaks move by a little, the next one's stay inside (ur5 move 48 of
+``scripts/bench_arms.py``: 3e-5 rad past the elbow's limit after one round without
+it, 3e-8 after two)."""
+
+
+def extreme_times(traj: Trajectory) -> np.ndarray:
+    """Where any joint's position can peak: the breakpoints and the velocity's zeros [s].
+
+    The positions are piecewise quadratic, so these are the times
+    :meth:`~ptpopt.problem.PTPProblem.violations` checks. Imposed at the last
+    solution's peaks, the limits hold at the next one's up to how far its
+    peaks move; on ``scripts/bench_arms.py``'s ur5 moves 22 and 48 a grid of
+    :data:`POSITION_SAMPLES` times per piece alone left the elbow 8e-5 rad
+    past its limit between samples, and the scale-back towards the
+    double-trapezoid optimum (on that limit) then kept 1-2 % of the way.
+    """
+    tb = np.asarray(traj.breakpoints, dtype=float)
+    _, vb, _ = traj.at_time(tb)
+    v0, v1 = vb[:-1], vb[1:]
+    cross = (v0 * v1) < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(cross, v0 / (v0 - v1), 0.0)
+    tz = (tb[:-1, None] + frac * np.diff(tb)[:, None])[cross]
+    return np.union1d(tb, tz)
+
+
 def linear_constraints(
     problem: PTPProblem,
     joints: tuple[int, ...],
@@ -343,12 +376,13 @@ def linear_constraints(
     N: np.ndarray,
     scale: np.ndarray,
     positions: bool = True,
+    times: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
 
     Speed limits at every interior knot (exact), and with ``positions`` the
-    position limits at :data:`POSITION_SAMPLES` times per piece, only where
-    they can bind.
+    position limits at :data:`POSITION_SAMPLES` times per piece and at
+    ``times`` [s] (see :func:`extreme_times`), only where they can bind.
 
     Returns:
         ``(G, h)``.
@@ -360,7 +394,8 @@ def linear_constraints(
     _, v_ref, _ = problem.reference.at_time(knots)
     tau = np.concatenate([[0.0], knots, [T]])
     frac = (np.arange(POSITION_SAMPLES) + 0.5) / POSITION_SAMPLES
-    ts = np.unique(np.concatenate([tau, (tau[:-1, None] + np.diff(tau)[:, None] * frac).ravel()]))
+    ts = np.concatenate([tau, (tau[:-1, None] + np.diff(tau)[:, None] * frac).ravel()])
+    ts = np.unique(np.concatenate([ts, [] if times is None else np.ravel(times)]))
     q_ref, _, _ = problem.reference.at_time(ts)
     Bd, _, _ = piecewise_linear_basis(ts, T, knots)
     BdN = Bd @ N  # (S, nz)
@@ -380,12 +415,14 @@ def linear_constraints(
         span = 1e-9 * max(1.0, abs(hi_q - lo_q) if np.isfinite(hi_q - lo_q) else 1.0)
         for sign, bound in ((1.0, hi_q - span), (-1.0, -(lo_q + span))):
             val = sign * q_ref[:, k]
-            need = val + reach > bound
+            need = val + reach > bound - POSITION_MARGIN
             if np.any(need):
                 blk = np.zeros((int(need.sum()), nz * len(joints)))
                 blk[:, f * nz : (f + 1) * nz] = sign * BdN[need] * scale[f]
                 rows.append(blk)
-                rhs.append(bound - val[need])
+                # the margin, where the reference keeps it (else the reference's own room)
+                room = bound - val[need]
+                rhs.append(np.maximum(room - POSITION_MARGIN, np.minimum(room, 0.0)))
     return np.concatenate(rows), np.concatenate(rhs)
 
 
@@ -570,30 +607,32 @@ def _search_phases(
     e_ref: float,
     nodes: int,
     model: EnergyModel = PAPER_MODEL,
-) -> tuple[list[np.ndarray], int, int, bool, list[str]]:
-    """SLSQP in phases; returns ``(candidates, nit, nfev, converged, messages)``.
+    clear: tuple[Any, float] | None = None,
+) -> tuple[list[np.ndarray], int, int, bool, list[str], list[str]]:
+    """SLSQP in phases; returns ``(candidates, nit, nfev, converged, messages, notes)``.
 
     With a reshaped bottleneck: the free joints alone (the result is a
     candidate), then all joints from the planner's optimum (measured better
     than from the free joints' optimum, which SLSQP leaves slowly).
     """
-    nit, nfev, converged, why = 0, 0, True, []
+    nit, nfev, converged, why, notes = 0, 0, True, [], []
     phases = [joints]
     if o.reshape_bottleneck and problem.free:
         phases = [tuple(k for k in joints if k in problem.free), joints]
     candidates: list[np.ndarray] = list(starts)
     for phase in phases:
         sub = [joints.index(k) for k in phase]
-        found, it, ok, msgs, nf = _solve_phase(
+        found, it, ok, msgs, nf, more = _solve_phase(
             problem, phase, tk, [W[sub] for W in starts], o.slsqp_maxiter, o.ftol, e_ref, nodes,
-            model,
+            model, clear,
         )  # fmt: skip
         nit, nfev, converged, why = nit + it, nfev + nf, converged and ok, why + msgs
+        notes += more
         for W in found:
             full = np.zeros_like(W_dt)
             full[sub] = W
             candidates.append(full)
-    return candidates, nit, nfev, converged, why
+    return candidates, nit, nfev, converged, why, notes
 
 
 def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
@@ -636,19 +675,16 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     model = run.settings.energy_model
     starts, start_note = _transcription_starts(problem, joints, tk, o, base, model, starts)
     opts["transcription_start_used"] = bool(start_note) and not start_note.endswith(FELL_BACK)
-    candidates, nit, nf, converged, why = _search_phases(
-        problem, joints, tk, W_dt, starts, o, e_ref, nodes, model
+    clear = None if run.checker is None else (run.checker, run.settings.min_clearance)
+    candidates, nit, nf, converged, why, imposed = _search_phases(
+        problem, joints, tk, W_dt, starts, o, e_ref, nodes, model, clear
     )
     nfev = base.nfev + nf
     obj = KnotObjective(problem, joints, tk, penalty=has_drive_limits(robot), model=model)
     obj.e_ref = e_ref
     E = obj(np.stack(candidates), nodes)
     nfev += obj.nfev
-    W_best = candidates[int(np.argmin(E))]
-    found = run.validator.validate(
-        trajectory_from_knots(problem, joints, tk, W_best),
-        lambda s: trajectory_from_knots(problem, joints, tk, W_dt + s * (W_best - W_dt)),
-    )
+    found = _lowest_valid(run, joints, tk, W_dt, candidates, E)
     note = ""
     if found.issue:
         note = (
@@ -662,6 +698,8 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     message = f"optimised (piecewise-linear law, {tk.size} interior knots)"
     if start_note:
         message += "; " + start_note
+    if imposed:
+        message += "; " + "; ".join(dict.fromkeys(imposed))
     if note:
         message += "; " + note
     if not converged:
@@ -686,6 +724,38 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     )
 
 
+def _lowest_valid(
+    run: Run,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    W_dt: np.ndarray,
+    candidates: list[np.ndarray],
+    E: np.ndarray,
+) -> Any:
+    """The validated motion of the candidates, lowest energy first, that draws the least.
+
+    A candidate that fails a check is scaled back towards the planner's
+    optimum ``W_dt``; the next one is then validated too, until one passes as
+    it is (e.g. the transcription's start, lower but colliding, before the
+    search's result with the clearance imposed). Returns the
+    :class:`~ptpopt.constraints.Validated` kept.
+    """
+    problem, best = run.problem, None
+    for i in np.argsort(E):
+        W = candidates[i]
+        found = run.validator.validate(
+            trajectory_from_knots(problem, joints, tk, W),
+            lambda s, W=W: trajectory_from_knots(problem, joints, tk, W_dt + s * (W - W_dt)),
+        )
+        if found.trajectory is not None and (
+            best is None or found.breakdown.total < best.breakdown.total
+        ):
+            best = found
+        if not found.issue:
+            break
+    return best if best is not None else found
+
+
 def _solve_phase(
     problem: PTPProblem,
     joints: tuple[int, ...],
@@ -696,47 +766,159 @@ def _solve_phase(
     e_ref: float,
     nodes: int,
     model: EnergyModel = PAPER_MODEL,
-) -> tuple[list[np.ndarray], int, bool, list[str], int]:
+    clear: tuple[Any, float] | None = None,
+) -> tuple[list[np.ndarray], int, bool, list[str], int, list[str]]:
     """SLSQP over the knot velocities of ``joints`` from each start.
 
     Args:
         starts: Knot velocities [rad/s], each of shape ``(len(joints), K)``,
             with zero displacement.
+        clear: ``(checker, clearance [m])`` where collisions are checked:
+            a solution that comes closer is searched again with the clearance
+            as a constraint (:class:`~.clearance.KnotDistances`).
 
     Returns:
-        ``(found, iterations, converged, messages, energy_evaluations)``,
-        ``found`` holding one knot-velocity array per start.
+        ``(found, iterations, converged, messages, energy_evaluations,
+        notes)``, ``found`` holding one knot-velocity array per start,
+        ``notes`` what else was imposed.
     """
     robot, T = problem.robot, problem.duration
     N = zero_displacement_basis(T, knots)
-    nz, nf = N.shape[1], len(joints)
     scale = robot.velocity_limit[list(joints)].astype(float)
     obj = KnotObjective(problem, joints, knots, penalty=has_drive_limits(robot), model=model)
     obj.e_ref = e_ref
-
-    def to_W(X: np.ndarray) -> np.ndarray:
-        Z = X.reshape(X.shape[0], nf, nz) * scale[:, None]
-        return np.einsum("kz,bfz->bfk", N, Z)
-
-    def to_W_adjoint(g: np.ndarray) -> np.ndarray:  # d/dW (nf, K) -> d/dX (nf, nz)
-        return np.einsum("kz,fk->fz", N, g) * scale[:, None]
-
+    phase = _Phase(problem, joints, knots, N, scale, obj, e_ref, maxiter, ftol)
     G, h = linear_constraints(problem, joints, knots, N, scale, positions=False)
-    found, nit, converged, why = [], 0, True, []
+    found, nit, converged, why, notes = [], 0, True, [], []
     for W0 in starts:
-        x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(nf)])
-        x, it, ok, msg = _search(obj, (to_W, to_W_adjoint), x0, G, h, e_ref, maxiter, ftol)
-        if problem.violations(trajectory_from_knots(problem, joints, knots, to_W(x[None])[0])):
-            # a position limit binds: impose them on a time grid and search again
-            G, h = linear_constraints(problem, joints, knots, N, scale, positions=True)
-            x, it2, ok, msg = _search(obj, (to_W, to_W_adjoint), x0, G, h, e_ref, maxiter, ftol)
-            it += it2
+        x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(len(joints))])
+        x, it, ok, msg = phase.search(x0, G, h)
+        x, G1, h1, it2, ok2, msg2 = phase.keep_positions(x0, x, G, h)
+        it, ok, msg = it + it2, ok if it2 == 0 else ok2, msg if it2 == 0 else msg2
+        if clear is not None:
+            kept = phase.keep_clearance(x0, x, G1, h1, *clear)
+            if kept is not None:
+                x, it3, ok, msg, samples = kept
+                it += it3
+                notes.append(f"the clearance was a constraint of the search at {samples} times")
         nit += it
-        found.append(to_W(x[None])[0])
+        found.append(phase.to_W(x))
         if not ok:
             converged = False
             why.append(msg)
-    return found, nit, converged, why, obj.nfev
+    return found, nit, converged, why, obj.nfev, notes
+
+
+@dataclass(frozen=True)
+class _Phase:
+    """One phase's search: its variables (``x = z / scale``, ``W_f = N z_f``) and SLSQP runs."""
+
+    problem: PTPProblem
+    joints: tuple[int, ...]
+    knots: np.ndarray
+    N: np.ndarray
+    scale: np.ndarray
+    obj: KnotObjective
+    e_ref: float
+    maxiter: int
+    ftol: float
+
+    def to_W(self, x: np.ndarray) -> np.ndarray:
+        """Knot velocities ``(len(joints), K)`` [rad/s] of the flat variables ``x``."""
+        return self._maps()[0](x[None])[0]
+
+    def _maps(self) -> tuple[Any, Any]:
+        N, scale, nf = self.N, self.scale, len(self.joints)
+
+        def to_W(X: np.ndarray) -> np.ndarray:
+            Z = X.reshape(X.shape[0], nf, N.shape[1]) * scale[:, None]
+            return np.einsum("kz,bfz->bfk", N, Z)
+
+        def to_W_adjoint(g: np.ndarray) -> np.ndarray:  # d/dW (nf, K) -> d/dX (nf, nz)
+            return np.einsum("kz,fk->fz", N, g) * scale[:, None]
+
+        return to_W, to_W_adjoint
+
+    def search(
+        self, x0: np.ndarray, G: np.ndarray, h: np.ndarray, extra: Any = None
+    ) -> tuple[np.ndarray, int, bool, str]:
+        """:func:`_search` from ``x0``."""
+        return _search(self.obj, self._maps(), x0, G, h, self.e_ref, self.maxiter, self.ftol, extra)
+
+    def trajectory(self, x: np.ndarray) -> Trajectory:
+        return trajectory_from_knots(self.problem, self.joints, self.knots, self.to_W(x))
+
+    def energy(self, x: np.ndarray) -> float:
+        """The search's (penalised) energy [J] at ``x`` (NaN where ``x`` is not finite)."""
+        if not np.all(np.isfinite(x)):
+            return math.nan
+        return float(self.obj(self._maps()[0](x[None]), SEARCH_NODES)[0])
+
+    def keep_positions(
+        self, x0: np.ndarray, x: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, str]:
+        """Where a position limit binds: impose it and search again.
+
+        On a time grid and where the last solution's positions peak
+        (:func:`extreme_times`), up to :data:`POSITION_ROUNDS` times, from
+        ``x0``, then from the last solution. Returns ``(x, G, h, iterations,
+        converged, message)`` (no iterations: nothing to impose).
+        """
+        p, times, it, ok, msg = self.problem, np.empty(0), 0, True, ""
+        for rounds in range(POSITION_ROUNDS):
+            traj = self.trajectory(x)
+            if not p.violations(traj):
+                break
+            times = np.union1d(times, extreme_times(traj))
+            G, h = linear_constraints(p, self.joints, self.knots, self.N, self.scale, True, times)
+            x, it2, ok, msg = self.search(x0 if rounds == 0 else x, G, h)
+            it += it2
+        return x, G, h, it, ok, msg
+
+    def usable(self, x: np.ndarray, checker: Any, clearance: float) -> bool:
+        """Finite, below the reference's energy and keeping the clearance.
+
+        SLSQP from a colliding solution can end far outside (ur5 moves 22 and
+        48 of ``scripts/bench_arms.py``: search energies of 5e8 and 3e7 J).
+        """
+        if not self.energy(x) < self.e_ref:  # NaN: not finite
+            return False
+        return not clearance_issue(checker, self.trajectory(x), clearance)[0]
+
+    def keep_clearance(
+        self, x0: np.ndarray, x: np.ndarray, G: np.ndarray, h: np.ndarray, checker: Any,
+        clearance: float,
+    ) -> tuple[np.ndarray, int, bool, str, int] | None:  # fmt: skip
+        """Where the solution comes closer than the clearance: search again with it imposed.
+
+        At the sample times within :data:`~.clearance.BAND` of the floor on
+        the solution or its start, from the solution; where SLSQP's end point
+        is not usable from there (:meth:`usable`), also from the reference,
+        and the lower end point is kept.
+        Measured on ``scripts/bench_arms.py``'s four ur5 moves whose
+        piecewise-linear optimum collides (22, 23, 44, 48): 32.3, 22.6, 29.2
+        and 47.4 % saved, against 23.3, 10.5, 20.7 and 35.3 % from the
+        scale-back alone (about the double trapezoid's). Returns ``(x,
+        iterations, converged, message, sample times)``; ``None``: it keeps
+        the clearance, or SLSQP's end point is not finite.
+        """
+        issue, _ = clearance_issue(checker, self.trajectory(x), clearance)
+        if not issue:
+            return None
+        floor = max(clearance, checker.margin) + SAMPLE_MARGIN
+        dist = KnotDistances(
+            self.problem, self.joints, self.knots, self.N, self.scale, checker, floor
+        )
+        if dist.restrict([x, x0]) == 0:
+            return None
+        x1, it, ok, msg = self.search(x, G, h, extra=dist)
+        if not self.usable(x1, checker, clearance):
+            # from the reference too (it keeps the clearance); the lower end point
+            x2, it2, ok2, msg2 = self.search(np.zeros_like(x), G, h, extra=dist)
+            it += it2
+            if np.all(np.isfinite(x2)) and not self.energy(x1) <= self.energy(x2):
+                x1, ok, msg = x2, ok2, msg2
+        return (x1, it, ok, msg, len(dist.t)) if np.all(np.isfinite(x1)) else None
 
 
 def _search(
@@ -748,8 +930,9 @@ def _search(
     e_ref: float,
     maxiter: int,
     ftol: float,
+    extra: Any = None,
 ) -> tuple[np.ndarray, int, bool, str]:
-    """SLSQP from ``x0`` on ``E / e_ref`` subject to ``G x <= h``.
+    """SLSQP from ``x0`` on ``E / e_ref`` subject to ``G x <= h`` (and ``extra(x) >= 0``).
 
     ``maps`` is ``(to_W, its adjoint)``: search variables to knot
     velocities, and gradients back. Gradients are exact
@@ -783,6 +966,9 @@ def _search(
     from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
 
     cons = [{"type": "ineq", "fun": lambda y: slack - G @ y, "jac": lambda y: -G}]
+    if extra is not None:  # e.g. the clearance (.clearance.KnotDistances): its own Jacobian
+        cons.append({"type": "ineq", "fun": lambda y: extra(x0 + y)})
+        cons[-1]["jac"] = lambda y: extra.jacobian(x0 + y)
     with single_threaded_blas():
         sol = minimize(
             fun,
