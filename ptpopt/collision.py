@@ -577,7 +577,7 @@ class CollisionChecker:
                 change = np.abs(near[s] - q).max(axis=0, initial=0.0) @ self.pair_rates
             change[np.isnan(change)] = math.inf  # 0 x inf: a joint kind without a bound
             ceiling = d[k] + change[k] + 2 * DISTANCE_TOLERANCE
-            candidates = [int(p) for p in np.flatnonzero(d - change <= ceiling)]
+            candidates = sorted({int(k), *(int(p) for p in np.flatnonzero(d - change <= ceiling))})
             for m, x in enumerate(near[s]):
                 pin.updateGeometryPlacements(model, data, geom, gdata, x)
                 out[s, m] = min(

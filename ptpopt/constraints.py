@@ -207,9 +207,9 @@ class CandidateValidator:
         """The candidate if it passes every check, else the furthest scaled motion that does.
 
         Position limits are sampled in the search and drive limits penalised,
-        and collisions are not searched (the paper's law imposes the clearance
-        afterwards, where it binds: :mod:`ptpopt.optimize.clearance`), so a
-        candidate may fail the exact checks; it is then scaled back
+        and collisions are not searched at first (both laws impose the
+        clearance afterwards, where it binds: :mod:`ptpopt.optimize.clearance`),
+        so a candidate may fail the exact checks; it is then scaled back
         (bisection on one factor in ``(0, 1)``) to the largest factor that
         passes.
 

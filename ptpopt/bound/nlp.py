@@ -720,8 +720,8 @@ def solve_mesh(
         clearance: The collision clearance to keep (``None``: none).
         coarser: The coarser mesh's solution (``guess``). Where it had the
             clearance as a constraint, this mesh imposes it from its first
-            solve, at its nodes within one coarse interval of those the
-            coarser mesh constrained and where ``guess`` is near contact
+            solve, at its nodes within the longest coarse interval of those
+            the coarser mesh constrained and where ``guess`` is near contact
             (:func:`_clear_from_coarser`).
 
     Position limits hold at the nodes; where the solution leaves one between
@@ -730,8 +730,10 @@ def solve_mesh(
     ``clearance`` (at 8 samples per interval), it is solved again with the
     distance constrained at the nodes that came within :data:`CLEARANCE_BAND`
     of it (see :class:`Clearance`), and the position limits are checked
-    again. That solve starts from ``guess``, which keeps the clearance, not
-    from the colliding solution, and with the warm barrier: measured lower
+    again. That solve starts from ``guess`` (the reference or the coarser
+    mesh's motion, which keep the clearance; a colliding ``start=`` given to
+    the bound need not), not from the colliding solution, and with the warm
+    barrier: measured lower
     and in fewer iterations on the three constrained bounds of
     ``scripts/quality.py`` (UR5 move 3 (a) 10.256 J in 40 iterations against
     10.767 J in 61, (b) 9.004 J in 70 against 9.024 J in 162; Panda move 8
@@ -776,8 +778,8 @@ def _clear_from_coarser(
 ) -> np.ndarray:
     """Nodes of ``tn`` where a finer mesh imposes the clearance from its first solve.
 
-    Those within one interval of the coarser mesh of a node it constrained,
-    and those where ``guess`` is near contact. The guess alone was not
+    Those within the coarser mesh's longest interval of a node it
+    constrained, and those where ``guess`` is near contact. The guess alone was not
     enough: the Panda's move 8 of ``scripts/quality.py`` (variant b) ends its
     constrained 60-interval solve 3.8 cm clear of contact, so no node of the
     120-interval guess was near; its first solve then went back into contact

@@ -47,7 +47,8 @@ BAND = 0.02
 constrained (the exact check of the end point sees every instant)."""
 
 JAC_STEP = 1e-5
-"""Forward-difference step of the distances in the scaled variables."""
+"""Difference step of the distances: forward, in the scaled variables, in
+:func:`clearance_polish`; central, in ``q`` [rad], in :class:`KnotDistances`."""
 
 MAX_ITER = 30
 """SLSQP iterations of the clearance polish."""

@@ -611,15 +611,18 @@ def _search_phases(
 ) -> tuple[list[np.ndarray], int, int, bool, list[str], list[str]]:
     """SLSQP in phases; returns ``(candidates, nit, nfev, converged, messages, notes)``.
 
+    ``notes[i]``: what the search that ended at ``candidates[i]`` imposed.
+
     With a reshaped bottleneck: the free joints alone (the result is a
     candidate), then all joints from the planner's optimum (measured better
     than from the free joints' optimum, which SLSQP leaves slowly).
     """
-    nit, nfev, converged, why, notes = 0, 0, True, [], []
+    nit, nfev, converged, why = 0, 0, True, []
     phases = [joints]
     if o.reshape_bottleneck and problem.free:
         phases = [tuple(k for k in joints if k in problem.free), joints]
     candidates: list[np.ndarray] = list(starts)
+    notes = [""] * len(starts)
     for phase in phases:
         sub = [joints.index(k) for k in phase]
         found, it, ok, msgs, nf, more = _solve_phase(
@@ -676,7 +679,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     starts, start_note = _transcription_starts(problem, joints, tk, o, base, model, starts)
     opts["transcription_start_used"] = bool(start_note) and not start_note.endswith(FELL_BACK)
     clear = None if run.checker is None else (run.checker, run.settings.min_clearance)
-    candidates, nit, nf, converged, why, imposed = _search_phases(
+    candidates, nit, nf, converged, why, notes = _search_phases(
         problem, joints, tk, W_dt, starts, o, e_ref, nodes, model, clear
     )
     nfev = base.nfev + nf
@@ -684,7 +687,8 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     obj.e_ref = e_ref
     E = obj(np.stack(candidates), nodes)
     nfev += obj.nfev
-    found = _lowest_valid(run, joints, tk, W_dt, candidates, E)
+    found, won = _lowest_valid(run, joints, tk, W_dt, candidates, E)
+    imposed = notes[won]
     note = ""
     if found.issue:
         note = (
@@ -699,7 +703,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     if start_note:
         message += "; " + start_note
     if imposed:
-        message += "; " + "; ".join(dict.fromkeys(imposed))
+        message += "; " + imposed
     if note:
         message += "; " + note
     if not converged:
@@ -731,18 +735,22 @@ def _lowest_valid(
     W_dt: np.ndarray,
     candidates: list[np.ndarray],
     E: np.ndarray,
-) -> Any:
+) -> tuple[Any, int]:
     """The validated motion of the candidates, lowest energy first, that draws the least.
 
     A candidate that fails a check is scaled back towards the planner's
     optimum ``W_dt``; the next one is then validated too, until one passes as
     it is (e.g. the transcription's start, lower but colliding, before the
     search's result with the clearance imposed). Returns the
-    :class:`~ptpopt.constraints.Validated` kept.
+    :class:`~ptpopt.constraints.Validated` kept and its candidate's index
+    (non-finite candidates are skipped; with none finite, the planner's
+    optimum ``W_dt`` stands in).
     """
-    problem, best = run.problem, None
-    for i in np.argsort(E):
+    problem, best, found, won = run.problem, None, None, 0
+    for i in (int(i) for i in np.argsort(E)):
         W = candidates[i]
+        if not (np.isfinite(E[i]) and np.all(np.isfinite(W))):
+            continue
         found = run.validator.validate(
             trajectory_from_knots(problem, joints, tk, W),
             lambda s, W=W: trajectory_from_knots(problem, joints, tk, W_dt + s * (W - W_dt)),
@@ -750,10 +758,15 @@ def _lowest_valid(
         if found.trajectory is not None and (
             best is None or found.breakdown.total < best.breakdown.total
         ):
-            best = found
+            best, won = found, i
         if not found.issue:
             break
-    return best if best is not None else found
+    if best is None and found is None:  # nothing finite: the planner's optimum itself
+        found = run.validator.validate(
+            trajectory_from_knots(problem, joints, tk, W_dt),
+            lambda s: trajectory_from_knots(problem, joints, tk, s * W_dt),
+        )
+    return (best, won) if best is not None else (found, won)
 
 
 def _solve_phase(
@@ -779,8 +792,9 @@ def _solve_phase(
 
     Returns:
         ``(found, iterations, converged, messages, energy_evaluations,
-        notes)``, ``found`` holding one knot-velocity array per start,
-        ``notes`` what else was imposed.
+        notes)``: ``found`` the knot-velocity arrays the searches ended at
+        (one or more per start), ``notes[i]`` what was imposed on
+        ``found[i]`` (``""``: nothing beyond the speed and position limits).
     """
     robot, T = problem.robot, problem.duration
     N = zero_displacement_basis(T, knots)
@@ -792,17 +806,10 @@ def _solve_phase(
     found, nit, converged, why, notes = [], 0, True, [], []
     for W0 in starts:
         x0 = np.concatenate([N.T @ W0[f] / scale[f] for f in range(len(joints))])
-        x, it, ok, msg = phase.search(x0, G, h)
-        x, G1, h1, it2, ok2, msg2 = phase.keep_positions(x0, x, G, h)
-        it, ok, msg = it + it2, ok if it2 == 0 else ok2, msg if it2 == 0 else msg2
-        if clear is not None:
-            kept = phase.keep_clearance(x0, x, G1, h1, *clear)
-            if kept is not None:
-                x, it3, ok, msg, samples = kept
-                it += it3
-                notes.append(f"the clearance was a constraint of the search at {samples} times")
+        out, it, ok, msg = phase.solve_from(x0, G, h, clear)
         nit += it
-        found.append(phase.to_W(x))
+        found += [phase.to_W(x) for x, _ in out]
+        notes += [note for _, note in out]
         if not ok:
             converged = False
             why.append(msg)
@@ -854,26 +861,49 @@ class _Phase:
             return math.nan
         return float(self.obj(self._maps()[0](x[None]), SEARCH_NODES)[0])
 
+    def solve_from(
+        self, x0: np.ndarray, G: np.ndarray, h: np.ndarray, clear: tuple[Any, float] | None
+    ) -> tuple[list[tuple[np.ndarray, str]], int, bool, str]:
+        """The searches from ``x0``: ``([(x, note), ...], iterations, converged, message)``."""
+        x, it, ok, msg = self.search(x0, G, h)
+        again = self.keep_positions(x0, x, G, h)
+        if again is not None:
+            x, G, h, it2, ok, msg = again
+            it += it2
+        out = [(x, "")]
+        if clear is not None and np.all(np.isfinite(x)):
+            kept = self.keep_clearance(x0, x, G, h, *clear)
+            if kept is not None:
+                xs, it3, ok, msg, samples = kept
+                it += it3
+                note = f"the clearance was a constraint of the search at {samples} times"
+                out += [(xc, note) for xc in xs]
+        return out, it, ok, msg
+
     def keep_positions(
-        self, x0: np.ndarray, x: np.ndarray, G: np.ndarray, h: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, str]:
+        self, x0: np.ndarray, x: np.ndarray, G: np.ndarray, h: np.ndarray, extra: Any = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, str] | None:
         """Where a position limit binds: impose it and search again.
 
         On a time grid and where the last solution's positions peak
         (:func:`extreme_times`), up to :data:`POSITION_ROUNDS` times, from
-        ``x0``, then from the last solution. Returns ``(x, G, h, iterations,
-        converged, message)`` (no iterations: nothing to impose).
+        ``x0``, then from the last solution (``extra``: a further constraint,
+        as for :func:`_search`). Returns ``(x, G, h, iterations, converged,
+        message)``, ``None`` where nothing was imposed (``x`` keeps the
+        limits, or is not finite).
         """
-        p, times, it, ok, msg = self.problem, np.empty(0), 0, True, ""
+        p, times, ran = self.problem, np.empty(0), None
         for rounds in range(POSITION_ROUNDS):
+            if not np.all(np.isfinite(x)):
+                break
             traj = self.trajectory(x)
             if not p.violations(traj):
                 break
             times = np.union1d(times, extreme_times(traj))
             G, h = linear_constraints(p, self.joints, self.knots, self.N, self.scale, True, times)
-            x, it2, ok, msg = self.search(x0 if rounds == 0 else x, G, h)
-            it += it2
-        return x, G, h, it, ok, msg
+            x, it, ok, msg = self.search(x0 if rounds == 0 else x, G, h, extra)
+            ran = (x, G, h, it + (ran[3] if ran else 0), ok, msg)
+        return ran
 
     def usable(self, x: np.ndarray, checker: Any, clearance: float) -> bool:
         """Finite, below the reference's energy and keeping the clearance.
@@ -888,19 +918,22 @@ class _Phase:
     def keep_clearance(
         self, x0: np.ndarray, x: np.ndarray, G: np.ndarray, h: np.ndarray, checker: Any,
         clearance: float,
-    ) -> tuple[np.ndarray, int, bool, str, int] | None:  # fmt: skip
+    ) -> tuple[list[np.ndarray], int, bool, str, int] | None:  # fmt: skip
         """Where the solution comes closer than the clearance: search again with it imposed.
 
         At the sample times within :data:`~.clearance.BAND` of the floor on
-        the solution or its start, from the solution; where SLSQP's end point
-        is not usable from there (:meth:`usable`), also from the reference,
-        and the lower end point is kept.
+        the solution or its start, from the solution, then the position
+        limits again (:meth:`keep_positions`); where that end point is not
+        usable (:meth:`usable`), also from the reference. Every finite end
+        point is a candidate (the caller validates them, lowest first).
         Measured on ``scripts/bench_arms.py``'s four ur5 moves whose
         piecewise-linear optimum collides (22, 23, 44, 48): 32.3, 22.6, 29.2
         and 47.4 % saved, against 23.3, 10.5, 20.7 and 35.3 % from the
-        scale-back alone (about the double trapezoid's). Returns ``(x,
-        iterations, converged, message, sample times)``; ``None``: it keeps
-        the clearance, or SLSQP's end point is not finite.
+        scale-back alone (about the double trapezoid's).
+
+        Returns:
+            ``(end points, iterations, converged, message, sample times)``;
+            ``None`` where ``x`` keeps the clearance or no sample is near.
         """
         issue, _ = clearance_issue(checker, self.trajectory(x), clearance)
         if not issue:
@@ -911,14 +944,19 @@ class _Phase:
         )
         if dist.restrict([x, x0]) == 0:
             return None
-        x1, it, ok, msg = self.search(x, G, h, extra=dist)
-        if not self.usable(x1, checker, clearance):
-            # from the reference too (it keeps the clearance); the lower end point
-            x2, it2, ok2, msg2 = self.search(np.zeros_like(x), G, h, extra=dist)
-            it += it2
-            if np.all(np.isfinite(x2)) and not self.energy(x1) <= self.energy(x2):
-                x1, ok, msg = x2, ok2, msg2
-        return (x1, it, ok, msg, len(dist.t)) if np.all(np.isfinite(x1)) else None
+        ends, nit, ok, msg = [], 0, True, ""
+        for start in (x, np.zeros_like(x)):  # the reference keeps the clearance
+            x1, it, ok, msg = self.search(start, G, h, extra=dist)
+            again = self.keep_positions(x1, x1, G, h, extra=dist)
+            if again is not None:
+                x1, _, _, it2, ok, msg = again
+                it += it2
+            nit += it
+            if np.all(np.isfinite(x1)):
+                ends.append(x1)
+            if self.usable(x1, checker, clearance):
+                break
+        return ends, nit, ok, msg, len(dist.t)
 
 
 def _search(
