@@ -399,8 +399,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "drive_limit_ignored",
         "ptpopt/constraints.py",
         (
-            "if limit is not None and getattr(j, peak) > limit:",
-            "if limit is not None and getattr(j, peak) > 2 * limit:",
+            "if limit is not None and value > limit:",
+            "if limit is not None and value > 2 * limit:",
         ),
         LIMITS,
         "drive limits checked at twice their value",
@@ -439,6 +439,23 @@ MUTANTS: tuple[Mutant, ...] = (
         ("        return dist(z[None])[0] - floor", "        return np.ones(len(dist.t))"),
         ("tests/test_limits.py",),
         "the clearance polish run without its clearance constraint (the scale-back repairs it)",
+    ),
+    m(
+        "knot_clearance_dropped",
+        "ptpopt/optimize/clearance.py",
+        (
+            "        return np.asarray(self.checker.min_distance(Q), dtype=float) - self.floor",
+            "        return np.ones(len(Q))",
+        ),
+        ("tests/test_limits.py",),
+        "the piecewise-linear law's clearance search without its constraint",
+    ),
+    m(
+        "near_distance_cached",
+        "ptpopt/collision.py",
+        ("                    req.enable_cached_gjk_guess = False", "                    pass"),
+        ("tests/test_collision.py",),
+        "the difference quotients' distances with coal's cached guess (history-dependent)",
     ),
 )
 
