@@ -1063,3 +1063,23 @@ def _srdf_disabled_pairs(path: str | os.PathLike[str]) -> set[frozenset[str]]:
         for el in root.iter("disable_collisions")
         if el.get("link1") and el.get("link2")
     }
+
+
+def distance_gradient(checker: Any, q: np.ndarray, step: float) -> np.ndarray:
+    """``d min_distance / d q`` by central differences of ``checker.min_distance_near``.
+
+    Args:
+        checker: A :class:`CollisionChecker` (or anything with its
+            ``min_distance_near``).
+        q: Joint positions in [rad], ``(K, n_joints)``, finite.
+        step: Difference step in [rad].
+
+    Returns:
+        ``(K, n_joints)`` in [m/rad] (where the closest pair changes between
+        the two sides, the average of both sides' slopes).
+    """
+    q = np.asarray(q, dtype=float)
+    n = q.shape[1]
+    steps = np.eye(n) * step
+    D = np.asarray(checker.min_distance_near(q, q[:, None, :] + np.concatenate([steps, -steps])))
+    return (D[:, :n] - D[:, n:]) / (2 * step)

@@ -192,15 +192,8 @@ class PTPProblem:
         or where the velocity crosses zero inside a piece.
         """
         out = []
-        tb = trajectory.breakpoints
-        _, vb, _ = trajectory.at_time(tb)
+        tb, vb, tz, cross = velocity_zeros(trajectory)
         vmax = np.abs(vb).max(axis=0)
-        # zero crossings of the (piecewise linear) velocity inside pieces
-        v0, v1 = vb[:-1], vb[1:]
-        cross = (v0 * v1) < 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where(cross, v0 / (v0 - v1), 0.0)
-        tz = tb[:-1, None] + frac * np.diff(tb)[:, None]
         for k, name in enumerate(self.robot.joint_names):
             if vmax[k] > self.robot.velocity_limit[k]:
                 out.append(
@@ -214,6 +207,27 @@ class PTPProblem:
                     f"[{self.robot.lower[k]:.6g}, {self.robot.upper[k]:.6g}]"
                 )
         return out
+
+
+def velocity_zeros(
+    trajectory: Trajectory,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where the positions of a piecewise-linear-velocity motion can peak.
+
+    Returns:
+        ``(tb, vb, tz, cross)``: the breakpoints [s] ``(B,)``, the
+        velocities there [rad/s] ``(B, n_joints)``, and per piece and joint
+        the time [s] where the velocity crosses zero inside the piece
+        ``(B - 1, n_joints)``, meaningful where ``cross`` is true.
+    """
+    tb = np.asarray(trajectory.breakpoints, dtype=float)
+    _, vb, _ = trajectory.at_time(tb)
+    v0, v1 = vb[:-1], vb[1:]
+    cross = (v0 * v1) < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(cross, v0 / (v0 - v1), 0.0)
+    tz = tb[:-1, None] + frac * np.diff(tb)[:, None]
+    return tb, vb, tz, cross
 
 
 class _Piecewise(NamedTuple):

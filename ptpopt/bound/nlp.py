@@ -317,6 +317,8 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
     Each point's distance depends on that point's ``q`` only: the Jacobian is
     block diagonal, ``2 n`` distance evaluations per point.
     """
+    from ..collision import distance_gradient  # imported here: collision loads coal's meshes
+
     rows = np.repeat(np.arange(K), n)
     cols = np.arange(n * K)
     jac_sp = ca.Sparsity.triplet(K, n * K, rows.tolist(), cols.tolist())
@@ -326,10 +328,8 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
         return clear.distances(x.reshape(K, n))
 
     def jac(x: np.ndarray) -> np.ndarray:
-        steps = np.eye(n) * DIST_STEP
-        D = clear.near(x.reshape(K, n), np.concatenate([steps, -steps]))  # (K, 2 n)
         # (K, n) row-major: the triplet order
-        return ((D[:, :n] - D[:, n:]) / (2 * DIST_STEP)).ravel()
+        return distance_gradient(clear.checker, x.reshape(K, n), DIST_STEP).ravel()
 
     return differentiable_callback(
         ca, "distance", x_sp, ca.Sparsity.dense(K, 1), jac_sp, dist, jac, keep

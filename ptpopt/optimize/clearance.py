@@ -235,11 +235,10 @@ class KnotDistances:
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """``d (distance) / d x``, shape ``(S, x.size)``."""
         Q = self.positions(x)
-        n = Q.shape[1]
         if not np.all(np.isfinite(Q)):
             return np.zeros((len(Q), x.size))
-        steps = np.eye(n) * JAC_STEP
-        D = self.checker.min_distance_near(Q, Q[:, None, :] + np.concatenate([steps, -steps]))
-        g = (D[:, :n] - D[:, n:]) / (2 * JAC_STEP)  # (S, n)
+        from ..collision import distance_gradient  # imported here, as the checker is
+
+        g = distance_gradient(self.checker, Q, JAC_STEP)  # (S, n)
         blocks = [g[:, [k]] * self.BdN * s for k, s in zip(self.joints, self.scale, strict=True)]
         return np.concatenate(blocks, axis=1)

@@ -65,7 +65,7 @@ from ..laws.piecewise_linear import (
     zero_displacement_basis,
 )
 from ..model.robot import Robot
-from ..problem import SPEED_MARGIN, PTPProblem
+from ..problem import SPEED_MARGIN, PTPProblem, velocity_zeros
 from . import double_trapezoid, transcription_start
 from .clearance import SAMPLE_MARGIN, KnotDistances
 from .result import Result, Status, build_result
@@ -359,14 +359,8 @@ def extreme_times(traj: Trajectory) -> np.ndarray:
     past its limit between samples, and the scale-back towards the
     double-trapezoid optimum (on that limit) then kept 1-2 % of the way.
     """
-    tb = np.asarray(traj.breakpoints, dtype=float)
-    _, vb, _ = traj.at_time(tb)
-    v0, v1 = vb[:-1], vb[1:]
-    cross = (v0 * v1) < 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(cross, v0 / (v0 - v1), 0.0)
-    tz = (tb[:-1, None] + frac * np.diff(tb)[:, None])[cross]
-    return np.union1d(tb, tz)
+    tb, _, tz, cross = velocity_zeros(traj)
+    return np.union1d(tb, tz[cross])
 
 
 def linear_constraints(
