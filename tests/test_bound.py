@@ -361,6 +361,29 @@ def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
     np.testing.assert_array_equal(H[:, 2 * n :, n:], 0.0)  # linear in qddot, no qdot-qddot term
 
 
+def test_rnea_derivatives_of_free_joints_only() -> None:
+    """Dynamics(free=...): the full derivatives' free blocks exactly, zeros elsewhere."""
+    from ptpopt.bound.nlp import Dynamics
+
+    rng = np.random.default_rng(3)
+    robot = ptpopt.load_robot("ur5")
+    n, P = robot.n_joints, 3
+    free = (0, 2, 3, 5)
+    x = rng.uniform(-1.5, 1.5, (P, 3 * n)).ravel()
+    mu = rng.normal(size=(P, n)).ravel()
+    full, part = Dynamics(robot, P), Dynamics(robot, P, free)
+    cols = np.concatenate([np.array(free) + k * n for k in range(3)])
+    other = np.setdiff1d(np.arange(3 * n), cols)
+    J, Jf = full.jacobian(x), part.jacobian(x)
+    H, Hf = full.hessian(x, mu), part.hessian(x, mu)
+    assert np.abs(Hf).max() > 1.0 and np.abs(Jf).max() > 1.0
+    np.testing.assert_array_equal(Jf[:, cols], J[:, cols])
+    np.testing.assert_array_equal(Jf[:, other], 0.0)
+    np.testing.assert_array_equal(Hf[:, cols[:, None], cols[None, :]], H[:, cols[:, None], cols])
+    np.testing.assert_array_equal(Hf[:, other], 0.0)
+    np.testing.assert_array_equal(Hf[:, :, other], 0.0)
+
+
 def test_exact_hessian_reaches_the_limited_memory_bound() -> None:
     """Same problem, two Hessians: the same bound on the 2R arm (case d, variant a)."""
     robot, q0, q1 = case("d")

@@ -30,13 +30,18 @@ class Dynamics:
     """Batched RNEA with a finite-difference Jacobian, for CasADi callbacks.
 
     Inputs are stacked point by point: ``x = [q_p, v_p, a_p]_p``; the
-    output is ``tau = [tau_p]_p``.
+    output is ``tau = [tau_p]_p``. Derivatives are taken in the inputs of
+    the joints ``free`` only (default: all); those of the other joints are
+    zero. Variant ``"a"``'s bottleneck keeps its reference, so its inputs
+    are constants of the NLP: 23-27 % fewer RNEA samples per Hessian on a
+    6-7 joint arm with one bottleneck.
     """
 
-    def __init__(self, robot: Robot, npts: int) -> None:
+    def __init__(self, robot: Robot, npts: int, free: Sequence[int] | None = None) -> None:
         self.robot = robot
         self.n = robot.n_joints
         self.npts = npts
+        self.free = tuple(range(self.n)) if free is None else tuple(int(j) for j in free)
         self.calls = 0
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -48,30 +53,33 @@ class Dynamics:
         self.calls += 1
         return self.robot.rnea_columns(q, v, a).T.ravel()
 
+    def _columns(self) -> np.ndarray:
+        """Input columns (of ``3n``) of the free joints: their ``q``, then ``v``, then ``a``."""
+        F = np.array(self.free, dtype=int)
+        return np.concatenate([F, self.n + F, 2 * self.n + F])
+
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """Blocks ``J[p, c, r] = d tau_r / d x_c`` at point ``p``."""
+        """Blocks ``J[p, c, r] = d tau_r / d x_c`` at point ``p`` (zero for non-free ``c``)."""
         q, v, a = self.split(x)
-        n, P = self.n, self.npts
+        n, P, F = self.n, self.npts, self.free
+        m = len(F)
         hq = 1e-5
         eye = np.eye(n)
         # one batched call: base, +-q_j, +-v_j (exact: quadratic), +a_j (exact: linear)
-        Qs = (
-            [q]
-            + [q + hq * eye[:, [j]] for j in range(n)]
-            + [q - hq * eye[:, [j]] for j in range(n)]
-        )
-        Qs += [q] * (3 * n)
-        Vs = [v] * (2 * n + 1) + [v + eye[:, [j]] for j in range(n)]
-        Vs += [v - eye[:, [j]] for j in range(n)] + [v] * n
-        As = [a] * (4 * n + 1) + [a + eye[:, [j]] for j in range(n)]
+        Qs = [q] + [q + hq * eye[:, [j]] for j in F] + [q - hq * eye[:, [j]] for j in F]
+        Qs += [q] * (3 * m)
+        Vs = [v] * (2 * m + 1) + [v + eye[:, [j]] for j in F]
+        Vs += [v - eye[:, [j]] for j in F] + [v] * m
+        As = [a] * (4 * m + 1) + [a + eye[:, [j]] for j in F]
         tau = self.robot.rnea_columns(np.hstack(Qs), np.hstack(Vs), np.hstack(As))
         self.calls += 1
-        T = tau.reshape(n, 5 * n + 1, P)  # (r, case, p)
+        T = tau.reshape(n, 5 * m + 1, P)  # (r, case, p)
         base = T[:, 0]
-        dq = (T[:, 1 : n + 1] - T[:, n + 1 : 2 * n + 1]) / (2 * hq)
-        dv = 0.5 * (T[:, 2 * n + 1 : 3 * n + 1] - T[:, 3 * n + 1 : 4 * n + 1])
-        da = T[:, 4 * n + 1 :] - base[:, None]
-        J = np.concatenate([dq, dv, da], axis=1)  # (r, c, p)
+        dq = (T[:, 1 : m + 1] - T[:, m + 1 : 2 * m + 1]) / (2 * hq)
+        dv = 0.5 * (T[:, 2 * m + 1 : 3 * m + 1] - T[:, 3 * m + 1 : 4 * m + 1])
+        da = T[:, 4 * m + 1 :] - base[:, None]
+        J = np.zeros((n, 3 * n, P))
+        J[:, self._columns()] = np.concatenate([dq, dv, da], axis=1)  # (r, c, p)
         return J.transpose(2, 1, 0)
 
     def hessian(self, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
@@ -85,10 +93,12 @@ class Dynamics:
         difference of ``mu . tau``. Forward differences (error ~1e-4
         relative) took IPOPT the same iterations to the same optimum as
         central ones on the UR5 moves tried, at 147 instead of 263 RNEA
-        samples per point for 6 joints. One batched RNEA call.
+        samples per point for 6 joints. One batched RNEA call. Rows and
+        columns of joints that are not free are zero.
         """
         q, v, a = self.split(x)
-        n, P = self.n, self.npts
+        n, P, F = self.n, self.npts, self.free
+        m = len(F)
         mu = np.asarray(mu, dtype=float).reshape(P, n).T  # (n, P)
         scale = np.abs(mu).max(axis=0)
         scale = np.where(scale > 0, scale, 1.0)
@@ -96,25 +106,25 @@ class Dynamics:
         h = HESS_STEP
         eye = np.eye(n)
         zero = np.zeros_like(q)
-        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-        shifted = [q + h * eye[:, [i]] for i in range(n)]
+        pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]  # positions in F
+        shifted = [q + h * eye[:, [i]] for i in F]
         # qdot-qdot: the quadratic form c(q, .), at unit speeds
         cases: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = [(q, zero, zero)]
-        cases += [(q, eye[:, [i]] + zero, zero) for i in range(n)]
-        cases += [(q, eye[:, [i]] + eye[:, [j]] + zero, zero) for i, j in pairs]
+        cases += [(q, eye[:, [i]] + zero, zero) for i in F]
+        cases += [(q, eye[:, [F[i]]] + eye[:, [F[j]]] + zero, zero) for i, j in pairs]
         # q-qddot: d/dq_i of M(q) mu
         cases.append((q, zero, mu_hat))
         for qs in shifted:
             cases += [(qs, zero, mu_hat), (qs, zero, zero)]
         # q-qdot: d/dq_i of d(mu . tau)/dqdot_k = mu . (tau(v + e_k) - tau(v - e_k)) / 2
         for qs in [q, *shifted]:
-            for k in range(n):
+            for k in F:
                 cases += [(qs, v + eye[:, [k]], zero), (qs, v - eye[:, [k]], zero)]
         # q-q: second differences of mu . tau at (v, a)
         cases.append((q, v, a))
-        for i in range(n):
-            cases += [(shifted[i], v, a), (q + 2 * h * eye[:, [i]], v, a)]
-        cases += [(q + h * (eye[:, [i]] + eye[:, [j]]), v, a) for i, j in pairs]
+        for i, qs in zip(F, shifted, strict=True):
+            cases += [(qs, v, a), (q + 2 * h * eye[:, [i]], v, a)]
+        cases += [(q + h * (eye[:, [F[i]]] + eye[:, [F[j]]]), v, a) for i, j in pairs]
         tau = self.robot.rnea_columns(
             np.hstack([c[0] for c in cases]),
             np.hstack([c[1] for c in cases]),
@@ -124,36 +134,41 @@ class Dynamics:
         T = tau.reshape(n, len(cases), P)
         phi = np.einsum("rcp,rp->cp", T, mu)  # mu . tau per case and point
         o = 1
-        c1 = phi[o : o + n] - phi[0]  # c(e_i) . mu
-        o += n
-        Hvv = np.zeros((P, n, n))
-        Hvv[:, range(n), range(n)] = 2.0 * c1.T
+        c1 = phi[o : o + m] - phi[0]  # c(e_i) . mu
+        o += m
+        Hvv = np.zeros((P, m, m))
+        Hvv[:, range(m), range(m)] = 2.0 * c1.T
         for k, (i, j) in enumerate(pairs):
             Hvv[:, i, j] = Hvv[:, j, i] = phi[o + k] - phi[0] - c1[i] - c1[j]
         o += len(pairs)
         m_mu0 = (T[:, o] - T[:, 0]) * scale  # (r, P): M(q) mu
         o += 1
-        m_mu = (T[:, o : o + 2 * n : 2] - T[:, o + 1 : o + 2 * n : 2]) * scale  # (r, i, P)
-        o += 2 * n
-        Hqa = (m_mu - m_mu0[:, None]) / h  # (k, i, P): d (M mu)_k / dq_i
-        dv = 0.5 * (phi[o : o + 2 * n * (n + 1) : 2] - phi[o + 1 : o + 2 * n * (n + 1) : 2])
-        dv = dv.reshape(n + 1, n, P)  # (shift: none then q_i, k, P)
-        o += 2 * n * (n + 1)
+        m_mu = (T[:, o : o + 2 * m : 2] - T[:, o + 1 : o + 2 * m : 2]) * scale  # (r, i, P)
+        o += 2 * m
+        Hqa = (m_mu[list(F)] - m_mu0[list(F), None]) / h  # (k, i, P): d (M mu)_k / dq_i
+        dv = 0.5 * (phi[o : o + 2 * m * (m + 1) : 2] - phi[o + 1 : o + 2 * m * (m + 1) : 2])
+        dv = dv.reshape(m + 1, m, P)  # (shift: none then q_i, k, P)
+        o += 2 * m * (m + 1)
         Hqv = (dv[1:] - dv[0]) / h  # (i, k, P)
         f0 = phi[o]
-        fi = phi[o + 1 : o + 1 + 2 * n].reshape(n, 2, P)  # (i, [h, 2h], P)
-        o += 1 + 2 * n
-        Hqq = np.zeros((P, n, n))
-        Hqq[:, range(n), range(n)] = ((fi[:, 1] - 2 * fi[:, 0] + f0) / h**2).T
+        fi = phi[o + 1 : o + 1 + 2 * m].reshape(m, 2, P)  # (i, [h, 2h], P)
+        o += 1 + 2 * m
+        Hqq = np.zeros((P, m, m))
+        Hqq[:, range(m), range(m)] = ((fi[:, 1] - 2 * fi[:, 0] + f0) / h**2).T
         for k, (i, j) in enumerate(pairs):
             Hqq[:, i, j] = Hqq[:, j, i] = (phi[o + k] - fi[i, 0] - fi[j, 0] + f0) / (h * h)
+        Hs = np.zeros((P, 3 * m, 3 * m))
+        Hs[:, :m, :m] = Hqq
+        Hs[:, :m, m : 2 * m] = Hqv.transpose(2, 0, 1)
+        Hs[:, m : 2 * m, :m] = Hqv.transpose(2, 1, 0)
+        Hs[:, :m, 2 * m :] = Hqa.transpose(2, 1, 0)
+        Hs[:, 2 * m :, :m] = Hqa.transpose(2, 0, 1)
+        Hs[:, m : 2 * m, m : 2 * m] = Hvv
+        if m == n:
+            return Hs
+        cols = self._columns()
         H = np.zeros((P, 3 * n, 3 * n))
-        H[:, :n, :n] = Hqq
-        H[:, :n, n : 2 * n] = Hqv.transpose(2, 0, 1)
-        H[:, n : 2 * n, :n] = Hqv.transpose(2, 1, 0)
-        H[:, :n, 2 * n :] = Hqa.transpose(2, 1, 0)
-        H[:, 2 * n :, :n] = Hqa.transpose(2, 0, 1)
-        H[:, n : 2 * n, n : 2 * n] = Hvv
+        H[:, cols[:, None], cols[None, :]] = Hs
         return H
 
 
@@ -454,6 +469,7 @@ def _nlp(
     limit_scale: float = 1.0,
     positions: bool = False,
     clear: tuple[Clearance, np.ndarray] | None = None,
+    free: Sequence[int] | None = None,
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
@@ -461,7 +477,9 @@ def _nlp(
     ``exact``); the drive limits are scaled by ``limit_scale``; with
     ``positions`` the position limits also hold at the quadrature points.
     With ``clear = (clearance, idx)`` the collision distance stays above the
-    clearance at the mesh nodes ``idx`` (rows after all others).
+    clearance at the mesh nodes ``idx`` (rows after all others). The RNEA's
+    derivatives are taken in the joints ``free`` only (the others are fixed
+    to their reference by the variables' bounds; default: all).
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -487,7 +505,7 @@ def _nlp(
     Ap = A @ Bk
     Vp = Vp + A @ ca.DM(ca.Sparsity.triplet(N, P, kp.tolist(), rows.tolist()), sig)
 
-    dyn = Dynamics(robot, P)
+    dyn = Dynamics(robot, P, free)
     rnea = rnea_callbacks(ca, dyn, keep)
     X = ca.reshape(ca.vertcat(Qp, Vp, Ap), 3 * n * P, 1)
     tau_fn = ca.MX.sym("tau_rnea", n, P)  # stands for RNEA(X) until the end
@@ -816,8 +834,9 @@ class _MeshSolve:
         m = _mesh_and_guess(problem, tn, guess, self.quad)
         keep: list[Any] = []
         exact = self.hessian == "exact"
+        free = tuple(j for j in range(n) if j not in self.fixed)
         wvars, objective, g, lbg, ubg, hess = _nlp(
-            ca, robot, m, keep, exact, self.limit_scale, positions, clear
+            ca, robot, m, keep, exact, self.limit_scale, positions, clear, free
         )
         lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
