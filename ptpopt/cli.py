@@ -646,13 +646,16 @@ def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any
 
 
 def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
-    """``knots`` / ``reshape_bottleneck``, or ``law_options`` with ``--transcription-start``."""
+    """``knots`` / ``reshape_bottleneck``, or ``law_options`` with ``--transcription-start``
+    or ``--search``."""
     kw: dict[str, Any] = {"knots": args.knots, "reshape_bottleneck": args.reshape_bottleneck}
     start = getattr(args, "transcription_start", "auto")
-    if start == "auto":
+    search = getattr(args, "search", "thorough")
+    if start == "auto" and search == "thorough":
         return kw
     if args.law != "piecewise-linear":
-        raise InvalidInputError("--transcription-start needs --law piecewise-linear")
+        flag = "--transcription-start" if start != "auto" else "--search"
+        raise InvalidInputError(f"{flag} needs --law piecewise-linear")
     from .optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
 
     knots = DEFAULT_KNOTS if args.knots is None else args.knots
@@ -660,7 +663,8 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
         "law_options": PiecewiseLinearOptions(
             knots=knots,
             reshape_bottleneck=args.reshape_bottleneck,
-            transcription_start=start == "on",
+            transcription_start=None if start == "auto" else start == "on",
+            search=search,
         )
     }
 
@@ -959,6 +963,13 @@ def _add_optimize_parser(sub: Any) -> None:
         choices=("auto", "on", "off"),
         help="piecewise-linear law: start from the direct transcription's optimum (IPOPT; "
         "auto: where CasADi is installed and the energy model is the paper's)",
+    )
+    p.add_argument(
+        "--search",
+        default="thorough",
+        choices=("thorough", "fast"),
+        help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
+        "fast (the direct transcription alone, checked exactly; about 1 s on a 6-7 joint arm)",
     )
     p.add_argument(
         "--reshape-bottleneck",

@@ -725,6 +725,19 @@ def get_robot(key: str) -> Any:
     return _ROBOTS[key]
 
 
+FAST_LAW = "piecewise-linear-fast"
+"""``--law`` of the piecewise-linear law's fast search (``search="fast"``)."""
+
+
+def law_keywords(law: str) -> dict[str, Any]:
+    """The keywords of :func:`ptpopt.optimize` for ``--law``."""
+    if law == FAST_LAW:
+        from ptpopt.optimize import PiecewiseLinearOptions
+
+        return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
+    return {"law": law}
+
+
 def run_case(
     case: Case, seed: int, subintervals: int = SUBINTERVALS, law: str = "double-trapezoid"
 ) -> dict[str, Any]:
@@ -740,7 +753,7 @@ def run_case(
     rec["q_start"], rec["q_goal"] = qs.tolist(), qg.tolist()
     t0 = time.perf_counter()
     try:
-        result = ptpopt.optimize(robot, qs, qg, law=law)
+        result = ptpopt.optimize(robot, qs, qg, **law_keywords(law))
     except Exception as err:  # noqa: BLE001 - any exception is counted
         rec["t_opt"] = time.perf_counter() - t0
         rec["checks"] = {"raised": 1.0}
@@ -1069,8 +1082,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--law",
         default="double-trapezoid",
-        choices=("double-trapezoid", "piecewise-linear"),
-        help="the law optimised (default the paper's double trapezoid)",
+        choices=("double-trapezoid", "piecewise-linear", FAST_LAW),
+        help="the law optimised (default the paper's double trapezoid; "
+        f"{FAST_LAW}: its fast search)",
     )
     ap.add_argument("--out", type=Path, default=None, help="JSONL file, one move per line")
     ap.add_argument("--no-fixed", action="store_true", help="leave out the fixed reproductions")

@@ -5,7 +5,9 @@ For ``--moves`` seeded random moves per arm (the moves of
 ``scripts/bench_arms.py``: seed 11, each joint in 20-80 % of its range) this
 runs the paper's law (``law="double-trapezoid"``), the piecewise-linear law
 (``law="piecewise-linear"``), optionally the same with the bottleneck
-reshaped (``--reshaped``), and optionally the optimal-control bounds
+reshaped (``--reshaped``), optionally the same law's fast search
+(``--fast``: ``PiecewiseLinearOptions(search="fast")``, with ``--reshaped``
+also reshaped), and optionally the optimal-control bounds
 (``--bound a``, ``--bound b``; need casadi, tens of seconds each), and prints
 per move the energies [J], wall times [s], statuses and each law's share of
 the saving that bound (a) says is available, ``(E_ref - E_law) / (E_ref -
@@ -19,7 +21,8 @@ optimum instead of the reference (``energy_bound(..., start=result)``).
 A bound marked ``c`` had the clearance as a constraint (its unconstrained motion
 came too close), ``!`` one whose motion does not keep it.
 
-Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--warm-start]``.
+Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--reshaped]
+[--fast] [--warm-start]``.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_arms  # noqa: E402
 
 import ptpopt  # noqa: E402
+from ptpopt.optimize import PiecewiseLinearOptions  # noqa: E402
 
 
 def timed(fn: Any, *args: Any, **kw: Any) -> tuple[Any, float]:
@@ -58,7 +62,11 @@ def one_move(
     start = None
     for law in laws:
         kw: dict[str, Any] = {"law": "piecewise-linear" if law != "double-trapezoid" else law}
-        if law == "reshaped":
+        if law.startswith("fast"):
+            kw["law_options"] = PiecewiseLinearOptions(
+                search="fast", reshape_bottleneck=law == "fast-reshaped"
+            )
+        elif law == "reshaped":
             kw["reshape_bottleneck"] = True
         res, dt = timed(ptpopt.optimize, robot, q0, q1, **kw)
         rec["e_ref"] = res.energy_ref
@@ -119,12 +127,13 @@ def medians(recs: list[dict[str, Any]], cols: list[str]) -> list[str]:
     out = [f"  valid moves: {len(ok)} of {len(recs)}"]
     for c in cols:
         t = statistics.median(r[c]["time"] for r in ok) if ok else float("nan")
-        line = f"  {c:<18} median time {t:6.2f} s"
+        t_max = max((r[c]["time"] for r in ok), default=float("nan"))
+        line = f"  {c:<18} median time {t:6.2f} s (max {t_max:.2f})"
         shares = [s for s in (share(r, c) for r in ok) if s is not None and c != "bound_a"]
         if shares:
             line += f", median share of bound (a)'s saving {100 * statistics.median(shares):5.1f} %"
         shares_b = [s for s in (share(r, c, "bound_b") for r in ok) if s is not None]
-        if c == "reshaped" and shares_b:
+        if c.endswith("reshaped") and shares_b:
             line += f", of bound (b)'s {100 * statistics.median(shares_b):5.1f} %"
         if not c.startswith("bound"):
             early = sum(r[c]["status"] != 0 for r in ok)
@@ -147,6 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--moves", type=int, default=10)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--reshaped", action="store_true", help="also reshape the bottleneck")
+    ap.add_argument(
+        "--fast", action="store_true", help="also the piecewise-linear law's fast search"
+    )
     ap.add_argument("--bound", default="", help="bound variants to run, e.g. 'a' or 'a,b'")
     ap.add_argument(
         "--warm-start", action="store_true", help="bounds start at the piecewise-linear optimum"
@@ -154,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write every record here")
     args = ap.parse_args(argv)
     laws = ["double-trapezoid", "piecewise-linear"] + (["reshaped"] if args.reshaped else [])
+    if args.fast:
+        laws += ["fast"] + (["fast-reshaped"] if args.reshaped else [])
     bounds = [b for b in args.bound.split(",") if b]
     cols = laws + [f"bound_{b}" for b in bounds]
     out: dict[str, Any] = {}

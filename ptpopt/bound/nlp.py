@@ -393,6 +393,7 @@ class Solution:
     success: bool
     iterations: int
     clear_nodes: tuple[int, ...] = ()  # mesh nodes where the collision distance was constrained
+    evaluations: int = 0  # IPOPT's objective evaluations, all solves of the mesh
 
     @property
     def constrained(self) -> int:
@@ -473,13 +474,10 @@ def _nlp(
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
-    ``hess_lag`` is the exact Hessian of the Lagrangian (``None`` unless
-    ``exact``); the drive limits are scaled by ``limit_scale``; with
-    ``positions`` the position limits also hold at the quadrature points.
-    With ``clear = (clearance, idx)`` the collision distance stays above the
-    clearance at the mesh nodes ``idx`` (rows after all others). The RNEA's
-    derivatives are taken in the joints ``free`` only (the others are fixed
-    to their reference by the variables' bounds; default: all).
+    ``hess_lag``: the exact Hessian of the Lagrangian (``None`` unless ``exact``);
+    drive limits scaled by ``limit_scale``; with ``positions`` the position limits
+    at the quadrature points too; with ``clear = (clearance, idx)`` the distance
+    above the clearance at the mesh nodes ``idx`` (rows last); ``free``: :class:`Dynamics`.
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -640,12 +638,13 @@ def _flat(*mats: np.ndarray) -> np.ndarray:
 
 
 def _variable_bounds(
-    problem: PTPProblem, m: _Mesh, fixed: Sequence[int]
+    problem: PTPProblem, m: _Mesh, fixed: Sequence[int], speed_scale: float = 1.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(lbx, ubx, x0)``: ends, speed limits, position limits, fixed joints, the guess."""
+    """``(lbx, ubx, x0)``: ends, speed limits (times ``speed_scale``), position limits,
+    fixed joints, the guess."""
     robot = problem.robot
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
-    vlim, s_v, s_a = robot.velocity_limit, m.s_v, m.s_a
+    vlim, s_v, s_a = robot.velocity_limit * speed_scale, m.s_v, m.s_a
     qg, vg, ag = m.qg, m.vg, m.ag
     big = math.inf
     lq = np.tile(robot.lower[:, None], (1, N + 1))
@@ -719,6 +718,7 @@ def solve_mesh(
     limit_scale: float = 1.0,
     clearance: Clearance | None = None,
     coarser: Solution | None = None,
+    speed_scale: float = 1.0,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -741,6 +741,8 @@ def solve_mesh(
             solve, at its nodes within the longest coarse interval of those
             the coarser mesh constrained and where ``guess`` is near contact
             (:func:`_clear_from_coarser`).
+        speed_scale: Factor on every speed limit of the free joints (below
+            1: room for IPOPT's bound relaxation, 1e-8 of a bound).
 
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
@@ -761,7 +763,9 @@ def solve_mesh(
     inactive constraints change IPOPT's path and can change its local
     optimum. The iterations of all solves are counted.
     """
-    run = _MeshSolve(ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale)
+    run = _MeshSolve(
+        ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale, speed_scale
+    )
     near = None
     if clearance is not None and coarser is not None and coarser.constrained:
         near = (clearance, _clear_from_coarser(tn, guess, coarser, clearance))
@@ -781,9 +785,11 @@ def solve_mesh(
         # from the mesh's guess, which keeps the clearance (the reference, or the coarser
         # mesh's motion), not from the colliding solution, with the warm barrier even on
         # the coarsest mesh (see solve_mesh's docstring)
-        tried = sol.iterations
+        tried, evaluated = sol.iterations, sol.evaluations
         sol = run.once(guess, True, positions, near)
-        sol = dataclasses.replace(sol, iterations=sol.iterations + tried)
+        sol = dataclasses.replace(
+            sol, iterations=sol.iterations + tried, evaluations=sol.evaluations + evaluated
+        )
         if not positions and leaves_position_limits(problem.robot, sol):
             sol = run.again(sol, True, near)
     if near is not None:
@@ -822,6 +828,7 @@ class _MeshSolve:
     max_iter: int
     hessian: str
     limit_scale: float
+    speed_scale: float = 1.0
 
     def once(
         self, guess: Any, warm: bool, positions: bool, clear: tuple[Clearance, np.ndarray] | None
@@ -838,7 +845,7 @@ class _MeshSolve:
         wvars, objective, g, lbg, ubg, hess = _nlp(
             ca, robot, m, keep, exact, self.limit_scale, positions, clear, free
         )
-        lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed)
+        lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
         if exact:
             opts["hess_lag"] = hess
@@ -866,6 +873,7 @@ class _MeshSolve:
             str(stats.get("return_status", "")),
             bool(stats.get("success", False)),
             int(stats.get("iter_count", 0)),
+            evaluations=int(stats.get("n_call_nlp_f", 0)),
         )
 
     def again(
@@ -879,6 +887,7 @@ class _MeshSolve:
         return dataclasses.replace(
             new,
             iterations=new.iterations + sol.iterations,
+            evaluations=new.evaluations + sol.evaluations,
             clear_nodes=() if clear is None else tuple(int(k) for k in clear[1]),
         )
 

@@ -6,7 +6,10 @@
 * :mod:`.search`: the double-trapezoid search (coarse grid, polish);
 * :mod:`.double_trapezoid`: the paper's law;
 * :mod:`.clearance`: the clearance as a constraint of that law's polish, where it binds;
-* :mod:`.piecewise_linear`: the piecewise-linear added law (SLSQP);
+* :mod:`.knots`: that law's knots, and the motion of a set of knot velocities;
+* :mod:`.piecewise_linear`: the piecewise-linear added law (thorough search: SLSQP);
+* :mod:`.transcription_start`: the direct transcription (IPOPT) on its knots;
+* :mod:`.fast_search`: its fast search (the transcription alone, checked);
 * :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
 """
 

@@ -32,6 +32,11 @@ ends at 12.47 J where the transcription's start ends at 8.37 J (bound (a)
 7.98 J). The result is never worse than the double-trapezoid optimum, whose
 breakpoints are knots.
 
+Fast search (``search="fast"``, :mod:`ptpopt.optimize.fast_search`): the
+direct transcription on the uniform knots from the reference alone, checked
+exactly; no double-trapezoid solve and no SLSQP, so not guaranteed below the
+double-trapezoid optimum. Where it cannot give a result, this search runs.
+
 Reshaping the bottleneck (``reshape_bottleneck=True``). The bottleneck is at
 its speed limit only while cruising; the same law added to it can make it
 faster in its accelerating and braking phases and (never faster than the
@@ -58,9 +63,8 @@ from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piece
 from ..energy.gradient import differentiable, node_sensitivities
 from ..energy.quadrature import quadrature
 from ..exceptions import InvalidInputError, SolverUnavailableError
-from ..laws import SumLaw, Trajectory
+from ..laws import Trajectory
 from ..laws.piecewise_linear import (
-    PiecewiseLinearLaw,
     piecewise_linear_basis,
     zero_displacement_basis,
 )
@@ -68,7 +72,9 @@ from ..model.robot import Robot
 from ..problem import SPEED_MARGIN, PTPProblem, velocity_zeros
 from . import double_trapezoid, transcription_start
 from .clearance import SAMPLE_MARGIN, KnotDistances
-from .result import Result, Status, build_result
+from .fast_search import solve_fast
+from .knots import knot_times, knots_result, trajectory_from_knots
+from .result import Result, Status
 from .run import Run, prepare
 from .search import SEARCH_NODES, penalised
 
@@ -89,12 +95,6 @@ kept it going."""
 
 FD_STEP = 1e-7
 """Forward-difference step of the gradient, relative to each joint's speed limit."""
-
-RAMP = 1.0 / 120.0
-"""Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""
-
-KNOT_MERGE = 1e-6
-"""Knots closer than this fraction of ``T`` are merged (the first kept wins)."""
 
 POSITION_SAMPLES = 4
 """Times per piece at which the position limits are imposed during the search."""
@@ -139,36 +139,6 @@ def single_threaded_blas() -> Iterator[None]:
     finally:
         for put, n in saved:
             put(n)
-
-
-def knot_times(duration: float, accel_time: float, knots: int, extra: Any = ()) -> np.ndarray:
-    """Interior knots: ``Ta``, ``T - Ta``, then ``extra``, then ``knots`` uniform points.
-
-    A candidate closer than :data:`KNOT_MERGE` ``T`` to a knot already kept is
-    dropped, so the reference's breakpoints and ``extra`` stay exact.
-
-    Args:
-        duration: ``T`` in [s].
-        accel_time: ``Ta`` in [s].
-        knots: Number of uniform interior knots, ``>= 0``.
-        extra: Further times in [s] to include (e.g. breakpoints of a law
-            that must be representable).
-
-    Returns:
-        Sorted interior knot times in [s].
-    """
-    T = float(duration)
-    Ta = float(accel_time)
-    d = RAMP * T
-    ramps = [d, T - d, Ta - d, Ta + d, T - Ta - d, T - Ta + d] if d > 0 else []
-    ramps = [t for t in ramps if 0.0 < t < T]  # Ta < T/120: no ramp knot before 0
-    cands = [Ta, T - Ta, *np.ravel(extra), *ramps, *np.linspace(0, T, knots + 2)[1:-1]]
-    kept = [0.0, T]
-    for t in cands:
-        t = float(t)
-        if min(abs(t - k) for k in kept) > KNOT_MERGE * T:
-            kept.append(t)
-    return np.array(sorted(kept)[1:-1])
 
 
 _Tables = tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]
@@ -420,6 +390,10 @@ def linear_constraints(
     return np.concatenate(rows), np.concatenate(rhs)
 
 
+SEARCHES = ("thorough", "fast")
+"""The searches of :class:`PiecewiseLinearOptions`."""
+
+
 @dataclass(frozen=True)
 class PiecewiseLinearOptions:
     """Options of ``law="piecewise-linear"`` (see :func:`ptpopt.optimize`).
@@ -445,6 +419,12 @@ class PiecewiseLinearOptions:
             IPOPT point that is not usable still falls back, as the message
             says); ``False``: never. ``Result.options["transcription_start_used"]``
             says whether the search started there.
+        search: ``"thorough"`` (default): the double-trapezoid optimum, the
+            transcription's start and SLSQP, never worse than the
+            double-trapezoid optimum; ``"fast"``: the direct transcription
+            from the reference alone, checked exactly, with the thorough
+            search where it does not apply or fails a check
+            (:mod:`ptpopt.optimize.fast_search`).
     """
 
     knots: int = DEFAULT_KNOTS
@@ -454,15 +434,20 @@ class PiecewiseLinearOptions:
     slsqp_maxiter: int = 200
     ftol: float = FTOL
     transcription_start: bool | None = None
+    search: str = "thorough"
 
     def __post_init__(self) -> None:
-        """Validate the knot count."""
+        """Validate the knot count, the start and the search."""
         k = self.knots
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
             raise InvalidInputError(f"knots must be an integer >= 0, got {k!r}")
         if self.transcription_start not in (None, True, False):
             raise InvalidInputError(
                 f"transcription_start must be None, True or False, got {self.transcription_start!r}"
+            )
+        if self.search not in SEARCHES:
+            raise InvalidInputError(
+                f"search must be one of {', '.join(map(repr, SEARCHES))}, got {self.search!r}"
             )
 
     def recorded(self) -> dict[str, Any]:
@@ -476,6 +461,7 @@ class PiecewiseLinearOptions:
             "slsqp_maxiter": int(self.slsqp_maxiter),
             "ftol": float(self.ftol),
             "transcription_start": self.transcription_start,
+            "search": self.search,
         }
 
 
@@ -491,6 +477,7 @@ def optimize_richer(
     slsqp_maxiter: int = 200,
     ftol: float = FTOL,
     transcription_start: bool | None = None,
+    search: str = "thorough",
     **options: Any,
 ) -> Result:
     """Minimum-energy motion with a piecewise-linear added law, same cycle time.
@@ -509,6 +496,7 @@ def optimize_richer(
         slsqp_maxiter: See :class:`PiecewiseLinearOptions`.
         ftol: See :class:`PiecewiseLinearOptions`.
         transcription_start: See :class:`PiecewiseLinearOptions`.
+        search: See :class:`PiecewiseLinearOptions`.
         **options: The shared options of :func:`ptpopt.optimize`
             (``accel_fraction``, ``accel_time``, ``accel_ratio``,
             ``optimize_stationary``, ``grid``, ``sweeps``, ``polish_starts``,
@@ -538,6 +526,7 @@ def optimize_richer(
         slsqp_maxiter,
         ftol,
         transcription_start,
+        search,
     )
     if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
         raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
@@ -643,6 +632,17 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
         The :class:`Result` (see :func:`optimize_richer`).
     """
     o = options if options is not None else PiecewiseLinearOptions()
+    if o.search == "fast":
+        fast, handed_over = solve_fast(run, o)
+        if fast is not None:
+            return fast
+        res = _thorough(run, o)
+        return dataclasses.replace(res, message=f"{res.message}; {handed_over}")
+    return _thorough(run, o)
+
+
+def _thorough(run: Run, o: PiecewiseLinearOptions) -> Result:
+    """The thorough search (see :func:`solve`)."""
     base = double_trapezoid.solve(run)
     opts = dict(base.options)
     opts.update(o.recorded())
@@ -702,24 +702,11 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
         message += "; " + note
     if not converged:
         message += "; SLSQP stopped early: " + "; ".join(why)
-    opts["knot_times"] = tk.tolist()
-    return build_result(
-        problem,
-        base.breakdown_ref,
-        traj,
-        breakdown,
-        status=Status.OPTIMISED if converged else Status.STOPPED_EARLY,
-        message=message,
-        x=_added_velocities(traj, problem, joints, tk).ravel(),
-        parameters=(),
-        nit=base.nit + nit,
-        nfev=nfev,
-        options=opts,
-        t_start=t_start,
-        distance_ref=base.min_distance_ref,
-        distance_opt=found.min_distance,
-        free=tuple(robot.joint_names[k] for k in joints),
-    )
+    found_at = (traj, breakdown, found.min_distance)
+    return knots_result(
+        problem, base.breakdown_ref, found_at, joints, tk, converged, message,
+        (base.nit + nit, nfev), opts, t_start, base.min_distance_ref,
+    )  # fmt: skip
 
 
 def _lowest_valid(
@@ -1011,34 +998,3 @@ def _search(
             options={"maxiter": int(maxiter), "ftol": float(ftol)},
         )
     return x0 + sol.x, int(sol.nit), bool(sol.success), str(sol.message)
-
-
-def trajectory_from_knots(
-    problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray, W: np.ndarray
-) -> Trajectory:
-    """The executed trajectory: reference plus a piecewise-linear law on ``joints``.
-
-    Args:
-        problem: The PTP problem.
-        joints: Joint indices that carry an added law.
-        knots: Interior knot times in [s].
-        W: Knot velocities in [rad/s], shape ``(len(joints), K)``; each row
-            is projected onto zero displacement (a rounding-level change).
-    """
-    laws: list[Any] = list(problem.reference.laws)
-    for f, k in enumerate(joints):
-        if np.any(W[f] != 0.0):
-            added = PiecewiseLinearLaw.from_values(problem.duration, knots, W[f])
-            laws[k] = SumLaw(problem.base(k), added)
-    return Trajectory(problem.robot.joint_names, tuple(laws))
-
-
-def _added_velocities(
-    traj: Trajectory, problem: PTPProblem, joints: tuple[int, ...], knots: np.ndarray
-) -> np.ndarray:
-    out = np.zeros((len(joints), knots.size))
-    for f, k in enumerate(joints):
-        law = traj.laws[k]
-        if isinstance(law, SumLaw):
-            out[f] = law.added.velocities  # type: ignore[attr-defined]
-    return out

@@ -44,7 +44,8 @@ SOLVERS: dict[str, LawSolver] = {
     "piecewise-linear": LawSolver(
         "piecewise-linear",
         "velocity piecewise linear between knots, zero displacement, "
-        "optimised by SLSQP from the double-trapezoid optimum (ptpopt.richer)",
+        "optimised by IPOPT and SLSQP from the double-trapezoid optimum, or with "
+        "search='fast' by IPOPT alone (ptpopt.richer)",
         piecewise_linear.solve,
         piecewise_linear.PiecewiseLinearOptions,
     ),

@@ -16,6 +16,9 @@ search does: the paper's energy model and drives without inductance.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from ..energy import PAPER_MODEL, EnergyModel
@@ -57,27 +60,49 @@ def unsupported(problem: PTPProblem, model: EnergyModel) -> str | None:
     return None
 
 
-def transcription_start(
+@dataclass(frozen=True)
+class Transcribed:
+    """The transcription's optimum as added knot velocities, and what IPOPT said.
+
+    Attributes:
+        W: Added knot velocities [rad/s], shape ``(len(joints), len(knots))``,
+            or ``None`` where IPOPT's point is not usable (see :data:`USABLE`).
+        note: IPOPT's status and iterations (or why the transcription failed).
+        status: IPOPT's return status (``""`` where it raised).
+        iterations: IPOPT's iterations, all solves of the mesh.
+        evaluations: IPOPT's objective evaluations, all solves of the mesh.
+    """
+
+    W: np.ndarray | None
+    note: str
+    status: str = ""
+    iterations: int = 0
+    evaluations: int = 0
+
+
+def transcribe(
     problem: PTPProblem,
     joints: tuple[int, ...],
     mesh_knots: np.ndarray,
     knots: np.ndarray,
     guess: Trajectory,
-) -> tuple[np.ndarray | None, str]:
-    """Knot velocities of the transcription's optimum, and what IPOPT said.
+    tol: float = START_TOL,
+    speed_scale: float = 1.0,
+    clearance: Any = None,
+) -> Transcribed:
+    """The direct transcription on ``mesh_knots``, solved by IPOPT, read at ``knots``.
 
     Args:
         problem: The PTP problem.
         joints: Joints that carry a law (the others keep the reference).
         mesh_knots: Interior nodes of the transcription's mesh in [s]; among
-            ``knots`` (then the start is exactly a law on ``knots``).
+            ``knots`` (then the result is exactly a law on ``knots``).
         knots: The law's interior knots in [s].
-        guess: IPOPT's starting motion (the double-trapezoid optimum).
-
-    Returns:
-        ``(W, note)``: added knot velocities in [rad/s], shape
-        ``(len(joints), len(knots))``, or ``None`` where IPOPT's point is not
-        usable; ``note`` is IPOPT's status and iterations.
+        guess: IPOPT's starting motion.
+        tol: IPOPT's tolerance.
+        speed_scale: Factor on the speed limits of ``joints`` in the NLP.
+        clearance: A :class:`ptpopt.bound.nlp.Clearance` to keep at the mesh
+            nodes where the unconstrained solution comes closer (``None``: none).
     """
     from ..bound import load_casadi
     from ..bound.nlp import solve_mesh, split_state
@@ -89,14 +114,36 @@ def transcription_start(
     start = split_state(guess.at_time)
     try:
         sol = solve_mesh(
-            ca, problem, tn, start, fixed, START_QUAD, START_TOL, START_MAX_ITER, False, "exact",
-            LIMIT_SCALE,
+            ca, problem, tn, start, fixed, START_QUAD, tol, START_MAX_ITER, False, "exact",
+            LIMIT_SCALE, clearance=clearance, speed_scale=speed_scale,
         )  # fmt: skip
     except (RuntimeError, InvalidInputError) as err:
-        return None, f"transcription failed ({err})"
-    note = f"transcription start: IPOPT {sol.status} in {sol.iterations} iterations"
-    if sol.status not in USABLE or not np.all(np.isfinite(sol.v)):
-        return None, note
-    v_knots = np.column_stack([np.interp(knots, sol.t, sol.v[:, k]) for k in joints])
-    _, v_ref, _ = problem.reference.at_time(knots)
-    return (v_knots - v_ref[:, list(joints)]).T, note
+        return Transcribed(None, f"transcription failed ({err})")
+    note = f"transcription: IPOPT {sol.status} in {sol.iterations} iterations"
+    W = None
+    if sol.status in USABLE and np.all(np.isfinite(sol.v)):
+        v_knots = np.column_stack([np.interp(knots, sol.t, sol.v[:, k]) for k in joints])
+        _, v_ref, _ = problem.reference.at_time(knots)
+        W = (v_knots - v_ref[:, list(joints)]).T
+    return Transcribed(W, note, sol.status, sol.iterations, sol.evaluations)
+
+
+def transcription_start(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    mesh_knots: np.ndarray,
+    knots: np.ndarray,
+    guess: Trajectory,
+) -> tuple[np.ndarray | None, str]:
+    """Knot velocities of the transcription's optimum, and what IPOPT said.
+
+    The arguments are :func:`transcribe`'s (``guess``: the double-trapezoid
+    optimum), at its default tolerance and speed limits, without clearance.
+
+    Returns:
+        ``(W, note)``: added knot velocities in [rad/s], shape
+        ``(len(joints), len(knots))``, or ``None`` where IPOPT's point is not
+        usable; ``note`` is IPOPT's status and iterations.
+    """
+    out = transcribe(problem, joints, mesh_knots, knots, guess)
+    return out.W, out.note.replace("transcription:", "transcription start:", 1)

@@ -1,0 +1,145 @@
+r"""``law="piecewise-linear"`` with ``search="fast"``: the direct transcription's optimum, checked.
+
+The thorough search (:func:`ptpopt.optimize.piecewise_linear.solve`) spends
+its time in three phases (ur5, ``scripts/quality.py``): the double-trapezoid
+optimum (about 1 s), the direct transcription started there (0.6-0.75 s)
+and SLSQP (2.2-2.7 s), to 97 % of bound (a)'s saving on the median move.
+The fast search keeps the one phase that carries most of that saving: IPOPT
+(exact Hessian) on the direct transcription over the law's own knots
+(:func:`~ptpopt.optimize.knots.knot_times`: the uniform ones,
+``Ta``, ``T - Ta`` and the ramps), started from the reference, to a looser
+tolerance (:data:`FAST_TOL`). The transcription's motion is exactly a
+piecewise-linear law on those knots; it goes through the same exact checks
+as every result (speed and position limits at every instant, drive limits,
+clearance) and its energy is ptpopt's own integral, not the transcription's.
+
+What it gives up: the double-trapezoid optimum is not computed, so the
+result is not guaranteed to be below it (it is never above the reference),
+and no SLSQP polish follows. Where the transcription does not apply
+(:func:`~.transcription_start.unsupported`: another energy model, an
+inductance, no CasADi), IPOPT's point is not usable, it fails a check (most
+often the clearance: the transcription has no collision model) or it does
+not lower the energy, the thorough search runs instead and the message says
+why. Measured: ``scripts/quality.py --fast``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from ..energy import EnergyBreakdown
+from ..laws import Trajectory
+from .clearance import SAMPLE_MARGIN
+from .double_trapezoid import check_reference
+from .knots import knot_times, knots_result, trajectory_from_knots
+from .result import Result
+from .run import Run
+from .transcription_start import Transcribed, transcribe, unsupported
+
+FAST_TOL = 1e-4
+"""IPOPT's tolerance of the fast search (the thorough one's start: 1e-6)."""
+
+SPEED_SCALE = 1.0 - 1e-7
+"""Speed limits of the fast search's NLP, as a fraction of the joints': IPOPT
+relaxes its bounds by 1e-8, the exact check allows none."""
+
+THOROUGH = "searched thoroughly"
+"""Ends the note of a fast search that handed over to the thorough one."""
+
+
+def solve_fast(run: Run, o: Any) -> tuple[Result | None, str]:
+    """The fast search's :class:`Result`, or ``None`` and why the thorough search must run.
+
+    Args:
+        run: The prepared run.
+        o: The law's :class:`~.piecewise_linear.PiecewiseLinearOptions`
+            (``o.search == "fast"``).
+
+    Returns:
+        ``(result, "")``, or ``(None, note)`` with ``note`` ending in
+        :data:`THOROUGH`.
+    """
+    problem = run.problem
+    early = check_reference(run)
+    if early is not None:
+        return dataclasses.replace(early, options={**early.options, **o.recorded()}), ""
+    why = unsupported(problem, run.settings.energy_model)
+    if why is not None:
+        return None, f"fast search not available ({why}); {THOROUGH}"
+    joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
+    tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
+    margin, tries = SAMPLE_MARGIN, 0
+    while True:
+        out = transcribe(
+            problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
+            clearance=_clearance(run, margin),
+        )  # fmt: skip
+        tries += out.iterations
+        if out.W is None:
+            return None, f"fast search: {out.note}, its point not usable; {THOROUGH}"
+        traj = trajectory_from_knots(problem, joints, tk, out.W)
+        issues, breakdown, dist = run.validator.problems(traj)
+        # the clearance is checked once every other check has passed: it alone failed
+        dipped = len(issues) == 1 and dist is not None
+        if not dipped or margin > MAX_MARGIN:
+            break
+        floor = max(run.settings.min_clearance, run.checker.margin)
+        margin += 2.0 * (floor + margin - dist)  # twice the dip below the nodes' floor
+    if issues:
+        return None, f"fast search: its optimum failed a check ({issues[0]}); {THOROUGH}"
+    if breakdown.total >= run.ref.total:
+        return None, f"fast search: no lower energy than the reference; {THOROUGH}"
+    if margin > SAMPLE_MARGIN:
+        out = dataclasses.replace(out, note=f"{out.note} (clearance margin {1e3 * margin:.3g} mm)")
+    out = dataclasses.replace(out, iterations=tries)
+    return _result(run, o, joints, tk, out, traj, breakdown, dist), ""
+
+
+MAX_MARGIN = 0.02
+"""Largest margin [m] above the clearance at the mesh nodes (see :func:`_clearance`)."""
+
+
+def _clearance(run: Run, margin: float) -> Any:
+    """The clearance the transcription keeps where its motion comes near contact (or ``None``).
+
+    Imposed at the mesh nodes (:func:`ptpopt.bound.nlp.solve_mesh`), ``margin``
+    [m] above the clearance for what the motion dips between them (first
+    :data:`~.clearance.SAMPLE_MARGIN`). Where it dips below the clearance,
+    the transcription runs again with twice that dip added to the margin,
+    until the margin exceeds :data:`MAX_MARGIN` (the tests' ball on the
+    README's UR5 move: 2 mm dipped 1.99 mm, 6 mm kept it).
+    """
+    if run.checker is None:
+        return None
+    from ..bound.nlp import Clearance
+
+    return Clearance(run.checker, max(run.settings.min_clearance, run.checker.margin) + margin)
+
+
+def _result(
+    run: Run,
+    o: Any,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    out: Transcribed,
+    traj: Trajectory,
+    breakdown: EnergyBreakdown,
+    dist: float | None,
+) -> Result:
+    problem = run.problem
+    converged = out.status == "Solve_Succeeded"
+    message = f"optimised (piecewise-linear law, fast search, {tk.size} interior knots); "
+    message += out.note
+    if not converged:
+        message += " (not to its tolerance)"
+    opts = dict(run.options)
+    opts.update(o.recorded())
+    opts["transcription_start_used"] = False
+    counts = (run.nit + out.iterations, run.nfev + out.evaluations)
+    return knots_result(
+        problem, run.ref, (traj, breakdown, dist), joints, tk, converged, message, counts, opts,
+        run.t_start, run.distance_ref,
+    )  # fmt: skip
