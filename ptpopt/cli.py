@@ -969,7 +969,8 @@ def _add_optimize_parser(sub: Any) -> None:
         default="thorough",
         choices=("thorough", "fast"),
         help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
-        "fast (the direct transcription alone, checked exactly; about 1 s on a 6-7 joint arm)",
+        "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
+        "ur5 and Panda moves of scripts/quality.py, longer where the clearance binds)",
     )
     p.add_argument(
         "--reshape-bottleneck",

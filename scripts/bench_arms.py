@@ -16,8 +16,13 @@ options (collision check on). The script prints, per arm:
 - beside them, the same moves as recorded with ptpopt 0.1.0 (before issue 11,
   ``docs/bench/arms_0.1.0.json``) and a move-by-move energy comparison.
 
+With ``--law piecewise-linear`` (the richer law's thorough search) or
+``--law piecewise-linear-fast`` (its fast search) the same moves run with
+that law; 0.1.0's figures (the paper's law) are then not shown.
+
 Run: ``python scripts/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
-[--seed 11] [--json out.json]``. ``scripts/bench.py`` runs it for ur5 and panda.
+[--seed 11] [--law double-trapezoid] [--json out.json]``. ``scripts/bench.py`` runs it
+for ur5 and panda.
 """
 
 from __future__ import annotations
@@ -76,14 +81,32 @@ def id_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
     return best / n
 
 
-def bench_arm(name: str, moves: int, seed: int, tmp: Path) -> dict[str, Any]:
+LAWS = ("double-trapezoid", "piecewise-linear", "piecewise-linear-fast")
+"""``--law``: the paper's (default), the richer law's thorough search, its fast search."""
+
+
+def law_keywords(law: str) -> dict[str, Any]:
+    """The keywords of :func:`ptpopt.optimize` for ``--law``."""
+    if law == "piecewise-linear-fast":
+        from ptpopt.optimize import PiecewiseLinearOptions
+
+        return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
+    return {"law": law}
+
+
+def bench_arm(
+    name: str, moves: int, seed: int, tmp: Path, law: str = "double-trapezoid"
+) -> dict[str, Any]:
     """Optimise ``moves`` random moves of one arm; per-move records and summary."""
     robot = robot_for(name, tmp)
     per_sample = id_sample_cost(robot)
     records = []
+    kw = law_keywords(law)
+    if law != "double-trapezoid":
+        optimize(robot, *random_moves(robot, 1, seed)[0], **kw)  # warm-up: imports, CasADi
     for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
         t0 = time.perf_counter()
-        res = optimize(robot, q0, q1)
+        res = optimize(robot, q0, q1, **kw)
         wall = time.perf_counter() - t0
         records.append(
             {
@@ -211,19 +234,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--arms", default=",".join(DEFAULT_ARMS))
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--law", default="double-trapezoid", choices=LAWS)
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
     )
-    print(f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}")
+    print(
+        f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}; "
+        f"law {args.law}"
+    )
     arms = tuple(args.arms.split(","))
     out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "arms": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name in arms:
-            out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp)))
-    for line in table(out["arms"]) + before_lines(out, arms, args.moves, args.seed):
+            out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp), args.law))
+    before = before_lines(out, arms, args.moves, args.seed) if args.law == LAWS[0] else []
+    for line in table(out["arms"]) + before:
         print(line)
     if args.json:
         tmp_path = args.json.with_suffix(args.json.suffix + ".tmp")

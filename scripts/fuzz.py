@@ -104,6 +104,9 @@ from numpy.polynomial.legendre import leggauss
 import ptpopt
 from ptpopt.chains import random_chain_urdf
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_arms import LAWS, law_keywords  # noqa: E402  (scripts/: the --law names)
+
 DEFAULT_ROBOTS = {"planar_2r": 7000, "ur5": 1000, "panda": 1000, "chain": 1000}
 """Default mix of the 10 000 moves (proportions when ``--n`` differs)."""
 
@@ -725,19 +728,6 @@ def get_robot(key: str) -> Any:
     return _ROBOTS[key]
 
 
-FAST_LAW = "piecewise-linear-fast"
-"""``--law`` of the piecewise-linear law's fast search (``search="fast"``)."""
-
-
-def law_keywords(law: str) -> dict[str, Any]:
-    """The keywords of :func:`ptpopt.optimize` for ``--law``."""
-    if law == FAST_LAW:
-        from ptpopt.optimize import PiecewiseLinearOptions
-
-        return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
-    return {"law": law}
-
-
 def run_case(
     case: Case, seed: int, subintervals: int = SUBINTERVALS, law: str = "double-trapezoid"
 ) -> dict[str, Any]:
@@ -1082,9 +1072,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--law",
         default="double-trapezoid",
-        choices=("double-trapezoid", "piecewise-linear", FAST_LAW),
+        choices=LAWS,
         help="the law optimised (default the paper's double trapezoid; "
-        f"{FAST_LAW}: its fast search)",
+        "piecewise-linear-fast: the richer law's fast search)",
     )
     ap.add_argument("--out", type=Path, default=None, help="JSONL file, one move per line")
     ap.add_argument("--no-fixed", action="store_true", help="leave out the fixed reproductions")

@@ -409,7 +409,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "hessian_qq_block_dropped",
         "ptpopt/bound/nlp.py",
-        ("        H[:, :n, :n] = Hqq\n", "        H[:, :n, :n] = 0.0 * Hqq\n"),
+        ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
         ("tests/test_bound.py",),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
     ),
@@ -456,6 +456,23 @@ MUTANTS: tuple[Mutant, ...] = (
         ("                    req.enable_cached_gjk_guess = False", "                    pass"),
         ("tests/test_collision.py",),
         "the difference quotients' distances with coal's cached guess (history-dependent)",
+    ),
+    m(
+        "fast_search_unchecked",
+        "ptpopt/optimize/fast_search.py",
+        (
+            "        issues, breakdown, dist = run.validator.problems(traj)",
+            "        _, breakdown, dist = run.validator.problems(traj)\n        issues = []",
+        ),
+        ("tests/test_fast_search.py",),
+        "the fast search returns the transcription's motion without the exact checks",
+    ),
+    m(
+        "fast_margin_not_grown",
+        "ptpopt/optimize/fast_search.py",
+        ("        if margin > MAX_MARGIN:", "        if margin > 0.0:"),
+        ("tests/test_fast_search.py",),
+        "the fast search gives up at the first dip below the clearance (no larger margin)",
     ),
 )
 

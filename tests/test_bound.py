@@ -382,6 +382,28 @@ def test_rnea_derivatives_of_free_joints_only() -> None:
     np.testing.assert_array_equal(Hf[:, cols[:, None], cols[None, :]], H[:, cols[:, None], cols])
     np.testing.assert_array_equal(Hf[:, other], 0.0)
     np.testing.assert_array_equal(Hf[:, :, other], 0.0)
+    shuffled = Dynamics(robot, P, (5, 0, 3, 2, 3))  # order and repeats do not matter
+    np.testing.assert_array_equal(shuffled.hessian(x, mu), Hf)
+    with pytest.raises(ValueError, match="outside 0..5"):
+        Dynamics(robot, P, (0, 6))
+
+
+def test_fixed_end_nodes_below_the_floor_are_not_constrained() -> None:
+    """A start closer than the floor is a constant row IPOPT cannot satisfy: left out."""
+    from types import SimpleNamespace
+
+    from ptpopt.bound.nlp import Clearance, _satisfiable
+
+    robot = ptpopt.load_robot("planar_2r")
+    problem = ptpopt.build_problem(robot, [0.0, 0.5], [1.0, 1.0])
+    near = {0.0: 0.004, 1.0: 0.02}  # distance by the first joint's position: start, goal
+    checker = SimpleNamespace(min_distance=lambda q: np.array([near[float(r[0])] for r in q]))
+    spec = Clearance(checker, 0.01)
+    assert _satisfiable(problem, (spec, np.array([0, 3, 9])), 9)[1].tolist() == [3, 9]
+    assert _satisfiable(problem, (spec, np.array([3, 4])), 9)[1].tolist() == [3, 4]
+    assert _satisfiable(problem, (spec, np.array([0])), 9) is None
+    near[1.0] = 0.001
+    assert _satisfiable(problem, (spec, np.array([2, 9])), 9)[1].tolist() == [2]
 
 
 def test_exact_hessian_reaches_the_limited_memory_bound() -> None:

@@ -52,6 +52,7 @@ def test_readme_ur5_move() -> None:
     assert res.status == 0 and res.success, res.message
     assert "fast search" in res.message and "searched thoroughly" not in res.message
     assert res.options["search"] == "fast" and res.options["law"] == "piecewise-linear"
+    assert res.options["fast_search_used"] is True
     check_contract(robot, res, *README_UR5)
     assert res.energy_opt < 15.5
     assert res.x.size == len(res.free) * len(res.options["knot_times"])
@@ -62,7 +63,8 @@ def test_the_contract_on_the_papers_cases(label: str) -> None:
     case = next(c for c in TABLE4 if c.label == label)
     robot, q0, q1 = case_robot_and_move(case)
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
-    assert "fast search" in res.message, res.message
+    assert res.options["fast_search_used"] is True, res.message
+    assert "searched thoroughly" not in res.message
     check_contract(robot, res, q0, q1)
     paper = optimize(robot, q0, q1)
     # measured 0.14, 4.0, 4.3 and 12.2 % of E_ref lower (cases a-d);
@@ -74,7 +76,7 @@ def test_reshaped_bottleneck() -> None:
     robot = ptpopt.load_robot("ur5")
     opts = PiecewiseLinearOptions(search="fast", reshape_bottleneck=True)
     res = optimize(robot, *README_UR5, law="piecewise-linear", law_options=opts)
-    assert "fast search" in res.message, res.message
+    assert res.options["fast_search_used"] is True, res.message
     check_contract(robot, res, *README_UR5)
     assert robot.joint_names[0] in res.free  # shoulder_pan, the bottleneck, carries a law
     free = optimize(robot, *README_UR5, law="piecewise-linear", law_options=FAST)
@@ -98,26 +100,52 @@ def test_hands_over_when_its_optimum_fails_a_check(monkeypatch) -> None:
     """A transcription that broke a speed limit is not returned, not scaled back: searched again."""
     case = next(c for c in TABLE4 if c.label == "b")
     robot, q0, q1 = case_robot_and_move(case)
+    thorough = optimize(robot, q0, q1, law="piecewise-linear")
     real = fs.transcribe
 
     def too_fast(*args, **kwargs):
         out = real(*args, **kwargs)
-        return type(out)(out.W * 50.0, out.note, out.status, out.iterations, out.evaluations)
+        return fs.Transcribed(out.W * 50.0, out.note, out.status, out.iterations, 7)
 
     monkeypatch.setattr(fs, "transcribe", too_fast)
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
     assert "fast search: its optimum failed a check (" in res.message, res.message
     assert "speed" in res.message and res.message.endswith("searched thoroughly")
+    assert res.options["fast_search_used"] is False
     check_contract(robot, res, q0, q1)
-    monkeypatch.setattr(fs, "transcribe", lambda *a, **k: type(real(*a, **k))(None, "IPOPT x"))
+    assert res.energy_opt == thorough.energy_opt
+    assert res.nit > thorough.nit and res.nfev == thorough.nfev + 7  # the fast try counted
+    monkeypatch.setattr(fs, "transcribe", lambda *a, **k: fs.Transcribed(None, "IPOPT x"))
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
     assert "fast search: IPOPT x, its point not usable; searched thoroughly" in res.message
+
+    def nothing_added(*args, **kwargs):
+        out = real(*args, **kwargs)
+        return fs.Transcribed(0.0 * out.W, out.note, out.status, out.iterations)
+
+    monkeypatch.setattr(fs, "transcribe", nothing_added)
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
+    assert "fast search: no lower energy than the reference; searched thoroughly" in res.message
+    assert res.energy_opt == thorough.energy_opt
+
+
+def test_reshapes_a_bottleneck_that_moves_alone() -> None:
+    """No free joint: the paper's law keeps the reference, the reshaped bottleneck need not."""
+    robot = ptpopt.load_robot("planar_2r")
+    q0, q1 = [0.0, 0.5], [1.5, 0.5]
+    opts = PiecewiseLinearOptions(search="fast", reshape_bottleneck=True)
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=opts)
+    thorough = optimize(robot, q0, q1, law="piecewise-linear", reshape_bottleneck=True)
+    assert thorough.energy_opt < thorough.energy_ref  # the premise: reshaping pays here
+    assert res.options["fast_search_used"] is True, res.message
+    check_contract(robot, res, q0, q1)
+    assert res.free == (robot.joint_names[0],)
 
 
 def test_keeps_the_clearance_from_the_ball(monkeypatch) -> None:
     """The transcription dips 2 mm between nodes: the margin grows until the check passes.
 
-    Measured: 16.58 J in 4.6 s (margin 5.98 mm), the thorough search 16.56 J in 25 s.
+    Measured: 16.58 J in 2.1 s (margin 5.98 mm), the thorough search 16.56 J in 10.6 s.
     """
     robot = ptpopt.load_robot("ur5")
     from .test_limits import UR5_MOVE
@@ -125,7 +153,10 @@ def test_keeps_the_clearance_from_the_ball(monkeypatch) -> None:
     kw = {"obstacles": [BALL], "min_clearance": CLEARANCE, "law": "piecewise-linear"}
     res = optimize(robot, *UR5_MOVE, law_options=FAST, **kw)
     assert "fast search" in res.message and "clearance margin" in res.message, res.message
+    assert res.options["fast_search_used"] is True
     assert_keeps_the_clearance(robot, res)
+    last = int(res.message.split(" in ")[-1].split()[0])  # the iterations of all tries
+    assert last == res.nit
     assert res.energy_opt < 17.0  # the double trapezoid's scaled back: 18.79 J
     # with the margin never grown, the dip fails the check and the thorough search runs
     monkeypatch.setattr(fs, "MAX_MARGIN", 0.0)
@@ -140,12 +171,14 @@ def test_reference_invalid_returns_early_with_the_options() -> None:
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST, obstacles=[ball])
     if res.status != 3:  # the premise: this ball blocks the reference itself
         pytest.fail(f"the ball does not block the reference: {res.message}")
-    assert res.options["search"] == "fast"
+    assert res.options["search"] == "fast" and res.options["fast_search_used"] is False
 
 
 def test_bad_search_and_cli(tmp_path) -> None:
     with pytest.raises(InvalidInputError, match="search must be one of 'thorough', 'fast'"):
         PiecewiseLinearOptions(search="quick")
+    with pytest.raises(InvalidInputError, match="transcription_start=False contradicts it"):
+        PiecewiseLinearOptions(search="fast", transcription_start=False)
     from .cli_run import MOVE
     from .cli_run import ptpopt as run
 

@@ -41,7 +41,10 @@ class Dynamics:
         self.robot = robot
         self.n = robot.n_joints
         self.npts = npts
-        self.free = tuple(range(self.n)) if free is None else tuple(int(j) for j in free)
+        free = range(self.n) if free is None else free
+        self.free = tuple(sorted({int(j) for j in free}))
+        if any(not 0 <= j < self.n for j in self.free):
+            raise ValueError(f"free joints {free!r} outside 0..{self.n - 1}")
         self.calls = 0
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -164,7 +167,7 @@ class Dynamics:
         Hs[:, :m, 2 * m :] = Hqa.transpose(2, 1, 0)
         Hs[:, 2 * m :, :m] = Hqa.transpose(2, 0, 1)
         Hs[:, m : 2 * m, m : 2 * m] = Hvv
-        if m == n:
+        if self.free == tuple(range(n)):
             return Hs
         cols = self._columns()
         H = np.zeros((P, 3 * n, 3 * n))
@@ -694,6 +697,9 @@ def ipopt_options(
         "ipopt.max_iter": max_iter,
         "ipopt.hessian_approximation": hessian,
         "ipopt.print_level": 0,
+        # fixed variables (start, goal, variant a's bottleneck) leave the problem, so the
+        # RNEA's derivatives need not be taken in them (Dynamics.free)
+        "ipopt.fixed_variable_treatment": "make_parameter",
         "ipopt.sb": "yes",
         "print_time": False,
     }
@@ -839,6 +845,8 @@ class _MeshSolve:
         robot = problem.robot
         n, N = robot.n_joints, len(tn) - 1
         m = _mesh_and_guess(problem, tn, guess, self.quad)
+        if clear is not None:
+            clear = _satisfiable(problem, clear, N)
         keep: list[Any] = []
         exact = self.hessian == "exact"
         free = tuple(j for j in range(n) if j not in self.fixed)
@@ -890,6 +898,25 @@ class _MeshSolve:
             evaluations=new.evaluations + sol.evaluations,
             clear_nodes=() if clear is None else tuple(int(k) for k in clear[1]),
         )
+
+
+def _satisfiable(
+    problem: PTPProblem, clear: tuple[Clearance, np.ndarray], N: int
+) -> tuple[Clearance, np.ndarray] | None:
+    """``clear`` without the end nodes (fixed: start and goal) whose distance is below its floor.
+
+    Their rows are constants; the reference keeps the planner's clearance
+    there, but a floor with a margin (the fast search's,
+    :func:`ptpopt.optimize.fast_search._clearance`) can be above it, and a
+    violated constant row makes the NLP infeasible. ``None``: no row left.
+    """
+    spec, idx = clear
+    ends = [k for k in (0, N) if k in set(int(i) for i in idx)]
+    if not ends:
+        return clear
+    d = spec.distances(np.array([problem.q_start if k == 0 else problem.q_goal for k in ends]))
+    keep = np.setdiff1d(idx, [k for k, dk in zip(ends, d, strict=True) if dk < spec.clearance])
+    return (spec, keep) if keep.size else None
 
 
 def _near_contact(q: np.ndarray, clearance: Clearance) -> np.ndarray:

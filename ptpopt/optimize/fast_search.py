@@ -17,10 +17,12 @@ What it gives up: the double-trapezoid optimum is not computed, so the
 result is not guaranteed to be below it (it is never above the reference),
 and no SLSQP polish follows. Where the transcription does not apply
 (:func:`~.transcription_start.unsupported`: another energy model, an
-inductance, no CasADi), IPOPT's point is not usable, it fails a check (most
-often the clearance: the transcription has no collision model) or it does
-not lower the energy, the thorough search runs instead and the message says
-why. Measured: ``scripts/quality.py --fast``.
+inductance, no CasADi), IPOPT's point is not usable, it fails a check (the
+transcription keeps the clearance at its mesh nodes only, with a margin for
+what the motion dips between them: :func:`_clearance`) or it does not lower
+the energy, the thorough search runs instead, the message says why and
+``Result.options["fast_search_used"]`` is ``False``. Measured:
+``scripts/quality.py --fast``, ``scripts/bench_arms.py --law piecewise-linear-fast``.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from ..laws import Trajectory
 from .clearance import SAMPLE_MARGIN
 from .double_trapezoid import check_reference
 from .knots import knot_times, knots_result, trajectory_from_knots
-from .result import Result
+from .result import Result, Status
 from .run import Run
 from .transcription_start import Transcribed, transcribe, unsupported
 
@@ -50,7 +52,11 @@ THOROUGH = "searched thoroughly"
 """Ends the note of a fast search that handed over to the thorough one."""
 
 
-def solve_fast(run: Run, o: Any) -> tuple[Result | None, str]:
+Counts = tuple[int, int]
+"""``(iterations, energy evaluations)`` of IPOPT, all transcriptions of a search."""
+
+
+def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     """The fast search's :class:`Result`, or ``None`` and why the thorough search must run.
 
     Args:
@@ -59,47 +65,54 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str]:
             (``o.search == "fast"``).
 
     Returns:
-        ``(result, "")``, or ``(None, note)`` with ``note`` ending in
-        :data:`THOROUGH`.
+        ``(result, "", counts)``, or ``(None, note, counts)`` with ``note``
+        ending in :data:`THOROUGH`; ``counts`` IPOPT's work either way.
     """
     problem = run.problem
+    joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
     early = check_reference(run)
-    if early is not None:
-        return dataclasses.replace(early, options={**early.options, **o.recorded()}), ""
+    if early is not None and (early.status == Status.REFERENCE_INVALID or not joints):
+        opts = {**early.options, **o.recorded()}
+        opts.update(transcription_start_used=False, fast_search_used=False)
+        return dataclasses.replace(early, options=opts), "", (0, 0)
     why = unsupported(problem, run.settings.energy_model)
     if why is not None:
-        return None, f"fast search not available ({why}); {THOROUGH}"
-    joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
+        return None, f"fast search not available ({why}); {THOROUGH}", (0, 0)
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
-    margin, tries = SAMPLE_MARGIN, 0
+    margin, counts = SAMPLE_MARGIN, (0, 0)
     while True:
         out = transcribe(
             problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
             clearance=_clearance(run, margin),
         )  # fmt: skip
-        tries += out.iterations
+        counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
         if out.W is None:
-            return None, f"fast search: {out.note}, its point not usable; {THOROUGH}"
+            return None, f"fast search: {out.note}, its point not usable; {THOROUGH}", counts
         traj = trajectory_from_knots(problem, joints, tk, out.W)
         issues, breakdown, dist = run.validator.problems(traj)
         # the clearance is checked once every other check has passed: it alone failed
-        dipped = len(issues) == 1 and dist is not None
-        if not dipped or margin > MAX_MARGIN:
+        if not (len(issues) == 1 and dist is not None):
             break
         floor = max(run.settings.min_clearance, run.checker.margin)
-        margin += 2.0 * (floor + margin - dist)  # twice the dip below the nodes' floor
+        # twice the dip below the nodes' floor, at least twice the margin (so the loop ends)
+        margin += max(2.0 * (floor + margin - dist), margin)
+        if margin > MAX_MARGIN:
+            break
     if issues:
-        return None, f"fast search: its optimum failed a check ({issues[0]}); {THOROUGH}"
+        note = f"fast search: its optimum failed a check ({issues[0]}); {THOROUGH}"
+        return None, note, counts
     if breakdown.total >= run.ref.total:
-        return None, f"fast search: no lower energy than the reference; {THOROUGH}"
+        return None, f"fast search: no lower energy than the reference; {THOROUGH}", counts
+    note = out.note.replace(f"in {out.iterations} iterations", f"in {counts[0]} iterations")
     if margin > SAMPLE_MARGIN:
-        out = dataclasses.replace(out, note=f"{out.note} (clearance margin {1e3 * margin:.3g} mm)")
-    out = dataclasses.replace(out, iterations=tries)
-    return _result(run, o, joints, tk, out, traj, breakdown, dist), ""
+        note += f" (clearance margin {1e3 * margin:.3g} mm)"
+    out = dataclasses.replace(out, note=note)
+    return _result(run, o, joints, tk, out, counts, (traj, breakdown, dist)), "", counts
 
 
 MAX_MARGIN = 0.02
-"""Largest margin [m] above the clearance at the mesh nodes (see :func:`_clearance`)."""
+"""Largest margin [m] above the clearance at the mesh nodes (see :func:`_clearance`):
+at most four transcriptions."""
 
 
 def _clearance(run: Run, margin: float) -> Any:
@@ -108,9 +121,10 @@ def _clearance(run: Run, margin: float) -> Any:
     Imposed at the mesh nodes (:func:`ptpopt.bound.nlp.solve_mesh`), ``margin``
     [m] above the clearance for what the motion dips between them (first
     :data:`~.clearance.SAMPLE_MARGIN`). Where it dips below the clearance,
-    the transcription runs again with twice that dip added to the margin,
-    until the margin exceeds :data:`MAX_MARGIN` (the tests' ball on the
-    README's UR5 move: 2 mm dipped 1.99 mm, 6 mm kept it).
+    the transcription runs again with twice that dip (at least the margin
+    again) added to the margin, as long as it stays within :data:`MAX_MARGIN`
+    (the tests' ball on the README's UR5 move: 2 mm dipped 1.99 mm, 5.98 mm
+    kept it).
     """
     if run.checker is None:
         return None
@@ -125,11 +139,9 @@ def _result(
     joints: tuple[int, ...],
     tk: np.ndarray,
     out: Transcribed,
-    traj: Trajectory,
-    breakdown: EnergyBreakdown,
-    dist: float | None,
+    counts: Counts,
+    found: tuple[Trajectory, EnergyBreakdown, float | None],
 ) -> Result:
-    problem = run.problem
     converged = out.status == "Solve_Succeeded"
     message = f"optimised (piecewise-linear law, fast search, {tk.size} interior knots); "
     message += out.note
@@ -137,9 +149,9 @@ def _result(
         message += " (not to its tolerance)"
     opts = dict(run.options)
     opts.update(o.recorded())
-    opts["transcription_start_used"] = False
-    counts = (run.nit + out.iterations, run.nfev + out.evaluations)
+    opts.update(transcription_start_used=False, fast_search_used=True)
+    counts = (run.nit + counts[0], run.nfev + counts[1])
     return knots_result(
-        problem, run.ref, (traj, breakdown, dist), joints, tk, converged, message, counts, opts,
-        run.t_start, run.distance_ref,
+        run.problem, run.ref, found, joints, tk, converged, message, counts, opts, run.t_start,
+        run.distance_ref,
     )  # fmt: skip

@@ -424,7 +424,10 @@ class PiecewiseLinearOptions:
             double-trapezoid optimum; ``"fast"``: the direct transcription
             from the reference alone, checked exactly, with the thorough
             search where it does not apply or fails a check
-            (:mod:`ptpopt.optimize.fast_search`).
+            (:mod:`ptpopt.optimize.fast_search`;
+            ``Result.options["fast_search_used"]`` says which returned).
+            The fast search uses ``knots`` and ``reshape_bottleneck`` only
+            (the others shape the thorough search).
     """
 
     knots: int = DEFAULT_KNOTS
@@ -448,6 +451,10 @@ class PiecewiseLinearOptions:
         if self.search not in SEARCHES:
             raise InvalidInputError(
                 f"search must be one of {', '.join(map(repr, SEARCHES))}, got {self.search!r}"
+            )
+        if self.search == "fast" and self.transcription_start is False:
+            raise InvalidInputError(
+                "search='fast' is the transcription alone; transcription_start=False contradicts it"
             )
 
     def recorded(self) -> dict[str, Any]:
@@ -633,11 +640,17 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
     """
     o = options if options is not None else PiecewiseLinearOptions()
     if o.search == "fast":
-        fast, handed_over = solve_fast(run, o)
+        fast, handed_over, (nit, nfev) = solve_fast(run, o)
         if fast is not None:
             return fast
         res = _thorough(run, o)
-        return dataclasses.replace(res, message=f"{res.message}; {handed_over}")
+        return dataclasses.replace(
+            res,
+            message=f"{res.message}; {handed_over}",
+            nit=res.nit + nit,
+            nfev=res.nfev + nfev,
+            options={**res.options, "fast_search_used": False},
+        )
     return _thorough(run, o)
 
 

@@ -44,8 +44,9 @@ SOLVERS: dict[str, LawSolver] = {
     "piecewise-linear": LawSolver(
         "piecewise-linear",
         "velocity piecewise linear between knots, zero displacement, "
-        "optimised by IPOPT and SLSQP from the double-trapezoid optimum, or with "
-        "search='fast' by IPOPT alone (ptpopt.richer)",
+        "optimised by SLSQP from the double-trapezoid optimum (started at the direct "
+        "transcription's optimum where CasADi applies), or with search='fast' by the "
+        "transcription alone (ptpopt.richer)",
         piecewise_linear.solve,
         piecewise_linear.PiecewiseLinearOptions,
     ),
