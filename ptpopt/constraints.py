@@ -75,6 +75,17 @@ def drive_violations(robot: Robot, breakdown: Any) -> list[str]:
     return out
 
 
+def drive_ratio(robot: Robot, breakdown: Any) -> float:
+    """The largest peak / limit over the drive limits of every joint (0 without limits)."""
+    ratios = [
+        getattr(j, peak) / getattr(robot.drives[j.joint], lim)
+        for j in breakdown.joints
+        for peak, lim, _ in LIMIT_FIELDS
+        if getattr(robot.drives[j.joint], lim) is not None
+    ]
+    return max(ratios, default=0.0)
+
+
 def scale_text(scale: float) -> str:
     """A scale-back factor for a message: ``1 - 3.1e-06`` where four digits would say ``1``."""
     return f"{scale:.4g}" if not 0.9999 <= scale < 1.0 else f"1 - {1.0 - scale:.2g}"

@@ -474,6 +474,16 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_fast_search.py",),
         "the fast search gives up at the first dip below the clearance (no larger margin)",
     ),
+    m(
+        "fast_drive_limits_kept",
+        "ptpopt/optimize/fast_search.py",
+        (
+            "            scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)",
+            "            scale *= 1.0",
+        ),
+        ("tests/test_fast_search.py",),
+        "the fast search retries a drive-limit excess with the same limits",
+    ),
 )
 
 

@@ -164,6 +164,23 @@ def test_keeps_the_clearance_from_the_ball(monkeypatch) -> None:
     assert "fast search: its optimum failed a check (clearance" in res.message, res.message
 
 
+def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypatch) -> None:
+    """Panda move 23 of scripts/bench_arms.py (rounded): 2.4 % over panda_joint2's peak torque
+    at 98 % in the NLP; at 93.8 % it passes (measured 6.26 J of 16.09 J, 1.6 s)."""
+    robot = ptpopt.load_robot("panda")
+    q0 = [-0.4355, -0.3445, 0.2218, -0.8727, -0.467, 1.1531, 0.2713]
+    q1 = [-1.7309, -0.2437, -0.6354, -1.7736, -1.5618, 1.9901, 0.4317]
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
+    assert res.options["fast_search_used"] is True, res.message
+    assert "(drive limits at " in res.message
+    check_contract(robot, res, q0, q1)
+    assert not ptpopt.constraints.drive_violations(robot, res.breakdown_opt)
+    assert res.energy_opt < 0.45 * res.energy_ref
+    monkeypatch.setattr(fs, "MAX_TRIES", 1)  # no second transcription: the thorough search
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
+    assert "fast search: its optimum failed a check (panda_joint2: peak torque" in res.message
+
+
 def test_reference_invalid_returns_early_with_the_options() -> None:
     robot = ptpopt.load_robot("ur5")
     ball = type(BALL)("ball", "sphere", (0.2,), (0.3, 0.1, 0.4))

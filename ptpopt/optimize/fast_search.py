@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constraints import drive_ratio, drive_violations
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
 from .clearance import SAMPLE_MARGIN
@@ -39,7 +40,7 @@ from .double_trapezoid import check_reference
 from .knots import knot_times, knots_result, trajectory_from_knots
 from .result import Result, Status
 from .run import Run
-from .transcription_start import Transcribed, transcribe, unsupported
+from .transcription_start import LIMIT_SCALE, Transcribed, transcribe, unsupported
 
 FAST_TOL = 1e-4
 """IPOPT's tolerance of the fast search (the thorough one's start: 1e-6)."""
@@ -64,6 +65,13 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
         o: The law's :class:`~.piecewise_linear.PiecewiseLinearOptions`
             (``o.search == "fast"``).
 
+    Where the transcription's motion exceeds a drive limit and nothing else
+    (the NLP holds them, at :data:`~.transcription_start.LIMIT_SCALE`, at its
+    two Gauss points per interval only), it runs again with the limits
+    lowered by the peak's excess over that fraction: Panda moves 23 and 45 of
+    ``scripts/bench_arms.py`` went 2.4 % and 2.4e-8 over (and to the thorough
+    search, 6.7 and 14 s) before.
+
     Returns:
         ``(result, "", counts)``, or ``(None, note, counts)`` with ``note``
         ending in :data:`THOROUGH`; ``counts`` IPOPT's work either way.
@@ -79,17 +87,22 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     if why is not None:
         return None, f"fast search not available ({why}); {THOROUGH}", (0, 0)
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
-    margin, counts = SAMPLE_MARGIN, (0, 0)
-    while True:
+    margin, scale, counts = SAMPLE_MARGIN, LIMIT_SCALE, (0, 0)
+    for _ in range(MAX_TRIES):
         out = transcribe(
             problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
-            clearance=_clearance(run, margin),
+            clearance=_clearance(run, margin), limit_scale=scale,
         )  # fmt: skip
         counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
         if out.W is None:
             return None, f"fast search: {out.note}, its point not usable; {THOROUGH}", counts
         traj = trajectory_from_knots(problem, joints, tk, out.W)
         issues, breakdown, dist = run.validator.problems(traj)
+        drive = drive_violations(problem.robot, breakdown) if issues else []
+        if issues and len(drive) == len(issues):
+            # the drive limits alone: held at the Gauss points, the peak is between them
+            scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)
+            continue
         # the clearance is checked once every other check has passed: it alone failed
         if not (len(issues) == 1 and dist is not None):
             break
@@ -106,13 +119,19 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     note = out.note.replace(f"in {out.iterations} iterations", f"in {counts[0]} iterations")
     if margin > SAMPLE_MARGIN:
         note += f" (clearance margin {1e3 * margin:.3g} mm)"
+    if scale < LIMIT_SCALE:
+        note += f" (drive limits at {100 * scale:.3g} %)"
     out = dataclasses.replace(out, note=note)
     return _result(run, o, joints, tk, out, counts, (traj, breakdown, dist)), "", counts
 
 
 MAX_MARGIN = 0.02
 """Largest margin [m] above the clearance at the mesh nodes (see :func:`_clearance`):
-at most four transcriptions."""
+at most four transcriptions for it."""
+
+MAX_TRIES = 6
+"""Transcriptions of one fast search at most: the first, then with a larger clearance
+margin or lower drive limits (see :func:`solve_fast`)."""
 
 
 def _clearance(run: Run, margin: float) -> Any:

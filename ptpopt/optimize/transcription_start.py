@@ -89,6 +89,7 @@ def transcribe(
     tol: float = START_TOL,
     speed_scale: float = 1.0,
     clearance: Any = None,
+    limit_scale: float = LIMIT_SCALE,
 ) -> Transcribed:
     """The direct transcription on ``mesh_knots``, solved by IPOPT, read at ``knots``.
 
@@ -103,6 +104,7 @@ def transcribe(
         speed_scale: Factor on the speed limits of ``joints`` in the NLP.
         clearance: A :class:`ptpopt.bound.nlp.Clearance` to keep at the mesh
             nodes where the unconstrained solution comes closer (``None``: none).
+        limit_scale: Factor on the drive limits in the NLP.
     """
     from ..bound import load_casadi
     from ..bound.nlp import solve_mesh, split_state
@@ -115,7 +117,7 @@ def transcribe(
     try:
         sol = solve_mesh(
             ca, problem, tn, start, fixed, START_QUAD, tol, START_MAX_ITER, False, "exact",
-            LIMIT_SCALE, clearance=clearance, speed_scale=speed_scale,
+            limit_scale, clearance=clearance, speed_scale=speed_scale,
         )  # fmt: skip
     except (RuntimeError, InvalidInputError) as err:
         return Transcribed(None, f"transcription failed ({err})")
