@@ -194,19 +194,37 @@ class PTPProblem:
         out = []
         tb, vb, tz, cross = velocity_zeros(trajectory)
         vmax = np.abs(vb).max(axis=0)
+        lo, hi = self._position_ranges(trajectory, tb, tz, cross)
         for k, name in enumerate(self.robot.joint_names):
             if vmax[k] > self.robot.velocity_limit[k]:
                 out.append(
                     f"{name}: speed {vmax[k]:.9g} > limit {self.robot.velocity_limit[k]:.9g}"
                 )
-            ts = np.concatenate([tb, tz[cross[:, k], k]])
-            qk = trajectory.at_time(ts)[0][:, k]
-            if qk.min() < self.robot.lower[k] or qk.max() > self.robot.upper[k]:
+            if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:
                 out.append(
-                    f"{name}: position range [{qk.min():.6g}, {qk.max():.6g}] leaves "
+                    f"{name}: position range [{lo[k]:.6g}, {hi[k]:.6g}] leaves "
                     f"[{self.robot.lower[k]:.6g}, {self.robot.upper[k]:.6g}]"
                 )
         return out
+
+    def position_excess(self, trajectory: Trajectory) -> float:
+        """The largest exact excess [rad or m] of any joint's position over its limits (0: none)."""
+        tb, _, tz, cross = velocity_zeros(trajectory)
+        lo, hi = self._position_ranges(trajectory, tb, tz, cross)
+        with np.errstate(invalid="ignore"):  # inf - inf where a joint has no limit
+            over = np.concatenate([hi - self.robot.upper, self.robot.lower - lo])
+        return float(max(0.0, np.nanmax(over)))
+
+    def _position_ranges(
+        self, trajectory: Trajectory, tb: np.ndarray, tz: np.ndarray, cross: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each joint's exact smallest and largest position, at the breakpoints and zeros."""
+        lo, hi = [], []
+        for k in range(self.robot.n_joints):
+            qk = trajectory.at_time(np.concatenate([tb, tz[cross[:, k], k]]))[0][:, k]
+            lo.append(qk.min())
+            hi.append(qk.max())
+        return np.array(lo), np.array(hi)
 
 
 def velocity_zeros(

@@ -217,7 +217,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "position_check_removed",
         "ptpopt/problem.py",
         (
-            "if qk.min() < self.robot.lower[k] or qk.max() > self.robot.upper[k]:",
+            "if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:",
             "if False:",
         ),
         ("tests/test_optimize.py", "tests/test_position_bounds.py"),
@@ -483,6 +483,13 @@ MUTANTS: tuple[Mutant, ...] = (
         ),
         ("tests/test_fast_search.py",),
         "the fast search retries a drive-limit excess with the same limits",
+    ),
+    m(
+        "fast_position_room_ignored",
+        "ptpopt/bound/nlp.py",
+        ("        if room > 0 and m.qp_g is not None:", "        if False:"),
+        ("tests/test_fast_search.py",),
+        "the fast search's room inside the position limits left out at the quadrature points",
     ),
 )
 

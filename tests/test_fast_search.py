@@ -181,6 +181,27 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
     assert "fast search: its optimum failed a check (panda_joint2: peak torque" in res.message
 
 
+def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path, monkeypatch) -> None:
+    """chain7 move 20 of scripts/bench_arms.py (rounded): j6 2.6e-4 rad past its limit between
+    the quadrature points; with 0.53 mrad of room it passes (measured 141.1 of 214.9 J)."""
+    from ptpopt.chains import random_chain_urdf
+
+    path = tmp_path / "chain7.urdf"
+    path.write_text(random_chain_urdf(7, seed=7))
+    robot = ptpopt.load_robot(path, gravity=True)
+    q0 = [-1.2659, 1.6273, -0.0423, -0.6251, -1.2338, 0.3501, -0.3759]
+    q1 = [-1.3869, -1.7396, -0.4044, 0.3094, 0.07, 1.4881, 1.5312]
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
+    assert res.options["fast_search_used"] is True, res.message
+    assert "(position limits " in res.message
+    check_contract(robot, res, q0, q1)
+    q, _, _ = res.optimal.at_time(np.linspace(0.0, res.duration, 20001))
+    assert np.all(q <= robot.upper) and np.all(q >= robot.lower)
+    monkeypatch.setattr(fs, "MAX_TRIES", 1)
+    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
+    assert "fast search: its optimum failed a check (j6: position range" in res.message
+
+
 def test_reference_invalid_returns_early_with_the_options() -> None:
     robot = ptpopt.load_robot("ur5")
     ball = type(BALL)("ball", "sphere", (0.2,), (0.3, 0.1, 0.4))

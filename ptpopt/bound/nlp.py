@@ -433,6 +433,7 @@ class _Mesh:
     s_tau: np.ndarray
     s_p: np.ndarray
     e_scale: float
+    qp_g: np.ndarray | None = None  # the guess's positions at the quadrature points (P, n)
 
 
 def _mesh_and_guess(problem: PTPProblem, tn: np.ndarray, guess: Any, quad: int) -> _Mesh:
@@ -460,8 +461,9 @@ def _mesh_and_guess(problem: PTPProblem, tn: np.ndarray, guess: Any, quad: int) 
     s_p = np.maximum(np.abs(pow_g).max(axis=0), 1e-9 + 1e-3 * np.abs(pow_g).max())
     e_scale = max(float(np.sum(wp[:, None] * np.maximum(pow_g, 0))), 1e-12)
     return _Mesh(
-        tn, h, kp, sig, wp, N * quad, qg, vg, ag, tau_g, pow_g, s_v, s_a, s_tau, s_p, e_scale
-    )
+        tn, h, kp, sig, wp, N * quad, qg, vg, ag, tau_g, pow_g, s_v, s_a, s_tau, s_p, e_scale,
+        qp_g,
+    )  # fmt: skip
 
 
 def _nlp(
@@ -474,13 +476,15 @@ def _nlp(
     positions: bool = False,
     clear: tuple[Clearance, np.ndarray] | None = None,
     free: Sequence[int] | None = None,
+    room: float = 0.0,
 ) -> tuple[Any, Any, Any, Any, Any, Any]:
     """``(wvars, objective, g, lbg, ubg, hess_lag)`` of one mesh.
 
     ``hess_lag``: the exact Hessian of the Lagrangian (``None`` unless ``exact``);
     drive limits scaled by ``limit_scale``; with ``positions`` the position limits
-    at the quadrature points too; with ``clear = (clearance, idx)`` the distance
-    above the clearance at the mesh nodes ``idx`` (rows last); ``free``: :class:`Dynamics`.
+    at the quadrature points too, ``room`` inside them where the guess is; with
+    ``clear = (clearance, idx)`` the distance above the clearance at the mesh nodes
+    ``idx`` (rows last); ``free``: :class:`Dynamics`.
     """
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     kp, sig = m.kp, m.sig
@@ -533,21 +537,19 @@ def _nlp(
     add(ca.diag(ca.DM(1 / m.s_p)) @ (S - power), 0.0, math.inf)
     lim = drive_limits(robot)
     for j in range(n):
-        eta_kr = 1.0 / (c[j] * drv.torque_constant[j])
-        caps = []
-        if math.isfinite(lim["peak_torque"][j]):
-            caps.append((TAU[j, :] / eta_kr, lim["peak_torque"][j]))
-        if math.isfinite(lim["max_current"][j]):
-            caps.append((cur[j, :], lim["max_current"][j]))
-        if math.isfinite(lim["bus_voltage"][j]):
-            caps.append((volt[j, :], lim["bus_voltage"][j]))
-        for expr, cap in caps:
-            add(expr / cap, -limit_scale, limit_scale)
+        motor_torque = TAU[j, :] / (1.0 / (c[j] * drv.torque_constant[j]))  # tau / (eta kr)
+        for expr, key in ((motor_torque, "peak_torque"), (cur[j, :], "max_current"),
+                          (volt[j, :], "bus_voltage")):  # fmt: skip
+            if math.isfinite(lim[key][j]):
+                add(expr / lim[key][j], -limit_scale, limit_scale)
     # position limits at the quadrature points too (the nodes are bounded in lbx/ubx):
     # between nodes the quadratic q can overshoot a limit that binds
     bounded = [j for j in range(n) if np.isfinite(robot.lower[j]) or np.isfinite(robot.upper[j])]
     if positions and bounded:
-        add(Qp[bounded, :], np.tile(robot.lower[bounded], P), np.tile(robot.upper[bounded], P))
+        lo, hi = np.tile(robot.lower[bounded], P), np.tile(robot.upper[bounded], P)
+        if room > 0 and m.qp_g is not None:
+            lo, hi = _inside(lo, hi, room, m.qp_g[:, bounded].ravel())
+        add(Qp[bounded, :], lo, hi)
     objective = (ca.sum1(S) @ ca.DM(m.wp)) / m.e_scale
     wvars = ca.vertcat(ca.vec(Qs), ca.vec(Vs), ca.vec(As), ca.vec(Ts), ca.vec(Ss))
     g_ph = ca.vertcat(*g)
@@ -564,6 +566,13 @@ def _nlp(
             ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep, extra
         )
     return wvars, objective, g_all, np.concatenate(lbg), np.concatenate(ubg), hess
+
+
+def _inside(
+    lo: np.ndarray, hi: np.ndarray, room: float, guess: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds ``room`` inside ``[lo, hi]``, but never excluding the guess (feasible)."""
+    return np.minimum(lo + room, guess), np.maximum(hi - room, guess)
 
 
 def _distance_rows(
@@ -641,10 +650,11 @@ def _flat(*mats: np.ndarray) -> np.ndarray:
 
 
 def _variable_bounds(
-    problem: PTPProblem, m: _Mesh, fixed: Sequence[int], speed_scale: float = 1.0
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(lbx, ubx, x0)``: ends, speed limits (times ``speed_scale``), position limits,
-    fixed joints, the guess."""
+    problem: PTPProblem, m: _Mesh, fixed: Sequence[int], speed_scale: float = 1.0,
+    room: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """``(lbx, ubx, x0)``: ends, speed limits (times ``speed_scale``), position limits
+    (``room`` inside them where the guess is), fixed joints, the guess."""
     robot = problem.robot
     n, N, P = robot.n_joints, len(m.tn) - 1, m.P
     vlim, s_v, s_a = robot.velocity_limit * speed_scale, m.s_v, m.s_a
@@ -652,6 +662,8 @@ def _variable_bounds(
     big = math.inf
     lq = np.tile(robot.lower[:, None], (1, N + 1))
     uq = np.tile(robot.upper[:, None], (1, N + 1))
+    if room > 0:
+        lq, uq = _inside(lq, uq, room, qg.T)
     lq[:, 0] = uq[:, 0] = problem.q_start
     lq[:, -1] = uq[:, -1] = problem.q_goal
     lv = np.tile((-vlim / s_v)[:, None], (1, N + 1))
@@ -725,6 +737,7 @@ def solve_mesh(
     clearance: Clearance | None = None,
     coarser: Solution | None = None,
     speed_scale: float = 1.0,
+    position_room: float = 0.0,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -749,6 +762,9 @@ def solve_mesh(
             (:func:`_clear_from_coarser`).
         speed_scale: Factor on every speed limit of the free joints (below
             1: room for IPOPT's bound relaxation, 1e-8 of a bound).
+        position_room: Distance [rad or m] kept inside the position limits,
+            at the nodes and (from the first solve) at the quadrature points,
+            except where the guess itself is closer to a limit.
 
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
@@ -770,14 +786,16 @@ def solve_mesh(
     optimum. The iterations of all solves are counted.
     """
     run = _MeshSolve(
-        ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale, speed_scale
-    )
+        ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale, speed_scale,
+        position_room,
+    )  # fmt: skip
     near = None
     if clearance is not None and coarser is not None and coarser.constrained:
         near = (clearance, _clear_from_coarser(tn, guess, coarser, clearance))
-    sol = run.once(guess, warm, False, near)
-    positions = leaves_position_limits(problem.robot, sol)
-    if positions:  # a limit binds between nodes: impose it at the quadrature points too
+    forced = position_room > 0
+    sol = run.once(guess, warm, forced, near)
+    positions = forced or leaves_position_limits(problem.robot, sol)
+    if positions and not forced:  # a limit binds between nodes: at the quadrature points too
         sol = run.again(sol, True, near)
     short = False
     if clearance is not None:
@@ -835,6 +853,7 @@ class _MeshSolve:
     hessian: str
     limit_scale: float
     speed_scale: float = 1.0
+    position_room: float = 0.0
 
     def once(
         self, guess: Any, warm: bool, positions: bool, clear: tuple[Clearance, np.ndarray] | None
@@ -850,10 +869,11 @@ class _MeshSolve:
         keep: list[Any] = []
         exact = self.hessian == "exact"
         free = tuple(j for j in range(n) if j not in self.fixed)
+        room = self.position_room
         wvars, objective, g, lbg, ubg, hess = _nlp(
-            ca, robot, m, keep, exact, self.limit_scale, positions, clear, free
+            ca, robot, m, keep, exact, self.limit_scale, positions, clear, free, room
         )
-        lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale)
+        lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale, room)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
         if exact:
             opts["hess_lag"] = hess

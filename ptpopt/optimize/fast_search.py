@@ -70,7 +70,10 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     two Gauss points per interval only), it runs again with the limits
     lowered by the peak's excess over that fraction: Panda moves 23 and 45 of
     ``scripts/bench_arms.py`` went 2.4 % and 2.4e-8 over (and to the thorough
-    search, 6.7 and 14 s) before.
+    search, 6.7 and 14 s) before. Likewise, where a position leaves its
+    limits between the quadrature points (chain7 move 20: 2.6e-4 rad), the
+    limits are imposed at the quadrature points from the first solve, twice
+    the excess inside them (where the reference has that room).
 
     Returns:
         ``(result, "", counts)``, or ``(None, note, counts)`` with ``note``
@@ -87,17 +90,24 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     if why is not None:
         return None, f"fast search not available ({why}); {THOROUGH}", (0, 0)
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
-    margin, scale, counts = SAMPLE_MARGIN, LIMIT_SCALE, (0, 0)
+    margin, scale, room, counts = SAMPLE_MARGIN, LIMIT_SCALE, 0.0, (0, 0)
     for _ in range(MAX_TRIES):
         out = transcribe(
             problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
-            clearance=_clearance(run, margin), limit_scale=scale,
+            clearance=_clearance(run, margin), limit_scale=scale, position_room=room,
         )  # fmt: skip
         counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
         if out.W is None:
             return None, f"fast search: {out.note}, its point not usable; {THOROUGH}", counts
         traj = trajectory_from_knots(problem, joints, tk, out.W)
         issues, breakdown, dist = run.validator.problems(traj)
+        if issues and all(": position range " in i for i in issues):
+            # past a limit between the quadrature points: room inside the limits, twice it
+            excess = problem.position_excess(traj)
+            if excess > MAX_ROOM:
+                break
+            room += max(2.0 * excess, POSITION_ROOM)
+            continue
         drive = drive_violations(problem.robot, breakdown) if issues else []
         if issues and len(drive) == len(issues):
             # the drive limits alone: held at the Gauss points, the peak is between them
@@ -121,6 +131,8 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
         note += f" (clearance margin {1e3 * margin:.3g} mm)"
     if scale < LIMIT_SCALE:
         note += f" (drive limits at {100 * scale:.3g} %)"
+    if room > 0:
+        note += f" (position limits {room:.2g} inside)"
     out = dataclasses.replace(out, note=note)
     return _result(run, o, joints, tk, out, counts, (traj, breakdown, dist)), "", counts
 
@@ -131,7 +143,13 @@ at most four transcriptions for it."""
 
 MAX_TRIES = 6
 """Transcriptions of one fast search at most: the first, then with a larger clearance
-margin or lower drive limits (see :func:`solve_fast`)."""
+margin, lower drive limits or room inside the position limits (see :func:`solve_fast`)."""
+
+POSITION_ROOM = 1e-6
+"""Smallest room [rad or m] added inside the position limits after an excess."""
+
+MAX_ROOM = 0.01
+"""Largest position excess [rad or m] taken for an overshoot between quadrature points."""
 
 
 def _clearance(run: Run, margin: float) -> Any:

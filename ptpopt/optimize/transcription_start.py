@@ -90,6 +90,7 @@ def transcribe(
     speed_scale: float = 1.0,
     clearance: Any = None,
     limit_scale: float = LIMIT_SCALE,
+    position_room: float = 0.0,
 ) -> Transcribed:
     """The direct transcription on ``mesh_knots``, solved by IPOPT, read at ``knots``.
 
@@ -105,6 +106,8 @@ def transcribe(
         clearance: A :class:`ptpopt.bound.nlp.Clearance` to keep at the mesh
             nodes where the unconstrained solution comes closer (``None``: none).
         limit_scale: Factor on the drive limits in the NLP.
+        position_room: Room [rad or m] inside the position limits in the NLP
+            (see :func:`ptpopt.bound.nlp.solve_mesh`).
     """
     from ..bound import load_casadi
     from ..bound.nlp import solve_mesh, split_state
@@ -118,6 +121,7 @@ def transcribe(
         sol = solve_mesh(
             ca, problem, tn, start, fixed, START_QUAD, tol, START_MAX_ITER, False, "exact",
             limit_scale, clearance=clearance, speed_scale=speed_scale,
+            position_room=position_room,
         )  # fmt: skip
     except (RuntimeError, InvalidInputError) as err:
         return Transcribed(None, f"transcription failed ({err})")
