@@ -487,9 +487,10 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "fast_position_room_ignored",
         "ptpopt/bound/nlp.py",
-        ("        if room > 0 and m.qp_g is not None:", "        if False:"),
+        ("        room = self.position_room\n", "        room = 0.0\n"),
         ("tests/test_fast_search.py",),
-        "the fast search's room inside the position limits left out at the quadrature points",
+        "the fast search's room inside the position limits left out (the limits still imposed "
+        "at the quadrature points)",
     ),
 )
 

@@ -181,7 +181,7 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
     assert "fast search: its optimum failed a check (panda_joint2: peak torque" in res.message
 
 
-def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path, monkeypatch) -> None:
+def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path) -> None:
     """chain7 move 20 of scripts/bench_arms.py (rounded): j6 2.6e-4 rad past its limit between
     the quadrature points; with 0.53 mrad of room it passes (measured 141.1 of 214.9 J)."""
     from ptpopt.chains import random_chain_urdf
@@ -197,9 +197,25 @@ def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path, monkey
     check_contract(robot, res, q0, q1)
     q, _, _ = res.optimal.at_time(np.linspace(0.0, res.duration, 20001))
     assert np.all(q <= robot.upper) and np.all(q >= robot.lower)
-    monkeypatch.setattr(fs, "MAX_TRIES", 1)
-    res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
-    assert "fast search: its optimum failed a check (j6: position range" in res.message
+    # the room itself: with 2 mrad of it the nodes and Gauss points stay that far inside
+    # (measured: j6 peaks there at 3.0992 rad without room, 3.0968 with it; limit 3.1)
+    problem = ptpopt.build_problem(robot, q0, q1)
+    joints = tuple(sorted(problem.free))
+    tk = fs.knot_times(problem.duration, problem.accel_time, 16)
+    tn = np.concatenate([[0.0], tk, [problem.duration]])
+    h, g = np.diff(tn), 0.5 * (1 + np.array([-1.0, 1.0]) / np.sqrt(3.0))
+    points = np.concatenate([tn, (tn[:-1, None] + h[:, None] * g).ravel()])
+    peaks = []
+    for room in (0.0, 2e-3):
+        out = fs.transcribe(
+            problem, joints, tk, tk, problem.reference, tol=fs.FAST_TOL,
+            speed_scale=fs.SPEED_SCALE, position_room=room,
+        )  # fmt: skip
+        q, _, _ = fs.trajectory_from_knots(problem, joints, tk, out.W).at_time(points)
+        peaks.append(float(q[:, 5].max()))
+    assert peaks[0] > robot.upper[5] - 2e-3  # the premise: without room j6 is nearer
+    assert peaks[1] <= robot.upper[5] - 2e-3 + 1e-7
+    # (without the second transcription the thorough search runs: 34 s, left out here)
 
 
 def test_reference_invalid_returns_early_with_the_options() -> None:
