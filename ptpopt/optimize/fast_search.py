@@ -60,11 +60,6 @@ Counts = tuple[int, int]
 def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     """The fast search's :class:`Result`, or ``None`` and why the thorough search must run.
 
-    Args:
-        run: The prepared run.
-        o: The law's :class:`~.piecewise_linear.PiecewiseLinearOptions`
-            (``o.search == "fast"``).
-
     Where the transcription's motion exceeds a drive limit and nothing else
     (the NLP holds them, at :data:`~.transcription_start.LIMIT_SCALE`, at its
     two Gauss points per interval only), it runs again with the limits
@@ -74,6 +69,11 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     limits between the quadrature points (chain7 move 20: 2.6e-4 rad), the
     limits are imposed at the quadrature points from the first solve, twice
     the excess inside them (where the reference has that room).
+
+    Args:
+        run: The prepared run.
+        o: The law's :class:`~.piecewise_linear.PiecewiseLinearOptions`
+            (``o.search == "fast"``).
 
     Returns:
         ``(result, "", counts)``, or ``(None, note, counts)`` with ``note``
