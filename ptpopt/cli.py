@@ -876,6 +876,12 @@ def _drive_lines(robot: Any) -> list[str]:
             lines.append(f"  {field:<18}{value:<11.6g} {unit}{extra}  (source {k})")
     lines.append("sources:")
     lines += [f"  {k}: {source}" for source, k in notes.items()]
+    unknown = [n for n in robot.joint_names if not robot.drives[n].has_friction]
+    if unknown:
+        lines.append(
+            f"no friction data for these joints: {', '.join(unknown)}: "
+            "the saving is an upper estimate"
+        )
     return lines
 
 

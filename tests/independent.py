@@ -26,17 +26,60 @@ def drive_constants(robot):
     return c_i, ra, emf
 
 
+def friction(robot, v):
+    """Joint friction torque [N m] from the drives' fields, ``v`` of shape ``(n, n_joints)``.
+
+    ``b v + c sign(v) + phi1 (1 / (1 + exp(-phi2 (v + phi3))) - 1 / (1 + exp(-phi2 phi3)))``.
+    """
+    ds = [robot.drives[name] for name in robot.joint_names]
+    out = np.zeros_like(v)
+    for k, d in enumerate(ds):
+        x = v[:, k]
+        out[:, k] = d.viscous_friction * x + d.coulomb_friction * np.sign(x)
+        if d.sigmoid_friction:
+            p1, p2, p3 = d.sigmoid_friction, d.sigmoid_slope, d.sigmoid_offset
+            out[:, k] += p1 / (1 + np.exp(-p2 * (x + p3))) - p1 / (1 + np.exp(-p2 * p3))
+    return out
+
+
+def speed_zeros(traj, lo: float, hi: float, samples: int = 400) -> list[float]:
+    """Where some joint's speed changes sign strictly inside ``(lo, hi)``, by bisection."""
+    t = np.linspace(lo, hi, samples)
+    _, v, _ = traj.at_time(t)
+    out = []
+    for k in range(v.shape[1]):
+        for i in np.nonzero(v[:-1, k] * v[1:, k] < 0)[0]:
+            a, b = t[i], t[i + 1]
+            va = traj.at_time(np.array([a]))[1][0, k]
+            for _ in range(200):
+                m = 0.5 * (a + b)
+                if m in (a, b):
+                    break
+                vm = traj.at_time(np.array([m]))[1][0, k]
+                if vm * va > 0:
+                    a, va = m, vm
+                else:
+                    b = m
+            out.append(0.5 * (a + b))
+    return out
+
+
 def powers_on_grid(robot, traj, torque: Callable | None = None, n: int = GRID, constants=None):
     """Yield ``(t, P)`` per piece: times ``(n,)`` and motor powers ``(n, n_joints)`` [W].
 
-    ``P = v_a i`` with ``i = tau / (eta kr kt)`` and ``v_a = Ra i + kv kr qdot``
-    (no inductance). ``torque(q, v, a)`` defaults to ``robot.inverse_dynamics``
-    and ``constants`` (as from :func:`drive_constants`) to the robot's drives.
-    Samples stay strictly inside each piece, where the accelerations are smooth.
+    ``P = v_a i`` with ``i = (tau + tau_f) / (eta kr kt)`` and ``v_a = Ra i + kv kr qdot``
+    (no inductance; ``tau_f`` is :func:`friction`, zero without friction data).
+    ``torque(q, v, a)`` defaults to ``robot.inverse_dynamics`` and
+    ``constants`` (as from :func:`drive_constants`) to the robot's drives.
+    Samples stay strictly inside each piece, where the accelerations are
+    smooth; with Coulomb friction pieces are also cut where a speed changes sign.
     """
     torque = torque or robot.inverse_dynamics
     c_i, ra, emf = constants or drive_constants(robot)
     edges = traj.breakpoints
+    if any(robot.drives[name].coulomb_friction for name in robot.joint_names):
+        cuts = [z for lo, hi in zip(edges[:-1], edges[1:]) for z in speed_zeros(traj, lo, hi)]
+        edges = np.unique(np.concatenate([edges, cuts]))
     for lo, hi in zip(edges[:-1], edges[1:]):
         if hi - lo < 1e-12:
             continue
@@ -46,7 +89,7 @@ def powers_on_grid(robot, traj, torque: Callable | None = None, n: int = GRID, c
         inset = max(1e-13 * (hi - lo), 16 * np.spacing(abs(hi)))
         t[0], t[-1] = lo + inset, hi - inset
         q, v, a = traj.at_time(t)
-        i = torque(q, v, a) * c_i
+        i = (torque(q, v, a) + friction(robot, v)) * c_i
         yield t, (ra * i + emf * v) * i
 
 

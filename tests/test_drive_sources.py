@@ -80,7 +80,8 @@ def test_info_prints_each_field_with_value_unit_and_source() -> None:
     out = p.stdout
     notes = dict(re.findall(r"(?m)^  (\d+): (.+)$", out))
     rows = re.findall(r"(?m)^  (\w+)\s+(\S+)\s+(.+?)  \(source (\d+)\)$", out)
-    assert len(rows) == 6 * 10  # six joints, ten fields each (inductance at its default)
+    # six joints, twelve fields each (inductance and both frictions at their defaults)
+    assert len(rows) == 6 * 12
     for field, value, unit, k in rows:
         assert field in FIELDS
         float(value)

@@ -12,7 +12,9 @@ Per motor, ``i = c tau`` (``c = 1/(eta kr kt)``; with
 ``gearbox="physical"``, ``eta/(kr kt)`` where the load drives the motor:
 the node's own factor, as :func:`~ptpopt.energy.motor_current`) and
 ``P = (Ra i + kv kr qdot) i``, so ``dP/dtau = (2 Ra i + kv kr qdot) c`` and
-``dP/dqdot = kv kr i``. The positive part's derivative with respect to the
+``dP/dqdot = kv kr i``; with joint friction ``i = c (tau + tau_f(qdot))``
+and ``dP/dqdot`` gains ``dP/dtau tau_f'(qdot)`` (the Coulomb step at
+``qdot = 0`` is a wall between cells, like the power's sign changes). The positive part's derivative with respect to the
 node values is :func:`~ptpopt.energy.quadrature.positive_part_weights`;
 the net energy's is the plain Gauss-Legendre weight. Resistive drives only
 (``La = 0``): the inductive terms and current jumps are not differentiated.
@@ -22,7 +24,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .electrical import DriveArrays, armature_voltage, motor_current
+from .electrical import (
+    DriveArrays,
+    armature_voltage,
+    current_per_torque,
+    friction_slope,
+    friction_torque,
+    motor_current,
+)
 from .model import EnergyModel
 from .quadrature import Quadrature, positive_part_weights
 
@@ -57,11 +66,14 @@ def node_sensitivities(
     """
     cur = motor_current(tau, vel, drv, model.gearbox)
     # the current per torque at each node (the physical gearbox's depends on the power's sign)
-    per = motor_current(np.ones_like(tau), np.where(tau * vel >= 0, 1.0, -1.0), drv, model.gearbox)
+    total = tau + friction_torque(vel, drv) if drv.has_friction else tau
+    per = current_per_torque(total, vel, drv, model.gearbox)
     volt, emf = armature_voltage(cur, vel, drv)
     power = volt * cur
     dp_dtau = (drv.resistance[:, None] * cur + volt) * per
     dp_dvel = drv.emf_per_speed[:, None] * cur
+    if drv.has_friction:  # the motor also supplies tau_f(qdot); Coulomb's step is a cell wall
+        dp_dvel = dp_dvel + dp_dtau * friction_slope(vel, drv)
     if model.bus == "shared":
         vals, w = positive_part_weights(power.sum(axis=2), Q, half)  # (K, P), (K, P, m)
         pos, w_pos = vals.sum(axis=1), w[:, :, None, :]

@@ -41,9 +41,16 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.polynomial import legendre as L
 
 from ..exceptions import InvalidInputError
-from .electrical import DriveArrays, armature_voltage, motor_current
+from .electrical import (
+    DriveArrays,
+    armature_voltage,
+    current_per_torque,
+    friction_torque,
+    motor_current,
+)
 from .model import PAPER_MODEL, EnergyBreakdown, EnergyModel, breakdown_from_arrays
 from .quadrature import (
     Quadrature,
@@ -122,7 +129,8 @@ def piecewise_energy(
 
     Returns:
         Arrays of shape ``(K, n_joints)`` in [J]: ``total``, ``copper``,
-        ``electromechanical``, ``inductive``, ``braking`` (per motor); with
+        ``electromechanical``, ``friction`` (its share spent against joint
+        friction), ``inductive``, ``braking`` (per motor); with
         ``peaks`` also ``peak_torque`` [N m], ``peak_current`` [A],
         ``peak_voltage`` [V]; and ``drawn`` of shape ``(K,)``: the energy
         drawn from the supply under ``model``.
@@ -145,7 +153,7 @@ def piecewise_energy(
     )
 
 
-_SUMMED = ("pos", "copper", "electromechanical", "inductive", "bus")
+_SUMMED = ("pos", "copper", "electromechanical", "friction", "inductive", "bus")
 """Per-piece integrals that :func:`_assemble` sums over pieces."""
 
 
@@ -189,17 +197,92 @@ def _pieces(
         inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1)
     else:
         inductive = np.zeros((K, P, nj))
-    return {
+    out = {
         "pos": positive(power, Q, hw[..., 0]),
         "copper": ((cur * cur) @ Q.w * half[..., None]) * drv.resistance,
         "electromechanical": (emf * cur) @ Q.w * half[..., None],
+        "friction": (
+            _friction_work(tau, vel, drv, model) @ Q.w * half[..., None]
+            if drv.has_friction
+            else np.zeros((K, P, nj))
+        ),
         "inductive": inductive,
         "bus": positive(power.sum(axis=2), Q, half) if model.bus == "shared" else None,
+    }
+    if drv.has_coulomb and not has_l and positive is positive_part:
+        _split_coulomb_steps(out, tau, vel, half, Q, drv, model)
+    return {
+        **out,
         "cur": cur,
         "volt": volt,
         "power": power,
         "has_l": has_l,
     }
+
+
+def _friction_work(
+    tau: np.ndarray, vel: np.ndarray, drv: DriveArrays, model: EnergyModel
+) -> np.ndarray:
+    """Power [W] the motor's back-EMF delivers against the joint friction, ``kv kr qdot i_f``.
+
+    ``i_f`` is the friction's share of the current (:func:`friction_torque`
+    times the node's current per torque): with ``kv = kt`` this is
+    ``tau_f qdot / eta``, the friction's share of the electromechanical term.
+    """
+    if not drv.has_friction:
+        return np.zeros_like(vel)
+    tf = friction_torque(vel, drv)
+    per = current_per_torque(tau + tf, vel, drv, model.gearbox)
+    return vel * drv.emf_per_speed[:, None] * tf * per
+
+
+def _split_coulomb_steps(
+    out: dict[str, Any],
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+) -> None:
+    """Integrate exactly across the Coulomb steps inside the pieces of the batched rule.
+
+    The speed is linear inside a piece (the laws' accelerations are constant
+    between breakpoints), so where a joint with Coulomb friction reverses is
+    known exactly. A piece with such zeros is cut there; the rigid-body
+    torque, smooth across the piece, is interpolated to each part's nodes
+    from the piece's own nodes (no further RNEA call), the speed exactly,
+    and each part integrated with the same rule. Updates ``out``'s
+    integrals of those pieces in place.
+    """
+    # Q.to_coef is stored transposed: coefficients = node values @ Q.to_coef
+    ends = L.legvander(np.array([-1.0, 1.0]), len(Q.x) - 1) @ Q.to_coef.T  # (2, m)
+    v_end = vel @ ends.T  # (K, P, nj, 2): the speed at each piece's ends
+    v0, v1 = v_end[..., 0], v_end[..., 1]
+    cross = (v0 * v1 < 0) & (drv.coulomb > 0)  # (K, P, nj)
+    hit = np.nonzero(cross.any(axis=2))
+    if not len(hit[0]):
+        return
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xz = np.where(cross[hit], -1.0 + 2.0 * v0[hit] / (v0[hit] - v1[hit]), 1.0)  # (G, nj)
+    cuts = np.sort(xz, axis=1)
+    cuts = cuts[:, : int(cross[hit].sum(axis=1).max())]  # (G, c); padding at +1
+    a = np.concatenate([-np.ones((len(cuts), 1)), cuts], axis=1)  # (G, c + 1) part starts
+    b = np.concatenate([cuts, np.ones((len(cuts), 1))], axis=1)
+    xs = 0.5 * (a + b)[..., None] + 0.5 * (b - a)[..., None] * Q.x  # (G, c + 1, m)
+    interp = L.legvander(xs, len(Q.x) - 1) @ Q.to_coef.T  # (G, c + 1, m_sub, m)
+    t_s = np.einsum("gcsm,gjm->gcjs", interp, tau[hit])  # (G, c + 1, nj, m)
+    v_s = np.einsum("gcsm,gjm->gcjs", interp, vel[hit])
+    cur = motor_current(t_s, v_s, drv, model.gearbox)
+    volt, emf = armature_voltage(cur, v_s, drv)
+    hs = half[hit][:, None] * 0.5 * (b - a)  # (G, c + 1) half-lengths of the parts
+    w = hs[..., None]
+    out["pos"][hit] = positive_part(volt * cur, Q, w).sum(axis=1)
+    out["copper"][hit] = (((cur * cur) @ Q.w) * w).sum(axis=1) * drv.resistance
+    out["electromechanical"][hit] = (((emf * cur) @ Q.w) * w).sum(axis=1)
+    out["friction"][hit] = ((_friction_work(t_s, v_s, drv, model) @ Q.w) * w).sum(axis=1)
+    if out["bus"] is not None:
+        out["bus"][hit] = positive_part((volt * cur).sum(axis=2), Q, hs).sum(axis=1)
 
 
 def _assemble(
@@ -230,6 +313,7 @@ def _assemble(
         "total": total,
         "copper": copper,
         "electromechanical": electromech,
+        "friction": sums["friction"],
         "inductive": inductive,
         "braking": total - net,
         # storage returns a fraction r of what braking gives back
@@ -323,7 +407,7 @@ def _edges(robot: Robot, trajectory: Trajectory, model: EnergyModel) -> np.ndarr
     edges = np.unique(
         np.concatenate([trajectory.breakpoints, subdivision(robot, trajectory.duration)])
     )
-    if model.gearbox == "physical":
+    if model.gearbox == "physical" or DriveArrays.of(robot).has_coulomb:
         # the current jumps where a joint's (piecewise-linear) speed changes sign
         _, vb, _ = trajectory.at_time(edges)
         v0, v1 = vb[:-1], vb[1:]
@@ -334,7 +418,7 @@ def _edges(robot: Robot, trajectory: Trajectory, model: EnergyModel) -> np.ndarr
     return edges
 
 
-_KEPT = ("pos", "copper", "electromechanical", "inductive", "bus", "cur", "volt")
+_KEPT = ("pos", "copper", "electromechanical", "friction", "inductive", "bus", "cur", "volt")
 """Per-piece arrays the adaptive loop carries (piece axis first)."""
 
 
@@ -419,7 +503,7 @@ def _disagreement(
     """Per parent piece, ``sum_j`` of ``|parent - its two halves|`` over every integral, [J]."""
     n = len(par["pos"])
     est = np.zeros(n)
-    for k in ("pos", "copper", "electromechanical", "inductive", "bus"):
+    for k in ("pos", "copper", "electromechanical", "friction", "inductive", "bus"):
         if k in par:
             d = np.abs(par[k] - ch[k].reshape((n, 2) + ch[k].shape[1:]).sum(axis=1))
             est += d.reshape(n, -1).sum(axis=1)

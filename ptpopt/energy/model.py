@@ -77,6 +77,11 @@ class JointEnergy:
         electromechanical: ``∫ kv kr qdot i dt`` [J]: the mechanical work
             delivered at the joint divided by ``eta`` (when ``kv = kt``).
         inductive: Net energy stored in the inductance [J] (0 when La = 0).
+        friction: The part of ``electromechanical`` spent against the joint's
+            friction, ``∫ kv kr qdot i_f dt`` with ``i_f`` the friction's share
+            of the current (``∫ tau_f qdot / eta dt`` when ``kv = kt``) [J];
+            the extra copper loss that current causes is in ``copper``. 0
+            without friction data.
         braking: Energy returned by the motor while braking and dissipated
             in its resistor, ``∫ max(-P, 0) dt`` [J].
         peak_torque: Peak motor-side torque ``max |tau / (eta kr)|`` [N m].
@@ -93,6 +98,7 @@ class JointEnergy:
     peak_torque: float
     peak_current: float
     peak_voltage: float
+    friction: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -28,10 +28,23 @@ Precedence, field by field: the sidecar (or a ``drives=`` mapping) is an
 explicit override and wins over everything; the ptpopt element, the Drake
 tags and the SRDF are of equal standing: where two of them give the same
 field of a joint, the values must agree (to 1e-12 relative), else
-:class:`DriveError` names the joint, the field and both sources; any of
-them wins over ``<mechanicalReduction>``, a ros_control value that many
-URDFs leave at a placeholder 1. ``[defaults]`` and ``default_drive=`` fill
-only fields that no source gives.
+:class:`DriveError` names the joint, the field and both sources; ``[defaults]``
+and ``default_drive=`` come next: what the user typed beats what a file
+guessed. Lowest are the URDF's ``<mechanicalReduction>`` (a ros_control
+value that many URDFs leave at a placeholder 1) and its joints'
+``<dynamics damping friction>`` (read as ``viscous_friction`` and
+``coulomb_friction``; often a simulator's placeholder):
+
+===============================================  ============
+source                                           rank
+===============================================  ============
+sidecar ``[drives.<joint>]`` / ``drives=``       1 (wins)
+``<ptpopt:drive>``, Drake's tags, SRDF           2 (must agree)
+sidecar ``[defaults]`` / ``default_drive=``      3
+``<mechanicalReduction>``, ``<dynamics>``        4
+===============================================  ============
+
+A rank-3 value that replaces a rank-4 one says so in its source.
 
 Attribute and key names are the field names of :class:`Drive`. All values
 are SI: [kg m^2], [N m/A], [V s/rad], [ohm], [H], [rad/s], [N m], [A], [V].
@@ -93,6 +106,15 @@ class Drive:
         peak_torque: Optional motor-side peak torque in [N m].
         max_current: Optional armature current limit in [A].
         bus_voltage: Optional armature voltage limit in [V].
+        viscous_friction: ``b`` in [N m s/rad], joint side: the motor also
+            supplies ``b qdot``. Default 0 (no data).
+        coulomb_friction: ``c`` in [N m], joint side: the motor also supplies
+            ``c sign(qdot)`` (0 at rest). Default 0 (no data).
+        sigmoid_friction: ``phi1`` in [N m] of Gaz et al.'s smooth friction
+            ``phi1 / (1 + exp(-phi2 (qdot + phi3))) - phi1 / (1 + exp(-phi2 phi3))``
+            (RA-L 2019), joint side, added to the terms above; 0 turns it off.
+        sigmoid_slope: ``phi2`` in [s/rad] of that form, >= 0.
+        sigmoid_offset: ``phi3`` in [rad/s] of that form.
         sources: Where each set field's value comes from, by field name (a
             publication, data sheet, model file, ``"illustrative"``, or
             ``"user file <path>"``; see the module docstring). Not compared
@@ -110,6 +132,11 @@ class Drive:
     peak_torque: float | None = None
     max_current: float | None = None
     bus_voltage: float | None = None
+    viscous_friction: float = 0.0
+    coulomb_friction: float = 0.0
+    sigmoid_friction: float = 0.0
+    sigmoid_slope: float = 0.0
+    sigmoid_offset: float = 0.0
     sources: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -117,7 +144,15 @@ class Drive:
         _check_sources(self.sources, "sources")
         object.__setattr__(self, "sources", dict(self.sources))  # a copy the caller cannot edit
         positive = ("gear_ratio", "torque_constant")
-        nonneg = ("rotor_inertia", "resistance", "inductance")
+        nonneg = (
+            "rotor_inertia",
+            "resistance",
+            "inductance",
+            "viscous_friction",
+            "coulomb_friction",
+            "sigmoid_friction",
+            "sigmoid_slope",
+        )
         optional_positive = (
             "back_emf_constant",
             "motor_speed_limit",
@@ -125,7 +160,7 @@ class Drive:
             "max_current",
             "bus_voltage",
         )
-        for name in positive + nonneg + optional_positive + ("efficiency",):
+        for name in positive + nonneg + optional_positive + ("efficiency", "sigmoid_offset"):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -167,6 +202,11 @@ class Drive:
             return None
         return self.peak_torque * self.gear_ratio * self.efficiency
 
+    @property
+    def has_friction(self) -> bool:
+        """Whether any friction term is non-zero."""
+        return bool(self.viscous_friction or self.coulomb_friction or self.sigmoid_friction)
+
     def source(self, name: str) -> str:
         """Where field ``name``'s value comes from (``""`` when not recorded)."""
         return self.sources.get(name, "")
@@ -191,12 +231,25 @@ UNITS = {
     "peak_torque": "N m, motor side",
     "max_current": "A",
     "bus_voltage": "V",
+    "viscous_friction": "N m s/rad, joint side",
+    "coulomb_friction": "N m, joint side",
+    "sigmoid_friction": "N m, joint side",
+    "sigmoid_slope": "s/rad",
+    "sigmoid_offset": "rad/s",
 }
 """The unit of each field of :class:`Drive`."""
 ILLUSTRATIVE = "illustrative"
 """The source of a number that is not from a publication, data sheet or model file."""
 DEFAULT_SOURCE = "ptpopt default (Drive field default, not given)"
 """The source of a field left at its default (``efficiency`` 1, ``inductance`` 0)."""
+FRICTION_FIELDS = (
+    "viscous_friction",
+    "coulomb_friction",
+    "sigmoid_friction",
+    "sigmoid_slope",
+    "sigmoid_offset",
+)
+"""The friction fields of :class:`Drive` (all default to 0: no friction data)."""
 SOURCE_DEFAULT_KEY = "default"
 """Key of a ``[sources]`` table for every field it does not name."""
 
@@ -220,6 +273,8 @@ def drive_rows(drive: Drive) -> list[tuple[str, float, str, str]]:
     rows = []
     for name in FIELDS:
         value = getattr(drive, name)
+        if name.startswith("sigmoid_") and not drive.sigmoid_friction:
+            continue  # the smooth form is off: its three numbers say nothing
         if value is not None:
             rows.append((name, float(value), UNITS[name], drive.source(name)))
     return rows
@@ -397,19 +452,53 @@ def _transmission_data(
         root.remove(tr)
 
 
+DYNAMICS_FIELDS = {"damping": "viscous_friction", "friction": "coulomb_friction"}
+"""A URDF joint's ``<dynamics>`` attribute -> :class:`Drive` field (both joint side).
+
+URDF's ``damping`` is a viscous coefficient [N m s/rad] and ``friction`` a
+static (Coulomb) friction [N m]; Pinocchio parses them into ``model.damping``
+and ``model.friction`` but its RNEA does not use them."""
+
+
+def _dynamics_data(
+    root: Any, raw: dict[str, dict[str, Any]], origin: dict[str, dict[str, str]], where: str
+) -> None:
+    """``viscous_friction`` and ``coulomb_friction`` from each actuated joint's ``<dynamics>``."""
+    for joint in root.findall("joint"):
+        jname = joint.get("name")
+        dyn = joint.find("dynamics")
+        if jname not in raw or dyn is None:
+            continue
+        for attr, name in DYNAMICS_FIELDS.items():
+            text = dyn.get(attr)
+            if text is None:
+                continue
+            try:
+                value = float(text)
+            except ValueError:
+                raise URDFError(
+                    f"joint {jname!r}: <dynamics {attr}={text!r}> is not a number", where
+                ) from None
+            raw[jname][name] = value
+            origin[jname][name] = f"URDF {where}: <dynamics {attr}>"
+
+
 def urdf_drive_data(
     root: Any, actuated: list[str], lock: Mapping[str, float], where: str
 ) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, str]], list[Layer]]:
     """Drive fields per actuated joint from the URDF, which loses them.
 
-    Reads ``<transmission>`` (``mechanicalReduction`` as ``gear_ratio``, and
-    Drake's tags), then ``<ptpopt:drive>`` elements; removes the
+    Reads each joint's ``<dynamics damping friction>`` (as
+    :data:`DYNAMICS_FIELDS`), ``<transmission>`` (``mechanicalReduction``
+    as ``gear_ratio``, and Drake's tags), then ``<ptpopt:drive>`` elements;
+    removes the
     transmissions and every element of the ptpopt namespace from ``root``
     (Pinocchio does not know them).
 
     Returns:
-        ``(reductions, origin, layers)``: the ``<mechanicalReduction>`` gear
-        ratios (the lowest-ranked source), their sources per joint and
+        ``(guesses, origin, layers)``: the ``<mechanicalReduction>`` gear
+        ratios and ``<dynamics>`` frictions (the lowest-ranked source: many
+        URDFs leave them at placeholders), their sources per joint and
         field, and the layers of equal standing (the ptpopt elements, the
         Drake tags), each a ``(label, joint -> fields)`` pair.
 
@@ -422,6 +511,7 @@ def urdf_drive_data(
     drake = drake_drive_data(root, joint_names, actuated, where)
     ros: dict[str, dict[str, Any]] = {n: {} for n in actuated}
     origin: dict[str, dict[str, str]] = {n: {} for n in actuated}
+    _dynamics_data(root, ros, origin, where)
     _transmission_data(root, ros, origin, where)
     ext: dict[str, dict[str, Any]] = {}
     for el in root.findall(f"{{{NAMESPACE}}}drive"):
@@ -514,17 +604,19 @@ def collect_drives(
         URDFError: A bad SRDF or bad Drake tags.
     """
     joint_names = [j.get("name") for j in root.findall("joint")]
-    raw, origin, layers = urdf_drive_data(root, actuated, lock, where)
+    guess, guess_origin, layers = urdf_drive_data(root, actuated, lock, where)
     if srdf is not None:
         layers.append(
             (f"<rotor_params> in {os.fspath(srdf)}", srdf_drive_data(srdf, joint_names, actuated))
         )
     merged, labels, field_labels = merge_layers(actuated, layers)
+    raw: dict[str, dict[str, Any]] = {}
+    origin: dict[str, dict[str, str]] = {}
     for jname in actuated:
-        if raw[jname]:
-            labels[jname].insert(0, f"<mechanicalReduction> in {where}")
-        raw[jname].update(merged[jname])
-        origin[jname].update({k: layer_source(v) for k, v in field_labels[jname].items()})
+        if guess[jname]:
+            labels[jname].insert(0, f"<transmission>/<dynamics> in {where}")
+        raw[jname] = dict(merged[jname])
+        origin[jname] = {k: layer_source(v) for k, v in field_labels[jname].items()}
     defaults, default_origin, override = _external_drive_data(raw, origin, drives, lock, actuated)
     if default_drive is not None:
         if isinstance(default_drive, Drive):
@@ -537,13 +629,21 @@ def collect_drives(
     drive_objs: dict[str, Drive] = {}
     for jname in actuated:
         values = raw[jname]
-        if not values and not defaults:
+        if not values and not guess[jname] and not defaults:
             raise DriveError(
                 "no drive data (add a <ptpopt:drive> element or a <transmission>, "
                 "pass drives=<sidecar.toml>, or opt into default_drive=...)",
                 jname,
             )
         label = ", ".join(labels[jname] + ([override] if override else [])) or where
-        sources = {**default_origin, **origin[jname]}
-        drive_objs[jname] = drive_from_mapping(jname, {**defaults, **values}, label, sources)
+        # what the user typed ([defaults], default_drive) beats what the URDF guessed
+        g_src, g_val = guess_origin[jname], guess[jname]
+        over = {
+            k: f"{src} (over URDF {g_src[k].partition(': ')[2]} = {g_val[k]:g})"
+            for k, src in default_origin.items()
+            if k in g_val and k not in values
+        }
+        sources = {**guess_origin[jname], **default_origin, **over, **origin[jname]}
+        numbers = {**guess[jname], **defaults, **values}
+        drive_objs[jname] = drive_from_mapping(jname, numbers, label, sources)
     return drive_objs

@@ -124,6 +124,10 @@ class Result:
             most about ``residual * d * E_ref`` to first order). ``None``
             when the returned motion is not the polished point (the
             reference, or a motion scaled back by a check).
+        friction_unknown: Joints whose drives have no friction data (every
+            friction field 0 and not given): the model leaves their friction
+            out, and the saving is then an upper estimate (added motion costs
+            friction that the model does not see).
     """
 
     success: bool
@@ -152,6 +156,17 @@ class Result:
     min_distance_ref: float | None = None
     min_distance_opt: float | None = None
     certificate: dict[str, Any] | None = None
+    friction_unknown: tuple[str, ...] = ()
+
+    @property
+    def friction_loss_ref(self) -> float:
+        """The reference's energy spent against joint friction in [J] (see :class:`JointEnergy`)."""
+        return sum(j.friction for j in self.breakdown_ref.joints) if self.breakdown_ref else 0.0
+
+    @property
+    def friction_loss_opt(self) -> float:
+        """The returned motion's energy spent against joint friction in [J]."""
+        return sum(j.friction for j in self.breakdown_opt.joints) if self.breakdown_opt else 0.0
 
     @property
     def saving(self) -> float:
@@ -180,6 +195,16 @@ class Result:
             lines.append(
                 f"min. collision distance: reference {self.min_distance_ref * 1e3:.1f} mm, "
                 f"optimal {self.min_distance_opt * 1e3:.1f} mm"
+            )
+        if len(self.friction_unknown) < len(self.joint_names):
+            lines.append(
+                f"friction loss: reference {self.friction_loss_ref:.6g} J, "
+                f"optimal {self.friction_loss_opt:.6g} J"
+            )
+        if self.friction_unknown:
+            lines.append(
+                f"no friction data for {', '.join(self.friction_unknown)}: "
+                "the saving is an upper estimate"
             )
         if self.certificate is not None:
             c = self.certificate
@@ -224,6 +249,9 @@ class Result:
             "min_distance_ref": self.min_distance_ref,
             "min_distance_opt": self.min_distance_opt,
             "certificate": self.certificate,
+            "friction_loss_ref": self.friction_loss_ref,
+            "friction_loss_opt": self.friction_loss_opt,
+            "friction_unknown": list(self.friction_unknown),
             "nit": self.nit,
             "nfev": self.nfev,
             "wall_time": self.wall_time,
@@ -301,4 +329,10 @@ def build_result(
         min_distance_ref=distance_ref,
         min_distance_opt=distance_opt,
         certificate=certificate,
+        friction_unknown=friction_unknown(problem.robot),
     )
+
+
+def friction_unknown(robot: Any) -> tuple[str, ...]:
+    """The joints of ``robot`` whose drives carry no friction data (:attr:`Result.friction_unknown`)."""
+    return tuple(n for n in robot.joint_names if not robot.drives[n].has_friction)
