@@ -334,5 +334,5 @@ def build_result(
 
 
 def friction_unknown(robot: Any) -> tuple[str, ...]:
-    """The joints of ``robot`` whose drives carry no friction data (:attr:`Result.friction_unknown`)."""
+    """The joints of ``robot`` whose drives have no friction data (``Result.friction_unknown``)."""
     return tuple(n for n in robot.joint_names if not robot.drives[n].has_friction)
