@@ -15,8 +15,9 @@ the node's own factor, as :func:`~ptpopt.energy.motor_current`) and
 ``dP/dqdot = kv kr i``; with joint friction ``i = c (tau + tau_f(qdot))``
 and ``dP/dqdot`` gains ``dP/dtau tau_f'(qdot)`` (the Coulomb step at
 ``qdot = 0`` is a wall between cells, like the power's sign changes). The
-positive part's derivative with respect to the node values is :func:`~ptpopt.energy.quadrature.positive_part_weights`;
-the net energy's is the plain Gauss-Legendre weight. Resistive drives only
+positive part's derivative with respect to the node values is
+:func:`~ptpopt.energy.quadrature.positive_part_weights`; the net energy's
+is the plain Gauss-Legendre weight. Resistive drives only
 (``La = 0``): the inductive terms and current jumps are not differentiated.
 """
 
