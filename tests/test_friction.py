@@ -270,3 +270,22 @@ def test_search_with_friction_beats_the_frictionless_optimum_under_friction(arm,
     d = res_f.to_dict()
     assert d["friction_loss_opt"] == res_f.friction_loss_opt and d["friction_unknown"] == []
     assert "friction loss: reference" in res_f.summary()
+
+
+def test_transcription_sees_friction_fast_search_and_bound(arm):
+    """The NLP (fast search and bound) carries friction; the bound stays below the optimum."""
+    from ptpopt.bound import energy_bound
+    from ptpopt.optimize import PiecewiseLinearOptions
+
+    robot = with_friction(arm, b=0.5, c=1.0, sigmoid=(0.3, 10.0, 0.02))
+    q0, q1 = PAPER_2R_MOVE
+    fast = ptpopt.optimize(
+        robot, q0, q1, law="piecewise-linear", law_options=PiecewiseLinearOptions(search="fast")
+    )
+    assert fast.success and fast.options["fast_search_used"]
+    assert fast.energy_opt < fast.energy_ref
+    bound = energy_bound(robot, q0, q1, variant="a")
+    frictionless = energy_bound(arm, q0, q1, variant="a")
+    assert bound.energy <= fast.energy_opt
+    # friction costs energy the frictionless bound does not count
+    assert bound.energy > frictionless.energy + 1.0

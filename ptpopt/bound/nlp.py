@@ -531,13 +531,14 @@ def _nlp(
     add(inv_v @ (V[:, 1:] - V[:, :-1] - A @ Hd), 0.0, 0.0)
     add(ca.diag(ca.DM(1 / m.s_tau)) @ (TAU - tau_fn), 0.0, 0.0)
     # the electrical model of ptpopt.energy.electrical with La = 0 (energy_bound refuses La > 0)
-    cur = ca.diag(ca.DM(c)) @ TAU
+    supplied = TAU + _friction(ca, drv, Vp, robot.velocity_limit) if drv.has_friction else TAU
+    cur = ca.diag(ca.DM(c)) @ supplied
     volt = ca.diag(ca.DM(Ra)) @ cur + ca.diag(ca.DM(ke)) @ Vp
     power = volt * cur
     add(ca.diag(ca.DM(1 / m.s_p)) @ (S - power), 0.0, math.inf)
     lim = drive_limits(robot)
     for j in range(n):
-        motor_torque = TAU[j, :] / (1.0 / (c[j] * drv.torque_constant[j]))  # tau / (eta kr)
+        motor_torque = supplied[j, :] / (1.0 / (c[j] * drv.torque_constant[j]))  # / (eta kr)
         for expr, key in ((motor_torque, "peak_torque"), (cur[j, :], "max_current"),
                           (volt[j, :], "bus_voltage")):  # fmt: skip
             if math.isfinite(lim[key][j]):
@@ -566,6 +567,31 @@ def _nlp(
             ca, wvars, objective, g_ph, tau_fn, X, 2 * n * N, m.s_tau, dyn, keep, extra
         )
     return wvars, objective, g_all, np.concatenate(lbg), np.concatenate(ubg), hess
+
+
+COULOMB_WIDTH = 1e-2
+"""Width of the NLP's smooth Coulomb step, ``c tanh(qdot / (w v_lim))``, as a share of
+each joint's speed limit ``v_lim`` (IPOPT needs derivatives; the exact model's
+step is ``c sign(qdot)``, and every motion the NLP returns is checked with it)."""
+
+
+def _friction(ca: Any, drv: DriveArrays, V: Any, vlim: np.ndarray) -> Any:
+    """The joint friction torque of :func:`ptpopt.energy.electrical.friction_torque` in CasADi.
+
+    ``V`` is ``(n, P)``; Coulomb's step is smoothed over :data:`COULOMB_WIDTH`.
+    """
+    assert drv.viscous is not None and drv.coulomb is not None
+    width = ca.DM(1.0 / (COULOMB_WIDTH * np.maximum(vlim, 1e-6)))
+    tf = ca.diag(ca.DM(drv.viscous)) @ V + ca.diag(ca.DM(drv.coulomb)) @ ca.tanh(
+        ca.diag(width) @ V
+    )
+    if drv.sigmoid is not None:
+        p1, p2, p3 = (ca.DM(x) for x in drv.sigmoid)
+        arg = ca.diag(p2) @ (V + ca.repmat(p3, 1, V.shape[1]))
+        sig = 0.5 * (1 + ca.tanh(0.5 * arg))
+        sig0 = 0.5 * (1 + np.tanh(0.5 * drv.sigmoid[1] * drv.sigmoid[2]))
+        tf = tf + ca.diag(p1) @ (sig - ca.repmat(ca.DM(sig0), 1, V.shape[1]))
+    return tf
 
 
 def _inside(
