@@ -252,6 +252,12 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
         default="exact",
         help="rotor bodies (exact, default) or reflected inertia only",
     )
+    p.add_argument(
+        "--no-friction",
+        dest="friction",
+        action="store_false",
+        help="set every joint's friction to 0 (what a frictionless model would claim)",
+    )
     _add_ecosystem_args(p)
 
 
@@ -384,6 +390,7 @@ def _load(args: argparse.Namespace) -> Any:
         joint_limits=getattr(args, "joint_limits", None),
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
+        friction=getattr(args, "friction", True),
         **_chain_kwargs(args),
     )
 

@@ -63,6 +63,16 @@ clearance 0, a short move), the paper's four cases, and the paper's case (a)
 with 5 mH of armature inductance on both drives (``planar_2r-la``: ``La`` is
 documented, but no bundled arm has it).
 
+Friction. ``panda`` carries its bundled friction (Gaz et al.'s identified
+sigmoid); with ``--friction`` every random move runs on its robot with one of
+:data:`FRICTION_SETS` seeded random friction sets added to its drives
+(``planar_2r+fr3``: viscous ``b`` and Coulomb ``c`` per joint, on a third of
+the sets also Gaz's sigmoid form). The independent integration adds the
+friction torque, written here from the drive fields, ``b v + c sign(v) +
+phi1 / (1 + exp(-phi2 (v + phi3))) - phi1 / (1 + exp(-phi2 phi3))``, and cuts
+the pieces where a speed changes sign (the Coulomb step; exact by row 0's
+premise, the speed being linear inside a piece).
+
 Output: a table per guarantee (cases checked, violations, worst value,
 tolerance), per-robot status counts and timing, the violating moves with a
 reproduction, and ``VIOLATIONS: N``. With ``--out FILE.jsonl`` every move is
@@ -155,6 +165,12 @@ GL_NODES = 8
 INDUCTANCE = 5e-3
 """[H] armature inductance of the ``planar_2r-la`` variant (the README documents ``La``)."""
 
+FRICTION_SETS = 16
+"""Seeded random friction sets of ``--friction`` (``<robot>+fr<k>``, ``k < FRICTION_SETS``)."""
+
+FRICTION_MAX = {"viscous_friction": 5.0, "coulomb_friction": 5.0}
+"""Largest random friction per joint: [N m s/rad], [N m] (the 2R's gravity torque is ~40 N m)."""
+
 BISECTIONS = 60
 """Halvings of each bracketed sign change of a motor's power."""
 
@@ -228,17 +244,34 @@ class DriveConstants:
     ra: np.ndarray
     la: np.ndarray
     emf: np.ndarray  # kv kr
+    friction: np.ndarray  # (5, nj): b, c, phi1, phi2, phi3 (joint side)
 
     @classmethod
     def of(cls, robot: Any) -> DriveConstants:
         """Constants of ``robot``'s drives, in joint order."""
         ds = [robot.drives[n] for n in robot.joint_names]
+        fr = ("viscous_friction", "coulomb_friction", "sigmoid_friction", "sigmoid_slope")
         return cls(
             np.array([1.0 / (d.efficiency * d.gear_ratio * d.torque_constant) for d in ds]),
             np.array([float(d.resistance) for d in ds]),
             np.array([float(d.inductance) for d in ds]),
             np.array([d.kv * d.gear_ratio for d in ds]),
+            np.array([[float(getattr(d, f)) for d in ds] for f in (*fr, "sigmoid_offset")]),
         )
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """``b v + c sign(v) + phi1 / (1 + e^(-phi2 (v + phi3))) - phi1 / (1 + e^(-phi2 phi3))``."""
+        b, c, p1, p2, p3 = self.friction
+        out = b * v + c * np.sign(v)
+        if np.any(p1):
+            with np.errstate(over="ignore"):
+                out = out + p1 / (1 + np.exp(-p2 * (v + p3))) - p1 / (1 + np.exp(-p2 * p3))
+        return out
+
+    @property
+    def coulomb(self) -> bool:
+        """Whether some joint's friction jumps at rest."""
+        return bool(np.any(self.friction[1] > 0))
 
 
 @dataclass
@@ -256,7 +289,7 @@ def _power(
     robot: Any, dc: DriveConstants, q: np.ndarray, v: np.ndarray, a: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Motor power [W] and current [A] at states ``(N, nj)``; ``La di/dt`` added by the caller."""
-    tau = robot.inverse_dynamics(q, v, a)
+    tau = robot.inverse_dynamics(q, v, a) + dc.friction_torque(v)
     cur = tau * dc.amp_per_nm
     return (dc.ra * cur + dc.emf * v) * cur, cur
 
@@ -267,8 +300,8 @@ def _didt(
     """``di/dt`` by central differences along the piece's quadratic ``q + v s + a s^2/2``."""
     qp, vp = q + v * h + 0.5 * a * h * h, v + a * h
     qm, vm = q - v * h + 0.5 * a * h * h, v - a * h
-    tp = robot.inverse_dynamics(qp, vp, a)
-    tm = robot.inverse_dynamics(qm, vm, a)
+    tp = robot.inverse_dynamics(qp, vp, a) + dc.friction_torque(vp)
+    tm = robot.inverse_dynamics(qm, vm, a) + dc.friction_torque(vm)
     return (tp - tm) * dc.amp_per_nm / (2 * h)
 
 
@@ -303,6 +336,9 @@ def integrate_energy(
     edges = np.asarray(traj.breakpoints, dtype=float)
     if edges[0] != 0.0 or edges[-1] != T:
         edges = np.unique(np.concatenate([[0.0, T], edges]))
+    if dc.coulomb:  # the friction torque jumps where a speed changes sign: cut there
+        _, vb, _ = traj.at_time(edges)
+        edges = np.unique(np.concatenate([edges, *_zero_crossings(edges, np.atleast_2d(vb))]))
     lo, hi = edges[:-1], edges[1:]
     keep = hi > lo
     lo, hi = lo[keep], hi[keep]
@@ -617,8 +653,13 @@ def categories(weights: Mapping[str, int], n: int) -> list[str]:
     return out
 
 
-def make_plan(weights: Mapping[str, int], n: int, seed: int, fixed: bool = True) -> list[Case]:
-    """The planned moves: fixed reproductions first, then ``n`` seeded random moves."""
+def make_plan(
+    weights: Mapping[str, int], n: int, seed: int, fixed: bool = True, friction: bool = False
+) -> list[Case]:
+    """The planned moves: fixed reproductions first, then ``n`` seeded random moves.
+
+    With ``friction`` every random move's robot gets a seeded friction set (``+fr<k>``).
+    """
     plan: list[Case] = []
     if fixed:
         for name, robot, qs, qg in FIXED:
@@ -643,6 +684,8 @@ def make_plan(weights: Mapping[str, int], n: int, seed: int, fixed: bool = True)
             key = cat
         u = sub.random()
         kind = "short" if u < SHORT_SHARE else "tie" if u < SHORT_SHARE + TIE_SHARE else "uniform"
+        if friction:
+            key += f"+fr{int(np.random.default_rng([seed, i, 3]).integers(FRICTION_SETS))}"
         plan.append(Case(i, key, kind))
     return plan
 
@@ -651,7 +694,7 @@ def move_box(robot: Any, key: str) -> tuple[np.ndarray, np.ndarray]:
     """Where starts and goals are drawn: 20-80 % of the range on real arms, else all of it."""
     lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
     hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
-    a, b = (0.2, 0.8) if key in REAL_ARMS else (0.001, 0.999)
+    a, b = (0.2, 0.8) if base_key(key) in REAL_ARMS else (0.001, 0.999)
     return lo + a * (hi - lo), lo + b * (hi - lo)
 
 
@@ -705,8 +748,35 @@ _ROBOTS: dict[str, Any] = {}
 _TMP: list[tempfile.TemporaryDirectory[str]] = []
 
 
+def friction_set(robot: Any, k: int) -> dict[str, Any]:
+    """``robot``'s drives with the ``k``-th seeded random friction set added."""
+    rng = np.random.default_rng([FRICTION_SETS, k])
+    out = {}
+    for j in robot.joint_names:
+        fr = {f: float(rng.uniform(0.0, top)) for f, top in FRICTION_MAX.items()}
+        if k % 3 == 0:  # Gaz et al.'s smooth form too
+            fr.update(
+                sigmoid_friction=float(rng.uniform(0.0, 2.0)),
+                sigmoid_slope=float(rng.uniform(2.0, 20.0)),
+                sigmoid_offset=float(rng.uniform(-0.05, 0.05)),
+            )
+        out[j] = dataclasses.replace(robot.drives[j], **fr)
+    return out
+
+
+def base_key(key: str) -> str:
+    """The robot key without its friction set (``ur5+fr3`` -> ``ur5``)."""
+    return key.partition("+fr")[0]
+
+
 def get_robot(key: str) -> Any:
     """The robot of a case key, loaded once per process."""
+    if key not in _ROBOTS and "+fr" in key:
+        base = get_robot(base_key(key))
+        drives = friction_set(base, int(key.partition("+fr")[2]))
+        _ROBOTS[key] = ptpopt.load_robot(
+            base.source, drives=drives, gravity=base.gravity.tolist(), lock=dict(base.locked)
+        )
     if key not in _ROBOTS:
         if key.startswith("chain"):
             n, s = (int(x) for x in key[5:].split("-"))
@@ -1042,6 +1112,10 @@ def report(
 
 def _robot_expr(key: str) -> str:
     """How to load the robot of a case key (for the reproduction lines)."""
+    if "+fr" in key:
+        k = key.partition("+fr")[2]
+        base = _robot_expr(base_key(key))
+        return f"{base} with drives=friction_set(<it>, {k}) (scripts/fuzz.py)"
     if key.startswith("chain"):
         n, s = key[5:].split("-")
         return f"load_robot(<a file holding random_chain_urdf({n}, {s})>)"
@@ -1078,6 +1152,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path, default=None, help="JSONL file, one move per line")
     ap.add_argument("--no-fixed", action="store_true", help="leave out the fixed reproductions")
+    ap.add_argument(
+        "--friction",
+        action="store_true",
+        help=f"random joint friction on every random move (one of {FRICTION_SETS} seeded sets)",
+    )
     ap.add_argument("--subintervals", type=int, default=SUBINTERVALS, help=argparse.SUPPRESS)
     ap.add_argument("--strict", action="store_true", help="exit 1 when there are violations")
     ap.add_argument(
@@ -1097,7 +1176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = sum(DEFAULT_ROBOTS.values())
     if n < 0:
         raise SystemExit("fuzz.py: --n must be >= 0")
-    plan = make_plan(weights, n, args.seed, fixed=not args.no_fixed)
+    plan = make_plan(weights, n, args.seed, fixed=not args.no_fixed, friction=args.friction)
     counts: dict[str, int] = {}
     for c in plan:
         if not c.kind.startswith("fixed:"):
@@ -1111,6 +1190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     if args.law != "double-trapezoid":  # files of the default law keep their old header
         header["law"] = args.law
+    if args.friction:
+        header["friction"] = FRICTION_SETS
     print(
         f"fuzz.py: {len(plan)} moves ({n} random: "
         + ", ".join(f"{k} {v}" for k, v in counts.items())

@@ -20,6 +20,7 @@ current, voltage and power; :mod:`ptpopt.energy`, :mod:`ptpopt.bound` and
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -71,6 +72,10 @@ class DriveArrays:
     def has_friction(self) -> bool:
         """Whether some joint has friction (else the paper's frictionless model)."""
         return self.viscous is not None
+
+    def without_friction(self) -> DriveArrays:
+        """The same drives with no friction (the paper's model)."""
+        return dataclasses.replace(self, viscous=None, coulomb=None, sigmoid=None)
 
     @property
     def has_coulomb(self) -> bool:

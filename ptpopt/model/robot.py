@@ -50,7 +50,7 @@ from ..exceptions import (
     UnknownJointError,
     URDFError,
 )
-from .drives import Drive, collect_drives
+from .drives import FRICTION_FIELDS, Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
 from .moveit import read_joint_limits
 from .rotors import ROTOR_SUFFIX, add_rotors
@@ -391,6 +391,7 @@ def load_robot(
     joint_limits: str | os.PathLike[str] | None = None,
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
+    friction: bool = True,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -443,6 +444,9 @@ def load_robot(
         xacro_args: ``$(arg NAME)`` values of a xacro file.
         package_path: Folders where a xacro file's ``$(find PKG)`` looks
             first, before ``ROS_PACKAGE_PATH``.
+        friction: ``False`` sets every drive's friction to 0 (the paper's
+            frictionless model), whatever the sources give: to see what a
+            model without friction would claim.
 
     Returns:
         The :class:`Robot`.
@@ -473,9 +477,26 @@ def load_robot(
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
                  xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
     robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
+    if not friction:
+        robot = dataclasses.replace(robot, drives=without_friction(robot.drives))
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
     return robot
+
+
+FRICTION_OFF = "turned off (load_robot(friction=False), --no-friction)"
+"""The source of a friction field zeroed by ``friction=False``."""
+
+
+def without_friction(drives: Mapping[str, Drive]) -> dict[str, Drive]:
+    """``drives`` with every friction field 0, sourced :data:`FRICTION_OFF`."""
+    out = {}
+    for name, d in drives.items():
+        zero = dict.fromkeys(FRICTION_FIELDS, 0.0)
+        out[name] = dataclasses.replace(
+            d, **zero, sources={**d.sources, **dict.fromkeys(zero, FRICTION_OFF)}
+        )
+    return out
 
 
 _NAMESPACE_HINTS = {

@@ -166,6 +166,27 @@ def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tup
     return h1, tuple(params)
 
 
+def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
+    """The optimum of the same search without friction, in box coordinates ``(nf, 2)``.
+
+    A start (so also a candidate) of the search with friction: its result is
+    then never worse, under friction, than the frictionless optimum (the
+    friction surface has its own minima, and the coarse grid can miss the
+    basin the frictionless one lies in: Panda move 1 of
+    ``scripts/friction_savings.py``, 5.62 % against 5.78 %).
+    """
+    problem, s = run.problem, run.settings
+    blind = BatchObjective(problem, penalty=obj.penalty, model=obj.model)
+    blind.drives, blind.e_ref = obj.drives.without_friction(), obj.e_ref
+    na, nu = s.grid
+    starts = search_starts(blind, len(problem.free), na, nu, s.sweeps, s.polish_starts)
+    candidates, nit, *_ = polish(blind, starts, s.nodes, obj.e_ref, s.maxiter)
+    C = np.stack(candidates)
+    obj.nfev += blind.nfev
+    run.nit += nit
+    return C[int(np.argmin(blind(C, s.nodes)))]
+
+
 def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
     """Minimum-energy double trapezoids on the free joints of ``run.problem``.
 
@@ -185,6 +206,8 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
     obj.e_ref = e_ref
     na, nu = s.grid
     starts = search_starts(obj, len(problem.free), na, nu, s.sweeps, s.polish_starts)
+    if obj.drives.has_friction:
+        starts = np.concatenate([starts, _frictionless_optimum(run, obj)[None]])
     candidates, nit, converged, messages, cert = polish(obj, starts, s.nodes, e_ref, s.maxiter)
     run.nit += nit
     best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
