@@ -256,7 +256,8 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
-    """Flags ``--rotor-srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path``."""
+    """Flags ``--rotor-srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path``,
+    ``--allow-massless``."""
     p.add_argument(
         "--rotor-srdf",
         metavar="FILE.srdf",
@@ -281,8 +282,15 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         action="append",
         default=[],
-        help="where a .xacro file's $(find PKG) looks for packages, before "
-        "ROS_PACKAGE_PATH (repeatable)",
+        help="where $(find PKG) of a .xacro file and package://PKG/ of the meshes look "
+        "for packages (by the <name> in their package.xml), before ROS_PACKAGE_PATH and "
+        "AMENT_PREFIX_PATH (repeatable)",
+    )
+    p.add_argument(
+        "--allow-massless",
+        action="store_true",
+        help="accept moving links that carry geometry but no <inertial> (counted as "
+        "massless; by default an error)",
     )
 
 
@@ -384,6 +392,7 @@ def _load(args: argparse.Namespace) -> Any:
         joint_limits=getattr(args, "joint_limits", None),
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
+        allow_massless=bool(getattr(args, "allow_massless", False)),
         **_chain_kwargs(args),
     )
 

@@ -58,6 +58,7 @@ from .urdf import (
     Chain,
     Tree,
     check_lock,
+    check_masses,
     check_types,
     detect_plane,
     end_effector,
@@ -118,8 +119,8 @@ class Robot:
         load_options: The :func:`load_robot` arguments beyond the drives,
             gravity, rotor model and locks that shaped this robot (``chain``,
             ``free``, ``srdf``, ``joint_limits``, ``xacro_args``,
-            ``package_path``; only those given), so that a worker process
-            can load the same robot again.
+            ``package_path``, ``allow_massless``; only those given), so
+            that a worker process can load the same robot again.
     """
 
     name: str
@@ -391,6 +392,7 @@ def load_robot(
     joint_limits: str | os.PathLike[str] | None = None,
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
+    allow_massless: bool = False,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -441,15 +443,20 @@ def load_robot(
             narrows a joint's speed limit (the stricter wins, see
             :mod:`ptpopt.model.moveit`).
         xacro_args: ``$(arg NAME)`` values of a xacro file.
-        package_path: Folders where a xacro file's ``$(find PKG)`` looks
-            first, before ``ROS_PACKAGE_PATH``.
+        package_path: Folders where a xacro file's ``$(find PKG)`` and the
+            meshes' ``package://PKG/...`` look first, before
+            ``ROS_PACKAGE_PATH`` and ament's ``AMENT_PREFIX_PATH`` (see
+            :mod:`ptpopt.model.packages`).
+        allow_massless: Accept moving links that carry geometry but no
+            ``<inertial>`` (they count as massless); without it they are an
+            error (see :func:`ptpopt.model.urdf.check_masses`).
 
     Returns:
         The :class:`Robot`.
 
     Raises:
         URDFError: File not found, malformed XML, not a serial chain, a
-            Pinocchio failure; with ``chain=``: an unknown link, a tip not
+            Pinocchio failure, moving links without mass; with ``chain=``: an unknown link, a tip not
             downstream of the base, a chain without actuated joints (the
             message lists the candidate tips).
         DriveError: Missing or non-physical drive data, or two drive data
@@ -469,9 +476,10 @@ def load_robot(
     root = _read_root(path, xacro_args, package_path)
     selection = _chain_arg(chain), tuple(free or ())
     options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
-    robot = _build(root, str(path), path, *options)
+    robot = _build(root, str(path), path, *options, allow_massless=allow_massless)
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
-                 xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
+                 xacro_args=xacro_args, package_path=tuple(package_path or ()),
+                 allow_massless=allow_massless)  # fmt: skip
     robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
@@ -651,6 +659,8 @@ def _build(
     lock: Mapping[str, float] | None,
     selection: tuple[tuple[str, str] | None, tuple[str, ...]] = (None, ()),
     files: tuple[Any, Any] = (None, None),
+    *,
+    allow_massless: bool = False,
 ) -> Robot:
     """The :class:`Robot` of a parsed URDF: validate, lock, drives, limits, rotors, Pinocchio.
 
@@ -662,6 +672,7 @@ def _build(
     chain, free = selection
     sel = _select(tree, lock, chain, free)
     actuated, lock = sel.joints, sel.locked
+    check_masses(root, tree, actuated[0], allow_massless)
     freeze_locked(tree, lock)
     g_world = _gravity_vector(gravity)
     base_pose = None

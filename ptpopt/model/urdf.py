@@ -226,6 +226,56 @@ def serial_chain(tree: Tree, lock: Mapping[str, float]) -> tuple[list[str], dict
     return actuated, child_link
 
 
+MASSLESS_HINT = "allow_massless=True / --allow-massless"
+"""How to load a URDF anyway whose moving links carry geometry but no mass."""
+
+
+def check_masses(root: Any, tree: Tree, first_joint: str, allow_massless: bool = False) -> None:
+    """Refuse a URDF whose moving links lack the mass the dynamics need.
+
+    The moving links are the child of ``first_joint`` (the robot's first
+    joint, base side) and every link below it: their motion depends on an
+    actuated joint. A moving link that carries ``<visual>`` or
+    ``<collision>`` geometry but has no ``<inertial>`` is a body whose mass
+    was left out (e.g. MoveIt's ``panda.urdf``, which has meshes only); its
+    energy would come from the rotors alone. Links without geometry and
+    without ``<inertial>`` (tool frames, flanges, TCPs) are fine, and so is
+    an ``<inertial>`` of mass 0.
+
+    Raises:
+        URDFError: The moving links have no mass at all (even with
+            ``allow_massless``), or, unless ``allow_massless``, moving links
+            with geometry but no ``<inertial>`` (named).
+    """
+    moving = set(tree.subtree(tree.child(first_joint)))
+    links = [el for el in root.findall("link") if el.get("name") in moving]
+    total = sum(
+        float_attr(el.find("inertial/mass"), "value", 0.0, f"link {el.get('name')!r}")
+        for el in links
+        if el.find("inertial/mass") is not None
+    )
+    if total <= 0:
+        raise URDFError(
+            f"the links that move with joint {first_joint!r} have no mass at all "
+            "(no <inertial> with a mass > 0): the dynamics would be the rotors' alone; "
+            "add <inertial> (mass, origin, inertia) to the links",
+            tree.where,
+        )
+    missing = [
+        el.get("name")
+        for el in links
+        if el.find("inertial") is None
+        and (el.find("visual") is not None or el.find("collision") is not None)
+    ]
+    if missing and not allow_massless:
+        raise URDFError(
+            f"moving link(s) with geometry but no <inertial>: {', '.join(missing)}; "
+            "their mass and inertia would be missing from the energy. Add <inertial> "
+            f"to them, or accept them as massless with {MASSLESS_HINT}",
+            tree.where,
+        )
+
+
 def check_types(tree: Tree, off_chain: Sequence[str] | None) -> None:
     """Known joint types only, and no floating or planar joint in the arm.
 
