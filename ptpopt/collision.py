@@ -103,7 +103,7 @@ from lxml import etree
 
 from ._toml import read_toml
 from .exceptions import InvalidInputError, URDFError
-from .model.library import arm_spec_for_urdf, resolve_package_uri
+from .model.library import arm_spec_for_urdf, robot_mesh
 from .model.robot import Robot
 
 DEFAULT_DT = 0.02
@@ -1029,7 +1029,7 @@ def _collision_xml(robot: Robot, visual_fallback: bool) -> tuple[str, tuple[str,
     for mesh in root.iter("mesh"):
         uri = mesh.get("filename")
         if uri:
-            mesh.set("filename", str(resolve_package_uri(uri, robot.source)))
+            mesh.set("filename", str(robot_mesh(robot, uri)))
     return etree.tostring(root, encoding="unicode"), tuple(fallback)
 
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import importlib.metadata as md
 import math
-from collections.abc import Mapping
+import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -26,6 +27,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ..exceptions import URDFError
+from .packages import find_package, package_above, search_folders
 
 
 @lru_cache(maxsize=1)
@@ -49,18 +51,35 @@ def example_robot_data_dir() -> Path:
     raise URDFError("example-robot-data is installed but holds no robots folder")
 
 
-def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
-    """Resolve ``package://pkg/rel``, ``file://`` or a relative mesh path.
+def resolve_package_uri(
+    uri: str,
+    urdf_path: Path | None = None,
+    package_path: Sequence[str | os.PathLike[str]] = (),
+) -> Path:
+    """Resolve ``package://PKG/rel``, ``file://`` or a relative mesh path.
 
-    ``package://pkg/...`` is looked up in example-robot-data's ``robots/``
-    folder, then next to ``urdf_path``'s ancestors (a ROS-style layout).
+    ``package://PKG/rel`` is ``rel`` in the folder of package PKG, found as
+    ROS finds it (:mod:`ptpopt.model.packages`: by the ``<name>`` in its
+    ``package.xml``, in ``package_path``, ``ROS_PACKAGE_PATH``,
+    ``AMENT_PREFIX_PATH``, then above ``urdf_path``); then in
+    example-robot-data's ``robots/`` folder; then as ``PKG/rel`` beside one
+    of ``urdf_path``'s ancestors.
 
     Raises:
-        URDFError: The file does not exist.
+        URDFError: The file does not exist (the message says where PKG was
+            looked for).
+        InvalidInputError: A ``package_path`` entry that is not a folder.
     """
+    hint = ""
     if uri.startswith("package://"):
         rel = uri[len("package://") :]
+        pkg, _, rest = rel.partition("/")
         candidates = []
+        found = find_package(pkg, search_folders(package_path))
+        if found is None and urdf_path is not None:
+            found = package_above(pkg, Path(urdf_path))
+        if found is not None:
+            candidates.append(found / rest)
         try:
             erd = example_robot_data_dir()
             candidates.append(erd / rel)
@@ -68,11 +87,14 @@ def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
         except URDFError:
             pass
         if urdf_path is not None:
-            pkg, _, rest = rel.partition("/")
-            for parent in Path(urdf_path).resolve().parents:
-                if parent.name == pkg:
-                    candidates.append(parent / rest)
-                candidates.append(parent / rel)
+            candidates += [parent / rel for parent in Path(urdf_path).resolve().parents]
+        hint = (
+            f" (package {pkg!r} is at {found})"
+            if found is not None
+            else f" (package {pkg!r} not found: give the folder that holds it, or the "
+            "package itself, with package_path=[...] / --package-path DIR, or set "
+            "ROS_PACKAGE_PATH or AMENT_PREFIX_PATH)"
+        )
     elif uri.startswith("file://"):
         candidates = [Path(uri[len("file://") :])]
     else:
@@ -81,7 +103,14 @@ def resolve_package_uri(uri: str, urdf_path: Path | None = None) -> Path:
     for c in candidates:
         if c.is_file():
             return c
-    raise URDFError(f"mesh file not found: {uri}")
+    raise URDFError(f"mesh file not found: {uri}{hint}")
+
+
+def robot_mesh(robot: Any, uri: str) -> Path:
+    """The file of a mesh ``uri`` of ``robot``'s URDF (:func:`resolve_package_uri`
+    with the robot's source file and ``package_path``)."""
+    package_path = robot.load_options.get("package_path", ())
+    return resolve_package_uri(uri, robot.source, package_path)
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ from ..exceptions import (
 from .drives import Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
 from .moveit import read_joint_limits
+from .packages import search_folders
 from .rotors import ROTOR_SUFFIX, add_rotors
 from .urdf import (
     Chain,
@@ -443,22 +444,18 @@ def load_robot(
             narrows a joint's speed limit (the stricter wins, see
             :mod:`ptpopt.model.moveit`).
         xacro_args: ``$(arg NAME)`` values of a xacro file.
-        package_path: Folders where a xacro file's ``$(find PKG)`` and the
-            meshes' ``package://PKG/...`` look first, before
-            ``ROS_PACKAGE_PATH`` and ament's ``AMENT_PREFIX_PATH`` (see
-            :mod:`ptpopt.model.packages`).
-        allow_massless: Accept moving links that carry geometry but no
-            ``<inertial>`` (they count as massless); without it they are an
-            error (see :func:`ptpopt.model.urdf.check_masses`).
+        package_path: Folders searched first for ``$(find PKG)`` and the
+            meshes' ``package://PKG`` (see :mod:`ptpopt.model.packages`).
+        allow_massless: Accept massless moving links (:func:`ptpopt.model.urdf.check_masses`).
 
     Returns:
         The :class:`Robot`.
 
     Raises:
         URDFError: File not found, malformed XML, not a serial chain, a
-            Pinocchio failure, moving links without mass; with ``chain=``: an unknown link, a tip not
-            downstream of the base, a chain without actuated joints (the
-            message lists the candidate tips).
+            Pinocchio failure, moving links without mass; with ``chain=``:
+            an unknown link, a tip not downstream of the base, a chain
+            without actuated joints (the message lists the candidate tips).
         DriveError: Missing or non-physical drive data, or two drive data
             sources that disagree.
         UnknownJointError: ``drives``, ``lock``, ``srdf`` or
@@ -469,10 +466,8 @@ def load_robot(
     if rotor_model not in ("exact", "armature"):
         raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
     path, sidecar, default_lock, name = _resolve(name_or_path)
-    if drives is None:
-        drives = sidecar
-    if lock is None:
-        lock = default_lock
+    drives = sidecar if drives is None else drives
+    lock = default_lock if lock is None else lock
     root = _read_root(path, xacro_args, package_path)
     selection = _chain_arg(chain), tuple(free or ())
     options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
@@ -499,11 +494,11 @@ def _read_root(
     """The ``<robot>`` element of a URDF file, or of a xacro file's expansion."""
     where = str(path)
     xacro = is_xacro(path)
-    if not xacro and (xacro_args or package_path):
+    if not xacro and xacro_args:
         raise InvalidInputError(
-            "xacro_args / --xacro-arg and package_path / --package-path apply to "
-            f".xacro files only, not to {where}"
+            f"xacro_args / --xacro-arg apply to .xacro files only, not to {where}"
         )
+    search_folders(package_path)  # each a folder (the meshes' package:// look there)
     parser = etree.XMLParser(remove_comments=True)
     try:
         if xacro:

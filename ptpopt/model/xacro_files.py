@@ -2,16 +2,12 @@
 
 ``load_robot("arm.urdf.xacro", xacro_args={"name": "value"})`` runs xacro
 on the file as ``xacro arm.urdf.xacro name:=value`` would. ``$(find PKG)``
-(also ``$(eval find('PKG'))``) resolves to the folder of package PKG,
-searched in ``package_path=`` (CLI ``--package-path DIR``), then in the
-folders of ``ROS_PACKAGE_PATH``, then, if a ROS 2 install provides it,
-through ament's index as xacro itself does. In each search folder, PKG is:
-
-1. the folder itself, when its ``package.xml`` names PKG (or, without a
-   ``package.xml``, when the folder is called PKG);
-2. its subfolder ``PKG``;
-3. a folder below it whose ``package.xml`` names PKG (found like rospkg,
-   which does not look inside packages).
+(also ``$(eval find('PKG'))``) resolves to the folder of package PKG, found
+by :func:`ptpopt.model.packages.find_package` (``package_path=`` / CLI
+``--package-path DIR``, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``), then
+in the folders above the xacro file (a ``git clone`` of the description
+package), then, if a ROS 2 install provides it, through ament's index as
+xacro itself does.
 
 xacro resolves ``$(find)`` through ament (ROS 2) only; ptpopt substitutes
 its resolver (``xacro.substitution_args._eval_find``) while it expands a
@@ -27,15 +23,19 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lxml import etree
-
 from ..exceptions import InvalidInputError, PtpoptError, URDFError
+from .packages import (
+    AMENT_PREFIX_ENV,
+    PACKAGE_PATH_ENV,
+    find_package,
+    package_above,
+    search_folders,
+)
+
+__all__ = ["expand_xacro", "find_package", "is_xacro", "search_folders", "xacro_args_text"]
 
 XACRO_SUFFIX = ".xacro"
 """File names ending in this are expanded with xacro."""
-
-PACKAGE_PATH_ENV = "ROS_PACKAGE_PATH"
-"""Environment variable with more package search folders (``os.pathsep``-separated)."""
 
 _LOCK = threading.Lock()
 
@@ -45,65 +45,9 @@ def is_xacro(path: str | os.PathLike[str]) -> bool:
     return os.fspath(path).lower().endswith(XACRO_SUFFIX)
 
 
-def search_folders(package_path: Sequence[str | os.PathLike[str]] = ()) -> list[Path]:
-    """The package search folders: ``package_path``, then ``ROS_PACKAGE_PATH``'s.
-
-    Raises:
-        InvalidInputError: A ``package_path`` entry that is not a folder.
-    """
-    folders = []
-    for entry in package_path:
-        folder = Path(entry).expanduser().resolve()
-        if not folder.is_dir():
-            raise InvalidInputError(
-                f"package_path / --package-path: {os.fspath(entry)!r} is not a folder"
-            )
-        folders.append(folder)
-    env = os.environ.get(PACKAGE_PATH_ENV, "")
-    folders += [Path(p).resolve() for p in env.split(os.pathsep) if p and Path(p).is_dir()]
-    return folders
-
-
-def _manifest_name(folder: Path) -> str | None:
-    """The ``<name>`` of ``folder/package.xml``; ``None`` without one (or unreadable)."""
-    manifest = folder / "package.xml"
-    if not manifest.is_file():
-        return None
-    try:
-        name = etree.parse(str(manifest)).getroot().findtext("name")
-    except (OSError, etree.XMLSyntaxError):
-        return None
-    return name.strip() if name else None
-
-
-def _crawl(folder: Path, name: str) -> Path | None:
-    for here, dirs, files in os.walk(folder):
-        if "package.xml" in files:
-            if _manifest_name(Path(here)) == name:
-                return Path(here)
-            dirs[:] = []  # not inside another package
-        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-    return None
-
-
-def find_package(name: str, folders: Sequence[Path]) -> Path | None:
-    """The folder of package ``name`` in ``folders`` (rules in the module doc), or ``None``."""
-    for folder in folders:
-        own = _manifest_name(folder)
-        if own == name or (own is None and folder.name == name):
-            return folder
-        if (folder / name).is_dir():
-            return folder / name
-    for folder in folders:
-        found = _crawl(folder, name)
-        if found is not None:
-            return found
-    return None
-
-
 def _resolver(folders: Sequence[Path], ament: Callable[[str], str], where: str) -> Callable:
     def find(pkg: str) -> str:
-        found = find_package(pkg, folders)
+        found = find_package(pkg, folders) or package_above(pkg, Path(where))
         if found is not None:
             return str(found)
         with contextlib.suppress(Exception):  # no ROS 2 here, or not in its index either
@@ -113,8 +57,8 @@ def _resolver(folders: Sequence[Path], ament: Callable[[str], str], where: str) 
         )
         raise URDFError(
             f"xacro: $(find {pkg}): package {pkg!r} not found (searched: {searched}); "
-            f"add the folder that holds it with package_path=[...] / --package-path DIR "
-            f"or {PACKAGE_PATH_ENV}",
+            f"add the folder that holds it with package_path=[...] / --package-path DIR, "
+            f"{PACKAGE_PATH_ENV} or {AMENT_PREFIX_ENV}",
             where,
         )
 

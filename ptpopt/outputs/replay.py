@@ -203,7 +203,7 @@ def _urdf(robot: Any) -> Any:
 
 def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
     """Mesh URIs of the ``which`` elements that cannot be found on disk."""
-    from ..model.library import resolve_package_uri
+    from ..model.library import robot_mesh
 
     out = []
     for link in urdf.robot.links:
@@ -212,7 +212,7 @@ def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
             if mesh is None:
                 continue
             try:
-                resolve_package_uri(mesh.filename, robot.source)
+                robot_mesh(robot, mesh.filename)
             except URDFError:
                 out.append(str(mesh.filename))
     return sorted(set(out))
@@ -287,9 +287,9 @@ def _parts(robot: Any, which: str) -> list[_Part]:
                     _Part(link.name, origin, "sphere", (float(geom.sphere.radius),), color=color)
                 )
             elif geom.mesh is not None:
-                from ..model.library import resolve_package_uri
+                from ..model.library import robot_mesh
 
-                path = resolve_package_uri(geom.mesh.filename, robot.source)
+                path = robot_mesh(robot, geom.mesh.filename)
                 key = (str(path), repr(geom.mesh.scale))
                 if key not in cache:
                     cache[key] = _load_mesh_file(path, geom.mesh.scale)
