@@ -514,6 +514,8 @@ def _precheck_ros(args: argparse.Namespace) -> None:
         raise InvalidInputError("--ros-yaml-goal needs --ros-yaml PATH")
     if getattr(args, "ros_law", None) and not (path or bag):
         raise InvalidInputError("--ros-law needs --ros-yaml PATH or --rosbag DIR")
+    if getattr(args, "ros_effort", False) and not (path or bag):
+        raise InvalidInputError("--ros-effort needs --ros-yaml PATH or --rosbag DIR")
     if path:
         check_target(path)
         if importlib.util.find_spec("yaml") is None:
@@ -575,14 +577,18 @@ def _write_ros(args: argparse.Namespace, staged: StagedOutputs, robot: Any, res:
     lines: list[str] = []
     law = getattr(args, "ros_law", None) or "optimal"
     path, bag = getattr(args, "ros_yaml", None), getattr(args, "rosbag", None)
+    effort = bool(getattr(args, "ros_effort", False))
     if path:
         tmp = staged.file(path)
         goal = bool(getattr(args, "ros_yaml_goal", False))
-        _write_one(path, lambda: write_ros_yaml(tmp, robot, res, args.dt, law, goal=goal))
+        _write_one(
+            path,
+            lambda: write_ros_yaml(tmp, robot, res, args.dt, law, goal=goal, effort=effort),
+        )
         lines.append(f"wrote {path}")
     if bag:
         folder = staged.new_directory(bag)
-        _write_one(bag, lambda: write_rosbag(folder, robot, res, args.dt, law))
+        _write_one(bag, lambda: write_rosbag(folder, robot, res, args.dt, law, effort=effort))
         lines.append(f"wrote {bag}")
     return lines
 
@@ -1047,13 +1053,15 @@ def _add_optimize_parser(sub: Any) -> None:
 
 
 def _add_ros_args(p: argparse.ArgumentParser) -> None:
-    """``--ros-yaml``, ``--ros-yaml-goal``, ``--rosbag``, ``--ros-law`` (need ptpopt[ros])."""
+    """``--ros-yaml``, ``--ros-yaml-goal``, ``--rosbag``, ``--ros-law``, ``--ros-effort``
+    (need ptpopt[ros])."""
     g = p.add_argument_group("ROS 2 outputs (need ptpopt[ros]; one point every --dt)")
     g.add_argument(
         "--ros-yaml",
         metavar="PATH",
         help="write the motion as a trajectory_msgs/msg/JointTrajectory in YAML "
-        "(positions, velocities, accelerations, effort [N m], time_from_start)",
+        "(positions, velocities, accelerations, time_from_start; effort empty unless "
+        "--ros-effort), e.g. for /joint_trajectory_controller/joint_trajectory",
     )
     g.add_argument(
         "--ros-yaml-goal",
@@ -1072,6 +1080,13 @@ def _add_ros_args(p: argparse.ArgumentParser) -> None:
         dest="ros_law",
         choices=ROS_LAWS,
         help="the motion that --ros-yaml and --rosbag hold (default: optimal)",
+    )
+    g.add_argument(
+        "--ros-effort",
+        action="store_true",
+        help="fill each point's effort with the joint torques [N m]; only for a "
+        "JointTrajectoryController with an effort command interface (a position-only "
+        "one rejects such points)",
     )
 
 

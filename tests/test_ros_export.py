@@ -65,13 +65,19 @@ def seconds(stamp) -> float:
     return stamp["sec"] + stamp["nanosec"] * 1e-9
 
 
-def assert_same_as_csv(msg: dict, csv_path: Path, law: str, duration: float) -> None:
-    """``msg`` (JointTrajectory as plain data) holds exactly the CSV's ``law`` rows."""
+def assert_same_as_csv(
+    msg: dict, csv_path: Path, law: str, duration: float, effort: bool = False
+) -> None:
+    """``msg`` (JointTrajectory as plain data) holds exactly the CSV's ``law`` rows;
+    ``effort`` empty unless ``effort`` (``--ros-effort``)."""
     names, t, data = read_csv(csv_path, law)
     assert msg["joint_names"] == names
     points = msg["points"]
     assert len(points) == len(t) > 2
-    for f in FIELDS:
+    if not effort:
+        # a position-only JointTrajectoryController rejects points with efforts
+        assert all(list(p["effort"]) == [] for p in points)
+    for f in FIELDS if effort else FIELDS[:-1]:
         got = np.array([p[f] for p in points], dtype=float)
         assert got.shape == data[f].shape
         np.testing.assert_allclose(got, data[f], rtol=0, atol=VALUE_TOL, err_msg=f)
@@ -195,15 +201,15 @@ def test_ur5_yaml_and_bag_match_the_csv(tmp_path) -> None:
     cv, ry, bag, js = tmp_path / "r.csv", tmp_path / "r.yaml", tmp_path / "bag", tmp_path / "r.json"
     p = run(
         "optimize", "ur5", *UR5_MOVE, "--no-collision", "--dt", "0.02", "--csv", str(cv),
-        "--json", str(js), "--ros-yaml", str(ry), "--rosbag", str(bag),
+        "--json", str(js), "--ros-yaml", str(ry), "--rosbag", str(bag), "--ros-effort",
     )  # fmt: skip
     assert p.returncode == 0 and p.stderr == "", p.stderr
     duration = json.loads(js.read_text())["duration"]
     msg = yaml.safe_load(ry.read_text())
     assert len(msg["joint_names"]) == 6
-    assert_same_as_csv(msg, cv, "optimal", duration)
+    assert_same_as_csv(msg, cv, "optimal", duration, effort=True)
     [(_, _, from_bag)] = bag_messages(bag)
-    assert_same_as_csv(as_data(from_bag), cv, "optimal", duration)
+    assert_same_as_csv(as_data(from_bag), cv, "optimal", duration, effort=True)
     efforts = np.array([pt["effort"] for pt in msg["points"]])
     assert np.max(np.abs(efforts)) > 1.0  # real torques [N m], not zeros
 
@@ -287,12 +293,13 @@ def test_a_staged_new_folder_is_all_or_nothing(tmp_path) -> None:
         (("--dt", "1e-7"), ("--dt", "trajectory points", "larger --dt")),
         (("--ros-yaml-goal",), ("--ros-yaml-goal needs --ros-yaml",)),
         (("--ros-law", "reference"), ("--ros-law needs",)),
+        (("--ros-effort",), ("--ros-effort needs",)),
     ],
 )
 def test_cli_bad_inputs_give_one_error_line(tmp_path, args, words) -> None:
     out = tmp_path / "out"
     ros = ("--ros-yaml", str(out / "r.yaml"), "--rosbag", str(out / "bag"))
-    if args[0] in ("--ros-yaml-goal", "--ros-law"):
+    if args[0] in ("--ros-yaml-goal", "--ros-law", "--ros-effort"):
         ros = ("--csv", str(out / "r.csv"))
     line = one_error_line(run("optimize", "planar_2r", *MOVE, *ros, *args))
     for w in words:

@@ -11,6 +11,12 @@
   :data:`ROS_TOPIC`, written by the pure-Python ``rosbags`` library (no ROS
   install needed).
 
+``effort`` is left empty unless asked for (``effort=True``, CLI
+``--ros-effort``): ros2_controllers' ``JointTrajectoryController`` rejects
+points that carry efforts unless it has an ``effort`` command interface, and
+the usual arm configuration (the UR driver's ``joint_trajectory_controller``,
+for one) commands positions only.
+
 PyYAML and rosbags are imported only when a file is written: ``pip install
 "ptpopt[ros]"``. Every output is all or none (written to a temporary path
 beside its target, renamed once complete).
@@ -94,6 +100,7 @@ def joint_trajectory(
     *,
     header: bool = True,
     max_points: int = ROS_MAX_POINTS,
+    effort: bool = False,
 ) -> dict[str, Any]:
     """One motion of ``result`` as a ``trajectory_msgs/msg/JointTrajectory``.
 
@@ -107,13 +114,17 @@ def joint_trajectory(
         header: Include ``header`` (stamp zero: "start on receipt" for a
             controller; ``frame_id`` empty). The field is optional in YAML.
         max_points: Refuse a ``dt`` that gives more points than this.
+        effort: Fill each point's ``effort`` with the joint torques; by
+            default it is empty, as a position-controlled
+            ``JointTrajectoryController`` requires.
 
     Returns:
         ``{"header", "joint_names", "points"}``; each point has
         ``positions`` [rad], ``velocities`` [rad/s], ``accelerations``
-        [rad/s^2], ``effort`` (joint torques [N m] from
-        ``robot.inverse_dynamics``, rotors included, as in the CSV) and
-        ``time_from_start`` (:func:`time_from_start`). Plain Python types only.
+        [rad/s^2], ``effort`` (empty, or with ``effort`` the joint torques
+        [N m] from ``robot.inverse_dynamics``, rotors included, as in the
+        CSV) and ``time_from_start`` (:func:`time_from_start`). Plain Python
+        types only.
 
     Raises:
         InvalidInputError: Unknown ``law``, bad ``dt``, too many points, or
@@ -134,7 +145,7 @@ def joint_trajectory(
             "positions": q[k].tolist(),
             "velocities": v[k].tolist(),
             "accelerations": a[k].tolist(),
-            "effort": tau[k].tolist(),
+            "effort": tau[k].tolist() if effort else [],
             "time_from_start": time_from_start(float(t[k])),
         }
         for k in range(len(t))
@@ -173,6 +184,7 @@ def write_ros_yaml(
     *,
     goal: bool = False,
     header: bool = True,
+    effort: bool = False,
 ) -> None:
     """Write :func:`joint_trajectory` as YAML (with ``goal``, as an action goal).
 
@@ -182,13 +194,15 @@ def write_ros_yaml(
     send_goal``). Floats are written in full (``repr``), so they read back
     bit for bit. Written atomically; missing parent folders are created.
 
+    ``effort``: as for :func:`joint_trajectory` (empty by default).
+
     Raises:
         MissingDependencyError: PyYAML is not installed.
         InvalidInputError: As :func:`joint_trajectory`.
         OSError: The file cannot be written (``path`` is then untouched).
     """
     yaml = _yaml()
-    msg = joint_trajectory(robot, result, dt, law, header=header)
+    msg = joint_trajectory(robot, result, dt, law, header=header, effort=effort)
     data = follow_joint_trajectory_goal(msg) if goal else msg
     kind = f"{GOAL_TYPE} goal" if goal else TRAJECTORY_TYPE
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=1 << 16)
@@ -230,6 +244,7 @@ def write_rosbag(
     *,
     topic: str = ROS_TOPIC,
     timestamp: int | None = None,
+    effort: bool = False,
 ) -> None:
     """Write a rosbag2 folder (MCAP storage) holding :func:`joint_trajectory`.
 
@@ -237,7 +252,8 @@ def write_rosbag(
     recorded at ``timestamp`` [ns since the epoch] (default: now); the
     folder holds ``metadata.yaml`` and ``<name>.mcap``, rosbag2 version
     :data:`ROSBAG_VERSION`. Built in a hidden temporary folder beside
-    ``path`` and renamed onto it once complete.
+    ``path`` and renamed onto it once complete. ``effort``: as for
+    :func:`joint_trajectory` (empty by default).
 
     Raises:
         MissingDependencyError: rosbags is not installed.
@@ -246,7 +262,8 @@ def write_rosbag(
     """
     check_new_bag(path)
     writer_cls, writer_error, storage, typestore = _rosbags()
-    msg = ros_message(joint_trajectory(robot, result, dt, law), TRAJECTORY_TYPE, typestore)
+    data = joint_trajectory(robot, result, dt, law, effort=effort)
+    msg = ros_message(data, TRAJECTORY_TYPE, typestore)
     raw = typestore.serialize_cdr(msg, TRAJECTORY_TYPE)
     stamp = time.time_ns() if timestamp is None else int(timestamp)
     with StagedOutputs() as staged:
