@@ -256,8 +256,8 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
-    """Flags ``--rotor-srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path``,
-    ``--allow-massless``."""
+    """Flags ``--rotor-srdf``, ``--srdf``, ``--joint-limits``, ``--xacro-arg``,
+    ``--package-path``, ``--allow-massless``."""
     p.add_argument(
         "--rotor-srdf",
         metavar="FILE.srdf",
@@ -265,10 +265,17 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "(Pinocchio's loadRotorParameters format); must agree with the URDF's drive data",
     )
     p.add_argument(
+        "--srdf",
+        metavar="FILE.srdf",
+        help="a MoveIt SRDF whose <disable_collisions> link pairs the collision check "
+        "skips (instead of the bundled arm's SRDF or the one beside the URDF)",
+    )
+    p.add_argument(
         "--joint-limits",
         metavar="FILE.yaml",
         help="MoveIt joint_limits.yaml: its max_velocity narrows a joint's speed limit "
-        "(the stricter of it, the URDF's and the motor's wins)",
+        "(the stricter of it, the URDF's and the motor's wins); entries of joints the URDF "
+        "does not have are skipped with a note",
     )
     p.add_argument(
         "--xacro-arg",
@@ -381,7 +388,7 @@ def _load(args: argparse.Namespace) -> Any:
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
         gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
-    return load_robot(
+    robot = load_robot(
         args.robot,
         gravity=gravity,
         drives=args.drives,
@@ -393,8 +400,12 @@ def _load(args: argparse.Namespace) -> Any:
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
         allow_massless=bool(getattr(args, "allow_massless", False)),
+        collision_srdf=getattr(args, "srdf", None),
         **_chain_kwargs(args),
     )
+    for note in robot.notes:
+        print(f"ptpopt: note: {note}", file=sys.stderr)
+    return robot
 
 
 def _add_chain_args(p: argparse.ArgumentParser) -> None:

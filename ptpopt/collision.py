@@ -307,8 +307,10 @@ class CollisionChecker:
         obstacles: A TOML file path (see :func:`load_obstacles`) or a
             sequence of :class:`Obstacle`; ``None`` for none.
         srdf: An SRDF path whose ``<disable_collisions>`` pairs are skipped;
-            ``"auto"`` (default) uses the bundled arm's SRDF when the robot
-            is one (see :func:`ptpopt.model.library.arm_spec_for_urdf`), else
+            ``"auto"`` (default) uses the robot's ``collision_srdf`` (of
+            :func:`ptpopt.load_robot`, CLI ``--srdf``) when it has one, else
+            the bundled arm's SRDF when the robot is one (see
+            :func:`ptpopt.model.library.arm_spec_for_urdf`), else
             the SRDF beside the URDF in the ROS layout (:func:`sibling_srdf`);
             ``None`` for none.
         allowed_at: Configurations in [rad], shape ``(n_joints,)`` or
@@ -365,6 +367,8 @@ class CollisionChecker:
         self._geom = geom
         names = [*self.robot_geometries, *(o.name for o in obs)]
         joint_of = [g.parentJoint for g in geom.geometryObjects]
+        if isinstance(srdf, str) and srdf == "auto":
+            srdf = robot.load_options.get("collision_srdf", "auto")
         spec = arm_spec_for_urdf(robot.source) if srdf == "auto" else None
         srdf_path = (spec.srdf if spec else None) if srdf == "auto" else srdf
         if srdf == "auto" and srdf_path is None and robot.source is not None:

@@ -392,11 +392,6 @@ def test_joint_limits_of_locked_joints_are_ignored(tmp_path):
     "text, error, match",
     [
         (
-            LIMITS.format(v1=2, has2="true", v2=1) + "  elbow:\n    max_velocity: 1\n",
-            UnknownJointError,
-            "unknown joint 'elbow'",
-        ),
-        (
             "joint_limits:\n  joint1:\n    max_velocty: 1\n",
             InvalidInputError,
             "unknown key(s) max_velocty",
@@ -473,9 +468,9 @@ def test_cli_bad_inputs_are_one_line(tmp_path, monkeypatch):
     assert "--xacro-arg" in line and "NAME:=VALUE" in line
     line = one_error_line(run_cli("info", str(XACRO), "--xacro-arg", "gear_ratio:=120"))
     assert "package 'ptpopt_test_arm' not found" in line and "--package-path" in line
-    bad = write(tmp_path, "joint_limits.yaml", "joint_limits:\n  elbow:\n    max_velocity: 1\n")
+    bad = write(tmp_path, "joint_limits.yaml", "joint_limits:\n  joint1:\n    max_velocty: 1\n")
     line = one_error_line(run_cli("info", "planar_2r", "--joint-limits", str(bad)))
-    assert "unknown joint 'elbow'" in line and str(bad) in line
+    assert "unknown key(s) max_velocty" in line and str(bad) in line
     urdf = write(tmp_path, "drake.urdf", with_drake(bundled_text(), im="1e-6"))
     missing = str(tmp_path / "x.srdf")
     line = one_error_line(run_cli("optimize", str(urdf), *MOVE, "--rotor-srdf", missing))

@@ -17,7 +17,10 @@ the drive allows. (MoveIt itself replaces the URDF's value.) As in MoveIt,
 ``max_velocity`` without ``has_velocity_limits`` counts as a limit, and
 ``has_velocity_limits: false`` leaves the joint untouched. Acceleration,
 jerk, effort and position entries and the scaling factors are accepted and
-ignored (ptpopt's motion laws have no such limits).
+ignored (ptpopt's motion laws have no such limits). Entries of joints the
+URDF does not have (a gripper's fingers, another arm's joints, in a file
+written for a larger setup) are skipped, as MoveIt skips them, and named in
+a note (:attr:`ptpopt.Robot.notes`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import InvalidInputError, UnknownJointError
+from ..exceptions import InvalidInputError
 
 KNOWN_KEYS = (
     "has_position_limits",
@@ -103,7 +106,10 @@ def _max_velocity(entry: Any, jname: str, where: str) -> float | None:
 
 
 def read_joint_limits(
-    path: str | os.PathLike[str], joint_names: Sequence[str], actuated: Sequence[str]
+    path: str | os.PathLike[str],
+    joint_names: Sequence[str],
+    actuated: Sequence[str],
+    skipped: list[str] | None = None,
 ) -> dict[str, float]:
     """The velocity limits of a MoveIt ``joint_limits.yaml``, by joint.
 
@@ -112,6 +118,8 @@ def read_joint_limits(
         joint_names: Every joint of the URDF.
         actuated: The robot's joints; entries of other joints of the URDF
             (locked ones, fixed ones, a gripper's) are ignored.
+        skipped: If given, the names of the entries whose joint the URDF
+            does not have are appended to it (they are skipped).
 
     Returns:
         Joint -> ``max_velocity`` in [rad/s] ([m/s] for prismatic joints), for
@@ -121,7 +129,6 @@ def read_joint_limits(
         InvalidInputError: Missing file, bad YAML, no ``joint_limits``
             mapping, an unknown key, a bad ``has_velocity_limits`` or
             ``max_velocity``.
-        UnknownJointError: A joint the URDF does not have.
     """
     where = f"joint limits file {os.fspath(path)}"
     data = _load_yaml(Path(path))
@@ -134,9 +141,11 @@ def read_joint_limits(
     out: dict[str, float] = {}
     for jname, entry in limits.items():
         jname = str(jname)
-        if jname not in joint_names:
-            raise UnknownJointError(jname, actuated, where)
         v = _max_velocity(entry, jname, where)
+        if jname not in joint_names:
+            if skipped is not None:
+                skipped.append(jname)
+            continue
         if v is not None and jname in actuated:
             out[jname] = v
     return out

@@ -122,6 +122,8 @@ class Robot:
             ``free``, ``srdf``, ``joint_limits``, ``xacro_args``,
             ``package_path``, ``allow_massless``; only those given), so
             that a worker process can load the same robot again.
+        notes: What loading skipped, one sentence each (e.g. entries of a
+            joint limits file for joints the URDF does not have).
     """
 
     name: str
@@ -144,6 +146,7 @@ class Robot:
     world_links: tuple[str, ...] = field(default=(), repr=False)
     base_pose: np.ndarray | None = field(default=None, repr=False)
     load_options: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    notes: tuple[str, ...] = field(default=(), repr=False)
 
     @property
     def n_joints(self) -> int:
@@ -319,6 +322,7 @@ class Robot:
             load = ", ".join(self.load_links) or "none"
             lines.append(f"carried as load: {load}")
             lines.append(f"fixed to the world: {len(self.world_links)} links")
+        lines += [f"note: {note}" for note in self.notes]
         return "\n".join(lines)
 
     def chain_record(self) -> dict[str, Any] | None:
@@ -394,6 +398,7 @@ def load_robot(
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
     allow_massless: bool = False,
+    collision_srdf: str | os.PathLike[str] | None = None,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -422,9 +427,8 @@ def load_robot(
             mounted other ways.
         drives: Drive data that overrides what the URDF holds: the path of a
             TOML sidecar file (see :mod:`ptpopt.model.drives`) or a mapping from
-            joint name to :class:`Drive` or to a mapping of drive fields.
-            For a bundled name, its bundled sidecar is used when this is
-            ``None``.
+            joint name to :class:`Drive` or to a mapping of drive fields
+            (``None``: a bundled name's own sidecar).
         default_drive: Opt-in fallback for actuated joints with no drive data.
             Without it (and without a ``[defaults]`` table in the sidecar) a
             joint with no drive data is an error.
@@ -441,12 +445,12 @@ def load_robot(
             ratios; merged with the URDF's drive data by the rules of
             :mod:`ptpopt.model.drives` (a disagreement is an error).
         joint_limits: A MoveIt ``joint_limits.yaml`` whose ``max_velocity``
-            narrows a joint's speed limit (the stricter wins, see
-            :mod:`ptpopt.model.moveit`).
+            narrows a joint's speed limit (:mod:`ptpopt.model.moveit`).
         xacro_args: ``$(arg NAME)`` values of a xacro file.
         package_path: Folders searched first for ``$(find PKG)`` and the
             meshes' ``package://PKG`` (see :mod:`ptpopt.model.packages`).
         allow_massless: Accept massless moving links (:func:`ptpopt.model.urdf.check_masses`).
+        collision_srdf: A MoveIt SRDF, its ``<disable_collisions>`` for collision checks.
 
     Returns:
         The :class:`Robot`.
@@ -458,8 +462,8 @@ def load_robot(
             without actuated joints (the message lists the candidate tips).
         DriveError: Missing or non-physical drive data, or two drive data
             sources that disagree.
-        UnknownJointError: ``drives``, ``lock``, ``srdf`` or
-            ``joint_limits`` names a joint the URDF does not have.
+        UnknownJointError: ``drives``, ``lock`` or ``srdf`` names a joint
+            the URDF does not have (a joint limits file's are skipped).
         InvalidInputError: Bad ``gravity``, ``rotor_model``, joint limits
             file, ``xacro_args`` or ``package_path``.
     """
@@ -468,13 +472,13 @@ def load_robot(
     path, sidecar, default_lock, name = _resolve(name_or_path)
     drives = sidecar if drives is None else drives
     lock = default_lock if lock is None else lock
-    root = _read_root(path, xacro_args, package_path)
+    root = _read_root(path, xacro_args, package_path, collision_srdf)
     selection = _chain_arg(chain), tuple(free or ())
     options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
     robot = _build(root, str(path), path, *options, allow_massless=allow_massless)
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
                  xacro_args=xacro_args, package_path=tuple(package_path or ()),
-                 allow_massless=allow_massless)  # fmt: skip
+                 allow_massless=allow_massless, collision_srdf=collision_srdf)  # fmt: skip
     robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
@@ -488,10 +492,33 @@ _NAMESPACE_HINTS = {
 }
 
 
+SDFORMAT_HINT = (
+    "SDFormat (<sdf>) is not read: ptpopt reads URDF. Convert the model to URDF first "
+    "(there is no official converter: gz sdf -p goes the other way, URDF to SDFormat; "
+    "pysdf's sdf2urdf.py model.sdf model.urdf writes one; sdformat_urdf parses SDFormat "
+    "inside ROS 2 but writes no file) and check the result, or use the robot's URDF if "
+    "its package ships one"
+)
+"""The message for a ``.sdf`` file: what to do instead."""
+
+
 def _read_root(
-    path: Path, xacro_args: Mapping[str, Any] | None, package_path: Sequence[Any]
+    path: Path,
+    xacro_args: Mapping[str, Any] | None,
+    package_path: Sequence[Any],
+    collision_srdf: Any = None,
 ) -> Any:
-    """The ``<robot>`` element of a URDF file, or of a xacro file's expansion."""
+    """The ``<robot>`` element of a URDF file, or of a xacro file's expansion.
+
+    ``collision_srdf`` is checked here too: an SRDF (``<robot>``) that can be read.
+    """
+    if collision_srdf is not None:
+        srdf = _read_xml(os.fspath(collision_srdf))
+        if srdf.tag != "robot":
+            raise URDFError(
+                f"root element is <{srdf.tag}>, expected an SRDF's <robot>",
+                os.fspath(collision_srdf),
+            )
     where = str(path)
     xacro = is_xacro(path)
     if not xacro and xacro_args:
@@ -499,13 +526,26 @@ def _read_root(
             f"xacro_args / --xacro-arg apply to .xacro files only, not to {where}"
         )
     search_folders(package_path)  # each a folder (the meshes' package:// look there)
+    root = _read_xml(where, expand_xacro(path, xacro_args, package_path) if xacro else None)
+    if root.tag == "sdf":
+        raise URDFError(SDFORMAT_HINT, where)
+    if root.tag != "robot":
+        raise URDFError(f"root element is <{root.tag}>, expected <robot>", where)
+    return root
+
+
+def _read_xml(where: str, text: str | None = None) -> Any:
+    """The root element of the XML file ``where`` (or of ``text``, read from it).
+
+    Raises:
+        URDFError: The file cannot be read or is not XML (with a hint for an
+            undeclared ``drake:``, ``ptpopt:`` or ``xacro:`` prefix).
+    """
     parser = etree.XMLParser(remove_comments=True)
     try:
-        if xacro:
-            text = expand_xacro(path, xacro_args, package_path)
-            root = etree.fromstring(text.encode("utf-8"), parser)
-        else:
-            root = etree.parse(where, parser).getroot()
+        if text is not None:
+            return etree.fromstring(text.encode("utf-8"), parser)
+        return etree.parse(where, parser).getroot()
     except OSError as err:
         raise URDFError(f"cannot read file: {err}", where) from None
     except etree.XMLSyntaxError as err:
@@ -513,9 +553,6 @@ def _read_root(
         hint = _NAMESPACE_HINTS.get(prefix.group(1), "") if prefix else ""
         hint = f" (declare it on <robot>: {hint})" if hint else ""
         raise URDFError(f"malformed XML: {err}{hint}", where) from None
-    if root.tag != "robot":
-        raise URDFError(f"root element is <{root.tag}>, expected <robot>", where)
-    return root
 
 
 def _chain_arg(chain: Any) -> tuple[str, str] | None:
@@ -679,7 +716,12 @@ def _build(
     joints = tree.joints
     srdf, joint_limits = files
     drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where, srdf)
-    v_file = {} if joint_limits is None else read_joint_limits(joint_limits, list(joints), actuated)
+    skipped: list[str] = []
+    v_file = (
+        {}
+        if joint_limits is None
+        else read_joint_limits(joint_limits, list(joints), actuated, skipped)
+    )
     vlim, lower, upper = _limits(joints, actuated, drive_objs, where, v_file)
     unlimit_continuous(joints, actuated)
     if rotor_model == "exact":
@@ -707,6 +749,17 @@ def _build(
         load_links=tuple(sel.load) if chain else (),
         world_links=tuple(sel.world) if chain else (),
         base_pose=None if base_pose is None else _readonly(base_pose),
+        notes=_skipped_note(joint_limits, skipped),
+    )
+
+
+def _skipped_note(path: Any, skipped: Sequence[str]) -> tuple[str, ...]:
+    """The note on the joint limits file's entries for joints the URDF does not have."""
+    if not skipped:
+        return ()
+    return (
+        f"joint limits file {os.fspath(path)}: skipped {len(skipped)} joint(s) the URDF "
+        f"does not have: {', '.join(skipped)}",
     )
 
 
