@@ -708,15 +708,37 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         check_csv_rows(res, args.dt)  # before anything is printed or written
     if args.ros_yaml or args.rosbag:
         check_ros_points(res, args.dt)
+    geometry = _collision_geometry(args, robot)
     _say(
         f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}",
         f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}",
         f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}",
         res.summary(),
     )
+    if geometry and geometry["visual_fallback_links"]:
+        _say(
+            "collision check: no <collision> geometry, visual geometry used for "
+            + ", ".join(geometry["visual_fallback_links"])
+        )
     payload = {**res.to_dict(), **_provenance(args, robot)} if args.json else None
+    if payload is not None:
+        payload["collision_geometry"] = geometry
     _say(*_write_outputs(args, [(robot.name, robot, res)], payload, csv=(robot, res)))
     return _verdict([res])
+
+
+def _collision_geometry(args: argparse.Namespace, robot: Any) -> dict[str, Any] | None:
+    """The geometry the collision check used: its SRDF and the links checked with
+    their visual geometry (no ``<collision>``); ``None`` with ``--no-collision``."""
+    if getattr(args, "no_collision", True):
+        return None
+    from .collision import CollisionChecker
+
+    checker = CollisionChecker.for_robot(robot, getattr(args, "obstacles", None))  # cached
+    return {
+        "srdf": str(checker.srdf) if checker.srdf is not None else None,
+        "visual_fallback_links": list(checker.fallback_links),
+    }
 
 
 def _paper_entry(case: Any) -> dict[str, Any]:

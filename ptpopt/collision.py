@@ -13,7 +13,8 @@ touching itself or a static obstacle:
 
 **Geometry.** The ``<collision>`` elements of the robot's URDF (the XML that
 :func:`~ptpopt.load_robot` built, so locked joints are already fixed and the
-generated rotor links, which have no geometry, are ignored). A link with no
+generated rotor links, which have no geometry, are ignored); glTF meshes,
+which are y-up, are turned z-up as Drake does (:mod:`ptpopt.model.meshes`). A link with no
 ``<collision>`` element but with ``<visual>`` elements is checked with its
 visual geometry instead (``visual_fallback=True``, the default); this is how
 the bundled ``planar_2r`` arm, which has only visual boxes and cylinders, is
@@ -104,6 +105,7 @@ from lxml import etree
 from ._toml import read_toml
 from .exceptions import InvalidInputError, URDFError
 from .model.library import arm_spec_for_urdf, robot_mesh
+from .model.meshes import R_Z_UP_FROM_Y_UP, file_frame_scale, is_y_up
 from .model.robot import Robot
 
 DEFAULT_DT = 0.02
@@ -1030,11 +1032,28 @@ def _collision_xml(robot: Robot, visual_fallback: bool) -> tuple[str, tuple[str,
             fallback.append(link.get("name"))
         for el in link.findall("visual"):
             link.remove(el)  # not needed; avoids resolving their meshes
-    for mesh in root.iter("mesh"):
-        uri = mesh.get("filename")
-        if uri:
-            mesh.set("filename", str(robot_mesh(robot, uri)))
+    for col in root.iter("collision"):
+        for mesh in col.iter("mesh"):
+            uri = mesh.get("filename")
+            if uri:
+                path = robot_mesh(robot, uri)
+                mesh.set("filename", str(path))
+                if is_y_up(path):
+                    _turn_z_up(col, mesh)
     return etree.tostring(root, encoding="unicode"), tuple(fallback)
+
+
+def _turn_z_up(col: Any, mesh: Any) -> None:
+    """Make a y-up (glTF) mesh z-up, as Drake does: ``<origin>`` times ``R_GF``,
+    the scale in the file's axes (:mod:`ptpopt.model.meshes`)."""
+    origin = col.find("origin")
+    if origin is None:
+        origin = etree.SubElement(col, "origin")
+    rpy = [float(x) for x in origin.get("rpy", "0 0 0").split()]
+    R = pin.rpy.rpyToMatrix(*rpy) @ R_Z_UP_FROM_Y_UP
+    origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(R)))
+    scale = [float(x) for x in mesh.get("scale", "1 1 1").split()]
+    mesh.set("scale", " ".join(repr(x) for x in file_frame_scale(scale)))
 
 
 def sibling_srdf(urdf: Path) -> Path | None:

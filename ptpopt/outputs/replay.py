@@ -31,11 +31,13 @@ scene written here: meshes are sent as raw triangle arrays
 (``BufferGeometry``), not as files that a loader would resolve.
 
 Meshes. URDF ``<box>``, ``<cylinder>`` and ``<sphere>`` visuals become meshcat
-primitives (no data). ``<mesh>`` files (``.dae``, ``.stl``, ``.obj``; paths
-and ``package://`` URIs resolved by :func:`ptpopt.model.library.resolve_package_uri`)
-are loaded with trimesh and embedded as float32 vertices and uint32 faces
-(24 bytes per vertex-face pair, 4/3 more in base64), with the colour of the
-mesh file's material, else the URDF ``<material>``. ``meshes=`` chooses:
+primitives (no data). ``<mesh>`` files (``.dae``, ``.stl``, ``.obj``,
+``.gltf``/``.glb``, which are y-up and turned z-up as Drake does, see
+:mod:`ptpopt.model.meshes`; paths and ``package://`` URIs resolved by
+:func:`ptpopt.model.library.resolve_package_uri`) are loaded with trimesh
+and embedded as float32 vertices and uint32 faces (24 bytes per vertex-face
+pair, 4/3 more in base64), with the colour of the mesh file's material, else
+the URDF ``<material>``. ``meshes=`` chooses:
 
 * ``"visual"``: the ``<visual>`` meshes as they are;
 * ``"collision"``: the ``<collision>`` geometry instead (usually coarse;
@@ -166,8 +168,14 @@ def _mesh_color(mesh: Any) -> int | None:
 
 
 def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray, int | None]]:
-    """Triangles of a mesh file: ``[(vertices, faces, colour), ...]``."""
+    """Triangles of a mesh file: ``[(vertices, faces, colour), ...]``.
+
+    glTF files (y-up) are turned z-up first, as Drake does
+    (:mod:`ptpopt.model.meshes`); the scale applies after.
+    """
     import trimesh
+
+    from ..model.meshes import z_up_vertices
 
     try:
         scene = trimesh.load(str(path), force="scene")
@@ -179,7 +187,7 @@ def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray
     for m in meshes:
         if not hasattr(m, "faces") or len(m.faces) == 0:
             continue
-        v = np.asarray(m.vertices, dtype=float) * s
+        v = z_up_vertices(path, np.asarray(m.vertices, dtype=float)) * s
         out.append((v.astype(np.float32), np.asarray(m.faces, dtype=np.uint32), _mesh_color(m)))
     return out
 
