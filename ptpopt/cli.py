@@ -262,7 +262,8 @@ def _add_robot_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
-    """Flags ``--rotor-srdf``, ``--joint-limits``, ``--xacro-arg``, ``--package-path``."""
+    """Flags ``--rotor-srdf``, ``--srdf``, ``--joint-limits``, ``--xacro-arg``,
+    ``--package-path``, ``--allow-massless``."""
     p.add_argument(
         "--rotor-srdf",
         metavar="FILE.srdf",
@@ -270,10 +271,17 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "(Pinocchio's loadRotorParameters format); must agree with the URDF's drive data",
     )
     p.add_argument(
+        "--srdf",
+        metavar="FILE.srdf",
+        help="a MoveIt SRDF whose <disable_collisions> link pairs the collision check "
+        "skips (instead of the bundled arm's SRDF or the one beside the URDF)",
+    )
+    p.add_argument(
         "--joint-limits",
         metavar="FILE.yaml",
         help="MoveIt joint_limits.yaml: its max_velocity narrows a joint's speed limit "
-        "(the stricter of it, the URDF's and the motor's wins)",
+        "(the stricter of it, the URDF's and the motor's wins); entries of joints the URDF "
+        "does not have are skipped with a note",
     )
     p.add_argument(
         "--xacro-arg",
@@ -287,8 +295,15 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         action="append",
         default=[],
-        help="where a .xacro file's $(find PKG) looks for packages, before "
-        "ROS_PACKAGE_PATH (repeatable)",
+        help="where $(find PKG) of a .xacro file and package://PKG/ of the meshes look "
+        "for packages (by the <name> in their package.xml), before ROS_PACKAGE_PATH and "
+        "AMENT_PREFIX_PATH (repeatable)",
+    )
+    p.add_argument(
+        "--allow-massless",
+        action="store_true",
+        help="accept moving links that carry geometry but no <inertial> (counted as "
+        "massless; by default an error)",
     )
 
 
@@ -379,7 +394,7 @@ def _load(args: argparse.Namespace) -> Any:
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
         gravity = _floats(args.gravity_vector, "--gravity-vector", 3)
-    return load_robot(
+    robot = load_robot(
         args.robot,
         gravity=gravity,
         drives=args.drives,
@@ -391,8 +406,13 @@ def _load(args: argparse.Namespace) -> Any:
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
         friction=getattr(args, "friction", True),
+        allow_massless=bool(getattr(args, "allow_massless", False)),
+        collision_srdf=getattr(args, "srdf", None),
         **_chain_kwargs(args),
     )
+    for note in robot.notes:
+        print(f"ptpopt: note: {note}", file=sys.stderr)
+    return robot
 
 
 def _add_chain_args(p: argparse.ArgumentParser) -> None:
@@ -512,6 +532,8 @@ def _precheck_ros(args: argparse.Namespace) -> None:
         raise InvalidInputError("--ros-yaml-goal needs --ros-yaml PATH")
     if getattr(args, "ros_law", None) and not (path or bag):
         raise InvalidInputError("--ros-law needs --ros-yaml PATH or --rosbag DIR")
+    if getattr(args, "ros_effort", False) and not (path or bag):
+        raise InvalidInputError("--ros-effort needs --ros-yaml PATH or --rosbag DIR")
     if path:
         check_target(path)
         if importlib.util.find_spec("yaml") is None:
@@ -573,14 +595,18 @@ def _write_ros(args: argparse.Namespace, staged: StagedOutputs, robot: Any, res:
     lines: list[str] = []
     law = getattr(args, "ros_law", None) or "optimal"
     path, bag = getattr(args, "ros_yaml", None), getattr(args, "rosbag", None)
+    effort = bool(getattr(args, "ros_effort", False))
     if path:
         tmp = staged.file(path)
         goal = bool(getattr(args, "ros_yaml_goal", False))
-        _write_one(path, lambda: write_ros_yaml(tmp, robot, res, args.dt, law, goal=goal))
+        _write_one(
+            path,
+            lambda: write_ros_yaml(tmp, robot, res, args.dt, law, goal=goal, effort=effort),
+        )
         lines.append(f"wrote {path}")
     if bag:
         folder = staged.new_directory(bag)
-        _write_one(bag, lambda: write_rosbag(folder, robot, res, args.dt, law))
+        _write_one(bag, lambda: write_rosbag(folder, robot, res, args.dt, law, effort=effort))
         lines.append(f"wrote {bag}")
     return lines
 
@@ -689,15 +715,37 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         check_csv_rows(res, args.dt)  # before anything is printed or written
     if args.ros_yaml or args.rosbag:
         check_ros_points(res, args.dt)
+    geometry = _collision_geometry(args, robot)
     _say(
         f"robot {robot.name!r}, joints {', '.join(robot.joint_names)}",
         f"start [rad]: {np.array2string(res.q_start, precision=6, separator=', ')}",
         f"goal  [rad]: {np.array2string(res.q_goal, precision=6, separator=', ')}",
         res.summary(),
     )
+    if geometry and geometry["visual_fallback_links"]:
+        _say(
+            "collision check: no <collision> geometry, visual geometry used for "
+            + ", ".join(geometry["visual_fallback_links"])
+        )
     payload = {**res.to_dict(), **_provenance(args, robot)} if args.json else None
+    if payload is not None:
+        payload["collision_geometry"] = geometry
     _say(*_write_outputs(args, [(robot.name, robot, res)], payload, csv=(robot, res)))
     return _verdict([res])
+
+
+def _collision_geometry(args: argparse.Namespace, robot: Any) -> dict[str, Any] | None:
+    """The geometry the collision check used: its SRDF and the links checked with
+    their visual geometry (no ``<collision>``); ``None`` with ``--no-collision``."""
+    if getattr(args, "no_collision", True):
+        return None
+    from .collision import CollisionChecker
+
+    checker = CollisionChecker.for_robot(robot, getattr(args, "obstacles", None))  # cached
+    return {
+        "srdf": str(checker.srdf) if checker.srdf is not None else None,
+        "visual_fallback_links": list(checker.fallback_links),
+    }
 
 
 def _paper_entry(case: Any) -> dict[str, Any]:
@@ -1051,13 +1099,15 @@ def _add_optimize_parser(sub: Any) -> None:
 
 
 def _add_ros_args(p: argparse.ArgumentParser) -> None:
-    """``--ros-yaml``, ``--ros-yaml-goal``, ``--rosbag``, ``--ros-law`` (need ptpopt[ros])."""
+    """``--ros-yaml``, ``--ros-yaml-goal``, ``--rosbag``, ``--ros-law``, ``--ros-effort``
+    (need ptpopt[ros])."""
     g = p.add_argument_group("ROS 2 outputs (need ptpopt[ros]; one point every --dt)")
     g.add_argument(
         "--ros-yaml",
         metavar="PATH",
         help="write the motion as a trajectory_msgs/msg/JointTrajectory in YAML "
-        "(positions, velocities, accelerations, effort [N m], time_from_start)",
+        "(positions, velocities, accelerations, time_from_start; effort empty unless "
+        "--ros-effort), e.g. for /joint_trajectory_controller/joint_trajectory",
     )
     g.add_argument(
         "--ros-yaml-goal",
@@ -1076,6 +1126,13 @@ def _add_ros_args(p: argparse.ArgumentParser) -> None:
         dest="ros_law",
         choices=ROS_LAWS,
         help="the motion that --ros-yaml and --rosbag hold (default: optimal)",
+    )
+    g.add_argument(
+        "--ros-effort",
+        action="store_true",
+        help="fill each point's effort with the joint torques [N m]; only for a "
+        "JointTrajectoryController with an effort command interface (a position-only "
+        "one rejects such points)",
     )
 
 

@@ -13,7 +13,8 @@ touching itself or a static obstacle:
 
 **Geometry.** The ``<collision>`` elements of the robot's URDF (the XML that
 :func:`~ptpopt.load_robot` built, so locked joints are already fixed and the
-generated rotor links, which have no geometry, are ignored). A link with no
+generated rotor links, which have no geometry, are ignored); glTF meshes,
+which are y-up, are turned z-up as Drake does (:mod:`ptpopt.model.meshes`). A link with no
 ``<collision>`` element but with ``<visual>`` elements is checked with its
 visual geometry instead (``visual_fallback=True``, the default); this is how
 the bundled ``planar_2r`` arm, which has only visual boxes and cylinders, is
@@ -103,7 +104,8 @@ from lxml import etree
 
 from ._toml import read_toml
 from .exceptions import InvalidInputError, URDFError
-from .model.library import arm_spec_for_urdf, resolve_package_uri
+from .model.library import arm_spec_for_urdf, robot_mesh
+from .model.meshes import R_Z_UP_FROM_Y_UP, file_frame_scale, is_y_up
 from .model.robot import Robot
 
 DEFAULT_DT = 0.02
@@ -307,8 +309,10 @@ class CollisionChecker:
         obstacles: A TOML file path (see :func:`load_obstacles`) or a
             sequence of :class:`Obstacle`; ``None`` for none.
         srdf: An SRDF path whose ``<disable_collisions>`` pairs are skipped;
-            ``"auto"`` (default) uses the bundled arm's SRDF when the robot
-            is one (see :func:`ptpopt.model.library.arm_spec_for_urdf`), else
+            ``"auto"`` (default) uses the robot's ``collision_srdf`` (of
+            :func:`ptpopt.load_robot`, CLI ``--srdf``) when it has one, else
+            the bundled arm's SRDF when the robot is one (see
+            :func:`ptpopt.model.library.arm_spec_for_urdf`), else
             the SRDF beside the URDF in the ROS layout (:func:`sibling_srdf`);
             ``None`` for none.
         allowed_at: Configurations in [rad], shape ``(n_joints,)`` or
@@ -365,6 +369,8 @@ class CollisionChecker:
         self._geom = geom
         names = [*self.robot_geometries, *(o.name for o in obs)]
         joint_of = [g.parentJoint for g in geom.geometryObjects]
+        if isinstance(srdf, str) and srdf == "auto":
+            srdf = robot.load_options.get("collision_srdf", "auto")
         spec = arm_spec_for_urdf(robot.source) if srdf == "auto" else None
         srdf_path = (spec.srdf if spec else None) if srdf == "auto" else srdf
         if srdf == "auto" and srdf_path is None and robot.source is not None:
@@ -1026,11 +1032,28 @@ def _collision_xml(robot: Robot, visual_fallback: bool) -> tuple[str, tuple[str,
             fallback.append(link.get("name"))
         for el in link.findall("visual"):
             link.remove(el)  # not needed; avoids resolving their meshes
-    for mesh in root.iter("mesh"):
-        uri = mesh.get("filename")
-        if uri:
-            mesh.set("filename", str(resolve_package_uri(uri, robot.source)))
+    for col in root.iter("collision"):
+        for mesh in col.iter("mesh"):
+            uri = mesh.get("filename")
+            if uri:
+                path = robot_mesh(robot, uri)
+                mesh.set("filename", str(path))
+                if is_y_up(path):
+                    _turn_z_up(col, mesh)
     return etree.tostring(root, encoding="unicode"), tuple(fallback)
+
+
+def _turn_z_up(col: Any, mesh: Any) -> None:
+    """Make a y-up (glTF) mesh z-up, as Drake does: ``<origin>`` times ``R_GF``,
+    the scale in the file's axes (:mod:`ptpopt.model.meshes`)."""
+    origin = col.find("origin")
+    if origin is None:
+        origin = etree.SubElement(col, "origin")
+    rpy = [float(x) for x in origin.get("rpy", "0 0 0").split()]
+    R = pin.rpy.rpyToMatrix(*rpy) @ R_Z_UP_FROM_Y_UP
+    origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(R)))
+    scale = [float(x) for x in mesh.get("scale", "1 1 1").split()]
+    mesh.set("scale", " ".join(repr(x) for x in file_frame_scale(scale)))
 
 
 def sibling_srdf(urdf: Path) -> Path | None:

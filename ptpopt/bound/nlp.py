@@ -534,8 +534,7 @@ def _nlp(
     supplied = TAU + _friction(ca, drv, Vp, robot.velocity_limit) if drv.has_friction else TAU
     cur = ca.diag(ca.DM(c)) @ supplied
     volt = ca.diag(ca.DM(Ra)) @ cur + ca.diag(ca.DM(ke)) @ Vp
-    power = volt * cur
-    add(ca.diag(ca.DM(1 / m.s_p)) @ (S - power), 0.0, math.inf)
+    add(ca.diag(ca.DM(1 / m.s_p)) @ (S - volt * cur), 0.0, math.inf)  # S >= the power
     lim = drive_limits(robot)
     for j in range(n):
         motor_torque = supplied[j, :] / (1.0 / (c[j] * drv.torque_constant[j]))  # / (eta kr)
