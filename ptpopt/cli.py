@@ -1,4 +1,4 @@
-"""Command-line interface: ``ptpopt optimize|bound|paper|program|info|robots``.
+"""Command-line interface: ``ptpopt optimize|bound|paper|program|identify|info|robots``.
 
 Conventions, one helper per concern:
 
@@ -33,6 +33,7 @@ import numpy as np
 
 from .bound import HESSIANS, VARIANTS
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
+from .cli_identify import add_identify_parser
 from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
@@ -930,6 +931,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bound_parser(sub)
     _add_paper_parser(sub)
     add_program_parser(sub, _add_robot_args, _load)
+    add_identify_parser(sub, _add_robot_args, _load)
 
     p = sub.add_parser("info", help="model summary and torques along a sample move")
     _add_robot_args(p)
