@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .naming import case_slug
-from .plots import _DPI, _pyplot
+from .plots import DPI, pyplot
 
 if TYPE_CHECKING:
     from ..model.identify import Identification
@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 def write_fit_plots(directory: str | Path, ident: Identification) -> list[Path]:
     """Write one PNG per identified joint into ``directory``; the paths written."""
-    plt = _pyplot()
+    plt = pyplot()
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = list(ident.logs[0].joint_names)
@@ -55,7 +55,7 @@ def write_fit_plots(directory: str | Path, ident: Identification) -> list[Path]:
         ax.legend(loc="upper right", fontsize=8)
         fig.tight_layout()
         path = out_dir / f"current_{case_slug(joint, j)}.png"
-        fig.savefig(path, dpi=_DPI)
+        fig.savefig(path, dpi=DPI)
         plt.close(fig)
         paths.append(path)
     return paths

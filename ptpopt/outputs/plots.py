@@ -60,6 +60,12 @@ def _pyplot() -> Any:
     return plt
 
 
+pyplot = _pyplot
+"""matplotlib's pyplot with the ``Agg`` back end (for the other figure modules)."""
+DPI = _DPI
+"""Resolution of every PNG figure."""
+
+
 def motor_power(
     robot: Any, trajectory: Any, samples: int = SAMPLES
 ) -> tuple[np.ndarray, np.ndarray]:
