@@ -9,7 +9,9 @@ current (``target_current_<k>`` in a UR RTDE log, ``i_target_<joint>`` in a
 generic one), also the RMS of measured minus target current, the
 controller's own current model, for comparison. Both over every sample
 (``all``) and over the samples where the joint moves (``|qdot| >=
---min-speed``, ``moving``).
+--min-speed``, ``moving``); below that speed the friction terms count the
+joint as at rest (no friction), as ``ptpopt identify`` leaves those
+samples out of its fit.
 
 With ``--work``: the positive joint work of each joint, ``∫ max(tau qdot,
 0) dt`` [J], from the measured current (``tau = eta kr kt i``, friction
@@ -32,6 +34,7 @@ from ptpopt.model.identify import (
     CUTOFF_HZ,
     MIN_SPEED,
     as_logs,
+    at_rest_zero,
     drive_current,
     joint_states,
 )
@@ -69,7 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"validate_currents: error: {err}", file=sys.stderr)
         return 2
     cur = np.concatenate([lg.current for lg in logs])
-    pred = np.concatenate([drive_current(robot, s.tau, s.v) for s in states])
+    pred = np.concatenate(
+        [drive_current(robot, s.tau, at_rest_zero(s.v, args.min_speed)) for s in states]
+    )
     v = np.concatenate([s.v for s in states])
     targets = [lg.target_current for lg in logs]
     target = np.concatenate(targets) if all(x is not None for x in targets) else None

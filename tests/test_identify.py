@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ptpopt.cli import main
-from ptpopt.model.drives import FIELDS, load_sidecar
+from ptpopt.model.drives import load_sidecar
 from ptpopt.model.identify import (
     LogError,
     identify_drives,
@@ -28,7 +28,6 @@ B = np.array([8.0, 8.0, 5.0, 1.5, 1.5, 1.5])  # viscous [N m s/rad]
 C = np.array([10.0, 10.0, 6.0, 2.0, 2.0, 2.0])  # Coulomb [N m]
 KT_SCALE = np.array([1.1, 0.9, 1.05, 0.95, 1.2, 0.8])  # true kt / the sidecar's kt
 TOL = 0.02  # the target: every parameter within 2 %
-HAS_FRICTION = "viscous_friction" in FIELDS
 
 
 @pytest.fixture(scope="module")
@@ -187,11 +186,16 @@ def test_predicted_currents_of_the_true_drives_match_the_noiseless_log(robot):
     log = log_from_arrays(t, q, v, i, robot.joint_names)
     ident = identify_drives(robot, log)
     assert max(abs(e) for es in relative_errors(robot, ident).values() for e in es) < 2e-3
-    if HAS_FRICTION:
-        fitted = load_robot("ur5", drives=ident.drives(robot))
-        pred = predict_currents(fitted, log)
-        inner = slice(25, -25)
-        assert np.sqrt(np.mean((pred[inner] - i[inner]) ** 2)) < 2e-3 * np.sqrt(np.mean(i**2))
+    fitted = load_robot("ur5", drives=ident.drives(robot))
+    pred = predict_currents(fitted, log)
+    inner = slice(25, -25)
+    for j in range(robot.n_joints):
+        rms_i = np.sqrt(np.mean(i[:, j] ** 2))
+        moving = np.abs(v[inner, j]) >= 0.01  # a sign flip one sample early costs 2c there
+        err = (pred[inner, j] - i[inner, j])[moving]
+        assert np.sqrt(np.mean(err**2)) < 2e-3 * rms_i
+    unfitted = predict_currents(robot, log)  # no friction, the sidecar's kt: far off
+    assert np.sqrt(np.mean((unfitted[inner] - i[inner]) ** 2)) > 0.1 * np.sqrt(np.mean(i**2))
 
 
 def test_the_sidecar_keeps_gear_ratio_efficiency_and_back_emf(robot, tmp_path):
@@ -208,9 +212,9 @@ def test_the_sidecar_keeps_gear_ratio_efficiency_and_back_emf(robot, tmp_path):
         assert new.kv == pytest.approx(old.kv)  # the log does not measure the back-EMF
         assert side.sources[n]["torque_constant"].startswith("identified from L (")
         assert "RMS residual" in side.sources[n]["torque_constant"]
-        if HAS_FRICTION:
-            assert new.viscous_friction == pytest.approx(ident.fits[n].viscous_friction)
-            assert new.coulomb_friction == pytest.approx(ident.fits[n].coulomb_friction)
+        assert new.viscous_friction == pytest.approx(ident.fits[n].viscous_friction)
+        assert new.coulomb_friction == pytest.approx(ident.fits[n].coulomb_friction)
+        assert side.sources[n]["coulomb_friction"] == side.sources[n]["torque_constant"]
 
 
 def test_only_the_joints_asked_for_are_identified(robot):

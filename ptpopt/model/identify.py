@@ -405,12 +405,13 @@ class Identification:
         """``robot``'s drives with the identified fields replaced (sources included).
 
         Where the drive's back-EMF constant was left to equal ``kt``, it is
-        kept at the old ``kt``: a current log does not measure it.
+        kept at the old ``kt``: a current log does not measure it. A
+        sigmoid friction term (the fit has none) is set to 0.
         """
         out = dict(robot.drives)
         for joint, fit in self.fits.items():
             old = robot.drives[joint]
-            values = {k: getattr(old, k) for k in FIELDS if hasattr(old, k)}
+            values = {k: getattr(old, k) for k in FIELDS}
             sources = dict(old.sources)
             if old.back_emf_constant is None:
                 values["back_emf_constant"] = old.torque_constant
@@ -420,9 +421,11 @@ class Identification:
                     "a current log does not measure the back-EMF"
                 )
             for name in IDENTIFIED:
-                if name in FIELDS:
-                    values[name] = getattr(fit, name)
-                    sources[name] = self.source(joint)
+                values[name] = getattr(fit, name)
+                sources[name] = self.source(joint)
+            if old.sigmoid_friction:  # the fit has no sigmoid term: it would count twice
+                values["sigmoid_friction"] = 0.0
+                sources["sigmoid_friction"] = f"{self.source(joint)}; the fit has no sigmoid term"
             out[joint] = Drive(**values, sources=sources)
         return out
 
@@ -530,34 +533,47 @@ def identify_drives(
             joint, cur[mask, j], tau[mask, j], v[mask, j], d.gear_ratio * d.efficiency, offset
         )
         fits[joint] = fit
-        cols = [tau[:, j], v[:, j], np.sign(v[:, j])] + ([np.ones(len(v))] if offset else [])
+        vj = at_rest_zero(v[:, j], min_speed)
+        cols = [tau[:, j], vj, np.sign(vj)] + ([np.ones(len(v))] if offset else [])
         predicted[:, j] = np.column_stack(cols) @ p
         used[:, j] = mask
     options = {"min_speed": float(min_speed), "cutoff_hz": float(cutoff_hz), "offset": offset}
     return Identification(fits, logs, np.concatenate(t_parts), cur, predicted, used, options)
 
 
-def predict_currents(robot: Robot, log: Any, cutoff_hz: float = CUTOFF_HZ) -> np.ndarray:
+def predict_currents(
+    robot: Robot, log: Any, cutoff_hz: float = CUTOFF_HZ, min_speed: float = MIN_SPEED
+) -> np.ndarray:
     """Motor currents [A] the drive model predicts for a log, shape ``(n, n_joints)``.
 
     ``i = (tau + b qdot + c sgn(qdot)) / (eta kr kt)`` with ``robot``'s
     drives, ``tau`` by RNEA from the log's ``q``, filtered ``qdot`` and
     ``qddot`` as in :func:`identify_drives` (several logs: rows concatenated).
+    A speed below ``min_speed`` counts as rest in the friction terms (no
+    friction): a logged speed at rest is noise, and its sign would switch
+    the whole Coulomb current on.
     """
     parts = []
     for lg in as_logs(robot, log):
         s = joint_states(robot, lg, cutoff_hz)
-        parts.append(drive_current(robot, s.tau, s.v))
+        parts.append(drive_current(robot, s.tau, at_rest_zero(s.v, min_speed)))
     return np.concatenate(parts)
 
 
+def at_rest_zero(v: np.ndarray, min_speed: float) -> np.ndarray:
+    """``v`` with the speeds below ``min_speed`` set to 0 (rest, for the friction terms)."""
+    return np.where(np.abs(v) < min_speed, 0.0, v)
+
+
 def drive_current(robot: Robot, tau: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``(tau + b v + c sgn v) / (eta kr kt)`` per joint, joints on the last axis."""
-    ds = [robot.drives[n] for n in robot.joint_names]
-    b = np.array([getattr(d, "viscous_friction", 0.0) for d in ds])
-    c = np.array([getattr(d, "coulomb_friction", 0.0) for d in ds])
-    k = np.array([d.efficiency * d.gear_ratio * d.torque_constant for d in ds])
-    return (tau + b * v + c * np.sign(v)) / k
+    """The drive model's current [A] for rigid-body ``tau`` at speed ``v``, joints on the last axis.
+
+    :func:`ptpopt.energy.electrical.motor_current` (the paper's gearbox,
+    friction included) with ``robot``'s drives.
+    """
+    from ..energy.electrical import DriveArrays, motor_current
+
+    return motor_current(tau.T, v.T, DriveArrays.of(robot)).T
 
 
 # --------------------------------------------------------------------------
