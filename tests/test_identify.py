@@ -7,6 +7,8 @@ of the bundled ur5, plus 1 % Gaussian current noise (seeded).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -341,3 +343,38 @@ def test_cli_bad_log_is_one_line_exit_2(robot, tmp_path):
     line = one_error_line(p)
     assert "time is not strictly increasing at sample 1" in line
     assert not (tmp_path / "o.toml").exists()
+
+
+def test_validate_script_compares_the_model_and_the_log_target(robot, tmp_path, capsys):
+    """scripts/validate_currents.py: with the true drives, our error is the 1 % noise."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "validate_currents", Path(__file__).resolve().parents[1] / "scripts/validate_currents.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    t, q, v, i = synthetic(robot, noise=0.01, duration=4.0)
+    log = write_generic(tmp_path / "g.csv", robot, t, q, v, i)
+    with open(log) as f:  # a target-current column per joint: the measured current + 0.5 A
+        lines = f.read().splitlines()
+    extra = ",".join(f"i_target_{n}" for n in robot.joint_names)
+    rows = [f"{ln},{','.join(f'{x + 0.5:.9g}' for x in i[k])}" for k, ln in enumerate(lines[1:])]
+    log.write_text("\n".join([f"{lines[0]},{extra}", *rows]) + "\n")
+    ident = identify_drives(robot, log_from_arrays(t, q, v, i, robot.joint_names))
+    drives = tmp_path / "true.toml"
+    drives.write_text(sidecar_text(robot, ident), encoding="utf-8")
+    assert mod.main(["ur5", str(log), "--drives", str(drives), "--work"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    table: dict[str, list[str]] = {}  # the first table (the work table follows)
+    for ln in out:
+        if ln.split()[:1] and ln.split()[0] in robot.drives:
+            table.setdefault(ln.split()[0], ln.split())
+    for n in robot.joint_names:
+        row = [float(x) for x in table[n][1:]]
+        rms_i, ours_moving, target_all = row[0], row[2], row[3]
+        assert ours_moving < 0.015 * rms_i, (n, row)
+        assert target_all == pytest.approx(0.5, rel=1e-6)
+    assert any(ln.startswith("total") for ln in out)
+    assert mod.main(["ur5", str(tmp_path / "missing.csv")]) == 2
+    assert "log not found" in capsys.readouterr().err
