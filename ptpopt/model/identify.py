@@ -623,7 +623,12 @@ def sidecar_text(robot: Robot, ident: Identification) -> str:
             lines.append(f"offset_current = {_value(fit.offset)}  # [A], not part of the drive")
     for joint in robot.joint_names:
         d = drives[joint]
-        table = {k: getattr(d, k) for k in FIELDS if getattr(d, k) is not None}
+        table = {
+            k: getattr(d, k)
+            for k in FIELDS
+            if getattr(d, k) is not None
+            and not (k.startswith("sigmoid_") and not d.sigmoid_friction)  # unused, as drive_rows
+        }
         lines += ["", f"[drives.{_key(joint)}]"]
         lines += [f"{k} = {_value(v)}" for k, v in table.items()]
         lines += ["", f"[drives.{_key(joint)}.sources]"]
