@@ -263,6 +263,14 @@ def test_nan_is_named_with_joint_and_sample(robot, tmp_path):
         read_log(path, robot)
 
 
+def test_arrays_of_the_wrong_shape_or_kind(robot):
+    t, q, v, i = synthetic(robot)
+    with pytest.raises(LogError, match=r"current must have shape \(2000, 6\), got \(2000, 5\)"):
+        log_from_arrays(t, q, v, i[:, :5], robot.joint_names)
+    with pytest.raises(LogError, match="q must be an array of numbers"):
+        log_from_arrays(t, [["a"] * 6] * len(t), v, i, robot.joint_names)
+
+
 def test_too_few_samples(robot):
     t, q, v, i = synthetic(robot)
     with pytest.raises(LogError, match=r"too few samples \(10\)"):

@@ -141,7 +141,10 @@ def log_from_arrays(
     names = tuple(joint_names)
     arr = {}
     for what, x in (("t", t), ("q", q), ("v", v), ("current", current)):
-        arr[what] = np.asarray(x, dtype=float)
+        try:
+            arr[what] = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise LogError(f"{name}: {what} must be an array of numbers") from None
     n = arr["t"].shape[0] if arr["t"].ndim == 1 else -1
     if n < 0:
         raise LogError(f"{name}: the time column must be one-dimensional")
@@ -150,7 +153,10 @@ def log_from_arrays(
             raise LogError(
                 f"{name}: {what} must have shape ({n}, {len(names)}), got {arr[what].shape}"
             )
-    tc = None if target_current is None else np.asarray(target_current, dtype=float)
+    try:
+        tc = None if target_current is None else np.asarray(target_current, dtype=float)
+    except (TypeError, ValueError):
+        raise LogError(f"{name}: target_current must be an array of numbers") from None
     if tc is not None and tc.shape != (n, len(names)):
         raise LogError(f"{name}: target_current must have shape ({n}, {len(names)})")
     if n < MIN_SAMPLES:
