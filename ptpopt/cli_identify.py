@@ -30,10 +30,10 @@ def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> N
     p.add_argument("--out", metavar="OUT.toml", required=True, help="drive sidecar to write")
     p.add_argument("--plots", metavar="DIR", help="write current_<joint>.png per joint")
     p.add_argument("--joints", metavar="J1,J2", help="identify only these joints (default all)")
-    p.add_argument("--min-speed", type=float, default=MIN_SPEED,
+    p.add_argument("--min-speed", type=float, default=MIN_SPEED, metavar="RAD_PER_S",
                    help=f"leave samples slower than this [rad/s] out of a joint's fit "
                    f"(default {MIN_SPEED:g})")  # fmt: skip
-    p.add_argument("--cutoff", type=float, default=CUTOFF_HZ,
+    p.add_argument("--cutoff", type=float, default=CUTOFF_HZ, metavar="HZ",
                    help=f"zero-phase low-pass of qdot before differencing [Hz] "
                    f"(default {CUTOFF_HZ:g})")  # fmt: skip
     p.add_argument("--offset", action="store_true",

@@ -238,6 +238,10 @@ def test_missing_columns_are_named(robot, tmp_path):
     path = write_generic(tmp_path / "g.csv", robot, *synthetic(robot), drop="i_elbow_joint")
     with pytest.raises(LogError, match=r"missing column\(s\) i_elbow_joint"):
         read_log(path, robot)
+    bare = tmp_path / "bare.csv"
+    bare.write_text("\n".join(path.read_text().splitlines()[1:]) + "\n")
+    with pytest.raises(LogError, match="the first line is numbers, not a header"):
+        read_log(bare, robot)
     rt = tmp_path / "r.csv"
     rt.write_text("timestamp actual_q_0\n0 1\n", encoding="utf-8")
     with pytest.raises(LogError, match=r"missing column\(s\) actual_q_1, .*UR RTDE"):

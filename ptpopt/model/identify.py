@@ -233,6 +233,11 @@ def read_log(path: str | os.PathLike[str], robot: Robot) -> MotionLog:
     """
     name = os.fspath(path)
     header, rows = _read_rows(Path(path), name)
+    if all(_is_float(h) for h in header):
+        raise LogError(
+            f"{name}: the first line is numbers, not a header; the log needs a header line "
+            "(timestamp actual_q_0 ... for a UR RTDE log, or t,q_<joint>,v_<joint>,i_<joint>)"
+        )
     col = {h: k for k, h in enumerate(header)}
     joints = robot.joint_names
     if _RTDE_TIME in col or any(h.startswith("actual_q_") for h in header):
