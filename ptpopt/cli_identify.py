@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from .model.identify import CUTOFF_HZ, MIN_SPEED
+from .model.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
 
 
 def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
@@ -83,12 +83,20 @@ def run_identify_command(args: argparse.Namespace, load: Callable) -> int:
           )  # fmt: skip
     head = f"{'joint':<22}{'kt [N m/A]':>12}{'b [N m s/rad]':>15}{'c [N m]':>10}"
     head += f"{'offset [A]':>12}" if args.offset else ""
-    print(head + f"{'samples':>9}{'RMS [A]':>10}{'R^2':>8}")
+    print(head + f"{'samples':>9}{'RMS [A]':>10}{'R^2':>8}{'torque share':>14}")
     for joint, f in ident.fits.items():
         row = f"{joint:<22}{f.torque_constant:>12.5g}{f.viscous_friction:>15.4g}"
         row += f"{f.coulomb_friction:>10.4g}"
         row += f"{f.offset:>12.4g}" if f.offset is not None else ""
-        print(row + f"{f.n_samples:>9}{f.rms_residual:>10.4g}{f.r2:>8.4f}")
+        weak = " (weak kt)" if f.weak_torque_constant else ""
+        row += f"{f.n_samples:>9}{f.rms_residual:>10.4g}{f.r2:>8.4f}{f.torque_share:>14.3f}"
+        print(row + weak)
+    weak = [j for j, f in ident.fits.items() if f.weak_torque_constant]
+    if weak:
+        print(f"weak kt ({', '.join(weak)}): the rigid-body torque explains under "
+              f"{WEAK_TORQUE_SHARE:.0%} of the current, so kt (and b, c in N m) follow the "
+              "URDF's and rotors' inertias; the current predictions hold. A log with a known "
+              "payload, or larger accelerations, pins kt down.")  # fmt: skip
     print(f"wrote {args.out}")
     if args.plots:
         print(f"wrote {len(files)} figures to {args.plots}")

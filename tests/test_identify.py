@@ -144,6 +144,20 @@ def test_the_residual_is_the_noise_and_is_measured_on_the_fitted_samples(robot):
         assert 0.008 < ratio < 0.012, (n, ratio)
 
 
+def test_torque_share_flags_a_joint_whose_current_is_mostly_friction(robot):
+    """The rigid-body share of the current, against the same share of the true model."""
+    t, q, v, a = excitation(robot)
+    tau = robot.inverse_dynamics(q, v, a)
+    ident = identify_drives(robot, log_from_arrays(*synthetic(robot), robot.joint_names))
+    for j, n in enumerate(robot.joint_names):
+        m = ident.used[:, j]
+        truth = np.sqrt(
+            np.mean(tau[m, j] ** 2) / np.mean((tau + B * v + C * np.sign(v))[m, j] ** 2)
+        )
+        assert ident.fits[n].torque_share == pytest.approx(truth, rel=0.01)
+    assert [n for n, f in ident.fits.items() if f.weak_torque_constant] == ["wrist_3_joint"]
+
+
 def test_the_offset_is_fitted_only_when_asked(robot):
     t, q, v, i = synthetic(robot, offset=0.05)
     log = log_from_arrays(t, q, v, i, robot.joint_names)
@@ -320,6 +334,7 @@ def test_cli_identify_writes_a_sidecar_and_plots(robot, tmp_path):
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert "shoulder_lift_joint" in p.stdout and "R^2" in p.stdout
+    assert "weak kt" not in p.stdout  # the wrist 3 is not among the two
     again = load_robot("ur5", drives=out)
     kt = true_kt(robot)
     for j, n in enumerate(robot.joint_names):
@@ -390,3 +405,13 @@ def test_validate_script_compares_the_model_and_the_log_target(robot, tmp_path, 
     assert any(ln.startswith("total") for ln in out)
     assert mod.main(["ur5", str(tmp_path / "missing.csv")]) == 2
     assert "log not found" in capsys.readouterr().err
+
+
+def test_cli_names_the_joints_with_a_weak_kt(robot, tmp_path, capsys):
+    log = write_generic(tmp_path / "g.csv", robot, *synthetic(robot, duration=4.0))
+    assert main(["identify", "ur5", str(log), "--out", str(tmp_path / "o.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "weak kt (wrist_3_joint):" in out
+    assert [ln for ln in out.splitlines() if ln.endswith("(weak kt)")][0].startswith("wrist_3")
+    side = load_sidecar(tmp_path / "o.toml")
+    assert side.sources["wrist_3_joint"]["torque_constant"].startswith("identified from")

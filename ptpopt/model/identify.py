@@ -82,6 +82,8 @@ CUTOFF_HZ = 10.0
 """Default cut-off [Hz] of the zero-phase low-pass on ``qdot``."""
 FILTER_ORDER = 4
 """Order of the Butterworth low-pass (applied forward and backward)."""
+WEAK_TORQUE_SHARE = 0.3
+"""Below this :attr:`JointFit.torque_share`, ``kt`` is reported as weakly determined."""
 IDENTIFIED = ("torque_constant", "viscous_friction", "coulomb_friction")
 """The drive fields that :func:`identify_drives` fits."""
 _RTDE_TIME = "timestamp"
@@ -362,6 +364,12 @@ class JointFit:
         n_samples: Samples the fit used (``|qdot| >= min_speed``, off the edges).
         rms_residual: RMS of measured minus fitted current over those, in [A].
         r2: Coefficient of determination of the fit over those samples.
+        torque_share: RMS of the rigid-body part of the fitted current
+            (``tau / (eta kr kt)``) over the RMS of the fitted current. Where
+            it is small (below :data:`WEAK_TORQUE_SHARE`), friction explains
+            the current and ``kt`` rests on little: the current predictions
+            hold, but ``kt`` (and ``b``, ``c`` in N m, which scale with it)
+            follow whatever the URDF's and rotors' inertias are.
     """
 
     joint: str
@@ -372,6 +380,12 @@ class JointFit:
     n_samples: int
     rms_residual: float
     r2: float
+    torque_share: float
+
+    @property
+    def weak_torque_constant(self) -> bool:
+        """Whether ``kt`` rests on little (``torque_share < WEAK_TORQUE_SHARE``)."""
+        return self.torque_share < WEAK_TORQUE_SHARE
 
 
 @dataclass(frozen=True)
@@ -469,9 +483,10 @@ def _fit_joint(
     ss_tot = float(np.sum((cur - cur.mean()) ** 2))
     rms = float(np.sqrt(np.mean(res**2)))
     r2 = 1.0 - float(np.sum(res**2)) / ss_tot if ss_tot > 0 else float("nan")
+    share = float(np.sqrt(np.mean((p[0] * tau) ** 2) / max(np.mean(fitted**2), 1e-300)))
     fit = JointFit(
         joint, 1.0 / (kr_eta * p[0]), p[1] / p[0], p[2] / p[0],
-        float(p[3]) if offset else None, len(cur), rms, r2,
+        float(p[3]) if offset else None, len(cur), rms, r2, share,
     )  # fmt: skip
     return fit, p
 
@@ -629,7 +644,7 @@ def sidecar_text(robot: Robot, ident: Identification) -> str:
     for joint, fit in ident.fits.items():
         lines += ["", f"[meta.identify.fit.{_key(joint)}]"]
         lines += [f"n_samples = {fit.n_samples}", f"rms_residual = {_value(fit.rms_residual)}"]
-        lines += [f"r2 = {_value(fit.r2)}"]
+        lines += [f"r2 = {_value(fit.r2)}", f"torque_share = {_value(fit.torque_share)}"]
         if fit.offset is not None:
             lines.append(f"offset_current = {_value(fit.offset)}  # [A], not part of the drive")
     for joint in robot.joint_names:
