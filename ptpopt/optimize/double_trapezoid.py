@@ -11,14 +11,17 @@ than the clearance, the clearance becomes a constraint of one more polish
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
+from ..energy import energy
 from ..exceptions import PtpoptError
 from ..laws import SumLaw
+from ..model.robot import without_friction
 from .clearance import clearance_polish
 from .result import JointParameters, Result, Status, build_result
 from .run import Run
@@ -173,18 +176,25 @@ def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
     then never worse, under friction, than the frictionless optimum (the
     friction surface has its own minima, and the coarse grid can miss the
     basin the frictionless one lies in: Panda move 1 of
-    ``scripts/friction_savings.py``, 5.62 % against 5.78 %).
+    ``scripts/friction_savings.py``, 5.62 % against 5.78 %). Its checks use
+    the exact model with friction; its ranking the frictionless energy.
     """
     problem, s = run.problem, run.settings
     blind = BatchObjective(problem, penalty=obj.penalty, model=obj.model)
-    blind.drives, blind.e_ref = obj.drives.without_friction(), obj.e_ref
+    blind.drives = obj.drives.without_friction()
+    # the frictionless run's own scale (its tolerances and penalty): the same search as it
+    frictionless = dataclasses.replace(problem.robot, drives=without_friction(problem.robot.drives))
+    blind.e_ref = energy(frictionless, problem.reference, model=obj.model).total
     na, nu = s.grid
     starts = search_starts(blind, len(problem.free), na, nu, s.sweeps, s.polish_starts)
-    candidates, nit, *_ = polish(blind, starts, s.nodes, obj.e_ref, s.maxiter)
+    candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, s.maxiter)
     C = np.stack(candidates)
-    obj.nfev += blind.nfev
     run.nit += nit
-    return C[int(np.argmin(blind(C, s.nodes)))]
+    # the lowest candidate that passes the checks, as the frictionless run returns it (its
+    # lowest one can fail a check: Panda move 6, whose friction search then missed the basin)
+    best, _ = _best_valid(run, blind, C, len(starts))
+    obj.nfev += blind.nfev
+    return best[5] if best is not None else C[int(np.argmin(blind(C, s.nodes)))]
 
 
 def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
