@@ -646,13 +646,15 @@ def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any
 
 
 def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
-    """``knots`` / ``reshape_bottleneck``, or ``law_options`` with ``--transcription-start``
-    or ``--search``."""
-    kw: dict[str, Any] = {"knots": args.knots, "reshape_bottleneck": args.reshape_bottleneck}
+    """``law_options`` from ``--knots``, ``--reshape-bottleneck``, ``--transcription-start``
+    and ``--search`` (none given: the law's defaults)."""
     start = getattr(args, "transcription_start", "auto")
     search = getattr(args, "search", "thorough")
     if start == "auto" and search == "thorough":
-        return kw
+        if args.knots is None and not args.reshape_bottleneck:
+            return {}
+        if args.law != "piecewise-linear":
+            raise InvalidInputError("--knots and --reshape-bottleneck need --law piecewise-linear")
     if args.law != "piecewise-linear":
         flag = "--transcription-start" if start != "auto" else "--search"
         raise InvalidInputError(f"{flag} needs --law piecewise-linear")

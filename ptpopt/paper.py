@@ -9,6 +9,7 @@ be reproduced from Table 1 while the relative savings can be compared.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -17,7 +18,8 @@ import numpy as np
 
 from .model.kinematics import planar_ik
 from .model.robot import Robot, load_robot
-from .optimize import optimize
+from .optimize import PiecewiseLinearOptions, optimize
+from .optimize.piecewise_linear import DEFAULT_KNOTS
 from .optimize.result import Result
 
 START_XY = (0.300, 0.0)
@@ -145,6 +147,8 @@ def compare_laws(
 
     if bound:
         from .bound import energy_bound
+    richer = PiecewiseLinearOptions(knots=DEFAULT_KNOTS if knots is None else knots)
+    reshaped = dataclasses.replace(richer, reshape_bottleneck=True)
     head = (
         f"{'case':<5}{'E_ref':>9}{'E_paper':>9}{'E_' + law[:4]:>9}{'E_resh':>9}{'bound a':>9}"
         f"{'bound b':>9} | {'paper/a':>8}{'law/a':>8}{'resh/b':>8} | "
@@ -159,9 +163,9 @@ def compare_laws(
         robot, q0, q1 = case_robot_and_move(case)
         tag = f"({case.label})"
         paper, t_p = timed(optimize, robot, q0, q1, what=f"{tag} paper's law")
-        rich, t_r = timed(optimize, robot, q0, q1, law=law, knots=knots, what=f"{tag} {law}")
+        rich, t_r = timed(optimize, robot, q0, q1, law=law, law_options=richer, what=f"{tag} {law}")
         resh, t_s = timed(
-            optimize, robot, q0, q1, law=law, knots=knots, reshape_bottleneck=True,
+            optimize, robot, q0, q1, law=law, law_options=reshaped,
             what=f"{tag} reshaped bottleneck",
         )  # fmt: skip
         e_ref = paper.energy_ref

@@ -16,8 +16,8 @@ import argparse
 from pathlib import Path
 
 from ptpopt.optimize import optimize
+from ptpopt.outputs.replay import replay_html, replay_html_cases
 from ptpopt.paper import TABLE4, case_robot_and_move, run_paper
-from ptpopt.visualization import replay_html, replay_html_cases
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 

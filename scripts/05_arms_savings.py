@@ -1,6 +1,6 @@
 """Energy saving on one example move of every bundled example-robot-data arm.
 
-For each arm of :func:`ptpopt.arms.bundled_arm_names` the script loads the
+For each arm of :func:`ptpopt.model.library.bundled_arm_names` the script loads the
 URDF with its (illustrative) drive sidecar, optimises one joint-space move
 at unchanged cycle time and prints a table. The last column is the smallest
 self-collision clearance of the optimised motion in [mm] (sampled every
@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from ptpopt import PtpoptError, load_robot
-from ptpopt.arms import arm_spec, bundled_arm_names
 from ptpopt.collision import CollisionChecker
+from ptpopt.model.library import arm_spec, bundled_arm_names
 from ptpopt.optimize import optimize
 
 DEG = math.pi / 180

@@ -1,9 +1,9 @@
-"""How much more does a richer added law save? (issue 7, items 2 and 3).
+"""How much more does a richer added law save than the paper's?
 
 For each of the paper's four cases (Table 1, ``Ta = T/3``) this prints the
 reference energy, the paper's double-trapezoid optimum
 (:func:`ptpopt.optimize`), the piecewise-linear law on the free joints
-(:func:`ptpopt.richer.optimize_richer`), the same with the bottleneck
+(``law="piecewise-linear"``), the same with the bottleneck
 reshaped, the direct-transcription bounds (variants a and b), the share of
 the available saving each captures, and the wall times.
 
@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import argparse
 
+from ptpopt.optimize.piecewise_linear import DEFAULT_KNOTS
 from ptpopt.paper import compare_laws
-from ptpopt.richer import DEFAULT_KNOTS
 
 
 def main() -> None:

@@ -51,11 +51,11 @@ from scipy.optimize import minimize
 import ptpopt
 from ptpopt import load_robot, optimize
 from ptpopt.energy import DEFAULT_NODES, DriveArrays, energy
-from ptpopt.motion_laws import DoubleTrapezoid, SumLaw, Trajectory
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trajectory
+from ptpopt.model.robot import PARALLEL_MIN_BATCH, _n_threads
 from ptpopt.optimize import SEARCH_NODES, BatchObjective
 from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import ALPHA_RANGE, build_problem
-from ptpopt.robot import PARALLEL_MIN_BATCH, _n_threads
 
 HERE = Path(__file__).resolve().parent
 DEG = math.pi / 180
@@ -434,7 +434,7 @@ def bench_straightforward(starts: int, ptpopt_cases: dict[str, Any]) -> dict[str
 
 def chain_urdf(n: int, seed: int) -> str:
     """URDF of a random serial chain with ``n`` revolute joints and drive data."""
-    from ptpopt.chains import random_chain_urdf
+    from ptpopt.model.chains import random_chain_urdf
 
     return random_chain_urdf(n, seed)
 

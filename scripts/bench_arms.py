@@ -50,7 +50,7 @@ DEFAULT_ARMS = ("ur5", "panda", "chain6", "chain7")
 def robot_for(name: str, tmp: Path) -> Any:
     """A bundled arm by name, or ``chainN``: a random N-joint chain (seed N)."""
     if name.startswith("chain"):
-        from ptpopt.chains import random_chain_urdf
+        from ptpopt.model.chains import random_chain_urdf
 
         n = int(name[5:])
         path = tmp / f"{name}.urdf"

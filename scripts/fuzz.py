@@ -102,7 +102,7 @@ import numpy as np
 from numpy.polynomial.legendre import leggauss
 
 import ptpopt
-from ptpopt.chains import random_chain_urdf
+from ptpopt.model.chains import random_chain_urdf
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_arms import LAWS, law_keywords  # noqa: E402  (scripts/: the --law names)

@@ -2,7 +2,7 @@
 
 ``docs/replay.png`` is a headless-Chromium screenshot of ``docs/replay.html``
 (written first by ``scripts/04_replay.py`` if missing) paused at mid-motion;
-``docs/plots.png`` is the overview figure of :func:`ptpopt.plots.write_plots`
+``docs/plots.png`` is the overview figure of :func:`ptpopt.outputs.plots.write_plots`
 for the same case; ``docs/replay_obstacle.png`` is the replay of a UR5 move
 among the obstacles of ``robots/obstacles_example.toml`` (table, wall, ball,
 post), drawn translucent. All are made by ptpopt's own code and
@@ -25,9 +25,9 @@ from PIL import Image
 from ptpopt import load_robot
 from ptpopt.model.library import arm_spec
 from ptpopt.optimize import optimize
+from ptpopt.outputs.plots import write_plots
+from ptpopt.outputs.replay import replay_html, screenshot
 from ptpopt.paper import TABLE4, case_robot_and_move
-from ptpopt.plots import write_plots
-from ptpopt.visualization import replay_html, screenshot
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"

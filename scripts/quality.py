@@ -67,7 +67,7 @@ def one_move(
                 search="fast", reshape_bottleneck=law == "fast-reshaped"
             )
         elif law == "reshaped":
-            kw["reshape_bottleneck"] = True
+            kw["law_options"] = PiecewiseLinearOptions(reshape_bottleneck=True)
         res, dt = timed(ptpopt.optimize, robot, q0, q1, **kw)
         rec["e_ref"] = res.energy_ref
         rec["status_ref_invalid"] = res.status == 3

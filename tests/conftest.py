@@ -12,7 +12,7 @@ import pytest
 from hypothesis import settings
 
 import ptpopt
-from ptpopt.chains import random_chain_urdf as chain_urdf
+from ptpopt.model.chains import random_chain_urdf as chain_urdf
 from ptpopt.paper import GOAL_XY, START_XY
 
 # CI draws the same property-test examples every run (reproducible); local

@@ -10,14 +10,14 @@ import pytest
 from lxml import etree
 
 from ptpopt import DriveError, load_robot
-from ptpopt.arms import (
+from ptpopt.model.library import (
     ArmSpec,
     arm_spec,
     arm_spec_for_urdf,
     bundled_arm_names,
     example_robot_data_dir,
 )
-from ptpopt.robot import robots_dir
+from ptpopt.model.robot import robots_dir
 
 if sys.version_info >= (3, 11):
     import tomllib

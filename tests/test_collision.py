@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from ptpopt import InvalidInputError, load_robot
-from ptpopt.arms import arm_spec
 from ptpopt.collision import DISTANCE_TOLERANCE, CollisionChecker, Obstacle, load_obstacles
+from ptpopt.model.library import arm_spec
+from ptpopt.model.robot import robots_dir
 from ptpopt.problem import build_problem
-from ptpopt.robot import robots_dir
 
 UR5_HOME = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 UR5_FOLDED = (0.0, -math.pi / 2, 3.1, 0.0, 0.0, 0.0)  # elbow folded: forearm into shoulder

@@ -135,7 +135,8 @@ def test_reshapes_a_bottleneck_that_moves_alone() -> None:
     q0, q1 = [0.0, 0.5], [1.5, 0.5]
     opts = PiecewiseLinearOptions(search="fast", reshape_bottleneck=True)
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=opts)
-    thorough = optimize(robot, q0, q1, law="piecewise-linear", reshape_bottleneck=True)
+    reshaped = PiecewiseLinearOptions(reshape_bottleneck=True)
+    thorough = optimize(robot, q0, q1, law="piecewise-linear", law_options=reshaped)
     assert thorough.energy_opt < thorough.energy_ref  # the premise: reshaping pays here
     assert res.options["fast_search_used"] is True, res.message
     check_contract(robot, res, q0, q1)
@@ -184,7 +185,7 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
 def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path) -> None:
     """chain7 move 20 of scripts/bench_arms.py (rounded): j6 2.6e-4 rad past its limit between
     the quadrature points; with 0.53 mrad of room it passes (measured 141.1 of 214.9 J)."""
-    from ptpopt.chains import random_chain_urdf
+    from ptpopt.model.chains import random_chain_urdf
 
     path = tmp_path / "chain7.urdf"
     path.write_text(random_chain_urdf(7, seed=7))

@@ -1,4 +1,4 @@
-"""Tests of the package layout (issue 10): no cycles, aliases, Status, law options."""
+"""Tests of the package layout: no cycles, no redirect modules, Status, law options."""
 
 from __future__ import annotations
 
@@ -18,19 +18,24 @@ from ptpopt.paper import TABLE4, case_robot_and_move
 
 PACKAGE = Path(ptpopt.__file__).resolve().parent
 MAX_FUNCTION_LINES = 100  # the issue's limit, docstrings included
-ALIASES = {  # old module path -> where it lives now
-    "ptpopt.robot": "ptpopt.model.robot",
-    "ptpopt.drives": "ptpopt.model.drives",
-    "ptpopt.arms": "ptpopt.model.library",
-    "ptpopt.motion_laws.piecewise_linear": "ptpopt.laws.piecewise_linear",
-    "ptpopt.motion_laws.double_trapezoid": "ptpopt.laws.double_trapezoid",
-    "ptpopt.richer": "ptpopt.optimize.piecewise_linear",
-    "ptpopt.result": "ptpopt.optimize.result",
-    "ptpopt.visualization": "ptpopt.outputs.replay",
-    "ptpopt.plots": "ptpopt.outputs.plots",
-    "ptpopt.kinematics": "ptpopt.model.kinematics",
-    "ptpopt.chains": "ptpopt.model.chains",
-}
+REMOVED = (  # module paths of 0.1.0 that only redirected, removed in 0.2.0 (CHANGELOG.md)
+    "ptpopt.arms",
+    "ptpopt.chains",
+    "ptpopt.drives",
+    "ptpopt.export",
+    "ptpopt.kinematics",
+    "ptpopt.motion_laws",
+    "ptpopt.motion_laws.double_trapezoid",
+    "ptpopt.motion_laws.lobe",
+    "ptpopt.motion_laws.motion_law",
+    "ptpopt.motion_laws.piecewise_linear",
+    "ptpopt.motion_laws.trapezoid",
+    "ptpopt.plots",
+    "ptpopt.result",
+    "ptpopt.richer",
+    "ptpopt.robot",
+    "ptpopt.visualization",
+)
 
 
 def _modules() -> dict[str, Path]:
@@ -97,9 +102,27 @@ def test_no_function_over_the_limit() -> None:
     assert not long
 
 
-@pytest.mark.parametrize(("old", "new"), sorted(ALIASES.items()))
-def test_old_module_paths_are_the_new_modules(old: str, new: str) -> None:
-    assert importlib.import_module(old) is importlib.import_module(new)
+@pytest.mark.parametrize("old", REMOVED)
+def test_old_module_paths_are_gone(old: str) -> None:
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(old)
+
+
+def _only_re_exports(path: Path) -> bool:
+    """The whole body (docstring aside) imports from inside the package and assigns."""
+    body = [
+        n
+        for n in ast.parse(path.read_text()).body
+        if not (isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant))
+    ]
+    relative = any(isinstance(n, ast.ImportFrom) and n.level for n in body)
+    return relative and all(isinstance(n, (ast.Import, ast.ImportFrom, ast.Assign)) for n in body)
+
+
+def test_no_redirect_module_is_left() -> None:
+    """No module (packages' ``__init__`` aside) only re-exports another, as 0.1.0's aliases did."""
+    mods = _modules()
+    assert not [m for m, p in mods.items() if p.name != "__init__.py" and _only_re_exports(p)]
 
 
 def test_status_is_an_int_enum_with_a_message_table() -> None:
@@ -121,31 +144,11 @@ def test_result_status_is_a_status_and_json_an_int(case_a) -> None:  # type: ign
     assert json.loads(json.dumps(res.to_dict()))["status"] == 0
 
 
-def test_law_options_and_the_old_keywords_agree(case_a) -> None:  # type: ignore[no-untyped-def]
-    old = optimize(*case_a, law="piecewise-linear", knots=4, collision=False)
-    new = optimize(
-        *case_a,
-        law="piecewise-linear",
-        law_options=PiecewiseLinearOptions(knots=4),
-        collision=False,
-    )
-    assert new.energy_opt == old.energy_opt
-    assert np.array_equal(new.x, old.x)
-    assert new.options["knots"] == 4
-
-
 def test_law_options_are_checked(case_a) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(InvalidInputError, match="not both"):
-        optimize(
-            *case_a,
-            law="piecewise-linear",
-            knots=4,
-            law_options=PiecewiseLinearOptions(knots=4),
-        )
     with pytest.raises(InvalidInputError, match="must be a DoubleTrapezoidOptions"):
         optimize(*case_a, law_options=PiecewiseLinearOptions())
-    with pytest.raises(InvalidInputError, match="need law='piecewise-linear'"):
-        optimize(*case_a, knots=4)
+    with pytest.raises(TypeError, match="knots"):
+        optimize(*case_a, knots=4)  # type: ignore[call-arg]  # removed in 0.2.0: law_options
     with pytest.raises(InvalidInputError, match="knots must be an integer"):
         PiecewiseLinearOptions(knots=-1)
 

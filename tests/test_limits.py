@@ -21,8 +21,8 @@ import ptpopt
 from ptpopt.collision import CollisionChecker, Obstacle
 from ptpopt.energy import energy
 from ptpopt.model.drives import FIELDS
+from ptpopt.model.robot import robots_dir
 from ptpopt.problem import build_problem
-from ptpopt.robot import robots_dir
 
 from .test_optimize import check_contract
 

@@ -1,4 +1,4 @@
-"""Tests of the PNG figures (ptpopt.plots)."""
+"""Tests of the PNG figures (ptpopt.outputs.plots)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 import ptpopt
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.plots import cumulative_energy, motor_power, write_plots, write_plots_cases
+from ptpopt.outputs.plots import cumulative_energy, motor_power, write_plots, write_plots_cases
 
 Q_START = [-0.680, 1.911]  # paper case (a), righty
 Q_GOAL = [1.066, 1.318]

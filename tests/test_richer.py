@@ -1,22 +1,24 @@
-"""Tests of the piecewise-linear law and ptpopt.richer (issue 7, items 2-3)."""
+"""Tests of the piecewise-linear law and its solver (ptpopt.optimize.piecewise_linear)."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 import pytest
 
 from ptpopt.energy import energy
 from ptpopt.exceptions import InvalidInputError
-from ptpopt.motion_laws import SumLaw
-from ptpopt.motion_laws.piecewise_linear import (
+from ptpopt.laws import SumLaw
+from ptpopt.laws.piecewise_linear import (
     PiecewiseLinearLaw,
     displacement_weights,
     piecewise_linear,
     zero_displacement_basis,
 )
-from ptpopt.optimize import optimize
+from ptpopt.optimize import PiecewiseLinearOptions, optimize
+from ptpopt.optimize.knots import knot_times
 from ptpopt.paper import TABLE4, case_robot_and_move
-from ptpopt.richer import knot_times, optimize_richer
 
 SPEED_EPS = 1e-9  # relative slack on the speed limit
 POS_ATOL = 1e-12  # [rad] start and goal
@@ -88,12 +90,18 @@ def test_knot_times_contain_reference_breakpoints() -> None:
     assert np.all(np.diff(tk) > 0) and tk[0] > 0 and tk[-1] < T
 
 
+def _richer(robot: Any, q0: np.ndarray, q1: np.ndarray, **law_options: Any) -> Any:
+    """``law="piecewise-linear"`` with these :class:`PiecewiseLinearOptions`."""
+    options = PiecewiseLinearOptions(**law_options)
+    return optimize(robot, q0, q1, law="piecewise-linear", law_options=options)
+
+
 @pytest.fixture(scope="module")
 def paper_results() -> dict[str, tuple]:
     out = {}
     for label, case in CASES.items():
         robot, q0, q1 = case_robot_and_move(case)
-        out[label] = (robot, q0, q1, optimize(robot, q0, q1), optimize_richer(robot, q0, q1))
+        out[label] = (robot, q0, q1, optimize(robot, q0, q1), _richer(robot, q0, q1))
     return out
 
 
@@ -139,7 +147,7 @@ def test_richer_not_below_bound(paper_results: dict[str, tuple], label: str) -> 
 @pytest.mark.parametrize("label", ["b", "d"])
 def test_reshaped_bottleneck(paper_results: dict[str, tuple], label: str) -> None:
     robot, q0, q1, _, rich = paper_results[label]
-    res = optimize_richer(robot, q0, q1, reshape_bottleneck=True)
+    res = _richer(robot, q0, q1, reshape_bottleneck=True)
     assert res.success
     traj = res.optimal
     assert traj.duration == pytest.approx(rich.duration, rel=1e-15)
@@ -202,8 +210,8 @@ def test_extreme_times_hold_every_position_peak(seed: int) -> None:
     """Where the piecewise-quadratic positions peak: the times the position limits are imposed."""
     import importlib
 
+    from ptpopt.model.robot import load_robot
     from ptpopt.problem import build_problem
-    from ptpopt.robot import load_robot
 
     pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
     problem = build_problem(load_robot("planar_2r"), [0.1, 0.5], [1.0, -0.3])

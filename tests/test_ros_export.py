@@ -18,7 +18,7 @@ import pytest
 
 import ptpopt
 from ptpopt.exceptions import InvalidInputError, MissingDependencyError, PtpoptError
-from ptpopt.export import (
+from ptpopt.outputs.ros import (
     ROS_TOPIC,
     TRAJECTORY_TYPE,
     joint_trajectory,

@@ -1,4 +1,4 @@
-"""Tests of the offline HTML replay (ptpopt.visualization)."""
+"""Tests of the offline HTML replay (ptpopt.outputs.replay)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import pytest
 import ptpopt
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.visualization import (
+from ptpopt.outputs.replay import (
     BROWSER_FLAGS,
     BROWSERS,
     read_replay_meta,

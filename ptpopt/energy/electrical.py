@@ -8,7 +8,7 @@ r"""The DC motor's electrical model: current, armature voltage and power (paper 
 
 This is the one place where ptpopt turns joint torques and speeds into motor
 current, voltage and power; :mod:`ptpopt.energy`, :mod:`ptpopt.bound` and
-:mod:`ptpopt.plots` call it.
+:mod:`ptpopt.outputs.plots` call it.
 """
 
 from __future__ import annotations

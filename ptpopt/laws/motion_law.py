@@ -64,7 +64,7 @@ class SumLaw:
     Attributes:
         base: The reference trapezoid.
         added: The zero-displacement law added to it (a :class:`DoubleTrapezoid`
-            or a :class:`~ptpopt.motion_laws.piecewise_linear.PiecewiseLinearLaw`).
+            or a :class:`~ptpopt.laws.piecewise_linear.PiecewiseLinearLaw`).
     """
 
     base: Trapezoid

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Any
 
@@ -61,36 +60,24 @@ __all__ = [
     "penalised",
 ]
 
-LEGACY_LAW_OPTIONS = ("knots", "reshape_bottleneck")
-"""Keywords of :func:`optimize` kept as a compatibility path for ``law_options``."""
 
-
-def law_options_for(solver: LawSolver, law_options: Any, **legacy: Any) -> Any:
-    """The solver's options object, with the compatibility keywords mapped into it.
+def law_options_for(solver: LawSolver, law_options: Any) -> Any:
+    """The solver's options object: ``law_options``, or the law's defaults.
 
     Args:
         solver: The law's solver.
         law_options: An instance of ``solver.options_type`` or ``None``.
-        **legacy: ``knots`` / ``reshape_bottleneck`` as given to :func:`optimize`
-            (``None`` / ``False`` when not given).
 
     Raises:
-        InvalidInputError: Options of another law, or legacy keywords for a
-            law that does not take them, or both forms at once.
+        InvalidInputError: Options of another law.
     """
-    given = {k: v for k, v in legacy.items() if v is not None and v is not False}
-    fields = {f.name for f in dataclasses.fields(solver.options_type)}
-    if given and not set(given) <= fields:
-        raise InvalidInputError("knots and reshape_bottleneck need law='piecewise-linear'")
     if law_options is None:
-        return solver.options_type(**given)
+        return solver.options_type()
     if not isinstance(law_options, solver.options_type):
         raise InvalidInputError(
             f"law_options for law={solver.name!r} must be a {solver.options_type.__name__}, "
             f"got {law_options!r}"
         )
-    if given:
-        raise InvalidInputError(f"give {', '.join(given)} in law_options or as keywords, not both")
     return law_options
 
 
@@ -114,8 +101,6 @@ def optimize(
     min_clearance: float | None = None,
     energy_model: EnergyModel = PAPER_MODEL,
     law_options: Any = None,
-    knots: int | None = None,
-    reshape_bottleneck: bool = False,
     duration: float | None = None,
 ) -> Result:
     """Find the minimum-energy motion with the reference's cycle time.
@@ -155,12 +140,6 @@ def optimize(
             :class:`~ptpopt.optimize.DoubleTrapezoidOptions` or
             :class:`~ptpopt.optimize.PiecewiseLinearOptions` (default: the
             law's defaults).
-        knots: Compatibility path for ``law_options``: with
-            ``law="piecewise-linear"``, the uniform interior knots of the
-            added laws (default :data:`ptpopt.richer.DEFAULT_KNOTS`).
-        reshape_bottleneck: Compatibility path for ``law_options``: with
-            ``law="piecewise-linear"``, also reshape the bottleneck joint's
-            acceleration and braking within its limit.
         duration: ``T`` >= the minimum [s]: a speed override (:func:`~ptpopt.build_problem`).
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
@@ -181,9 +160,7 @@ def optimize(
     """
     t_start = time.perf_counter()
     solver = get_solver(law)
-    options = law_options_for(
-        solver, law_options, knots=knots, reshape_bottleneck=reshape_bottleneck
-    )
+    options = law_options_for(solver, law_options)
     run = prepare(
         robot, q_start, q_goal, law=law, accel_fraction=accel_fraction, accel_time=accel_time,
         accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, grid=grid,

@@ -75,7 +75,7 @@ from .clearance import SAMPLE_MARGIN, KnotDistances
 from .fast_search import solve_fast
 from .knots import knot_times, knots_result, trajectory_from_knots
 from .result import Result, Status
-from .run import Run, prepare
+from .run import Run
 from .search import SEARCH_NODES, penalised
 
 DEFAULT_KNOTS = 16
@@ -472,76 +472,6 @@ class PiecewiseLinearOptions:
         }
 
 
-def optimize_richer(
-    robot: Robot,
-    q_start: Any,
-    q_goal: Any,
-    *,
-    knots: int = DEFAULT_KNOTS,
-    reshape_bottleneck: bool = False,
-    include_breakpoints: bool = True,
-    from_reference: bool = False,
-    slsqp_maxiter: int = 200,
-    ftol: float = FTOL,
-    transcription_start: bool | None = None,
-    search: str = "thorough",
-    **options: Any,
-) -> Result:
-    """Minimum-energy motion with a piecewise-linear added law, same cycle time.
-
-    The same as ``ptpopt.optimize(..., law="piecewise-linear",
-    law_options=PiecewiseLinearOptions(...))``.
-
-    Args:
-        robot: The robot (see :func:`ptpopt.load_robot`).
-        q_start: Start configuration in [rad], shape ``(n_joints,)``.
-        q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
-        knots: See :class:`PiecewiseLinearOptions`.
-        reshape_bottleneck: See :class:`PiecewiseLinearOptions`.
-        include_breakpoints: See :class:`PiecewiseLinearOptions`.
-        from_reference: See :class:`PiecewiseLinearOptions`.
-        slsqp_maxiter: See :class:`PiecewiseLinearOptions`.
-        ftol: See :class:`PiecewiseLinearOptions`.
-        transcription_start: See :class:`PiecewiseLinearOptions`.
-        search: See :class:`PiecewiseLinearOptions`.
-        **options: The shared options of :func:`ptpopt.optimize`
-            (``accel_fraction``, ``accel_time``, ``accel_ratio``,
-            ``optimize_stationary``, ``grid``, ``sweeps``, ``polish_starts``,
-            ``maxiter``, ``nodes``, ``collision``, ``obstacles``,
-            ``min_clearance``), which set the starting point, the reference
-            and every early return.
-
-    Returns:
-        The :class:`Result`, with ``x`` the flat knot velocities [rad/s]
-        (joint by joint, in the order of :attr:`Result.free`),
-        ``parameters=()``, ``options["knot_times"]`` the knots in [s], and
-        ``optimal`` a :class:`Trajectory` of :class:`SumLaw` (reference
-        trapezoid plus :class:`PiecewiseLinearLaw`). Never worse than the
-        double-trapezoid planner: if the search does not improve on it, its
-        result is returned (``message`` says so).
-
-    Raises:
-        InvalidInputError: Bad options, or as :func:`ptpopt.optimize`.
-        JointLimitViolation: Start or goal outside the joint limits.
-    """
-    t_start = time.perf_counter()
-    law_options = PiecewiseLinearOptions(
-        knots,
-        reshape_bottleneck,
-        include_breakpoints,
-        from_reference,
-        slsqp_maxiter,
-        ftol,
-        transcription_start,
-        search,
-    )
-    if options.get("law", "double-trapezoid") not in ("double-trapezoid", "piecewise-linear"):
-        raise InvalidInputError(f"optimize_richer cannot start from law {options['law']!r}")
-    options = {k: v for k, v in options.items() if k != "law"}
-    run = prepare(robot, q_start, q_goal, law="piecewise-linear", t_start=t_start, **options)
-    return solve(run, law_options)
-
-
 def _starts_on_knots(
     base: Result, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
 ) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -636,7 +566,13 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
         options: The law's options (default :class:`PiecewiseLinearOptions`).
 
     Returns:
-        The :class:`Result` (see :func:`optimize_richer`).
+        The :class:`Result`, with ``x`` the flat knot velocities [rad/s]
+        (joint by joint, in the order of :attr:`Result.free`),
+        ``parameters=()``, ``options["knot_times"]`` the knots in [s], and
+        ``optimal`` a :class:`Trajectory` of :class:`SumLaw` (reference
+        trapezoid plus :class:`PiecewiseLinearLaw`). Never worse than the
+        double-trapezoid planner: if the search does not improve on it, its
+        result is returned (``message`` says so).
     """
     o = options if options is not None else PiecewiseLinearOptions()
     if o.search == "fast":

@@ -6,8 +6,8 @@
 * :mod:`.plots`: matplotlib figures (:func:`~.plots.write_plots`),
   matplotlib imported only when drawing;
 * :mod:`.writers`: CSV samples and JSON;
-* :mod:`.ros`: ROS 2 ``JointTrajectory`` data, YAML and rosbag2 (public
-  as :mod:`ptpopt.export`; PyYAML and rosbags imported only when writing);
+* :mod:`.ros`: ROS 2 ``JointTrajectory`` data, YAML and rosbag2 (PyYAML
+  and rosbags imported only when writing);
 * :mod:`.naming`: the one rule for file names from case labels.
 """
 

@@ -1,6 +1,6 @@
 r"""PNG figures of a result: speeds, motor power, energy, tip path (matplotlib).
 
-:func:`write_plots` writes, for one :class:`ptpopt.result.Result`:
+:func:`write_plots` writes, for one :class:`ptpopt.Result`:
 
 * ``velocity.png``: joint speeds ``v(t)`` [rad/s], reference (dashed blue)
   and optimal (solid red), with the speed limits ``±v_max`` (dotted);
@@ -257,7 +257,7 @@ def path_figure(robot: Any, result: Any, *, obstacles: Any = None, title: str | 
 
     Args:
         robot: A planar :class:`ptpopt.Robot` (``robot.plane`` set).
-        result: Its :class:`ptpopt.result.Result`.
+        result: Its :class:`ptpopt.Result`.
         obstacles: Obstacles to draw (a TOML file or
             :class:`ptpopt.collision.Obstacle` objects): their sections by
             the plane through the arm, as translucent patches (a circle for a
@@ -297,7 +297,7 @@ def write_plots(
 
     Args:
         robot: The :class:`ptpopt.Robot` the result was computed for.
-        result: The :class:`ptpopt.result.Result` of :func:`ptpopt.optimize`.
+        result: The :class:`ptpopt.Result` of :func:`ptpopt.optimize`.
         directory: Output folder, created if missing. Existing files of the
             same names are overwritten.
         title: Figure title prefix; default the robot's name.

@@ -1027,7 +1027,7 @@ def replay_html(
 
     Args:
         robot: The :class:`ptpopt.Robot` the result was computed for.
-        result: The :class:`ptpopt.result.Result` of :func:`ptpopt.optimize`.
+        result: The :class:`ptpopt.Result` of :func:`ptpopt.optimize`.
         path: Output file, ending in ``.html``; parent folders are created.
         fps: Animation key frames per second of motion time, in [1/s]
             (1 to 1000). The trajectory is sampled at ``1/fps`` s with ``T``
