@@ -1,13 +1,13 @@
 """Offline 3D replay of the paper's case (a): reference vs optimal motion.
 
 Optimises case (a) of the paper (planar 2R arm, righty elbow, vertical plane
-with gravity) and writes ``docs/replay.html``: one self-contained page (no
+with gravity) and writes ``out/replay.html``: one self-contained page (no
 server, no network) where the reference motion is a translucent blue ghost
 and the optimal one is solid, with both end-effector paths. ``--all`` also
-writes ``docs/replay_paper.html`` with the four cases (a)-(d) on a 2 x 2
+writes ``out/replay_paper.html`` with the four cases (a)-(d) on a 2 x 2
 grid sharing one timeline.
 
-Run: ``python scripts/04_replay.py [--all] [--out docs/replay.html]``
+Run: ``python scripts/04_replay.py [--all] [--out out/replay.html]``
 """
 
 from __future__ import annotations
@@ -19,13 +19,14 @@ from ptpopt.optimize import optimize
 from ptpopt.outputs.replay import replay_html, replay_html_cases
 from ptpopt.paper import TABLE4, case_robot_and_move, run_paper
 
-DOCS = Path(__file__).resolve().parent.parent / "docs"
+OUT = Path(__file__).resolve().parent.parent / "out"
+"""Run output, ignored by git."""
 
 
 def main() -> None:
     """Optimise case (a) and write its replay (and the four cases with --all)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=DOCS / "replay.html")
+    parser.add_argument("--out", type=Path, default=OUT / "replay.html")
     parser.add_argument("--all", action="store_true", help="also write the four cases")
     args = parser.parse_args()
 

@@ -1,4 +1,4 @@
-"""Real-arm benchmark (issue 11): seeded random moves on ur5, panda and random chains.
+"""Real-arm benchmark: seeded random moves on ur5, panda and random chains.
 
 For every arm, ``--moves`` random moves are drawn with a printed seed, each
 joint's start and goal uniform in 20-80 % of its position range (joints
@@ -13,15 +13,15 @@ options (collision check on). The script prints, per arm:
 - the status counts (0 optimised, 1 reference kept, 2 stopped early, 3 bad
   reference) and the median saving;
 - with ``--json PATH``, every move's energies;
-- beside them, the same moves as recorded with ptpopt 0.1.0 (before issue 11,
-  ``docs/bench/arms_0.1.0.json``) and a move-by-move energy comparison.
+- beside them, the same moves as recorded with ptpopt 0.1.0
+  (``scripts/records/arms_0.1.0.json``) and a move-by-move energy comparison.
 
 With ``--law piecewise-linear`` (the richer law's thorough search) or
 ``--law piecewise-linear-fast`` (its fast search) the same moves run with
 that law; 0.1.0's figures (the paper's law) are then not shown.
 
 Run: ``python scripts/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
-[--seed 11] [--law double-trapezoid] [--json out.json]``. ``scripts/bench.py`` runs it
+[--seed 11] [--law double-trapezoid] [--json out/arms.json]``. ``scripts/bench.py`` runs it
 for ur5 and panda.
 """
 
@@ -177,8 +177,8 @@ def compare(now: dict[str, Any], old_path: Path) -> list[str]:
     return lines
 
 
-BEFORE = Path(__file__).resolve().parent.parent / "docs" / "bench" / "arms_0.1.0.json"
-"""The same benchmark recorded with ptpopt 0.1.0 (seed 11, 50 moves per arm), before issue 11."""
+BEFORE = Path(__file__).resolve().parent / "records" / "arms_0.1.0.json"
+"""The same benchmark recorded with ptpopt 0.1.0 (seed 11, 50 moves per arm)."""
 
 
 def table(arms: list[dict[str, Any]]) -> list[str]:
@@ -220,9 +220,7 @@ def before_lines(out: dict[str, Any], arms: tuple[str, ...], moves: int, seed: i
         return []
     old = json.loads(BEFORE.read_text())
     old_arms = [{**a, "moves": a["moves"][:moves]} for a in old["arms"] if a["arm"] in arms]
-    lines = [
-        "the same moves with ptpopt 0.1.0 (recorded before issue 11, docs/bench/arms_0.1.0.json):"
-    ]
+    lines = ["the same moves with ptpopt 0.1.0 (recorded in scripts/records/arms_0.1.0.json):"]
     lines += table(old_arms)[2:]
     return lines + compare(out, BEFORE)
 

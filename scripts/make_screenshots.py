@@ -1,6 +1,6 @@
 """Make the README images ``docs/replay.png``, ``docs/plots.png`` and ``docs/replay_obstacle.png``.
 
-``docs/replay.png`` is a headless-Chromium screenshot of ``docs/replay.html``
+``docs/replay.png`` is a headless-Chromium screenshot of ``out/replay.html``
 (written first by ``scripts/04_replay.py`` if missing) paused at mid-motion;
 ``docs/plots.png`` is the overview figure of :func:`ptpopt.outputs.plots.write_plots`
 for the same case; ``docs/replay_obstacle.png`` is the replay of a UR5 move
@@ -49,7 +49,7 @@ def _compress(src: Path, dst: Path, width: int, method: int = Image.Quantize.MED
 
 def main() -> None:
     """Write docs/replay.png, docs/plots.png and docs/replay_obstacle.png."""
-    html = DOCS / "replay.html"
+    html = ROOT / "out" / "replay.html"
     if not html.is_file():
         subprocess.run([sys.executable, str(ROOT / "scripts" / "04_replay.py")], check=True)
     robot, q_start, q_goal = case_robot_and_move(TABLE4[0])
