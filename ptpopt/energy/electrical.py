@@ -15,7 +15,7 @@ three are 0 without friction data, and the model is the paper's.
 
 This is the one place where ptpopt turns joint torques and speeds into motor
 current, voltage and power; :mod:`ptpopt.energy`, :mod:`ptpopt.bound` and
-:mod:`ptpopt.plots` call it.
+:mod:`ptpopt.outputs.plots` call it.
 """
 
 from __future__ import annotations
