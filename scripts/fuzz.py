@@ -557,7 +557,7 @@ class Case:
         """The ``--robots`` category of the robot."""
         if self.robot.startswith("chain"):
             return "chain"
-        return self.robot.split("-")[0]
+        return base_key(self.robot).split("-")[0]
 
 
 UR5_CLEARANCE = (

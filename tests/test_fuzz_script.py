@@ -74,6 +74,36 @@ def test_independent_energy_with_inductance(fuzz):
         assert abs(e - ptpopt.energy(plain, traj).total) > 1e-6 * fine  # La matters here
 
 
+@pytest.mark.parametrize("k", [0, 1])  # set 0 has the sigmoid form, set 1 only b and c
+def test_independent_energy_with_friction(fuzz, k):
+    """A friction set: the independent friction torque, cut at the speed zeros."""
+    key = f"planar_2r+fr{k}"
+    robot = fuzz.get_robot(key)
+    plain = ptpopt.load_robot("planar_2r")
+    d = robot.drives["joint1"]
+    assert d.viscous_friction > 0 and d.coulomb_friction > 0
+    assert (d.sigmoid_friction > 0) == (k % 3 == 0)
+    qs, qg = fuzz.make_move(robot, fuzz.Case(0, key, "fixed:paper-righty"), 0)
+    result = ptpopt.optimize(robot, qs, qg, collision=False)
+    assert any(law.__class__.__name__ == "SumLaw" for law in result.optimal.laws)
+    for traj in (result.reference, result.optimal):
+        e, est, _ = fuzz.checked_energy(robot, traj)
+        fine = ptpopt.energy(robot, traj, nodes=48).total
+        assert abs(e - fine) < 1e-9 * fine and est < 1e-9 * fine
+        assert abs(e - ptpopt.energy(plain, traj).total) > 1e-3 * fine  # friction matters here
+
+
+def test_friction_plan_gives_every_random_move_a_set(fuzz):
+    plan = fuzz.make_plan({"planar_2r": 3, "ur5": 1}, 40, 5, friction=True)
+    random = [c for c in plan if not c.kind.startswith("fixed")]
+    assert len(random) == 40 and all("+fr" in c.robot for c in random)
+    assert {c.category for c in random} == {"planar_2r", "ur5"}
+    assert not any("+fr" in c.robot for c in plan if c.kind.startswith("fixed"))
+    assert [c.robot for c in fuzz.make_plan({"planar_2r": 3, "ur5": 1}, 40, 5)] != [
+        c.robot for c in plan
+    ]
+
+
 def test_corrupted_results_are_counted(fuzz, case_a):
     robot, qs, qg, result = case_a
     rep = dataclasses.replace
