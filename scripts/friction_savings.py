@@ -6,7 +6,12 @@ For each arm and law, on the seeded random moves of ``scripts/bench_arms.py``
 - ``blind``: the saving the frictionless model claims (``--no-friction``);
 - ``blind+f``: that same frictionless optimum, evaluated with friction
   against the reference with friction: what it really saves on the arm;
-- ``aware``: the optimum of the search with friction in its model.
+- ``aware``: the optimum of the search with friction in its model;
+- with ``--bound``: bound (a) with friction, the least energy of any smooth
+  motion with the planner's constraints, as a saving.
+
+``friction share`` is the reference's work against friction over its drawn
+energy: above 100 % where gravity, not the supply, pays part of that work.
 
 A negative saving means the motion costs more than the reference. The
 friction comes from the arm's drive file (the bundled one, or ``--drives
@@ -56,6 +61,18 @@ def with_friction(robot: Any, overlay: Path | None, scale: float) -> Any:
     return load_robot(robot.source, drives=drives, lock=dict(robot.locked))
 
 
+def run_bound(robot_f: Any, q0: Any, q1: Any) -> dict[str, Any]:
+    """Bound (a) with friction, the least energy of any smooth motion, as a saving [%]."""
+    from ptpopt.bound import energy_bound
+
+    ref = ptpopt.optimize(robot_f, q0, q1)
+    if ref.status == 3:
+        return {"status_aware": 3}
+    b = energy_bound(robot_f, q0, q1, variant="a")
+    e_ref = ref.energy_ref
+    return {"status_aware": 0, "bound": 100.0 * (e_ref - b.energy) / e_ref}
+
+
 def run_move(robot_f: Any, robot_0: Any, q0: Any, q1: Any, law: str) -> dict[str, Any]:
     """The three savings [%] of one move, and the friction-aware search's wall time."""
     kw = law_keywords(law)
@@ -87,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--drives", action="append", default=[], metavar="ARM=FILE.toml")
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--bound", action="store_true", help="also bound (a) with friction")
     a = ap.parse_args(argv)
     overlays = dict(s.split("=", 1) for s in a.drives)
     print(
@@ -116,20 +134,38 @@ def main(argv: list[str] | None = None) -> int:
                     flush=True,
                 )
             out[f"{arm}/{law}"] = rows
+        if a.bound:
+            rows = []
+            for k, (q0, q1) in enumerate(moves):
+                r = run_bound(robot_f, q0, q1)
+                rows.append(r)
+                if "bound" in r:
+                    print(f"{arm:6s} {'bound (a)':22s} move {k:2d}: bound {r['bound']:6.2f} %")
+            out[f"{arm}/bound"] = rows
     print(
-        "\n| arm / law | moves | median blind | median blind+f | median aware | "
-        "aware < 0 | aware < blind+f | friction share of E_ref |"
+        "\nValid moves only (a reference that collides or breaks a drive limit is left out).\n"
+        "\n| arm / law | valid moves | median blind | median blind+f | blind+f < 0 | "
+        "median aware | aware < 0 | aware < blind+f | median friction share of E_ref |"
     )
-    print("|---|---|---|---|---|---|---|---|")
-    for key, rows in out.items():
+    print("|---|---|---|---|---|---|---|---|---|")
+    for key, every in out.items():
+        rows = [r for r in every if r["status_aware"] != 3]
+        if not rows:
+            continue
+        if key.endswith("/bound"):
+            med_b = statistics.median(r["bound"] for r in rows)
+            print(f"| {key} | {len(rows)} | | | | {med_b:.2f} % (bound) | | | |")
+            continue
         med = {k: statistics.median(r[k] for r in rows) for k in ("blind", "blind+f", "aware")}
         share = statistics.median(r["friction_share_ref"] for r in rows)
+        neg = sum(r["blind+f"] < -1e-9 for r in rows)
         worse = sum(r["aware"] < -1e-9 for r in rows)
         lost = sum(r["aware"] < r["blind+f"] - 1e-4 for r in rows)
         print(
-            f"| {key} | {len(rows)} | {med['blind']:.2f} % | {med['blind+f']:.2f} % | "
+            f"| {key} | {len(rows)} | {med['blind']:.2f} % | {med['blind+f']:.2f} % | {neg} | "
             f"{med['aware']:.2f} % | {worse} | {lost} | {100 * share:.1f} % |"
         )
+
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(out, indent=1))
