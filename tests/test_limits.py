@@ -24,6 +24,7 @@ from ptpopt.model.drives import FIELDS
 from ptpopt.model.robot import robots_dir
 from ptpopt.problem import build_problem
 
+from .independent import friction
 from .test_optimize import check_contract
 
 DEG = math.pi / 180
@@ -116,12 +117,13 @@ def samples(traj, dt: float = DYN_DT):
 def sampled_drive_state(robot: ptpopt.Robot, traj, dt: float = DYN_DT):
     """Motor torque [N m], current [A], voltage [V] and power [W] at the samples.
 
-    Independent of :mod:`ptpopt.energy`: ``tau`` from RNEA, then
-    ``tau_mot = tau / (eta kr)``, ``i = tau_mot / kt``,
+    Independent of :mod:`ptpopt.energy`: ``tau`` from RNEA plus the joint
+    friction (:func:`tests.independent.friction`, from the drive fields),
+    then ``tau_mot = tau / (eta kr)``, ``i = tau_mot / kt``,
     ``v_a = Ra i + kv kr qdot`` (every bundled drive has ``La = 0``).
     """
     t, q, v, a = samples(traj, dt)
-    tau = robot.inverse_dynamics(q, v, a)
+    tau = robot.inverse_dynamics(q, v, a) + friction(robot, v)
     d = [robot.drives[n] for n in robot.joint_names]
     assert all(x.inductance == 0 for x in d)
     eta_kr = np.array([x.efficiency * x.gear_ratio for x in d])
