@@ -492,6 +492,122 @@ MUTANTS: tuple[Mutant, ...] = (
         "the fast search's room inside the position limits left out (the limits still imposed "
         "at the quadrature points)",
     ),
+    # --- trust under abuse: the thirteen that survived an independent planting ---------
+    m(
+        "shared_bus_steps_clipped_per_motor",
+        "ptpopt/energy/integrate.py",
+        (
+            "drawn_pos = drawn_pos + np.maximum(jumps.sum(axis=2), 0).sum(axis=1)",
+            "drawn_pos = drawn_pos + np.maximum(jumps, 0).sum(axis=(1, 2))",
+        ),
+        ("tests/test_mutant_kills_energy.py",),
+        "on a shared bus the current steps' energies clipped per motor, not on the bus sum",
+    ),
+    m(
+        "cli_number_without_exponent",
+        "ptpopt/cli.py",
+        (
+            '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)([eE][+-]?\\d+)?$")',
+            '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)$")',
+        ),
+        ("tests/test_mutant_kills_io.py",),
+        "the CLI's number pattern without its exponent (--start 1e-3,0 refused)",
+    ),
+    m(
+        "drive_defaults_override_joint",
+        "ptpopt/model/drives.py",
+        (
+            "drive_from_mapping(jname, {**defaults, **values}, label, sources)",
+            "drive_from_mapping(jname, {**values, **defaults}, label, sources)",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "[defaults] / default_drive override a joint's own drive values",
+    ),
+    m(
+        "checker_margin_ignored",
+        "ptpopt/constraints.py",
+        (
+            "check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))",
+            "check = checker.check_trajectory(traj, margin=clearance)",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "a ready CollisionChecker's own larger margin ignored (only min_clearance checked)",
+    ),
+    m(
+        "json_peak_speed_opt_of_reference",
+        "ptpopt/optimize/result.py",
+        (
+            '"peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),',
+            '"peak_speed_opt": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),',
+        ),
+        ("tests/test_mutant_kills_io.py",),
+        "the JSON's peak_speed_opt copied from the reference's",
+    ),
+    m(
+        "journal_keeps_crashes",
+        "ptpopt/program/journal.py",
+        ('REDO = ("crash", "exception")', 'REDO = ("exception",)'),
+        ("tests/test_mutant_kills_io.py",),
+        'journal records with error = "crash" kept on resume instead of run again',
+    ),
+    m(
+        "write_straight_to_target",
+        "ptpopt/outputs/writers.py",
+        ("    tmp = temp_path(target)\n    try:", "    tmp = target\n    try:"),
+        ("tests/test_mutant_kills_io.py",),
+        "outputs written straight to their target: a failed write deletes the old file",
+    ),
+    m(
+        "gripper_rule_anywhere",
+        "ptpopt/model/urdf.py",
+        (
+            "        if name in free or not is_gripper_like(tree, name):\n            break",
+            "        if name in free or not is_gripper_like(tree, name):\n            continue",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "gripper-like joints locked anywhere along the chain, not only trailing ones",
+    ),
+    m(
+        "wait_at_highest_holding_power",
+        "ptpopt/program/run.py",
+        ("        j = int(np.argmin(power))", "        j = int(np.argmax(power))"),
+        ("tests/test_mutant_kills_model.py",),
+        "the cell waits at the waypoint with the highest holding power",
+    ),
+    m(
+        "tolerance_share_not_over_T",
+        "ptpopt/energy/integrate.py",
+        (
+            "share = tol * (hi - lo) / T if T > 0 else np.zeros_like(lo)",
+            "share = tol * (hi - lo) if T > 0 else np.zeros_like(lo)",
+        ),
+        ("tests/test_mutant_kills_energy.py",),
+        "each piece's share of the energy tolerance not divided by T (T times too loose)",
+    ),
+    m(
+        "min_cycle_time_without_dwells",
+        "ptpopt/program/run.py",
+        (
+            "least = fixed + float(prog.dwell.sum()) + float(prog.min_duration[free].sum())",
+            "least = fixed + float(prog.min_duration[free].sum())",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "the program's minimum cycle time computed without the dwells",
+    ),
+    m(
+        "speed_bound_without_breakpoints",
+        "ptpopt/collision.py",
+        ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
+        ("tests/test_mutant_kills_model.py",),
+        "the clearance certificate's speed bound ignores the laws' breakpoint speeds",
+    ),
+    m(
+        "lobe_end_acceleration",
+        "ptpopt/laws/lobe.py",
+        ("((rest > 0) & (rest <= r)) * slope", "((rest >= 0) & (rest <= r)) * slope"),
+        ("tests/test_mutant_kills_model.py",),
+        "a lobe's acceleration at its exact end that of the braking, not of the rest after it",
+    ),
 )
 
 

@@ -11,7 +11,7 @@ import pytest
 
 import ptpopt
 from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
-from ptpopt.energy import energy
+from ptpopt.energy import EnergyModel, energy
 
 from .independent import GRID, drive_constants, positive_part
 
@@ -24,7 +24,7 @@ pieces changes each motor's energy by far more than :data:`DENSE_RTOL`, and
 unequal, so that one joint's ``La`` used for the other shows too."""
 
 
-def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
+def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True, bus="per-motor"):
     """Per-motor ``∫ max(P, 0) dt`` + ``sum max(1/2 La (i+^2 - i-^2), 0)`` [J].
 
     ``P = (Ra i + La di/dt + kv kr qdot) i`` inside every piece between the
@@ -33,8 +33,12 @@ def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
     ``i+``, storing ``1/2 La (i+^2 - i-^2)`` in the inductance; a step up is
     drawn from the supply, a step down is lost. Before the start and after the
     goal the arm is at rest and the current holds gravity. ``voltage_term=False``
-    leaves ``La di/dt`` out of ``P`` (the steps stay).
+    leaves ``La di/dt`` out of ``P`` (the steps stay). ``bus="shared"``: one
+    number, ``∫ max(sum_j P_j, 0) dt`` + ``sum max(sum_j 1/2 La_j (i+^2 - i-^2), 0)``:
+    the motors share the bus, in the pieces and in the steps alike.
     """
+    shared = bus == "shared"
+    clip = (lambda x: np.maximum(x.sum(axis=-1), 0.0)) if shared else (lambda x: np.maximum(x, 0.0))
     c_i, ra, emf = drive_constants(robot)
     la = np.asarray(inductance, dtype=float)
     zero = np.zeros((1, robot.n_joints))
@@ -43,7 +47,7 @@ def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
         q = traj.at_time(np.array([t]))[0]
         return robot.inverse_dynamics(q, zero, zero)[0] * c_i
 
-    total = np.zeros(robot.n_joints)
+    total = 0.0 if shared else np.zeros(robot.n_joints)
     before = holding(0.0)
     edges = traj.breakpoints
     for lo, hi in zip(edges[:-1], edges[1:]):
@@ -55,10 +59,11 @@ def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
         i = robot.inverse_dynamics(q, v, a) * c_i
         didt = np.gradient(i, t, axis=0, edge_order=2)
         volt = ra * i + emf * v + (la * didt if voltage_term else 0.0)
-        total += positive_part(volt * i, t)
-        total += np.maximum(0.5 * la * (i[0] ** 2 - before**2), 0.0)
+        power = volt * i
+        total += positive_part(power.sum(axis=1) if shared else power, t)
+        total += clip(0.5 * la * (i[0] ** 2 - before**2))
         before = i[-1]
-    total += np.maximum(0.5 * la * (holding(traj.duration) ** 2 - before**2), 0.0)
+    total += clip(0.5 * la * (holding(traj.duration) ** 2 - before**2))
     return total
 
 
@@ -101,3 +106,49 @@ def test_inductance_voltage_inside_the_pieces(inductive_arm):
     for j, e in zip(got.joints, expect):
         assert j.total == pytest.approx(e, rel=DENSE_RTOL), j.joint
     assert got.total == pytest.approx(expect.sum(), rel=DENSE_RTOL)
+
+
+def test_shared_bus_with_inductance_nets_the_current_steps():
+    """Catches: on a shared bus, the energies of the current steps at the breakpoints
+    clipped per motor (``sum_j max(step_j, 0)``) instead of on the bus
+    (``max(sum_j step_j, 0)``). At ``t = T/8`` joint 2 stops accelerating: its
+    current steps down while joint 1's, relieved of the coupling, steps up; a
+    shared bus passes the one to the other."""
+    la = (4.0, 6.0)  # large: the steps' energy well above the quadrature's error
+    robot = ptpopt.load_robot(
+        "planar_2r",
+        gravity=False,
+        drives={"joint1": {"inductance": la[0]}, "joint2": {"inductance": la[1]}},
+    )
+    T = 0.9
+    traj = Trajectory(
+        robot.joint_names, (Trapezoid(-0.5, 1.5, T, T / 3), Trapezoid(0.8, -2.6, T, T / 8))
+    )
+    expect = dense_with_inductance(robot, traj, la, bus="shared")
+    # the case exchanges power (the per-motor supplies draw more); that the
+    # steps' clipping shows is checked by the mutant it was written for
+    per_motor = dense_with_inductance(robot, traj, la)
+    assert per_motor.sum() > expect * (1 + 1e-3)
+    got = energy(robot, traj, model=EnergyModel(bus="shared"))
+    assert got.total == pytest.approx(expect, rel=DENSE_RTOL)
+
+
+@pytest.mark.parametrize("atol", [1e-4, 1e-5, 1e-6])
+def test_adaptive_tolerance_holds_on_a_move_longer_than_a_second(atol):
+    """Catches: each piece's share of ``atol`` not divided by ``T`` (``T`` times
+    too loose on a 4 s move). With 2 nodes per piece the rule is coarse, so the
+    bisection decides the error; its estimate, and the true error against a
+    tight reference, must both stay within ``atol``."""
+    robot = ptpopt.load_robot("planar_2r", gravity=True)
+    T = 4.0
+    traj = Trajectory(
+        robot.joint_names,
+        (
+            Trapezoid(-0.5, 1.5, T, T / 3),
+            SumLaw(Trapezoid(0.8, -0.6, T, T / 3), DoubleTrapezoid(T, 0.3 * T, -2.0, 1 / 3)),
+        ),
+    )
+    tight = energy(robot, traj, atol=1e-12).total
+    got = energy(robot, traj, atol=atol, nodes=2)
+    assert got.error_estimate <= atol
+    assert abs(got.total - tight) <= atol
