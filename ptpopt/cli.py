@@ -20,7 +20,9 @@ Conventions, one helper per concern:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import logging
 import os
 import re
 import sys
@@ -33,9 +35,10 @@ import numpy as np
 
 from .bound import HESSIANS, VARIANTS
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
-from .cli_program import add_program_parser
+from .cli_program import add_program_parser, report_stream
 from .energy import BUSES, GEARBOXES
 from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
+from .optimize.piecewise_linear import FAST_MAX_TIME, MAX_KNOTS
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
 from .outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
@@ -64,6 +67,9 @@ VALUE_OPTIONS = (
     "--min-clearance",
     "--recovery",
     "--dt",
+    "--cycle-time",
+    "--time-limit",
+    "--workers",
 )
 """Options whose value may start with ``-`` (a negative number, ``-inf``)."""
 
@@ -175,11 +181,17 @@ def cli_message(message: str) -> str:
 # stdout that may be closed early (``| head -1``)
 
 _stdout_open = True
+_report_to_stderr = False
+"""An output goes to stdout (``--json -``): the report goes to stderr instead."""
 
 
 def _say(*lines: str) -> None:
     """Print to stdout; once the reader has gone, print nothing more."""
     global _stdout_open
+    if _report_to_stderr:
+        for line in lines:
+            print(line, file=sys.stderr)
+        return
     if not _stdout_open:
         return
     try:
@@ -651,11 +663,20 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
     kw: dict[str, Any] = {"knots": args.knots, "reshape_bottleneck": args.reshape_bottleneck}
     start = getattr(args, "transcription_start", "auto")
     search = getattr(args, "search", "thorough")
-    if start == "auto" and search == "thorough":
+    limit = getattr(args, "time_limit", None)
+    if start == "auto" and search == "thorough" and limit is None:
         return kw
     if args.law != "piecewise-linear":
-        flag = "--transcription-start" if start != "auto" else "--search"
+        flag = (
+            "--transcription-start"
+            if start != "auto"
+            else "--search"
+            if search != "thorough"
+            else "--time-limit"
+        )
         raise InvalidInputError(f"{flag} needs --law piecewise-linear")
+    if limit is not None and not limit > 0:
+        raise InvalidInputError(f"--time-limit must be a time > 0 s, got {limit:g}")
     from .optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
 
     knots = DEFAULT_KNOTS if args.knots is None else args.knots
@@ -665,8 +686,28 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
             reshape_bottleneck=args.reshape_bottleneck,
             transcription_start=None if start == "auto" else start == "on",
             search=search,
+            max_time=limit,
         )
     }
+
+
+@contextlib.contextmanager
+def _notes(enabled: bool = True) -> Any:
+    """Print the library's notes (INFO on the ``ptpopt`` logger, e.g. a hand-over) on stderr."""
+    if not enabled:
+        yield
+        return
+    log = logging.getLogger("ptpopt")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("ptpopt: note: %(message)s"))
+    level = log.level
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -676,7 +717,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     robot = _load(args)
     q0, q1 = _move(args, robot)
     _precheck_outputs(args, [robot])
-    with Busy("optimizing", enabled=not args.quiet):
+    with Busy("optimizing", enabled=not args.quiet), _notes(enabled=not args.quiet):
         res = _optimize_one(args, robot, q0, q1)
     if args.csv:
         check_csv_rows(res, args.dt)  # before anything is printed or written
@@ -956,7 +997,9 @@ def _add_optimize_parser(sub: Any) -> None:
         choices=sorted(LAWS),
         help="zero-displacement law family (default: the paper's)",
     )
-    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
+    )
     p.add_argument(
         "--transcription-start",
         default="auto",
@@ -971,6 +1014,15 @@ def _add_optimize_parser(sub: Any) -> None:
         help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
         "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
         "ur5 and Panda moves of scripts/quality.py, longer where the clearance binds)",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=_finite_float,
+        metavar="SECONDS",
+        help="piecewise-linear law: wall-clock budget of the search, a hand-over from the "
+        "fast to the thorough search included (default: none for thorough, "
+        f"{FAST_MAX_TIME:g} s for fast); when it runs out the best valid motion found is "
+        "returned with status 4",
     )
     p.add_argument(
         "--reshape-bottleneck",
@@ -1125,7 +1177,9 @@ def _add_paper_parser(sub: Any) -> None:
         help="with a richer law: compare it, the reshaped bottleneck and the bounds "
         "(the files then hold that law's results)",
     )
-    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
+    )
     p.add_argument("--no-bound", action="store_true", help="with --law: skip the bounds")
     p.add_argument("--accel-fraction", type=_finite_float, default=None, help="Ta/T (default 1/3)")
     _add_output_args(
@@ -1139,10 +1193,14 @@ def _add_paper_parser(sub: Any) -> None:
 # entry point
 
 
+INTERRUPTED = 130
+"""Exit status after Ctrl-C (128 + SIGINT, as a shell reports it)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ptpopt`` command; returns the exit status."""
-    global _stdout_open
-    _stdout_open = True
+    global _stdout_open, _report_to_stderr
+    _stdout_open, _report_to_stderr = True, False
     try:
         code = _run(sys.argv[1:] if argv is None else argv)
         sys.stdout.flush()
@@ -1150,6 +1208,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader of stdout has gone: nothing to tell it
         _silence_stdout()
         return 0
+    except KeyboardInterrupt:  # Ctrl-C: every output is staged, nothing is half-written
+        print("ptpopt: interrupted", file=sys.stderr)
+        return INTERRUPTED
     except SystemExit:  # --help, --version, usage errors: flush quietly too
         try:
             sys.stdout.flush()
@@ -1159,9 +1220,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: Sequence[str]) -> int:
+    global _report_to_stderr
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(argv))
     try:
+        _report_to_stderr = report_stream(args) is sys.stderr
         return int(args.func(args))
     except BrokenPipeError:
         raise

@@ -7,11 +7,29 @@ arguments and loader (so this module does not import the CLI).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable
 from typing import Any
 
+from .exceptions import InvalidInputError
 from .optimize.registry import LAWS
+
+STREAM_OUTPUTS = ("json", "csv", "ros_yaml")
+"""Output flags whose value may be ``-`` (standard output)."""
+
+
+def report_stream(args: argparse.Namespace) -> Any:
+    """Where the human-readable report goes: stderr when an output is ``-``, else stdout.
+
+    Raises:
+        InvalidInputError: Two outputs are ``-``.
+    """
+    dashes = [f for f in STREAM_OUTPUTS if getattr(args, f, None) == "-"]
+    if len(dashes) > 1:
+        flags = " and ".join("--" + f.replace("_", "-") for f in dashes)
+        raise InvalidInputError(f"{flags} are both '-': only one output can go to stdout")
+    return sys.stderr if dashes else sys.stdout
 
 
 def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
@@ -41,14 +59,23 @@ def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> No
 
 def run_program_command(args: argparse.Namespace, load: Callable) -> int:
     """Run ``ptpopt program``; 0 when every move succeeded, 1 otherwise."""
-    from .exceptions import InvalidInputError
-    from .outputs.writers import write_json
+    from .outputs.writers import check_target, write_json
     from .program import optimize_program
     from .program.engine import dask_executor
     from .program.outputs import move_results, write_program_csv, write_program_html
 
-    if not (args.dt > 0):
+    if not (math.isfinite(args.dt) and args.dt > 0):
         raise InvalidInputError(f"--dt must be a finite time > 0 s, got {args.dt}")
+    if args.cycle_time is not None and not (math.isfinite(args.cycle_time) and args.cycle_time > 0):
+        raise InvalidInputError(f"--cycle-time must be a finite time > 0 s, got {args.cycle_time}")
+    if args.workers is not None and args.workers < 0:
+        raise InvalidInputError(
+            f"--workers must be 0 (this process) or a number of processes >= 1, got {args.workers}"
+        )
+    say = report_stream(args)
+    for path in (args.json, args.csv):
+        if path:
+            check_target(path)
     robot = load(args)
     options: dict[str, Any] = {"law": args.law, "collision": not args.no_collision}
     for k in ("accel_fraction", "accel_time"):
@@ -71,25 +98,28 @@ def run_program_command(args: argparse.Namespace, load: Callable) -> int:
             client.close()
     s = res.summary
     print(f"robot {robot.name!r}: {s['moves']} moves, cycle time {s['cycle_time']:.6g} s "
-          f"(minimum {s['min_cycle_time']:.6g} s)")  # fmt: skip
+          f"(minimum {s['min_cycle_time']:.6g} s)", file=say)  # fmt: skip
     print(f"E_ref = {s['energy_ref_total']:.6g} J, E_opt = {s['energy_opt_total']:.6g} J "
-          f"(holding {s['energy_hold']:.3g} J)")  # fmt: skip
+          f"(holding {s['energy_hold']:.3g} J)", file=say)  # fmt: skip
     for name, b in s.get("baselines", {}).items():
         print(f"baseline {name}: {b['energy_opt_total']:.6g} J with ptpopt's moves, "
-              f"{b['energy_ref_total']:.6g} J with the reference moves")  # fmt: skip
+              f"{b['energy_ref_total']:.6g} J with the reference moves", file=say)  # fmt: skip
     for m in res.moves:
         if not m.get("success"):
             print(f"move {m['index']} failed: {m['message']}", file=sys.stderr)
+    if res.redone:
+        print(f"{res.redone} journal records failed their checksum and were run again",
+              file=sys.stderr)  # fmt: skip
     if args.out:
-        print(f"wrote {args.out}")
+        print(f"wrote {args.out}", file=say)
     if args.json:
         write_json(args.json, s)
-        print(f"wrote {args.json}")
+        print(f"wrote {args.json}", file=say)
     if args.csv or args.html:
         results = move_results(robot, res, options)
         if args.csv:
             write_program_csv(args.csv, robot, res, results, args.dt)
-            print(f"wrote {args.csv}")
+            print(f"wrote {args.csv}", file=say)
         if args.html:
-            print(f"wrote {write_program_html(args.html, robot, res, results)}")
+            print(f"wrote {write_program_html(args.html, robot, res, results)}", file=say)
     return 0 if res.success else 1

@@ -608,6 +608,48 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_mutant_kills_model.py",),
         "a lobe's acceleration at its exact end that of the braking, not of the rest after it",
     ),
+    # --- trust under abuse: the fixes' own mutants ------------------------------------
+    m(
+        "symlink_replaced",
+        "ptpopt/outputs/writers.py",
+        (
+            "    return Path(os.path.realpath(p)) if p.is_symlink() else p",
+            "    return p",
+        ),
+        ("tests/test_outputs_abuse.py",),
+        "an output to a symlink replaces the link, not the file it points to",
+    ),
+    m(
+        "journal_checksum_ignored",
+        "ptpopt/program/journal.py",
+        ('                if rec.get("checksum") != checksum(rec):', "                if False:"),
+        ("tests/test_outputs_abuse.py",),
+        "an edited journal record trusted on resume (its checksum not checked)",
+    ),
+    m(
+        "journal_failed_write_kept",
+        "ptpopt/program/journal.py",
+        ("            self._undo(start)\n", "            pass\n"),
+        ("tests/test_outputs_abuse.py",),
+        "a journal write that fails leaves its partial line (or an empty new journal)",
+    ),
+    m(
+        "sigint_swallowed",
+        "ptpopt/_interrupt.py",
+        (
+            "    if hit:\n        raise KeyboardInterrupt",
+            "    if False:\n        raise KeyboardInterrupt",
+        ),
+        ("tests/test_interrupt.py",),
+        "a Ctrl-C that CasADi swallows inside IPOPT lost (the run goes on)",
+    ),
+    m(
+        "time_budget_never_checked",
+        "ptpopt/optimize/budget.py",
+        ("        raise OutOfTime\n", "        pass\n"),
+        ("tests/test_time_limit.py",),
+        "the search's time budget never checked (max_time ignored)",
+    ),
 )
 
 

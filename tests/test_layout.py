@@ -103,7 +103,7 @@ def test_old_module_paths_are_the_new_modules(old: str, new: str) -> None:
 
 
 def test_status_is_an_int_enum_with_a_message_table() -> None:
-    assert [int(s) for s in Status] == [0, 1, 2, 3]
+    assert [int(s) for s in Status] == [0, 1, 2, 3, 4]
     assert set(STATUS_MESSAGES) == set(Status)
     assert Status.REFERENCE_INVALID == 3 and f"{Status.STOPPED_EARLY}" == "2"
     assert ptpopt.Status is Status

@@ -157,10 +157,9 @@ def test_lobe_acceleration_at_a_breakpoint_is_the_following_phases(ratio: float)
     slope = height / r
     t = np.array([start, start + r, start + length - r, start + length])
     _, _, a = lobe(t, start, length, ratio, height)
-    if ratio < 0.5:  # start: rising; end of the rise: cruising; start of the fall: falling
-        expect = [slope, 0.0, -slope, 0.0]
-    else:  # no cruise: the rise ends where the fall begins
-        expect = [slope, -slope, -slope, 0.0]
+    # start: rising; end of the rise: cruising (none at ratio 1/2: the fall begins);
+    # start of the fall: falling; the end: at rest
+    expect = [slope, 0.0, -slope, 0.0] if ratio < 0.5 else [slope, -slope, -slope, 0.0]
     np.testing.assert_array_equal(a, expect)
     # just before each breakpoint, the phase that ends there
     eps = 1e-9

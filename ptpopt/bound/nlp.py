@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._interrupt import interruptible
 from ..constraints import LIMIT_FIELDS
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
@@ -878,7 +879,7 @@ class _MeshSolve:
         if exact:
             opts["hess_lag"] = hess
         solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = interruptible(lambda: solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))
         stats = solver.stats()
         xs = np.asarray(sol["x"]).ravel()
         o = 0

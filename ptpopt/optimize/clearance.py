@@ -35,6 +35,7 @@ import numpy as np
 from ..laws.double_trapezoid import double_trapezoid
 from ..problem import ALPHA_RANGE
 from .active_set import Constraints, ScaledObjective, box_to_scaled, scaled_to_box, slsqp_polish
+from .budget import check
 
 SAMPLE_DT = 0.02
 """Step [s] of the times where the distance is constrained (the checker's coarse step)."""
@@ -227,6 +228,7 @@ class KnotDistances:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Distance above the floor [m] at each sample time (``-1 - floor``: non-finite ``x``)."""
+        check()
         Q = self.positions(x)
         if not np.all(np.isfinite(Q)):
             return np.full(len(Q), -1.0 - self.floor)
@@ -234,6 +236,7 @@ class KnotDistances:
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """``d (distance) / d x``, shape ``(S, x.size)``."""
+        check()
         Q = self.positions(x)
         if not np.all(np.isfinite(Q)):
             return np.zeros((len(Q), x.size))

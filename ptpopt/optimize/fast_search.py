@@ -35,6 +35,7 @@ import numpy as np
 from ..constraints import drive_ratio, drive_violations
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
+from .budget import check
 from .clearance import SAMPLE_MARGIN
 from .double_trapezoid import check_reference
 from .knots import knot_times, knots_result, trajectory_from_knots
@@ -92,6 +93,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
     margin, scale, room, counts = SAMPLE_MARGIN, LIMIT_SCALE, 0.0, (0, 0)
     for _ in range(MAX_TRIES):
+        check()  # the budget (ptpopt.optimize.budget), between two IPOPT solves
         out = transcribe(
             problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
             clearance=_clearance(run, margin), limit_scale=scale, position_room=room,

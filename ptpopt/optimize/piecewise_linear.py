@@ -49,6 +49,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
+import logging
 import math
 import time
 from collections.abc import Iterator
@@ -71,12 +72,19 @@ from ..laws.piecewise_linear import (
 from ..model.robot import Robot
 from ..problem import SPEED_MARGIN, PTPProblem, velocity_zeros
 from . import double_trapezoid, transcription_start
+from .budget import OutOfTime, check, check_budget, time_limit
 from .clearance import SAMPLE_MARGIN, KnotDistances
-from .fast_search import solve_fast
+from .fast_search import THOROUGH, solve_fast
 from .knots import knot_times, knots_result, trajectory_from_knots
 from .result import Result, Status
 from .run import Run, prepare
 from .search import SEARCH_NODES, penalised
+
+MAX_KNOTS = 200
+"""Most interior knots of the piecewise-linear law (``knots=`` / ``--knots``).
+
+The searches' cost grows with the square of the knot count and more; a
+larger count is almost certainly a typo (100000 ran for minutes)."""
 
 DEFAULT_KNOTS = 16
 """Uniform interior knots of the default law.
@@ -393,6 +401,18 @@ def linear_constraints(
 SEARCHES = ("thorough", "fast")
 """The searches of :class:`PiecewiseLinearOptions`."""
 
+LOG = logging.getLogger("ptpopt")
+"""Where a hand-over from the fast to the thorough search is announced (INFO)."""
+
+FAST_MAX_TIME = 60.0
+"""Default wall-clock budget [s] of ``search="fast"``, its hand-over included.
+
+The fast search itself takes about 1 s on the bundled 6-7 joint arms; a
+hand-over to the thorough search took over 150 s on a ur3 move."""
+
+THOROUGH_STAGES = ("the double-trapezoid optimum", "the piecewise-linear search")
+"""What :func:`solve` reports ran out of time, by how far the thorough search got."""
+
 
 @dataclass(frozen=True)
 class PiecewiseLinearOptions:
@@ -428,6 +448,13 @@ class PiecewiseLinearOptions:
             ``Result.options["fast_search_used"]`` says which returned).
             The fast search uses ``knots`` and ``reshape_bottleneck`` only
             (the others shape the thorough search).
+        max_time: Wall-clock budget of the whole search in [s], a hand-over
+            to the thorough search included; ``None`` (default): none for
+            the thorough search, :data:`FAST_MAX_TIME` for the fast one.
+            When it runs out, the best valid motion found by then (the
+            double-trapezoid optimum if it was computed, else the reference)
+            is returned with ``Status.TIME_LIMIT``
+            (:mod:`ptpopt.optimize.budget`).
     """
 
     knots: int = DEFAULT_KNOTS
@@ -438,12 +465,15 @@ class PiecewiseLinearOptions:
     ftol: float = FTOL
     transcription_start: bool | None = None
     search: str = "thorough"
+    max_time: float | None = None
 
     def __post_init__(self) -> None:
         """Validate the knot count, the start and the search."""
         k = self.knots
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
             raise InvalidInputError(f"knots must be an integer >= 0, got {k!r}")
+        if k > MAX_KNOTS:
+            raise InvalidInputError(f"knots must be at most {MAX_KNOTS}, got {k!r}")
         if self.transcription_start not in (None, True, False):
             raise InvalidInputError(
                 f"transcription_start must be None, True or False, got {self.transcription_start!r}"
@@ -452,6 +482,7 @@ class PiecewiseLinearOptions:
             raise InvalidInputError(
                 f"search must be one of {', '.join(map(repr, SEARCHES))}, got {self.search!r}"
             )
+        check_budget(self.max_time)
         if self.search == "fast" and self.transcription_start is False:
             raise InvalidInputError(
                 "search='fast' is the transcription alone; transcription_start=False contradicts it"
@@ -468,6 +499,7 @@ class PiecewiseLinearOptions:
             "slsqp_maxiter": int(self.slsqp_maxiter),
             "ftol": float(self.ftol),
             "transcription_start": self.transcription_start,
+            "max_time": self.max_time,
             "search": self.search,
         }
 
@@ -639,11 +671,39 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
         The :class:`Result` (see :func:`optimize_richer`).
     """
     o = options if options is not None else PiecewiseLinearOptions()
+    budget = o.max_time if o.max_time is not None else FAST_MAX_TIME if o.search == "fast" else None
+    reached: dict[str, Any] = {"stage": "the fast search" if o.search == "fast" else None}
+    with time_limit(budget):
+        try:
+            return _solve(run, o, reached)
+        except OutOfTime:
+            pass
+    base = reached.get("base")
+    what = f"time limit of {budget:g} s reached in {reached['stage'] or THOROUGH_STAGES[0]}"
+    if reached.get("handed_over"):
+        what += f" (after the fast search handed over: {reached['handed_over']})"
+    opts = {**run.options, **o.recorded(), "time_limit_reached": reached["stage"]}
+    if base is not None and base.success and base.status != Status.REFERENCE_KEPT:
+        return dataclasses.replace(
+            base,
+            status=Status.TIME_LIMIT,
+            message=f"{what}; returned the double-trapezoid optimum",
+            options={**base.options, **opts},
+            wall_time=time.perf_counter() - run.t_start,
+        )
+    res = run.reference(f"{what}; returned the reference", status=Status.TIME_LIMIT)
+    return dataclasses.replace(res, options={**res.options, **opts})
+
+
+def _solve(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any]) -> Result:
+    """:func:`solve` within its budget; ``reached`` says how far it got."""
     if o.search == "fast":
         fast, handed_over, (nit, nfev) = solve_fast(run, o)
         if fast is not None:
             return fast
-        res = _thorough(run, o)
+        reached["handed_over"] = handed_over
+        LOG.info("%s: the thorough search runs", handed_over.removesuffix("; " + THOROUGH))
+        res = _thorough(run, o, reached)
         return dataclasses.replace(
             res,
             message=f"{res.message}; {handed_over}",
@@ -651,12 +711,15 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
             nfev=res.nfev + nfev,
             options={**res.options, "fast_search_used": False},
         )
-    return _thorough(run, o)
+    return _thorough(run, o, reached)
 
 
-def _thorough(run: Run, o: PiecewiseLinearOptions) -> Result:
+def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | None = None) -> Result:
     """The thorough search (see :func:`solve`)."""
+    reached = {} if reached is None else reached
+    reached["stage"] = THOROUGH_STAGES[0]
     base = double_trapezoid.solve(run)
+    reached.update(stage=THOROUGH_STAGES[1], base=base)
     opts = dict(base.options)
     opts.update(o.recorded())
     opts["transcription_start_used"] = False
@@ -983,9 +1046,11 @@ def _search(
     to_W, to_W_adjoint = maps
 
     def fun(y: np.ndarray) -> float:
+        check()
         return float(obj(to_W((x0 + y)[None]), SEARCH_NODES)[0] / e_ref)
 
     def grad(y: np.ndarray) -> np.ndarray:
+        check()
         x = x0 + y
         g = obj.gradient(to_W(x[None])[0], SEARCH_NODES)
         if g is not None:  # chain rule through to_W (linear): W = N Z, Z = X scale

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 class Status(IntEnum):
     """Outcome code of :func:`ptpopt.optimize` (:attr:`Result.status`).
 
-    An ``IntEnum``: it compares equal to the plain integers ``0``-``3``
+    An ``IntEnum``: it compares equal to the plain integers ``0``-``4``
     (``result.status == 1``) and is written to JSON as that integer. The
     meaning of each code is in :data:`STATUS_MESSAGES` (scipy's
     ``_status_message`` habit) and in :attr:`description`.
@@ -29,6 +29,7 @@ class Status(IntEnum):
     REFERENCE_KEPT = 1
     STOPPED_EARLY = 2
     REFERENCE_INVALID = 3
+    TIME_LIMIT = 4
 
     def __str__(self) -> str:
         """The integer, as ``str(int)`` (also on Python 3.10)."""
@@ -49,6 +50,8 @@ STATUS_MESSAGES = {
     "(the best motion found is returned)",
     Status.REFERENCE_INVALID: "reference invalid: the reference motion violates a drive limit "
     "or collides (success is False)",
+    Status.TIME_LIMIT: "time limit reached: the search stopped at its max_time; the best valid "
+    "motion found by then is returned (the double-trapezoid optimum or the reference)",
 }
 """One line per :class:`Status` code."""
 
@@ -84,7 +87,10 @@ class Result:
             0 optimised, 1 reference kept (no improvement possible), 2 the
             local search stopped early (the best point found is returned),
             3 the reference itself violates a drive limit or collides
-            (``success`` is False). See :data:`STATUS_MESSAGES`.
+            (``success`` is False), 4 the time budget (``max_time``) ran
+            out (the best valid motion found by then is returned;
+            ``options["time_limit_reached"]`` names the stage). See
+            :data:`STATUS_MESSAGES`.
         message: Human-readable explanation.
         x: Flat optimal parameters of the added laws; their meaning depends
             on the law: ``"double-trapezoid"``: ``[alpha_1, h1_1, alpha_2,
@@ -113,7 +119,13 @@ class Result:
         options: The options used.
         wall_time: Time spent in [s].
         min_distance_ref: Smallest collision distance along the reference in
-            [m] (``None`` when not checked); negative means penetration.
+            [m] (``None`` when not checked); negative means penetration. It
+            is the smallest *sampled* distance: over the samples the
+            clearance check evaluated (every 20 ms, and more where its bound
+            needed them), so the true minimum between samples can be lower
+            (by up to 0.125 mm on the moves measured). What is certified at
+            every instant is the clearance (``min_clearance`` or the
+            checker's margin), not this number.
         min_distance_opt: The same along the returned motion.
         certificate: First-order optimality evidence of the returned motion
             (``law="double-trapezoid"``): ``stencil`` (True when no feasible

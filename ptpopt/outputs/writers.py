@@ -2,8 +2,16 @@
 
 Every file is written atomically: to a temporary file beside its target,
 renamed onto the target only once it is complete, so a full disk or an
-interrupted run never leaves a file cut mid-row. :class:`StagedOutputs`
-extends that to several outputs at once (all of them, or none).
+interrupted run never leaves a file cut mid-row, and a failed write leaves
+the old file as it was. :class:`StagedOutputs` extends that to several
+outputs at once (all of them, or none).
+
+What is replaced is always a regular file. A symbolic link is followed: the
+file it points to is replaced (atomically, beside itself) and the link stays
+a link. A target that is not a regular file (``-`` for standard output, a
+device such as ``/dev/null``, a FIFO, a socket) is written through: the
+output is completed in a temporary file first, then copied into the target
+in one go; the node itself is never replaced.
 """
 
 from __future__ import annotations
@@ -14,6 +22,9 @@ import json
 import os
 import secrets
 import shutil
+import stat
+import sys
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -29,6 +40,50 @@ CSV_MAX_ROWS = 2_000_000
 About 0.4 GB for a 2-joint arm and 1.2 GB for a 7-joint one; a smaller
 ``dt`` than that is almost certainly a typo (``--dt 1e-7`` on a 0.75 s move
 would be 15 million rows, 2.5 GB)."""
+
+
+STDOUT = "-"
+"""The output path that means standard output."""
+
+
+def streamed(path: str | os.PathLike[str]) -> bool:
+    """Whether an output to ``path`` is written through instead of replacing a file.
+
+    True for :data:`STDOUT` and for an existing node (symlinks followed) that is
+    neither a regular file nor a folder: a device, a FIFO, a socket.
+    """
+    if os.fspath(path) == STDOUT:
+        return True
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+def replaced_path(path: str | os.PathLike[str]) -> Path:
+    """The file that an output to ``path`` replaces: a symlink's final target, else ``path``."""
+    p = Path(path)
+    return Path(os.path.realpath(p)) if p.is_symlink() else p
+
+
+def stream_temp(target: str | os.PathLike[str]) -> Path:
+    """A fresh temporary file in the system's temporary folder, for a streamed output."""
+    fd, name = tempfile.mkstemp(prefix="ptpopt-", suffix=Path(os.fspath(target)).suffix)
+    os.close(fd)
+    return Path(name)
+
+
+def stream_into(src: Path, target: str | os.PathLike[str]) -> None:
+    """Copy the complete file ``src`` into the stream ``target`` (stdout for ``-``)."""
+    with open(src, "rb") as fh:
+        if os.fspath(target) == STDOUT:
+            sys.stdout.flush()
+            shutil.copyfileobj(fh, sys.stdout.buffer)
+            sys.stdout.buffer.flush()
+            return
+        with open(target, "wb") as out:  # an existing device or FIFO: opened, not created
+            shutil.copyfileobj(fh, out)
 
 
 def temp_path(target: str | os.PathLike[str]) -> Path:
@@ -55,9 +110,20 @@ def atomic_text(path: str | os.PathLike[str], newline: str | None = None) -> Ite
 
     Missing parent folders are created (as :func:`~ptpopt.outputs.replay_html`
     and :func:`~ptpopt.outputs.plots.write_plots` do). On any error the
-    temporary file is removed and ``path`` is untouched.
+    temporary file is removed and ``path`` is untouched. A symlink's target
+    is replaced, not the link; stdout (``-``), a device or a FIFO is written
+    through once the content is complete (see the module docstring).
     """
-    target = Path(path)
+    if streamed(path):
+        tmp = stream_temp(path)
+        try:
+            with open(tmp, "w", newline=newline, encoding="utf-8") as fh:
+                yield fh
+            stream_into(tmp, path)
+        finally:
+            _discard(tmp)
+        return
+    target = replaced_path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(target)
     try:
@@ -166,8 +232,14 @@ def check_target(path: str | os.PathLike[str], folder: bool = False) -> None:
 
     Cheap checks only, for use before long work: the nearest existing
     ancestor must be a folder, and the target itself a file (a folder).
+    A file may also be stdout (``-``), a device or a FIFO (written through),
+    or a symlink (its target is checked); a folder may not.
     """
-    t = Path(path)
+    if streamed(path):
+        if folder:
+            raise PtpoptError(f"cannot write {os.fspath(path)}: a folder of files is needed")
+        return
+    t = replaced_path(path)
     if t.exists() and t.is_dir() != folder:
         what = "not a folder" if folder else "a folder"
         raise PtpoptError(f"cannot write {t}: it is {what}")
@@ -195,6 +267,7 @@ class StagedOutputs:
         self._dirs: list[tuple[Path, Path]] = []
         self._new: list[tuple[Path, Path]] = []
         self._made: list[Path] = []
+        self._streams: list[tuple[Path, str]] = []
 
     def __enter__(self) -> StagedOutputs:
         return self
@@ -220,8 +293,18 @@ class StagedOutputs:
             self._made.append(d)
 
     def file(self, target: str | os.PathLike[str]) -> Path:
-        """The temporary path to write ``target``'s content to."""
-        t = Path(target)
+        """The temporary path to write ``target``'s content to.
+
+        For a symlink, its target is what :meth:`commit` replaces; stdout
+        (``-``), a device or a FIFO is written through by :meth:`commit`.
+        """
+        if streamed(target):
+            if any(os.fspath(target) == dst for _, dst in self._streams):
+                raise PtpoptError(f"cannot write two outputs to {os.fspath(target)}")
+            tmp = stream_temp(target)
+            self._streams.append((tmp, os.fspath(target)))
+            return tmp
+        t = replaced_path(target)
         check_target(t)
         self._parents(t)
         tmp = temp_path(t)
@@ -288,9 +371,13 @@ class StagedOutputs:
                 _discard(d)
             self.discard()
             raise
-        for tmp, _ in self._dirs + self._new:
-            _discard(tmp)
-        self._files, self._dirs, self._new, self._made = [], [], [], []
+        try:  # last: what is written into a stream cannot be taken back
+            for tmp, dst in self._streams:
+                stream_into(tmp, dst)
+        finally:
+            for tmp, _ in self._dirs + self._new + self._streams:
+                _discard(tmp)
+            self._files, self._dirs, self._new, self._made, self._streams = [], [], [], [], []
 
     def _rename_new(self, src: Path, dst: Path) -> None:
         if not src.is_dir():
@@ -302,9 +389,9 @@ class StagedOutputs:
 
     def discard(self) -> None:
         """Remove every temporary output and the folders created for them."""
-        for tmp, _ in self._files + self._dirs + self._new:
+        for tmp, _ in self._files + self._dirs + self._new + self._streams:
             _discard(tmp)
         for d in reversed(self._made):
             with suppress(OSError):
                 d.rmdir()
-        self._files, self._dirs, self._new, self._made = [], [], [], []
+        self._files, self._dirs, self._new, self._made, self._streams = [], [], [], [], []

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
@@ -48,6 +49,14 @@ def local_pool(spec: RobotSpec | None, workers: int | None = None) -> ProcessPoo
     )
 
 
+def stop_workers(executor: Executor) -> None:
+    """Terminate a local pool's worker processes (after an interrupt: no move is waited for)."""
+    procs = getattr(executor, "_processes", None) or {}
+    for proc in list(procs.values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+
+
 def dask_executor(address: str) -> tuple[Executor, Any]:
     """``(executor, client)`` of the running Dask scheduler at ``address``."""
     from distributed import Client
@@ -63,6 +72,8 @@ class InlineExecutor(Executor):
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
+        except KeyboardInterrupt:  # Ctrl-C stops the run, it is no move's failure
+            raise
         except BaseException as err:  # noqa: BLE001 - delivered through the future
             fut.set_exception(err)
         return fut

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
+from ..outputs.writers import atomic_text
 from .worker import MoveTask, solve_move
 
 HTML_MAX_MOVES = 16
@@ -54,10 +55,11 @@ def write_program_csv(path: str | Path, robot: Robot, res: Any, results: list[An
 
     ``law,t,q_<joint>...,v_<joint>...,a_<joint>...,tau_<joint>...``; the time
     runs through every dwell (the arm held still) and move of one pass.
+    Written atomically, as every output (:mod:`ptpopt.outputs.writers`).
     """
     names = robot.joint_names
     header = ["law", "t"] + [f"{k}_{n}" for k in ("q", "v", "a", "tau") for n in names]
-    with open(path, "w", newline="") as fh:
+    with atomic_text(path, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for label in ("reference", "optimal"):

@@ -14,7 +14,7 @@ import numpy as np
 from ..energy import PAPER_MODEL
 from ..exceptions import InvalidInputError, PtpoptError
 from ..model.robot import Robot, load_robot
-from .engine import InlineExecutor, local_pool, run_tasks
+from .engine import InlineExecutor, local_pool, run_tasks, stop_workers
 from .journal import Journal
 from .parse import Program, read_program
 from .progress import Progress
@@ -34,6 +34,8 @@ class ProgramResult:
         durations: ``T`` of each move in [s].
         wait: Seconds waited beyond the dwells, and at which waypoint.
         summary: The JSON summary (``--json``).
+        redone: Journal records (``out``) that failed their checksum and were
+            run again.
     """
 
     program: Program
@@ -42,6 +44,7 @@ class ProgramResult:
     durations: np.ndarray
     wait: tuple[int, float]
     summary: dict[str, Any] = field(default_factory=dict)
+    redone: int = 0
 
     @property
     def energy_opt_total(self) -> float:
@@ -167,6 +170,7 @@ def optimize_program(
     for bad in ("q_start", "q_goal"):
         if bad in optimize_options:
             raise InvalidInputError(f"{bad} is given by the program's waypoints")
+    _check_numbers(workers, cycle_time)
     prog = read_program(robot, waypoints, dwell=dwell, duration=duration, **optimize_options)
     model = optimize_options.get("energy_model", PAPER_MODEL)
     power = np.zeros(len(prog.waypoints)) if brakes else holding_power(robot, prog.waypoints, model)
@@ -195,15 +199,33 @@ def optimize_program(
             runner.progress = Progress(len(plan["tasks"]), progress)
             recs = runner.run(plan["tasks"])
             runner.progress.close()
+        redone = journal.redone + plan["redone"]
         failed = False
     finally:
         if owned:  # interrupted: do not wait for the moves in flight
             runner.executor.shutdown(wait=not failed, cancel_futures=failed)
+            if failed:
+                stop_workers(runner.executor)
     moves = [recs[t.key] for t in plan["tasks"]]
     results = [runner.results.get(t.key) for t in plan["tasks"]]
-    res = ProgramResult(prog, moves, results, plan["durations"], plan["wait"])
+    res = ProgramResult(prog, moves, results, plan["durations"], plan["wait"], redone=redone)
     res.summary = _summary(robot, prog, res, power, cycle_time, brakes, plan.get("baselines"))
     return res
+
+
+def _check_numbers(workers: Any, cycle_time: Any) -> None:
+    """:class:`InvalidInputError` for a bad ``workers`` or ``cycle_time``."""
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
+    ):
+        raise InvalidInputError(f"workers must be a number of processes >= 1, got {workers!r}")
+    if cycle_time is not None and not (
+        isinstance(cycle_time, (int, float, np.floating))
+        and not isinstance(cycle_time, bool)
+        and math.isfinite(cycle_time)
+        and cycle_time > 0
+    ):
+        raise InvalidInputError(f"cycle_time must be a finite time > 0 s, got {cycle_time!r}")
 
 
 def curves_path(out: str | Path | None) -> Path | None:
@@ -222,7 +244,7 @@ def _plan(prog: Program, cycle_time: Any, power: np.ndarray, task: Any, out: Any
     durations = np.array(
         [a if a is not None else prog.min_duration[k] for k, a in enumerate(asked)]
     )
-    plan: dict[str, Any] = {"wait": (n, 0.0), "reused": {}}
+    plan: dict[str, Any] = {"wait": (n, 0.0), "reused": {}, "redone": 0}
     if cycle_time is not None:
         C = float(cycle_time)
         free = [k for k in range(n) if asked[k] is None]
@@ -245,6 +267,7 @@ def _plan(prog: Program, cycle_time: Any, power: np.ndarray, task: Any, out: Any
             runner.journal, runner.progress = cj, Progress(len(ctasks), progress, label="curves")
             crecs = runner.run(ctasks)
             runner.progress.close()
+            plan["redone"] = cj.redone
         samples = {k: [] for k in free}
         for t in ctasks:
             r = crecs[t.key]

@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import signal
 import time
 import traceback
 from collections.abc import Iterator, Mapping
@@ -167,7 +168,12 @@ def release_memory() -> None:
 
 
 def init_worker(spec: RobotSpec) -> None:
-    """A worker's initializer: one thread, the allocator tuned, the robot loaded once."""
+    """A worker's initializer: one thread, the allocator tuned, the robot loaded once.
+
+    A worker ignores SIGINT: Ctrl-C reaches the whole process group, and the
+    parent, which owns the journal, stops the pool itself.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.update({k: "1" for k in THREAD_ENV})
     tune_allocator()
     with contextlib.suppress(ImportError):
