@@ -650,6 +650,26 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_time_limit.py",),
         "the search's time budget never checked (max_time ignored)",
     ),
+    m(
+        "ipopt_without_wall_time",
+        "ptpopt/bound/nlp.py",
+        (
+            '            opts["ipopt.max_wall_time"] = max(left, 1e-3)\n',
+            "            pass\n",
+        ),
+        ("tests/test_time_limit.py",),
+        "an IPOPT solve not told the time left: the budget overrun by a whole solve",
+    ),
+    m(
+        "inline_moves_batched",
+        "ptpopt/program/engine.py",
+        (
+            "    if isinstance(executor, InlineExecutor):\n        for i in idx:",
+            "    if False:\n        for i in idx:",
+        ),
+        ("tests/test_interrupt.py",),
+        "in this process every move runs before any is journaled (a Ctrl-C loses them)",
+    ),
 )
 
 

@@ -100,12 +100,13 @@ def test_cli_optimize_stops_with_130_and_writes_nothing(tmp_path: Path) -> None:
     assert sorted(x.name for x in tmp_path.iterdir()) == []  # no output, no temporary
 
 
-def test_cli_program_stops_cleanly_and_its_journal_is_intact(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", ["1", "0"])  # a pool, and this process
+def test_cli_program_stops_cleanly_and_its_journal_is_intact(tmp_path: Path, workers: str) -> None:
     prog = tmp_path / "p.csv"
     rows = "0.2,0.5\n1.0,1.2\n0.3,0.1\n-0.5,0.8\n0.4,0.4\n1.1,-0.3\n0.0,0.9\n-0.4,0.2\n"
     prog.write_text("joint1,joint2\n" + rows * 3)  # 23 moves
     out = tmp_path / "m.jsonl"
-    cmd = [sys.executable, "-m", "ptpopt", "program", "planar_2r", str(prog), "--workers", "1",
+    cmd = [sys.executable, "-m", "ptpopt", "program", "planar_2r", str(prog), "--workers", workers,
            "--out", str(out), "--json", "s.json", "--quiet"]  # fmt: skip
     p = _interrupt(cmd, lambda: out.exists() and len(out.read_text().splitlines()) >= 2, tmp_path)
     assert p.returncode == 130, (p.returncode, p.stderr)
@@ -116,3 +117,28 @@ def test_cli_program_stops_cleanly_and_its_journal_is_intact(tmp_path: Path) -> 
         rec = json.loads(line)
         assert rec["checksum"] == checksum(rec)
     assert not (tmp_path / "s.json").exists()
+
+
+def test_moves_run_in_this_process_are_journaled_as_they_finish(tmp_path: Path) -> None:
+    """What a Ctrl-C with ``--workers 0`` keeps: every move finished before it. Each
+    move is journaled when it ends, not all of them once the last one has run."""
+    prog = tmp_path / "p.csv"
+    prog.write_text("joint1,joint2\n" + "0.2,0.5\n1.0,1.2\n0.3,0.1\n-0.5,0.8\n" * 3)  # 11 moves
+    out = tmp_path / "m.jsonl"
+    cmd = [sys.executable, "-m", "ptpopt", "program", "planar_2r", str(prog), "--workers", "0",
+           "--out", str(out), "--quiet"]  # fmt: skip
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env(), stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, text=True)  # fmt: skip
+    first: dict[int, float] = {}  # line count -> when it was first seen
+    while p.poll() is None:
+        if out.exists():
+            first.setdefault(len(out.read_text().splitlines()), time.monotonic())
+        time.sleep(0.01)
+    first.setdefault(len(out.read_text().splitlines()), time.monotonic())
+    assert p.returncode == 0, p.stderr
+    assert max(first) == 11
+    # the journal grew move by move (0.1 s apart here), not in one burst at the end
+    # (11 lines within 0.05 s when the moves were all run before any was written)
+    t1 = min(t for n, t in first.items() if n)
+    grown = {n: round(t - t1, 3) for n, t in first.items() if n}
+    assert grown[11] > 0.4, grown

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import pytest
 
 import ptpopt
 from ptpopt.exceptions import InvalidInputError
+from ptpopt.model.library import arm_spec
 from ptpopt.optimize import PiecewiseLinearOptions, Status
 from ptpopt.optimize.piecewise_linear import FAST_MAX_TIME
 
@@ -75,3 +77,27 @@ def test_cli_time_limit_and_the_hand_over_note(tmp_path: Path) -> None:
     assert "the thorough search runs" in p.stderr
     line = one_error_line(run_cli("optimize", "planar_2r", *MOVE, "--time-limit", "5"))
     assert "--time-limit needs --law piecewise-linear" in line
+
+
+def test_an_ipopt_solve_stops_at_the_budget() -> None:
+    """IPOPT is given the time left (its ``max_wall_time``): a fast search on a UR5
+    move stops within its budget, not at the end of the solve."""
+    spec = arm_spec("ur5")
+    assert spec is not None
+    ur5 = ptpopt.load_robot(spec.urdf, drives=spec.sidecar, lock=spec.lock)
+    q0 = [-1.938413, -2.669209, -1.701910, 2.635444, -1.418802, 3.093677]
+    q1 = [1.277455, 0.389989, -1.192013, 0.307731, -0.416707, -1.459716]
+
+    def timed(max_time):  # type: ignore[no-untyped-def]
+        t0 = time.perf_counter()
+        o = PiecewiseLinearOptions(search="fast", max_time=max_time)
+        res = ptpopt.optimize(ur5, q0, q1, law="piecewise-linear", collision=False, law_options=o)
+        return res, time.perf_counter() - t0
+
+    free, t_free = timed(None)
+    assert free.status == Status.OPTIMISED and t_free > 0.3  # the premise: IPOPT takes a while
+    res, t = timed(0.25 * t_free)
+    assert (
+        res.status == Status.TIME_LIMIT and res.options["time_limit_reached"] == "the fast search"
+    )
+    assert t < 0.6 * t_free, (t, t_free)

@@ -876,6 +876,11 @@ class _MeshSolve:
         )
         lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale, room)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
+        from ..optimize.budget import remaining  # here: ptpopt.optimize imports this module
+
+        left = remaining()
+        if left is not None:  # a search's max_time (IPOPT stops; the caller then says so)
+            opts["ipopt.max_wall_time"] = max(left, 1e-3)
         if exact:
             opts["hess_lag"] = hess
         solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)

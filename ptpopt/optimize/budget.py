@@ -2,13 +2,14 @@
 
 :func:`time_limit` sets a deadline for the code it wraps; the searches'
 inner loops call :func:`check` (the objective, its gradient and the
-clearance constraints of every SLSQP call, and each transcription of the
-fast search), which raises :class:`OutOfTime` once the deadline has passed.
+clearance constraints of every SLSQP call, and before and after each
+transcription of the fast search), which raises :class:`OutOfTime` once the
+deadline has passed; an IPOPT solve is given the time left as its
+``max_wall_time`` (:func:`remaining`).
 The search catches it and returns the best valid motion it has (the
 double-trapezoid optimum when it was computed, else the reference) with
 :attr:`~ptpopt.optimize.result.Status.TIME_LIMIT`. A deadline is checked
-between evaluations, so a search stops within one evaluation (or one IPOPT
-solve) of it.
+between evaluations, so a search stops within one evaluation of it.
 """
 
 from __future__ import annotations
@@ -52,6 +53,12 @@ def time_limit(seconds: float | None) -> Iterator[None]:
         yield
     finally:
         _DEADLINE.reset(token)
+
+
+def remaining() -> float | None:
+    """Seconds left before the current deadline (at least 0), ``None`` without one."""
+    deadline = _DEADLINE.get()
+    return None if deadline is None else max(deadline - time.perf_counter(), 0.0)
 
 
 def check() -> None:

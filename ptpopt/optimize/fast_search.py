@@ -99,6 +99,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
             clearance=_clearance(run, margin), limit_scale=scale, position_room=room,
         )  # fmt: skip
         counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
+        check()  # IPOPT may have stopped at the budget's wall time
         if out.W is None:
             return None, f"fast search: {out.note}, its point not usable; {THOROUGH}", counts
         traj = trajectory_from_knots(problem, joints, tk, out.W)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from concurrent.futures.process import BrokenProcessPool, ProcessPoolExecutor
 from typing import Any
@@ -102,11 +102,9 @@ def run_tasks(
     tries = dict.fromkeys(range(len(tasks)), 0)
     pending = list(range(len(tasks)))
     while pending:
-        futures = _submit(executor, tasks, pending)
-        pending = []
+        todo, pending = pending, []
         broken = False
-        for fut in as_completed(futures):
-            i = futures[fut]
+        for fut, i in _finished(executor, tasks, todo):
             try:
                 rec, res = fut.result()
             except Exception as err:  # noqa: BLE001 - a dead worker, a lost scheduler
@@ -123,6 +121,21 @@ def run_tasks(
             executor = remake()
         pending.sort()
     return executor
+
+
+def _finished(executor: Executor, tasks: Sequence[MoveTask], idx: list[int]) -> Iterator:
+    """``(future, index)`` of the tasks ``idx`` as they finish.
+
+    In this process (:class:`InlineExecutor`) one task is run at a time, so
+    that each is recorded before the next starts (a Ctrl-C keeps them).
+    """
+    if isinstance(executor, InlineExecutor):
+        for i in idx:
+            yield from _submit(executor, tasks, [i]).items()
+        return
+    futures = _submit(executor, tasks, idx)
+    for fut in as_completed(futures):
+        yield fut, futures[fut]
 
 
 def _submit(executor: Executor, tasks: Sequence[MoveTask], idx: list[int]) -> dict:
