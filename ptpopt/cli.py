@@ -133,10 +133,9 @@ def _finite_float(text: str) -> float:
     """argparse type of the scalar number flags: finite floats only."""
     if _NONFINITE.match(text.strip()):
         raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not _NUMBER.match(text):  # the lists' forms: no '1_0', no spaces
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}")
+    return float(text)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -24,21 +24,17 @@ pieces changes each motor's energy by far more than :data:`DENSE_RTOL`, and
 unequal, so that one joint's ``La`` used for the other shows too."""
 
 
-def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True, bus="per-motor"):
-    """Per-motor ``∫ max(P, 0) dt`` + ``sum max(1/2 La (i+^2 - i-^2), 0)`` [J].
+def inductive_parts(robot, traj, inductance, n=GRID, voltage_term=True):
+    """``(pieces, steps)``: the motor powers on a dense grid, and the current steps' energies.
 
-    ``P = (Ra i + La di/dt + kv kr qdot) i`` inside every piece between the
-    laws' breakpoints, ``di/dt`` by second-order finite differences on the
-    dense grid. Where the acceleration jumps the current steps from ``i-`` to
-    ``i+``, storing ``1/2 La (i+^2 - i-^2)`` in the inductance; a step up is
-    drawn from the supply, a step down is lost. Before the start and after the
-    goal the arm is at rest and the current holds gravity. ``voltage_term=False``
-    leaves ``La di/dt`` out of ``P`` (the steps stay). ``bus="shared"``: one
-    number, ``∫ max(sum_j P_j, 0) dt`` + ``sum max(sum_j 1/2 La_j (i+^2 - i-^2), 0)``:
-    the motors share the bus, in the pieces and in the steps alike.
+    ``pieces``: ``(t, P)`` per piece between the laws' breakpoints, ``P = (Ra i
+    + La di/dt + kv kr qdot) i`` of shape ``(n, n_joints)`` [W], ``di/dt`` by
+    second-order finite differences on the dense grid (``voltage_term=False``
+    leaves ``La di/dt`` out). ``steps``: ``(n_breakpoints, n_joints)`` [J]:
+    where the acceleration jumps the current steps from ``i-`` to ``i+``,
+    storing ``1/2 La (i+^2 - i-^2)`` in the inductance. Before the start and
+    after the goal the arm is at rest and the current holds gravity.
     """
-    shared = bus == "shared"
-    clip = (lambda x: np.maximum(x.sum(axis=-1), 0.0)) if shared else (lambda x: np.maximum(x, 0.0))
     c_i, ra, emf = drive_constants(robot)
     la = np.asarray(inductance, dtype=float)
     zero = np.zeros((1, robot.n_joints))
@@ -47,7 +43,7 @@ def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True, bu
         q = traj.at_time(np.array([t]))[0]
         return robot.inverse_dynamics(q, zero, zero)[0] * c_i
 
-    total = 0.0 if shared else np.zeros(robot.n_joints)
+    pieces, steps = [], []
     before = holding(0.0)
     edges = traj.breakpoints
     for lo, hi in zip(edges[:-1], edges[1:]):
@@ -59,12 +55,37 @@ def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True, bu
         i = robot.inverse_dynamics(q, v, a) * c_i
         didt = np.gradient(i, t, axis=0, edge_order=2)
         volt = ra * i + emf * v + (la * didt if voltage_term else 0.0)
-        power = volt * i
-        total += positive_part(power.sum(axis=1) if shared else power, t)
-        total += clip(0.5 * la * (i[0] ** 2 - before**2))
+        pieces.append((t, volt * i))
+        steps.append(0.5 * la * (i[0] ** 2 - before**2))
         before = i[-1]
-    total += clip(0.5 * la * (holding(traj.duration) ** 2 - before**2))
-    return total
+    steps.append(0.5 * la * (holding(traj.duration) ** 2 - before**2))
+    return pieces, np.array(steps)
+
+
+def drawn(parts, bus="per-motor", recovery=0.0):
+    """Energy drawn from the supply [J] under ``bus`` and ``recovery`` (:func:`inductive_parts`).
+
+    Per motor: ``sum_j (∫ max(P_j, 0) + sum max(step_j, 0))``; a shared bus nets
+    the motors first, in the pieces and in the steps alike. A step up is drawn
+    from the supply, a step down is lost. Recovery returns the fraction ``r``
+    of what braking gives back: ``drawn - r (drawn - net)``, ``net`` every
+    motor's ``∫ P`` plus every step.
+    """
+    pieces, steps = parts
+    if bus == "shared":
+        pos = sum(positive_part(P.sum(axis=1), t) for t, P in pieces)
+        pos += np.maximum(steps.sum(axis=1), 0.0).sum()
+    else:
+        pos = sum(positive_part(P, t).sum() for t, P in pieces)
+        pos += np.maximum(steps, 0.0).sum()
+    net = sum(np.trapezoid(P.sum(axis=1), t) for t, P in pieces) + steps.sum()
+    return pos - recovery * (pos - net)
+
+
+def dense_with_inductance(robot, traj, inductance, n=GRID, voltage_term=True):
+    """Per-motor ``∫ max(P, 0) dt`` + ``sum max(1/2 La (i+^2 - i-^2), 0)`` [J], per joint."""
+    pieces, steps = inductive_parts(robot, traj, inductance, n, voltage_term)
+    return sum(positive_part(P, t) for t, P in pieces) + np.maximum(steps, 0.0).sum(axis=0)
 
 
 @pytest.fixture(scope="module")
@@ -108,28 +129,48 @@ def test_inductance_voltage_inside_the_pieces(inductive_arm):
     assert got.total == pytest.approx(expect.sum(), rel=DENSE_RTOL)
 
 
-def test_shared_bus_with_inductance_nets_the_current_steps():
-    """Catches: on a shared bus, the energies of the current steps at the breakpoints
-    clipped per motor (``sum_j max(step_j, 0)``) instead of on the bus
-    (``max(sum_j step_j, 0)``). At ``t = T/8`` joint 2 stops accelerating: its
-    current steps down while joint 1's, relieved of the coupling, steps up; a
-    shared bus passes the one to the other."""
-    la = (4.0, 6.0)  # large: the steps' energy well above the quadrature's error
+def _two_lobes(gravity=False, la=(4.0, 6.0)):
+    """planar_2r with inductances ``la``; at ``t = T/8`` joint 2 stops accelerating: its
+    current steps down while joint 1's, relieved of the coupling, steps up."""
     robot = ptpopt.load_robot(
         "planar_2r",
-        gravity=False,
+        gravity=gravity,
         drives={"joint1": {"inductance": la[0]}, "joint2": {"inductance": la[1]}},
     )
     T = 0.9
     traj = Trajectory(
         robot.joint_names, (Trapezoid(-0.5, 1.5, T, T / 3), Trapezoid(0.8, -2.6, T, T / 8))
     )
-    expect = dense_with_inductance(robot, traj, la, bus="shared")
-    # the case exchanges power (the per-motor supplies draw more); that the
-    # steps' clipping shows is checked by the mutant it was written for
-    per_motor = dense_with_inductance(robot, traj, la)
-    assert per_motor.sum() > expect * (1 + 1e-3)
+    return robot, traj
+
+
+def test_shared_bus_with_inductance_nets_the_current_steps():
+    """Catches: on a shared bus, the energies of the current steps at the breakpoints
+    clipped per motor (``sum_j max(step_j, 0)``) instead of on the bus
+    (``max(sum_j step_j, 0)``)."""
+    la = (4.0, 6.0)  # large: the steps' energy well above the quadrature's error
+    robot, traj = _two_lobes(la=la)
+    parts = inductive_parts(robot, traj, la)
+    expect = drawn(parts, "shared")
+    # the case discriminates: clipping the steps per motor costs more than the tolerance
+    pieces, steps = parts
+    clipped = expect - np.maximum(steps.sum(axis=1), 0).sum() + np.maximum(steps, 0).sum()
+    assert clipped > expect * (1 + 100 * DENSE_RTOL)
     got = energy(robot, traj, model=EnergyModel(bus="shared"))
+    assert got.total == pytest.approx(expect, rel=DENSE_RTOL)
+
+
+@pytest.mark.parametrize("bus", ["per-motor", "shared"])
+@pytest.mark.parametrize("la", [(0.0, 0.0), (4.0, 6.0), (0.0, 6.0)])
+@pytest.mark.parametrize("recovery", [0.0, 0.5])
+@pytest.mark.parametrize("gravity", [False, True])
+def test_every_combination_of_bus_inductance_and_recovery(bus, la, recovery, gravity):
+    """The family behind the shared-bus mutant: every energy model (bus x recovery)
+    with and without inductance (one motor's, both), with and without gravity,
+    against the dense reference."""
+    robot, traj = _two_lobes(gravity, la)
+    expect = drawn(inductive_parts(robot, traj, la), bus, recovery)
+    got = energy(robot, traj, model=EnergyModel(bus=bus, recovery=recovery))
     assert got.total == pytest.approx(expect, rel=DENSE_RTOL)
 
 

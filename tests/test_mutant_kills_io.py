@@ -15,6 +15,7 @@ import ptpopt
 from ptpopt.outputs.writers import atomic_text, write_json
 from ptpopt.program.journal import Journal
 
+from .cli_run import one_error_line
 from .cli_run import ptpopt as run_cli
 
 # --- every JSON field read back against the Result -----------------------------------
@@ -123,18 +124,18 @@ def test_a_failed_write_leaves_the_old_file(tmp_path: Path) -> None:
 # --- every number form the CLI accepts -----------------------------------------------
 
 CASES = [
-    ("1e-3", "12E-1", "5e-2", "+.5e+0,-2.5e-1"),
-    (".5", "2.", "-0", "+1,0.3E1"),
-    ("-1.", "+0.75", "-1E-2", "-.25,1e0"),
+    ("1e-3", "12E-1", "5e-2", "+.5e+0,-2.5e-1", "2.5e-1"),
+    (".5", "2.", "-0", "+1,0.3E1", ".25"),
+    ("-1.", "+0.75", "-1E-2", "-.25,1e0", "+25E-2"),
 ]
-"""``(--start, --goal, --lock joint2=, --start of both joints)``: forms of a
-number that Python's ``float()`` and C's ``strtod`` both read (exponents of
-either case and sign, a leading or trailing point, a sign)."""
+"""``(--start, --goal, --lock joint2=, --start of both joints, --accel-fraction)``:
+forms of a number that Python's ``float()`` and C's ``strtod`` both read
+(exponents of either case and sign, a leading or trailing point, a sign)."""
 
 
-@pytest.mark.parametrize("start, goal, lock, both", CASES)
+@pytest.mark.parametrize("start, goal, lock, both, fraction", CASES)
 def test_every_number_form_reaches_the_optimiser(
-    tmp_path: Path, start: str, goal: str, lock: str, both: str
+    tmp_path: Path, start: str, goal: str, lock: str, both: str, fraction: str
 ) -> None:
     """Catches: the strict number pattern losing a form (its exponent: ``--start
     1e-3,0`` and ``--lock j=5e-2`` refused). Each form is read back from the JSON
@@ -147,6 +148,17 @@ def test_every_number_form_reaches_the_optimiser(
     assert d["q_start"] == [float(start)] and d["q_goal"] == [float(goal)]
     assert d["robot"]["locked"] == {"joint2": float(lock)}
     p = run_cli("optimize", "planar_2r", "--start", both, "--goal", "1,1.5",
-                "--json", str(out), "--quiet")  # fmt: skip
+                "--accel-fraction", fraction, "--json", str(out), "--quiet")  # fmt: skip
     assert p.returncode == 0, p.stderr
-    assert json.loads(out.read_text())["q_start"] == [float(x) for x in both.split(",")]
+    d = json.loads(out.read_text())
+    assert d["q_start"] == [float(x) for x in both.split(",")]
+    assert d["accel_time"] == pytest.approx(float(fraction) * d["duration"], rel=1e-12)
+
+
+@pytest.mark.parametrize("flag", ["--accel-fraction", "--dt"])
+@pytest.mark.parametrize("value", ["1_0", "0x1", "1e", ".", "1,5"])
+def test_scalar_flags_refuse_what_the_lists_refuse(flag: str, value: str) -> None:
+    """One rule for every number on the command line: ``float()`` alone took ``1_0``."""
+    p = run_cli("optimize", "planar_2r", "--start", "0.2,0.5", "--goal", "1,1.5", flag, value)
+    line = one_error_line(p)
+    assert f"argument {flag}: not a number: {value!r}" in line, line
