@@ -492,6 +492,231 @@ MUTANTS: tuple[Mutant, ...] = (
         "the fast search's room inside the position limits left out (the limits still imposed "
         "at the quadrature points)",
     ),
+    # --- trust under abuse: the thirteen that survived an independent planting ---------
+    m(
+        "shared_bus_steps_clipped_per_motor",
+        "ptpopt/energy/integrate.py",
+        (
+            "drawn_pos = drawn_pos + np.maximum(jumps.sum(axis=2), 0).sum(axis=1)",
+            "drawn_pos = drawn_pos + np.maximum(jumps, 0).sum(axis=(1, 2))",
+        ),
+        ("tests/test_mutant_kills_energy.py",),
+        "on a shared bus the current steps' energies clipped per motor, not on the bus sum",
+    ),
+    m(
+        "cli_number_without_exponent",
+        "ptpopt/cli.py",
+        (
+            '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)([eE][+-]?\\d+)?$")',
+            '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)$")',
+        ),
+        ("tests/test_mutant_kills_io.py",),
+        "the CLI's number pattern without its exponent (--start 1e-3,0 refused)",
+    ),
+    m(
+        "drive_defaults_override_joint",
+        "ptpopt/model/drives.py",
+        (
+            "numbers = {**guess[jname], **defaults, **values}",
+            "numbers = {**guess[jname], **values, **defaults}",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "[defaults] / default_drive override a joint's own drive values",
+    ),
+    m(
+        "friction_not_supplied",
+        "ptpopt/energy/electrical.py",
+        (
+            "    if drv.has_friction:\n        tau = tau + friction_torque(v, drv)",
+            "    if False:\n        tau = tau + friction_torque(v, drv)",
+        ),
+        ("tests/test_friction.py",),
+        "the motor current leaves the joint friction out",
+    ),
+    m(
+        "coulomb_step_not_cut_in_search",
+        "ptpopt/energy/integrate.py",
+        ("    if drv.has_coulomb and not has_l and positive is positive_part:", "    if False:"),
+        ("tests/test_friction.py",),
+        "the search's batched rule integrates straight across a Coulomb step",
+    ),
+    m(
+        "coulomb_step_not_cut_in_energy",
+        "ptpopt/energy/integrate.py",
+        (
+            'if model.gearbox == "physical" or DriveArrays.of(robot).has_coulomb:',
+            'if model.gearbox == "physical":',
+        ),
+        ("tests/test_friction.py",),
+        "the exact energy does not cut the pieces where a speed reverses (Coulomb step)",
+    ),
+    m(
+        "defaults_lose_to_placeholder_reduction",
+        "ptpopt/model/drives.py",
+        (
+            "numbers = {**guess[jname], **defaults, **values}",
+            "numbers = {**defaults, **guess[jname], **values}",
+        ),
+        ("tests/test_friction.py", "tests/test_mutant_kills_model.py"),
+        "a URDF's placeholder <mechanicalReduction> beats the user's default drive",
+    ),
+    m(
+        "frictionless_start_dropped",
+        "ptpopt/optimize/double_trapezoid.py",
+        (
+            "    if obj.drives.has_friction:\n        starts = np.concatenate",
+            "    if False:\n        starts = np.concatenate",
+        ),
+        ("tests/test_friction.py",),
+        "the friction search without the frictionless optimum among its starts",
+    ),
+    m(
+        "checker_margin_ignored",
+        "ptpopt/constraints.py",
+        (
+            "check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))",
+            "check = checker.check_trajectory(traj, margin=clearance)",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "a ready CollisionChecker's own larger margin ignored (only min_clearance checked)",
+    ),
+    m(
+        "json_peak_speed_opt_of_reference",
+        "ptpopt/optimize/result.py",
+        (
+            '"peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),',
+            '"peak_speed_opt": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),',
+        ),
+        ("tests/test_mutant_kills_io.py",),
+        "the JSON's peak_speed_opt copied from the reference's",
+    ),
+    m(
+        "journal_keeps_crashes",
+        "ptpopt/program/journal.py",
+        ('REDO = ("crash", "exception")', 'REDO = ("exception",)'),
+        ("tests/test_mutant_kills_io.py",),
+        'journal records with error = "crash" kept on resume instead of run again',
+    ),
+    m(
+        "write_straight_to_target",
+        "ptpopt/outputs/writers.py",
+        ("    tmp = temp_path(target)\n    try:", "    tmp = target\n    try:"),
+        ("tests/test_mutant_kills_io.py",),
+        "outputs written straight to their target: a failed write deletes the old file",
+    ),
+    m(
+        "gripper_rule_anywhere",
+        "ptpopt/model/urdf.py",
+        (
+            "        if name in free or not is_gripper_like(tree, name):\n            break",
+            "        if name in free or not is_gripper_like(tree, name):\n            continue",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "gripper-like joints locked anywhere along the chain, not only trailing ones",
+    ),
+    m(
+        "wait_at_highest_holding_power",
+        "ptpopt/program/run.py",
+        ("        j = int(np.argmin(power))", "        j = int(np.argmax(power))"),
+        ("tests/test_mutant_kills_model.py",),
+        "the cell waits at the waypoint with the highest holding power",
+    ),
+    m(
+        "tolerance_share_not_over_T",
+        "ptpopt/energy/integrate.py",
+        (
+            "share = tol * (hi - lo) / T if T > 0 else np.zeros_like(lo)",
+            "share = tol * (hi - lo) if T > 0 else np.zeros_like(lo)",
+        ),
+        ("tests/test_mutant_kills_energy.py",),
+        "each piece's share of the energy tolerance not divided by T (T times too loose)",
+    ),
+    m(
+        "min_cycle_time_without_dwells",
+        "ptpopt/program/run.py",
+        (
+            "least = fixed + float(prog.dwell.sum()) + float(prog.min_duration[free].sum())",
+            "least = fixed + float(prog.min_duration[free].sum())",
+        ),
+        ("tests/test_mutant_kills_model.py",),
+        "the program's minimum cycle time computed without the dwells",
+    ),
+    m(
+        "speed_bound_without_breakpoints",
+        "ptpopt/collision.py",
+        ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
+        ("tests/test_mutant_kills_model.py",),
+        "the clearance certificate's speed bound ignores the laws' breakpoint speeds",
+    ),
+    m(
+        "lobe_end_acceleration",
+        "ptpopt/laws/lobe.py",
+        ("((rest > 0) & (rest <= r)) * slope", "((rest >= 0) & (rest <= r)) * slope"),
+        ("tests/test_mutant_kills_model.py",),
+        "a lobe's acceleration at its exact end that of the braking, not of the rest after it",
+    ),
+    # --- trust under abuse: the fixes' own mutants ------------------------------------
+    m(
+        "symlink_replaced",
+        "ptpopt/outputs/writers.py",
+        (
+            "    return Path(os.path.realpath(p)) if p.is_symlink() else p",
+            "    return p",
+        ),
+        ("tests/test_outputs_abuse.py",),
+        "an output to a symlink replaces the link, not the file it points to",
+    ),
+    m(
+        "journal_checksum_ignored",
+        "ptpopt/program/journal.py",
+        ('                if rec.get("checksum") != checksum(rec):', "                if False:"),
+        ("tests/test_outputs_abuse.py",),
+        "an edited journal record trusted on resume (its checksum not checked)",
+    ),
+    m(
+        "journal_failed_write_kept",
+        "ptpopt/program/journal.py",
+        ("            self._undo(start)\n", "            pass\n"),
+        ("tests/test_outputs_abuse.py",),
+        "a journal write that fails leaves its partial line (or an empty new journal)",
+    ),
+    m(
+        "sigint_swallowed",
+        "ptpopt/_interrupt.py",
+        (
+            "    if hit:\n        raise KeyboardInterrupt",
+            "    if False:\n        raise KeyboardInterrupt",
+        ),
+        ("tests/test_interrupt.py",),
+        "a Ctrl-C that CasADi swallows inside IPOPT lost (the run goes on)",
+    ),
+    m(
+        "time_budget_never_checked",
+        "ptpopt/optimize/budget.py",
+        ("        raise OutOfTime\n", "        pass\n"),
+        ("tests/test_time_limit.py",),
+        "the search's time budget never checked (max_time ignored)",
+    ),
+    m(
+        "ipopt_without_wall_time",
+        "ptpopt/bound/nlp.py",
+        (
+            '            opts["ipopt.max_wall_time"] = max(left, 1e-3)\n',
+            "            pass\n",
+        ),
+        ("tests/test_time_limit.py",),
+        "an IPOPT solve not told the time left: the budget overrun by a whole solve",
+    ),
+    m(
+        "inline_moves_batched",
+        "ptpopt/program/engine.py",
+        (
+            "    if isinstance(executor, InlineExecutor):\n        for i in idx:",
+            "    if False:\n        for i in idx:",
+        ),
+        ("tests/test_interrupt.py",),
+        "in this process every move runs before any is journaled (a Ctrl-C loses them)",
+    ),
 )
 
 

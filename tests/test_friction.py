@@ -289,3 +289,43 @@ def test_transcription_sees_friction_fast_search_and_bound(arm):
     assert bound.energy <= fast.energy_opt
     # friction costs energy the frictionless bound does not count
     assert bound.energy > frictionless.energy + 1.0
+
+
+def test_peak_current_across_a_coulomb_step_is_the_sampled_one(arm):
+    """The reported peak current at a speed reversal is the true one (no overshoot
+    from a polynomial across the Coulomb step): the drive-limit checks use it."""
+    robot = with_friction(arm, b=0.0, c=10.0)
+    _, traj = reversing_trajectory(robot)
+    e = energy(robot, traj)
+    t = np.unique(np.concatenate([np.linspace(0, traj.duration, 200001), traj.breakpoints]))
+    q, v, a = traj.at_time(t)
+    ds = [robot.drives[n] for n in robot.joint_names]
+    per = np.array([1 / (d.efficiency * d.gear_ratio * d.torque_constant) for d in ds])
+    cur = (robot.inverse_dynamics(q, v, a) + independent_friction(robot, v)) * per
+    sampled = np.abs(cur).max(axis=0)
+    reported = np.array([j.peak_current for j in e.joints])
+    assert np.all(reported >= sampled * (1 - 1e-6)), (reported, sampled)
+    # a sample takes one side of a step (a breakpoint, a speed zero), the report both
+    assert np.all(reported <= sampled * (1 + 1e-4)), (reported, sampled)
+
+
+PANDA_FRICTION_MOVE = (
+    # scripts/friction_savings.py --arms panda --seed 11, move 6: without the frictionless
+    # optimum among its starts the friction search returned 36.70 J against 35.72 J
+    (-0.22250741237032745, -0.39278083022501775, 0.8570523433307591, -2.3993283996811936,
+     -1.5039110149829675, 1.650433022853535, -0.886246806848667),
+    (1.2002644073795572, 0.5115090595999696, 0.15921468667651495, -1.2799503036185227,
+     0.6685083069578754, 2.5032460105270498, 1.4863239295479207),
+)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_panda_friction_search_never_loses_to_the_frictionless_optimum():
+    """The Panda's identified friction: the friction search keeps the frictionless basin."""
+    robot = load_robot("panda")
+    q0, q1 = PANDA_FRICTION_MOVE
+    aware = ptpopt.optimize(robot, q0, q1)
+    blind = ptpopt.optimize(load_robot("panda", friction=False), q0, q1)
+    e_ref = aware.energy_ref
+    under_friction = energy(robot, blind.optimal, atol=1e-9 * e_ref).total
+    assert aware.energy_opt <= under_friction + CONTRACT * e_ref, (aware.energy_opt, under_friction)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._interrupt import interruptible
 from ..constraints import LIMIT_FIELDS
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
@@ -900,10 +901,15 @@ class _MeshSolve:
         )
         lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale, room)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
+        from ..optimize.budget import remaining  # here: ptpopt.optimize imports this module
+
+        left = remaining()
+        if left is not None:  # a search's max_time (IPOPT stops; the caller then says so)
+            opts["ipopt.max_wall_time"] = max(left, 1e-3)
         if exact:
             opts["hess_lag"] = hess
         solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = interruptible(lambda: solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))
         stats = solver.stats()
         xs = np.asarray(sol["x"]).ravel()
         o = 0

@@ -35,6 +35,7 @@ import numpy as np
 from ..constraints import drive_ratio, drive_violations
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
+from .budget import check
 from .clearance import SAMPLE_MARGIN
 from .double_trapezoid import check_reference
 from .knots import knot_times, knots_result, trajectory_from_knots
@@ -92,11 +93,13 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
     margin, scale, room, counts = SAMPLE_MARGIN, LIMIT_SCALE, 0.0, (0, 0)
     for _ in range(MAX_TRIES):
+        check()  # the budget (ptpopt.optimize.budget), between two IPOPT solves
         out = transcribe(
             problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
             clearance=_clearance(run, margin), limit_scale=scale, position_room=room,
         )  # fmt: skip
         counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
+        check()  # IPOPT may have stopped at the budget's wall time
         if out.W is None:
             return None, f"fast search: {out.note}, its point not usable; {THOROUGH}", counts
         traj = trajectory_from_knots(problem, joints, tk, out.W)
