@@ -25,6 +25,7 @@ import os
 import re
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from .bound import HESSIANS, VARIANTS
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .cli_program import add_program_parser
 from .energy import BUSES, GEARBOXES
-from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
+from .exceptions import InvalidInputError, JerkLimitWarning, MissingDependencyError, PtpoptError
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
 from .outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
@@ -267,7 +268,16 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "--joint-limits",
         metavar="FILE.yaml",
         help="MoveIt joint_limits.yaml: its max_velocity narrows a joint's speed limit "
-        "(the stricter of it, the URDF's and the motor's wins)",
+        "(the stricter of it, the URDF's and the motor's wins), its max_acceleration "
+        "sets an acceleration limit (as --max-accel)",
+    )
+    p.add_argument(
+        "--max-accel",
+        metavar="A|JOINT=A,...",
+        help="joint acceleration limit [rad/s^2]: one number for every joint, or "
+        "JOINT=VALUE[,JOINT=VALUE...]; the reference becomes the time-optimal synchronised "
+        "trapezoid within the speed and acceleration limits and every law keeps them "
+        "(with --joint-limits the stricter wins)",
     )
     p.add_argument(
         "--xacro-arg",
@@ -384,8 +394,38 @@ def _load(args: argparse.Namespace) -> Any:
         joint_limits=getattr(args, "joint_limits", None),
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
+        acceleration_limits=_max_accel(getattr(args, "max_accel", None)),
         **_chain_kwargs(args),
     )
+
+
+def _max_accel(text: str | None) -> float | dict[str, float] | None:
+    """``--max-accel``: a number for every joint, or ``JOINT=VALUE[,...]``."""
+    if text is None:
+        return None
+    if "=" not in text:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InvalidInputError(
+                f"--max-accel expects a number [rad/s^2] or JOINT=VALUE[,JOINT=VALUE...], "
+                f"got {text!r}"
+            ) from None
+        return value
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        try:
+            if not (sep and name):
+                raise ValueError
+            number = float(value)
+        except ValueError:
+            raise InvalidInputError(f"--max-accel: {item!r} is not JOINT=VALUE") from None
+        if name in out:
+            raise InvalidInputError(f"--max-accel: joint {name!r} is given twice")
+        out[name] = number
+    return out
 
 
 def _add_chain_args(p: argparse.ArgumentParser) -> None:
@@ -879,21 +919,50 @@ def _drive_lines(robot: Any) -> list[str]:
     return lines
 
 
+def _limit_lines(robot: Any) -> list[str]:
+    """``ptpopt info``'s joint limits: speed, acceleration, effort (``not given`` where none)."""
+    lines = [
+        "\njoint limits: speed [rad/s], acceleration [rad/s^2], effort [N m] (URDF <limit effort>)"
+    ]
+    w = max(len(n) for n in robot.joint_names) + 1
+    for k, name in enumerate(robot.joint_names):
+        acc = robot.acceleration_limit
+        a = f"{acc[k]:.6g}" if acc is not None and np.isfinite(acc[k]) else "none"
+        eff = robot.effort_limit
+        e = (
+            f"{eff[k]:.6g}"
+            if eff is not None and np.isfinite(eff[k])
+            else "not given (absent or 0 in the URDF: no limit)"
+        )
+        lines.append(
+            f"  {name:<{w}}speed {robot.velocity_limit[k]:<10.6g} acceleration {a:<10} effort {e}"
+        )
+    if robot.jerk_limited:
+        lines.append(f"  jerk limits given for {', '.join(robot.jerk_limited)}: not honoured")
+    return lines
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .problem import build_problem
 
     robot = _load(args)
     _say(robot.summary())
     _say(*_drive_lines(robot))
+    _say(*_limit_lines(robot))
     q0 = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
     q1 = np.clip(q0 + 0.5, robot.lower, robot.upper)
     prob = build_problem(robot, q0, q1)
     t = np.linspace(0, prob.duration, 6)
     q, v, a = prob.reference.at_time(t)
     tau = robot.inverse_dynamics(q, v, a)
+    shape = (
+        "trapezoids, Ta = T/3"
+        if robot.acceleration_limit is None
+        else f"synchronised trapezoids within the acceleration limits, Ta = {prob.accel_time:.4g} s"
+    )
     _say(
         f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
-        "(trapezoids, Ta = T/3); joint torques [N m], rotors included:"
+        f"({shape}); joint torques [N m], rotors included:"
     )
     w = max(12, *(len(n) + 2 for n in robot.joint_names))
     _say(f"{'t [s]':>8}" + "".join(f"{n:>{w}}" for n in robot.joint_names))
@@ -1158,11 +1227,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
 
 
+def _show_warning(message: Any, category: Any, *_: Any, **__: Any) -> None:
+    """A warning as one line on stderr, without the source location."""
+    print(f"ptpopt: warning: {message}", file=sys.stderr)
+
+
 def _run(argv: Sequence[str]) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(argv))
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter("once", JerkLimitWarning)
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
     except BrokenPipeError:
         raise
     except (PtpoptError, OSError) as err:

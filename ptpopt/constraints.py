@@ -4,7 +4,9 @@ The search keeps every candidate inside the exact box of speed limits
 (:class:`~ptpopt.problem.PTPProblem`); what remains is checked here:
 
 * drive limits (motor torque, current, bus voltage; :data:`LIMIT_FIELDS`),
-  penalised during the search and checked exactly on the result;
+  penalised during the search and checked exactly on the result; the URDF's
+  joint-side ``<limit effort>`` is one of them, held as the motor torque it
+  means (:func:`limit_values`);
 * collisions and clearance (:class:`ptpopt.collision.CollisionChecker`),
   checked only on the result, at every instant (by a bound between samples),
   with the clearance ``min_clearance`` (default :data:`DEFAULT_CLEARANCE`);
@@ -15,9 +17,12 @@ The search keeps every candidate inside the exact box of speed limits
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from .energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from .exceptions import InvalidInputError
@@ -47,42 +52,108 @@ BISECTION_STEPS = 30
 """Bisection steps of the scale-back of a candidate that fails a check."""
 
 
-def has_drive_limits(robot: Robot) -> bool:
-    """Whether any drive of ``robot`` has a torque, current or voltage limit."""
-    return any(
-        getattr(robot.drives[n], lim) is not None
-        for n in robot.joint_names
-        for _, lim, _ in LIMIT_FIELDS
+EFFORT_RTOL = 1e-9
+"""The URDF's effort limit replaces a drive's ``peak_torque`` only where it is tighter
+by more than this (relative): bundled drive files that already hold it keep their value
+to the bit."""
+
+
+def effort_torque(robot: Robot, gearbox: str = "paper") -> np.ndarray:
+    """The motor torque [N m] at which each joint reaches its ``<limit effort>`` (``inf``: none).
+
+    The motor torque is ``tau / (eta kr)`` (paper eq. 10), so the joint
+    torque ``|tau| <= effort`` is ``|tau_mot| <= effort / (eta kr)``; with
+    ``gearbox="physical"`` a braking motor's torque is ``tau eta / kr``,
+    and ``effort eta / kr`` holds the effort then too (conservatively while
+    driving).
+    """
+    n = robot.n_joints
+    effort = robot.effort_limit if robot.effort_limit is not None else np.full(n, np.inf)
+    kr = np.array([robot.drives[j].gear_ratio for j in robot.joint_names])
+    eta = np.array([robot.drives[j].efficiency for j in robot.joint_names])
+    return np.asarray(effort) * (eta / kr if gearbox == "physical" else 1.0 / (eta * kr))
+
+
+def limit_values(robot: Robot, lim: str, gearbox: str = "paper") -> np.ndarray:
+    """Each joint's limit ``lim`` (a drive field of :data:`LIMIT_FIELDS`), ``inf`` where none.
+
+    For ``peak_torque`` the stricter of the drive's and of the URDF's
+    effort limit as a motor torque (:func:`effort_torque`).
+    """
+    vals = np.array(
+        [
+            np.inf
+            if getattr(robot.drives[n], lim) is None
+            else float(getattr(robot.drives[n], lim))
+            for n in robot.joint_names
+        ]
     )
+    if lim == "peak_torque" and robot.effort_limit is not None:
+        mot = effort_torque(robot, gearbox)
+        vals = np.where(mot < vals * (1 - EFFORT_RTOL), mot, vals)
+    return vals
+
+
+def _effort_binds(robot: Robot, gearbox: str) -> np.ndarray:
+    """Per joint: whether the motor-torque limit is the URDF's effort's."""
+    if robot.effort_limit is None:
+        return np.zeros(robot.n_joints, dtype=bool)
+    drive = limit_values(dataclasses.replace(robot, effort_limit=None), "peak_torque")
+    return effort_torque(robot, gearbox) < drive * (1 - EFFORT_RTOL)
+
+
+def has_drive_limits(robot: Robot) -> bool:
+    """Whether any joint of ``robot`` has a torque (drive or effort), current or voltage limit."""
+    return any(np.isfinite(limit_values(robot, lim)).any() for _, lim, _ in LIMIT_FIELDS)
 
 
 def drive_violations(robot: Robot, breakdown: Any) -> list[str]:
-    """Drive limits (motor torque, current, voltage) that a motion exceeds."""
+    """Drive limits (motor torque, current, voltage, joint effort) that a motion exceeds."""
     out = []
+    gearbox = getattr(getattr(breakdown, "model", None), "gearbox", "paper")
+    limits = {lim: limit_values(robot, lim, gearbox) for _, lim, _ in LIMIT_FIELDS}
+    effort = _effort_binds(robot, gearbox)
     for j in breakdown.joints:
-        d = robot.drives[j.joint]
+        k = robot.joint_index(j.joint)
         for peak, lim, unit in LIMIT_FIELDS:
-            limit = getattr(d, lim)
+            limit = limits[lim][k]
             value = getattr(j, peak)
-            if limit is not None and value > limit:
-                # the excess too: a search that ends on a limit exceeds it by 1e-7 or so,
-                # which six digits show as "0.967 N m > 0.967 N m"
-                out.append(
-                    f"{j.joint}: {peak.replace('_', ' ')} {value:.6g} {unit} "
-                    f"> {lim.replace('_', ' ')} {limit:.6g} {unit} "
-                    f"(by {(value - limit) / limit:.2g} of it)"
+            if not value > limit:
+                continue
+            if lim == "peak_torque" and effort[k]:
+                d = robot.drives[j.joint]
+                scale = (
+                    d.gear_ratio * d.efficiency
+                    if gearbox != "physical"
+                    else (d.gear_ratio / d.efficiency)
                 )
+                out.append(
+                    f"{j.joint}: peak joint torque {value * scale:.6g} N m > effort limit "
+                    f"{robot.effort_limit[k]:.6g} N m (URDF <limit effort>; by "  # type: ignore[index]
+                    f"{(value - limit) / limit:.2g} of it)"
+                )
+                continue
+            # the excess too: a search that ends on a limit exceeds it by 1e-7 or so,
+            # which six digits show as "0.967 N m > 0.967 N m"
+            out.append(
+                f"{j.joint}: {peak.replace('_', ' ')} {value:.6g} {unit} "
+                f"> {lim.replace('_', ' ')} {limit:.6g} {unit} "
+                f"(by {(value - limit) / limit:.2g} of it)"
+            )
     return out
 
 
 def drive_ratio(robot: Robot, breakdown: Any) -> float:
     """The largest peak / limit over the drive limits of every joint (0 without limits)."""
-    ratios = [
-        getattr(j, peak) / getattr(robot.drives[j.joint], lim)
-        for j in breakdown.joints
-        for peak, lim, _ in LIMIT_FIELDS
-        if getattr(robot.drives[j.joint], lim) is not None
-    ]
+    gearbox = getattr(getattr(breakdown, "model", None), "gearbox", "paper")
+    ratios = []
+    for _, lim, _ in LIMIT_FIELDS:
+        limits = limit_values(robot, lim, gearbox)
+        peak = next(p for p, key, _ in LIMIT_FIELDS if key == lim)
+        for j in breakdown.joints:
+            limit = limits[robot.joint_index(j.joint)]
+            if np.isfinite(limit):
+                ratios.append(getattr(j, peak) / limit)
     return max(ratios, default=0.0)
 
 

@@ -119,3 +119,12 @@ class MissingDependencyError(PtpoptError, ImportError):
         """Build the message: what needs which package, and the install command."""
         self.feature, self.package, self.extra = feature, package, extra
         super().__init__(f'{feature} needs {package}: pip install "ptpopt[{extra}]"')
+
+
+class JerkLimitWarning(UserWarning):
+    """A joint limits file sets jerk limits, which ptpopt's laws do not honour.
+
+    ptpopt's accelerations are piecewise constant (unbounded jerk); each
+    :class:`~ptpopt.optimize.result.Result` reports its largest acceleration
+    step instead (:meth:`~ptpopt.optimize.result.Result.peak_accel_step`).
+    """

@@ -138,6 +138,9 @@ class PTPProblem:
         d, s, _ = double_trapezoid(tb, T, a[..., None], 1.0, r)
         dref, unit, _ = lobe(tb, 0.0, T, Ta / T, 1.0)  # reference per unit peak
         lb, ub = _interval(vpk[:, None] * unit, s, -vlim[:, None], vlim[:, None])
+        if self.robot.acceleration_limit is not None:
+            alb, aub = self._accel_interval(ks, a, tb, vpk)
+            lb, ub = np.maximum(lb, alb), np.minimum(ub, aub)
         # The added displacement has the sign of h1 and at most |h1| alpha (1 - r)
         # (the first lobe's): position limits that cannot bind at the speed
         # bounds are skipped, the others bound h1 exactly (_position_interval).
@@ -173,6 +176,24 @@ class PTPProblem:
             return lb[..., 0], ub[..., 0]
         return lb, ub
 
+    def _accel_interval(
+        self, ks: np.ndarray, a: np.ndarray, tb: np.ndarray, vpk: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Interval of ``h1`` within the acceleration limits, exactly.
+
+        The accelerations of the reference and of the added law are constant
+        between the breakpoints ``tb`` of both: ``|a_ref + h1 a_unit| <= a_max``
+        on every piece (evaluated at its midpoint) is a set of linear
+        constraints on ``h1``.
+        """
+        T, r, Ta = self.duration, self.accel_ratio, self.accel_time
+        ts = np.sort(tb, axis=-1)
+        mid = 0.5 * (ts[..., 1:] + ts[..., :-1])
+        _, _, s_acc = double_trapezoid(mid, T, a[..., None], 1.0, r)
+        _, _, ref_acc = lobe(mid, 0.0, T, Ta / T, 1.0)
+        amax = np.asarray(self.robot.acceleration_limit)[ks] * (1 - SPEED_MARGIN)
+        return _interval(vpk[:, None] * ref_acc, s_acc, -amax[:, None], amax[:, None])
+
     def trajectory(self, alpha: np.ndarray, h1: np.ndarray) -> Trajectory:
         """The executed trajectory for added-law parameters of the free joints."""
         laws: list[Any] = list(self.reference.laws)
@@ -195,10 +216,16 @@ class PTPProblem:
         tb, vb, tz, cross = velocity_zeros(trajectory)
         vmax = np.abs(vb).max(axis=0)
         lo, hi = self._position_ranges(trajectory, tb, tz, cross)
+        alim = self.robot.acceleration_limit
+        amax = peak_acceleration(trajectory) if alim is not None else None
         for k, name in enumerate(self.robot.joint_names):
             if vmax[k] > self.robot.velocity_limit[k]:
                 out.append(
                     f"{name}: speed {vmax[k]:.9g} > limit {self.robot.velocity_limit[k]:.9g}"
+                )
+            if amax is not None and alim is not None and amax[k] > alim[k]:
+                out.append(
+                    f"{name}: acceleration {amax[k]:.9g} rad/s^2 > limit {alim[k]:.9g} rad/s^2"
                 )
             if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:
                 out.append(
@@ -225,6 +252,28 @@ class PTPProblem:
             lo.append(qk.min())
             hi.append(qk.max())
         return np.array(lo), np.array(hi)
+
+
+def _piece_accelerations(trajectory: Trajectory) -> np.ndarray:
+    """The (constant) acceleration of every piece between breakpoints ``(B - 1, n_joints)``."""
+    tb = np.asarray(trajectory.breakpoints, dtype=float)
+    return trajectory.at_time(0.5 * (tb[1:] + tb[:-1]))[2]
+
+
+def peak_acceleration(trajectory: Trajectory) -> np.ndarray:
+    """Exact ``max_t |qddot(t)|`` per joint [rad/s^2]: accelerations are piecewise constant."""
+    return np.abs(_piece_accelerations(trajectory)).max(axis=0)
+
+
+def peak_acceleration_step(trajectory: Trajectory) -> np.ndarray:
+    """The largest jump of the acceleration per joint [rad/s^2], at 0 and T included.
+
+    ptpopt's accelerations are piecewise constant, so the jerk is unbounded:
+    this is what a jerk-limited controller has to smooth at a breakpoint.
+    """
+    acc = _piece_accelerations(trajectory)
+    zero = np.zeros((1, acc.shape[1]))
+    return np.abs(np.diff(np.concatenate([zero, acc, zero]), axis=0)).max(axis=0)
 
 
 def velocity_zeros(
@@ -406,40 +455,10 @@ def build_problem(
         raise InvalidInputError("give accel_fraction or accel_time, not both")
     vlim = robot.velocity_limit
     need = np.abs(dq) / vlim  # time at the speed limit, cruise only
-    if accel_time is None:
-        try:
-            f = DEFAULT_ACCEL_FRACTION if accel_fraction is None else float(accel_fraction)
-        except (TypeError, ValueError):
-            raise InvalidInputError(
-                f"accel_fraction must be a number, got {accel_fraction!r}"
-            ) from None
-        if not (math.isfinite(f) and MIN_ACCEL_FRACTION <= f <= 0.5):
-            raise InvalidInputError(
-                f"accel_fraction must be in [{MIN_ACCEL_FRACTION:g}, 1/2], got {accel_fraction}"
-            )
-        T_each = need / (1 - f)
-        T = float(T_each.max())
-        Ta = f * T
+    if robot.acceleration_limit is not None:
+        T, Ta, T_each = _accel_limited(robot, dq, need, accel_fraction, accel_time)
     else:
-        try:
-            Ta = float(accel_time)
-        except (TypeError, ValueError):
-            raise InvalidInputError(
-                f"accel_time must be a number of seconds, got {accel_time!r}"
-            ) from None
-        if not (math.isfinite(Ta) and Ta >= MIN_ACCEL_TIME):
-            raise InvalidInputError(f"accel_time must be >= {MIN_ACCEL_TIME:g} s, got {accel_time}")
-        T_each = need + Ta
-        T = float(T_each.max())
-        if Ta > T / 2:
-            raise InvalidInputError(f"accel_time {Ta:g} s is more than half the cycle time {T:g} s")
-    # round T up until no reference law exceeds its limit in floating point
-    for _ in range(64):
-        if np.all(np.abs(dq) / (T - Ta) <= vlim):
-            break
-        T *= 1 + 2.0**-50
-        if accel_time is None:
-            Ta = f * T
+        T, Ta, T_each = _speed_limited(dq, vlim, need, accel_fraction, accel_time)
     if duration is not None:
         T, Ta, T_each = _stretched(T, Ta, T_each, duration)
     ratio = Ta / T if accel_ratio is None else float(accel_ratio)
@@ -457,6 +476,123 @@ def build_problem(
     return PTPProblem(
         robot, q0, q1, T, Ta, ratio, bottleneck, free, Trajectory(robot.joint_names, laws)
     )
+
+
+def _speed_limited(
+    dq: np.ndarray, vlim: np.ndarray, need: np.ndarray, accel_fraction: Any, accel_time: Any
+) -> tuple[float, float, np.ndarray]:
+    """``T``, ``Ta`` and each joint's time of the paper's reference (speed limits only)."""
+    if accel_time is None:
+        f = DEFAULT_ACCEL_FRACTION if accel_fraction is None else _fraction(accel_fraction)
+        T_each = need / (1 - f)
+        T = float(T_each.max())
+        Ta = f * T
+    else:
+        Ta = _accel_time(accel_time)
+        T_each = need + Ta
+        T = float(T_each.max())
+        if Ta > T / 2:
+            raise InvalidInputError(f"accel_time {Ta:g} s is more than half the cycle time {T:g} s")
+    # round T up until no reference law exceeds its limit in floating point
+    for _ in range(64):
+        if np.all(np.abs(dq) / (T - Ta) <= vlim):
+            break
+        T *= 1 + 2.0**-50
+        if accel_time is None:
+            Ta = f * T
+    return T, Ta, T_each
+
+
+def _accel_limited(
+    robot: Robot, dq: np.ndarray, need: np.ndarray, accel_fraction: Any, accel_time: Any
+) -> tuple[float, float, np.ndarray]:
+    """``T``, ``Ta`` and each joint's binding time of a reference within speed and accel. limits.
+
+    Every joint shares ``T`` and ``Ta`` (a synchronised trapezoid: all joints
+    accelerate, cruise and brake together). Joint ``k`` needs
+    ``|dq_k| <= v_k (T - Ta)`` and ``|dq_k| <= a_k Ta (T - Ta)``. With
+    ``C = max_k |dq_k| / v_k`` and ``P = max_k |dq_k| / a_k`` the shortest
+    ``T`` is ``C + P / C`` with ``Ta = P / C`` (a trapezoid) when ``C^2 >= P``,
+    else ``2 sqrt(P)`` with ``Ta = T / 2`` (a triangle). A joint without an
+    acceleration limit counts with the paper's shape on its own move
+    (``Ta = T/3`` at its speed limit: ``a = 2 v^2 / |dq|``), so that it is
+    not given infinite accelerations. With ``accel_fraction`` ``f``:
+    ``T = max(C / (1 - f), sqrt(P / (f (1 - f))))``; with ``accel_time``:
+    ``T = Ta + max(C, P / Ta)`` (joints without a limit then add nothing).
+
+    Returns:
+        ``(T, Ta, T_each)``: ``T_each[k]`` is ``T`` times the largest fraction
+        of a limit joint ``k`` uses (``T`` for a joint at its speed or
+        acceleration limit: a bottleneck).
+    """
+    alim = np.asarray(robot.acceleration_limit, dtype=float)
+    vlim = robot.velocity_limit
+    D = np.abs(dq)
+    limited = np.isfinite(alim)
+    C = float(need.max())
+    shape_given = accel_fraction is not None or accel_time is not None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        own = np.where(D > 0, 2 * vlim * vlim / D, np.inf)  # the paper's shape, per joint
+        a_eff = np.where(limited, alim, np.inf if shape_given else own)
+        P = float(np.max(D / a_eff))
+    if accel_time is not None:
+        Ta = _accel_time(accel_time)
+        T = Ta + max(C, P / Ta)
+        if Ta > T / 2:
+            raise InvalidInputError(f"accel_time {Ta:g} s is more than half the cycle time {T:g} s")
+        f = None
+    else:
+        if accel_fraction is not None:
+            f = _fraction(accel_fraction)
+        elif P <= 0.0:
+            f = DEFAULT_ACCEL_FRACTION  # no moving joint with a limit: the paper's shape
+        elif C * C >= P:
+            f = (P / C) / (C + P / C)
+        else:
+            f = 0.5
+        f = max(f, MIN_ACCEL_FRACTION)
+        T = max(C / (1 - f), math.sqrt(P / (f * (1 - f))))
+        Ta = f * T
+    # round T up until no reference law exceeds a limit in floating point
+    for _ in range(64):
+        law = [Trapezoid(0.0, float(d), T, Ta) for d in dq]
+        mid = np.array([0.5 * Ta, 0.5 * T, T - 0.5 * Ta])
+        peaks = np.array([np.abs(np.stack(x.at_time(mid)[1:])).max(axis=1) for x in law])
+        if np.all(peaks[:, 0] <= vlim) and np.all(peaks[:, 1] <= alim):
+            break
+        T *= 1 + 2.0**-50
+        Ta = Ta if f is None else f * T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        used = np.maximum(need / (T - Ta), np.where(limited, D / alim, 0.0) / (Ta * (T - Ta)))
+    return T, Ta, used * T
+
+
+def _accel_time(accel_time: Any) -> float:
+    """``accel_time`` validated."""
+    try:
+        Ta = float(accel_time)
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"accel_time must be a number of seconds, got {accel_time!r}"
+        ) from None
+    if not (math.isfinite(Ta) and Ta >= MIN_ACCEL_TIME):
+        raise InvalidInputError(f"accel_time must be >= {MIN_ACCEL_TIME:g} s, got {accel_time}")
+    return Ta
+
+
+def _fraction(accel_fraction: Any) -> float:
+    """``accel_fraction`` validated."""
+    try:
+        f = float(accel_fraction)
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"accel_fraction must be a number, got {accel_fraction!r}"
+        ) from None
+    if not (math.isfinite(f) and MIN_ACCEL_FRACTION <= f <= 0.5):
+        raise InvalidInputError(
+            f"accel_fraction must be in [{MIN_ACCEL_FRACTION:g}, 1/2], got {accel_fraction}"
+        )
+    return f
 
 
 DURATION_RTOL = 1e-9

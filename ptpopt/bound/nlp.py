@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import LIMIT_FIELDS
+from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
@@ -406,11 +406,7 @@ class Solution:
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
     """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none)."""
-    out = {}
-    for _, key, _ in LIMIT_FIELDS:
-        vals = [getattr(robot.drives[nm], key) for nm in robot.joint_names]
-        out[key] = np.array([math.inf if x is None else float(x) for x in vals])
-    return out
+    return {key: limit_values(robot, key) for _, key, _ in LIMIT_FIELDS}
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""MoveIt's ``joint_limits.yaml``: velocity limits that narrow the URDF's.
+"""MoveIt's ``joint_limits.yaml``: velocity and acceleration limits, jerk entries.
 
 The file MoveIt's Setup Assistant writes (``config/joint_limits.yaml``)::
 
@@ -10,14 +10,23 @@ The file MoveIt's Setup Assistant writes (``config/joint_limits.yaml``)::
         has_acceleration_limits: false
         max_acceleration: 0
 
-ptpopt uses ``max_velocity`` only, and the **stricter** of it, the URDF's
+ptpopt uses ``max_velocity``: the **stricter** of it, the URDF's
 ``<limit velocity>`` and the motor's limit over the gear ratio wins: a file
 can narrow a joint's speed limit but never raise it past what the URDF or
 the drive allows. (MoveIt itself replaces the URDF's value.) As in MoveIt,
 ``max_velocity`` without ``has_velocity_limits`` counts as a limit, and
-``has_velocity_limits: false`` leaves the joint untouched. Acceleration,
-jerk, effort and position entries and the scaling factors are accepted and
-ignored (ptpopt's motion laws have no such limits).
+``has_velocity_limits: false`` leaves the joint untouched.
+
+``max_acceleration`` (and ros2_control's ``max_deceleration``) follow the
+same rule with ``has_acceleration_limits`` (``has_deceleration_limits``):
+the joint's acceleration limit is the smallest of them and of
+``load_robot(acceleration_limits=...)`` (ptpopt's laws are symmetric, so a
+deceleration limit bounds the acceleration too). ``max_jerk`` is read only
+to say that it is not honoured: ptpopt's accelerations are piecewise
+constant (unbounded jerk); the joints with a jerk limit are returned so the
+caller can warn. Effort and position entries and the scaling factors are
+accepted and ignored (the URDF's ``<limit effort>`` and ``lower``/``upper``
+are the ones used).
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from ..exceptions import InvalidInputError, UnknownJointError
 
@@ -72,8 +81,8 @@ def _load_yaml(path: Path) -> Any:
         raise InvalidInputError(f"joint limits file {path} is not valid YAML: {detail}") from None
 
 
-def _max_velocity(entry: Any, jname: str, where: str) -> float | None:
-    """The entry's velocity limit in [rad/s] or [m/s], ``None`` when it sets none."""
+def _check_keys(entry: Any, jname: str, where: str) -> None:
+    """A joint's entry must be a mapping of known keys."""
     if not isinstance(entry, Mapping):
         raise InvalidInputError(f"{where}: joint {jname!r} must map keys to values, got {entry!r}")
     unknown = sorted(str(k) for k in entry if k not in KNOWN_KEYS)
@@ -82,24 +91,48 @@ def _max_velocity(entry: Any, jname: str, where: str) -> float | None:
             f"{where}: joint {jname!r}: unknown key(s) {', '.join(unknown)}; "
             f"known keys: {', '.join(KNOWN_KEYS)}"
         )
-    has = entry.get("has_velocity_limits", "max_velocity" in entry)
+
+
+def _limit(entry: Mapping[str, Any], jname: str, where: str, kind: str, key: str) -> float | None:
+    """The entry's ``key`` limit (``has_<kind>_limits`` rules), ``None`` when it sets none."""
+    flag = f"has_{kind}_limits"
+    has = entry.get(flag, key in entry)
     if not isinstance(has, bool):
         raise InvalidInputError(
-            f"{where}: joint {jname!r}: has_velocity_limits must be true or false, got {has!r}"
+            f"{where}: joint {jname!r}: {flag} must be true or false, got {has!r}"
         )
     if not has:
         return None
-    if "max_velocity" not in entry:
-        raise InvalidInputError(
-            f"{where}: joint {jname!r}: has_velocity_limits is true but max_velocity is missing"
-        )
-    value = entry["max_velocity"]
+    if key not in entry:
+        raise InvalidInputError(f"{where}: joint {jname!r}: {flag} is true but {key} is missing")
+    value = entry[key]
     ok = isinstance(value, (int, float)) and not isinstance(value, bool)
     if not (ok and math.isfinite(value) and value > 0):
         raise InvalidInputError(
-            f"{where}: joint {jname!r}: max_velocity must be a finite number > 0, got {value!r}"
+            f"{where}: joint {jname!r}: {key} must be a finite number > 0, got {value!r}"
         )
     return float(value)
+
+
+def _max_velocity(entry: Any, jname: str, where: str) -> float | None:
+    """The entry's velocity limit in [rad/s] or [m/s], ``None`` when it sets none."""
+    _check_keys(entry, jname, where)
+    return _limit(entry, jname, where, "velocity", "max_velocity")
+
+
+class JointLimits(NamedTuple):
+    """What a ``joint_limits.yaml`` sets for the robot's joints.
+
+    Attributes:
+        velocity: Joint -> ``max_velocity`` [rad/s] ([m/s] prismatic).
+        acceleration: Joint -> the smaller of ``max_acceleration`` and
+            ``max_deceleration`` [rad/s^2] ([m/s^2] prismatic).
+        jerk: The joints whose entry sets a jerk limit (not honoured).
+    """
+
+    velocity: dict[str, float]
+    acceleration: dict[str, float]
+    jerk: tuple[str, ...]
 
 
 def read_joint_limits(
@@ -115,13 +148,23 @@ def read_joint_limits(
 
     Returns:
         Joint -> ``max_velocity`` in [rad/s] ([m/s] for prismatic joints), for
-        the robot's joints whose entry sets a velocity limit.
+        the robot's joints whose entry sets a velocity limit
+        (:func:`read_limits` returns the acceleration and jerk entries too).
 
     Raises:
         InvalidInputError: Missing file, bad YAML, no ``joint_limits``
-            mapping, an unknown key, a bad ``has_velocity_limits`` or
-            ``max_velocity``.
+            mapping, an unknown key, a bad ``has_*_limits`` flag or limit.
         UnknownJointError: A joint the URDF does not have.
+    """
+    return read_limits(path, joint_names, actuated).velocity
+
+
+def read_limits(
+    path: str | os.PathLike[str], joint_names: Sequence[str], actuated: Sequence[str]
+) -> JointLimits:
+    """The velocity and acceleration limits and the jerk entries of a ``joint_limits.yaml``.
+
+    Arguments and errors as :func:`read_joint_limits`.
     """
     where = f"joint limits file {os.fspath(path)}"
     data = _load_yaml(Path(path))
@@ -131,12 +174,24 @@ def read_joint_limits(
             f"{where}: expected a top-level 'joint_limits:' mapping of joint names "
             "(MoveIt's joint_limits.yaml)"
         )
-    out: dict[str, float] = {}
+    vel: dict[str, float] = {}
+    acc: dict[str, float] = {}
+    jerk: list[str] = []
     for jname, entry in limits.items():
         jname = str(jname)
         if jname not in joint_names:
             raise UnknownJointError(jname, actuated, where)
         v = _max_velocity(entry, jname, where)
-        if v is not None and jname in actuated:
-            out[jname] = v
-    return out
+        a = [_limit(entry, jname, where, kind, key)
+             for kind, key in (("acceleration", "max_acceleration"),
+                               ("deceleration", "max_deceleration"))]  # fmt: skip
+        j = _limit(entry, jname, where, "jerk", "max_jerk")
+        if jname not in actuated:
+            continue
+        if v is not None:
+            vel[jname] = v
+        if any(x is not None for x in a):
+            acc[jname] = min(x for x in a if x is not None)
+        if j is not None:
+            jerk.append(jname)
+    return JointLimits(vel, acc, tuple(jerk))

@@ -32,6 +32,7 @@ import os
 import re
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -46,13 +47,14 @@ from lxml import etree
 from ..exceptions import (
     DriveError,
     InvalidInputError,
+    JerkLimitWarning,
     JointLimitViolation,
     UnknownJointError,
     URDFError,
 )
 from .drives import Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
-from .moveit import read_joint_limits
+from .moveit import JointLimits, read_limits
 from .rotors import ROTOR_SUFFIX, add_rotors
 from .urdf import (
     Chain,
@@ -73,6 +75,16 @@ from .urdf import (
     world_pose,
 )
 from .xacro_files import expand_xacro, is_xacro
+
+
+def jerk_warning(joints: Sequence[str]) -> str:
+    """The one-line warning about jerk limits of ``joints``."""
+    return (
+        f"jerk limits of {', '.join(joints)} are not honoured: ptpopt's accelerations are "
+        "piecewise constant (unbounded jerk); each result reports its largest acceleration "
+        "step (peak_accel_step_ref / peak_accel_step_opt)"
+    )
+
 
 STANDARD_GRAVITY = 9.81
 """Magnitude of gravity in [m/s^2] used by ``gravity=True``."""
@@ -117,9 +129,20 @@ class Robot:
             Positions of :meth:`link_positions` are in BASE's frame.
         load_options: The :func:`load_robot` arguments beyond the drives,
             gravity, rotor model and locks that shaped this robot (``chain``,
-            ``free``, ``srdf``, ``joint_limits``, ``xacro_args``,
-            ``package_path``; only those given), so that a worker process
-            can load the same robot again.
+            ``free``, ``srdf``, ``joint_limits``, ``acceleration_limits``,
+            ``xacro_args``, ``package_path``; only those given), so that a
+            worker process can load the same robot again.
+        acceleration_limit: Joint-side acceleration limits in [rad/s^2]
+            ([m/s^2] prismatic), shape ``(n_joints,)``, ``inf`` where none is
+            given; ``None`` when no joint has one (the paper's reference).
+            Independent of the drives: from ``load_robot(acceleration_limits=)``
+            and a joint limits file's ``max_acceleration``.
+        effort_limit: Joint-side torque limits from the URDF's ``<limit
+            effort>`` in [N m] ([N] prismatic), ``inf`` where none is given
+            (absent, or ``effort="0"``, which URDFs write for "not given");
+            ``None`` when no joint has one.
+        jerk_limited: Joints whose joint limits file sets a jerk limit, which
+            ptpopt cannot honour (its accelerations are piecewise constant).
     """
 
     name: str
@@ -142,6 +165,9 @@ class Robot:
     world_links: tuple[str, ...] = field(default=(), repr=False)
     base_pose: np.ndarray | None = field(default=None, repr=False)
     load_options: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    acceleration_limit: np.ndarray | None = None
+    effort_limit: np.ndarray | None = None
+    jerk_limited: tuple[str, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -391,6 +417,7 @@ def load_robot(
     joint_limits: str | os.PathLike[str] | None = None,
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
+    acceleration_limits: float | Sequence[float] | Mapping[str, float] | None = None,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -438,11 +465,18 @@ def load_robot(
             ratios; merged with the URDF's drive data by the rules of
             :mod:`ptpopt.model.drives` (a disagreement is an error).
         joint_limits: A MoveIt ``joint_limits.yaml`` whose ``max_velocity``
-            narrows a joint's speed limit (the stricter wins, see
+            narrows a joint's speed limit and whose ``max_acceleration``
+            sets its acceleration limit (the stricter wins, see
             :mod:`ptpopt.model.moveit`).
         xacro_args: ``$(arg NAME)`` values of a xacro file.
         package_path: Folders where a xacro file's ``$(find PKG)`` looks
             first, before ``ROS_PACKAGE_PATH``.
+        acceleration_limits: Joint-side acceleration limits in [rad/s^2]:
+            one number for every joint, one per joint (``inf``/``nan``: none)
+            or a mapping joint -> limit. With a joint limits file the
+            stricter wins. The reference then becomes the time-optimal
+            synchronised trapezoid within both limits, and every law keeps
+            ``|qddot| <= limit`` (see :func:`ptpopt.build_problem`).
 
     Returns:
         The :class:`Robot`.
@@ -457,7 +491,7 @@ def load_robot(
         UnknownJointError: ``drives``, ``lock``, ``srdf`` or
             ``joint_limits`` names a joint the URDF does not have.
         InvalidInputError: Bad ``gravity``, ``rotor_model``, joint limits
-            file, ``xacro_args`` or ``package_path``.
+            file, ``xacro_args``, ``package_path`` or ``acceleration_limits``.
     """
     if rotor_model not in ("exact", "armature"):
         raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
@@ -473,6 +507,9 @@ def load_robot(
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
                  xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
     robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
+    robot = with_acceleration_limits(robot, acceleration_limits)
+    if robot.jerk_limited:
+        warnings.warn(jerk_warning(robot.jerk_limited), JerkLimitWarning, stacklevel=2)
     if name is not None:
         robot = dataclasses.replace(robot, name=name)
     return robot
@@ -562,9 +599,13 @@ def _limits(
     drives: Mapping[str, Drive],
     where: str,
     v_file: Mapping[str, float],
-) -> tuple[list[float], list[float], list[float]]:
-    """Speed limits (URDF, motor, joint limits file: the lowest wins) and position limits."""
-    vlim, lower, upper = [], [], []
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Speed limits (URDF, motor, joint limits file: the lowest wins), position and effort limits.
+
+    The effort limit is the URDF's ``<limit effort>``; absent, or ``0`` (what
+    many URDFs write for "not given"), it is ``inf``, never a zero limit.
+    """
+    vlim, lower, upper, effort = [], [], [], []
     for jname in actuated:
         j = joints[jname]
         lim = j.find("limit")
@@ -583,6 +624,12 @@ def _limits(
                 jname,
             )
         vlim.append(v)
+        e = math.inf
+        if lim is not None and lim.get("effort") is not None:
+            e = float_attr(lim, "effort", math.inf, f"joint {jname!r}")
+            if not e > 0:  # 0 (or negative) means "not given"
+                e = math.inf
+        effort.append(e)
         if j.get("type") == "continuous":
             lower.append(-math.inf)
             upper.append(math.inf)
@@ -595,7 +642,7 @@ def _limits(
                 raise URDFError(f"joint {jname!r}: lower limit {lo} > upper {hi}", where)
             lower.append(lo)
             upper.append(hi)
-    return vlim, lower, upper
+    return vlim, lower, upper, effort
 
 
 def _pinocchio_model(
@@ -673,8 +720,13 @@ def _build(
     joints = tree.joints
     srdf, joint_limits = files
     drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where, srdf)
-    v_file = {} if joint_limits is None else read_joint_limits(joint_limits, list(joints), actuated)
-    vlim, lower, upper = _limits(joints, actuated, drive_objs, where, v_file)
+    files_limits = (
+        JointLimits({}, {}, ())
+        if joint_limits is None
+        else read_limits(joint_limits, list(joints), actuated)
+    )
+    vlim, lower, upper, effort = _limits(joints, actuated, drive_objs, where, files_limits.velocity)
+    acc = [files_limits.acceleration.get(j, math.inf) for j in actuated]
     unlimit_continuous(joints, actuated)
     if rotor_model == "exact":
         add_rotors(root, joints, actuated, drive_objs, where)
@@ -701,7 +753,69 @@ def _build(
         load_links=tuple(sel.load) if chain else (),
         world_links=tuple(sel.world) if chain else (),
         base_pose=None if base_pose is None else _readonly(base_pose),
+        acceleration_limit=_readonly(acc) if any(map(math.isfinite, acc)) else None,
+        effort_limit=_readonly(effort) if any(map(math.isfinite, effort)) else None,
+        jerk_limited=files_limits.jerk,
     )
+
+
+def with_acceleration_limits(robot: Robot, limits: Any) -> Robot:
+    """``robot`` with acceleration limits [rad/s^2] added (the stricter of old and new wins).
+
+    Args:
+        robot: The robot.
+        limits: ``None`` (unchanged), one number for every joint, a sequence
+            of ``n_joints`` numbers, or a mapping joint -> number; ``inf`` or
+            ``nan`` means no limit; others must be > 0.
+
+    Raises:
+        InvalidInputError: A value that is not a number > 0, a wrong length.
+        UnknownJointError: A mapping names a joint the robot does not have.
+    """
+    if limits is None:
+        return robot
+    n = robot.n_joints
+    if isinstance(limits, Mapping):
+        new = np.full(n, math.inf)
+        for name, value in limits.items():
+            new[robot.joint_index(str(name))] = _accel_value(value, str(name))
+    elif isinstance(limits, (int, float, np.number)) and not isinstance(limits, bool):
+        new = np.full(n, _accel_value(limits, "every joint"))
+    else:
+        try:
+            values = list(limits)
+        except TypeError:
+            raise InvalidInputError(
+                "acceleration_limits must be a number, one number per joint or a mapping "
+                f"joint -> number, got {limits!r}"
+            ) from None
+        if len(values) != n:
+            raise InvalidInputError(
+                f"acceleration_limits must have {n} values (one per joint: "
+                f"{', '.join(robot.joint_names)}), got {len(values)}"
+            )
+        new = np.array([_accel_value(v, robot.joint_names[k]) for k, v in enumerate(values)])
+    old = robot.acceleration_limit if robot.acceleration_limit is not None else np.full(n, np.inf)
+    acc = np.minimum(old, new)
+    if not np.isfinite(acc).any():
+        return robot
+    # a worker process reloads the robot with these (the file's again: min is idempotent)
+    options = {**robot.load_options, "acceleration_limits": [float(x) for x in acc]}
+    return dataclasses.replace(robot, acceleration_limit=_readonly(acc), load_options=options)
+
+
+def _accel_value(value: Any, where: str) -> float:
+    """One acceleration limit: a number > 0 (``inf``, ``nan``: none)."""
+    ok = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
+    x = float(value) if ok else math.nan
+    if ok and math.isnan(x):
+        return math.inf
+    if not (ok and x > 0):
+        raise InvalidInputError(
+            f"acceleration limit of {where} must be a number > 0 [rad/s^2] (inf: none), "
+            f"got {value!r}"
+        )
+    return x
 
 
 def _select(

@@ -59,6 +59,7 @@ class Constraints:
     lo: np.ndarray  # (nf,) lower limit [rad]
     hi: np.ndarray  # (nf,) upper limit [rad]
     pos: np.ndarray  # (nf,) bool: position limits that can bind
+    amax: np.ndarray | None = None  # (nf,) acceleration limit with margin [rad/s^2]; None: none
 
     @classmethod
     def of(cls, problem: PTPProblem) -> Constraints:
@@ -73,7 +74,11 @@ class Constraints:
         # than that from the reference's range cannot bind
         reach = 2 * vlim * problem.duration
         pos = (lo > np.minimum(q0, q0 + disp) - reach) | (hi < np.maximum(q0, q0 + disp) + reach)
-        return cls(problem, vlim, vpk, q0, lo, hi, pos)
+        alim = problem.robot.acceleration_limit
+        amax = None
+        if alim is not None and np.isfinite(np.asarray(alim)[free]).any():
+            amax = np.asarray(alim)[free] * (1 - SPEED_MARGIN)
+        return cls(problem, vlim, vpk, q0, lo, hi, pos, amax)
 
     def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(alpha [s], h1 [rad/s])``, each ``(K, nf)``, from scaled ``z``."""
@@ -112,7 +117,45 @@ class Constraints:
             sel = self.pos
             out.append(((self.hi - qmax) / width)[:, sel])
             out.append(((qmin - self.lo) / width)[:, sel])
+        if self.amax is not None:
+            out += self.accel_values(alpha, h1)
         return np.concatenate(out, axis=1)
+
+    def sorted_breakpoints(self, alpha: np.ndarray, extra: list[float]) -> np.ndarray:
+        """The added laws' breakpoints and ``extra`` [s], sorted, ``(K, nf, 7 + len(extra))``."""
+        p = self.problem
+        T, r = p.duration, p.accel_ratio
+        return np.sort(
+            np.concatenate(
+                [
+                    double_trapezoid_breakpoints(T, alpha[..., None], r)[..., 0, :],
+                    np.broadcast_to(np.array(extra), alpha.shape + (len(extra),)),
+                ],
+                axis=-1,
+            ),
+            axis=-1,
+        )
+
+    def accel_values(self, alpha: np.ndarray, h1: np.ndarray) -> list[np.ndarray]:
+        """``(a_max - a) / a_max`` and ``(a_max + a) / a_max`` on every piece of the
+        joints with an acceleration limit (accelerations are constant between
+        the breakpoints of both laws: exact at the pieces' midpoints)."""
+        p = self.problem
+        T, Ta, r = p.duration, p.accel_time, p.accel_ratio
+        a = alpha[..., None]
+        tb = self.sorted_breakpoints(alpha, [0.0, Ta, T - Ta, T])  # (K, nf, 11)
+        mid = 0.5 * (tb[..., 1:] + tb[..., :-1])
+        _, _, s_acc = double_trapezoid(mid, T, a, 1.0, r)
+        _, _, ref_acc = lobe(mid, 0.0, T, Ta / T, 1.0)
+        acc = self.vpk[:, None] * ref_acc + h1[..., None] * s_acc
+        assert self.amax is not None
+        sel = np.isfinite(self.amax)
+        lim = self.amax[sel][:, None]
+        K = len(alpha)
+        return [
+            ((lim - acc[:, sel]) / lim).reshape(K, -1),
+            ((lim + acc[:, sel]) / lim).reshape(K, -1),
+        ]
 
     def position_range(self, alpha: np.ndarray, h1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact ``(min_t q, max_t q)`` of each free joint, each ``(K, nf)``.
@@ -123,16 +166,7 @@ class Constraints:
         p = self.problem
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
         a = alpha[..., None]
-        tb = np.sort(
-            np.concatenate(
-                [
-                    double_trapezoid_breakpoints(T, a, r)[..., 0, :],
-                    np.broadcast_to(np.array([Ta, T - Ta]), alpha.shape + (2,)),
-                ],
-                axis=-1,
-            ),
-            axis=-1,
-        )  # (K, nf, 9)
+        tb = self.sorted_breakpoints(alpha, [Ta, T - Ta])  # (K, nf, 9)
 
         def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             d, s, _ = double_trapezoid(t, T, a, 1.0, r)
@@ -182,6 +216,9 @@ class Constraints:
         if np.any(self.pos):
             idx = np.flatnonzero(self.pos)
             parts += [idx, idx]
+        if self.amax is not None:
+            acc = np.repeat(np.flatnonzero(np.isfinite(self.amax)), 10)
+            parts += [acc, acc]
         return np.concatenate(parts)
 
 

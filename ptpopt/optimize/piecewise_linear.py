@@ -344,9 +344,12 @@ def linear_constraints(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``G x <= h`` for the flat search variables ``x`` (all joints' ``z / scale``).
 
-    Speed limits at every interior knot (exact), and with ``positions`` the
-    position limits at :data:`POSITION_SAMPLES` times per piece and at
-    ``times`` [s] (see :func:`extreme_times`), only where they can bind.
+    Speed limits at every interior knot (exact), acceleration limits on
+    every piece (exact: the added law's acceleration on a piece is the
+    difference of its knot velocities over the piece's length, the
+    reference's is constant there), and with ``positions`` the position
+    limits at :data:`POSITION_SAMPLES` times per piece and at ``times`` [s]
+    (see :func:`extreme_times`), only where they can bind.
 
     Returns:
         ``(G, h)``.
@@ -363,6 +366,12 @@ def linear_constraints(
     q_ref, _, _ = problem.reference.at_time(ts)
     Bd, _, _ = piecewise_linear_basis(ts, T, knots)
     BdN = Bd @ N  # (S, nz)
+    alim = robot.acceleration_limit
+    if alim is not None:
+        cuts = np.union1d(tau, problem.reference.breakpoints)
+        mid = 0.5 * (cuts[1:] + cuts[:-1])
+        _, _, a_ref = problem.reference.at_time(mid)
+        BaN = piecewise_linear_basis(mid, T, knots)[2] @ N  # (pieces, nz)
     for f, k in enumerate(joints):
         vlim = robot.velocity_limit[k] * (1 - SPEED_MARGIN)
         hi = np.maximum(vlim - v_ref[:, k], 0.0)  # the reference itself is always allowed
@@ -371,6 +380,12 @@ def linear_constraints(
         block[:, f * nz : (f + 1) * nz] = N * scale[f]
         rows += [block, -block]
         rhs += [hi, -lo]
+        if alim is not None and np.isfinite(alim[k]):
+            amax = alim[k] * (1 - SPEED_MARGIN)
+            blk = np.zeros((len(mid), nz * len(joints)))
+            blk[:, f * nz : (f + 1) * nz] = BaN * scale[f]
+            rows += [blk, -blk]
+            rhs += [np.maximum(amax - a_ref[:, k], 0.0), -np.minimum(-amax - a_ref[:, k], 0.0)]
         if not positions:
             continue
         # position: q_ref + Bd N z within limits; |Bd N z| <= sum|Bd| max|w|

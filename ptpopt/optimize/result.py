@@ -10,7 +10,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..energy import EnergyBreakdown
+from ..exceptions import InvalidInputError
 from ..laws import Trajectory
+from ..problem import peak_acceleration, peak_acceleration_step
 
 if TYPE_CHECKING:
     from ..problem import PTPProblem
@@ -124,6 +126,10 @@ class Result:
             most about ``residual * d * E_ref`` to first order). ``None``
             when the returned motion is not the polished point (the
             reference, or a motion scaled back by a check).
+        acceleration_limit: The joints' acceleration limits [rad/s^2] by
+            name (joints with one only); ``None`` when the robot has none.
+        jerk_limited: Joints whose limits file sets a jerk limit, which
+            ptpopt does not honour (piecewise-constant accelerations).
     """
 
     success: bool
@@ -152,6 +158,37 @@ class Result:
     min_distance_ref: float | None = None
     min_distance_opt: float | None = None
     certificate: dict[str, Any] | None = None
+    acceleration_limit: dict[str, float] | None = None
+    jerk_limited: tuple[str, ...] = ()
+
+    def peak_accel(self, which: str = "optimal") -> np.ndarray:
+        """Exact ``max_t |qddot|`` per joint [rad/s^2] of ``"optimal"`` or ``"reference"``."""
+        return peak_acceleration(self._trajectory(which))
+
+    def peak_accel_step(self, which: str = "optimal") -> np.ndarray:
+        """Largest jump of the acceleration per joint [rad/s^2] (0 and T included).
+
+        The accelerations are piecewise constant: a controller that limits
+        jerk has to smooth these steps.
+        """
+        return peak_acceleration_step(self._trajectory(which))
+
+    def _trajectory(self, which: str) -> Trajectory:
+        if which not in ("optimal", "reference"):
+            raise InvalidInputError(f"which must be 'optimal' or 'reference', got {which!r}")
+        return self.optimal if which == "optimal" else self.reference
+
+    def _accel_line(self) -> str:
+        """The summary's line on accelerations (with acceleration or jerk limits only)."""
+        parts = []
+        for which in ("reference", "optimal"):
+            peak, step = self.peak_accel(which), self.peak_accel_step(which)
+            k, j = int(np.argmax(peak)), int(np.argmax(step))
+            parts.append(
+                f"{which} {peak[k]:.4g} ({self.joint_names[k]}), "
+                f"largest step {step[j]:.4g} ({self.joint_names[j]})"
+            )
+        return f"peak acceleration [rad/s^2]: {'; '.join(parts)}"
 
     @property
     def saving(self) -> float:
@@ -187,6 +224,13 @@ class Result:
                 f"local optimum: stencil check {'passed' if c['stencil'] else 'FAILED'} "
                 f"(rtol {c['stencil_rtol']:g}), KKT residual {c['kkt_residual']:.2g}"
             )
+        if self.acceleration_limit is not None or self.jerk_limited:
+            lines.append(self._accel_line())
+        if self.jerk_limited:
+            lines.append(
+                f"jerk limits of {', '.join(self.jerk_limited)} not honoured: accelerations "
+                "are piecewise constant (unbounded jerk)"
+            )
         lines.append(
             f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
         )
@@ -221,6 +265,16 @@ class Result:
             "breakdown_opt": self.breakdown_opt.as_dict(),
             "peak_speed_ref": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),
             "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
+            "peak_accel_ref": dict(zip(self.joint_names, self.peak_accel("reference").tolist())),
+            "peak_accel_opt": dict(zip(self.joint_names, self.peak_accel("optimal").tolist())),
+            "peak_accel_step_ref": dict(
+                zip(self.joint_names, self.peak_accel_step("reference").tolist())
+            ),
+            "peak_accel_step_opt": dict(
+                zip(self.joint_names, self.peak_accel_step("optimal").tolist())
+            ),
+            "acceleration_limit": self.acceleration_limit,
+            "jerk_limited": list(self.jerk_limited),
             "min_distance_ref": self.min_distance_ref,
             "min_distance_opt": self.min_distance_opt,
             "certificate": self.certificate,
@@ -301,4 +355,14 @@ def build_result(
         min_distance_ref=distance_ref,
         min_distance_opt=distance_opt,
         certificate=certificate,
+        acceleration_limit=_named_limits(problem.robot),
+        jerk_limited=problem.robot.jerk_limited,
     )
+
+
+def _named_limits(robot: Any) -> dict[str, float] | None:
+    """The finite acceleration limits by joint name (``None`` without any)."""
+    lim = robot.acceleration_limit
+    if lim is None:
+        return None
+    return {n: float(a) for n, a in zip(robot.joint_names, lim) if np.isfinite(a)}

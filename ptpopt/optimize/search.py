@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import LIMIT_FIELDS
+from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import (
     DEFAULT_NODES,
     PAPER_MODEL,
@@ -219,7 +219,7 @@ def penalised(
     """
     excess = np.zeros_like(E)
     for peak, lim, _ in LIMIT_FIELDS:
-        limit = np.array([getattr(robot.drives[n], lim) or np.inf for n in robot.joint_names])
+        limit = limit_values(robot, lim)
         excess += np.maximum(res[peak] / (limit * (1 - margin)) - 1.0, 0.0).sum(axis=1)
     return E + PENALTY * e_ref * excess
 

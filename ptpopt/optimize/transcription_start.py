@@ -51,6 +51,8 @@ def unsupported(problem: PTPProblem, model: EnergyModel) -> str | None:
     robot = problem.robot
     if any(robot.drives[n].inductance > 0 for n in robot.joint_names):
         return "the transcription has no inductance term"
+    if robot.acceleration_limit is not None:
+        return "the transcription has no acceleration limits"
     try:
         from ..bound import load_casadi
 
