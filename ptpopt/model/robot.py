@@ -783,6 +783,8 @@ def with_acceleration_limits(robot: Robot, limits: Any) -> Robot:
         new = np.full(n, _accel_value(limits, "every joint"))
     else:
         try:
+            if isinstance(limits, (str, bytes)):
+                raise TypeError
             values = list(limits)
         except TypeError:
             raise InvalidInputError(
