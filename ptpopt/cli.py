@@ -280,6 +280,12 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "(with --joint-limits the stricter wins)",
     )
     p.add_argument(
+        "--no-effort-limits",
+        action="store_true",
+        help="ignore the URDF's <limit effort> (by default a joint torque limit that the "
+        "reference must keep, or it is refused, and the optimum keeps)",
+    )
+    p.add_argument(
         "--xacro-arg",
         metavar="NAME:=VALUE",
         action="append",
@@ -395,6 +401,7 @@ def _load(args: argparse.Namespace) -> Any:
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
         acceleration_limits=_max_accel(getattr(args, "max_accel", None)),
+        effort_limits=not getattr(args, "no_effort_limits", False),
         **_chain_kwargs(args),
     )
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -58,6 +59,10 @@ by more than this (relative): bundled drive files that already hold it keep thei
 to the bit."""
 
 
+EFFORT_WORDS = "effort limit"
+"""What :func:`drive_violations` says of a joint torque over its URDF effort limit."""
+
+
 def effort_torque(robot: Robot, gearbox: str = "paper") -> np.ndarray:
     """The motor torque [N m] at which each joint reaches its ``<limit effort>`` (``inf``: none).
 
@@ -94,6 +99,22 @@ def limit_values(robot: Robot, lim: str, gearbox: str = "paper") -> np.ndarray:
     return vals
 
 
+def effort_as_drive_limit(robot: Robot, gearbox: str = "paper") -> Robot:
+    """``robot`` with each URDF effort limit folded into its drive's ``peak_torque``.
+
+    For code that reads the drives only (the transcription's NLP): the same
+    limits as :func:`limit_values`, ``effort_limit`` cleared.
+    """
+    if robot.effort_limit is None:
+        return robot
+    torque = limit_values(robot, "peak_torque", gearbox)
+    drives = {
+        n: dataclasses.replace(d, peak_torque=float(t)) if np.isfinite(t) else d
+        for (n, d), t in zip(robot.drives.items(), torque, strict=True)
+    }
+    return dataclasses.replace(robot, drives=MappingProxyType(drives), effort_limit=None)
+
+
 def _effort_binds(robot: Robot, gearbox: str) -> np.ndarray:
     """Per joint: whether the motor-torque limit is the URDF's effort's."""
     if robot.effort_limit is None:
@@ -128,7 +149,7 @@ def drive_violations(robot: Robot, breakdown: Any) -> list[str]:
                     else (d.gear_ratio / d.efficiency)
                 )
                 out.append(
-                    f"{j.joint}: peak joint torque {value * scale:.6g} N m > effort limit "
+                    f"{j.joint}: peak joint torque {value * scale:.6g} N m > {EFFORT_WORDS} "
                     f"{robot.effort_limit[k]:.6g} N m (URDF <limit effort>; by "  # type: ignore[index]
                     f"{(value - limit) / limit:.2g} of it)"
                 )

@@ -380,6 +380,38 @@ def test_optimum_keeps_the_effort_limit(tmp_path, ur5_plain) -> None:
     assert peak_joint_torque(robot, res.optimal)[k] <= effort * (1 + 1e-6)
 
 
+def test_fast_search_keeps_the_effort_limit(tmp_path, ur5_plain) -> None:
+    # the NLP reads the drives' limits: an optimum over the effort makes the
+    # fast search impose it as one (else it would hand over)
+    base, plain = ur5_plain
+    k = base.joint_index("shoulder_lift_joint")
+    effort = 1.05 * peak_joint_torque(base, plain.reference)[k]
+    robot = ur5_with_effort(tmp_path, "shoulder_lift_joint", effort)
+    res = ptpopt.optimize(
+        robot, *UR5_MOVE, collision=False, law="piecewise-linear",
+        law_options=PiecewiseLinearOptions(search="fast"),
+    )  # fmt: skip
+    assert res.success and res.saving > 0, res.message
+    assert res.options["fast_search_used"] is True, res.message
+    assert peak_joint_torque(robot, res.optimal)[k] <= effort * (1 + 1e-6)
+
+
+def test_effort_limits_can_be_ignored(tmp_path, ur5_plain) -> None:
+    base, plain = ur5_plain
+    k = base.joint_index("shoulder_lift_joint")
+    effort = 0.9 * peak_joint_torque(base, plain.reference)[k]
+    spec = arm_spec("ur5")
+    path = ur5_with_effort(tmp_path, "shoulder_lift_joint", effort).source
+    robot = ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=False)
+    assert robot.effort_limit is None and robot.load_options["effort_limits"] is False
+    res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
+    assert res.success and res.energy_opt == plain.energy_opt
+    move = ["--start", ",".join(map(str, UR5_MOVE[0])), "--goal", ",".join(map(str, UR5_MOVE[1]))]
+    cli = ["optimize", str(path), "--drives", str(spec.sidecar), "--no-collision", *move]
+    assert run_cli(*cli).returncode == 1  # the reference is refused
+    assert run_cli(*cli, "--no-effort-limits").returncode == 0
+
+
 def test_zero_effort_means_not_given(tmp_path, ur5_plain) -> None:
     base, plain = ur5_plain
     robot = ur5_with_effort(tmp_path, "elbow_joint", 0)
@@ -432,3 +464,29 @@ def test_cli_jerk_warning_once(tmp_path) -> None:
                   "--joint-limits", str(path))  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert out.stderr.count("ptpopt: warning: jerk limits of joint1, joint2") == 1, out.stderr
+
+
+def test_reference_over_an_acceleration_limit_is_refused() -> None:
+    # build_problem keeps the reference within the limits; a problem whose
+    # robot has a tighter limit than its reference was built for is refused
+    from ptpopt.optimize.double_trapezoid import check_reference
+    from ptpopt.optimize.run import prepare
+
+    robot = ptpopt.load_robot("planar_2r", acceleration_limits=5.0)
+    run = prepare(robot, *R2_MOVE, collision=False)
+    tighter = with_acceleration_limits(robot, {"joint2": 1.0})
+    run.problem = dataclasses.replace(run.problem, robot=tighter)
+    res = check_reference(run)
+    assert res is not None and res.status == 3 and not res.success
+    peak = peak_acceleration(run.problem.reference)[1]
+    assert f"joint2: acceleration {peak:.9g} rad/s^2 > limit 1 rad/s^2" in res.message
+    assert "joint1" not in res.message
+
+
+def test_moveit2_nested_joint_limits_are_read(tmp_path) -> None:
+    # MoveIt 2 config packages write robot_description_planning: joint_limits:
+    nested = "robot_description_planning:\n" + "".join(
+        "  " + line + "\n" for line in LIMITS.strip().splitlines()
+    )
+    robot = ptpopt.load_robot("planar_2r", joint_limits=write(tmp_path, "n.yaml", nested))
+    assert robot.acceleration_limit[0] == 5.0

@@ -405,8 +405,15 @@ class Solution:
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
-    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none)."""
-    return {key: limit_values(robot, key) for _, key, _ in LIMIT_FIELDS}
+    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none).
+
+    The drives' own limits: the URDF's effort limit is not among them (the
+    bound stays a lower bound, of a larger set); the fast search folds it into
+    the drives where its motion exceeds it
+    (:func:`~ptpopt.constraints.effort_as_drive_limit`).
+    """
+    drives_only = dataclasses.replace(robot, effort_limit=None)
+    return {key: limit_values(drives_only, key) for _, key, _ in LIMIT_FIELDS}
 
 
 @dataclass

@@ -1,6 +1,8 @@
 """MoveIt's ``joint_limits.yaml``: velocity and acceleration limits, jerk entries.
 
-The file MoveIt's Setup Assistant writes (``config/joint_limits.yaml``)::
+The file MoveIt's Setup Assistant writes (``config/joint_limits.yaml``; MoveIt
+2's config packages may nest ``joint_limits:`` under
+``robot_description_planning:``, which is read the same way)::
 
     default_velocity_scaling_factor: 0.1
     joint_limits:
@@ -168,11 +170,14 @@ def read_limits(
     """
     where = f"joint limits file {os.fspath(path)}"
     data = _load_yaml(Path(path))
+    if isinstance(data, Mapping) and "joint_limits" not in data:
+        # MoveIt 2's config packages nest it: robot_description_planning: joint_limits:
+        data = data.get("robot_description_planning", data)
     limits = data.get("joint_limits") if isinstance(data, Mapping) else None
     if not isinstance(limits, Mapping):
         raise InvalidInputError(
             f"{where}: expected a top-level 'joint_limits:' mapping of joint names "
-            "(MoveIt's joint_limits.yaml)"
+            "(MoveIt's joint_limits.yaml; or under 'robot_description_planning:')"
         )
     vel: dict[str, float] = {}
     acc: dict[str, float] = {}

@@ -418,6 +418,7 @@ def load_robot(
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
     acceleration_limits: float | Sequence[float] | Mapping[str, float] | None = None,
+    effort_limits: bool = True,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -477,6 +478,9 @@ def load_robot(
             stricter wins. The reference then becomes the time-optimal
             synchronised trapezoid within both limits, and every law keeps
             ``|qddot| <= limit`` (see :func:`ptpopt.build_problem`).
+        effort_limits: Keep the URDF's ``<limit effort>`` as joint torque
+            limits (default); ``False`` ignores them (a URDF whose efforts
+            are placeholders).
 
     Returns:
         The :class:`Robot`.
@@ -506,7 +510,11 @@ def load_robot(
     robot = _build(root, str(path), path, *options)
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
                  xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
-    robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
+    options = {k: v for k, v in given.items() if v}
+    if not effort_limits:
+        options["effort_limits"] = False
+        robot = dataclasses.replace(robot, effort_limit=None)
+    robot = dataclasses.replace(robot, load_options=options)
     robot = with_acceleration_limits(robot, acceleration_limits)
     if robot.jerk_limited:
         warnings.warn(jerk_warning(robot.jerk_limited), JerkLimitWarning, stacklevel=2)

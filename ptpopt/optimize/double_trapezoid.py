@@ -33,6 +33,14 @@ class DoubleTrapezoidOptions:
 def check_reference(run: Run) -> Result | None:
     """The early result when the reference is invalid or nothing can be added, else ``None``."""
     problem, robot = run.problem, run.problem.robot
+    if robot.acceleration_limit is not None:  # built within them: a guard, not a search
+        broken = [i for i in problem.violations(problem.reference) if "acceleration" in i]
+        if broken:
+            return run.reference(
+                "the reference motion breaks an acceleration limit: " + "; ".join(broken),
+                success=False,
+                status=Status.REFERENCE_INVALID,
+            )
     bad_ref = drive_violations(robot, run.ref)
     if bad_ref:
         return run.reference(

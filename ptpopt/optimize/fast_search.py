@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import drive_ratio, drive_violations
+from ..constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
 from .clearance import SAMPLE_MARGIN
@@ -91,9 +91,10 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
         return None, f"fast search not available ({why}); {THOROUGH}", (0, 0)
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots))
     margin, scale, room, counts = SAMPLE_MARGIN, LIMIT_SCALE, 0.0, (0, 0)
+    nlp_problem = problem  # the NLP reads the drives' limits, the effort once exceeded
     for _ in range(MAX_TRIES):
         out = transcribe(
-            problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
+            nlp_problem, joints, tk, tk, problem.reference, tol=FAST_TOL, speed_scale=SPEED_SCALE,
             clearance=_clearance(run, margin), limit_scale=scale, position_room=room,
         )  # fmt: skip
         counts = (counts[0] + out.iterations, counts[1] + out.evaluations)
@@ -110,6 +111,12 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
             continue
         drive = drive_violations(problem.robot, breakdown) if issues else []
         if issues and len(drive) == len(issues):
+            if nlp_problem is problem and any(EFFORT_WORDS in i for i in drive):
+                # the URDF's effort, which the NLP does not read: as a drive limit
+                gearbox = run.settings.energy_model.gearbox
+                robot = effort_as_drive_limit(problem.robot, gearbox)
+                nlp_problem = dataclasses.replace(problem, robot=robot)
+                continue
             # the drive limits alone: held at the Gauss points, the peak is between them
             scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)
             continue
