@@ -280,10 +280,10 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "(with --joint-limits the stricter wins)",
     )
     p.add_argument(
-        "--no-effort-limits",
+        "--effort-limits",
         action="store_true",
-        help="ignore the URDF's <limit effort> (by default a joint torque limit that the "
-        "reference must keep, or it is refused, and the optimum keeps)",
+        help="enforce the URDF's <limit effort> as joint torque limits: a reference over "
+        "one is refused (exit 1, status 3), the optimum keeps them",
     )
     p.add_argument(
         "--xacro-arg",
@@ -401,7 +401,7 @@ def _load(args: argparse.Namespace) -> Any:
         xacro_args=_xacro_args(args),
         package_path=tuple(getattr(args, "package_path", None) or ()),
         acceleration_limits=_max_accel(getattr(args, "max_accel", None)),
-        effort_limits=not getattr(args, "no_effort_limits", False),
+        effort_limits=bool(getattr(args, "effort_limits", False)),
         **_chain_kwargs(args),
     )
 
@@ -935,9 +935,9 @@ def _limit_lines(robot: Any) -> list[str]:
     for k, name in enumerate(robot.joint_names):
         acc = robot.acceleration_limit
         a = f"{acc[k]:.6g}" if acc is not None and np.isfinite(acc[k]) else "none"
-        eff = robot.effort_limit
+        eff = robot.urdf_effort
         e = (
-            f"{eff[k]:.6g}"
+            f"{eff[k]:.6g}" + (" (enforced)" if robot.effort_limit is not None else "")
             if eff is not None and np.isfinite(eff[k])
             else "not given (absent or 0 in the URDF: no limit)"
         )
@@ -946,6 +946,8 @@ def _limit_lines(robot: Any) -> list[str]:
         )
     if robot.jerk_limited:
         lines.append(f"  jerk limits given for {', '.join(robot.jerk_limited)}: not honoured")
+    if robot.urdf_effort is not None and robot.effort_limit is None:
+        lines.append("  efforts not enforced (--effort-limits enforces them)")
     return lines
 
 

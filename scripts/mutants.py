@@ -297,7 +297,10 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "cycle_time_rounded_down",
         "ptpopt/problem.py",
-        ("        T *= 1 + 2.0**-50\n", "        T *= 1 - 2.0**-50\n"),
+        (
+            "        T *= 1 + 2.0**-50\n        if accel_time is None:",
+            "        T *= 1 - 2.0**-50\n        if accel_time is None:",
+        ),
         OPTIMIZE,
         "the cycle time nudged down, not up, when the reference exceeds a limit",
     ),
@@ -398,10 +401,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "drive_limit_ignored",
         "ptpopt/constraints.py",
-        (
-            "if limit is not None and value > limit:",
-            "if limit is not None and value > 2 * limit:",
-        ),
+        ("            if not value > limit:", "            if not value > 2 * limit:"),
         LIMITS,
         "drive limits checked at twice their value",
     ),

@@ -336,7 +336,7 @@ def ur5_with_effort(tmp_path, joint, effort):
     assert n == 1
     path = tmp_path / "ur5_effort.urdf"
     path.write_text(text)
-    return ptpopt.load_robot(path, drives=spec.sidecar)
+    return ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=True)
 
 
 def peak_joint_torque(robot, traj, dt=1e-4):
@@ -396,31 +396,38 @@ def test_fast_search_keeps_the_effort_limit(tmp_path, ur5_plain) -> None:
     assert peak_joint_torque(robot, res.optimal)[k] <= effort * (1 + 1e-6)
 
 
-def test_effort_limits_can_be_ignored(tmp_path, ur5_plain) -> None:
+def test_effort_limits_are_opt_in(tmp_path, ur5_plain) -> None:
+    # many URDFs' efforts are below what their speed limits' trapezoids need
+    # (TIAGo's and TALOS's arms in tests/test_chain.py): enforced on request only
     base, plain = ur5_plain
     k = base.joint_index("shoulder_lift_joint")
     effort = 0.9 * peak_joint_torque(base, plain.reference)[k]
     spec = arm_spec("ur5")
     path = ur5_with_effort(tmp_path, "shoulder_lift_joint", effort).source
-    robot = ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=False)
-    assert robot.effort_limit is None and robot.load_options["effort_limits"] is False
+    robot = ptpopt.load_robot(path, drives=spec.sidecar)
+    assert robot.effort_limit is None and robot.urdf_effort[k] == effort
     res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
     assert res.success and res.energy_opt == plain.energy_opt
+    enforced = ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=True)
+    assert enforced.load_options["effort_limits"] is True  # a worker enforces them too
     move = ["--start", ",".join(map(str, UR5_MOVE[0])), "--goal", ",".join(map(str, UR5_MOVE[1]))]
     cli = ["optimize", str(path), "--drives", str(spec.sidecar), "--no-collision", *move]
-    assert run_cli(*cli).returncode == 1  # the reference is refused
-    assert run_cli(*cli, "--no-effort-limits").returncode == 0
+    assert run_cli(*cli).returncode == 0
+    out = run_cli(*cli, "--effort-limits")
+    assert out.returncode == 1 and "shoulder_lift_joint: peak joint torque" in out.stderr
 
 
 def test_zero_effort_means_not_given(tmp_path, ur5_plain) -> None:
     base, plain = ur5_plain
     robot = ur5_with_effort(tmp_path, "elbow_joint", 0)
     k = robot.joint_index("elbow_joint")
-    assert math.isinf(robot.effort_limit[k])
+    assert math.isinf(robot.effort_limit[k]) and math.isinf(robot.urdf_effort[k])
     assert limit_values(robot, "peak_torque")[k] == robot.drives["elbow_joint"].peak_torque
     res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
     assert res.energy_opt == plain.energy_opt  # the zero is no limit at all
-    out = run_cli("info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar))
+    out = run_cli(
+        "info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar), "--effort-limits"
+    )
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     line = next(x for x in lines if x.strip().startswith("elbow_joint ") and "effort" in x)
@@ -430,7 +437,7 @@ def test_zero_effort_means_not_given(tmp_path, ur5_plain) -> None:
 def test_effort_equal_to_the_drive_limit_changes_nothing() -> None:
     # the bundled UR5's URDF effort is its drive file's peak torque (rounded):
     # the drive's value is kept to the bit
-    robot = ptpopt.load_robot("ur5")
+    robot = ptpopt.load_robot("ur5", effort_limits=True)
     drive = [robot.drives[n].peak_torque for n in robot.joint_names]
     assert list(limit_values(robot, "peak_torque")) == drive
 
@@ -490,3 +497,13 @@ def test_moveit2_nested_joint_limits_are_read(tmp_path) -> None:
     )
     robot = ptpopt.load_robot("planar_2r", joint_limits=write(tmp_path, "n.yaml", nested))
     assert robot.acceleration_limit[0] == 5.0
+
+
+def test_a_worker_reloads_the_same_limits() -> None:
+    from ptpopt.program.worker import RobotSpec, same_robot
+
+    robot = ptpopt.load_robot("planar_2r", acceleration_limits={"joint2": 3.0})
+    assert same_robot(robot, RobotSpec.of(robot).load())
+    # limits set by hand, not through load_robot, cannot be reloaded: not the same robot
+    by_hand = dataclasses.replace(robot, acceleration_limit=np.array([1.0, 1.0]))
+    assert not same_robot(by_hand, RobotSpec.of(by_hand).load())

@@ -20,6 +20,21 @@ kg m^2 in ``m12`` (about 0.02 % of ``m12``).
 Rotor links and mimic joints are generated from the drive data; the user
 never writes them. Continuous joints are treated as revolute joints without
 position limits, so that ``q`` has one coordinate per joint.
+
+With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
+manipulator, a dual-arm robot, a humanoid): the actuated joints on the
+path BASE -> TIP are the robot's joints; every other actuated joint is
+locked (at its ``lock`` value, else at 0 clipped into its limits);
+links rigidly attached to the chain (a gripper, a camera, the other
+joints of a hand) are carried as load; everything upstream of BASE is
+fixed to the world. The model's base frame is BASE's: gravity, given
+in the URDF's root (world) frame, is expressed in it, and so are link
+positions and obstacles.
+
+The gripper rule: gripper-like joints (named like a finger, gripper,
+jaw, claw, hand, thumb; followed by a mimic joint; two prismatic
+fingers) at the end of the chain (nothing actuated below them) are
+locked, with or without ``chain=``; ``free=`` keeps them.
 """
 
 from __future__ import annotations
@@ -137,10 +152,12 @@ class Robot:
             given; ``None`` when no joint has one (the paper's reference).
             Independent of the drives: from ``load_robot(acceleration_limits=)``
             and a joint limits file's ``max_acceleration``.
-        effort_limit: Joint-side torque limits from the URDF's ``<limit
-            effort>`` in [N m] ([N] prismatic), ``inf`` where none is given
-            (absent, or ``effort="0"``, which URDFs write for "not given");
-            ``None`` when no joint has one.
+        effort_limit: The joint-side torque limits that are enforced [N m]
+            ([N] prismatic): :attr:`urdf_effort` with
+            ``load_robot(effort_limits=True)``, else ``None``.
+        urdf_effort: The URDF's ``<limit effort>`` [N m] ([N] prismatic),
+            ``inf`` where none is given (absent, or ``effort="0"``, which
+            URDFs write for "not given"); ``None`` when no joint has one.
         jerk_limited: Joints whose joint limits file sets a jerk limit, which
             ptpopt cannot honour (its accelerations are piecewise constant).
     """
@@ -168,6 +185,7 @@ class Robot:
     acceleration_limit: np.ndarray | None = None
     effort_limit: np.ndarray | None = None
     jerk_limited: tuple[str, ...] = ()
+    urdf_effort: np.ndarray | None = None
 
     @property
     def n_joints(self) -> int:
@@ -418,24 +436,11 @@ def load_robot(
     xacro_args: Mapping[str, Any] | None = None,
     package_path: Sequence[str | os.PathLike[str]] = (),
     acceleration_limits: float | Sequence[float] | Mapping[str, float] | None = None,
-    effort_limits: bool = True,
+    effort_limits: bool = False,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
-    With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
-    manipulator, a dual-arm robot, a humanoid): the actuated joints on the
-    path BASE -> TIP are the robot's joints; every other actuated joint is
-    locked (at its ``lock`` value, else at 0 clipped into its limits);
-    links rigidly attached to the chain (a gripper, a camera, the other
-    joints of a hand) are carried as load; everything upstream of BASE is
-    fixed to the world. The model's base frame is BASE's: gravity, given
-    in the URDF's root (world) frame, is expressed in it, and so are link
-    positions and obstacles.
-
-    The gripper rule: gripper-like joints (named like a finger, gripper,
-    jaw, claw, hand, thumb; followed by a mimic joint; two prismatic
-    fingers) at the end of the chain (nothing actuated below them) are
-    locked, with or without ``chain=``; ``free=`` keeps them.
+    ``chain=`` and the gripper rule: see the module docstring.
 
     Args:
         name_or_path: A bundled robot name (see :func:`bundled_robots`, e.g.
@@ -472,15 +477,10 @@ def load_robot(
         xacro_args: ``$(arg NAME)`` values of a xacro file.
         package_path: Folders where a xacro file's ``$(find PKG)`` looks
             first, before ``ROS_PACKAGE_PATH``.
-        acceleration_limits: Joint-side acceleration limits in [rad/s^2]:
-            one number for every joint, one per joint (``inf``/``nan``: none)
-            or a mapping joint -> limit. With a joint limits file the
-            stricter wins. The reference then becomes the time-optimal
-            synchronised trapezoid within both limits, and every law keeps
-            ``|qddot| <= limit`` (see :func:`ptpopt.build_problem`).
-        effort_limits: Keep the URDF's ``<limit effort>`` as joint torque
-            limits (default); ``False`` ignores them (a URDF whose efforts
-            are placeholders).
+        acceleration_limits: [rad/s^2], see :func:`with_acceleration_limits`
+            (with a joint limits file the stricter wins).
+        effort_limits: Enforce the URDF's ``<limit effort>``
+            (:attr:`Robot.effort_limit`); off by default.
 
     Returns:
         The :class:`Robot`.
@@ -509,18 +509,17 @@ def load_robot(
     options = (gravity, drives, default_drive, rotor_model, lock, selection, (srdf, joint_limits))
     robot = _build(root, str(path), path, *options)
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
-                 xacro_args=xacro_args, package_path=tuple(package_path or ()))  # fmt: skip
-    options = {k: v for k, v in given.items() if v}
-    if not effort_limits:
-        options["effort_limits"] = False
-        robot = dataclasses.replace(robot, effort_limit=None)
-    robot = dataclasses.replace(robot, load_options=options)
+                 xacro_args=xacro_args, package_path=tuple(package_path or ()),
+                 effort_limits=effort_limits)  # fmt: skip
+    robot = dataclasses.replace(
+        robot,
+        load_options={k: v for k, v in given.items() if v},
+        effort_limit=robot.urdf_effort if effort_limits else None,
+    )
     robot = with_acceleration_limits(robot, acceleration_limits)
     if robot.jerk_limited:
         warnings.warn(jerk_warning(robot.jerk_limited), JerkLimitWarning, stacklevel=2)
-    if name is not None:
-        robot = dataclasses.replace(robot, name=name)
-    return robot
+    return robot if name is None else dataclasses.replace(robot, name=name)
 
 
 _NAMESPACE_HINTS = {
@@ -762,7 +761,7 @@ def _build(
         world_links=tuple(sel.world) if chain else (),
         base_pose=None if base_pose is None else _readonly(base_pose),
         acceleration_limit=_readonly(acc) if any(map(math.isfinite, acc)) else None,
-        effort_limit=_readonly(effort) if any(map(math.isfinite, effort)) else None,
+        urdf_effort=_readonly(effort) if any(map(math.isfinite, effort)) else None,
         jerk_limited=files_limits.jerk,
     )
 

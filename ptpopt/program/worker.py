@@ -114,6 +114,10 @@ def same_robot(a: Robot, b: Robot) -> bool:
     for f in ("velocity_limit", "lower", "upper", "gravity"):
         if not np.array_equal(getattr(a, f), getattr(b, f)):
             return False
+    for f in ("acceleration_limit", "effort_limit"):  # None: no joint has one
+        x, y = getattr(a, f), getattr(b, f)
+        if (x is None) != (y is None) or (x is not None and not np.array_equal(x, y)):
+            return False
     rng = np.random.default_rng(0)
     q, v, acc = (rng.uniform(-1, 1, (3, a.n_joints)) for _ in range(3))
     return bool(np.array_equal(a.inverse_dynamics(q, v, acc), b.inverse_dynamics(q, v, acc)))
