@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._interrupt import interruptible
-from ..constraints import LIMIT_FIELDS
+from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
@@ -406,12 +406,15 @@ class Solution:
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
-    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none)."""
-    out = {}
-    for _, key, _ in LIMIT_FIELDS:
-        vals = [getattr(robot.drives[nm], key) for nm in robot.joint_names]
-        out[key] = np.array([math.inf if x is None else float(x) for x in vals])
-    return out
+    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none).
+
+    The drives' own limits: the URDF's effort limit is not among them (the
+    bound stays a lower bound, of a larger set); the fast search folds it into
+    the drives where its motion exceeds it
+    (:func:`~ptpopt.constraints.effort_as_drive_limit`).
+    """
+    drives_only = dataclasses.replace(robot, effort_limit=None)
+    return {key: limit_values(drives_only, key) for _, key, _ in LIMIT_FIELDS}
 
 
 @dataclass

@@ -20,6 +20,21 @@ kg m^2 in ``m12`` (about 0.02 % of ``m12``).
 Rotor links and mimic joints are generated from the drive data; the user
 never writes them. Continuous joints are treated as revolute joints without
 position limits, so that ``q`` has one coordinate per joint.
+
+With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
+manipulator, a dual-arm robot, a humanoid): the actuated joints on the
+path BASE -> TIP are the robot's joints; every other actuated joint is
+locked (at its ``lock`` value, else at 0 clipped into its limits);
+links rigidly attached to the chain (a gripper, a camera, the other
+joints of a hand) are carried as load; everything upstream of BASE is
+fixed to the world. The model's base frame is BASE's: gravity, given
+in the URDF's root (world) frame, is expressed in it, and so are link
+positions and obstacles.
+
+The gripper rule: gripper-like joints (named like a finger, gripper,
+jaw, claw, hand, thumb; followed by a mimic joint; two prismatic
+fingers) at the end of the chain (nothing actuated below them) are
+locked, with or without ``chain=``; ``free=`` keeps them.
 """
 
 from __future__ import annotations
@@ -32,6 +47,7 @@ import os
 import re
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -46,13 +62,14 @@ from lxml import etree
 from ..exceptions import (
     DriveError,
     InvalidInputError,
+    JerkLimitWarning,
     JointLimitViolation,
     UnknownJointError,
     URDFError,
 )
 from .drives import FRICTION_FIELDS, Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
-from .moveit import read_joint_limits
+from .moveit import JointLimits, read_limits
 from .packages import search_folders
 from .rotors import ROTOR_SUFFIX, add_rotors
 from .urdf import (
@@ -75,6 +92,16 @@ from .urdf import (
     world_pose,
 )
 from .xacro_files import expand_xacro, is_xacro
+
+
+def jerk_warning(joints: Sequence[str]) -> str:
+    """The one-line warning about jerk limits of ``joints``."""
+    return (
+        f"jerk limits of {', '.join(joints)} are not honoured: ptpopt's accelerations are "
+        "piecewise constant (unbounded jerk); each result reports its largest acceleration "
+        "step (peak_accel_step_ref / peak_accel_step_opt)"
+    )
+
 
 STANDARD_GRAVITY = 9.81
 """Magnitude of gravity in [m/s^2] used by ``gravity=True``."""
@@ -119,11 +146,25 @@ class Robot:
             Positions of :meth:`link_positions` are in BASE's frame.
         load_options: The :func:`load_robot` arguments beyond the drives,
             gravity, rotor model and locks that shaped this robot (``chain``,
-            ``free``, ``srdf``, ``joint_limits``, ``xacro_args``,
-            ``package_path``, ``allow_massless``; only those given), so
-            that a worker process can load the same robot again.
+            ``free``, ``srdf``, ``joint_limits``, ``acceleration_limits``,
+            ``xacro_args``, ``package_path``, ``allow_massless``,
+            ``effort_limits``; only those given), so that a worker process can
+            load the same robot again.
         notes: What loading skipped, one sentence each (e.g. entries of a
             joint limits file for joints the URDF does not have).
+        acceleration_limit: Joint-side acceleration limits in [rad/s^2]
+            ([m/s^2] prismatic), shape ``(n_joints,)``, ``inf`` where none is
+            given; ``None`` when no joint has one (the paper's reference).
+            Independent of the drives: from ``load_robot(acceleration_limits=)``
+            and a joint limits file's ``max_acceleration``.
+        effort_limit: The joint-side torque limits that are enforced [N m]
+            ([N] prismatic): :attr:`urdf_effort` with
+            ``load_robot(effort_limits=True)``, else ``None``.
+        urdf_effort: The URDF's ``<limit effort>`` [N m] ([N] prismatic),
+            ``inf`` where none is given (absent, or ``effort="0"``, which
+            URDFs write for "not given"); ``None`` when no joint has one.
+        jerk_limited: Joints whose joint limits file sets a jerk limit, which
+            ptpopt cannot honour (its accelerations are piecewise constant).
     """
 
     name: str
@@ -147,6 +188,10 @@ class Robot:
     base_pose: np.ndarray | None = field(default=None, repr=False)
     load_options: Mapping[str, Any] = field(default_factory=dict, repr=False)
     notes: tuple[str, ...] = field(default=(), repr=False)
+    acceleration_limit: np.ndarray | None = None
+    effort_limit: np.ndarray | None = None
+    jerk_limited: tuple[str, ...] = ()
+    urdf_effort: np.ndarray | None = None
 
     @property
     def n_joints(self) -> int:
@@ -400,18 +445,12 @@ def load_robot(
     allow_massless: bool = False,
     collision_srdf: str | os.PathLike[str] | None = None,
     friction: bool = True,
+    acceleration_limits: float | Sequence[float] | Mapping[str, float] | None = None,
+    effort_limits: bool = False,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
-    With ``chain=(BASE, TIP)`` the arm is picked out of any URDF (a mobile
-    manipulator, a dual-arm robot, a humanoid): the actuated joints on the
-    path BASE -> TIP are the robot's joints; every other actuated joint is
-    locked (at its ``lock`` value, else at 0 clipped into its limits);
-    links rigidly attached to the chain (a gripper, a camera, the other
-    joints of a hand) are carried as load; everything upstream of BASE is
-    fixed to the world. The model's base frame is BASE's: gravity, given
-    in the URDF's root (world) frame, is expressed in it, and so are link
-    positions and obstacles.
+    ``chain=`` and the gripper rule: see the module docstring.
 
     Args:
         name_or_path: A bundled robot name (see :func:`bundled_robots`, e.g.
@@ -443,13 +482,19 @@ def load_robot(
             ratios; merged with the URDF's drive data by the rules of
             :mod:`ptpopt.model.drives` (a disagreement is an error).
         joint_limits: A MoveIt ``joint_limits.yaml`` whose ``max_velocity``
-            narrows a joint's speed limit (:mod:`ptpopt.model.moveit`).
+            narrows a joint's speed limit and whose ``max_acceleration``
+            sets its acceleration limit (the stricter wins, see
+            :mod:`ptpopt.model.moveit`).
         xacro_args: ``$(arg NAME)`` values of a xacro file.
         package_path: Folders searched first for ``$(find PKG)`` and the
             meshes' ``package://PKG`` (see :mod:`ptpopt.model.packages`).
         allow_massless: Accept massless moving links (:func:`ptpopt.model.urdf.check_masses`).
         collision_srdf: A MoveIt SRDF, its ``<disable_collisions>`` for collision checks.
         friction: ``False``: every drive's friction 0 (what a frictionless model claims).
+        acceleration_limits: [rad/s^2], see :func:`with_acceleration_limits`
+            (with a joint limits file the stricter wins).
+        effort_limits: Enforce the URDF's ``<limit effort>``
+            (:attr:`Robot.effort_limit`); off by default.
 
     Returns:
         The :class:`Robot`.
@@ -464,7 +509,7 @@ def load_robot(
         UnknownJointError: ``drives``, ``lock`` or ``srdf`` names a joint
             the URDF does not have (a joint limits file's are skipped).
         InvalidInputError: Bad ``gravity``, ``rotor_model``, joint limits
-            file, ``xacro_args`` or ``package_path``.
+            file, ``xacro_args``, ``package_path`` or ``acceleration_limits``.
     """
     if rotor_model not in ("exact", "armature"):
         raise InvalidInputError(f"rotor_model must be 'exact' or 'armature', got {rotor_model!r}")
@@ -477,8 +522,23 @@ def load_robot(
     robot = _build(root, str(path), path, *options, allow_massless=allow_massless)
     given = dict(chain=chain, free=tuple(free or ()), srdf=srdf, joint_limits=joint_limits,
                  xacro_args=xacro_args, package_path=tuple(package_path or ()),
-                 allow_massless=allow_massless, collision_srdf=collision_srdf)  # fmt: skip
-    robot = dataclasses.replace(robot, load_options={k: v for k, v in given.items() if v})
+                 allow_massless=allow_massless, collision_srdf=collision_srdf,
+                 effort_limits=effort_limits)  # fmt: skip
+    return _finish(robot, given, acceleration_limits, friction, name)
+
+
+def _finish(
+    robot: Robot, given: Mapping[str, Any], accel: Any, friction: bool, name: str | None
+) -> Robot:
+    """``robot`` with its load options, limits, friction switch and name (:func:`load_robot`)."""
+    robot = dataclasses.replace(
+        robot,
+        load_options={k: v for k, v in given.items() if v},
+        effort_limit=robot.urdf_effort if given["effort_limits"] else None,
+    )
+    robot = with_acceleration_limits(robot, accel)
+    if robot.jerk_limited:
+        warnings.warn(jerk_warning(robot.jerk_limited), JerkLimitWarning, stacklevel=3)
     if not friction:
         robot = dataclasses.replace(robot, drives=without_friction(robot.drives))
     return robot if name is None else dataclasses.replace(robot, name=name)
@@ -616,9 +676,13 @@ def _limits(
     drives: Mapping[str, Drive],
     where: str,
     v_file: Mapping[str, float],
-) -> tuple[list[float], list[float], list[float]]:
-    """Speed limits (URDF, motor, joint limits file: the lowest wins) and position limits."""
-    vlim, lower, upper = [], [], []
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Speed limits (URDF, motor, joint limits file: the lowest wins), position and effort limits.
+
+    The effort limit is the URDF's ``<limit effort>``; absent, or ``0`` (what
+    many URDFs write for "not given"), it is ``inf``, never a zero limit.
+    """
+    vlim, lower, upper, effort = [], [], [], []
     for jname in actuated:
         j = joints[jname]
         lim = j.find("limit")
@@ -637,6 +701,12 @@ def _limits(
                 jname,
             )
         vlim.append(v)
+        e = math.inf
+        if lim is not None and lim.get("effort") is not None:
+            e = float_attr(lim, "effort", math.inf, f"joint {jname!r}")
+            if not e > 0:  # 0 (or negative) means "not given"
+                e = math.inf
+        effort.append(e)
         if j.get("type") == "continuous":
             lower.append(-math.inf)
             upper.append(math.inf)
@@ -649,7 +719,7 @@ def _limits(
                 raise URDFError(f"joint {jname!r}: lower limit {lo} > upper {hi}", where)
             lower.append(lo)
             upper.append(hi)
-    return vlim, lower, upper
+    return vlim, lower, upper, effort
 
 
 def _pinocchio_model(
@@ -731,12 +801,13 @@ def _build(
     srdf, joint_limits = files
     drive_objs = collect_drives(root, actuated, lock, drives, default_drive, where, srdf)
     skipped: list[str] = []
-    v_file = (
-        {}
+    files_limits = (
+        JointLimits({}, {}, ())
         if joint_limits is None
-        else read_joint_limits(joint_limits, list(joints), actuated, skipped)
+        else read_limits(joint_limits, list(joints), actuated, skipped)
     )
-    vlim, lower, upper = _limits(joints, actuated, drive_objs, where, v_file)
+    vlim, lower, upper, effort = _limits(joints, actuated, drive_objs, where, files_limits.velocity)
+    acc = [files_limits.acceleration.get(j, math.inf) for j in actuated]
     unlimit_continuous(joints, actuated)
     if rotor_model == "exact":
         add_rotors(root, joints, actuated, drive_objs, where)
@@ -764,6 +835,9 @@ def _build(
         world_links=tuple(sel.world) if chain else (),
         base_pose=None if base_pose is None else _readonly(base_pose),
         notes=_skipped_note(joint_limits, skipped),
+        acceleration_limit=_readonly(acc) if any(map(math.isfinite, acc)) else None,
+        urdf_effort=_readonly(effort) if any(map(math.isfinite, effort)) else None,
+        jerk_limited=files_limits.jerk,
     )
 
 
@@ -775,6 +849,67 @@ def _skipped_note(path: Any, skipped: Sequence[str]) -> tuple[str, ...]:
         f"joint limits file {os.fspath(path)}: skipped {len(skipped)} joint(s) the URDF "
         f"does not have: {', '.join(skipped)}",
     )
+
+
+def with_acceleration_limits(robot: Robot, limits: Any) -> Robot:
+    """``robot`` with acceleration limits [rad/s^2] added (the stricter of old and new wins).
+
+    Args:
+        robot: The robot.
+        limits: ``None`` (unchanged), one number for every joint, a sequence
+            of ``n_joints`` numbers, or a mapping joint -> number; ``inf`` or
+            ``nan`` means no limit; others must be > 0.
+
+    Raises:
+        InvalidInputError: A value that is not a number > 0, a wrong length.
+        UnknownJointError: A mapping names a joint the robot does not have.
+    """
+    if limits is None:
+        return robot
+    n = robot.n_joints
+    if isinstance(limits, Mapping):
+        new = np.full(n, math.inf)
+        for name, value in limits.items():
+            new[robot.joint_index(str(name))] = _accel_value(value, str(name))
+    elif isinstance(limits, (int, float, np.number)) and not isinstance(limits, bool):
+        new = np.full(n, _accel_value(limits, "every joint"))
+    else:
+        try:
+            if isinstance(limits, (str, bytes)):
+                raise TypeError
+            values = list(limits)
+        except TypeError:
+            raise InvalidInputError(
+                "acceleration_limits must be a number, one number per joint or a mapping "
+                f"joint -> number, got {limits!r}"
+            ) from None
+        if len(values) != n:
+            raise InvalidInputError(
+                f"acceleration_limits must have {n} values (one per joint: "
+                f"{', '.join(robot.joint_names)}), got {len(values)}"
+            )
+        new = np.array([_accel_value(v, robot.joint_names[k]) for k, v in enumerate(values)])
+    old = robot.acceleration_limit if robot.acceleration_limit is not None else np.full(n, np.inf)
+    acc = np.minimum(old, new)
+    if not np.isfinite(acc).any():
+        return robot
+    # a worker process reloads the robot with these (the file's again: min is idempotent)
+    options = {**robot.load_options, "acceleration_limits": [float(x) for x in acc]}
+    return dataclasses.replace(robot, acceleration_limit=_readonly(acc), load_options=options)
+
+
+def _accel_value(value: Any, where: str) -> float:
+    """One acceleration limit: a number > 0 (``inf``, ``nan``: none)."""
+    ok = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
+    x = float(value) if ok else math.nan
+    if ok and math.isnan(x):
+        return math.inf
+    if not (ok and x > 0):
+        raise InvalidInputError(
+            f"acceleration limit of {where} must be a number > 0 [rad/s^2] (inf: none), "
+            f"got {value!r}"
+        )
+    return x
 
 
 def _select(
