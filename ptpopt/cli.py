@@ -20,11 +20,14 @@ Conventions, one helper per concern:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import logging
 import os
 import re
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,9 +37,10 @@ import numpy as np
 from .bound import HESSIANS, VARIANTS
 from .bound import MESH_INTERVALS as BOUND_INTERVALS
 from .cli_identify import add_identify_parser
-from .cli_program import add_program_parser
+from .cli_program import add_program_parser, report_stream
 from .energy import BUSES, GEARBOXES
-from .exceptions import InvalidInputError, MissingDependencyError, PtpoptError
+from .exceptions import InvalidInputError, JerkLimitWarning, MissingDependencyError, PtpoptError
+from .optimize.piecewise_linear import FAST_MAX_TIME, MAX_KNOTS
 from .optimize.registry import LAWS
 from .outputs.replay import MESH_MODES
 from .outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
@@ -65,6 +69,9 @@ VALUE_OPTIONS = (
     "--min-clearance",
     "--recovery",
     "--dt",
+    "--cycle-time",
+    "--time-limit",
+    "--workers",
 )
 """Options whose value may start with ``-`` (a negative number, ``-inf``)."""
 
@@ -128,10 +135,9 @@ def _finite_float(text: str) -> float:
     """argparse type of the scalar number flags: finite floats only."""
     if _NONFINITE.match(text.strip()):
         raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not _NUMBER.match(text):  # the lists' forms: no '1_0', no spaces
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}")
+    return float(text)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -176,11 +182,17 @@ def cli_message(message: str) -> str:
 # stdout that may be closed early (``| head -1``)
 
 _stdout_open = True
+_report_to_stderr = False
+"""An output goes to stdout (``--json -``): the report goes to stderr instead."""
 
 
 def _say(*lines: str) -> None:
     """Print to stdout; once the reader has gone, print nothing more."""
     global _stdout_open
+    if _report_to_stderr:
+        for line in lines:
+            print(line, file=sys.stderr)
+        return
     if not _stdout_open:
         return
     try:
@@ -281,8 +293,23 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "--joint-limits",
         metavar="FILE.yaml",
         help="MoveIt joint_limits.yaml: its max_velocity narrows a joint's speed limit "
-        "(the stricter of it, the URDF's and the motor's wins); entries of joints the URDF "
+        "(the stricter of it, the URDF's and the motor's wins), its max_acceleration "
+        "sets an acceleration limit (as --max-accel); entries of joints the URDF "
         "does not have are skipped with a note",
+    )
+    p.add_argument(
+        "--max-accel",
+        metavar="A|JOINT=A,...",
+        help="joint acceleration limit [rad/s^2]: one number for every joint, or "
+        "JOINT=VALUE[,JOINT=VALUE...]; the reference becomes the time-optimal synchronised "
+        "trapezoid within the speed and acceleration limits and every law keeps them "
+        "(with --joint-limits the stricter wins)",
+    )
+    p.add_argument(
+        "--effort-limits",
+        action="store_true",
+        help="enforce the URDF's <limit effort> as joint torque limits: a reference over "
+        "one is refused (exit 1, status 3), the optimum keeps them",
     )
     p.add_argument(
         "--xacro-arg",
@@ -409,11 +436,42 @@ def _load(args: argparse.Namespace) -> Any:
         friction=getattr(args, "friction", True),
         allow_massless=bool(getattr(args, "allow_massless", False)),
         collision_srdf=getattr(args, "srdf", None),
+        acceleration_limits=_max_accel(getattr(args, "max_accel", None)),
+        effort_limits=bool(getattr(args, "effort_limits", False)),
         **_chain_kwargs(args),
     )
     for note in robot.notes:
         print(f"ptpopt: note: {note}", file=sys.stderr)
     return robot
+
+
+def _max_accel(text: str | None) -> float | dict[str, float] | None:
+    """``--max-accel``: a number for every joint, or ``JOINT=VALUE[,...]``."""
+    if text is None:
+        return None
+    if "=" not in text:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InvalidInputError(
+                f"--max-accel expects a number [rad/s^2] or JOINT=VALUE[,JOINT=VALUE...], "
+                f"got {text!r}"
+            ) from None
+        return value
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        try:
+            if not (sep and name):
+                raise ValueError
+            number = float(value)
+        except ValueError:
+            raise InvalidInputError(f"--max-accel: {item!r} is not JOINT=VALUE") from None
+        if name in out:
+            raise InvalidInputError(f"--max-accel: joint {name!r} is given twice")
+        out[name] = number
+    return out
 
 
 def _add_chain_args(p: argparse.ArgumentParser) -> None:
@@ -680,18 +738,27 @@ def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any
 
 
 def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
-    """``law_options`` from ``--knots``, ``--reshape-bottleneck``, ``--transcription-start``
-    and ``--search`` (none given: the law's defaults)."""
+    """``law_options`` from ``--knots``, ``--reshape-bottleneck``, ``--transcription-start``,
+    ``--search`` and ``--time-limit`` (none given: the law's defaults)."""
     start = getattr(args, "transcription_start", "auto")
     search = getattr(args, "search", "thorough")
-    if start == "auto" and search == "thorough":
+    limit = getattr(args, "time_limit", None)
+    if start == "auto" and search == "thorough" and limit is None:
         if args.knots is None and not args.reshape_bottleneck:
             return {}
         if args.law != "piecewise-linear":
             raise InvalidInputError("--knots and --reshape-bottleneck need --law piecewise-linear")
     if args.law != "piecewise-linear":
-        flag = "--transcription-start" if start != "auto" else "--search"
+        flag = (
+            "--transcription-start"
+            if start != "auto"
+            else "--search"
+            if search != "thorough"
+            else "--time-limit"
+        )
         raise InvalidInputError(f"{flag} needs --law piecewise-linear")
+    if limit is not None and not limit > 0:
+        raise InvalidInputError(f"--time-limit must be a time > 0 s, got {limit:g}")
     from .optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
 
     knots = DEFAULT_KNOTS if args.knots is None else args.knots
@@ -701,8 +768,28 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
             reshape_bottleneck=args.reshape_bottleneck,
             transcription_start=None if start == "auto" else start == "on",
             search=search,
+            max_time=limit,
         )
     }
+
+
+@contextlib.contextmanager
+def _notes(enabled: bool = True) -> Any:
+    """Print the library's notes (INFO on the ``ptpopt`` logger, e.g. a hand-over) on stderr."""
+    if not enabled:
+        yield
+        return
+    log = logging.getLogger("ptpopt")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("ptpopt: note: %(message)s"))
+    level = log.level
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -712,7 +799,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     robot = _load(args)
     q0, q1 = _move(args, robot)
     _precheck_outputs(args, [robot])
-    with Busy("optimizing", enabled=not args.quiet):
+    with Busy("optimizing", enabled=not args.quiet), _notes(enabled=not args.quiet):
         res = _optimize_one(args, robot, q0, q1)
     if args.csv:
         check_csv_rows(res, args.dt)  # before anything is printed or written
@@ -943,21 +1030,52 @@ def _drive_lines(robot: Any) -> list[str]:
     return lines
 
 
+def _limit_lines(robot: Any) -> list[str]:
+    """``ptpopt info``'s joint limits: speed, acceleration, effort (``not given`` where none)."""
+    lines = [
+        "\njoint limits: speed [rad/s], acceleration [rad/s^2], effort [N m] (URDF <limit effort>)"
+    ]
+    w = max(len(n) for n in robot.joint_names) + 1
+    for k, name in enumerate(robot.joint_names):
+        acc = robot.acceleration_limit
+        a = f"{acc[k]:.6g}" if acc is not None and np.isfinite(acc[k]) else "none"
+        eff = robot.urdf_effort
+        e = (
+            f"{eff[k]:.6g}" + (" (enforced)" if robot.effort_limit is not None else "")
+            if eff is not None and np.isfinite(eff[k])
+            else "not given (absent or 0 in the URDF: no limit)"
+        )
+        lines.append(
+            f"  {name:<{w}}speed {robot.velocity_limit[k]:<10.6g} acceleration {a:<10} effort {e}"
+        )
+    if robot.jerk_limited:
+        lines.append(f"  jerk limits given for {', '.join(robot.jerk_limited)}: not honoured")
+    if robot.urdf_effort is not None and robot.effort_limit is None:
+        lines.append("  efforts not enforced (--effort-limits enforces them)")
+    return lines
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .problem import build_problem
 
     robot = _load(args)
     _say(robot.summary())
     _say(*_drive_lines(robot))
+    _say(*_limit_lines(robot))
     q0 = np.clip(np.zeros(robot.n_joints), robot.lower, robot.upper)
     q1 = np.clip(q0 + 0.5, robot.lower, robot.upper)
     prob = build_problem(robot, q0, q1)
     t = np.linspace(0, prob.duration, 6)
     q, v, a = prob.reference.at_time(t)
     tau = robot.inverse_dynamics(q, v, a)
+    shape = (
+        "trapezoids, Ta = T/3"
+        if robot.acceleration_limit is None
+        else f"synchronised trapezoids within the acceleration limits, Ta = {prob.accel_time:.4g} s"
+    )
     _say(
         f"\nsample move: every joint +0.5 rad from zero, T = {prob.duration:.4g} s "
-        "(trapezoids, Ta = T/3); joint torques [N m], rotors included:"
+        f"({shape}); joint torques [N m], rotors included:"
     )
     w = max(12, *(len(n) + 2 for n in robot.joint_names))
     _say(f"{'t [s]':>8}" + "".join(f"{n:>{w}}" for n in robot.joint_names))
@@ -1021,7 +1139,9 @@ def _add_optimize_parser(sub: Any) -> None:
         choices=sorted(LAWS),
         help="zero-displacement law family (default: the paper's)",
     )
-    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
+    )
     p.add_argument(
         "--transcription-start",
         default="auto",
@@ -1036,6 +1156,15 @@ def _add_optimize_parser(sub: Any) -> None:
         help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
         "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
         "ur5 and Panda moves of scripts/quality.py, longer where the clearance binds)",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=_finite_float,
+        metavar="SECONDS",
+        help="piecewise-linear law: wall-clock budget of the search, a hand-over from the "
+        "fast to the thorough search included (default: none for thorough, "
+        f"{FAST_MAX_TIME:g} s for fast); when it runs out the best valid motion found is "
+        "returned with status 4",
     )
     p.add_argument(
         "--reshape-bottleneck",
@@ -1199,7 +1328,9 @@ def _add_paper_parser(sub: Any) -> None:
         help="with a richer law: compare it, the reshaped bottleneck and the bounds "
         "(the files then hold that law's results)",
     )
-    p.add_argument("--knots", type=int, help="knots of the piecewise-linear law")
+    p.add_argument(
+        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
+    )
     p.add_argument("--no-bound", action="store_true", help="with --law: skip the bounds")
     p.add_argument("--accel-fraction", type=_finite_float, default=None, help="Ta/T (default 1/3)")
     _add_output_args(
@@ -1213,10 +1344,14 @@ def _add_paper_parser(sub: Any) -> None:
 # entry point
 
 
+INTERRUPTED = 130
+"""Exit status after Ctrl-C (128 + SIGINT, as a shell reports it)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ptpopt`` command; returns the exit status."""
-    global _stdout_open
-    _stdout_open = True
+    global _stdout_open, _report_to_stderr
+    _stdout_open, _report_to_stderr = True, False
     try:
         code = _run(sys.argv[1:] if argv is None else argv)
         sys.stdout.flush()
@@ -1224,6 +1359,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader of stdout has gone: nothing to tell it
         _silence_stdout()
         return 0
+    except KeyboardInterrupt:  # Ctrl-C: every output is staged, nothing is half-written
+        print("ptpopt: interrupted", file=sys.stderr)
+        return INTERRUPTED
     except SystemExit:  # --help, --version, usage errors: flush quietly too
         try:
             sys.stdout.flush()
@@ -1232,11 +1370,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
 
 
+def _show_warning(message: Any, category: Any, *_: Any, **__: Any) -> None:
+    """A warning as one line on stderr, without the source location."""
+    print(f"ptpopt: warning: {message}", file=sys.stderr)
+
+
 def _run(argv: Sequence[str]) -> int:
+    global _report_to_stderr
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(argv))
     try:
-        return int(args.func(args))
+        _report_to_stderr = report_stream(args) is sys.stderr
+        with warnings.catch_warnings():
+            warnings.simplefilter("once", JerkLimitWarning)
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
     except BrokenPipeError:
         raise
     except (PtpoptError, OSError) as err:

@@ -126,7 +126,7 @@ def test_no_redirect_module_is_left() -> None:
 
 
 def test_status_is_an_int_enum_with_a_message_table() -> None:
-    assert [int(s) for s in Status] == [0, 1, 2, 3]
+    assert [int(s) for s in Status] == [0, 1, 2, 3, 4]
     assert set(STATUS_MESSAGES) == set(Status)
     assert Status.REFERENCE_INVALID == 3 and f"{Status.STOPPED_EARLY}" == "2"
     assert ptpopt.Status is Status

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import LIMIT_FIELDS
+from .._interrupt import interruptible
+from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
@@ -405,12 +406,15 @@ class Solution:
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
-    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none)."""
-    out = {}
-    for _, key, _ in LIMIT_FIELDS:
-        vals = [getattr(robot.drives[nm], key) for nm in robot.joint_names]
-        out[key] = np.array([math.inf if x is None else float(x) for x in vals])
-    return out
+    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none).
+
+    The drives' own limits: the URDF's effort limit is not among them (the
+    bound stays a lower bound, of a larger set); the fast search folds it into
+    the drives where its motion exceeds it
+    (:func:`~ptpopt.constraints.effort_as_drive_limit`).
+    """
+    drives_only = dataclasses.replace(robot, effort_limit=None)
+    return {key: limit_values(drives_only, key) for _, key, _ in LIMIT_FIELDS}
 
 
 @dataclass
@@ -900,10 +904,15 @@ class _MeshSolve:
         )
         lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale, room)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
+        from ..optimize.budget import remaining  # here: ptpopt.optimize imports this module
+
+        left = remaining()
+        if left is not None:  # a search's max_time (IPOPT stops; the caller then says so)
+            opts["ipopt.max_wall_time"] = max(left, 1e-3)
         if exact:
             opts["hess_lag"] = hess
         solver = ca.nlpsol("bound", "ipopt", {"x": wvars, "f": objective, "g": g}, opts)
-        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = interruptible(lambda: solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg))
         stats = solver.stats()
         xs = np.asarray(sol["x"]).ravel()
         o = 0

@@ -10,7 +10,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..energy import EnergyBreakdown
+from ..exceptions import InvalidInputError
 from ..laws import Trajectory
+from ..problem import peak_acceleration, peak_acceleration_step
 
 if TYPE_CHECKING:
     from ..problem import PTPProblem
@@ -19,7 +21,7 @@ if TYPE_CHECKING:
 class Status(IntEnum):
     """Outcome code of :func:`ptpopt.optimize` (:attr:`Result.status`).
 
-    An ``IntEnum``: it compares equal to the plain integers ``0``-``3``
+    An ``IntEnum``: it compares equal to the plain integers ``0``-``4``
     (``result.status == 1``) and is written to JSON as that integer. The
     meaning of each code is in :data:`STATUS_MESSAGES` (scipy's
     ``_status_message`` habit) and in :attr:`description`.
@@ -29,6 +31,7 @@ class Status(IntEnum):
     REFERENCE_KEPT = 1
     STOPPED_EARLY = 2
     REFERENCE_INVALID = 3
+    TIME_LIMIT = 4
 
     def __str__(self) -> str:
         """The integer, as ``str(int)`` (also on Python 3.10)."""
@@ -49,6 +52,8 @@ STATUS_MESSAGES = {
     "(the best motion found is returned)",
     Status.REFERENCE_INVALID: "reference invalid: the reference motion violates a drive limit "
     "or collides (success is False)",
+    Status.TIME_LIMIT: "time limit reached: the search stopped at its max_time; the best valid "
+    "motion found by then is returned (the double-trapezoid optimum or the reference)",
 }
 """One line per :class:`Status` code."""
 
@@ -84,7 +89,10 @@ class Result:
             0 optimised, 1 reference kept (no improvement possible), 2 the
             local search stopped early (the best point found is returned),
             3 the reference itself violates a drive limit or collides
-            (``success`` is False). See :data:`STATUS_MESSAGES`.
+            (``success`` is False), 4 the time budget (``max_time``) ran
+            out (the best valid motion found by then is returned;
+            ``options["time_limit_reached"]`` names the stage). See
+            :data:`STATUS_MESSAGES`.
         message: Human-readable explanation.
         x: Flat optimal parameters of the added laws; their meaning depends
             on the law: ``"double-trapezoid"``: ``[alpha_1, h1_1, alpha_2,
@@ -113,7 +121,13 @@ class Result:
         options: The options used.
         wall_time: Time spent in [s].
         min_distance_ref: Smallest collision distance along the reference in
-            [m] (``None`` when not checked); negative means penetration.
+            [m] (``None`` when not checked); negative means penetration. It
+            is the smallest *sampled* distance: over the samples the
+            clearance check evaluated (every 20 ms, and more where its bound
+            needed them), so the true minimum between samples can be lower
+            (by up to 0.125 mm on the moves measured). What is certified at
+            every instant is the clearance (``min_clearance`` or the
+            checker's margin), not this number.
         min_distance_opt: The same along the returned motion.
         certificate: First-order optimality evidence of the returned motion
             (``law="double-trapezoid"``): ``stencil`` (True when no feasible
@@ -128,6 +142,10 @@ class Result:
             friction field 0 and not given): the model leaves their friction
             out, and the saving is then an upper estimate (added motion costs
             friction that the model does not see).
+        acceleration_limit: The joints' acceleration limits [rad/s^2] by
+            name (joints with one only); ``None`` when the robot has none.
+        jerk_limited: Joints whose limits file sets a jerk limit, which
+            ptpopt does not honour (piecewise-constant accelerations).
     """
 
     success: bool
@@ -167,6 +185,38 @@ class Result:
     def friction_loss_opt(self) -> float:
         """The returned motion's energy spent against joint friction in [J]."""
         return sum(j.friction for j in self.breakdown_opt.joints) if self.breakdown_opt else 0.0
+
+    acceleration_limit: dict[str, float] | None = None
+    jerk_limited: tuple[str, ...] = ()
+
+    def peak_accel(self, which: str = "optimal") -> np.ndarray:
+        """Exact ``max_t |qddot|`` per joint [rad/s^2] of ``"optimal"`` or ``"reference"``."""
+        return peak_acceleration(self._trajectory(which))
+
+    def peak_accel_step(self, which: str = "optimal") -> np.ndarray:
+        """Largest jump of the acceleration per joint [rad/s^2] (0 and T included).
+
+        The accelerations are piecewise constant: a controller that limits
+        jerk has to smooth these steps.
+        """
+        return peak_acceleration_step(self._trajectory(which))
+
+    def _trajectory(self, which: str) -> Trajectory:
+        if which not in ("optimal", "reference"):
+            raise InvalidInputError(f"which must be 'optimal' or 'reference', got {which!r}")
+        return self.optimal if which == "optimal" else self.reference
+
+    def _accel_line(self) -> str:
+        """The summary's line on accelerations (with acceleration or jerk limits only)."""
+        parts = []
+        for which in ("reference", "optimal"):
+            peak, step = self.peak_accel(which), self.peak_accel_step(which)
+            k, j = int(np.argmax(peak)), int(np.argmax(step))
+            parts.append(
+                f"{which} {peak[k]:.4g} ({self.joint_names[k]}), "
+                f"largest step {step[j]:.4g} ({self.joint_names[j]})"
+            )
+        return f"peak acceleration [rad/s^2]: {'; '.join(parts)}"
 
     @property
     def saving(self) -> float:
@@ -212,6 +262,13 @@ class Result:
                 f"local optimum: stencil check {'passed' if c['stencil'] else 'FAILED'} "
                 f"(rtol {c['stencil_rtol']:g}), KKT residual {c['kkt_residual']:.2g}"
             )
+        if self.acceleration_limit is not None or self.jerk_limited:
+            lines.append(self._accel_line())
+        if self.jerk_limited:
+            lines.append(
+                f"jerk limits of {', '.join(self.jerk_limited)} not honoured: accelerations "
+                "are piecewise constant (unbounded jerk)"
+            )
         lines.append(
             f"{self.message} ({self.nfev} energy evaluations, {self.wall_time * 1e3:.1f} ms)"
         )
@@ -246,6 +303,16 @@ class Result:
             "breakdown_opt": self.breakdown_opt.as_dict(),
             "peak_speed_ref": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),
             "peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),
+            "peak_accel_ref": dict(zip(self.joint_names, self.peak_accel("reference").tolist())),
+            "peak_accel_opt": dict(zip(self.joint_names, self.peak_accel("optimal").tolist())),
+            "peak_accel_step_ref": dict(
+                zip(self.joint_names, self.peak_accel_step("reference").tolist())
+            ),
+            "peak_accel_step_opt": dict(
+                zip(self.joint_names, self.peak_accel_step("optimal").tolist())
+            ),
+            "acceleration_limit": self.acceleration_limit,
+            "jerk_limited": list(self.jerk_limited),
             "min_distance_ref": self.min_distance_ref,
             "min_distance_opt": self.min_distance_opt,
             "certificate": self.certificate,
@@ -330,9 +397,19 @@ def build_result(
         min_distance_opt=distance_opt,
         certificate=certificate,
         friction_unknown=friction_unknown(problem.robot),
+        acceleration_limit=_named_limits(problem.robot),
+        jerk_limited=problem.robot.jerk_limited,
     )
 
 
 def friction_unknown(robot: Any) -> tuple[str, ...]:
     """The joints of ``robot`` whose drives have no friction data (``Result.friction_unknown``)."""
     return tuple(n for n in robot.joint_names if not robot.drives[n].has_friction)
+
+
+def _named_limits(robot: Any) -> dict[str, float] | None:
+    """The finite acceleration limits by joint name (``None`` without any)."""
+    lim = robot.acceleration_limit
+    if lim is None:
+        return None
+    return {n: float(a) for n, a in zip(robot.joint_names, lim) if np.isfinite(a)}

@@ -13,9 +13,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from concurrent.futures.process import BrokenProcessPool, ProcessPoolExecutor
 from typing import Any
@@ -48,6 +49,14 @@ def local_pool(spec: RobotSpec | None, workers: int | None = None) -> ProcessPoo
     )
 
 
+def stop_workers(executor: Executor) -> None:
+    """Terminate a local pool's worker processes (after an interrupt: no move is waited for)."""
+    procs = getattr(executor, "_processes", None) or {}
+    for proc in list(procs.values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+
+
 def dask_executor(address: str) -> tuple[Executor, Any]:
     """``(executor, client)`` of the running Dask scheduler at ``address``."""
     from distributed import Client
@@ -63,6 +72,8 @@ class InlineExecutor(Executor):
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
+        except KeyboardInterrupt:  # Ctrl-C stops the run, it is no move's failure
+            raise
         except BaseException as err:  # noqa: BLE001 - delivered through the future
             fut.set_exception(err)
         return fut
@@ -91,11 +102,9 @@ def run_tasks(
     tries = dict.fromkeys(range(len(tasks)), 0)
     pending = list(range(len(tasks)))
     while pending:
-        futures = _submit(executor, tasks, pending)
-        pending = []
+        todo, pending = pending, []
         broken = False
-        for fut in as_completed(futures):
-            i = futures[fut]
+        for fut, i in _finished(executor, tasks, todo):
             try:
                 rec, res = fut.result()
             except Exception as err:  # noqa: BLE001 - a dead worker, a lost scheduler
@@ -112,6 +121,21 @@ def run_tasks(
             executor = remake()
         pending.sort()
     return executor
+
+
+def _finished(executor: Executor, tasks: Sequence[MoveTask], idx: list[int]) -> Iterator:
+    """``(future, index)`` of the tasks ``idx`` as they finish.
+
+    In this process (:class:`InlineExecutor`) one task is run at a time, so
+    that each is recorded before the next starts (a Ctrl-C keeps them).
+    """
+    if isinstance(executor, InlineExecutor):
+        for i in idx:
+            yield from _submit(executor, tasks, [i]).items()
+        return
+    futures = _submit(executor, tasks, idx)
+    for fut in as_completed(futures):
+        yield fut, futures[fut]
 
 
 def _submit(executor: Executor, tasks: Sequence[MoveTask], idx: list[int]) -> dict:
