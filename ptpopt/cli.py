@@ -306,10 +306,11 @@ def _add_ecosystem_args(p: argparse.ArgumentParser) -> None:
         "(with --joint-limits the stricter wins)",
     )
     p.add_argument(
-        "--effort-limits",
-        action="store_true",
-        help="enforce the URDF's <limit effort> as joint torque limits: a reference over "
-        "one is refused (exit 1, status 3), the optimum keeps them",
+        "--no-effort-limits",
+        dest="effort_limits",
+        action="store_false",
+        help="ignore the URDF's <limit effort> (by default they are joint torque limits: a "
+        "reference over one is refused, exit 1, status 3, and the optimum keeps them)",
     )
     p.add_argument(
         "--xacro-arg",
@@ -437,7 +438,7 @@ def _load(args: argparse.Namespace) -> Any:
         allow_massless=bool(getattr(args, "allow_massless", False)),
         collision_srdf=getattr(args, "srdf", None),
         acceleration_limits=_max_accel(getattr(args, "max_accel", None)),
-        effort_limits=bool(getattr(args, "effort_limits", False)),
+        effort_limits=bool(getattr(args, "effort_limits", True)),
         **_chain_kwargs(args),
     )
     for note in robot.notes:

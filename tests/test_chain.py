@@ -153,7 +153,11 @@ def test_tilted_bases_see_gravity_tilted():
 @pytest.mark.parametrize("case", ["tiago", "baxter", "talos", "so101"])
 def test_chain_optimises_end_to_end(case):
     urdf, chain, lock, q0, q1 = CASES[case]
-    robot = ptpopt.load_robot(urdf, chain=chain, lock=lock, default_drive=DRIVE)
+    # these references exceed their URDFs' efforts (test_chain_reference_over_its_effort_...):
+    # the chain mechanics are tested without them
+    robot = ptpopt.load_robot(
+        urdf, chain=chain, lock=lock, default_drive=DRIVE, effort_limits=False
+    )
     res = ptpopt.optimize(robot, q0, q1, **FAST)
     assert res.success, res.message
     assert res.energy_opt <= res.energy_ref + 1e-12
@@ -161,6 +165,19 @@ def test_chain_optimises_end_to_end(case):
     assert (rec["base"], rec["tip"]) == chain and rec["joints"] == list(robot.joint_names)
     assert rec["locked"] == dict(robot.locked)
     json.dumps(res.to_dict())
+
+
+@pytest.mark.parametrize("case", ["tiago", "baxter", "talos"])
+def test_chain_reference_over_its_effort_is_refused_naming_the_joint(case):
+    """These arms' trapezoids at their URDF speed limits need more torque than their
+    URDF <limit effort> allows (TALOS's arm_left_4_joint: 23.6 N m against 17.9 N m
+    once ran silently): refused with status 3, the joint, the effort and the peak."""
+    urdf, chain, lock, q0, q1 = CASES[case]
+    robot = ptpopt.load_robot(urdf, chain=chain, lock=lock, default_drive=DRIVE)
+    res = ptpopt.optimize(robot, q0, q1, **FAST)
+    assert res.status == 3 and not res.success
+    assert "effort limit" in res.message and "peak joint torque" in res.message
+    assert "--no-effort-limits" in res.message  # and what to do about it
 
 
 def test_load_side_branches_and_world():
@@ -358,6 +375,9 @@ def test_talos_arm_optimises_from_the_cli_with_its_srdf(tmp_path: Path):
     cmd += ["--chain", "torso_2_link:arm_left_7_link", "--default-drive", str(drive)]
     cmd += ["--lock", "torso_1_joint=0.2,torso_2_joint=0.3"]
     cmd += ["--start=-0.2,0.5,0,-1,0,0,0", "--goal", "0.3,1.2,0.6,-1,0,0,0"]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    out = subprocess.run([*cmd, "--no-effort-limits"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "optimised" in out.stdout
+    # with the URDF's efforts (the default) this reference is refused, naming the joint
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 1 and "effort limit" in out.stderr and "arm_left_" in out.stderr

@@ -396,24 +396,26 @@ def test_fast_search_keeps_the_effort_limit(tmp_path, ur5_plain) -> None:
     assert peak_joint_torque(robot, res.optimal)[k] <= effort * (1 + 1e-6)
 
 
-def test_effort_limits_are_opt_in(tmp_path, ur5_plain) -> None:
-    # many URDFs' efforts are below what their speed limits' trapezoids need
-    # (TIAGo's and TALOS's arms in tests/test_chain.py): enforced on request only
+def test_effort_limits_are_enforced_by_default(tmp_path, ur5_plain) -> None:
+    # enforced by default (a URDF's effort is a limit the user gave); effort_limits=False
+    # (--no-effort-limits) reads and ignores it, for URDFs whose efforts are placeholders
     base, plain = ur5_plain
     k = base.joint_index("shoulder_lift_joint")
     effort = 0.9 * peak_joint_torque(base, plain.reference)[k]
     spec = arm_spec("ur5")
     path = ur5_with_effort(tmp_path, "shoulder_lift_joint", effort).source
-    robot = ptpopt.load_robot(path, drives=spec.sidecar)
+    robot = ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=False)
     assert robot.effort_limit is None and robot.urdf_effort[k] == effort
+    assert robot.load_options["effort_limits"] is False  # a worker ignores them too
     res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
     assert res.success and res.energy_opt == plain.energy_opt
-    enforced = ptpopt.load_robot(path, drives=spec.sidecar, effort_limits=True)
+    enforced = ptpopt.load_robot(path, drives=spec.sidecar)
     assert enforced.load_options["effort_limits"] is True  # a worker enforces them too
+    assert ptpopt.optimize(enforced, *UR5_MOVE, collision=False).status == 3
     move = ["--start", ",".join(map(str, UR5_MOVE[0])), "--goal", ",".join(map(str, UR5_MOVE[1]))]
     cli = ["optimize", str(path), "--drives", str(spec.sidecar), "--no-collision", *move]
-    assert run_cli(*cli).returncode == 0
-    out = run_cli(*cli, "--effort-limits")
+    assert run_cli(*cli, "--no-effort-limits").returncode == 0
+    out = run_cli(*cli)
     assert out.returncode == 1 and "shoulder_lift_joint: peak joint torque" in out.stderr
 
 
@@ -426,7 +428,7 @@ def test_zero_effort_means_not_given(tmp_path, ur5_plain) -> None:
     res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
     assert res.energy_opt == plain.energy_opt  # the zero is no limit at all
     out = run_cli(
-        "info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar), "--effort-limits"
+        "info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar)
     )
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()

@@ -179,7 +179,8 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
     assert res.energy_opt < 0.45 * res.energy_ref
     monkeypatch.setattr(fs, "MAX_TRIES", 1)  # no second transcription: the thorough search
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)
-    assert "fast search: its optimum failed a check (panda_joint2: peak torque" in res.message
+    # the URDF's effort (87 N m, enforced by default) is tighter than the drive's 87.03 N m
+    assert "fast search: its optimum failed a check (panda_joint2: peak joint torque" in res.message
 
 
 def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path) -> None:

@@ -585,9 +585,7 @@ def _friction(ca: Any, drv: DriveArrays, V: Any, vlim: np.ndarray) -> Any:
     """
     assert drv.viscous is not None and drv.coulomb is not None
     width = ca.DM(1.0 / (COULOMB_WIDTH * np.maximum(vlim, 1e-6)))
-    tf = ca.diag(ca.DM(drv.viscous)) @ V + ca.diag(ca.DM(drv.coulomb)) @ ca.tanh(
-        ca.diag(width) @ V
-    )
+    tf = ca.diag(ca.DM(drv.viscous)) @ V + ca.diag(ca.DM(drv.coulomb)) @ ca.tanh(ca.diag(width) @ V)
     if drv.sigmoid is not None:
         p1, p2, p3 = (ca.DM(x) for x in drv.sigmoid)
         arg = ca.diag(p2) @ (V + ca.repmat(p3, 1, V.shape[1]))

@@ -159,7 +159,7 @@ class Robot:
             and a joint limits file's ``max_acceleration``.
         effort_limit: The joint-side torque limits that are enforced [N m]
             ([N] prismatic): :attr:`urdf_effort` with
-            ``load_robot(effort_limits=True)``, else ``None``.
+            ``load_robot(effort_limits=True)`` (the default), else ``None``.
         urdf_effort: The URDF's ``<limit effort>`` [N m] ([N] prismatic),
             ``inf`` where none is given (absent, or ``effort="0"``, which
             URDFs write for "not given"); ``None`` when no joint has one.
@@ -446,7 +446,7 @@ def load_robot(
     collision_srdf: str | os.PathLike[str] | None = None,
     friction: bool = True,
     acceleration_limits: float | Sequence[float] | Mapping[str, float] | None = None,
-    effort_limits: bool = False,
+    effort_limits: bool = True,
 ) -> Robot:
     """Load a serial arm from a URDF (or ``.xacro``) file or a bundled name.
 
@@ -493,8 +493,8 @@ def load_robot(
         friction: ``False``: every drive's friction 0 (what a frictionless model claims).
         acceleration_limits: [rad/s^2], see :func:`with_acceleration_limits`
             (with a joint limits file the stricter wins).
-        effort_limits: Enforce the URDF's ``<limit effort>``
-            (:attr:`Robot.effort_limit`); off by default.
+        effort_limits: Enforce the URDF's ``<limit effort>`` (:attr:`Robot.effort_limit`);
+            ``False`` reads but ignores it.
 
     Returns:
         The :class:`Robot`.
@@ -533,7 +533,8 @@ def _finish(
     """``robot`` with its load options, limits, friction switch and name (:func:`load_robot`)."""
     robot = dataclasses.replace(
         robot,
-        load_options={k: v for k, v in given.items() if v},
+        # effort_limits is kept even when False: a worker must not fall back to the default
+        load_options={k: v for k, v in given.items() if v or k == "effort_limits"},
         effort_limit=robot.urdf_effort if given["effort_limits"] else None,
     )
     robot = with_acceleration_limits(robot, accel)

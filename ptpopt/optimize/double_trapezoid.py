@@ -28,6 +28,13 @@ from .run import Run
 from .search import BatchObjective, polish, search_starts
 
 
+EFFORT_HINT = (
+    "; a longer move (optimize(duration=...), a program's --cycle-time) keeps the URDF's "
+    "<limit effort>; effort_limits=False (--no-effort-limits) ignores it"
+)
+"""What a reference over a URDF effort limit can do about it (its message ends so)."""
+
+
 @dataclass(frozen=True)
 class DoubleTrapezoidOptions:
     """Options of ``law="double-trapezoid"`` beyond the shared ones (none yet)."""
@@ -47,7 +54,9 @@ def check_reference(run: Run) -> Result | None:
     bad_ref = drive_violations(robot, run.ref)
     if bad_ref:
         return run.reference(
-            "the reference motion already violates a drive limit: " + "; ".join(bad_ref),
+            "the reference motion already violates a drive limit: "
+            + "; ".join(bad_ref)
+            + (EFFORT_HINT if any("effort limit" in b for b in bad_ref) else ""),
             success=False,
             status=Status.REFERENCE_INVALID,
         )
