@@ -27,7 +27,6 @@ from .result import JointParameters, Result, Status, build_result
 from .run import Run
 from .search import BatchObjective, polish, search_starts
 
-
 EFFORT_HINT = (
     "; a longer move (optimize(duration=...), a program's --cycle-time) keeps the URDF's "
     "<limit effort>; effort_limits=False (--no-effort-limits) ignores it"
