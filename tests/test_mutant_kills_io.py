@@ -26,6 +26,8 @@ RESULT_KEYS = {
     "saving_percent", "parameters", "breakdown_ref", "breakdown_opt", "peak_speed_ref",
     "peak_speed_opt", "min_distance_ref", "min_distance_opt", "certificate", "nit", "nfev",
     "wall_time", "options", "friction_loss_ref", "friction_loss_opt", "friction_unknown",
+    "peak_accel_ref", "peak_accel_opt", "peak_accel_step_ref", "peak_accel_step_opt",
+    "acceleration_limit", "jerk_limited",
 }  # fmt: skip
 """Every key of :meth:`Result.to_dict`: a new one must be read back here too."""
 
@@ -73,6 +75,15 @@ def test_every_json_field_reads_back_as_the_result(tmp_path: Path) -> None:
     for key, traj in (("peak_speed_ref", res.reference), ("peak_speed_opt", res.optimal)):
         assert list(d[key]) == names
         np.testing.assert_allclose(list(d[key].values()), _dense_peak(traj), rtol=1e-12)
+    # peak accelerations and their steps, of each law, against the Result's own
+    for which, traj in (("ref", "reference"), ("opt", "optimal")):
+        assert list(d[f"peak_accel_{which}"]) == names
+        np.testing.assert_array_equal(list(d[f"peak_accel_{which}"].values()), res.peak_accel(traj))
+        np.testing.assert_array_equal(
+            list(d[f"peak_accel_step_{which}"].values()), res.peak_accel_step(traj)
+        )
+    assert d["peak_accel_ref"] != d["peak_accel_opt"]
+    assert d["acceleration_limit"] is None and d["jerk_limited"] == []
     # friction: none on the paper's arm (the friction run is tests/test_friction.py)
     assert d["friction_unknown"] == list(res.friction_unknown) == names
     assert (d["friction_loss_ref"], d["friction_loss_opt"]) == (0.0, 0.0)
