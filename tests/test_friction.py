@@ -329,3 +329,26 @@ def test_panda_friction_search_never_loses_to_the_frictionless_optimum():
     e_ref = aware.energy_ref
     under_friction = energy(robot, blind.optimal, atol=1e-9 * e_ref).total
     assert aware.energy_opt <= under_friction + CONTRACT * e_ref, (aware.energy_opt, under_friction)
+
+
+@pytest.mark.parametrize("bus", ["per-motor", "shared"])
+@pytest.mark.parametrize("recovery", [0.0, 0.5])
+@pytest.mark.parametrize("gravity", [False, True])
+@pytest.mark.parametrize(
+    "kind",
+    [(0.4, 0.0, (0, 0, 0)), (0.0, 1.5, (0, 0, 0)), (0.2, 0.6, (0.8, 9.0, 0.03))],
+    ids=["viscous", "coulomb", "all"],
+)
+def test_every_energy_model_with_friction(bus, recovery, gravity, kind):
+    """Friction x bus x recovery x gravity against the dense reference (no inductance:
+    with La > 0 and a Coulomb step the model's current jump is not checked here)."""
+    from ptpopt.energy import EnergyModel
+
+    arm = load_robot("planar_2r", gravity=gravity)
+    robot = with_friction(arm, *kind)
+    _, traj = reversing_trajectory(robot)
+    d = dense_energies(robot, traj)
+    pos = d["shared"] if bus == "shared" else d["per_motor"]
+    expect = pos - recovery * (pos - d["net"])
+    got = energy(robot, traj, model=EnergyModel(bus=bus, recovery=recovery))
+    assert abs(got.total - expect) <= CONTRACT * energy(robot, traj).total
