@@ -10,6 +10,7 @@ import pytest
 
 import ptpopt
 from ptpopt import DriveError, InvalidInputError, UnknownJointError, URDFError
+from ptpopt.model.rotors import rotor_body_model
 
 from .conftest import IM, IZZ1, IZZ2, KR, KT, L1, LC1, LC2, M1, M2, RA, VLIM, G
 
@@ -72,10 +73,15 @@ def test_armature_option_misses_exactly_the_rotor_coupling():
         np.testing.assert_allclose(arm.mass_matrix(q), M - expected, rtol=RTOL)
 
 
-def test_rotors_are_mimic_bodies_not_free_joints(arm):
+def test_rotors_are_folded_not_free_joints(arm):
+    """The rotors add no joints (folded into the links); the reference form has
+    them as mimic bodies."""
     assert arm.model.nq == arm.model.nv == 2
+    assert arm.model.njoints == 3
     assert arm.joint_names == ("joint1", "joint2")
-    rotors = [n for n in arm.model.names if n.endswith("__ptpopt_rotor")]
+    reference = rotor_body_model(arm)
+    assert reference.nq == reference.nv == 2
+    rotors = [n for n in reference.names if n.endswith("__ptpopt_rotor")]
     assert sorted(rotors) == ["joint1__ptpopt_rotor", "joint2__ptpopt_rotor"]
 
 

@@ -1,24 +1,28 @@
 """The robot model: a URDF serial arm with its drives, dynamics by Pinocchio.
 
 :func:`load_robot` reads a URDF (a path or a bundled name), reads the drive
-data (see :mod:`ptpopt.model.drives`), and builds a Pinocchio model in which every
-motor rotor is a body of its own:
+data (see :mod:`ptpopt.model.drives`), and builds a Pinocchio model that
+includes every motor rotor exactly:
 
 * the rotor of joint ``j`` sits on the *parent* link of ``j``, coaxial with
-  ``j``, and turns at ``kr`` times the joint speed (a URDF mimic joint with
-  multiplier ``kr``, built with ``mimic=True``);
+  ``j``, and turns at ``kr`` times the joint speed;
 * it has only its axial inertia ``Im`` (motor data sheets give no other).
 
-This reproduces the paper's inertia matrix (eqs. 4-6) exactly, including the
-terms ``Im2`` in ``m11`` and ``kr2 Im2`` in ``m12`` that come from motor 2
-riding on link 1. ``rotor_model="armature"`` instead adds only the reflected
+The rotors are folded into the rotor-free model (:func:`~ptpopt.model.rotors.fold_rotors`): an
+axial inertia ``kr Im`` on the joint's body, ``(1 - kr) Im`` on its parent's
+and an armature ``kr (kr - 1) Im``, which gives the same Lagrangian, hence
+the same dynamics, as each rotor as a body of its own on a mimic joint, at
+the cost of a model without rotor joints. This reproduces the paper's inertia
+matrix (eqs. 4-6) exactly, including the terms ``Im2`` in ``m11`` and
+``kr2 Im2`` in ``m12`` that come from motor 2 riding on link 1.
+``rotor_model="armature"`` instead adds only the reflected
 inertia ``kr^2 Im`` to the diagonal (Pinocchio's ``model.armature``), the
 usual approximation; it misses exactly those coupling terms, which for the
 paper's arm is ``Im2 = 6e-7`` kg m^2 in ``m11`` and ``kr2 Im2 = 7.2e-5``
 kg m^2 in ``m12`` (about 0.02 % of ``m12``).
 
-Rotor links and mimic joints are generated from the drive data; the user
-never writes them. Continuous joints are treated as revolute joints without
+The rotor terms are generated from the drive data; the user never writes
+them. Continuous joints are treated as revolute joints without
 position limits, so that ``q`` has one coordinate per joint.
 """
 
@@ -54,7 +58,7 @@ from .drives import FRICTION_FIELDS, Drive, collect_drives
 from .library import arm_spec, bundled_robots, robots_dir
 from .moveit import read_joint_limits
 from .packages import search_folders
-from .rotors import ROTOR_SUFFIX, add_rotors
+from .rotors import ROTOR_SUFFIX, fold_rotors
 from .urdf import (
     Chain,
     Tree,
@@ -98,8 +102,10 @@ class Robot:
         lower: Lower position limits in [rad] (``-inf`` for continuous joints).
         upper: Upper position limits in [rad] (``+inf`` for continuous joints).
         gravity: Gravity vector in the base frame in [m/s^2].
-        rotor_model: ``"exact"`` (rotor bodies) or ``"armature"``.
-        model: The Pinocchio model (rotors included).
+        rotor_model: ``"exact"`` (rotors folded exactly into the links) or
+            ``"armature"``.
+        model: The Pinocchio model (rotors included, as body inertias and
+            armatures: no rotor joints).
         source: Path of the URDF, or ``None`` when loaded from a string.
         end_effector: Name of the link whose path is reported.
         locked: Joints locked at a fixed value, with that value.
@@ -428,7 +434,7 @@ def load_robot(
         default_drive: Opt-in fallback for actuated joints with no drive data.
             Without it (and without a ``[defaults]`` table in the sidecar) a
             joint with no drive data is an error.
-        rotor_model: ``"exact"`` (rotor bodies, the paper's model) or
+        rotor_model: ``"exact"`` (rotors exact, the paper's model) or
             ``"armature"`` (reflected inertia on the diagonal only).
         lock: Actuated joints to lock at a fixed position in [rad], e.g.
             grippers. Locked joints become fixed joints, are not part of
@@ -738,10 +744,10 @@ def _build(
     )
     vlim, lower, upper = _limits(joints, actuated, drive_objs, where, v_file)
     unlimit_continuous(joints, actuated)
-    if rotor_model == "exact":
-        add_rotors(root, joints, actuated, drive_objs, where)
     xml = etree.tostring(root, encoding="unicode")
     model = _pinocchio_model(xml, joints, actuated, drive_objs, rotor_model, where)
+    if rotor_model == "exact":
+        fold_rotors(model, joints, actuated, drive_objs)
     model.gravity.linear = g_world
     return Robot(
         name=root.get("name", "robot"),
