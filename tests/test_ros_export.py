@@ -317,3 +317,72 @@ def test_cli_refuses_an_existing_bag_before_the_work(tmp_path) -> None:
     assert "--rosbag" in line and "already exists" in line and p.stdout == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
     assert not list((tmp_path / "bag").iterdir())
+
+
+# moveit_resources' panda_moveit_config/config/joint_limits.yaml, rebuilt here with its
+# structure (robot_description_planning:, jerk entries, two finger joints) and numbers
+PANDA_MOVEIT_LIMITS = {
+    **{f"panda_joint{k}": (2.175, a) for k, a in zip(range(1, 5), (3.75, 1.875, 2.5, 3.125))},
+    **{f"panda_joint{k}": (2.61, a) for k, a in zip(range(5, 8), (3.75, 5.0, 5.0))},
+}
+
+
+def _moveit_limits_file(path: Path) -> Path:
+    lines = ["robot_description_planning:", "  joint_limits:"]
+    for name, (v, a) in PANDA_MOVEIT_LIMITS.items():
+        lines += [f"    {name}:", "      has_velocity_limits: true", f"      max_velocity: {v}",
+                  "      has_acceleration_limits: true", f"      max_acceleration: {a}",
+                  "      has_jerk_limits: true", "      max_jerk: 500.0"]  # fmt: skip
+    for finger in ("panda_finger_joint1", "panda_finger_joint2"):
+        lines += [f"    {finger}:", "      has_velocity_limits: true",
+                  "      max_velocity: 0.1", "      has_acceleration_limits: false",
+                  "      max_acceleration: 0.0"]  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_panda_with_moveit_limits_every_output_sample_keeps_them(tmp_path) -> None:
+    """Every sample of the CSV, the YAML and the bag keeps the speed, acceleration and
+    effort limits, on the Panda with moveit_resources' joint_limits.yaml; a saving is
+    reported. The jerk limits are said to be unhonoured."""
+    limits = _moveit_limits_file(tmp_path / "joint_limits.yaml")
+    move = (
+        "--start",
+        "0,-0.785,0,-2.356,0,1.571,0.785",
+        "--goal",
+        "0.785,-0.175,0.262,-2.007,0,1.92,0.785",
+    )
+    files = {k: tmp_path / n for k, n in (("csv", "m.csv"), ("yaml", "m.yaml"), ("bag", "bag"),
+                                          ("json", "m.json"))}  # fmt: skip
+    p = run("optimize", "panda", *move, "--joint-limits", str(limits), "--dt", "0.002",
+            "--csv", str(files["csv"]), "--ros-yaml", str(files["yaml"]),
+            "--rosbag", str(files["bag"]), "--ros-effort",
+            "--json", str(files["json"]))  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert "warning: jerk limits of panda_joint1" in p.stderr  # said, not silent
+    result = json.loads(files["json"].read_text())
+    assert result["saving_percent"] > 0
+    robot = ptpopt.load_robot("panda")
+    names = list(robot.joint_names)
+    vmax = np.array([PANDA_MOVEIT_LIMITS[n][0] for n in names])
+    amax = np.array([PANDA_MOVEIT_LIMITS[n][1] for n in names])
+    effort = robot.urdf_effort
+    assert np.all(np.isfinite(effort))
+
+    def keeps(v, a, tau, what):
+        assert np.all(np.abs(v) <= vmax * (1 + 1e-9)), what
+        assert np.all(np.abs(a) <= amax * (1 + 1e-9)), what
+        if tau is not None:
+            assert np.all(np.abs(tau) <= effort * (1 + 1e-9)), what
+
+    for law in ("reference", "optimal"):
+        got, _, data = read_csv(files["csv"], law)
+        assert got == names
+        keeps(data["velocities"], data["accelerations"], data["effort"], f"csv {law}")
+        # the acceleration limit binds somewhere: the check is not vacuous
+        assert np.max(np.abs(data["accelerations"]) / amax) > 0.99
+    msg = yaml.safe_load(files["yaml"].read_text())
+    for source in (msg, as_data(bag_messages(files["bag"])[0][2])):
+        pts = source["points"]
+        v, a, e = (np.array([q[f] for q in pts], dtype=float) for f in FIELDS[1:])
+        keeps(v, a, e, "ros")
