@@ -95,3 +95,40 @@ def test_cli_takes_package_path_for_a_plain_urdf(tmp_path):
     urdf = arm_urdf(tmp_path / "elsewhere" / "arm.urdf")
     p = run_cli("info", str(urdf), "--package-path", str(tmp_path / "src"))
     assert p.returncode == 0, p.stderr
+
+
+def test_a_plain_clone_runs_end_to_end_and_its_replay_carries_the_meshes(tmp_path):
+    """The case to show: a clone named Universal_Robots_ROS2_Description holding the package
+    ur_description, a URDF elsewhere that refers to its meshes by ``package://``: with
+    ``--package-path`` it optimises and writes a replay that carries the meshes."""
+    import trimesh
+
+    clone = tmp_path / "src" / "Universal_Robots_ROS2_Description"
+    (clone / "meshes").mkdir(parents=True)
+    (clone / "package.xml").write_text(
+        '<?xml version="1.0"?><package format="3"><name>ur_description</name></package>'
+    )
+    trimesh.creation.icosphere(subdivisions=4, radius=0.03).export(clone / "meshes" / "link2.stl")
+    text = (ROBOTS / "planar_2r.urdf").read_text()
+    mesh = '<geometry><mesh filename="package://ur_description/meshes/link2.stl"/></geometry>'
+    text = text.replace(
+        '<link name="link2">',
+        f'<link name="link2"><visual><origin xyz="0.2 0 0"/>{mesh}</visual>'
+        f'<collision><origin xyz="0.2 0 0"/>{mesh}</collision>',
+        1,
+    )
+    urdf = tmp_path / "ws" / "arm.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text(text)
+    move = ("--start", "-0.68,1.91", "--goal", "1.07,1.32")
+    lost = run_cli("optimize", str(urdf), *move, "--html", str(tmp_path / "x.html"))
+    assert lost.returncode == 2 and "ur_description" in lost.stderr  # not found without it
+    page = tmp_path / "replay.html"
+    p = run_cli("optimize", str(urdf), *move, "--package-path", str(tmp_path / "src"),
+                "--html", str(page), "--meshes", "visual")  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    plain = tmp_path / "plain.html"
+    q = run_cli("optimize", "planar_2r", *move, "--html", str(plain), "--meshes", "visual")
+    assert q.returncode == 0, q.stderr
+    # 2562 vertices and 5120 faces, two copies (reference and optimum), base64: > 100 kB
+    assert page.stat().st_size > plain.stat().st_size + 100_000
