@@ -1028,6 +1028,10 @@ def _drive_lines(robot: Any) -> list[str]:
             f"no friction data for these joints: {', '.join(unknown)}: "
             "the saving is an upper estimate"
         )
+    from .optimize.result import friction_guessed, friction_guessed_line
+
+    if guessed := friction_guessed(robot):
+        lines.append(friction_guessed_line(guessed))
     return lines
 
 

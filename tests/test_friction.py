@@ -108,6 +108,22 @@ def test_urdf_dynamics_are_read_as_friction_with_their_source(tmp_path):
     assert robot.drives["joint2"].viscous_friction == 0.0
 
 
+def test_friction_from_urdf_dynamics_alone_is_flagged(tmp_path):
+    """A URDF's <dynamics> is often a simulator's value: used, but the output says so."""
+    from .cli_run import ptpopt as run_cli
+
+    urdf = _urdf_with_dynamics(tmp_path)
+    res = ptpopt.optimize(load_robot(urdf), *PAPER_2R_MOVE)
+    assert res.friction_guessed == ("joint1",) and res.friction_unknown == ("joint2",)
+    assert "the friction of joint1 is the URDF's <dynamics>" in res.summary()
+    p = run_cli("info", str(urdf))
+    assert p.returncode == 0 and "the friction of joint1 is the URDF's <dynamics>" in p.stdout
+    # a sidecar's own friction is not a guess
+    side = tmp_path / "d.toml"
+    side.write_text("[drives.joint1]\nviscous_friction = 2.0\ncoulomb_friction = 1.0\n")
+    assert ptpopt.optimize(load_robot(urdf, drives=side), *PAPER_2R_MOVE).friction_guessed == ()
+
+
 def test_sidecar_friction_beats_urdf_dynamics(tmp_path):
     side = tmp_path / "d.toml"
     side.write_text(

@@ -26,6 +26,7 @@ RESULT_KEYS = {
     "saving_percent", "parameters", "breakdown_ref", "breakdown_opt", "peak_speed_ref",
     "peak_speed_opt", "min_distance_ref", "min_distance_opt", "certificate", "nit", "nfev",
     "wall_time", "options", "friction_loss_ref", "friction_loss_opt", "friction_unknown",
+    "friction_guessed",
     "peak_accel_ref", "peak_accel_opt", "peak_accel_step_ref", "peak_accel_step_opt",
     "acceleration_limit", "jerk_limited",
 }  # fmt: skip
@@ -86,6 +87,7 @@ def test_every_json_field_reads_back_as_the_result(tmp_path: Path) -> None:
     assert d["acceleration_limit"] is None and d["jerk_limited"] == []
     # friction: none on the paper's arm (the friction run is tests/test_friction.py)
     assert d["friction_unknown"] == list(res.friction_unknown) == names
+    assert d["friction_guessed"] == list(res.friction_guessed) == []
     assert (d["friction_loss_ref"], d["friction_loss_opt"]) == (0.0, 0.0)
     # the premise: the two laws' peak speeds differ (a copy would show)
     assert d["peak_speed_ref"] != d["peak_speed_opt"]

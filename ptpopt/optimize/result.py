@@ -142,6 +142,9 @@ class Result:
             friction field 0 and not given): the model leaves their friction
             out, and the saving is then an upper estimate (added motion costs
             friction that the model does not see).
+        friction_guessed: Joints whose friction comes only from the URDF's
+            ``<dynamics damping friction>``, which are often a simulator's
+            values, not measured ones (the summary says to check them).
         acceleration_limit: The joints' acceleration limits [rad/s^2] by
             name (joints with one only); ``None`` when the robot has none.
         jerk_limited: Joints whose limits file sets a jerk limit, which
@@ -175,6 +178,7 @@ class Result:
     min_distance_opt: float | None = None
     certificate: dict[str, Any] | None = None
     friction_unknown: tuple[str, ...] = ()
+    friction_guessed: tuple[str, ...] = ()
 
     @property
     def friction_loss_ref(self) -> float:
@@ -256,6 +260,8 @@ class Result:
                 f"no friction data for {', '.join(self.friction_unknown)}: "
                 "the saving is an upper estimate"
             )
+        if self.friction_guessed:
+            lines.append(friction_guessed_line(self.friction_guessed))
         if self.certificate is not None:
             c = self.certificate
             lines.append(
@@ -319,6 +325,7 @@ class Result:
             "friction_loss_ref": self.friction_loss_ref,
             "friction_loss_opt": self.friction_loss_opt,
             "friction_unknown": list(self.friction_unknown),
+            "friction_guessed": list(self.friction_guessed),
             "nit": self.nit,
             "nfev": self.nfev,
             "wall_time": self.wall_time,
@@ -397,6 +404,7 @@ def build_result(
         min_distance_opt=distance_opt,
         certificate=certificate,
         friction_unknown=friction_unknown(problem.robot),
+        friction_guessed=friction_guessed(problem.robot),
         acceleration_limit=_named_limits(problem.robot),
         jerk_limited=problem.robot.jerk_limited,
     )
@@ -405,6 +413,26 @@ def build_result(
 def friction_unknown(robot: Any) -> tuple[str, ...]:
     """The joints of ``robot`` whose drives have no friction data (``Result.friction_unknown``)."""
     return tuple(n for n in robot.joint_names if not robot.drives[n].has_friction)
+
+
+def friction_guessed(robot: Any) -> tuple[str, ...]:
+    """The joints whose friction is only the URDF's ``<dynamics>`` (``Result.friction_guessed``)."""
+    out = []
+    for n in robot.joint_names:
+        d = robot.drives[n]
+        fields = [f for f in ("viscous_friction", "coulomb_friction") if getattr(d, f)]
+        only_urdf = fields and all("<dynamics" in d.source(f) for f in fields)
+        if d.has_friction and only_urdf and not d.sigmoid_friction:
+            out.append(n)
+    return tuple(out)
+
+
+def friction_guessed_line(joints: Any) -> str:
+    """The warning on friction taken from a URDF's ``<dynamics>`` alone."""
+    return (
+        f"the friction of {', '.join(joints)} is the URDF's <dynamics> (often a simulator's "
+        "values, not measured): check it (ptpopt info), or give your own"
+    )
 
 
 def _named_limits(robot: Any) -> dict[str, float] | None:
