@@ -28,6 +28,9 @@ README states, with code of its own that uses only the public API:
 6c  the independent integration's own error estimate is below 1e-8 E_ref
     (100 times below the tolerance it checks)
 7   ``min_distance_opt > 0`` strictly, for every success that reports one
+8   ``|tau + tau_f| <= effort`` of the URDF's ``<limit effort>`` (enforced by
+    default), at 16 points inside every piece, both motions (torques from
+    ``robot.inverse_dynamics``, friction from the drive fields)
 ==  ===========================================================================
 
 A move whose reference is invalid (``status == 3``: it collides or exceeds a
@@ -171,6 +174,13 @@ FRICTION_SETS = 16
 FRICTION_MAX = {"viscous_friction": 5.0, "coulomb_friction": 5.0}
 """Largest random friction per joint: [N m s/rad], [N m] (the 2R's gravity torque is ~40 N m)."""
 
+EFFORT_RTOL = 1e-9
+"""Rounding allowed over a URDF effort limit (row 8)."""
+
+EFFORT_SAMPLES = 16
+"""Samples inside each piece between breakpoints for row 8 (a sampled maximum is
+below the true one, so the row cannot be violated by sampling)."""
+
 BISECTIONS = 60
 """Halvings of each bracketed sign change of a motor's power."""
 
@@ -228,6 +238,7 @@ CHECKS: tuple[Check, ...] = (
         INTEGRATOR_RTOL,
     ),
     Check("clearance", "7  min_distance_opt of successes [m]", "> 0 strictly", 0.0, lower=True),
+    Check("effort", "8  max |tau + tau_f| / URDF effort, samples", "<= 1", 1.0 + EFFORT_RTOL),
 )
 CHECK_BY_KEY = {c.key: c for c in CHECKS}
 
@@ -535,7 +546,25 @@ def check_result(
 
     if result.success and result.min_distance_opt is not None:
         out["clearance"] = float(result.min_distance_opt)
+    effort = getattr(robot, "effort_limit", None)
+    if effort is not None and np.any(np.isfinite(effort)):
+        out["effort"] = max(
+            _effort_ratio(robot, dc, traj, np.asarray(effort)) for traj in (ref, opt)
+        )
     return out
+
+
+def _effort_ratio(robot: Any, dc: DriveConstants, traj: Any, effort: np.ndarray) -> float:
+    """``max |tau + tau_f| / effort`` over :data:`EFFORT_SAMPLES` points inside every piece."""
+    tb = np.asarray(traj.breakpoints, float)
+    lo, hi = tb[:-1], tb[1:]
+    keep = hi > lo
+    frac = (np.arange(EFFORT_SAMPLES) + 0.5) / EFFORT_SAMPLES
+    t = (lo[keep, None] + (hi - lo)[keep, None] * frac).ravel()
+    q, v, a = (np.atleast_2d(x) for x in traj.at_time(t))
+    tau = robot.inverse_dynamics(q, v, a) + dc.friction_torque(v)
+    finite = np.isfinite(effort)
+    return float(np.max(np.abs(tau[:, finite]) / effort[finite]))
 
 
 # --------------------------------------------------------------------------------------------

@@ -137,6 +137,24 @@ def test_corrupted_results_are_counted(fuzz, case_a):
     assert {"endpoint_q", "speed", "energy_opt"} <= bad(rep(result, optimal=off))
 
 
+def test_effort_row_counts_a_torque_over_the_urdf_effort(fuzz, case_a):
+    """Row 8: an effort limit below the motions' peak torque is counted, one above it not."""
+    robot, qs, qg, result = case_a
+    peak = max(
+        float(
+            np.max(
+                np.abs(robot.inverse_dynamics(*traj.at_time(np.linspace(0, traj.duration, 4001))))
+            )
+        )
+        for traj in (result.reference, result.optimal)
+    )
+    tight = dataclasses.replace(robot, effort_limit=np.full(robot.n_joints, 0.9 * peak))
+    assert violated(fuzz, fuzz.check_result(tight, qs, qg, result)) == {"effort"}
+    loose = dataclasses.replace(robot, effort_limit=np.full(robot.n_joints, 1.1 * peak))
+    values = fuzz.check_result(loose, qs, qg, result)
+    assert not violated(fuzz, values) and 0.85 < values["effort"] <= 1 / 1.1 + 1e-9
+
+
 def test_report_counts_every_violation(fuzz, case_a):
     robot, qs, qg, result = case_a
     good = fuzz.check_result(robot, qs, qg, result)
