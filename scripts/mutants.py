@@ -268,18 +268,18 @@ MUTANTS: tuple[Mutant, ...] = (
         "rotor_on_child_link",
         "ptpopt/model/rotors.py",
         (
-            'etree.SubElement(rj, "parent", link=joint.find("parent").get("link"))',
-            'etree.SubElement(rj, "parent", link=joint.find("child").get("link"))',
+            "_add_axial_inertia(model, parent, in_parent, (1.0 - kr) * im)",
+            "_add_axial_inertia(model, jid, axis, (1.0 - kr) * im)",
         ),
         ("tests/test_contract_energy.py", "tests/test_robot.py"),
-        "the rotor mounted on the joint's child link: wrong rotor coupling term",
+        "the rotor's share on its parent link put on the child: wrong rotor coupling term",
     ),
     m(
         "rotor_mimic_ratio_one",
         "ptpopt/model/rotors.py",
         (
-            'rj, "mimic", joint=joint.get("name"), multiplier=num(drive.gear_ratio), offset="0"',
-            'rj, "mimic", joint=joint.get("name"), multiplier="1", offset="0"',
+            "im, kr = d.rotor_inertia, d.gear_ratio",
+            "im, kr = d.rotor_inertia, 1.0",
         ),
         ("tests/test_contract_energy.py", "tests/test_robot.py"),
         "the rotor turning at the joint speed, not kr times it",
