@@ -57,12 +57,14 @@
 
   <link name="tool"/>
 
+  <!-- effort="0": the paper gives no torque limit; URDF's "not given" (a number
+       here would be enforced as the joints' torque limit). -->
   <joint name="joint1" type="revolute">
     <parent link="base_link"/>
     <child link="link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="3.490658503988659"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="3.490658503988659"/>
   </joint>
 
   <joint name="joint2" type="revolute">
@@ -70,7 +72,7 @@
     <child link="link2"/>
     <origin xyz="0.3 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="1000" velocity="3.490658503988659"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="0" velocity="3.490658503988659"/>
   </joint>
 
   <joint name="tool_joint" type="fixed">

@@ -150,11 +150,11 @@ def test_position_limits_bind_and_hold(tmp_path):
     text = (ROBOTS / "planar_2r.urdf").read_text()
     limit = (
         '<limit lower="-3.141592653589793" upper="3.141592653589793" '
-        'effort="1000" velocity="3.490658503988659"/>'
+        'effort="0" velocity="3.490658503988659"/>'
     )
     text = text.replace(
         limit + '\n  </joint>\n\n  <joint name="tool_joint"',
-        '<limit lower="1.25" upper="1.95" effort="1000" velocity="3.490658503988659"/>\n'
+        '<limit lower="1.25" upper="1.95" effort="0" velocity="3.490658503988659"/>\n'
         '  </joint>\n\n  <joint name="tool_joint"',
     )
     path = tmp_path / "tight.urdf"

@@ -31,11 +31,11 @@ def tight():
     text = (ROBOTS / "planar_2r.urdf").read_text()
     limit = (
         '<limit lower="-3.141592653589793" upper="3.141592653589793" '
-        'effort="1000" velocity="3.490658503988659"/>'
+        'effort="0" velocity="3.490658503988659"/>'
     )
     text = text.replace(
         limit + '\n  </joint>\n\n  <joint name="tool_joint"',
-        '<limit lower="1.25" upper="1.95" effort="1000" velocity="3.490658503988659"/>\n'
+        '<limit lower="1.25" upper="1.95" effort="0" velocity="3.490658503988659"/>\n'
         '  </joint>\n\n  <joint name="tool_joint"',
     )
     with tempfile.TemporaryDirectory() as d:

@@ -38,7 +38,8 @@ def random_chain_urdf(n: int, seed: int, *, drives: bool = True) -> str:
             f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
             f'<origin xyz="{off[0]} {off[1]} {off[2]}" rpy="{rpy[0]} {rpy[1]} {rpy[2]}"/>'
             f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>'
-            f'<limit lower="-3.1" upper="3.1" effort="1000" velocity="100"/></joint>'
+            # effort="0": no torque limit ("not given"; a number is enforced)
+            f'<limit lower="-3.1" upper="3.1" effort="0" velocity="100"/></joint>'
         )
         if drives:
             kr = rng.uniform(50, 160)

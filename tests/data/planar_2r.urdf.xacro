@@ -42,14 +42,14 @@
     <child link="link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="${-pi}" upper="${pi}" effort="1000" velocity="${v_max}"/>
+    <limit lower="${-pi}" upper="${pi}" effort="0" velocity="${v_max}"/>
   </joint>
   <joint name="joint2" type="revolute">
     <parent link="link1"/>
     <child link="link2"/>
     <origin xyz="${l1} 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="${-pi}" upper="${pi}" effort="1000" velocity="${v_max}"/>
+    <limit lower="${-pi}" upper="${pi}" effort="0" velocity="${v_max}"/>
   </joint>
   <joint name="tool_joint" type="fixed">
     <parent link="link2"/>
