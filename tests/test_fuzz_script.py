@@ -44,7 +44,9 @@ def violated(fuzz, values):
 def test_paper_case_passes_every_check(fuzz, case_a):
     robot, qs, qg, result = case_a
     values = fuzz.check_result(robot, qs, qg, result)
-    expected = set(fuzz.CHECK_BY_KEY) - {"raised", "checker"}
+    # the paper's arm has no torque limit (effort "not given"): row 8 does not apply
+    assert robot.effort_limit is None and "effort" not in values
+    expected = set(fuzz.CHECK_BY_KEY) - {"raised", "checker", "effort"}
     assert expected <= set(values)
     assert violated(fuzz, values) == set()
     assert values["integrator"] < 1e-12  # far below the 1e-6 it checks
