@@ -31,7 +31,16 @@ README states, with code of its own that uses only the public API:
 8   ``|tau + tau_f| <= effort`` of the URDF's ``<limit effort>`` (enforced by
     default), at 16 points inside every piece, both motions (torques from
     ``robot.inverse_dynamics``, friction from the drive fields)
+9   ``|qddot| <= a_lim`` at every instant on robots with acceleration limits
+    (``--accel``; accelerations are piecewise constant: checked on every
+    piece between breakpoints, no tolerance), both motions
 ==  ===========================================================================
+
+With acceleration limits row 2b recomputes ``T`` and ``Ta`` of the shortest
+synchronised trapezoid within both limits from the documented closed form
+(every joint limited here: ``C = max |dq|/v``, ``P = max |dq|/a``; a
+trapezoid ``Ta/T = (P/C)/(C + P/C)`` when ``C^2 >= P``, else a triangle
+``Ta/T = 1/2``; ``Ta/T >= 0.001``; ``T = max(C/(1-f), sqrt(P/(f(1-f))))``).
 
 A move whose reference is invalid (``status == 3``: it collides or exceeds a
 drive limit, documented) is counted but not checked. A move on which
@@ -74,7 +83,17 @@ the sets also Gaz's sigmoid form). The independent integration adds the
 friction torque, written here from the drive fields, ``b v + c sign(v) +
 phi1 / (1 + exp(-phi2 (v + phi3))) - phi1 / (1 + exp(-phi2 phi3))``, and cuts
 the pieces where a speed changes sign (the Coulomb step; exact by row 0's
-premise, the speed being linear inside a piece).
+premise, the speed being linear inside a piece). With ``--friction`` the
+fixed cases also hold the paper's case (a) with armature inductance *and*
+friction (``planar_2r-la+fr<k>``): the current then jumps at the Coulomb
+cuts as well, and the jump energy there uses the friction's one-sided limits
+(the sign of the speed inside each piece).
+
+Acceleration limits. With ``--accel`` a share :data:`ACCEL_SHARE` of the
+random moves runs on its robot with one of :data:`ACCEL_SETS` seeded sets of
+acceleration limits on every joint (``<robot>+acc<k>``: ``a_lim = v_lim u``,
+``u`` uniform in :data:`ACCEL_PER_SPEED` [1/s]), binding on some moves and
+loose on others.
 
 Output: a table per guarantee (cases checked, violations, worst value,
 tolerance), per-robot status counts and timing, the violating moves with a
@@ -174,6 +193,22 @@ FRICTION_SETS = 16
 FRICTION_MAX = {"viscous_friction": 5.0, "coulomb_friction": 5.0}
 """Largest random friction per joint: [N m s/rad], [N m] (the 2R's gravity torque is ~40 N m)."""
 
+ACCEL_SETS = 8
+"""Seeded acceleration-limit sets of ``--accel`` (``<robot>+acc<k>``, ``k < ACCEL_SETS``)."""
+
+ACCEL_SHARE = 0.25
+"""Share of the random moves that get an acceleration-limit set with ``--accel``."""
+
+ACCEL_PER_SPEED = (1.0, 20.0)
+"""Range of ``a_lim / v_lim`` [1/s] of the random acceleration limits (the paper's
+reference on the 2R arm accelerates its bottleneck at about ``4 v_lim`` 1/s)."""
+
+MIN_ACCEL_FRACTION = 1e-3
+"""The documented floor of ``Ta / T`` with acceleration limits (row 2b)."""
+
+LA_FRICTION_SETS = (0, 1)
+"""Friction sets of the fixed inductance-and-friction cases (set 0 has the sigmoid too)."""
+
 EFFORT_RTOL = 1e-9
 """Rounding allowed over a URDF effort limit (row 8)."""
 
@@ -225,7 +260,7 @@ CHECKS: tuple[Check, ...] = (
     ),
     Check("endpoint_v", "1b v(0)=v(T)=0 [rad/s]", "0 (exact)", 0.0),
     Check("t_same", "2a duration == reference T, bitwise [s]", "0 (bitwise)", 0.0),
-    Check("t_trapezoid", "2b T = max trapezoid time, Ta=T/3 [rel.]", f"{T_RTOL:g} rel.", T_RTOL),
+    Check("t_trapezoid", "2b T, Ta of the reference recomputed [rel.]", f"{T_RTOL:g} rel.", T_RTOL),
     Check("speed", "3  max |v|/v_lim at breakpoints", "<= 1 exactly", 1.0),
     Check("position", "4  max excess over position limits [rad]", "<= 0 exactly", 0.0),
     Check("e_order", "5  (E_opt - E_ref)/E_ref", "<= 0", 0.0),
@@ -239,6 +274,7 @@ CHECKS: tuple[Check, ...] = (
     ),
     Check("clearance", "7  min_distance_opt of successes [m]", "> 0 strictly", 0.0, lower=True),
     Check("effort", "8  max |tau + tau_f| / URDF effort, samples", "<= 1", 1.0 + EFFORT_RTOL),
+    Check("accel_limit", "9  max |qddot| / a_lim on every piece", "<= 1 exactly", 1.0),
 )
 CHECK_BY_KEY = {c.key: c for c in CHECKS}
 
@@ -270,10 +306,14 @@ class DriveConstants:
             np.array([[float(getattr(d, f)) for d in ds] for f in (*fr, "sigmoid_offset")]),
         )
 
-    def friction_torque(self, v: np.ndarray) -> np.ndarray:
-        """``b v + c sign(v) + phi1 / (1 + e^(-phi2 (v + phi3))) - phi1 / (1 + e^(-phi2 phi3))``."""
+    def friction_torque(self, v: np.ndarray, side: np.ndarray | None = None) -> np.ndarray:
+        """``b v + c sign(v) + phi1 / (1 + e^(-phi2 (v + phi3))) - phi1 / (1 + e^(-phi2 phi3))``.
+
+        ``side``: speeds whose sign the Coulomb term takes instead of ``v``'s
+        (a one-sided limit at a point where ``v`` crosses zero).
+        """
         b, c, p1, p2, p3 = self.friction
-        out = b * v + c * np.sign(v)
+        out = b * v + c * np.sign(v if side is None else side)
         if np.any(p1):
             with np.errstate(over="ignore"):
                 out = out + p1 / (1 + np.exp(-p2 * (v + p3))) - p1 / (1 + np.exp(-p2 * p3))
@@ -297,10 +337,18 @@ class Integral:
 
 
 def _power(
-    robot: Any, dc: DriveConstants, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    robot: Any,
+    dc: DriveConstants,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    side: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Motor power [W] and current [A] at states ``(N, nj)``; ``La di/dt`` added by the caller."""
-    tau = robot.inverse_dynamics(q, v, a) + dc.friction_torque(v)
+    """Motor power [W] and current [A] at states ``(N, nj)``; ``La di/dt`` added by the caller.
+
+    ``side``: see :meth:`DriveConstants.friction_torque`.
+    """
+    tau = robot.inverse_dynamics(q, v, a) + dc.friction_torque(v, side)
     cur = tau * dc.amp_per_nm
     return (dc.ra * cur + dc.emf * v) * cur, cur
 
@@ -308,11 +356,16 @@ def _power(
 def _didt(
     robot: Any, dc: DriveConstants, q: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
 ) -> np.ndarray:
-    """``di/dt`` by central differences along the piece's quadratic ``q + v s + a s^2/2``."""
+    """``di/dt`` by central differences along the piece's quadratic ``q + v s + a s^2/2``.
+
+    The Coulomb step keeps the sign of ``v`` on both sides (its derivative is 0
+    inside a piece): a difference straddling a zero of the speed, at ``t = 0``
+    or ``T`` where the arm starts or stops, would see the step as a spike.
+    """
     qp, vp = q + v * h + 0.5 * a * h * h, v + a * h
     qm, vm = q - v * h + 0.5 * a * h * h, v - a * h
-    tp = robot.inverse_dynamics(qp, vp, a) + dc.friction_torque(vp)
-    tm = robot.inverse_dynamics(qm, vm, a) + dc.friction_torque(vm)
+    tp = robot.inverse_dynamics(qp, vp, a) + dc.friction_torque(vp, v)
+    tm = robot.inverse_dynamics(qm, vm, a) + dc.friction_torque(vm, v)
     return (tp - tm) * dc.amp_per_nm / (2 * h)
 
 
@@ -435,8 +488,10 @@ def integrate_energy(
         zero = np.zeros_like(qe[:1])
         rest0 = _power(robot, dc, qe[:1], zero, zero)[1]
         rest1 = _power(robot, dc, qe[-1:], zero, zero)[1]
-        i_after = np.vstack([_power(robot, dc, qe[:-1], ve[:-1], a_piece)[1], rest1])
-        i_before = np.vstack([rest0, _power(robot, dc, qe[1:], ve[1:], a_piece)[1]])
+        # the Coulomb step takes the sign of the speed inside the piece on each side
+        v_in = np.atleast_2d(traj.at_time(0.5 * (lo + hi))[1])
+        i_after = np.vstack([_power(robot, dc, qe[:-1], ve[:-1], a_piece, v_in)[1], rest1])
+        i_before = np.vstack([rest0, _power(robot, dc, qe[1:], ve[1:], a_piece, v_in)[1]])
         jumps = 0.5 * dc.la * (i_after**2 - i_before**2)
         per_joint = per_joint + np.maximum(jumps, 0.0).sum(axis=0)
     return Integral(float(per_joint.sum()), per_joint, roots, samples, accel_dev)
@@ -471,6 +526,27 @@ def trapezoid_time(robot: Any, q_start: np.ndarray, q_goal: np.ndarray) -> float
     return float(np.max(dq / (np.asarray(robot.velocity_limit) * (1.0 - ACCEL_FRACTION))))
 
 
+def synchronised_time(robot: Any, q_start: np.ndarray, q_goal: np.ndarray) -> tuple[float, float]:
+    """``(T, Ta/T)`` of the shortest synchronised trapezoid within speed and acceleration limits.
+
+    The documented closed form (README guide *controller limits*), every
+    joint having an acceleration limit (as the ``+acc`` sets give).
+    """
+    D = np.abs(np.asarray(q_goal, float) - np.asarray(q_start, float))
+    C = float(np.max(D / np.asarray(robot.velocity_limit, float)))
+    P = float(np.max(D / np.asarray(robot.acceleration_limit, float)))
+    f = (P / C) / (C + P / C) if C * C >= P else 0.5
+    f = max(f, MIN_ACCEL_FRACTION)
+    return max(C / (1 - f), math.sqrt(P / (f * (1 - f)))), f
+
+
+def _piece_accelerations(traj: Any) -> np.ndarray:
+    """The acceleration at the middle of every piece between breakpoints ``(B - 1, nj)``."""
+    tb = np.asarray(traj.breakpoints, float)
+    mid = 0.5 * (tb[:-1] + tb[1:])[tb[1:] > tb[:-1]]
+    return np.atleast_2d(traj.at_time(mid)[2])
+
+
 def check_result(
     robot: Any,
     q_start: Sequence[float],
@@ -501,11 +577,20 @@ def check_result(
     dur = result.duration
     same = dur == ref.duration and dur == opt.duration
     out["t_same"] = 0.0 if same else max(abs(dur - ref.duration), abs(dur - opt.duration), 1e-300)
-    T_ind = trapezoid_time(robot, qs, qg)
+    alim = getattr(robot, "acceleration_limit", None)
+    if alim is None:
+        T_ind, f_ind = trapezoid_time(robot, qs, qg), ACCEL_FRACTION
+    else:
+        T_ind, f_ind = synchronised_time(robot, qs, qg)
     out["t_trapezoid"] = max(
         abs(ref.duration - T_ind) / T_ind,
-        abs(result.accel_time / ref.duration - ACCEL_FRACTION) / ACCEL_FRACTION,
+        abs(result.accel_time / ref.duration - f_ind) / f_ind,
     )
+    if alim is not None:
+        out["accel_limit"] = max(
+            float(np.max(np.abs(_piece_accelerations(traj)) / np.asarray(alim, float)))
+            for traj in (ref, opt)
+        )
 
     eq = ev = speed = 0.0
     position = -math.inf  # largest excess over a finite limit (negative: the margin)
@@ -683,11 +768,20 @@ def categories(weights: Mapping[str, int], n: int) -> list[str]:
 
 
 def make_plan(
-    weights: Mapping[str, int], n: int, seed: int, fixed: bool = True, friction: bool = False
+    weights: Mapping[str, int],
+    n: int,
+    seed: int,
+    fixed: bool = True,
+    friction: bool = False,
+    accel: bool = False,
 ) -> list[Case]:
     """The planned moves: fixed reproductions first, then ``n`` seeded random moves.
 
-    With ``friction`` every random move's robot gets a seeded friction set (``+fr<k>``).
+    With ``friction`` every random move's robot gets a seeded friction set
+    (``+fr<k>``) and the fixed cases hold the inductance-and-friction ones;
+    with ``accel`` a share :data:`ACCEL_SHARE` of the random moves gets a
+    seeded acceleration-limit set (``+acc<k>``), which leaves the other
+    moves of the plan as they are.
     """
     plan: list[Case] = []
     if fixed:
@@ -701,6 +795,9 @@ def make_plan(
             # the paper's case (a) with armature inductance La > 0 on the drives (documented,
             # but no bundled arm has it)
             plan.append(Case(len(plan), "planar_2r-la", "fixed:paper-righty"))
+            if friction:  # inductance and the Coulomb step together: jumps at the cuts
+                for k in LA_FRICTION_SETS:
+                    plan.append(Case(len(plan), f"planar_2r-la+fr{k}", "fixed:paper-righty"))
     for cat in categories(weights, n):
         i = len(plan)
         sub = np.random.default_rng([seed, i, 1])
@@ -715,6 +812,10 @@ def make_plan(
         kind = "short" if u < SHORT_SHARE else "tie" if u < SHORT_SHARE + TIE_SHARE else "uniform"
         if friction:
             key += f"+fr{int(np.random.default_rng([seed, i, 3]).integers(FRICTION_SETS))}"
+        if accel:
+            acc = np.random.default_rng([seed, i, 4])
+            if acc.random() < ACCEL_SHARE:
+                key += f"+acc{int(acc.integers(ACCEL_SETS))}"
         plan.append(Case(i, key, kind))
     return plan
 
@@ -793,13 +894,30 @@ def friction_set(robot: Any, k: int) -> dict[str, Any]:
     return out
 
 
+def accel_set(robot: Any, k: int) -> list[float]:
+    """The ``k``-th seeded acceleration-limit set of ``robot`` [rad/s^2], one per joint."""
+    rng = np.random.default_rng([ACCEL_SETS, k, 7])
+    u = rng.uniform(*ACCEL_PER_SPEED, len(robot.joint_names))
+    return (np.asarray(robot.velocity_limit, float) * u).tolist()
+
+
 def base_key(key: str) -> str:
-    """The robot key without its friction set (``ur5+fr3`` -> ``ur5``)."""
-    return key.partition("+fr")[0]
+    """The robot key without its friction and acceleration sets (``ur5+fr3+acc1`` -> ``ur5``)."""
+    return key.partition("+")[0]
 
 
 def get_robot(key: str) -> Any:
     """The robot of a case key, loaded once per process."""
+    if key not in _ROBOTS and "+acc" in key:
+        head, _, k = key.rpartition("+acc")
+        base = get_robot(head)
+        _ROBOTS[key] = ptpopt.load_robot(
+            base.source,
+            drives=dict(base.drives),
+            gravity=base.gravity.tolist(),
+            lock=dict(base.locked),
+            acceleration_limits=accel_set(base, int(k)),
+        )
     if key not in _ROBOTS and "+fr" in key:
         base = get_robot(base_key(key))
         drives = friction_set(base, int(key.partition("+fr")[2]))
@@ -1141,6 +1259,9 @@ def report(
 
 def _robot_expr(key: str) -> str:
     """How to load the robot of a case key (for the reproduction lines)."""
+    if "+acc" in key:
+        head, _, k = key.rpartition("+acc")
+        return f"{_robot_expr(head)} with acceleration_limits=accel_set(<it>, {k})"
     if "+fr" in key:
         k = key.partition("+fr")[2]
         base = _robot_expr(base_key(key))
@@ -1186,6 +1307,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help=f"random joint friction on every random move (one of {FRICTION_SETS} seeded sets)",
     )
+    ap.add_argument(
+        "--accel",
+        action="store_true",
+        help=f"acceleration limits on {100 * ACCEL_SHARE:.0f} %% of the random moves "
+        f"(one of {ACCEL_SETS} seeded sets)",
+    )
     ap.add_argument("--subintervals", type=int, default=SUBINTERVALS, help=argparse.SUPPRESS)
     ap.add_argument("--strict", action="store_true", help="exit 1 when there are violations")
     ap.add_argument(
@@ -1205,7 +1332,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = sum(DEFAULT_ROBOTS.values())
     if n < 0:
         raise SystemExit("fuzz.py: --n must be >= 0")
-    plan = make_plan(weights, n, args.seed, fixed=not args.no_fixed, friction=args.friction)
+    plan = make_plan(
+        weights, n, args.seed, fixed=not args.no_fixed, friction=args.friction, accel=args.accel
+    )
     counts: dict[str, int] = {}
     for c in plan:
         if not c.kind.startswith("fixed:"):
@@ -1221,6 +1350,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         header["law"] = args.law
     if args.friction:
         header["friction"] = FRICTION_SETS
+    if args.accel:
+        header["accel"] = [ACCEL_SETS, ACCEL_SHARE]
     print(
         f"fuzz.py: {len(plan)} moves ({n} random: "
         + ", ".join(f"{k} {v}" for k, v in counts.items())

@@ -44,9 +44,10 @@ def violated(fuzz, values):
 def test_paper_case_passes_every_check(fuzz, case_a):
     robot, qs, qg, result = case_a
     values = fuzz.check_result(robot, qs, qg, result)
-    # the paper's arm has no torque limit (effort "not given"): row 8 does not apply
+    # the paper's arm has no torque or acceleration limit: rows 8 and 9 do not apply
     assert robot.effort_limit is None and "effort" not in values
-    expected = set(fuzz.CHECK_BY_KEY) - {"raised", "checker", "effort"}
+    assert robot.acceleration_limit is None and "accel_limit" not in values
+    expected = set(fuzz.CHECK_BY_KEY) - {"raised", "checker", "effort", "accel_limit"}
     assert expected <= set(values)
     assert violated(fuzz, values) == set()
     assert values["integrator"] < 1e-12  # far below the 1e-6 it checks
@@ -100,10 +101,65 @@ def test_friction_plan_gives_every_random_move_a_set(fuzz):
     random = [c for c in plan if not c.kind.startswith("fixed")]
     assert len(random) == 40 and all("+fr" in c.robot for c in random)
     assert {c.category for c in random} == {"planar_2r", "ur5"}
-    assert not any("+fr" in c.robot for c in plan if c.kind.startswith("fixed"))
+    fixed_fr = [c.robot for c in plan if c.kind.startswith("fixed") and "+fr" in c.robot]
+    assert fixed_fr == [f"planar_2r-la+fr{k}" for k in fuzz.LA_FRICTION_SETS]
     assert [c.robot for c in fuzz.make_plan({"planar_2r": 3, "ur5": 1}, 40, 5)] != [
         c.robot for c in plan
     ]
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_independent_energy_with_inductance_and_friction(fuzz, k):
+    """La > 0 with the Coulomb step: the current jumps where the arm starts and stops.
+
+    The central difference of ``di/dt`` must not straddle the step there (a
+    defect this test found in the checker: +2e-8 E_ref on set 0, linear in La).
+    """
+    key = f"planar_2r-la+fr{k}"
+    robot = fuzz.get_robot(key)
+    d = robot.drives["joint2"]
+    assert d.inductance == fuzz.INDUCTANCE and d.coulomb_friction > 0
+    qs, qg = fuzz.make_move(robot, fuzz.Case(0, key, "fixed:paper-righty"), 0)
+    result = ptpopt.optimize(fuzz.get_robot(f"planar_2r+fr{k}"), qs, qg, collision=False)
+    la_only = fuzz.get_robot("planar_2r-la")
+    for traj in (result.reference, result.optimal):
+        e, est, _ = fuzz.checked_energy(robot, traj)
+        fine = ptpopt.energy(robot, traj, nodes=48).total
+        assert abs(e - fine) < 1e-12 * fine and est < 1e-10 * fine
+        assert abs(e - ptpopt.energy(la_only, traj).total) > 1e-3 * fine  # friction matters
+
+
+def test_accel_plan_adds_limits_to_a_share_and_keeps_the_rest(fuzz):
+    plain = fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 400, 2, friction=True)
+    plan = fuzz.make_plan(fuzz.DEFAULT_ROBOTS, 400, 2, friction=True, accel=True)
+    assert [c.robot.partition("+acc")[0] for c in plan] == [c.robot for c in plain]
+    assert [c.kind for c in plan] == [c.kind for c in plain]
+    share = sum("+acc" in c.robot for c in plan) / 400
+    assert abs(share - fuzz.ACCEL_SHARE) < 0.07
+    robot = fuzz.get_robot("ur5+fr3+acc2")
+    assert robot.drives["elbow_joint"].coulomb_friction > 0  # friction kept
+    ratio = np.asarray(robot.acceleration_limit) / np.asarray(robot.velocity_limit)
+    assert np.all((ratio >= fuzz.ACCEL_PER_SPEED[0]) & (ratio <= fuzz.ACCEL_PER_SPEED[1]))
+
+
+def test_accel_row_counts_an_acceleration_over_the_limit(fuzz):
+    """Row 9 and row 2b with acceleration limits: a result passes on its robot, not on a
+    robot whose limits are below the motions' accelerations."""
+    key = "planar_2r+acc0"
+    robot = fuzz.get_robot(key)
+    qs, qg = fuzz.make_move(robot, fuzz.Case(0, key, "fixed:paper-righty"), 0)
+    result = ptpopt.optimize(robot, qs, qg, collision=False)
+    values = fuzz.check_result(robot, qs, qg, result)
+    assert violated(fuzz, values) == set() and values["accel_limit"] <= 1.0
+    assert values["t_trapezoid"] < fuzz.T_RTOL
+    peak = np.abs(fuzz._piece_accelerations(result.optimal)).max(axis=0)
+    tight = dataclasses.replace(robot, acceleration_limit=0.9 * peak)
+    assert {"accel_limit", "t_trapezoid"} <= violated(
+        fuzz, fuzz.check_result(tight, qs, qg, result)
+    )
+    # without limits the paper's T = max trapezoid time is the check, and row 9 is absent
+    plain = dataclasses.replace(robot, acceleration_limit=None)
+    assert "accel_limit" not in fuzz.check_result(plain, qs, qg, result)
 
 
 def test_corrupted_results_are_counted(fuzz, case_a):
