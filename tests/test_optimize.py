@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 import ptpopt
 from ptpopt import InvalidInputError, JointLimitViolation
-from ptpopt.cli import write_csv
 from ptpopt.optimize import BatchObjective
+from ptpopt.outputs.writers import write_csv
 from ptpopt.problem import ALPHA_RANGE, build_problem
 
 from .test_robot import ROBOTS

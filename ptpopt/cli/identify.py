@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from .model.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
+from ..model.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
 
 
 def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
@@ -44,9 +44,9 @@ def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> N
 
 def run_identify_command(args: argparse.Namespace, load: Callable) -> int:
     """Run ``ptpopt identify``; 0 on success (errors raise, the CLI exits 2)."""
-    from .exceptions import InvalidInputError
-    from .model.identify import identify_drives, sidecar_text
-    from .outputs.writers import StagedOutputs, check_target
+    from ..exceptions import InvalidInputError
+    from ..model.identify import identify_drives, sidecar_text
+    from ..outputs.writers import StagedOutputs, check_target
 
     if not (math.isfinite(args.min_speed) and args.min_speed >= 0):
         raise InvalidInputError(
@@ -74,7 +74,7 @@ def run_identify_command(args: argparse.Namespace, load: Callable) -> int:
         staged.file(args.out).write_text(text, encoding="utf-8")
         files = []
         if args.plots:
-            from .outputs.fit_plots import write_fit_plots
+            from ..outputs.fit_plots import write_fit_plots
 
             files = write_fit_plots(staged.directory(args.plots), ident)
         staged.commit()

@@ -12,8 +12,8 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from .exceptions import InvalidInputError
-from .optimize.registry import LAWS
+from ..exceptions import InvalidInputError
+from ..optimize.registry import LAWS
 
 STREAM_OUTPUTS = ("json", "csv", "ros_yaml")
 """Output flags whose value may be ``-`` (standard output)."""
@@ -59,10 +59,10 @@ def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> No
 
 def run_program_command(args: argparse.Namespace, load: Callable) -> int:
     """Run ``ptpopt program``; 0 when every move succeeded, 1 otherwise."""
-    from .outputs.writers import check_target, write_json
-    from .program import optimize_program
-    from .program.engine import dask_executor
-    from .program.outputs import move_results, write_program_csv, write_program_html
+    from ..outputs.writers import check_target, write_json
+    from ..program import optimize_program
+    from ..program.engine import dask_executor
+    from ..program.outputs import move_results, write_program_csv, write_program_html
 
     if not (math.isfinite(args.dt) and args.dt > 0):
         raise InvalidInputError(f"--dt must be a finite time > 0 s, got {args.dt}")

@@ -34,17 +34,15 @@ from typing import Any
 
 import numpy as np
 
-from .bound import HESSIANS, VARIANTS
-from .bound import MESH_INTERVALS as BOUND_INTERVALS
-from .cli_identify import add_identify_parser
-from .cli_program import add_program_parser, report_stream
-from .energy import BUSES, GEARBOXES
-from .exceptions import InvalidInputError, JerkLimitWarning, MissingDependencyError, PtpoptError
-from .optimize.piecewise_linear import FAST_MAX_TIME, MAX_KNOTS
-from .optimize.registry import LAWS
-from .outputs.replay import MESH_MODES
-from .outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
-from .outputs.writers import (
+from ..bound import HESSIANS, VARIANTS
+from ..bound import MESH_INTERVALS as BOUND_INTERVALS
+from ..energy import BUSES, GEARBOXES
+from ..exceptions import InvalidInputError, JerkLimitWarning, MissingDependencyError, PtpoptError
+from ..optimize.piecewise_linear import FAST_MAX_TIME, MAX_KNOTS
+from ..optimize.registry import LAWS
+from ..outputs.replay import MESH_MODES
+from ..outputs.ros import ROS_LAWS, ROS_TOPIC, check_ros_points
+from ..outputs.writers import (
     CSV_MAX_ROWS,
     StagedOutputs,
     check_csv_rows,
@@ -53,7 +51,9 @@ from .outputs.writers import (
     write_csv,
     write_json,
 )
-from .version import __version__
+from ..version import __version__
+from .identify import add_identify_parser
+from .program import add_program_parser, report_stream
 
 # --------------------------------------------------------------------------
 # number input
@@ -366,7 +366,7 @@ def _locks(args: argparse.Namespace) -> dict[str, float] | None:
     """``--lock j1=0.1,j2=0`` (repeatable) over a bundled arm's own locks; ``None`` if none."""
     if not getattr(args, "lock", None):
         return None
-    from .model.library import arm_spec
+    from ..model.library import arm_spec
 
     spec = arm_spec(args.robot) if os.sep not in args.robot else None
     out: dict[str, float] = dict(spec.lock) if spec is not None else {}
@@ -393,9 +393,9 @@ def _default_drive(args: argparse.Namespace) -> dict[str, Any] | None:
     path = getattr(args, "default_drive", None)
     if not path:
         return None
-    from ._toml import read_toml
-    from .exceptions import DriveError
-    from .model.drives import FIELDS
+    from .._toml import read_toml
+    from ..exceptions import DriveError
+    from ..model.drives import FIELDS
 
     if not Path(path).is_file():
         raise InvalidInputError(f"--default-drive: file not found: {path}")
@@ -418,7 +418,7 @@ def _default_drive(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def _load(args: argparse.Namespace) -> Any:
-    from .model.robot import load_robot
+    from ..model.robot import load_robot
 
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):
@@ -504,7 +504,7 @@ def _chain_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-    from .model.kinematics import planar_ik
+    from ..model.kinematics import planar_ik
 
     n = robot.n_joints
     if args.start is not None and args.start_xy is not None:
@@ -528,7 +528,7 @@ def _move(args: argparse.Namespace, robot: Any) -> tuple[np.ndarray, np.ndarray]
 
 def _provenance(args: argparse.Namespace, robot: Any) -> dict[str, Any]:
     """What the JSON records about the run: robot, URDF and its hash, version, options."""
-    from .model.library import arm_spec
+    from ..model.library import arm_spec
 
     argument = str(getattr(args, "robot", robot.name))
     spec = arm_spec(argument) if os.sep not in argument else None
@@ -576,7 +576,7 @@ def _precheck_outputs(args: argparse.Namespace, robots: Sequence[Any]) -> None:
             raise InvalidInputError(
                 f"--html: the replay is an HTML file; give a path ending in .html, got {html}"
             )
-        from .outputs.replay import check_meshes
+        from ..outputs.replay import check_meshes
 
         for robot in {id(r): r for r in robots}.values():
             check_meshes(robot, getattr(args, "meshes", "auto"))
@@ -650,7 +650,7 @@ def _write_outputs(
 
 def _write_ros(args: argparse.Namespace, staged: StagedOutputs, robot: Any, res: Any) -> list[str]:
     """Stage ``--ros-yaml`` and ``--rosbag`` (the points of ``--csv``, one law)."""
-    from .outputs.ros import write_ros_yaml, write_rosbag
+    from ..outputs.ros import write_ros_yaml, write_rosbag
 
     lines: list[str] = []
     law = getattr(args, "ros_law", None) or "optimal"
@@ -672,7 +672,7 @@ def _write_ros(args: argparse.Namespace, staged: StagedOutputs, robot: Any, res:
 
 
 def _replay(args: argparse.Namespace, cases: list[tuple[str, Any, Any]], path: Path) -> Path:
-    from .outputs.replay import replay_html, replay_html_cases
+    from ..outputs.replay import replay_html, replay_html_cases
 
     meshes = getattr(args, "meshes", "auto")
     obstacles = getattr(args, "obstacles", None)
@@ -684,7 +684,7 @@ def _replay(args: argparse.Namespace, cases: list[tuple[str, Any, Any]], path: P
 
 
 def _plots(cases: list[tuple[str, Any, Any]], directory: Path, obstacles: Any = None) -> list[Path]:
-    from .outputs.plots import write_plots, write_plots_cases
+    from ..outputs.plots import write_plots, write_plots_cases
 
     if len(cases) == 1:
         return write_plots(cases[0][1], cases[0][2], directory, obstacles=obstacles)
@@ -693,7 +693,7 @@ def _plots(cases: list[tuple[str, Any, Any]], directory: Path, obstacles: Any = 
 
 def _steps(args: argparse.Namespace, total: int, label: str) -> Any:
     """A progress bar of ``total`` steps on stderr when it is a terminal (not with --quiet)."""
-    from .program.progress import Progress
+    from ..program.progress import Progress
 
     mode = None if args.quiet else "tty"
     return Progress(total, mode, sys.stderr, label=label, unit="step", leave=False)
@@ -720,8 +720,8 @@ def _check_dt(dt: float) -> None:
 
 def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any:
     """``optimize`` with the command line's options."""
-    from .energy import EnergyModel
-    from .optimize import optimize
+    from ..energy import EnergyModel
+    from ..optimize import optimize
 
     return optimize(
         robot,
@@ -760,7 +760,7 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidInputError(f"{flag} needs --law piecewise-linear")
     if limit is not None and not limit > 0:
         raise InvalidInputError(f"--time-limit must be a time > 0 s, got {limit:g}")
-    from .optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
+    from ..optimize.piecewise_linear import DEFAULT_KNOTS, PiecewiseLinearOptions
 
     knots = DEFAULT_KNOTS if args.knots is None else args.knots
     return {
@@ -794,7 +794,7 @@ def _notes(enabled: bool = True) -> Any:
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    from .program.progress import Busy
+    from ..program.progress import Busy
 
     _check_dt(args.dt)
     robot = _load(args)
@@ -830,7 +830,7 @@ def _collision_geometry(args: argparse.Namespace, robot: Any) -> dict[str, Any] 
     their visual geometry (no ``<collision>``); ``None`` with ``--no-collision``."""
     if getattr(args, "no_collision", True):
         return None
-    from .collision import CollisionChecker
+    from ..collision import CollisionChecker
 
     checker = CollisionChecker.for_robot(robot, getattr(args, "obstacles", None))  # cached
     return {
@@ -859,7 +859,7 @@ def _case_label(case: Any) -> str:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import run_paper, table
+    from ..paper import run_paper, table
 
     _precheck_outputs(args, [])
     if args.law != "double-trapezoid":
@@ -888,7 +888,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _paper_law(args: argparse.Namespace) -> int:
     """``paper --law L``: the comparison table; files hold the law ``L`` results."""
-    from .paper import compare_laws
+    from ..paper import compare_laws
 
     if args.accel_fraction is not None:
         raise InvalidInputError(f"--accel-fraction is not used with --law {args.law}")
@@ -938,8 +938,8 @@ def _cmd_bound(args: argparse.Namespace) -> int:
 
 def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int, bar: Any) -> int:
     """The planner's result, then each ``--variant``'s bound, printed as they come."""
-    from .bound import energy_bound
-    from .optimize import optimize
+    from ..bound import energy_bound
+    from ..optimize import optimize
 
     bar.step("planner")
     res = optimize(robot, q0, q1, accel_fraction=args.accel_fraction, collision=False)
@@ -1003,7 +1003,7 @@ def _bounds(args: argparse.Namespace, robot: Any, q0: Any, q1: Any, levels: int,
 
 def _drive_lines(robot: Any) -> list[str]:
     """Each drive field of each joint: value, unit and a numbered source (listed after)."""
-    from .model.drives import drive_rows
+    from ..model.drives import drive_rows
 
     notes: dict[str, int] = {}
     lines = ["\ndrive data, joint by joint: value, unit, (source k), the sources listed below"]
@@ -1028,7 +1028,7 @@ def _drive_lines(robot: Any) -> list[str]:
             f"no friction data for these joints: {', '.join(unknown)}: "
             "the saving is an upper estimate"
         )
-    from .optimize.result import friction_guessed, friction_guessed_line
+    from ..optimize.result import friction_guessed, friction_guessed_line
 
     if guessed := friction_guessed(robot):
         lines.append(friction_guessed_line(guessed))
@@ -1061,7 +1061,7 @@ def _limit_lines(robot: Any) -> list[str]:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .problem import build_problem
+    from ..problem import build_problem
 
     robot = _load(args)
     _say(robot.summary())
@@ -1090,8 +1090,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from .model.library import arm_spec
-    from .model.robot import bundled_robots
+    from ..model.library import arm_spec
+    from ..model.robot import bundled_robots
 
     for name, path in bundled_robots().items():
         spec = arm_spec(name)
