@@ -505,7 +505,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "cli_number_without_exponent",
-        "ptpopt/cli/command.py",
+        "ptpopt/cli/args.py",
         (
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)([eE][+-]?\\d+)?$")',
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)$")',

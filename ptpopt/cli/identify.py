@@ -1,21 +1,18 @@
-"""``ptpopt identify ROBOT LOG...``: drive constants and friction from measured currents.
-
-Registered by :func:`ptpopt.cli.build_parser`, which hands over its robot
-arguments and loader (so this module does not import the CLI).
-"""
+"""``ptpopt identify ROBOT LOG...``: drive constants and friction from measured currents."""
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
 import math
-from collections.abc import Callable
 from typing import Any
 
 from ..model.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
+from .args import add_robot_args
+from .inputs import load
 
 
-def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
+def add_parser(sub: Any) -> None:
     """Add the ``identify`` subcommand to ``sub``."""
     p = sub.add_parser(
         "identify",
@@ -39,10 +36,10 @@ def add_identify_parser(sub: Any, add_robot_args: Callable, load: Callable) -> N
     p.add_argument("--offset", action="store_true",
                    help="also fit a constant current offset (reported, not in the drive)",
                    )  # fmt: skip
-    p.set_defaults(func=lambda args: run_identify_command(args, load))
+    p.set_defaults(func=run)
 
 
-def run_identify_command(args: argparse.Namespace, load: Callable) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ptpopt identify``; 0 on success (errors raise, the CLI exits 2)."""
     from ..exceptions import InvalidInputError
     from ..model.identify import identify_drives, sidecar_text

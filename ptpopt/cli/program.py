@@ -1,38 +1,20 @@
-"""``ptpopt program ROBOT PROGRAM.csv``: optimise a whole robot program (issue 12).
-
-Registered by :func:`ptpopt.cli.build_parser`, which hands over its robot
-arguments and loader (so this module does not import the CLI).
-"""
+"""``ptpopt program ROBOT PROGRAM.csv``: optimise a whole robot program (issue 12)."""
 
 from __future__ import annotations
 
 import argparse
 import math
 import sys
-from collections.abc import Callable
 from typing import Any
 
 from ..exceptions import InvalidInputError
 from ..optimize.registry import LAWS
-
-STREAM_OUTPUTS = ("json", "csv", "ros_yaml")
-"""Output flags whose value may be ``-`` (standard output)."""
-
-
-def report_stream(args: argparse.Namespace) -> Any:
-    """Where the human-readable report goes: stderr when an output is ``-``, else stdout.
-
-    Raises:
-        InvalidInputError: Two outputs are ``-``.
-    """
-    dashes = [f for f in STREAM_OUTPUTS if getattr(args, f, None) == "-"]
-    if len(dashes) > 1:
-        flags = " and ".join("--" + f.replace("_", "-") for f in dashes)
-        raise InvalidInputError(f"{flags} are both '-': only one output can go to stdout")
-    return sys.stderr if dashes else sys.stdout
+from .args import add_robot_args
+from .inputs import load
+from .report import report_stream
 
 
-def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> None:
+def add_parser(sub: Any) -> None:
     """Add the ``program`` subcommand to ``sub``."""
     p = sub.add_parser("program", help="optimise every move of a robot program (CSV)")
     add_robot_args(p)
@@ -54,10 +36,10 @@ def add_program_parser(sub: Any, add_robot_args: Callable, load: Callable) -> No
     acc.add_argument("--accel-fraction", type=float, help="Ta/T of the reference (default 1/3)")
     acc.add_argument("--accel-time", type=float, help="Ta of the reference in [s]")
     p.add_argument("--no-collision", action="store_true", help="no collision check")
-    p.set_defaults(func=lambda args: run_program_command(args, load))
+    p.set_defaults(func=run)
 
 
-def run_program_command(args: argparse.Namespace, load: Callable) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ptpopt program``; 0 when every move succeeded, 1 otherwise."""
     from ..outputs.writers import check_target, write_json
     from ..program import optimize_program
