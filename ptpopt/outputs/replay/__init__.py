@@ -53,28 +53,30 @@ bundle is 0.85 MB, so a planar 2R replay (primitives only, one case) is
 four cases on one page 1.4 MB. A UR5 from example-robot-data is 6.3 MB with
 ``meshes="visual"``, 2.7 MB with ``"auto"`` (decimated) and 1.3 MB with
 ``"collision"``. Writing takes 0.1-0.7 s.
+
+The package, in the order a page is made: :mod:`.meshes` (the robot's
+geometry), :mod:`.cases` (each case's motions sampled, placed on the grid,
+and the camera), :mod:`.scene` (meshcat's commands), :mod:`.page` (the HTML
+file and its metadata) and :mod:`.browser` (screenshots).
 """
 
+from .browser import BROWSER_FLAGS, BROWSERS, find_browser, screenshot
+from .meshes import MESH_BUDGET, MESH_MODES, check_meshes
 from .page import (
-    BROWSER_FLAGS,
-    BROWSERS,
     CONTROLS_WIDTH,
-    END_HOLD,
     LEGEND_CLEAR,
     LEGEND_LEFT,
-    MESH_BUDGET,
-    MESH_MODES,
+    read_replay_meta,
+    replay_html,
+    replay_html_cases,
+)
+from .scene import (
+    END_HOLD,
     OBSTACLE_COLOR,
     OBSTACLE_OPACITY,
     OPTIMAL_COLOR,
     REFERENCE_COLOR,
     REFERENCE_OPACITY,
-    check_meshes,
-    find_browser,
-    read_replay_meta,
-    replay_html,
-    replay_html_cases,
-    screenshot,
 )
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""The replay page and everything it is made of (the package's docstring tells how)."""
+"""The replay page: one self-contained HTML file holding the scene, its metadata and the viewer."""
 
 from __future__ import annotations
 
@@ -9,694 +9,38 @@ import math
 import os
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ...exceptions import InvalidInputError, PtpoptError, URDFError
+from ...exceptions import InvalidInputError, PtpoptError
 from ..naming import case_slug
-from ..obstacles import obstacle_corners, obstacle_list, obstacle_pose
-
-MESH_BUDGET = 1_500_000
-"""Raw mesh bytes (all copies of all meshes on the page) for ``"auto"``.
-
-Base64 adds a third, so ``"auto"`` keeps the mesh part of the HTML under
-about 2 MB on top of the 0.85 MB viewer bundle.
-"""
-
-MESH_MODES = ("auto", "visual", "collision", "decimated")
-"""Valid values of the ``meshes`` argument."""
-
-REFERENCE_COLOR = 0x3B7DD8
-"""Colour of the reference ghost and its path (blue, as in the paper)."""
-
-OPTIMAL_COLOR = 0xD9443B
-"""Colour of the optimal path, and of the optimal robot's parts that have
-no colour of their own (red, as in the paper)."""
-
-REFERENCE_OPACITY = 0.3
-"""Opacity of the reference ghost."""
-
-OBSTACLE_COLOR = 0xE3A21A
-"""RGB colour of the static obstacles (amber)."""
-
-OBSTACLE_OPACITY = 0.35
-"""Opacity of the obstacles: translucent, so that the arm behind them shows."""
-
-END_HOLD = 0.5
-"""Time in [s] the final pose is held before the animation loops."""
-
-_PATH_POINTS = 120  # samples of each end-effector path tube
-_TUBE_SIDES = 6
-
-
-# --------------------------------------------------------------------------
-# geometry of the robot
-
-
-@dataclass
-class _Part:
-    """One visual element rigidly attached to a link.
-
-    Attributes:
-        link: Link name.
-        origin: Link-to-geometry transform, 4x4.
-        kind: ``"box"``, ``"cylinder"``, ``"sphere"`` or ``"mesh"``.
-        size: Box extents [m], ``(radius, length)`` [m] or ``(radius,)`` [m].
-        vertices: Mesh vertices in [m] (geometry frame), ``(n, 3)`` float32.
-        faces: Mesh faces, ``(m, 3)`` uint32.
-        color: RGB colour as an integer, or ``None`` (use the motion's).
-    """
-
-    link: str
-    origin: np.ndarray
-    kind: str
-    size: tuple[float, ...] = ()
-    vertices: np.ndarray | None = field(default=None, repr=False)
-    faces: np.ndarray | None = field(default=None, repr=False)
-    color: int | None = None
-
-    @property
-    def nbytes(self) -> int:
-        """Raw embedded bytes (0 for primitives)."""
-        if self.vertices is None or self.faces is None:
-            return 0
-        return int(self.vertices.nbytes + self.faces.nbytes)
-
-
-def _rgb(rgba: Any) -> int | None:
-    if rgba is None:
-        return None
-    c = np.asarray(rgba, dtype=float).ravel()
-    if c.size < 3:
-        return None
-    if c.max() > 1.0:
-        c = c / 255.0
-    r, g, b = (int(round(255 * min(max(x, 0.0), 1.0))) for x in c[:3])
-    return (r << 16) | (g << 8) | b
-
-
-def _mesh_color(mesh: Any) -> int | None:
-    """Main colour of a trimesh mesh from its file's material, if any."""
-    visual = getattr(mesh, "visual", None)
-    material = getattr(visual, "material", None)
-    if material is not None:
-        for attr in ("baseColorFactor", "main_color", "diffuse"):
-            value = getattr(material, attr, None)
-            if value is not None:
-                return _rgb(value)
-    if visual is not None and getattr(visual, "kind", None) in ("face", "vertex"):
-        return _rgb(visual.main_color)
-    return None
-
-
-def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray, int | None]]:
-    """Triangles of a mesh file: ``[(vertices, faces, colour), ...]``.
-
-    glTF files (y-up) are turned z-up first, as Drake does
-    (:mod:`ptpopt.model.meshes`); the scale applies after.
-    """
-    import trimesh
-
-    from ...model.meshes import z_up_vertices
-
-    try:
-        scene = trimesh.load(str(path), force="scene")
-        meshes = scene.dump()
-    except Exception as err:  # trimesh raises many kinds
-        raise URDFError(f"cannot load mesh {path}: {err}") from None
-    s = np.ones(3) if scale is None else np.broadcast_to(np.asarray(scale, float), (3,))
-    out = []
-    for m in meshes:
-        if not hasattr(m, "faces") or len(m.faces) == 0:
-            continue
-        v = z_up_vertices(path, np.asarray(m.vertices, dtype=float)) * s
-        out.append((v.astype(np.float32), np.asarray(m.faces, dtype=np.uint32), _mesh_color(m)))
-    return out
-
-
-def _urdf(robot: Any) -> Any:
-    """The robot's URDF parsed by yourdfpy, meshes not loaded."""
-    import io
-
-    import yourdfpy
-
-    try:
-        return yourdfpy.URDF.load(
-            io.BytesIO(robot.urdf_xml.encode()),
-            build_scene_graph=False,
-            load_meshes=False,
-            load_collision_meshes=False,
-        )
-    except Exception as err:
-        raise URDFError(f"yourdfpy cannot parse the robot's URDF: {err}") from None
-
-
-def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
-    """Mesh URIs of the ``which`` elements that cannot be found on disk."""
-    from ...model.library import robot_mesh
-
-    out = []
-    for link in urdf.robot.links:
-        for el in link.visuals if which == "visual" else link.collisions:
-            mesh = getattr(el.geometry, "mesh", None)
-            if mesh is None:
-                continue
-            try:
-                robot_mesh(robot, mesh.filename)
-            except URDFError:
-                out.append(str(mesh.filename))
-    return sorted(set(out))
-
-
-def check_meshes(robot: Any, meshes: str = "auto") -> None:
-    """Fail before any work if a mesh file the replay needs is missing.
-
-    Args:
-        robot: The :class:`ptpopt.Robot` to draw.
-        meshes: The mesh mode of :func:`replay_html`.
-
-    Raises:
-        InvalidInputError: ``meshes`` is not one of :data:`MESH_MODES`.
-        URDFError: A needed mesh file is not found; the message names it
-            and suggests ``meshes='collision'`` when those meshes are all there.
-    """
-    if meshes not in MESH_MODES:
-        raise InvalidInputError(f"meshes must be one of {', '.join(MESH_MODES)}, got {meshes!r}")
-    urdf = _urdf(robot)
-    has_collision = any(link.collisions for link in urdf.robot.links)
-    which = "collision" if meshes == "collision" and has_collision else "visual"
-    missing = _missing(urdf, robot, which)
-    if not missing:
-        return
-    shown = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
-    hint = ""
-    if which == "visual" and has_collision and not _missing(urdf, robot, "collision"):
-        hint = "; the collision meshes are all there: draw them with meshes='collision'"
-    raise URDFError(
-        f"{len(missing)} {which} mesh file(s) not found for the replay: {shown}{hint}",
-        str(robot.source) if robot.source else None,
-    )
-
-
-def _parts(robot: Any, which: str) -> list[_Part]:
-    """All visual (or collision) elements of the robot's links."""
-    urdf = _urdf(robot)
-    materials = {m.name: m for m in urdf.robot.materials}
-    parts: list[_Part] = []
-    cache: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray, int | None]]] = {}
-    for link in urdf.robot.links:
-        elements = link.visuals if which == "visual" else link.collisions
-        for el in elements:
-            geom = el.geometry
-            if geom is None:
-                continue
-            origin = np.eye(4) if el.origin is None else np.asarray(el.origin, dtype=float)
-            color = None
-            mat = getattr(el, "material", None)
-            if mat is not None:
-                if mat.color is None and mat.name in materials:
-                    mat = materials[mat.name]
-                if mat.color is not None:
-                    color = _rgb(mat.color.rgba)
-            if geom.box is not None:
-                parts.append(
-                    _Part(link.name, origin, "box", tuple(map(float, geom.box.size)), color=color)
-                )
-            elif geom.cylinder is not None:
-                parts.append(
-                    _Part(
-                        link.name,
-                        origin,
-                        "cylinder",
-                        (float(geom.cylinder.radius), float(geom.cylinder.length)),
-                        color=color,
-                    )
-                )
-            elif geom.sphere is not None:
-                parts.append(
-                    _Part(link.name, origin, "sphere", (float(geom.sphere.radius),), color=color)
-                )
-            elif geom.mesh is not None:
-                from ...model.library import robot_mesh
-
-                path = robot_mesh(robot, geom.mesh.filename)
-                key = (str(path), repr(geom.mesh.scale))
-                if key not in cache:
-                    cache[key] = _load_mesh_file(path, geom.mesh.scale)
-                for v, f, c in cache[key]:
-                    parts.append(
-                        _Part(
-                            link.name,
-                            origin,
-                            "mesh",
-                            vertices=v,
-                            faces=f,
-                            color=c if c is not None else color,
-                        )
-                    )
-    return parts
-
-
-def _cluster_decimate(v: np.ndarray, f: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex-clustering simplification on a grid of ``cell`` [m]."""
-    keys = np.floor((v - v.min(axis=0)) / cell).astype(np.int64)
-    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.ravel()
-    nv = len(counts)
-    newv = np.zeros((nv, 3))
-    np.add.at(newv, inv, v.astype(float))
-    newv /= counts[:, None]
-    nf = inv[f.astype(np.int64)]
-    keep = (nf[:, 0] != nf[:, 1]) & (nf[:, 1] != nf[:, 2]) & (nf[:, 0] != nf[:, 2])
-    nf = nf[keep]
-    if len(nf):
-        _, first = np.unique(np.sort(nf, axis=1), axis=0, return_index=True)
-        nf = nf[np.sort(first)]
-    used = np.unique(nf)
-    remap = np.full(nv, -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return newv[used].astype(np.float32), remap[nf].astype(np.uint32)
-
-
-def _decimate(parts: list[_Part], budget: float) -> list[_Part]:
-    """Coarsen the mesh parts until their bytes fit in ``budget``."""
-    meshes = [p for p in parts if p.kind == "mesh"]
-    if not meshes or sum(p.nbytes for p in meshes) <= budget:
-        return parts
-    allv = np.concatenate([p.vertices for p in meshes])
-    extent = float(np.max(np.ptp(allv, axis=0)))
-    cell = extent / 400.0
-    for _ in range(30):
-        out = []
-        for p in parts:
-            if p.kind != "mesh":
-                out.append(p)
-                continue
-            v, f = _cluster_decimate(p.vertices, p.faces, cell)
-            if len(f):
-                out.append(_Part(p.link, p.origin, "mesh", vertices=v, faces=f, color=p.color))
-        if sum(p.nbytes for p in out) <= budget:
-            return out
-        cell *= 1.4
-    return out
-
-
-def _robot_parts(robot: Any, meshes: str, copies: int, budget: float) -> tuple[list[_Part], str]:
-    """Parts per ``meshes`` mode; returns the parts and the mode used."""
-    if meshes not in MESH_MODES:
-        raise InvalidInputError(f"meshes must be one of {', '.join(MESH_MODES)}, got {meshes!r}")
-    if meshes == "collision":
-        parts = _parts(robot, "collision")
-        if parts:
-            return parts, "collision"
-        meshes = "auto"  # no <collision> elements at all: draw the visuals
-    parts = _parts(robot, "visual")
-    size = copies * sum(p.nbytes for p in parts)
-    if meshes == "visual" or (meshes == "auto" and size <= budget):
-        return parts, "visual"
-    return _decimate(parts, budget / copies), "decimated"
-
-
-# --------------------------------------------------------------------------
-# kinematics
-
-
-def _link_frames(robot: Any, links: Sequence[str]) -> dict[str, int]:
-    import pinocchio as pin
-
-    model = robot.model
-    out = {}
-    for name in links:
-        if not model.existFrame(name):
-            continue
-        out[name] = (
-            model.getFrameId(name, pin.BODY)
-            if model.existFrame(name, pin.BODY)
-            else model.getFrameId(name)
-        )
-    return out
-
-
-def _poses(robot: Any, q: np.ndarray, frames: dict[str, int]) -> dict[str, np.ndarray]:
-    """Base-frame poses ``(n_samples, 4, 4)`` of the given frames."""
-    import pinocchio as pin
-
-    data = robot.model.createData()
-    out = {name: np.empty((len(q), 4, 4)) for name in frames}
-    for k, qk in enumerate(q):
-        pin.framesForwardKinematics(robot.model, data, np.asarray(qk, dtype=float))
-        for name, fid in frames.items():
-            out[name][k] = data.oMf[fid].homogeneous
-    return out
-
-
-def _quaternions(R: np.ndarray) -> np.ndarray:
-    """Quaternions ``[x, y, z, w]`` of rotation matrices, sign-continuous."""
-    import pinocchio as pin
-
-    qs = np.array([pin.Quaternion(r).coeffs() for r in R])
-    for k in range(1, len(qs)):
-        if np.dot(qs[k], qs[k - 1]) < 0:
-            qs[k] = -qs[k]
-    return qs
-
-
-def _tube(
-    points: np.ndarray, radius: float, sides: int = _TUBE_SIDES
-) -> tuple[np.ndarray, np.ndarray]:
-    """Triangle mesh of a tube of ``radius`` [m] along a polyline."""
-    keep = np.ones(len(points), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9
-    p = points[keep]
-    if len(p) < 2:
-        p = np.vstack([points[0], points[0] + [0, 0, 1e-6]])
-    t = np.gradient(p, axis=0)
-    t /= np.linalg.norm(t, axis=1, keepdims=True) + 1e-300
-    ref = np.array([0.0, 0.0, 1.0]) if abs(t[0, 2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    n = np.cross(t[0], ref)
-    n /= np.linalg.norm(n)
-    normals = np.empty_like(p)
-    for k in range(len(p)):  # parallel transport of the normal
-        n = n - np.dot(n, t[k]) * t[k]
-        n /= np.linalg.norm(n) + 1e-300
-        normals[k] = n
-    binormals = np.cross(t, normals)
-    ang = 2 * np.pi * np.arange(sides) / sides
-    ring = (
-        np.cos(ang)[None, :, None] * normals[:, None]
-        + np.sin(ang)[None, :, None] * binormals[:, None]
-    )
-    verts = (p[:, None] + radius * ring).reshape(-1, 3)
-    faces = []
-    for k in range(len(p) - 1):
-        for s in range(sides):
-            a, b = k * sides + s, k * sides + (s + 1) % sides
-            c, d = a + sides, b + sides
-            faces.append((a, b, d))
-            faces.append((a, d, c))
-    return verts.astype(np.float32), np.asarray(faces, dtype=np.uint32)
-
-
-# --------------------------------------------------------------------------
-# the recorder
-
-
-class _Recorder:
-    """Collects meshcat commands, msgpack-packed, in order."""
-
-    def __init__(self) -> None:
-        self.commands: list[bytes] = []
-
-    def send(self, command: Any) -> None:
-        import umsgpack
-
-        self.commands.append(umsgpack.packb(command.lower()))
-
-    def set_object(self, path: tuple[str, ...], obj: Any) -> None:
-        from meshcat.commands import SetObject
-        from meshcat.path import Path as MPath
-
-        self.send(SetObject(obj, path=MPath(path)))
-
-    def set_transform(self, path: tuple[str, ...], matrix: np.ndarray) -> None:
-        from meshcat.commands import SetTransform
-        from meshcat.path import Path as MPath
-
-        self.send(SetTransform(np.asarray(matrix, dtype=float), MPath(path)))
-
-    def set_property(self, path: tuple[str, ...], key: str, value: Any) -> None:
-        from meshcat.commands import SetProperty
-        from meshcat.path import Path as MPath
-
-        self.send(SetProperty(key, value, MPath(path)))
-
-
-def _material(color: int, ghost: bool) -> Any:
-    from meshcat.geometry import MeshPhongMaterial
-
-    if ghost:
-        # drawn over the solid robot (no depth test) so that it shows where the
-        # two motions coincide or the ghost is behind the solid one
-        return MeshPhongMaterial(
-            color=color,
-            opacity=REFERENCE_OPACITY,
-            transparent=True,
-            depthWrite=False,
-            depthTest=False,
-        )
-    return MeshPhongMaterial(color=color, reflectivity=0.3)
-
-
-def _part_object(part: _Part, color: int, ghost: bool) -> tuple[Any, np.ndarray]:
-    """meshcat object of a part and its link-side transform."""
-    from meshcat import geometry as g
-
-    mat = _material(color, ghost)
-    origin = part.origin
-    if part.kind == "box":
-        geom = g.Box(list(part.size))
-    elif part.kind == "sphere":
-        geom = g.Sphere(part.size[0])
-    elif part.kind == "cylinder":
-        geom = g.Cylinder(part.size[1], part.size[0])
-        rx = np.eye(4)
-        rx[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]  # three.js cylinders lie along y
-        origin = origin @ rx
-    else:
-        geom = g.TriangularMeshGeometry(part.vertices, part.faces)
-    return g.Mesh(geom, mat), origin
-
-
-@dataclass
-class _Case:
-    label: str
-    robot: Any
-    result: Any
-    slug: str
-    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    poses: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
-    paths: dict[str, np.ndarray] = field(default_factory=dict)
-    lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    hi: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-
-def _check_case(label: Any, robot: Any, result: Any) -> None:
-    from ...model.robot import Robot
-    from ...optimize.result import Result
-
-    if not isinstance(robot, Robot):
-        raise InvalidInputError(
-            f"case {label!r}: robot must be a ptpopt.Robot, got {type(robot).__name__}"
-        )
-    if not isinstance(result, Result):
-        raise InvalidInputError(
-            f"case {label!r}: result must be a ptpopt Result, got {type(result).__name__}"
-        )
-    if tuple(result.joint_names) != tuple(robot.joint_names):
-        raise InvalidInputError(
-            f"case {label!r}: the result's joints {list(result.joint_names)} are not the "
-            f"robot's {list(robot.joint_names)}"
-        )
-
-
-def _view_axes(robot: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Camera direction (towards the camera), screen-right and screen-up axes."""
-    if robot.plane is not None:
-        a, b = robot.plane
-        normal = ({0, 1, 2} - {a, b}).pop()
-        right = np.eye(3)[a]
-        up = np.eye(3)[b]
-        toward = np.cross(right, up)
-        if normal == 2:  # horizontal plane: look from above, slightly tilted
-            return toward + 0.35 * (-up), right, up
-        return toward + 0.2 * right + 0.15 * up, right, up
-    toward = np.array([1.0, -1.2, 0.7])
-    right = np.cross([0.0, 0.0, 1.0], toward)
-    right /= np.linalg.norm(right)
-    return toward, right, np.array([0.0, 0.0, 1.0])
-
-
-_MOTIONS = (("reference", True), ("optimal", False))
-"""The motions drawn per case, and whether each is the ghost."""
-
-
-def _scene_parts(cases: list[_Case], meshes: str) -> tuple[dict[int, list[_Part]], dict[int, str]]:
-    """Geometry per robot (shared between cases of the same robot), within the budget."""
-    robots: dict[int, tuple[Any, int]] = {}
-    for c in cases:
-        r, n = robots.get(id(c.robot), (c.robot, 0))
-        robots[id(c.robot)] = (r, n + 2)
-    parts_of: dict[int, list[_Part]] = {}
-    mode_of: dict[int, str] = {}
-    total_copies = sum(n for _, n in robots.values())
-    for key, (r, n) in robots.items():
-        budget = MESH_BUDGET * n / total_copies
-        parts_of[key], mode_of[key] = _robot_parts(r, meshes, n, budget)
-    return parts_of, mode_of
-
-
-def _part_box(p: _Part) -> tuple[np.ndarray, np.ndarray]:
-    """Corners ``(lo, hi)`` of a part's bounding box in its own frame."""
-    if p.vertices is not None:
-        return p.vertices.min(axis=0), p.vertices.max(axis=0)
-    lo = hi = np.zeros(3)
-    if p.kind == "box":
-        lo, hi = -np.asarray(p.size) / 2, np.asarray(p.size) / 2
-    elif p.kind in ("cylinder", "sphere"):
-        rr = max(p.size)
-        lo, hi = -np.full(3, rr / 2), np.full(3, rr / 2)
-    return lo, hi
-
-
-def _sample_motions(c: _Case, parts: list[_Part], fps: float, obstacles: tuple = ()) -> None:
-    """Poses and paths of one case's motions, and its bounding box (``c.lo``, ``c.hi``).
-
-    The box holds the obstacles too, so that the camera frames them.
-    """
-    links = sorted({p.link for p in parts} | {c.robot.end_effector})
-    frames = _link_frames(c.robot, links)
-    c.times = c.result.optimal.sample(1.0 / fps)
-    pts = []
-    for name, _ in _MOTIONS:
-        traj = getattr(c.result, name)
-        q, _, _ = traj.at_time(c.times)
-        c.poses[name] = _poses(c.robot, q, frames)
-        tp = np.linspace(0.0, traj.duration, _PATH_POINTS)
-        c.paths[name] = c.robot.link_positions(traj.at_time(tp)[0])
-        pts.append(c.paths[name])
-        pts.extend(P[:, :3, 3] for P in c.poses[name].values())
-        for p in parts:  # corners of each part's bounding box, along the motion
-            if p.link not in c.poses[name]:
-                continue
-            lo, hi = _part_box(p)
-            corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(3, -1).T
-            P = c.poses[name][p.link][:: max(1, len(c.times) // 10)] @ p.origin
-            pts.append(
-                np.einsum("nij,kj->nki", P[:, :3, :3], corners).reshape(-1, 3)
-                + np.repeat(P[:, :3, 3], len(corners), axis=0)
-            )
-    pts.extend(obstacle_corners(o) for o in obstacles)
-    allp = np.concatenate(pts)
-    c.lo, c.hi = allp.min(axis=0), allp.max(axis=0)
-
-
-def _draw_obstacles(rec: _Recorder, base: tuple[str, ...], obstacles: tuple) -> None:
-    """The static obstacles of one case, translucent, under ``base/obstacles/<name>``."""
-    from meshcat import geometry as g
-
-    for k, o in enumerate(obstacles):
-        part = _Part("obstacles", obstacle_pose(o), o.shape, tuple(o.size))
-        obj, origin = _part_object(part, OBSTACLE_COLOR, ghost=False)
-        obj = g.Mesh(
-            obj.geometry,
-            g.MeshPhongMaterial(
-                color=OBSTACLE_COLOR, opacity=OBSTACLE_OPACITY, transparent=True, depthWrite=False
-            ),
-        )
-        path = base + ("obstacles", case_slug(o.name, k))
-        rec.set_object(path, obj)
-        rec.set_transform(path, origin)
-
-
-def _layout(cases: list[_Case]) -> tuple[int, np.ndarray, np.ndarray]:
-    """Place the cases on a grid in the view plane (``c.offset``); columns and scene box."""
-    _, right, up = _view_axes(cases[0].robot)
-    ncol = math.ceil(math.sqrt(len(cases)))
-    wid = max(float(np.dot(c.hi - c.lo, np.abs(right))) for c in cases)
-    hei = max(float(np.dot(c.hi - c.lo, np.abs(up))) for c in cases)
-    gap = 0.25 * max(wid, hei)
-    for k, c in enumerate(cases):
-        row, col = divmod(k, ncol)
-        centre = 0.5 * (c.lo + c.hi)
-        c.offset = col * (wid + gap) * right - row * (hei + gap) * up
-        c.offset = c.offset - (np.dot(centre, right) * right + np.dot(centre, up) * up)
-    lo = np.min([c.lo + c.offset for c in cases], axis=0)
-    hi = np.max([c.hi + c.offset for c in cases], axis=0)
-    return ncol, lo, hi
-
-
-def _animate_case(
-    rec: _Recorder,
-    anim: Any,
-    c: _Case,
-    parts: list[_Part],
-    root: tuple[str, ...],
-    fps: float,
-    n_hold: float,
-    tube_r: float,
-) -> None:
-    """One case's robots (ghost reference, optimal), their animation, paths and markers."""
-    from meshcat import geometry as g
-    from meshcat.animation import AnimationClip
-    from meshcat.path import Path as MPath
-
-    base = root + (c.slug,)
-    Tc = np.eye(4)
-    Tc[:3, 3] = c.offset
-    rec.set_transform(base, Tc)
-    for name, ghost in _MOTIONS:
-        default = REFERENCE_COLOR if ghost else OPTIMAL_COLOR
-        for k, p in enumerate(parts):
-            if p.link not in c.poses[name]:
-                continue
-            color = REFERENCE_COLOR if ghost else (p.color if p.color is not None else default)
-            obj, origin = _part_object(p, color, ghost)
-            rec.set_object(base + (name, p.link, f"v{k}"), obj)
-            rec.set_transform(base + (name, p.link, f"v{k}"), origin)
-        for link, P in c.poses[name].items():
-            clip = AnimationClip(fps=fps)
-            quat = _quaternions(P[:, :3, :3])
-            frames = list(c.times * fps) + [n_hold]
-            clip.tracks["position"] = _track(
-                "position", "vector3", frames, [*P[:, :3, 3].tolist(), P[-1, :3, 3].tolist()]
-            )
-            clip.tracks["quaternion"] = _track(
-                "quaternion", "quaternion", frames, [*quat.tolist(), quat[-1].tolist()]
-            )
-            anim.clips[MPath(base + (name, link))] = clip
-            rec.set_transform(base + (name, link), P[0])
-        v, f = _tube(c.paths[name], tube_r)
-        color = REFERENCE_COLOR if ghost else OPTIMAL_COLOR
-        rec.set_object(
-            base + (f"path_{name}",),
-            g.Mesh(g.TriangularMeshGeometry(v, f), g.MeshPhongMaterial(color=color)),
-        )
-    for tag, point in (("start", c.paths["optimal"][0]), ("goal", c.paths["optimal"][-1])):
-        rec.set_object(
-            base + (f"{tag}_marker",),
-            g.Mesh(g.Sphere(2.5 * tube_r), g.MeshPhongMaterial(color=0x222222)),
-        )
-        M = np.eye(4)
-        M[:3, 3] = point
-        rec.set_transform(base + (f"{tag}_marker",), M)
-
-
-def _camera(robot: Any, half: np.ndarray) -> dict[str, Any]:
-    """The camera that fits the scene's bounding box (vertical fov 40 deg)."""
-    toward, right, up = _view_axes(robot)
-    fov = 40.0
-    d = toward / np.linalg.norm(toward)
-    radius = float(np.linalg.norm(half))
-    aspect_fit = max(np.dot(half, np.abs(right)) / 1.6, np.dot(half, np.abs(up)))
-    depth = float(np.dot(half, np.abs(d)))
-    dist = 1.25 * max(aspect_fit, 0.4 * radius) / math.tan(math.radians(fov / 2)) + depth
-    cam = d * dist
-    # leave the top of the view to the legend and the controls: aim above the centre
-    shift = 0.05 * 2.0 * dist * math.tan(math.radians(fov / 2)) * up
-    cam = cam + shift
-    return {  # in the three.js y-up frame of meshcat's camera: (x, z, -y)
-        "fov": fov,
-        "position": [cam[0], cam[2], -cam[1]],
-        "target": [shift[0], shift[2], -shift[1]],
-    }
+from ..obstacles import obstacle_list
+from .cases import (
+    MOTIONS,
+    Case,
+    check_case,
+    fit_camera,
+    grid_name,
+    layout,
+    sample_motions,
+    scene_parts,
+)
+from .meshes import MESH_MODES, check_meshes
+from .scene import (
+    END_HOLD,
+    OBSTACLE_COLOR,
+    OPTIMAL_COLOR,
+    REFERENCE_COLOR,
+    Recorder,
+    animate_case,
+    draw_obstacles,
+)
 
 
 def _meta(
-    cases: list[_Case], title: str, fps: float, camera: Any, modes: Any, ncol: int,
+    cases: list[Case], title: str, fps: float, camera: Any, modes: Any, ncol: int,
     obstacles: tuple = (),
 ) -> dict[str, Any]:  # fmt: skip
     """The page's metadata (also embedded in the page, see :func:`read_replay_meta`)."""
@@ -723,13 +67,13 @@ def _meta(
                 "label": c.label,
                 "slug": c.slug,
                 "robot": c.robot.name,
-                "position": _grid_name(k, len(cases), ncol),
+                "position": grid_name(k, len(cases), ncol),
                 "duration": c.result.duration,
                 "frames": len(c.times),
                 "energy_ref": c.result.energy_ref,
                 "energy_opt": c.result.energy_opt,
                 "saving_percent": c.result.saving_percent,
-                "motions": [m for m, _ in _MOTIONS],
+                "motions": [m for m, _ in MOTIONS],
             }
             for k, c in enumerate(cases)
         ],
@@ -737,19 +81,19 @@ def _meta(
 
 
 def _render_cases(
-    cases: list[_Case], *, fps: float, title: str, meshes: str, obstacles: tuple = ()
+    cases: list[Case], *, fps: float, title: str, meshes: str, obstacles: tuple = ()
 ) -> tuple[str, dict[str, Any]]:
     """Build the HTML page text and its metadata."""
     from meshcat.animation import Animation
     from meshcat.commands import SetAnimation
 
-    rec = _Recorder()
+    rec = Recorder()
     root = ("meshcat", "ptpopt")
-    parts_of, mode_of = _scene_parts(cases, meshes)
+    parts_of, mode_of = scene_parts(cases, meshes)
     max_T = max(c.result.duration for c in cases)
     for c in cases:
-        _sample_motions(c, parts_of[id(c.robot)], fps, obstacles)
-    ncol, lo, hi = _layout(cases)
+        sample_motions(c, parts_of[id(c.robot)], fps, obstacles)
+    ncol, lo, hi = layout(cases)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
     T = np.eye(4)
@@ -761,8 +105,8 @@ def _render_cases(
     anim = Animation(default_framerate=fps)
     n_hold = (max_T + END_HOLD) * fps
     for c in cases:
-        _animate_case(rec, anim, c, parts_of[id(c.robot)], root, fps, n_hold, tube_r)
-        _draw_obstacles(rec, root + (c.slug,), obstacles)
+        animate_case(rec, anim, c, parts_of[id(c.robot)], root, fps, n_hold, tube_r)
+        draw_obstacles(rec, root + (c.slug,), obstacles)
     # floor grid below the scene, axes hidden (the base is not at the origin)
     G = np.eye(4)
     G[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]  # meshcat's own grid rotation (x-y plane)
@@ -770,28 +114,9 @@ def _render_cases(
     rec.set_transform(("Grid",), G)
     rec.set_property(("Axes",), "visible", False)
     rec.send(SetAnimation(anim, play=True, repetitions=1_000_000))
-    camera = _camera(cases[0].robot, half)
+    camera = fit_camera(cases[0].robot, half)
     meta = _meta(cases, title, fps, camera, mode_of.values(), ncol, obstacles)
     return _page(rec.commands, meta), meta
-
-
-def _track(name: str, jstype: str, frames: list[float], values: list[list[float]]) -> Any:
-    from meshcat.animation import AnimationTrack
-
-    return AnimationTrack(name, jstype, frames=[float(f) for f in frames], values=values)
-
-
-def _grid_name(k: int, n: int, ncol: int) -> str:
-    if n == 1:
-        return ""
-    nrow = math.ceil(n / ncol)
-    row, col = divmod(k, ncol)
-    if nrow == 1:
-        vert = ""
-    else:
-        vert = "top" if row == 0 else "bottom" if row == nrow - 1 else f"row {row + 1}"
-    horiz = "left" if col == 0 else "right" if col == ncol - 1 else f"column {col + 1}"
-    return f"{vert} {horiz}".strip()
 
 
 def _version() -> str:
@@ -974,7 +299,7 @@ def replay_html(
     one solid, both moving on one timeline (looping, with the final pose
     held :data:`END_HOLD` s); their end-effector paths are tubes (blue and
     red), with markers at the start and goal. The page needs no server and
-    no network (see the module docstring). Opening it with ``#t=0.4``
+    no network (see :mod:`ptpopt.outputs.replay`). Opening it with ``#t=0.4``
     appended to the URL pauses the animation at 0.4 s; ``#controls=0``
     leaves the controls panel closed.
 
@@ -987,7 +312,7 @@ def replay_html(
             included; the browser interpolates between key frames.
         title: Page title; default ``"<robot>: reference vs optimal"``.
         meshes: ``"auto"``, ``"visual"``, ``"collision"`` or ``"decimated"``
-            (see the module docstring).
+            (see :mod:`ptpopt.outputs.replay`).
         obstacles: Static obstacles to draw (translucent amber): an obstacle
             TOML file or :class:`ptpopt.collision.Obstacle` objects, in the
             base frame; ``None`` draws none. Listed in the legend and in the
@@ -1064,9 +389,9 @@ def replay_html_cases(
                 f"case {k} must be a (label, robot, result) triple, got {case!r}"
             )
         label, robot, result = case
-        _check_case(label, robot, result)
+        check_case(label, robot, result)
         check_meshes(robot, meshes)
-        built.append(_Case(str(label), robot, result, case_slug(str(label), k, numbered=True)))
+        built.append(Case(str(label), robot, result, case_slug(str(label), k, numbered=True)))
     if title is None:
         title = (
             f"{built[0].robot.name}: reference vs optimal"
@@ -1100,95 +425,3 @@ def read_replay_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
     if m is None:
         raise PtpoptError(f"{path} is not a ptpopt replay (no metadata block)")
     return json.loads(m.group(1))
-
-
-BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
-"""Browser executables tried by :func:`find_browser`, in order."""
-
-BROWSER_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--proxy-server=127.0.0.1:9",
-)
-"""Flags of the headless, network-less browser run by :func:`screenshot`."""
-
-
-def find_browser() -> str | None:
-    """Path of a Chromium-family browser on ``PATH``, or ``None``."""
-    import shutil
-
-    for name in BROWSERS:
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
-
-
-def screenshot(
-    html_path: str | os.PathLike[str],
-    png_path: str | os.PathLike[str],
-    *,
-    time: float | None = None,
-    size: tuple[int, int] = (1280, 720),
-    controls: bool = True,
-    budget: float = 3.0,
-    browser: str | None = None,
-) -> Path:
-    """Screenshot a replay page with headless Chromium, without network.
-
-    Args:
-        html_path: A page written by :func:`replay_html` or
-            :func:`replay_html_cases`.
-        png_path: Output PNG file.
-        time: Motion time in [s] to pause the animation at; ``None`` lets
-            it play for ``budget`` seconds of virtual time.
-        size: Window ``(width, height)`` in [px].
-        controls: Show meshcat's controls panel.
-        budget: Virtual time in [s] the page runs before the shot.
-        browser: Browser executable; default :func:`find_browser`.
-
-    Returns:
-        ``png_path``.
-
-    Raises:
-        PtpoptError: No browser, or the browser failed to write the PNG.
-    """
-    import subprocess
-    import tempfile
-
-    exe = browser or find_browser()
-    if exe is None:
-        raise PtpoptError(
-            f"no Chromium browser found (tried {', '.join(BROWSERS)}); "
-            "install one, e.g. apt-get install -y chromium"
-        )
-    out = Path(png_path).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    frag = [] if time is None else [f"t={float(time):g}"]
-    if not controls:
-        frag.append("controls=0")
-    url = Path(html_path).resolve().as_uri() + ("#" + "&".join(frag) if frag else "")
-    with tempfile.TemporaryDirectory() as profile:
-        cmd = [
-            exe,
-            *BROWSER_FLAGS,
-            f"--user-data-dir={profile}",
-            f"--window-size={int(size[0])},{int(size[1])}",
-            f"--virtual-time-budget={int(budget * 1000)}",
-            f"--screenshot={out}",
-            url,
-        ]
-        try:
-            run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        except (OSError, subprocess.TimeoutExpired) as err:
-            raise PtpoptError(f"browser failed: {err}") from None
-    if not out.is_file():
-        raise PtpoptError(f"the browser wrote no screenshot: {run.stderr[-500:]}")
-    return out
