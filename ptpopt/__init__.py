@@ -30,7 +30,9 @@ from .laws import (
 )
 from .model.drives import Drive
 from .model.kinematics import planar_ik
-from .model.robot import Robot, bundled_robots, load_robot
+from .model.library import bundled_robots
+from .model.loader import load_robot
+from .model.robot import Robot
 from .optimize import available_laws, optimize
 from .optimize.result import JointParameters, Result, Status
 from .outputs.replay import replay_html, replay_html_cases

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from .model.kinematics import planar_ik
-from .model.robot import Robot, load_robot
+from .model.loader import load_robot
+from .model.robot import Robot
 from .optimize import PiecewiseLinearOptions, optimize
 from .optimize.piecewise_linear import DEFAULT_KNOTS
 from .optimize.result import Result

@@ -42,7 +42,7 @@ from bench_arms import law_keywords, random_moves  # noqa: E402
 import ptpopt  # noqa: E402
 from ptpopt.energy import energy  # noqa: E402
 from ptpopt.model.drives import FRICTION_FIELDS, load_sidecar  # noqa: E402
-from ptpopt.model.robot import load_robot  # noqa: E402
+from ptpopt.model.loader import load_robot  # noqa: E402
 
 
 def with_friction(robot: Any, overlay: Path | None, scale: float) -> Any:

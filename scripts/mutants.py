@@ -125,7 +125,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "rotor_as_armature",
-        "ptpopt/model/robot.py",
+        "ptpopt/model/loader.py",
         (
             ('    if rotor_model == "exact":\n', "    if False:\n"),
             (
@@ -155,7 +155,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "gravity_sign",
-        "ptpopt/model/robot.py",
+        "ptpopt/model/loader.py",
         (
             "return np.array([0.0, 0.0, -STANDARD_GRAVITY])",
             "return np.array([0.0, 0.0, STANDARD_GRAVITY])",

@@ -38,7 +38,7 @@ from ptpopt.model.identify import (
     drive_current,
     joint_states,
 )
-from ptpopt.model.robot import load_robot
+from ptpopt.model.loader import load_robot
 
 
 def rms(x: np.ndarray) -> float:

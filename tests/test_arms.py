@@ -16,8 +16,8 @@ from ptpopt.model.library import (
     arm_spec_for_urdf,
     bundled_arm_names,
     example_robot_data_dir,
+    robots_dir,
 )
-from ptpopt.model.robot import robots_dir
 
 if sys.version_info >= (3, 11):
     import tomllib

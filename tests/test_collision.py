@@ -9,8 +9,7 @@ import pytest
 
 from ptpopt import InvalidInputError, load_robot
 from ptpopt.collision import DISTANCE_TOLERANCE, CollisionChecker, Obstacle, load_obstacles
-from ptpopt.model.library import arm_spec
-from ptpopt.model.robot import robots_dir
+from ptpopt.model.library import arm_spec, robots_dir
 from ptpopt.problem import build_problem
 
 UR5_HOME = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)

@@ -16,7 +16,7 @@ import pytest
 
 import ptpopt
 from ptpopt.exceptions import DriveError
-from ptpopt.model.robot import robots_dir
+from ptpopt.model.library import robots_dir
 
 RANK = {"sidecar": 1, "ptpopt": 2, "drake": 2, "default_drive": 3, "defaults": 3, "reduction": 4}
 VALUE = {"sidecar": 11.0, "ptpopt": 22.0, "drake": 33.0, "defaults": 44.0, "default_drive": 55.0,

@@ -19,7 +19,7 @@ from ptpopt.energy import energy, piecewise_energy, subdivision
 from ptpopt.energy.electrical import DriveArrays, friction_slope, friction_torque
 from ptpopt.exceptions import DriveError
 from ptpopt.model.drives import Drive
-from ptpopt.model.robot import load_robot
+from ptpopt.model.loader import load_robot
 from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import build_problem
 

@@ -22,7 +22,7 @@ from ptpopt.model.identify import (
     read_log,
     sidecar_text,
 )
-from ptpopt.model.robot import load_robot
+from ptpopt.model.loader import load_robot
 
 from .cli_run import one_error_line, ptpopt
 

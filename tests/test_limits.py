@@ -21,7 +21,7 @@ import ptpopt
 from ptpopt.collision import CollisionChecker, Obstacle
 from ptpopt.energy import energy
 from ptpopt.model.drives import FIELDS
-from ptpopt.model.robot import robots_dir
+from ptpopt.model.library import robots_dir
 from ptpopt.problem import build_problem
 
 from .independent import friction

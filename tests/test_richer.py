@@ -210,7 +210,7 @@ def test_extreme_times_hold_every_position_peak(seed: int) -> None:
     """Where the piecewise-quadratic positions peak: the times the position limits are imposed."""
     import importlib
 
-    from ptpopt.model.robot import load_robot
+    from ptpopt.model.loader import load_robot
     from ptpopt.problem import build_problem
 
     pl = importlib.import_module("ptpopt.optimize.piecewise_linear")

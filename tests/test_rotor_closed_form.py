@@ -128,7 +128,7 @@ def _folded_without(name, monkeypatch, drop):
                 model.armature[model.joints[model.getJointId(jname)].idx_v] = 0.0
 
     monkeypatch.setattr(rotors, "_add_axial_inertia", skipping)
-    monkeypatch.setattr("ptpopt.model.robot.fold_rotors", folding)
+    monkeypatch.setattr("ptpopt.model.loader.fold_rotors", folding)
     robot = ptpopt.load_robot(name)
     assert all(robot.drives[j].gear_ratio > 1 for j in robot.joint_names)
     return robot

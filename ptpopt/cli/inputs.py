@@ -84,7 +84,7 @@ def _default_drive(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def load(args: argparse.Namespace) -> Any:
-    from ..model.robot import load_robot
+    from ..model.loader import load_robot
 
     gravity: Any = args.gravity
     if getattr(args, "gravity_vector", None):

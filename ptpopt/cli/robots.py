@@ -15,8 +15,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model.library import arm_spec
-    from ..model.robot import bundled_robots
+    from ..model.library import arm_spec, bundled_robots
 
     for name, path in bundled_robots().items():
         spec = arm_spec(name)

@@ -2,7 +2,8 @@
 
 from .drives import Drive
 from .library import ArmSpec, arm_spec, bundled_arm_names, bundled_robots, robots_dir
-from .robot import Robot, load_robot
+from .loader import load_robot
+from .robot import Robot
 
 __all__ = [
     "ArmSpec",

@@ -1,7 +1,7 @@
 """URDF reading for the robot model: parse, validate, find the serial chain, lock joints.
 
 Everything here works on the ``lxml`` tree of a URDF, before Pinocchio sees
-it; :func:`ptpopt.model.robot.load_robot` calls these steps in order.
+it; :func:`ptpopt.model.loader.load_robot` calls these steps in order.
 """
 
 from __future__ import annotations

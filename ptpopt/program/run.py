@@ -13,7 +13,8 @@ import numpy as np
 
 from ..energy import PAPER_MODEL
 from ..exceptions import InvalidInputError, PtpoptError
-from ..model.robot import Robot, load_robot
+from ..model.loader import load_robot
+from ..model.robot import Robot
 from .engine import InlineExecutor, local_pool, run_tasks, stop_workers
 from .journal import Journal
 from .parse import Program, read_program

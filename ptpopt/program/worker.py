@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import PtpoptError
-from ..model.robot import THREADS_ENV, Robot, load_robot
+from ..model.loader import load_robot
+from ..model.robot import THREADS_ENV, Robot
 from ..version import __version__
 
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", THREADS_ENV)
