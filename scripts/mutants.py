@@ -125,7 +125,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "rotor_as_armature",
-        "ptpopt/model/robot.py",
+        "ptpopt/model/loader.py",
         (
             ('    if rotor_model == "exact":\n', "    if False:\n"),
             (
@@ -155,7 +155,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "gravity_sign",
-        "ptpopt/model/robot.py",
+        "ptpopt/model/loader.py",
         (
             "return np.array([0.0, 0.0, -STANDARD_GRAVITY])",
             "return np.array([0.0, 0.0, STANDARD_GRAVITY])",
@@ -505,7 +505,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "cli_number_without_exponent",
-        "ptpopt/cli.py",
+        "ptpopt/cli/args.py",
         (
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)([eE][+-]?\\d+)?$")',
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)$")',
