@@ -195,7 +195,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "no_refinement_between_samples",
-        "ptpopt/collision.py",
+        "ptpopt/collision/checker.py",
         (
             "        if len(t) > 1:\n            bad = self._refine(",
             "        if False:\n            bad = self._refine(",
@@ -452,7 +452,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "near_distance_cached",
-        "ptpopt/collision.py",
+        "ptpopt/collision/checker.py",
         ("                    req.enable_cached_gjk_guess = False", "                    pass"),
         ("tests/test_collision.py",),
         "the difference quotients' distances with coal's cached guess (history-dependent)",
@@ -643,7 +643,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_bound_without_breakpoints",
-        "ptpopt/collision.py",
+        "ptpopt/collision/checker.py",
         ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
         ("tests/test_mutant_kills_model.py",),
         "the clearance certificate's speed bound ignores the laws' breakpoint speeds",

@@ -102,11 +102,11 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from ._toml import read_toml
-from .exceptions import InvalidInputError, URDFError
-from .model.library import arm_spec_for_urdf, robot_mesh
-from .model.meshes import R_Z_UP_FROM_Y_UP, file_frame_scale, is_y_up
-from .model.robot import Robot
+from .._toml import read_toml
+from ..exceptions import InvalidInputError, URDFError
+from ..model.library import arm_spec_for_urdf, robot_mesh
+from ..model.meshes import R_Z_UP_FROM_Y_UP, file_frame_scale, is_y_up
+from ..model.robot import Robot
 
 DEFAULT_DT = 0.02
 """Coarse sample step of :meth:`CollisionChecker.check_trajectory` in [s]."""
