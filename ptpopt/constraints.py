@@ -9,7 +9,8 @@ The search keeps every candidate inside the exact box of speed limits
   means (:func:`limit_values`);
 * collisions and clearance (:class:`ptpopt.collision.CollisionChecker`),
   checked only on the result, at every instant (by a bound between samples),
-  with the clearance ``min_clearance`` (default :data:`DEFAULT_CLEARANCE`);
+  with the clearance ``min_clearance`` (default
+  :data:`ptpopt.collision.DEFAULT_CLEARANCE`);
 * :class:`CandidateValidator`: every law's candidate goes through the same
   checks (limits -> energy -> drive limits -> collision), and a candidate
   that fails is scaled back by bisection towards a motion that passed.
@@ -25,8 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .collision.clearance import clearance_issue
 from .energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
-from .exceptions import InvalidInputError
 
 if TYPE_CHECKING:
     from .laws import Trajectory
@@ -39,15 +40,6 @@ LIMIT_FIELDS = (
     ("peak_voltage", "bus_voltage", "V"),
 )
 """(breakdown peak, drive limit, unit) of the limits beyond speed."""
-
-DEFAULT_CLEARANCE = 1e-3
-"""Clearance in [m] a successful motion keeps when ``min_clearance`` is not given.
-
-A motion passes the collision check only when its distance to collision is
-*greater* than the clearance at every instant (certified between samples by
-:meth:`ptpopt.collision.CollisionChecker.check_trajectory`'s bound); 1 mm by
-default, so that a returned motion never touches. ``min_clearance=0``
-given explicitly still means no contact (distance > 0)."""
 
 BISECTION_STEPS = 30
 """Bisection steps of the scale-back of a candidate that fails a check."""
@@ -181,47 +173,6 @@ def drive_ratio(robot: Robot, breakdown: Any) -> float:
 def scale_text(scale: float) -> str:
     """A scale-back factor for a message: ``1 - 3.1e-06`` where four digits would say ``1``."""
     return f"{scale:.4g}" if not 0.9999 <= scale < 1.0 else f"1 - {1.0 - scale:.2g}"
-
-
-def collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:
-    """The collision checker that ``optimize(collision=..., obstacles=...)`` asks for.
-
-    Args:
-        robot: The robot.
-        collision: ``True`` (build one), ``False``/``None`` (no check), or a
-            :class:`ptpopt.collision.CollisionChecker` to use as it is.
-        obstacles: Obstacles for a checker built here (TOML path or sequence).
-
-    Returns:
-        The checker, or ``None`` when collision checking is off.
-
-    Raises:
-        InvalidInputError: Obstacles given with checking off, or given both
-            to a ready checker and here.
-    """
-    if collision is False or collision is None:
-        if obstacles is not None:
-            raise InvalidInputError("obstacles given but collision checking is off")
-        return None
-    from .collision import CollisionChecker  # imported here: coal is slow to import
-
-    if isinstance(collision, CollisionChecker):
-        if obstacles is not None:
-            raise InvalidInputError("give obstacles to the CollisionChecker, not to optimize")
-        return collision
-    return CollisionChecker.for_robot(robot, obstacles)
-
-
-def clearance_issue(checker: Any, traj: Trajectory, clearance: float) -> tuple[str, float]:
-    """Whether ``traj`` keeps more than ``clearance`` [m] at every instant.
-
-    Returns:
-        ``(issue, min_distance)``: ``issue`` is ``""`` when the check's bound
-        certifies the clearance, else what failed (pair, distance, time);
-        ``min_distance`` is the smallest sampled distance [m].
-    """
-    check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))
-    return ("" if check.collision_free else check.describe()), check.min_distance
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_arms  # noqa: E402
 
 import ptpopt  # noqa: E402
-from ptpopt.constraints import DEFAULT_CLEARANCE  # noqa: E402
+from ptpopt.collision import DEFAULT_CLEARANCE  # noqa: E402
 
 
 def joint_energies(breakdown: Any) -> np.ndarray:

@@ -195,7 +195,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "no_refinement_between_samples",
-        "ptpopt/collision/checker.py",
+        "ptpopt/collision/trajectory.py",
         (
             "        if len(t) > 1:\n            bad = self._refine(",
             "        if False:\n            bad = self._refine(",
@@ -572,7 +572,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "checker_margin_ignored",
-        "ptpopt/constraints.py",
+        "ptpopt/collision/clearance.py",
         (
             "check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))",
             "check = checker.check_trajectory(traj, margin=clearance)",
@@ -643,7 +643,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_bound_without_breakpoints",
-        "ptpopt/collision/checker.py",
+        "ptpopt/collision/trajectory.py",
         ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
         ("tests/test_mutant_kills_model.py",),
         "the clearance certificate's speed bound ignores the laws' breakpoint speeds",

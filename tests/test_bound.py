@@ -16,7 +16,7 @@ from ptpopt.bound import (
     energy_bound,
     fine_grid_energy,
 )
-from ptpopt.constraints import DEFAULT_CLEARANCE
+from ptpopt.collision import DEFAULT_CLEARANCE
 from ptpopt.energy import energy
 from ptpopt.exceptions import InvalidInputError, PtpoptError
 from ptpopt.optimize import optimize

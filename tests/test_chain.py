@@ -348,9 +348,9 @@ def test_the_collision_checker_sees_the_rest_of_the_robot():
     assert frozenset(("arm_left_7_link", "leg_left_3_link")) in pairs
     assert frozenset(("arm_right_4_link", "leg_left_3_link")) not in pairs  # both fixed
     # by default the SRDF beside the URDF drops the pairs it disables, and only those
-    from ptpopt.collision.checker import _srdf_disabled_pairs, sibling_srdf
+    from ptpopt.collision.pairs import sibling_srdf, srdf_disabled_pairs
 
-    disabled = _srdf_disabled_pairs(sibling_srdf(TALOS))
+    disabled = srdf_disabled_pairs(sibling_srdf(TALOS))
     default = {frozenset(p) for p in CollisionChecker(robot).pairs}
     assert default == pairs - disabled
     assert frozenset(("arm_left_5_link", "arm_left_7_link")) in disabled & pairs

@@ -21,8 +21,7 @@ import pytest
 
 import ptpopt
 from ptpopt import load_robot
-from ptpopt.collision import DISTANCE_TOLERANCE, CollisionChecker, Obstacle
-from ptpopt.constraints import DEFAULT_CLEARANCE
+from ptpopt.collision import DEFAULT_CLEARANCE, DISTANCE_TOLERANCE, CollisionChecker, Obstacle
 from ptpopt.problem import build_problem
 
 UR5_HOME = np.array((0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0))

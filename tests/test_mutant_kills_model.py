@@ -16,8 +16,7 @@ import pytest
 
 import ptpopt
 from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
-from ptpopt.collision import CollisionChecker
-from ptpopt.constraints import clearance_issue
+from ptpopt.collision import CollisionChecker, clearance_issue
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.laws.lobe import lobe
 from ptpopt.program import optimize_program

@@ -12,9 +12,10 @@ import pytest
 
 import ptpopt
 from ptpopt.collision import Obstacle, load_obstacles
+from ptpopt.collision.obstacles import obstacle_list
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.outputs.obstacles import obstacle_list, obstacle_pose, plane_section
+from ptpopt.outputs.obstacles import obstacle_pose, plane_section
 from ptpopt.outputs.plots import path_figure
 from ptpopt.outputs.replay import (
     BROWSERS,

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import DEFAULT_CLEARANCE, clearance_issue, collision_checker
+from ..collision import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError, SolverUnavailableError
 from ..laws.motion_law import sample_times
@@ -338,7 +338,7 @@ def energy_bound(
             A move whose reference already comes closer (which the planner
             refuses) gets no constraint, only that check.
         min_clearance: Clearance in [m] of that constraint; default the
-            planner's (:data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
+            planner's (:data:`~ptpopt.collision.DEFAULT_CLEARANCE`).
         hessian: IPOPT's Hessian of the Lagrangian, one of :data:`HESSIANS`:
             ``"exact"`` (default) or ``"limited-memory"``.
 

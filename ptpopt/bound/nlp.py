@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._interrupt import interruptible
+from ..collision import distance_gradient
 from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
@@ -336,8 +337,6 @@ def distance_callback(ca: Any, clear: Clearance, n: int, K: int, keep: list[Any]
     Each point's distance depends on that point's ``q`` only: the Jacobian is
     block diagonal, ``2 n`` distance evaluations per point.
     """
-    from ..collision import distance_gradient  # imported here: collision loads coal's meshes
-
     rows = np.repeat(np.arange(K), n)
     cols = np.arange(n * K)
     jac_sp = ca.Sparsity.triplet(K, n * K, rows.tolist(), cols.tolist())

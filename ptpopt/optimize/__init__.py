@@ -131,7 +131,7 @@ def optimize(
         min_clearance: Clearance in [m]: the returned motion's distance to
             collision stays greater than it at every instant (certified
             between samples by a bound, see :mod:`ptpopt.collision`).
-            Default ``None``: :data:`ptpopt.constraints.DEFAULT_CLEARANCE`
+            Default ``None``: :data:`ptpopt.collision.DEFAULT_CLEARANCE`
             (1 mm); ``0`` means no contact (distance > 0).
         energy_model: How power becomes energy drawn (per-motor resistors as
             in the paper, a shared DC bus, storage, the gearbox direction);

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..collision import distance_gradient
 from ..laws.double_trapezoid import double_trapezoid
 from ..problem import ALPHA_RANGE
 from .active_set import Constraints, ScaledObjective, box_to_scaled, scaled_to_box, slsqp_polish
@@ -240,8 +241,6 @@ class KnotDistances:
         Q = self.positions(x)
         if not np.all(np.isfinite(Q)):
             return np.zeros((len(Q), x.size))
-        from ..collision import distance_gradient  # imported here, as the checker is
-
         g = distance_gradient(self.checker, Q, JAC_STEP)  # (S, n)
         blocks = [g[:, [k]] * self.BdN * s for k, s in zip(self.joints, self.scale, strict=True)]
         return np.concatenate(blocks, axis=1)

@@ -59,7 +59,8 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import legendre as L
 
-from ..constraints import clearance_issue, has_drive_limits, scale_text
+from ..collision import clearance_issue
+from ..constraints import has_drive_limits, scale_text
 from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
 from ..energy.gradient import differentiable, node_sensitivities
 from ..energy.quadrature import quadrature

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import DEFAULT_CLEARANCE, CandidateValidator, collision_checker
+from ..collision import DEFAULT_CLEARANCE, collision_checker
+from ..constraints import CandidateValidator
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
@@ -38,7 +39,7 @@ class SearchSettings:
         maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
         min_clearance: Distance in [m] the returned motion stays above at
-            every instant (``None`` given: :data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
+            every instant (``None`` given: :data:`~ptpopt.collision.DEFAULT_CLEARANCE`).
         energy_model: The :class:`~ptpopt.energy.EnergyModel`.
     """
 

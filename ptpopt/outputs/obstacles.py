@@ -9,38 +9,12 @@ objects; the planar path plot draws their section by the arm's plane.
 from __future__ import annotations
 
 import math
-import os
 from typing import Any
 
 import numpy as np
 
-from ..exceptions import InvalidInputError
-
 CYLINDER_SIDES = 64
 """Sides of the prism that stands for a cylinder in a plane section."""
-
-
-def obstacle_list(obstacles: Any) -> tuple[Any, ...]:
-    """Obstacles from a TOML path, a sequence of :class:`~ptpopt.collision.Obstacle`, or ``None``.
-
-    Raises:
-        InvalidInputError: A bad file, or items that are not obstacles.
-    """
-    if obstacles is None:
-        return ()
-    from ..collision import Obstacle, load_obstacles
-
-    if isinstance(obstacles, (str, os.PathLike)):
-        return load_obstacles(obstacles)
-    try:
-        out = tuple(obstacles)
-    except TypeError:
-        out = (obstacles,)
-    if not all(isinstance(o, Obstacle) for o in out):
-        raise InvalidInputError(
-            "obstacles must be a TOML path or ptpopt.collision.Obstacle objects"
-        )
-    return out
 
 
 def _rotation(rpy: Any) -> np.ndarray:

@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
+from ..collision.obstacles import obstacle_list
 from ..energy import DriveArrays, armature_voltage, motor_current
 from ..exceptions import InvalidInputError, PtpoptError
 from .naming import case_slug
-from .obstacles import obstacle_list, plane_section
+from .obstacles import plane_section
 
 SAMPLES = 2001
 """Samples of each motion used for the power and energy curves."""

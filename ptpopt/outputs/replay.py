@@ -70,9 +70,10 @@ from typing import Any
 
 import numpy as np
 
+from ..collision.obstacles import obstacle_list
 from ..exceptions import InvalidInputError, PtpoptError, URDFError
 from .naming import case_slug
-from .obstacles import obstacle_corners, obstacle_list, obstacle_pose
+from .obstacles import obstacle_corners, obstacle_pose
 
 MESH_BUDGET = 1_500_000
 """Raw mesh bytes (all copies of all meshes on the page) for ``"auto"``.
