@@ -102,7 +102,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_margin_sign",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)",
             "vlim = self.robot.velocity_limit[ks] * (1 + SPEED_MARGIN)",
@@ -215,7 +215,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "position_check_removed",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:",
             "if False:",
@@ -225,7 +225,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_check_ge",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "if vmax[k] > self.robot.velocity_limit[k]:",
             "if vmax[k] >= self.robot.velocity_limit[k]:",
@@ -286,7 +286,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "bottleneck_fastest_joint",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "np.flatnonzero(T_each >= T * (1 - 1e-9))",
             "np.flatnonzero(T_each <= T_each.min() * (1 + 1e-9))",
@@ -296,7 +296,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "cycle_time_rounded_down",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "        T *= 1 + 2.0**-50\n        if accel_time is None:",
             "        T *= 1 - 2.0**-50\n        if accel_time is None:",
@@ -306,14 +306,14 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "reference_ta_of_cruise",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         ("        Ta = f * T\n    else:", "        Ta = f * float(need.max())\n    else:"),
         OPTIMIZE,
         "the reference's Ta a fraction of the cruise time, not of T",
     ),
     m(
         "accel_time_counted_twice",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         ("        T_each = need + Ta\n", "        T_each = need + 2 * Ta\n"),
         ("tests/test_optimize.py",),
         "accel_time in seconds: T = |dq|/v + 2 Ta (no joint then at its limit)",

@@ -4,7 +4,7 @@ The bounds were found on a 129-point time grid: one move's lower bound came
 out -2.37523 instead of the exact -2.37507, leaving the limit by 9e-5 rad at
 that bound. Here a move whose position limit binds at most split times is
 checked against a brute-force search over 10^6 time samples (plus every
-breakpoint) of the laws' own ``at_time``, independent of ``problem.py``.
+breakpoint) of the laws' own ``at_time``, independent of ``ptpopt/problem/reference.py``.
 """
 
 from __future__ import annotations

@@ -15,11 +15,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .exceptions import InvalidInputError
-from .laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
-from .laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
-from .laws.lobe import lobe
-from .model.robot import Robot
+from ..exceptions import InvalidInputError
+from ..laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from ..laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from ..laws.lobe import lobe
+from ..model.robot import Robot
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
 """Default ``Ta / T`` of the reference trapezoid (the paper does not give it)."""
