@@ -408,7 +408,7 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- issue 15: the bound's exact Hessian and the transcription start -------------
     m(
         "hessian_qq_block_dropped",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/nlp.py",
         ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
         ("tests/test_bound.py",),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
@@ -486,7 +486,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "fast_position_room_ignored",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/nlp.py",
         ("        room = self.position_room\n", "        room = 0.0\n"),
         ("tests/test_fast_search.py",),
         "the fast search's room inside the position limits left out (the limits still imposed "
@@ -699,7 +699,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "ipopt_without_wall_time",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/nlp.py",
         (
             '            opts["ipopt.max_wall_time"] = max(left, 1e-3)\n',
             "            pass\n",

@@ -227,7 +227,7 @@ def test_the_clearance_carries_to_the_finer_mesh() -> None:
 
 def test_clear_from_coarser_takes_the_neighbours_of_constrained_nodes() -> None:
     """Every finer node within one coarse interval of a constrained node, and the guess's own."""
-    from ptpopt.bound import nlp
+    from ptpopt.transcription import nlp
 
     class Far:  # no node near contact: the guess adds its closest node only
         def min_distance(self, q: np.ndarray) -> np.ndarray:
@@ -267,8 +267,8 @@ def test_a_reference_that_collides_gets_no_clearance_constraint() -> None:
 def test_distance_derivatives_match_differences() -> None:
     """The clearance rows' Jacobian and Hessian callbacks, on a UR5 contact."""
     ca = pytest.importorskip("casadi")
-    from ptpopt.bound import nlp
     from ptpopt.collision import CollisionChecker
+    from ptpopt.transcription import nlp
 
     robot = ptpopt.load_robot("ur5")
     clear = nlp.Clearance(CollisionChecker(robot), 1e-3)
@@ -337,7 +337,7 @@ def test_mesh_convergence_and_variants(name: str) -> None:
 @pytest.mark.parametrize("arm", ["planar_2r", "ur5"])
 def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
     """Dynamics.hessian against central differences of J(x)^T mu, every block."""
-    from ptpopt.bound.nlp import Dynamics
+    from ptpopt.transcription.nlp import Dynamics
 
     rng = np.random.default_rng(7)
     robot = ptpopt.load_robot(arm)
@@ -363,7 +363,7 @@ def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
 
 def test_rnea_derivatives_of_free_joints_only() -> None:
     """Dynamics(free=...): the full derivatives' free blocks exactly, zeros elsewhere."""
-    from ptpopt.bound.nlp import Dynamics
+    from ptpopt.transcription.nlp import Dynamics
 
     rng = np.random.default_rng(3)
     robot = ptpopt.load_robot("ur5")
@@ -392,7 +392,7 @@ def test_fixed_end_nodes_below_the_floor_are_not_constrained() -> None:
     """A start closer than the floor is a constant row IPOPT cannot satisfy: left out."""
     from types import SimpleNamespace
 
-    from ptpopt.bound.nlp import Clearance, _satisfiable
+    from ptpopt.transcription.nlp import Clearance, _satisfiable
 
     robot = ptpopt.load_robot("planar_2r")
     problem = ptpopt.build_problem(robot, [0.0, 0.5], [1.0, 1.0])
@@ -453,7 +453,8 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool)
     blocks that couple joints, the multiplier mapping and the sparsity order all count;
     with the clearance, the distance rows at three nodes too.
     """
-    from ptpopt.bound import load_casadi, mesh_nodes, nlp
+    from ptpopt.bound import mesh_nodes
+    from ptpopt.transcription import load_casadi, nlp
 
     ca = load_casadi()
     rng = np.random.default_rng(0)

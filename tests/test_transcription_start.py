@@ -8,6 +8,7 @@ applies, falls back where it cannot, and what it buys on a Panda move.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 import numpy as np
 import pytest
@@ -67,14 +68,14 @@ def test_the_contract_holds_from_the_start(label: str) -> None:
 
 
 def test_falls_back_when_ipopt_gives_nothing_usable(monkeypatch) -> None:
-    import ptpopt.bound.nlp as nlp
+    start = importlib.import_module("ptpopt.optimize.transcription_start")
 
-    solve = nlp.solve_mesh
+    solve = start.solve_mesh
 
     def infeasible(*args, **kwargs):
         return dataclasses.replace(solve(*args, **kwargs), status="Infeasible_Problem_Detected")
 
-    monkeypatch.setattr(nlp, "solve_mesh", infeasible)
+    monkeypatch.setattr(start, "solve_mesh", infeasible)
     robot, q0, q1 = _case("b")
     res = optimize(robot, q0, q1, law="piecewise-linear")
     assert FELL_BACK in res.message and "Infeasible_Problem_Detected" in res.message

@@ -34,8 +34,9 @@ integral is minimised. The NLP is solved by IPOPT through CasADi
 (``pip install ptpopt[bound]``, i.e. ``casadi``) with the exact Hessian of
 the Lagrangian (CasADi differentiates the polynomial parts; the RNEA's
 second derivatives come from batched Pinocchio differences, exact in
-``qdot`` and ``qddot``, forward in ``q``, see :meth:`.nlp.Dynamics.hessian`), starting from
-the reference motion; each finer mesh starts from the coarser solution.
+``qdot`` and ``qddot``, forward in ``q``, see
+:meth:`ptpopt.transcription.dynamics.Dynamics.hessian`), starting from the
+reference motion; each finer mesh starts from the coarser solution.
 ``hessian="limited-memory"`` keeps IPOPT's L-BFGS approximation, which on
 6-joint arms stalls at the "acceptable" level.
 
@@ -70,8 +71,8 @@ on 60 intervals and stopped "acceptable" on 120, 38.9 s in all, at the same
 energy to 2e-6 relative.
 
 Layout: :mod:`.certificate` (:func:`energy_bound`, :class:`Bound`),
-:mod:`.nlp` (the transcription, solved by IPOPT), :mod:`.check` (the
-independent fine-grid energy check).
+:mod:`.check` (the independent fine-grid energy check, the mesh); the
+transcription itself is :mod:`ptpopt.transcription`.
 """
 
 from ..exceptions import SolverUnavailableError
@@ -83,9 +84,8 @@ from .certificate import (
     Bound,
     MeshLevel,
     energy_bound,
-    load_casadi,
 )
-from .check import CHECK_SAMPLES, fine_grid_energy, mesh_nodes, spline_at
+from .check import CHECK_SAMPLES, fine_grid_energy, mesh_nodes
 
 __all__ = [
     "CHECK_SAMPLES",
@@ -98,7 +98,5 @@ __all__ = [
     "SolverUnavailableError",
     "energy_bound",
     "fine_grid_energy",
-    "load_casadi",
     "mesh_nodes",
-    "spline_at",
 ]

@@ -13,12 +13,13 @@ import numpy as np
 
 from ..collision import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import PAPER_MODEL, EnergyModel
-from ..exceptions import InvalidInputError, SolverUnavailableError
+from ..exceptions import InvalidInputError
 from ..laws.motion_law import sample_times
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
-from .check import fine_grid_energy, mesh_nodes, spline_at
-from .nlp import Clearance, Solution, solve_mesh, split_state
+from ..transcription.nlp import Clearance, Solution, load_casadi, solve_mesh, split_state
+from ..transcription.spline import spline_at
+from .check import fine_grid_energy, mesh_nodes
 
 DEFAULT_NODES = 120
 """Intervals of the finest mesh used by :func:`energy_bound`."""
@@ -37,21 +38,6 @@ VARIANTS = {
     "b": "every joint is free",
 }
 """Registry of the bound variants."""
-
-
-def load_casadi() -> Any:
-    """The ``casadi`` module, with IPOPT.
-
-    Raises:
-        SolverUnavailableError: CasADi is missing or has no IPOPT plugin.
-    """
-    try:
-        import casadi
-    except ImportError as err:
-        raise SolverUnavailableError(str(err)) from None
-    if not casadi.has_nlpsol("ipopt"):
-        raise SolverUnavailableError("this CasADi build has no IPOPT plugin")
-    return casadi
 
 
 @dataclass(frozen=True)
@@ -330,7 +316,7 @@ def energy_bound(
             collision constraint and no check). Where a mesh's solution comes
             closer than ``min_clearance``, that mesh is solved again with the
             distance constrained at the mesh nodes near contact (see
-            :func:`~ptpopt.bound.nlp.solve_mesh`): a relaxation of keeping it
+            :func:`~ptpopt.transcription.nlp.solve_mesh`): a relaxation of keeping it
             at every instant, so still a bound. The final motion is then
             checked at every instant as the planner's results are, and
             :attr:`Bound.clearance_issue` says whether it keeps the clearance

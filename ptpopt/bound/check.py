@@ -1,4 +1,4 @@
-"""The bound's independent energy check and its piecewise-quadratic motions."""
+"""The bound's independent energy check, and its mesh."""
 
 from __future__ import annotations
 
@@ -12,17 +12,6 @@ from ..model.robot import Robot
 
 CHECK_SAMPLES = 20001
 """Samples of the independent fine-grid energy check."""
-
-
-def spline_at(
-    tn: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(q, v, a)`` of the C1 piecewise-quadratic spline with node values ``q, v``."""
-    t = np.clip(np.asarray(t, dtype=float), tn[0], tn[-1])
-    k = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, len(tn) - 2)
-    s = (t - tn[k])[..., None]
-    ak = a[k]
-    return q[k] + v[k] * s + 0.5 * ak * s**2, v[k] + ak * s, ak
 
 
 def mesh_nodes(T: float, Ta: float, n: int) -> np.ndarray:

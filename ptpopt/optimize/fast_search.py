@@ -35,6 +35,7 @@ import numpy as np
 from ..constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
+from ..transcription.nlp import Clearance
 from .budget import check
 from .clearance import SAMPLE_MARGIN
 from .double_trapezoid import check_reference
@@ -165,7 +166,7 @@ MAX_ROOM = 0.01
 def _clearance(run: Run, margin: float) -> Any:
     """The clearance the transcription keeps where its motion comes near contact (or ``None``).
 
-    Imposed at the mesh nodes (:func:`ptpopt.bound.nlp.solve_mesh`), ``margin``
+    Imposed at the mesh nodes (:func:`ptpopt.transcription.solve_mesh`), ``margin``
     [m] above the clearance for what the motion dips between them (first
     :data:`~.clearance.SAMPLE_MARGIN`). Where it dips below the clearance,
     the transcription runs again with twice that dip (at least the margin
@@ -175,8 +176,6 @@ def _clearance(run: Run, margin: float) -> Any:
     """
     if run.checker is None:
         return None
-    from ..bound.nlp import Clearance
-
     return Clearance(run.checker, max(run.settings.min_clearance, run.checker.margin) + margin)
 
 

@@ -1,6 +1,6 @@
 """A start for the piecewise-linear search: the direct transcription, solved by IPOPT.
 
-The bound's transcription (:mod:`ptpopt.bound.nlp`) moves each joint with a
+The direct transcription (:mod:`ptpopt.transcription`, the bound's) moves each joint with a
 constant acceleration per mesh interval, i.e. a velocity linear between the
 mesh nodes and zero at ``0`` and ``T``: on a mesh whose nodes are among the
 law's knots, it is the piecewise-linear law's own family of motions. Solved
@@ -25,6 +25,8 @@ from ..energy import PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError, SolverUnavailableError
 from ..laws import Trajectory
 from ..problem import PTPProblem
+from ..transcription.nlp import load_casadi, solve_mesh, split_state
+from .budget import remaining
 
 START_TOL = 1e-6
 """IPOPT's tolerance for the start (SLSQP polishes after it)."""
@@ -54,8 +56,6 @@ def unsupported(problem: PTPProblem, model: EnergyModel) -> str | None:
     if robot.acceleration_limit is not None:
         return "the transcription has no acceleration limits"
     try:
-        from ..bound import load_casadi
-
         load_casadi()
     except SolverUnavailableError as err:
         return f"CasADi with IPOPT is not available ({err})"
@@ -105,15 +105,12 @@ def transcribe(
         guess: IPOPT's starting motion.
         tol: IPOPT's tolerance.
         speed_scale: Factor on the speed limits of ``joints`` in the NLP.
-        clearance: A :class:`ptpopt.bound.nlp.Clearance` to keep at the mesh
+        clearance: A :class:`ptpopt.transcription.Clearance` to keep at the mesh
             nodes where the unconstrained solution comes closer (``None``: none).
         limit_scale: Factor on the drive limits in the NLP.
         position_room: Room [rad or m] inside the position limits in the NLP
-            (see :func:`ptpopt.bound.nlp.solve_mesh`).
+            (see :func:`ptpopt.transcription.solve_mesh`).
     """
-    from ..bound import load_casadi
-    from ..bound.nlp import solve_mesh, split_state
-
     ca = load_casadi()
     T = problem.duration
     tn = np.concatenate([[0.0], np.asarray(mesh_knots, dtype=float), [T]])
@@ -123,7 +120,7 @@ def transcribe(
         sol = solve_mesh(
             ca, problem, tn, start, fixed, START_QUAD, tol, START_MAX_ITER, False, "exact",
             limit_scale, clearance=clearance, speed_scale=speed_scale,
-            position_room=position_room,
+            position_room=position_room, time_left=remaining,
         )  # fmt: skip
     except (RuntimeError, InvalidInputError) as err:
         return Transcribed(None, f"transcription failed ({err})")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,9 +20,26 @@ from .._interrupt import interruptible
 from ..collision import distance_gradient
 from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
+from ..exceptions import SolverUnavailableError
 from ..model.robot import Robot
 from ..problem import PTPProblem
-from .check import spline_at
+from .spline import spline_at
+
+
+def load_casadi() -> Any:
+    """The ``casadi`` module, with IPOPT.
+
+    Raises:
+        SolverUnavailableError: CasADi is missing or has no IPOPT plugin.
+    """
+    try:
+        import casadi
+    except ImportError as err:
+        raise SolverUnavailableError(str(err)) from None
+    if not casadi.has_nlpsol("ipopt"):
+        raise SolverUnavailableError("this CasADi build has no IPOPT plugin")
+    return casadi
+
 
 HESS_STEP = 1e-4
 """Central-difference step in ``q`` [rad] of :meth:`Dynamics.hessian`."""
@@ -764,6 +781,7 @@ def solve_mesh(
     coarser: Solution | None = None,
     speed_scale: float = 1.0,
     position_room: float = 0.0,
+    time_left: Callable[[], float | None] | None = None,
 ) -> Solution:
     """Build and solve the NLP on one mesh.
 
@@ -791,6 +809,8 @@ def solve_mesh(
         position_room: Distance [rad or m] kept inside the position limits,
             at the nodes and (from the first solve) at the quadrature points,
             except where the guess itself is closer to a limit.
+        time_left: Seconds left of a search's budget, read before each IPOPT
+            solve as its ``max_wall_time`` (``None``: no budget).
 
     Position limits hold at the nodes; where the solution leaves one between
     nodes, the NLP is solved again from it with the limits imposed at the
@@ -813,7 +833,7 @@ def solve_mesh(
     """
     run = _MeshSolve(
         ca, problem, tn, tuple(fixed), quad, tol, max_iter, hessian, limit_scale, speed_scale,
-        position_room,
+        position_room, time_left,
     )  # fmt: skip
     near = None
     if clearance is not None and coarser is not None and coarser.constrained:
@@ -880,6 +900,7 @@ class _MeshSolve:
     limit_scale: float
     speed_scale: float = 1.0
     position_room: float = 0.0
+    time_left: Callable[[], float | None] | None = None
 
     def once(
         self, guess: Any, warm: bool, positions: bool, clear: tuple[Clearance, np.ndarray] | None
@@ -901,9 +922,7 @@ class _MeshSolve:
         )
         lbx, ubx, x0 = _variable_bounds(problem, m, self.fixed, self.speed_scale, room)
         opts = ipopt_options(self.tol, self.max_iter, warm, self.hessian)
-        from ..optimize.budget import remaining  # here: ptpopt.optimize imports this module
-
-        left = remaining()
+        left = None if self.time_left is None else self.time_left()
         if left is not None:  # a search's max_time (IPOPT stops; the caller then says so)
             opts["ipopt.max_wall_time"] = max(left, 1e-3)
         if exact:
