@@ -408,7 +408,7 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- issue 15: the bound's exact Hessian and the transcription start -------------
     m(
         "hessian_qq_block_dropped",
-        "ptpopt/transcription/nlp.py",
+        "ptpopt/transcription/dynamics.py",
         ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
         ("tests/test_bound.py",),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",

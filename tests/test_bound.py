@@ -227,7 +227,7 @@ def test_the_clearance_carries_to_the_finer_mesh() -> None:
 
 def test_clear_from_coarser_takes_the_neighbours_of_constrained_nodes() -> None:
     """Every finer node within one coarse interval of a constrained node, and the guess's own."""
-    from ptpopt.transcription import nlp
+    from ptpopt.transcription import clearance, spline
 
     class Far:  # no node near contact: the guess adds its closest node only
         def min_distance(self, q: np.ndarray) -> np.ndarray:
@@ -235,10 +235,10 @@ def test_clear_from_coarser_takes_the_neighbours_of_constrained_nodes() -> None:
 
     t = np.linspace(0.0, 1.0, 5)
     z = np.zeros((5, 2))
-    coarser = nlp.Solution(t, z, z, z[:-1], 0.0, "", True, 0, clear_nodes=(2,))
+    coarser = spline.Solution(t, z, z, z[:-1], 0.0, "", True, 0, clear_nodes=(2,))
     tn = np.linspace(0.0, 1.0, 9)
     guess = (lambda tt: np.column_stack([1.0 - tt, tt]),)
-    got = nlp._clear_from_coarser(tn, guess, coarser, nlp.Clearance(Far(), 1e-3))
+    got = clearance.clear_from_coarser(tn, guess, coarser, clearance.Clearance(Far(), 1e-3))
     # within 0.25 s of t = 0.5: nodes 2..6; the guess's closest node: t = 1 (node 8)
     assert got.tolist() == [2, 3, 4, 5, 6, 8]
 
@@ -268,10 +268,10 @@ def test_distance_derivatives_match_differences() -> None:
     """The clearance rows' Jacobian and Hessian callbacks, on a UR5 contact."""
     ca = pytest.importorskip("casadi")
     from ptpopt.collision import CollisionChecker
-    from ptpopt.transcription import nlp
+    from ptpopt.transcription import clearance
 
     robot = ptpopt.load_robot("ur5")
-    clear = nlp.Clearance(CollisionChecker(robot), 1e-3)
+    clear = clearance.Clearance(CollisionChecker(robot), 1e-3)
     # the forearm in the wrist (-1.9 cm): scripts/bench_arms.py's ur5 move 23, its
     # optimum without collision checks at 0.48 s
     base = np.array([-0.366, 3.08, -2.297, 0.814, -2.417, 2.912])
@@ -279,7 +279,7 @@ def test_distance_derivatives_match_differences() -> None:
     K, n = q.shape
     keep: list = []
     x = ca.MX.sym("x", n * K)
-    cb = nlp.distance_callback(ca, clear, n, K, keep)
+    cb = clearance.distance_callback(ca, clear, n, K, keep)
     jac = np.asarray(ca.Function("J", [x], [ca.jacobian(cb(x), x)])(q.ravel()))
     fd = np.zeros_like(jac)
     for i in range(n * K):
@@ -290,7 +290,7 @@ def test_distance_derivatives_match_differences() -> None:
     assert np.abs(fd).max() > 1e-3  # the wrist joints move the distance
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-6 * np.abs(fd).max())
     lam = np.array([1.0, -2.0, 0.5, 3.0])
-    H = nlp.distance_hessian(clear, q, lam)
+    H = clearance.distance_hessian(clear, q, lam)
     for k in range(K):
 
         def grad(y: np.ndarray) -> np.ndarray:
@@ -337,7 +337,7 @@ def test_mesh_convergence_and_variants(name: str) -> None:
 @pytest.mark.parametrize("arm", ["planar_2r", "ur5"])
 def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
     """Dynamics.hessian against central differences of J(x)^T mu, every block."""
-    from ptpopt.transcription.nlp import Dynamics
+    from ptpopt.transcription.dynamics import Dynamics
 
     rng = np.random.default_rng(7)
     robot = ptpopt.load_robot(arm)
@@ -363,7 +363,7 @@ def test_rnea_hessian_matches_differences_of_the_jacobian(arm: str) -> None:
 
 def test_rnea_derivatives_of_free_joints_only() -> None:
     """Dynamics(free=...): the full derivatives' free blocks exactly, zeros elsewhere."""
-    from ptpopt.transcription.nlp import Dynamics
+    from ptpopt.transcription.dynamics import Dynamics
 
     rng = np.random.default_rng(3)
     robot = ptpopt.load_robot("ur5")
@@ -392,18 +392,18 @@ def test_fixed_end_nodes_below_the_floor_are_not_constrained() -> None:
     """A start closer than the floor is a constant row IPOPT cannot satisfy: left out."""
     from types import SimpleNamespace
 
-    from ptpopt.transcription.nlp import Clearance, _satisfiable
+    from ptpopt.transcription.clearance import Clearance, satisfiable
 
     robot = ptpopt.load_robot("planar_2r")
     problem = ptpopt.build_problem(robot, [0.0, 0.5], [1.0, 1.0])
     near = {0.0: 0.004, 1.0: 0.02}  # distance by the first joint's position: start, goal
     checker = SimpleNamespace(min_distance=lambda q: np.array([near[float(r[0])] for r in q]))
     spec = Clearance(checker, 0.01)
-    assert _satisfiable(problem, (spec, np.array([0, 3, 9])), 9)[1].tolist() == [3, 9]
-    assert _satisfiable(problem, (spec, np.array([3, 4])), 9)[1].tolist() == [3, 4]
-    assert _satisfiable(problem, (spec, np.array([0])), 9) is None
+    assert satisfiable(problem, (spec, np.array([0, 3, 9])), 9)[1].tolist() == [3, 9]
+    assert satisfiable(problem, (spec, np.array([3, 4])), 9)[1].tolist() == [3, 4]
+    assert satisfiable(problem, (spec, np.array([0])), 9) is None
     near[1.0] = 0.001
-    assert _satisfiable(problem, (spec, np.array([2, 9])), 9)[1].tolist() == [2]
+    assert satisfiable(problem, (spec, np.array([2, 9])), 9)[1].tolist() == [2]
 
 
 def test_exact_hessian_reaches_the_limited_memory_bound() -> None:
@@ -454,7 +454,7 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool)
     with the clearance, the distance rows at three nodes too.
     """
     from ptpopt.bound import mesh_nodes
-    from ptpopt.transcription import load_casadi, nlp
+    from ptpopt.transcription import Clearance, load_casadi, mesh
 
     ca = load_casadi()
     rng = np.random.default_rng(0)
@@ -463,7 +463,7 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool)
     ref = problem.reference
     guess = tuple((lambda t, i=i: ref.at_time(t)[i]) for i in range(3))
     tn = mesh_nodes(problem.duration, problem.accel_time, 6)
-    m = nlp._mesh_and_guess(problem, tn, guess, 2)
+    m = mesh.mesh_and_guess(problem, tn, guess, 2)
     clear = None
     if with_clearance:  # a smooth stand-in for the distance: the plumbing is what counts here
 
@@ -475,9 +475,9 @@ def test_hess_lag_is_the_hessian_of_casadis_own_lagrangian(with_clearance: bool)
             def min_distance_near(self, q: np.ndarray, near: np.ndarray) -> np.ndarray:
                 return self.min_distance(near.reshape(-1, near.shape[-1])).reshape(near.shape[:2])
 
-        clear = (nlp.Clearance(Smooth(), 1e-3), np.array([1, 3, 5]))
+        clear = (Clearance(Smooth(), 1e-3), np.array([1, 3, 5]))
     keep: list = []  # the CasADi callbacks live as long as this list (a named one: not garbage)
-    w, f, g, _, _, hess = nlp._nlp(ca, robot, m, keep, True, clear=clear)
+    w, f, g, _, _, hess = mesh.build_nlp(ca, robot, m, keep, True, clear=clear)
     lam_f, lam = 0.7, rng.normal(size=g.shape[0])
     x = 0.3 * rng.normal(size=w.shape[0])
     grad = ca.Function("grad", [w], [ca.gradient(lam_f * f + ca.dot(ca.DM(lam), g), w)])

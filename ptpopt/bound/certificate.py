@@ -17,8 +17,9 @@ from ..exceptions import InvalidInputError
 from ..laws.motion_law import sample_times
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
-from ..transcription.nlp import Clearance, Solution, load_casadi, solve_mesh, split_state
-from ..transcription.spline import spline_at
+from ..transcription.clearance import Clearance
+from ..transcription.nlp import load_casadi, solve_mesh, split_state
+from ..transcription.spline import Solution, spline_at
 from .check import fine_grid_energy, mesh_nodes
 
 DEFAULT_NODES = 120

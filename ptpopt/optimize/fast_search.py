@@ -35,7 +35,7 @@ import numpy as np
 from ..constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
 from ..energy import EnergyBreakdown
 from ..laws import Trajectory
-from ..transcription.nlp import Clearance
+from ..transcription.clearance import Clearance
 from .budget import check
 from .clearance import SAMPLE_MARGIN
 from .double_trapezoid import check_reference

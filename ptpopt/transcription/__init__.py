@@ -13,8 +13,9 @@ piecewise-linear law's start and fast search
 (:mod:`ptpopt.optimize.piecewise_linear`).
 """
 
-from .nlp import Clearance, Solution, leaves_position_limits, load_casadi, solve_mesh, split_state
-from .spline import spline_at
+from .clearance import Clearance
+from .nlp import leaves_position_limits, load_casadi, solve_mesh, split_state
+from .spline import Solution, spline_at
 
 __all__ = [
     "Clearance",

@@ -2,9 +2,31 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+
+@dataclass
+class Solution:
+    """IPOPT's solution on one mesh (node values, interval accelerations)."""
+
+    t: np.ndarray
+    q: np.ndarray  # (N+1, n)
+    v: np.ndarray  # (N+1, n)
+    a: np.ndarray  # (N, n)
+    energy_nlp: float
+    status: str
+    success: bool
+    iterations: int
+    clear_nodes: tuple[int, ...] = ()  # mesh nodes where the collision distance was constrained
+    evaluations: int = 0  # IPOPT's objective evaluations, all solves of the mesh
+
+    @property
+    def constrained(self) -> int:
+        """How many mesh nodes had the collision distance as a constraint."""
+        return len(self.clear_nodes)
 
 
 def spline_at(
