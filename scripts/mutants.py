@@ -425,7 +425,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "transcription_start_discarded",
-        "ptpopt/optimize/piecewise_linear.py",
+        "ptpopt/optimize/piecewise_linear/solver.py",
         (
             "    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note",
             "    return starts, note",
@@ -459,7 +459,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "fast_search_unchecked",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         (
             "        issues, breakdown, dist = run.validator.problems(traj)",
             "        _, breakdown, dist = run.validator.problems(traj)\n        issues = []",
@@ -469,14 +469,14 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "fast_margin_not_grown",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         ("        if margin > MAX_MARGIN:", "        if margin > 0.0:"),
         ("tests/test_fast_search.py",),
         "the fast search gives up at the first dip below the clearance (no larger margin)",
     ),
     m(
         "fast_drive_limits_kept",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         (
             "            scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)",
             "            scale *= 1.0",

@@ -18,7 +18,7 @@ from ptpopt.energy.gradient import differentiable, node_sensitivities
 from ptpopt.problem import build_problem
 
 qd = importlib.import_module("ptpopt.energy.quadrature")  # (the package exports a function)
-pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
 
 MODELS = [
     EnergyModel(),

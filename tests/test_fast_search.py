@@ -27,7 +27,7 @@ require("casadi")  # the fast search's solver (ptpopt[bound]); fails under CI wh
 
 FAST = PiecewiseLinearOptions(search="fast")
 README_UR5 = ([0, -1.57, 1.57, -1.57, -1.57, 0], [1.2, -1.05, 1.22, -1.75, -1.57, 0.52])
-fs = importlib.import_module("ptpopt.optimize.fast_search")
+fs = importlib.import_module("ptpopt.optimize.piecewise_linear.fast")
 
 
 def check_contract(robot: ptpopt.Robot, res: ptpopt.Result, q0, q1) -> None:

@@ -17,7 +17,7 @@ from ptpopt.laws.piecewise_linear import (
     zero_displacement_basis,
 )
 from ptpopt.optimize import PiecewiseLinearOptions, optimize
-from ptpopt.optimize.knots import knot_times
+from ptpopt.optimize.piecewise_linear.knots import knot_times
 from ptpopt.paper import TABLE4, case_robot_and_move
 
 SPEED_EPS = 1e-9  # relative slack on the speed limit
@@ -213,7 +213,7 @@ def test_extreme_times_hold_every_position_peak(seed: int) -> None:
     from ptpopt.model.robot import load_robot
     from ptpopt.problem import build_problem
 
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
     problem = build_problem(load_robot("planar_2r"), [0.1, 0.5], [1.0, -0.3])
     T = problem.duration
     tk = knot_times(T, problem.accel_time, 6)

@@ -17,8 +17,8 @@ import ptpopt
 from ptpopt.energy import EnergyModel
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.optimize import transcription_start as ts
 from ptpopt.optimize.piecewise_linear import FELL_BACK, PiecewiseLinearOptions
+from ptpopt.optimize.piecewise_linear import start as ts
 from ptpopt.paper import TABLE4, case_robot_and_move
 
 from .conftest import require
@@ -68,7 +68,7 @@ def test_the_contract_holds_from_the_start(label: str) -> None:
 
 
 def test_falls_back_when_ipopt_gives_nothing_usable(monkeypatch) -> None:
-    start = importlib.import_module("ptpopt.optimize.transcription_start")
+    start = importlib.import_module("ptpopt.optimize.piecewise_linear.start")
 
     solve = start.solve_mesh
 
@@ -117,7 +117,7 @@ def test_the_start_keeps_position_limits_between_mesh_nodes() -> None:
     transcription overshot it by 2.5 mrad before the limits were imposed at its Gauss points."""
     import importlib
 
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
     # measured without friction; with the Panda's Gaz friction this start overshoots by
     # 0.8 mrad between Gauss points (a start: the search's exact checks then hold the limit)
     robot = ptpopt.load_robot("panda", friction=False)

@@ -6,10 +6,10 @@
 * :mod:`.search`: the double-trapezoid search (coarse grid, polish);
 * :mod:`.double_trapezoid`: the paper's law;
 * :mod:`.clearance`: the clearance as a constraint of that law's polish, where it binds;
-* :mod:`.knots`: that law's knots, and the motion of a set of knot velocities;
-* :mod:`.piecewise_linear`: the piecewise-linear added law (thorough search: SLSQP);
-* :mod:`.transcription_start`: the direct transcription (IPOPT) on its knots;
-* :mod:`.fast_search`: its fast search (the transcription alone, checked);
+* :mod:`.piecewise_linear`: the piecewise-linear added law, one folder: its
+  options, knots, objective and constraints, the start and the fast search
+  (the direct transcription), SLSQP and the solver;
+* :mod:`.budget`: the wall-clock budget of a search (``max_time``);
 * :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
 """
 

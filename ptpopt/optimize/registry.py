@@ -46,7 +46,7 @@ SOLVERS: dict[str, LawSolver] = {
         "velocity piecewise linear between knots, zero displacement, "
         "optimised by SLSQP from the double-trapezoid optimum (started at the direct "
         "transcription's optimum where CasADi applies), or with search='fast' by the "
-        "transcription alone (ptpopt.optimize.fast_search)",
+        "transcription alone (ptpopt.optimize.piecewise_linear.fast)",
         piecewise_linear.solve,
         piecewise_linear.PiecewiseLinearOptions,
     ),

@@ -32,17 +32,17 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
-from ..energy import EnergyBreakdown
-from ..laws import Trajectory
-from ..transcription.clearance import Clearance
-from .budget import check
-from .clearance import SAMPLE_MARGIN
-from .double_trapezoid import check_reference
+from ...constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
+from ...energy import EnergyBreakdown
+from ...laws import Trajectory
+from ...transcription.clearance import Clearance
+from ..budget import check
+from ..clearance import SAMPLE_MARGIN
+from ..double_trapezoid import check_reference
+from ..result import Result, Status
+from ..run import Run
 from .knots import knot_times, knots_result, trajectory_from_knots
-from .result import Result, Status
-from .run import Run
-from .transcription_start import LIMIT_SCALE, Transcribed, transcribe, unsupported
+from .start import LIMIT_SCALE, Transcribed, transcribe, unsupported
 
 FAST_TOL = 1e-4
 """IPOPT's tolerance of the fast search (the thorough one's start: 1e-6)."""

@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from ..energy import PAPER_MODEL, EnergyModel
-from ..exceptions import InvalidInputError, SolverUnavailableError
-from ..laws import Trajectory
-from ..problem import PTPProblem
-from ..transcription.nlp import load_casadi, solve_mesh, split_state
-from .budget import remaining
+from ...energy import PAPER_MODEL, EnergyModel
+from ...exceptions import InvalidInputError, SolverUnavailableError
+from ...laws import Trajectory
+from ...problem import PTPProblem
+from ...transcription.nlp import load_casadi, solve_mesh, split_state
+from ..budget import remaining
 
 START_TOL = 1e-6
 """IPOPT's tolerance for the start (SLSQP polishes after it)."""

@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from ..energy import EnergyBreakdown
-from ..laws import SumLaw, Trajectory
-from ..laws.piecewise_linear import PiecewiseLinearLaw
-from ..problem import PTPProblem
-from .result import Result, Status, build_result
+from ...energy import EnergyBreakdown
+from ...laws import SumLaw, Trajectory
+from ...laws.piecewise_linear import PiecewiseLinearLaw
+from ...problem import PTPProblem
+from ..result import Result, Status, build_result
 
 RAMP = 1.0 / 120.0
 """Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""

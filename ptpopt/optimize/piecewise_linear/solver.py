@@ -59,27 +59,28 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import legendre as L
 
-from ..collision import clearance_issue
-from ..constraints import has_drive_limits, scale_text
-from ..energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
-from ..energy.gradient import differentiable, node_sensitivities
-from ..energy.quadrature import quadrature
-from ..exceptions import InvalidInputError, SolverUnavailableError
-from ..laws import Trajectory
-from ..laws.piecewise_linear import (
+from ...collision import clearance_issue
+from ...constraints import has_drive_limits, scale_text
+from ...energy import DEFAULT_NODES, PAPER_MODEL, DriveArrays, EnergyModel, piecewise_energy
+from ...energy.gradient import differentiable, node_sensitivities
+from ...energy.quadrature import quadrature
+from ...exceptions import InvalidInputError, SolverUnavailableError
+from ...laws import Trajectory
+from ...laws.piecewise_linear import (
     piecewise_linear_basis,
     zero_displacement_basis,
 )
-from ..model.robot import Robot
-from ..problem import SPEED_MARGIN, PTPProblem, velocity_zeros
-from . import double_trapezoid, transcription_start
-from .budget import OutOfTime, check, check_budget, time_limit
-from .clearance import SAMPLE_MARGIN, KnotDistances
-from .fast_search import THOROUGH, solve_fast
+from ...model.robot import Robot
+from ...problem import SPEED_MARGIN, PTPProblem, velocity_zeros
+from .. import double_trapezoid
+from ..budget import OutOfTime, check, check_budget, time_limit
+from ..clearance import SAMPLE_MARGIN, KnotDistances
+from ..result import Result, Status
+from ..run import Run
+from ..search import SEARCH_NODES, penalised
+from . import start as transcription_start
+from .fast import THOROUGH, solve_fast
 from .knots import knot_times, knots_result, trajectory_from_knots
-from .result import Result, Status
-from .run import Run
-from .search import SEARCH_NODES, penalised
 
 MAX_KNOTS = 200
 """Most interior knots of the piecewise-linear law (``knots=`` / ``--knots``).
