@@ -425,7 +425,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "transcription_start_discarded",
-        "ptpopt/optimize/piecewise_linear/solver.py",
+        "ptpopt/optimize/piecewise_linear/start.py",
         (
             "    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note",
             "    return starts, note",
@@ -442,7 +442,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "knot_clearance_dropped",
-        "ptpopt/optimize/clearance.py",
+        "ptpopt/optimize/piecewise_linear/clearance.py",
         (
             "        return np.asarray(self.checker.min_distance(Q), dtype=float) - self.floor",
             "        return np.ones(len(Q))",

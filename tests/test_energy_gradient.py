@@ -15,10 +15,13 @@ import pytest
 import ptpopt
 from ptpopt.energy import DriveArrays, EnergyModel, piecewise_energy
 from ptpopt.energy.gradient import differentiable, node_sensitivities
+from ptpopt.laws.piecewise_linear import zero_displacement_basis
+from ptpopt.optimize.piecewise_linear.knots import knot_times
+from ptpopt.optimize.piecewise_linear.objective import KnotObjective
+from ptpopt.optimize.search import SEARCH_NODES
 from ptpopt.problem import build_problem
 
 qd = importlib.import_module("ptpopt.energy.quadrature")  # (the package exports a function)
-pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
 
 MODELS = [
     EnergyModel(),
@@ -117,16 +120,16 @@ def test_knot_objective_gradient_matches_differences(model: EnergyModel) -> None
     robot = ptpopt.load_robot("ur5")
     prob = build_problem(robot, *UR5_MOVE)
     joints = tuple(prob.free)
-    tk = pl.knot_times(prob.duration, prob.accel_time, 16)
-    obj = pl.KnotObjective(prob, joints, tk, model=model)
-    N = pl.zero_displacement_basis(prob.duration, tk)
+    tk = knot_times(prob.duration, prob.accel_time, 16)
+    obj = KnotObjective(prob, joints, tk, model=model)
+    N = zero_displacement_basis(prob.duration, tk)
     rng = np.random.default_rng(5)
     W = np.einsum("kz,fz->fk", N, 0.05 * rng.normal(size=(len(joints), N.shape[1])))
-    g = obj.gradient(W, pl.SEARCH_NODES)
+    g = obj.gradient(W, SEARCH_NODES)
     for _ in range(3):
         D = np.einsum("kz,fz->fk", N, rng.normal(size=(len(joints), N.shape[1])))
         h = 1e-6
-        up, down = obj((W + h * D)[None], pl.SEARCH_NODES), obj((W - h * D)[None], pl.SEARCH_NODES)
+        up, down = obj((W + h * D)[None], SEARCH_NODES), obj((W - h * D)[None], SEARCH_NODES)
         assert (g * D).sum() == pytest.approx((up[0] - down[0]) / (2 * h), rel=1e-7)
 
 
@@ -137,6 +140,6 @@ def test_no_gradient_with_an_inductance(tmp_path) -> None:
     la = ptpopt.load_robot("planar_2r", drives=drives)
     assert differentiable(DriveArrays.of(robot)) and not differentiable(DriveArrays.of(la))
     prob = build_problem(la, np.array([0.2, 0.5]), np.array([1.0, 1.2]))
-    tk = pl.knot_times(prob.duration, prob.accel_time, 8)
-    obj = pl.KnotObjective(prob, tuple(prob.free), tk)
+    tk = knot_times(prob.duration, prob.accel_time, 8)
+    obj = KnotObjective(prob, tuple(prob.free), tk)
     assert obj.gradient(np.zeros((len(prob.free), tk.size))) is None

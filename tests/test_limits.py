@@ -459,7 +459,7 @@ def test_messages_show_a_tiny_excess_and_a_tiny_scale_back(ur5) -> None:
 
 def test_piecewise_linear_law_imposes_the_clearance(ur5, monkeypatch) -> None:
     """The richer law's search sees the clearance too: better than scaling it back."""
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
+    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.slsqp")
     kw = {
         "obstacles": [BALL],
         "min_clearance": CLEARANCE,

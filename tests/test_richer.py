@@ -17,7 +17,8 @@ from ptpopt.laws.piecewise_linear import (
     zero_displacement_basis,
 )
 from ptpopt.optimize import PiecewiseLinearOptions, optimize
-from ptpopt.optimize.piecewise_linear.knots import knot_times
+from ptpopt.optimize.piecewise_linear.constraints import extreme_times
+from ptpopt.optimize.piecewise_linear.knots import knot_times, trajectory_from_knots
 from ptpopt.paper import TABLE4, case_robot_and_move
 
 SPEED_EPS = 1e-9  # relative slack on the speed limit
@@ -208,19 +209,17 @@ def test_richer_with_every_energy_model(name: str) -> None:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_extreme_times_hold_every_position_peak(seed: int) -> None:
     """Where the piecewise-quadratic positions peak: the times the position limits are imposed."""
-    import importlib
 
     from ptpopt.model.robot import load_robot
     from ptpopt.problem import build_problem
 
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
     problem = build_problem(load_robot("planar_2r"), [0.1, 0.5], [1.0, -0.3])
     T = problem.duration
     tk = knot_times(T, problem.accel_time, 6)
     rng = np.random.default_rng(seed)
     W = rng.normal(scale=2.0, size=(2, tk.size))  # large: the velocities cross zero
-    traj = pl.trajectory_from_knots(problem, (0, 1), tk, W)
-    te = pl.extreme_times(traj)
+    traj = trajectory_from_knots(problem, (0, 1), tk, W)
+    te = extreme_times(traj)
     assert np.all(np.isin(traj.breakpoints, te)) and te.size > len(traj.breakpoints)
     dense = traj.at_time(np.linspace(0.0, T, 20001))[0]
     at = traj.at_time(te)[0]

@@ -17,8 +17,9 @@ import ptpopt
 from ptpopt.energy import EnergyModel
 from ptpopt.exceptions import InvalidInputError
 from ptpopt.optimize import optimize
-from ptpopt.optimize.piecewise_linear import FELL_BACK, PiecewiseLinearOptions
+from ptpopt.optimize.piecewise_linear import DEFAULT_KNOTS, FELL_BACK, PiecewiseLinearOptions
 from ptpopt.optimize.piecewise_linear import start as ts
+from ptpopt.optimize.piecewise_linear.knots import knot_times, trajectory_from_knots
 from ptpopt.paper import TABLE4, case_robot_and_move
 
 from .conftest import require
@@ -115,9 +116,7 @@ def test_it_leaves_the_double_trapezoids_basin_on_a_panda_move() -> None:
 def test_the_start_keeps_position_limits_between_mesh_nodes() -> None:
     """panda_joint6 ends 3 mrad from its upper limit: between nodes the quadratic q of the
     transcription overshot it by 2.5 mrad before the limits were imposed at its Gauss points."""
-    import importlib
 
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear.solver")
     # measured without friction; with the Panda's Gaz friction this start overshoots by
     # 0.8 mrad between Gauss points (a start: the search's exact checks then hold the limit)
     robot = ptpopt.load_robot("panda", friction=False)
@@ -127,10 +126,10 @@ def test_the_start_keeps_position_limits_between_mesh_nodes() -> None:
     problem = ptpopt.build_problem(robot, q0, q1)
     joints = tuple(sorted(problem.free))
     T, Ta = problem.duration, problem.accel_time
-    tk = pl.knot_times(T, Ta, pl.DEFAULT_KNOTS)
+    tk = knot_times(T, Ta, DEFAULT_KNOTS)
     W, note = ts.transcription_start(problem, joints, tk, tk, res.optimal)
     assert W is not None, note
-    q, _, _ = pl.trajectory_from_knots(problem, joints, tk, W).at_time(np.linspace(0, T, 20001))
+    q, _, _ = trajectory_from_knots(problem, joints, tk, W).at_time(np.linspace(0, T, 20001))
     excess = max(float(np.max(q - robot.upper)), float(np.max(robot.lower - q)))
     assert excess < 2e-4  # [rad]; measured 2e-5 now, 2.5e-3 without the Gauss-point limits
 

@@ -1,6 +1,8 @@
 """The clearance a motion keeps: its default, the checker ``optimize`` asks for, the check.
 
-Also the gradient of the distance to collision that the searches constrain.
+Also the gradient of the distance to collision that the searches constrain, and
+how they sample it as a constraint (:data:`SAMPLE_DT`, :data:`SAMPLE_MARGIN`,
+:data:`BAND`, :data:`JAC_STEP`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,22 @@ A motion passes the collision check only when its distance to collision is
 :meth:`ptpopt.collision.CollisionChecker.check_trajectory`'s bound); 1 mm by
 default, so that a returned motion never touches. ``min_clearance=0``
 given explicitly still means no contact (distance > 0)."""
+
+
+SAMPLE_DT = 0.02
+"""Step [s] of the times where the distance is constrained (the checker's coarse step)."""
+
+SAMPLE_MARGIN = 2e-3
+"""Distance [m] above the clearance kept at the samples, for what dips between them."""
+
+BAND = 0.02
+"""Only the sample times where the start's distance is within this [m] of the floor are
+constrained (the exact check of the end point sees every instant)."""
+
+JAC_STEP = 1e-5
+"""Difference step of the distances: forward, in the scaled variables, in
+:func:`ptpopt.optimize.clearance.clearance_polish`; central, in ``q`` [rad], in
+:class:`ptpopt.optimize.piecewise_linear.clearance.KnotDistances`."""
 
 
 def collision_checker(robot: Robot, collision: Any, obstacles: Any) -> Any:

@@ -16,9 +16,10 @@ and position limits and
 
 with ``d`` the smallest distance between the checker's pairs [m], ``c`` the
 clearance (or the checker's own margin, if larger), ``\delta`` =
-:data:`SAMPLE_MARGIN` (room for what dips between samples), ``\Delta t`` =
-:data:`SAMPLE_DT`, and only at the times where the start's distance ``d_0``
-is within ``b`` = :data:`BAND` of the floor. Its Jacobian is taken by
+:data:`~ptpopt.collision.clearance.SAMPLE_MARGIN` (room for what dips between
+samples), ``\Delta t`` = :data:`~ptpopt.collision.clearance.SAMPLE_DT`, and only
+at the times where the start's distance ``d_0`` is within ``b`` =
+:data:`~ptpopt.collision.clearance.BAND` of the floor. Its Jacobian is taken by
 forward differences of the distances (no inverse dynamics involved). The
 result goes through the validator's exact checks like every candidate; it is
 kept only if it passes them (or its own scale-back from the start does) and
@@ -32,25 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from ..collision import distance_gradient
+from ..collision.clearance import BAND, JAC_STEP, SAMPLE_DT, SAMPLE_MARGIN
 from ..laws.double_trapezoid import double_trapezoid
 from ..problem import ALPHA_RANGE
 from .active_set import Constraints, ScaledObjective, box_to_scaled, scaled_to_box, slsqp_polish
-from .budget import check
-
-SAMPLE_DT = 0.02
-"""Step [s] of the times where the distance is constrained (the checker's coarse step)."""
-
-SAMPLE_MARGIN = 2e-3
-"""Distance [m] above the clearance kept at the samples, for what dips between them."""
-
-BAND = 0.02
-"""Only the sample times where the start's distance is within this [m] of the floor are
-constrained (the exact check of the end point sees every instant)."""
-
-JAC_STEP = 1e-5
-"""Difference step of the distances: forward, in the scaled variables, in
-:func:`clearance_polish`; central, in ``q`` [rad], in :class:`KnotDistances`."""
 
 MAX_ITER = 30
 """SLSQP iterations of the clearance polish."""
@@ -169,78 +155,3 @@ def clearance_polish(
     )
     x = scaled_to_box(obj, cons, z[None])[0]
     return ClearanceOutcome(x, nit, len(dist.t), message)
-
-
-class KnotDistances:
-    """The clearance as a constraint of the piecewise-linear search (:mod:`.piecewise_linear`).
-
-    Smallest pair distance minus the floor at the :data:`SAMPLE_DT` sample
-    times, as a function of the search's flat variables ``x`` (joint by joint
-    ``z / scale``, knot velocities ``W_f = N z_f``). The positions there are
-    affine in ``x``, ``q(t_s) = q_ref(t_s) + A_s x``, so the Jacobian is
-    ``d'(q(t_s)) A_s`` with ``d'`` by central differences of
-    :meth:`~ptpopt.collision.CollisionChecker.min_distance_near` (``2 n``
-    configurations per sample; no inverse dynamics).
-
-    Args:
-        problem: The PTP problem.
-        joints: Joints that carry a law, in the order of ``x``'s blocks.
-        knots: Interior knot times in [s].
-        N: Zero-displacement basis ``(K, nz)``.
-        scale: Per-joint scale of ``z`` (``x = z / scale``).
-        checker: The collision checker.
-        floor: Distance [m] the samples keep (clearance plus :data:`SAMPLE_MARGIN`).
-    """
-
-    def __init__(
-        self,
-        problem: Any,
-        joints: tuple[int, ...],
-        knots: np.ndarray,
-        N: np.ndarray,
-        scale: np.ndarray,
-        checker: Any,
-        floor: float,
-    ) -> None:
-        from ..laws.piecewise_linear import piecewise_linear_basis
-
-        T = problem.duration
-        self.t = np.linspace(0.0, T, max(2, int(np.ceil(T / SAMPLE_DT)) + 1))
-        q, _, _ = problem.reference.at_time(self.t)
-        self.q_ref = np.asarray(q, dtype=float)
-        Bd, _, _ = piecewise_linear_basis(self.t, T, knots)
-        self.BdN = Bd @ N  # (S, nz)
-        self.joints, self.scale = list(joints), np.asarray(scale, dtype=float)
-        self.checker, self.floor = checker, float(floor)
-
-    def restrict(self, xs: list[np.ndarray]) -> int:
-        """Keep the sample times within :data:`BAND` of the floor on any of ``xs``; how many."""
-        d = np.min([self(x) for x in xs], axis=0)
-        keep = d < BAND
-        self.t, self.q_ref, self.BdN = self.t[keep], self.q_ref[keep], self.BdN[keep]
-        return int(keep.sum())
-
-    def positions(self, x: np.ndarray) -> np.ndarray:
-        """Joint positions ``(S, n_joints)`` [rad] at the sample times."""
-        Z = x.reshape(len(self.joints), -1) * self.scale[:, None]
-        Q = self.q_ref.copy()
-        Q[:, self.joints] += self.BdN @ Z.T
-        return Q
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        """Distance above the floor [m] at each sample time (``-1 - floor``: non-finite ``x``)."""
-        check()
-        Q = self.positions(x)
-        if not np.all(np.isfinite(Q)):
-            return np.full(len(Q), -1.0 - self.floor)
-        return np.asarray(self.checker.min_distance(Q), dtype=float) - self.floor
-
-    def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """``d (distance) / d x``, shape ``(S, x.size)``."""
-        check()
-        Q = self.positions(x)
-        if not np.all(np.isfinite(Q)):
-            return np.zeros((len(Q), x.size))
-        g = distance_gradient(self.checker, Q, JAC_STEP)  # (S, n)
-        blocks = [g[:, [k]] * self.BdN * s for k, s in zip(self.joints, self.scale, strict=True)]
-        return np.concatenate(blocks, axis=1)

@@ -150,7 +150,7 @@ def satisfiable(
 
     Their rows are constants; the reference keeps the planner's clearance
     there, but a floor with a margin (the fast search's,
-    :func:`ptpopt.optimize.fast_search._clearance`) can be above it, and a
+    :func:`ptpopt.optimize.piecewise_linear.fast._clearance`) can be above it, and a
     violated constant row makes the NLP infeasible. ``None``: no row left.
     """
     spec, idx = clear

@@ -1,12 +1,12 @@
 r"""``law="piecewise-linear"`` with ``search="fast"``: the direct transcription's optimum, checked.
 
-The thorough search (:func:`ptpopt.optimize.piecewise_linear.solve`) spends
+The thorough search (:func:`ptpopt.optimize.piecewise_linear.solver.solve`) spends
 its time in three phases (ur5, ``scripts/quality.py``): the double-trapezoid
 optimum (about 1 s), the direct transcription started there (0.6-0.75 s)
 and SLSQP (2.2-2.7 s), to 97 % of bound (a)'s saving on the median move.
 The fast search keeps the one phase that carries most of that saving: IPOPT
 (exact Hessian) on the direct transcription over the law's own knots
-(:func:`~ptpopt.optimize.knots.knot_times`: the uniform ones,
+(:func:`~.knots.knot_times`: the uniform ones,
 ``Ta``, ``T - Ta`` and the ramps), started from the reference, to a looser
 tolerance (:data:`FAST_TOL`). The transcription's motion is exactly a
 piecewise-linear law on those knots; it goes through the same exact checks
@@ -16,7 +16,7 @@ clearance) and its energy is ptpopt's own integral, not the transcription's.
 What it gives up: the double-trapezoid optimum is not computed, so the
 result is not guaranteed to be below it (it is never above the reference),
 and no SLSQP polish follows. Where the transcription does not apply
-(:func:`~.transcription_start.unsupported`: another energy model, an
+(:func:`~.start.unsupported`: another energy model, an
 inductance, no CasADi), IPOPT's point is not usable, it fails a check (the
 transcription keeps the clearance at its mesh nodes only, with a margin for
 what the motion dips between them: :func:`_clearance`) or it does not lower
@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
+from ...collision.clearance import SAMPLE_MARGIN
 from ...constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
 from ...energy import EnergyBreakdown
 from ...laws import Trajectory
 from ...transcription.clearance import Clearance
 from ..budget import check
-from ..clearance import SAMPLE_MARGIN
 from ..double_trapezoid import check_reference
 from ..result import Result, Status
 from ..run import Run
@@ -63,7 +63,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     """The fast search's :class:`Result`, or ``None`` and why the thorough search must run.
 
     Where the transcription's motion exceeds a drive limit and nothing else
-    (the NLP holds them, at :data:`~.transcription_start.LIMIT_SCALE`, at its
+    (the NLP holds them, at :data:`~.start.LIMIT_SCALE`, at its
     two Gauss points per interval only), it runs again with the limits
     lowered by the peak's excess over that fraction: Panda moves 23 and 45 of
     ``scripts/bench_arms.py`` went 2.4 % and 2.4e-8 over (and to the thorough
@@ -168,7 +168,7 @@ def _clearance(run: Run, margin: float) -> Any:
 
     Imposed at the mesh nodes (:func:`ptpopt.transcription.solve_mesh`), ``margin``
     [m] above the clearance for what the motion dips between them (first
-    :data:`~.clearance.SAMPLE_MARGIN`). Where it dips below the clearance,
+    :data:`~ptpopt.collision.clearance.SAMPLE_MARGIN`). Where it dips below the clearance,
     the transcription runs again with twice that dip (at least the margin
     again) added to the margin, as long as it stays within :data:`MAX_MARGIN`
     (the tests' ball on the README's UR5 move: 2 mm dipped 1.99 mm, 5.98 mm

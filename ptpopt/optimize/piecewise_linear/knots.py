@@ -1,7 +1,7 @@
 """The knots of the piecewise-linear law, and the motion a set of knot velocities makes.
 
 Shared by both searches of ``law="piecewise-linear"``: the thorough one
-(:mod:`.piecewise_linear`) and the fast one (:mod:`.fast_search`).
+(:mod:`.slsqp`) and the fast one (:mod:`.fast`).
 """
 
 from __future__ import annotations

@@ -27,6 +27,9 @@ from ...laws import Trajectory
 from ...problem import PTPProblem
 from ...transcription.nlp import load_casadi, solve_mesh, split_state
 from ..budget import remaining
+from ..result import Result, Status
+from .knots import knot_times
+from .options import PiecewiseLinearOptions
 
 START_TOL = 1e-6
 """IPOPT's tolerance for the start (SLSQP polishes after it)."""
@@ -152,3 +155,48 @@ def transcription_start(
     """
     out = transcribe(problem, joints, mesh_knots, knots, guess)
     return out.W, out.note.replace("transcription:", "transcription start:", 1)
+
+
+def starts_on_knots(
+    base: Result, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The planner's optimum on the knots (exact: its breakpoints are knots), and the starts."""
+    _, v_base, _ = base.optimal.at_time(tk)
+    _, v_ref, _ = problem.reference.at_time(tk)
+    W_dt = (v_base - v_ref)[:, list(joints)].T  # (n_joints_with_law, K)
+    starts = [np.zeros_like(W_dt)] if base.status == Status.REFERENCE_KEPT else [W_dt]
+    if o.from_reference and base.status != Status.REFERENCE_KEPT:
+        starts.append(np.zeros_like(W_dt))
+    return W_dt, starts
+
+
+FELL_BACK = "searched from the double-trapezoid optimum"
+
+
+def transcription_starts(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    o: PiecewiseLinearOptions,
+    base: Result,
+    model: EnergyModel,
+    starts: list[np.ndarray],
+) -> tuple[list[np.ndarray], str]:
+    """``starts`` with the transcription's optimum in place of the planner's, and a note.
+
+    The note is empty where the start was not tried, ends with
+    :data:`FELL_BACK` where IPOPT's point was not usable.
+    """
+    if o.transcription_start is False:
+        return starts, ""
+    why = unsupported(problem, model)
+    if why is not None:
+        if o.transcription_start:
+            err = SolverUnavailableError if "CasADi" in why else InvalidInputError
+            raise err(f"transcription_start=True, but {why}")
+        return starts, ""
+    mesh = knot_times(problem.duration, problem.accel_time, int(o.knots))
+    W, note = transcription_start(problem, joints, mesh, tk, base.optimal)
+    if W is None:
+        return starts, f"{note}; {FELL_BACK}"
+    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note
