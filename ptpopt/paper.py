@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .bound import energy_bound
 from .model.kinematics import planar_ik
 from .model.robot import Robot, load_robot
 from .optimize import PiecewiseLinearOptions, optimize
@@ -145,8 +146,6 @@ def compare_laws(
             progress(what)
         return out, time.perf_counter() - t0
 
-    if bound:
-        from .bound import energy_bound
     richer = PiecewiseLinearOptions(knots=DEFAULT_KNOTS if knots is None else knots)
     reshaped = dataclasses.replace(richer, reshape_bottleneck=True)
     head = (

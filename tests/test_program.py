@@ -112,7 +112,7 @@ def test_allocation_is_the_convex_optimum() -> None:
 
 
 def test_a_failing_move_is_recorded_and_the_program_goes_on(robot, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    mod = sys.modules["ptpopt.optimize"]  # (the package; ptpopt.optimize is the function)
+    mod = sys.modules["ptpopt.program.worker"]  # where a move calls optimize
     real = mod.optimize
 
     def flaky(rb, q0, q1, **kw):  # type: ignore[no-untyped-def]
@@ -339,8 +339,8 @@ def test_a_move_in_an_uninitialised_worker_runs_with_one_blas_thread(robot, monk
         entered.append(1)
         yield
 
-    pl = importlib.import_module("ptpopt.optimize.piecewise_linear")
-    monkeypatch.setattr(pl, "single_threaded_blas", spy)
+    worker = importlib.import_module("ptpopt.program.worker")
+    monkeypatch.setattr(worker, "single_threaded_blas", spy)
     spec = RobotSpec.of(robot)
     T = build_problem(robot, np.array(W[0]), np.array(W[1])).duration
     for threads, expect in ((1, 1), (None, 0)):

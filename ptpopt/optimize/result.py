@@ -13,6 +13,7 @@ from ..energy import EnergyBreakdown
 from ..exceptions import InvalidInputError
 from ..laws import Trajectory
 from ..problem import peak_acceleration, peak_acceleration_step
+from ..version import __version__
 
 if TYPE_CHECKING:
     from ..problem import PTPProblem
@@ -282,8 +283,6 @@ class Result:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form of the whole result."""
-        from ..version import __version__
-
         assert self.breakdown_ref is not None and self.breakdown_opt is not None
         return {
             "version": __version__,

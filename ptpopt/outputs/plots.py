@@ -36,6 +36,8 @@ import numpy as np
 from ..collision.obstacles import obstacle_list
 from ..energy import DriveArrays, armature_voltage, motor_current
 from ..exceptions import InvalidInputError, PtpoptError
+from ..model.robot import Robot
+from ..optimize.result import Result
 from .naming import case_slug
 from .obstacles import plane_section
 
@@ -126,9 +128,6 @@ def cumulative_energy(t: np.ndarray, power: np.ndarray) -> np.ndarray:
 
 
 def _check(robot: Any, result: Any) -> None:
-    from ..model.robot import Robot
-    from ..optimize.result import Result
-
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a ptpopt.Robot, got {type(robot).__name__}")
     if not isinstance(result, Result):

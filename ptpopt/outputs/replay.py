@@ -72,6 +72,11 @@ import numpy as np
 
 from ..collision.obstacles import obstacle_list
 from ..exceptions import InvalidInputError, PtpoptError, URDFError
+from ..model.library import robot_mesh
+from ..model.meshes import z_up_vertices
+from ..model.robot import Robot
+from ..optimize.result import Result
+from ..version import __version__
 from .naming import case_slug
 from .obstacles import obstacle_corners, obstacle_pose
 
@@ -176,8 +181,6 @@ def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray
     """
     import trimesh
 
-    from ..model.meshes import z_up_vertices
-
     try:
         scene = trimesh.load(str(path), force="scene")
         meshes = scene.dump()
@@ -212,8 +215,6 @@ def _urdf(robot: Any) -> Any:
 
 def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
     """Mesh URIs of the ``which`` elements that cannot be found on disk."""
-    from ..model.library import robot_mesh
-
     out = []
     for link in urdf.robot.links:
         for el in link.visuals if which == "visual" else link.collisions:
@@ -296,8 +297,6 @@ def _parts(robot: Any, which: str) -> list[_Part]:
                     _Part(link.name, origin, "sphere", (float(geom.sphere.radius),), color=color)
                 )
             elif geom.mesh is not None:
-                from ..model.library import robot_mesh
-
                 path = robot_mesh(robot, geom.mesh.filename)
                 key = (str(path), repr(geom.mesh.scale))
                 if key not in cache:
@@ -541,9 +540,6 @@ class _Case:
 
 
 def _check_case(label: Any, robot: Any, result: Any) -> None:
-    from ..model.robot import Robot
-    from ..optimize.result import Result
-
     if not isinstance(robot, Robot):
         raise InvalidInputError(
             f"case {label!r}: robot must be a ptpopt.Robot, got {type(robot).__name__}"
@@ -851,8 +847,6 @@ def _grid_name(k: int, n: int, ncol: int) -> str:
 
 
 def _version() -> str:
-    from ..version import __version__
-
     return __version__
 
 

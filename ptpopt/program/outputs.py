@@ -10,6 +10,7 @@ import numpy as np
 
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
+from ..outputs.replay import replay_html_cases
 from ..outputs.writers import atomic_text
 from .worker import MoveTask, solve_move
 
@@ -85,8 +86,6 @@ def write_program_csv(path: str | Path, robot: Robot, res: Any, results: list[An
 def write_program_html(path: str | Path, robot: Robot, res: Any, results: list[Any],
                        meshes: str = "auto") -> Path:  # fmt: skip
     """The first :data:`HTML_MAX_MOVES` moves side by side, reference vs optimal."""
-    from ..outputs.replay import replay_html_cases
-
     cases = [(f"move {k}", robot, r) for k, r in enumerate(results) if r is not None]
     cases = cases[:HTML_MAX_MOVES]
     if not cases:

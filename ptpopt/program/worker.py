@@ -26,6 +26,8 @@ import numpy as np
 
 from ..exceptions import PtpoptError
 from ..model.robot import THREADS_ENV, Robot, load_robot
+from ..optimize import optimize
+from ..optimize.piecewise_linear import single_threaded_blas
 from ..version import __version__
 
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", THREADS_ENV)
@@ -265,9 +267,6 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     A move that raises is returned as a record with ``status = -1`` and the
     message (bad input: ``error = "invalid"``, anything else ``"exception"``).
     """
-    from ..optimize import optimize
-    from ..optimize.piecewise_linear import single_threaded_blas
-
     if task.threads is not None:
         os.environ[THREADS_ENV] = str(task.threads)
     # a worker that no initializer set up (Dask's) has a BLAS team per process:
