@@ -48,28 +48,53 @@ def _modules() -> dict[str, Path]:
     return out
 
 
+def _imports() -> list[tuple[str, str, str, bool, int]]:
+    """Every import of a ptpopt module: ``(module, target, name, in a function, line)``.
+
+    ``target`` is the module imported from, ``name`` each name taken (a
+    submodule's full path where the name is one); ``TYPE_CHECKING`` blocks count.
+    """
+    mods = _modules()
+    out = []
+    for m, p in mods.items():
+        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        tree = ast.parse(p.read_text())
+        lazy = {
+            id(n)
+            for f in ast.walk(tree)
+            if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+            for n in ast.walk(f)
+        }
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                pairs = [(a.name, a.name) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = pkg[: len(pkg) - node.level + 1] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                pairs = [(target, f"{target}.{a.name}") for a in node.names]
+            else:
+                continue
+            for target, name in pairs:
+                if target.split(".")[0] == "ptpopt":
+                    out.append((m, target, name, id(node) in lazy, node.lineno))
+    return out
+
+
 def _import_graph() -> tuple[dict[str, set[str]], list[tuple[str, str]]]:
     """Explicit imports between ptpopt's modules (also inside functions), private names."""
     mods = _modules()
     graph: dict[str, set[str]] = {m: set() for m in mods}
     private = []
-    for m, p in mods.items():
-        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
-        for node in ast.walk(ast.parse(p.read_text())):
-            if not isinstance(node, ast.ImportFrom):
-                continue
-            base = pkg[: len(pkg) - node.level + 1] if node.level else []
-            target = ".".join(base + ([node.module] if node.module else []))
-            if not target.startswith("ptpopt"):
-                continue
-            for alias in node.names:
-                sub = f"{target}.{alias.name}"
-                if sub in mods:
-                    graph[m].add(sub)
-                else:
-                    graph[m].add(target)
-                    if alias.name.startswith("_") and alias.name != "__version__":
-                        private.append((m, f"{target}.{alias.name}"))
+    for m, target, name, _, _ in _imports():
+        if name in mods:
+            graph[m].add(name)
+        elif name != target:
+            graph[m].add(target)
+            alias = name.rsplit(".", 1)[1]
+            if alias.startswith("_") and alias != "__version__":
+                private.append((m, name))
+        else:
+            graph[m].add(target)
     return {m: {t for t in ts if t in mods and t != m} for m, ts in graph.items()}, private
 
 
@@ -163,3 +188,103 @@ def test_bound_refuses_what_it_cannot_honour(case_a) -> None:  # type: ignore[no
     with_l = ptpopt.load_robot("planar_2r", drives=drives)
     with pytest.raises(InvalidInputError, match="La > 0"):
         energy_bound(with_l, q0, q1)
+
+
+STAGES = (
+    "model",
+    "laws",
+    "energy",
+    "collision",
+    "problem",
+    "transcription",
+    "optimize",
+    "bound",
+    "paper",
+    "outputs",
+    "program",
+    "cli",
+)
+"""The stages in the order data flows: a stage imports only stages before it.
+
+``outputs`` comes before ``program``: a robot program writes each move's
+outputs (journal, CSV, replay) with ``outputs``, which renders one result and
+knows nothing of programs. ``paper`` (the paper's four cases, planned and
+bounded) uses ``optimize`` and ``bound``; only the CLI uses it. The modules
+``exceptions``, ``version``, ``_toml`` and ``_interrupt`` are under every stage."""
+
+ROOT_STAGES = {"cli_identify": "cli", "cli_program": "cli", "constraints": "problem"}
+"""Modules at the package root that belong to a stage."""
+
+UPWARD = {
+    ("ptpopt.model.identify", "ptpopt.energy.electrical"): (
+        "drive identification fits the motor model that energy/ defines; it belongs above "
+        "energy (it is used by the identify command alone), a move left for later"
+    ),
+}
+"""Imports of a later stage that stay for now, and why."""
+
+NEVER = (
+    ("optimize", "bound", "the bound certifies the planner's result; the planner never asks it"),
+    ("transcription", "optimize", "the engine serves the searches and the bound, below both"),
+    ("transcription", "bound", "the engine serves the searches and the bound, below both"),
+)
+"""Arrows that must never exist: (from stage, to stage, why)."""
+
+LAZY = {
+    ("ptpopt.optimize.double_trapezoid", "ptpopt.optimize.active_set"): "to be moved with its law",
+    ("ptpopt.optimize.search", "ptpopt.optimize"): "to be moved with its law (active_set)",
+    ("ptpopt.model.identify", "ptpopt.energy.electrical"): "an upward import (see UPWARD)",
+}
+"""ptpopt imports inside functions outside the CLI, and why (the CLI starts lazily)."""
+
+
+def _stage(module: str) -> str | None:
+    parts = module.split(".")
+    if len(parts) < 2:
+        return None
+    return (
+        ROOT_STAGES.get(parts[1], parts[1])
+        if parts[1] in STAGES or parts[1] in ROOT_STAGES
+        else None
+    )
+
+
+def _stage_arrows() -> list[tuple[str, str, str, str, int]]:
+    """``(from stage, to stage, module, target, line)`` of every import across stages."""
+    mods = _modules()
+    out = []
+    for m, target, name, _, line in _imports():
+        to = name if name in mods else target
+        a, b = _stage(m), _stage(to)
+        if a is not None and b is not None and a != b:
+            out.append((a, b, m, to, line))
+    return out
+
+
+def test_no_stage_imports_a_later_stage() -> None:
+    """Nothing below imports anything above, in the order of :data:`STAGES`."""
+    late = [
+        f"{m}:{line} imports {to} ({a} -> {b})"
+        for a, b, m, to, line in _stage_arrows()
+        if STAGES.index(b) > STAGES.index(a) and (m, to) not in UPWARD
+    ]
+    assert not late
+
+
+@pytest.mark.parametrize("never", NEVER, ids=[f"{a}-{b}" for a, b, _ in NEVER])
+def test_arrows_that_must_never_exist(never: tuple[str, str, str]) -> None:
+    a, b, why = never
+    found = [
+        f"{m}:{line} imports {to}" for x, y, m, to, line in _stage_arrows() if (x, y) == (a, b)
+    ]
+    assert not found, why
+
+
+def test_own_modules_are_imported_at_the_top() -> None:
+    """Inside a function only optional third-party packages load, and the CLI's start-up."""
+    lazy = [
+        f"{m}:{line} imports {target}"
+        for m, target, _, in_function, line in _imports()
+        if in_function and _stage(m) != "cli" and (m, target) not in LAZY
+    ]
+    assert not lazy
