@@ -175,7 +175,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "collision_check_skipped",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         (
             "if not issues and self.checker is not None:",
             "if False:",
@@ -185,7 +185,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "scale_back_collision_skipped",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         (
             "        if self.checker is not None:\n            issue, dist = clearance_issue(",
             "        if False:\n            issue, dist = clearance_issue(",
@@ -400,7 +400,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "drive_limit_ignored",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         ("            if not value > limit:", "            if not value > 2 * limit:"),
         LIMITS,
         "drive limits checked at twice their value",

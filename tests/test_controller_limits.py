@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt.constraints import limit_values
 from ptpopt.exceptions import InvalidInputError, JerkLimitWarning, UnknownJointError
 from ptpopt.model.library import arm_spec
 from ptpopt.model.robot import with_acceleration_limits
@@ -30,6 +29,7 @@ from ptpopt.problem import (
     peak_acceleration,
     peak_acceleration_step,
 )
+from ptpopt.problem.constraints import limit_values
 from tests.cli_run import ptpopt as run_cli
 
 UR5_MOVE = ([0, -1.57, 1.57, -1.57, -1.57, 0], [1.2, -1.05, 1.22, -1.75, -1.57, 0.52])

@@ -175,7 +175,7 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
     assert res.options["fast_search_used"] is True, res.message
     assert "(drive limits at " in res.message
     check_contract(robot, res, q0, q1)
-    assert not ptpopt.constraints.drive_violations(robot, res.breakdown_opt)
+    assert not ptpopt.problem.constraints.drive_violations(robot, res.breakdown_opt)
     assert res.energy_opt < 0.45 * res.energy_ref
     monkeypatch.setattr(fs, "MAX_TRIES", 1)  # no second transcription: the thorough search
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)

@@ -212,7 +212,7 @@ knows nothing of programs. ``paper`` (the paper's four cases, planned and
 bounded) uses ``optimize`` and ``bound``; only the CLI uses it. The modules
 ``exceptions``, ``version``, ``_toml`` and ``_interrupt`` are under every stage."""
 
-ROOT_STAGES = {"cli_identify": "cli", "cli_program": "cli", "constraints": "problem"}
+ROOT_STAGES = {"cli_identify": "cli", "cli_program": "cli"}
 """Modules at the package root that belong to a stage."""
 
 UPWARD = {

@@ -444,7 +444,7 @@ def test_messages_show_a_tiny_excess_and_a_tiny_scale_back(ur5) -> None:
     """A search that ends on a limit exceeds it by 1e-7 or so; six digits would hide it."""
     from types import SimpleNamespace
 
-    from ptpopt.constraints import drive_violations, scale_text
+    from ptpopt.problem.constraints import drive_violations, scale_text
 
     assert scale_text(0.5) == "0.5" and scale_text(1.0) == "1"
     assert scale_text(1.0 - 3.1e-6) == "1 - 3.1e-06"  # not "1", which says nothing was scaled

@@ -18,10 +18,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ..constraints import LIMIT_FIELDS
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
+from ..problem.constraints import LIMIT_FIELDS
 from .double_trapezoid import DoubleTrapezoidOptions
 from .piecewise_linear import PiecewiseLinearOptions
 from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from ..collision import DEFAULT_CLEARANCE, collision_checker
-from ..constraints import CandidateValidator
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
+from ..problem.constraints import CandidateValidator
 from .result import Result, Status, build_result
 
 ENERGY_ATOL_OF_REF = 1e-7
@@ -63,7 +63,7 @@ class Run:
         options: The options recorded in :attr:`Result.options`.
         t_start: ``time.perf_counter()`` at the start of the call.
         checker: The collision checker, or ``None``.
-        validator: The :class:`~ptpopt.constraints.CandidateValidator`.
+        validator: The :class:`~ptpopt.problem.constraints.CandidateValidator`.
         distance_ref: Smallest distance along the reference [m] once checked.
         nit: Iterations so far.
         nfev: Energy evaluations so far.

@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import (
     DEFAULT_NODES,
     PAPER_MODEL,
@@ -48,6 +47,7 @@ from ..laws.double_trapezoid import double_trapezoid_breakpoints
 from ..laws.lobe import lobe
 from ..model.robot import Robot
 from ..problem import ALPHA_RANGE, PTPProblem
+from ..problem.constraints import LIMIT_FIELDS, limit_values
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""

@@ -2,9 +2,11 @@
 
 :mod:`.reference`: :func:`build_problem` validates a move and builds the
 :class:`PTPProblem` (cycle time, reference trapezoids, bottleneck, the exact
-feasible box of the added laws).
+feasible box of the added laws). :mod:`.constraints`: the drive limits and the
+one :class:`CandidateValidator` every law's candidate goes through.
 """
 
+from .constraints import CandidateValidator, Validated
 from .reference import (
     ALPHA_RANGE,
     DEFAULT_ACCEL_FRACTION,
@@ -35,7 +37,9 @@ __all__ = [
     "POSITION_MARGIN",
     "POSITION_RTOL",
     "SPEED_MARGIN",
+    "CandidateValidator",
     "PTPProblem",
+    "Validated",
     "build_problem",
     "min_duration",
     "peak_acceleration",

@@ -10,21 +10,22 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import LIMIT_FIELDS, limit_values
 from ..energy import DriveArrays, motor_power_columns
 from ..model.robot import Robot
 from ..problem import PTPProblem
+from ..problem.constraints import LIMIT_FIELDS, limit_values
 from .clearance import DIST_SCALE, Clearance, distance_callback, distance_hessian
 from .dynamics import Dynamics, callback_class, hessian_callback, rnea_callbacks
 
 
 def drive_limits(robot: Robot) -> dict[str, np.ndarray]:
-    """Motor limits per joint from :data:`~ptpopt.constraints.LIMIT_FIELDS` (``inf`` if none).
+    """Motor limits per joint (``inf`` if none), of
+    :data:`~ptpopt.problem.constraints.LIMIT_FIELDS`.
 
     The drives' own limits: the URDF's effort limit is not among them (the
     bound stays a lower bound, of a larger set); the fast search folds it into
     the drives where its motion exceeds it
-    (:func:`~ptpopt.constraints.effort_as_drive_limit`).
+    (:func:`~ptpopt.problem.constraints.effort_as_drive_limit`).
     """
     drives_only = dataclasses.replace(robot, effort_limit=None)
     return {key: limit_values(drives_only, key) for _, key, _ in LIMIT_FIELDS}

@@ -33,9 +33,14 @@ from typing import Any
 import numpy as np
 
 from ...collision.clearance import SAMPLE_MARGIN
-from ...constraints import EFFORT_WORDS, drive_ratio, drive_violations, effort_as_drive_limit
 from ...energy import EnergyBreakdown
 from ...laws import Trajectory
+from ...problem.constraints import (
+    EFFORT_WORDS,
+    drive_ratio,
+    drive_violations,
+    effort_as_drive_limit,
+)
 from ...transcription.clearance import Clearance
 from ..budget import check
 from ..double_trapezoid import check_reference

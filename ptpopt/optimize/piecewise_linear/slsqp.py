@@ -13,11 +13,11 @@ import numpy as np
 
 from ...collision import clearance_issue
 from ...collision.clearance import SAMPLE_MARGIN
-from ...constraints import has_drive_limits
 from ...energy import PAPER_MODEL, EnergyModel
 from ...laws import Trajectory
 from ...laws.piecewise_linear import zero_displacement_basis
 from ...problem import PTPProblem
+from ...problem.constraints import has_drive_limits
 from ..budget import check
 from ..search import SEARCH_NODES
 from .clearance import KnotDistances

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from ...constraints import has_drive_limits, scale_text
 from ...energy import PAPER_MODEL, EnergyModel
 from ...problem import PTPProblem
+from ...problem.constraints import has_drive_limits, scale_text
 from .. import double_trapezoid
 from ..budget import OutOfTime, time_limit
 from ..result import Result, Status
@@ -217,7 +217,7 @@ def _lowest_valid(
     optimum ``W_dt``; the next one is then validated too, until one passes as
     it is (e.g. the transcription's start, lower but colliding, before the
     search's result with the clearance imposed). Returns the
-    :class:`~ptpopt.constraints.Validated` kept and its candidate's index
+    :class:`~ptpopt.problem.constraints.Validated` kept and its candidate's index
     (non-finite candidates are skipped; with none finite, the planner's
     optimum ``W_dt`` stands in).
     """

@@ -26,13 +26,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .collision.clearance import clearance_issue
-from .energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
+from ..collision.clearance import clearance_issue
+from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 
 if TYPE_CHECKING:
-    from .laws import Trajectory
-    from .model.robot import Robot
-    from .problem import PTPProblem
+    from ..laws import Trajectory
+    from ..model.robot import Robot
+    from .reference import PTPProblem
 
 LIMIT_FIELDS = (
     ("peak_torque", "peak_torque", "N m"),
