@@ -102,7 +102,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_margin_sign",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)",
             "vlim = self.robot.velocity_limit[ks] * (1 + SPEED_MARGIN)",
@@ -175,7 +175,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "collision_check_skipped",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         (
             "if not issues and self.checker is not None:",
             "if False:",
@@ -185,7 +185,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "scale_back_collision_skipped",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         (
             "        if self.checker is not None:\n            issue, dist = clearance_issue(",
             "        if False:\n            issue, dist = clearance_issue(",
@@ -195,7 +195,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "no_refinement_between_samples",
-        "ptpopt/collision.py",
+        "ptpopt/collision/trajectory.py",
         (
             "        if len(t) > 1:\n            bad = self._refine(",
             "        if False:\n            bad = self._refine(",
@@ -215,7 +215,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "position_check_removed",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:",
             "if False:",
@@ -225,7 +225,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_check_ge",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "if vmax[k] > self.robot.velocity_limit[k]:",
             "if vmax[k] >= self.robot.velocity_limit[k]:",
@@ -286,7 +286,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "bottleneck_fastest_joint",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "np.flatnonzero(T_each >= T * (1 - 1e-9))",
             "np.flatnonzero(T_each <= T_each.min() * (1 + 1e-9))",
@@ -296,7 +296,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "cycle_time_rounded_down",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         (
             "        T *= 1 + 2.0**-50\n        if accel_time is None:",
             "        T *= 1 - 2.0**-50\n        if accel_time is None:",
@@ -306,14 +306,14 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "reference_ta_of_cruise",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         ("        Ta = f * T\n    else:", "        Ta = f * float(need.max())\n    else:"),
         OPTIMIZE,
         "the reference's Ta a fraction of the cruise time, not of T",
     ),
     m(
         "accel_time_counted_twice",
-        "ptpopt/problem.py",
+        "ptpopt/problem/reference.py",
         ("        T_each = need + Ta\n", "        T_each = need + 2 * Ta\n"),
         ("tests/test_optimize.py",),
         "accel_time in seconds: T = |dq|/v + 2 Ta (no joint then at its limit)",
@@ -400,7 +400,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "drive_limit_ignored",
-        "ptpopt/constraints.py",
+        "ptpopt/problem/constraints.py",
         ("            if not value > limit:", "            if not value > 2 * limit:"),
         LIMITS,
         "drive limits checked at twice their value",
@@ -408,7 +408,7 @@ MUTANTS: tuple[Mutant, ...] = (
     # --- issue 15: the bound's exact Hessian and the transcription start -------------
     m(
         "hessian_qq_block_dropped",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/dynamics.py",
         ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
         ("tests/test_bound.py",),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
@@ -425,7 +425,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "transcription_start_discarded",
-        "ptpopt/optimize/piecewise_linear.py",
+        "ptpopt/optimize/piecewise_linear/start.py",
         (
             "    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note",
             "    return starts, note",
@@ -442,7 +442,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "knot_clearance_dropped",
-        "ptpopt/optimize/clearance.py",
+        "ptpopt/optimize/piecewise_linear/clearance.py",
         (
             "        return np.asarray(self.checker.min_distance(Q), dtype=float) - self.floor",
             "        return np.ones(len(Q))",
@@ -452,14 +452,14 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "near_distance_cached",
-        "ptpopt/collision.py",
+        "ptpopt/collision/checker.py",
         ("                    req.enable_cached_gjk_guess = False", "                    pass"),
         ("tests/test_collision.py",),
         "the difference quotients' distances with coal's cached guess (history-dependent)",
     ),
     m(
         "fast_search_unchecked",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         (
             "        issues, breakdown, dist = run.validator.problems(traj)",
             "        _, breakdown, dist = run.validator.problems(traj)\n        issues = []",
@@ -469,14 +469,14 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "fast_margin_not_grown",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         ("        if margin > MAX_MARGIN:", "        if margin > 0.0:"),
         ("tests/test_fast_search.py",),
         "the fast search gives up at the first dip below the clearance (no larger margin)",
     ),
     m(
         "fast_drive_limits_kept",
-        "ptpopt/optimize/fast_search.py",
+        "ptpopt/optimize/piecewise_linear/fast.py",
         (
             "            scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)",
             "            scale *= 1.0",
@@ -486,7 +486,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "fast_position_room_ignored",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/nlp.py",
         ("        room = self.position_room\n", "        room = 0.0\n"),
         ("tests/test_fast_search.py",),
         "the fast search's room inside the position limits left out (the limits still imposed "
@@ -572,7 +572,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "checker_margin_ignored",
-        "ptpopt/constraints.py",
+        "ptpopt/collision/clearance.py",
         (
             "check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))",
             "check = checker.check_trajectory(traj, margin=clearance)",
@@ -643,7 +643,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "speed_bound_without_breakpoints",
-        "ptpopt/collision.py",
+        "ptpopt/collision/trajectory.py",
         ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
         ("tests/test_mutant_kills_model.py",),
         "the clearance certificate's speed bound ignores the laws' breakpoint speeds",
@@ -699,7 +699,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "ipopt_without_wall_time",
-        "ptpopt/bound/nlp.py",
+        "ptpopt/transcription/nlp.py",
         (
             '            opts["ipopt.max_wall_time"] = max(left, 1e-3)\n',
             "            pass\n",

@@ -27,7 +27,7 @@ require("casadi")  # the fast search's solver (ptpopt[bound]); fails under CI wh
 
 FAST = PiecewiseLinearOptions(search="fast")
 README_UR5 = ([0, -1.57, 1.57, -1.57, -1.57, 0], [1.2, -1.05, 1.22, -1.75, -1.57, 0.52])
-fs = importlib.import_module("ptpopt.optimize.fast_search")
+fs = importlib.import_module("ptpopt.optimize.piecewise_linear.fast")
 
 
 def check_contract(robot: ptpopt.Robot, res: ptpopt.Result, q0, q1) -> None:
@@ -175,7 +175,7 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
     assert res.options["fast_search_used"] is True, res.message
     assert "(drive limits at " in res.message
     check_contract(robot, res, q0, q1)
-    assert not ptpopt.constraints.drive_violations(robot, res.breakdown_opt)
+    assert not ptpopt.problem.constraints.drive_violations(robot, res.breakdown_opt)
     assert res.energy_opt < 0.45 * res.energy_ref
     monkeypatch.setattr(fs, "MAX_TRIES", 1)  # no second transcription: the thorough search
     res = optimize(robot, q0, q1, law="piecewise-linear", law_options=FAST)

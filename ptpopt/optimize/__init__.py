@@ -6,10 +6,10 @@
 * :mod:`.search`: the double-trapezoid search (coarse grid, polish);
 * :mod:`.double_trapezoid`: the paper's law;
 * :mod:`.clearance`: the clearance as a constraint of that law's polish, where it binds;
-* :mod:`.knots`: that law's knots, and the motion of a set of knot velocities;
-* :mod:`.piecewise_linear`: the piecewise-linear added law (thorough search: SLSQP);
-* :mod:`.transcription_start`: the direct transcription (IPOPT) on its knots;
-* :mod:`.fast_search`: its fast search (the transcription alone, checked);
+* :mod:`.piecewise_linear`: the piecewise-linear added law, one folder: its
+  options, knots, objective and constraints, the start and the fast search
+  (the direct transcription), SLSQP and the solver;
+* :mod:`.budget`: the wall-clock budget of a search (``max_time``);
 * :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
 """
 
@@ -18,10 +18,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ..constraints import LIMIT_FIELDS
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
+from ..problem.constraints import LIMIT_FIELDS
 from .double_trapezoid import DoubleTrapezoidOptions
 from .piecewise_linear import PiecewiseLinearOptions
 from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver
@@ -131,7 +131,7 @@ def optimize(
         min_clearance: Clearance in [m]: the returned motion's distance to
             collision stays greater than it at every instant (certified
             between samples by a bound, see :mod:`ptpopt.collision`).
-            Default ``None``: :data:`ptpopt.constraints.DEFAULT_CLEARANCE`
+            Default ``None``: :data:`ptpopt.collision.DEFAULT_CLEARANCE`
             (1 mm); ``0`` means no contact (distance > 0).
         energy_model: How power becomes energy drawn (per-motor resistors as
             in the paper, a shared DC bus, storage, the gearbox direction);

@@ -15,11 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from ..constraints import DEFAULT_CLEARANCE, CandidateValidator, collision_checker
+from ..collision import DEFAULT_CLEARANCE, collision_checker
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
 from ..problem import PTPProblem, build_problem
+from ..problem.constraints import CandidateValidator
 from .result import Result, Status, build_result
 
 ENERGY_ATOL_OF_REF = 1e-7
@@ -38,7 +39,7 @@ class SearchSettings:
         maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
         min_clearance: Distance in [m] the returned motion stays above at
-            every instant (``None`` given: :data:`~ptpopt.constraints.DEFAULT_CLEARANCE`).
+            every instant (``None`` given: :data:`~ptpopt.collision.DEFAULT_CLEARANCE`).
         energy_model: The :class:`~ptpopt.energy.EnergyModel`.
     """
 
@@ -62,7 +63,7 @@ class Run:
         options: The options recorded in :attr:`Result.options`.
         t_start: ``time.perf_counter()`` at the start of the call.
         checker: The collision checker, or ``None``.
-        validator: The :class:`~ptpopt.constraints.CandidateValidator`.
+        validator: The :class:`~ptpopt.problem.constraints.CandidateValidator`.
         distance_ref: Smallest distance along the reference [m] once checked.
         nit: Iterations so far.
         nfev: Energy evaluations so far.

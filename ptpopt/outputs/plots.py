@@ -33,10 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from ..collision.obstacles import obstacle_list
 from ..energy import DriveArrays, armature_voltage, motor_current
 from ..exceptions import InvalidInputError, PtpoptError
+from ..model.robot import Robot
+from ..optimize.result import Result
 from .naming import case_slug
-from .obstacles import obstacle_list, plane_section
+from .obstacles import plane_section
 
 SAMPLES = 2001
 """Samples of each motion used for the power and energy curves."""
@@ -125,9 +128,6 @@ def cumulative_energy(t: np.ndarray, power: np.ndarray) -> np.ndarray:
 
 
 def _check(robot: Any, result: Any) -> None:
-    from ..model.robot import Robot
-    from ..optimize.result import Result
-
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a ptpopt.Robot, got {type(robot).__name__}")
     if not isinstance(result, Result):

@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import InvalidInputError
+from ...model.robot import Robot
+from ...optimize.result import Result
 from ..obstacles import obstacle_corners
 from .meshes import MESH_BUDGET, Part, robot_parts
 
@@ -31,9 +33,6 @@ class Case:
 
 
 def check_case(label: Any, robot: Any, result: Any) -> None:
-    from ...model.robot import Robot
-    from ...optimize.result import Result
-
     if not isinstance(robot, Robot):
         raise InvalidInputError(
             f"case {label!r}: robot must be a ptpopt.Robot, got {type(robot).__name__}"

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import InvalidInputError, URDFError
+from ...model.library import robot_mesh
+from ...model.meshes import z_up_vertices
 
 MESH_BUDGET = 1_500_000
 """Raw mesh bytes (all copies of all meshes on the page) for ``"auto"``.
@@ -91,8 +93,6 @@ def _load_mesh_file(path: Path, scale: Any) -> list[tuple[np.ndarray, np.ndarray
     """
     import trimesh
 
-    from ...model.meshes import z_up_vertices
-
     try:
         scene = trimesh.load(str(path), force="scene")
         meshes = scene.dump()
@@ -127,8 +127,6 @@ def _urdf(robot: Any) -> Any:
 
 def _missing(urdf: Any, robot: Any, which: str) -> list[str]:
     """Mesh URIs of the ``which`` elements that cannot be found on disk."""
-    from ...model.library import robot_mesh
-
     out = []
     for link in urdf.robot.links:
         for el in link.visuals if which == "visual" else link.collisions:
@@ -211,8 +209,6 @@ def _parts(robot: Any, which: str) -> list[Part]:
                     Part(link.name, origin, "sphere", (float(geom.sphere.radius),), color=color)
                 )
             elif geom.mesh is not None:
-                from ...model.library import robot_mesh
-
                 path = robot_mesh(robot, geom.mesh.filename)
                 key = (str(path), repr(geom.mesh.scale))
                 if key not in cache:

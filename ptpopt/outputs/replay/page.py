@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from ...collision.obstacles import obstacle_list
 from ...exceptions import InvalidInputError, PtpoptError
+from ...version import __version__
 from ..naming import case_slug
-from ..obstacles import obstacle_list
 from .cases import (
     MOTIONS,
     Case,
@@ -120,8 +121,6 @@ def _render_cases(
 
 
 def _version() -> str:
-    from ...version import __version__
-
     return __version__
 
 

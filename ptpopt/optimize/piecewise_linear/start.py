@@ -1,6 +1,6 @@
 """A start for the piecewise-linear search: the direct transcription, solved by IPOPT.
 
-The bound's transcription (:mod:`ptpopt.bound.nlp`) moves each joint with a
+The direct transcription (:mod:`ptpopt.transcription`, the bound's) moves each joint with a
 constant acceleration per mesh interval, i.e. a velocity linear between the
 mesh nodes and zero at ``0`` and ``T``: on a mesh whose nodes are among the
 law's knots, it is the piecewise-linear law's own family of motions. Solved
@@ -21,10 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from ..energy import PAPER_MODEL, EnergyModel
-from ..exceptions import InvalidInputError, SolverUnavailableError
-from ..laws import Trajectory
-from ..problem import PTPProblem
+from ...energy import PAPER_MODEL, EnergyModel
+from ...exceptions import InvalidInputError, SolverUnavailableError
+from ...laws import Trajectory
+from ...problem import PTPProblem
+from ...transcription.nlp import load_casadi, solve_mesh, split_state
+from ..budget import remaining
+from ..result import Result, Status
+from .knots import knot_times
+from .options import PiecewiseLinearOptions
 
 START_TOL = 1e-6
 """IPOPT's tolerance for the start (SLSQP polishes after it)."""
@@ -54,8 +59,6 @@ def unsupported(problem: PTPProblem, model: EnergyModel) -> str | None:
     if robot.acceleration_limit is not None:
         return "the transcription has no acceleration limits"
     try:
-        from ..bound import load_casadi
-
         load_casadi()
     except SolverUnavailableError as err:
         return f"CasADi with IPOPT is not available ({err})"
@@ -105,15 +108,12 @@ def transcribe(
         guess: IPOPT's starting motion.
         tol: IPOPT's tolerance.
         speed_scale: Factor on the speed limits of ``joints`` in the NLP.
-        clearance: A :class:`ptpopt.bound.nlp.Clearance` to keep at the mesh
+        clearance: A :class:`ptpopt.transcription.Clearance` to keep at the mesh
             nodes where the unconstrained solution comes closer (``None``: none).
         limit_scale: Factor on the drive limits in the NLP.
         position_room: Room [rad or m] inside the position limits in the NLP
-            (see :func:`ptpopt.bound.nlp.solve_mesh`).
+            (see :func:`ptpopt.transcription.solve_mesh`).
     """
-    from ..bound import load_casadi
-    from ..bound.nlp import solve_mesh, split_state
-
     ca = load_casadi()
     T = problem.duration
     tn = np.concatenate([[0.0], np.asarray(mesh_knots, dtype=float), [T]])
@@ -123,7 +123,7 @@ def transcribe(
         sol = solve_mesh(
             ca, problem, tn, start, fixed, START_QUAD, tol, START_MAX_ITER, False, "exact",
             limit_scale, clearance=clearance, speed_scale=speed_scale,
-            position_room=position_room,
+            position_room=position_room, time_left=remaining,
         )  # fmt: skip
     except (RuntimeError, InvalidInputError) as err:
         return Transcribed(None, f"transcription failed ({err})")
@@ -155,3 +155,48 @@ def transcription_start(
     """
     out = transcribe(problem, joints, mesh_knots, knots, guess)
     return out.W, out.note.replace("transcription:", "transcription start:", 1)
+
+
+def starts_on_knots(
+    base: Result, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The planner's optimum on the knots (exact: its breakpoints are knots), and the starts."""
+    _, v_base, _ = base.optimal.at_time(tk)
+    _, v_ref, _ = problem.reference.at_time(tk)
+    W_dt = (v_base - v_ref)[:, list(joints)].T  # (n_joints_with_law, K)
+    starts = [np.zeros_like(W_dt)] if base.status == Status.REFERENCE_KEPT else [W_dt]
+    if o.from_reference and base.status != Status.REFERENCE_KEPT:
+        starts.append(np.zeros_like(W_dt))
+    return W_dt, starts
+
+
+FELL_BACK = "searched from the double-trapezoid optimum"
+
+
+def transcription_starts(
+    problem: PTPProblem,
+    joints: tuple[int, ...],
+    tk: np.ndarray,
+    o: PiecewiseLinearOptions,
+    base: Result,
+    model: EnergyModel,
+    starts: list[np.ndarray],
+) -> tuple[list[np.ndarray], str]:
+    """``starts`` with the transcription's optimum in place of the planner's, and a note.
+
+    The note is empty where the start was not tried, ends with
+    :data:`FELL_BACK` where IPOPT's point was not usable.
+    """
+    if o.transcription_start is False:
+        return starts, ""
+    why = unsupported(problem, model)
+    if why is not None:
+        if o.transcription_start:
+            err = SolverUnavailableError if "CasADi" in why else InvalidInputError
+            raise err(f"transcription_start=True, but {why}")
+        return starts, ""
+    mesh = knot_times(problem.duration, problem.accel_time, int(o.knots))
+    W, note = transcription_start(problem, joints, mesh, tk, base.optimal)
+    if W is None:
+        return starts, f"{note}; {FELL_BACK}"
+    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note
