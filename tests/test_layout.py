@@ -212,8 +212,8 @@ knows nothing of programs. ``paper`` (the paper's four cases, planned and
 bounded) uses ``optimize`` and ``bound``; only the CLI uses it. The modules
 ``exceptions``, ``version``, ``_toml`` and ``_interrupt`` are under every stage."""
 
-ROOT_STAGES = {"cli_identify": "cli", "cli_program": "cli"}
-"""Modules at the package root that belong to a stage."""
+ROOT_STAGES: dict[str, str] = {}
+"""Modules at the package root that belong to a stage (none since the CLI became ``cli/``)."""
 
 UPWARD = {
     ("ptpopt.model.identify", "ptpopt.energy.electrical"): (

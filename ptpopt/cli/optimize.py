@@ -239,7 +239,7 @@ def add_parser(sub: Any) -> None:
         type=finite_float,
         default=None,
         help="smallest distance the motion keeps from collision [m] "
-        "(default: ptpopt.constraints.DEFAULT_CLEARANCE, 1 mm; 0 means no contact)",
+        "(default: ptpopt.collision.DEFAULT_CLEARANCE, 1 mm; 0 means no contact)",
     )
     p.add_argument(
         "--meshes",
