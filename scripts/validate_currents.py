@@ -29,8 +29,7 @@ import sys
 
 import numpy as np
 
-from ptpopt.exceptions import PtpoptError
-from ptpopt.model.identify import (
+from ptpopt.energy.identify import (
     CUTOFF_HZ,
     MIN_SPEED,
     as_logs,
@@ -38,6 +37,7 @@ from ptpopt.model.identify import (
     drive_current,
     joint_states,
 )
+from ptpopt.exceptions import PtpoptError
 from ptpopt.model.loader import load_robot
 
 

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 
 from ptpopt.cli import main
-from ptpopt.model.drives import load_sidecar
-from ptpopt.model.identify import (
+from ptpopt.energy.identify import (
     LogError,
     identify_drives,
     log_from_arrays,
@@ -22,6 +21,7 @@ from ptpopt.model.identify import (
     read_log,
     sidecar_text,
 )
+from ptpopt.model.drives import load_sidecar
 from ptpopt.model.loader import load_robot
 
 from .cli_run import one_error_line, ptpopt

@@ -215,12 +215,7 @@ bounded) uses ``optimize`` and ``bound``; only the CLI uses it. The modules
 ROOT_STAGES: dict[str, str] = {}
 """Modules at the package root that belong to a stage (none since the CLI became ``cli/``)."""
 
-UPWARD = {
-    ("ptpopt.model.identify", "ptpopt.energy.electrical"): (
-        "drive identification fits the motor model that energy/ defines; it belongs above "
-        "energy (it is used by the identify command alone), a move left for later"
-    ),
-}
+UPWARD: dict[tuple[str, str], str] = {}
 """Imports of a later stage that stay for now, and why."""
 
 NEVER = (
@@ -233,7 +228,6 @@ NEVER = (
 LAZY = {
     ("ptpopt.optimize.double_trapezoid", "ptpopt.optimize.active_set"): "to be moved with its law",
     ("ptpopt.optimize.search", "ptpopt.optimize"): "to be moved with its law (active_set)",
-    ("ptpopt.model.identify", "ptpopt.energy.electrical"): "an upward import (see UPWARD)",
 }
 """ptpopt imports inside functions outside the CLI, and why (the CLI starts lazily)."""
 

@@ -7,7 +7,7 @@ import importlib.util
 import math
 from typing import Any
 
-from ..model.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
+from ..energy.identify import CUTOFF_HZ, MIN_SPEED, WEAK_TORQUE_SHARE
 from .args import add_robot_args
 from .inputs import load
 
@@ -41,8 +41,8 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ptpopt identify``; 0 on success (errors raise, the CLI exits 2)."""
+    from ..energy.identify import identify_drives, sidecar_text
     from ..exceptions import InvalidInputError
-    from ..model.identify import identify_drives, sidecar_text
     from ..outputs.writers import StagedOutputs, check_target
 
     if not (math.isfinite(args.min_speed) and args.min_speed >= 0):

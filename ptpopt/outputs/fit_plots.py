@@ -1,7 +1,7 @@
 """PNG figures of a drive identification: measured vs predicted current per joint.
 
 :func:`write_fit_plots` writes ``current_<joint>.png`` for each identified
-joint of a :class:`ptpopt.model.identify.Identification`: the measured
+joint of a :class:`ptpopt.energy.identify.Identification`: the measured
 current (grey), the fitted model's current (red) and, below, the residual;
 the samples the fit left out (slow, or at a log's filter edges) are shaded.
 matplotlib is imported only here, with the ``Agg`` back end.
@@ -18,7 +18,7 @@ from .naming import case_slug
 from .plots import DPI, pyplot
 
 if TYPE_CHECKING:
-    from ..model.identify import Identification
+    from ..energy.identify import Identification
 
 
 def write_fit_plots(directory: str | Path, ident: Identification) -> list[Path]:

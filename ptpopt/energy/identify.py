@@ -67,10 +67,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from .drives import FIELDS, Drive
+from ..model.drives import FIELDS, Drive
+from .electrical import DriveArrays, motor_current
 
 if TYPE_CHECKING:
-    from .robot import Robot
+    from ..model.robot import Robot
 
 MIN_SAMPLES = 30
 """Fewest rows a log may have."""
@@ -597,8 +598,6 @@ def drive_current(robot: Robot, tau: np.ndarray, v: np.ndarray) -> np.ndarray:
     :func:`ptpopt.energy.electrical.motor_current` (the paper's gearbox,
     friction included) with ``robot``'s drives.
     """
-    from ..energy.electrical import DriveArrays, motor_current
-
     return motor_current(tau.T, v.T, DriveArrays.of(robot)).T
 
 
