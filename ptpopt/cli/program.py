@@ -1,4 +1,4 @@
-"""``ptpopt program ROBOT PROGRAM.csv``: optimise a whole robot program (issue 12)."""
+"""``ptpopt program ROBOT PROGRAM.csv``: optimise a whole robot program."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-r"""Zero-displacement law with a piecewise-linear velocity (issue 7).
+r"""Zero-displacement law with a piecewise-linear velocity.
 
 The velocity is linear between the knots ``0 = tau_0 < tau_1 < ... <
 tau_K < tau_{K+1} = T``, zero at both ends, and takes the values ``w_j`` at

@@ -1,4 +1,4 @@
-"""Robot programs: many moves, the cell's slack, any executor (issue 12).
+"""Robot programs: many moves, the cell's slack, any executor.
 
 * :mod:`.parse`: the program CSV, checked row by row;
 * :mod:`.worker`: the robot spec, a move task, what a worker runs;

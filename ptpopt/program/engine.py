@@ -24,7 +24,7 @@ from typing import Any
 from .worker import MoveTask, RobotSpec, init_worker, record_of, single_thread_env, solve_move
 
 START_METHOD = "spawn"
-"""How local workers start (``fork`` after an optimisation hangs, see issue 12)."""
+"""How local workers start (``fork`` can hang once an optimisation has started threads here)."""
 
 RETRIES = 2
 """Times a move whose worker died is tried again."""

@@ -1,4 +1,4 @@
-r"""The solver of ``law="piecewise-linear"``: piecewise-linear added velocity (issue 7).
+r"""The solver of ``law="piecewise-linear"``: piecewise-linear added velocity.
 
 Onto every free joint ``k`` (optionally also onto the bottleneck) a
 :class:`~ptpopt.laws.piecewise_linear.PiecewiseLinearLaw` is added:
