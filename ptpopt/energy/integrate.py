@@ -186,7 +186,7 @@ def _pieces(
     # work in (K, P, nj, m): the quadrature axis last
     tau = np.ascontiguousarray(tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2))
     vel = np.ascontiguousarray(v.transpose(0, 1, 3, 2))
-    cur = motor_current(tau, vel, drv, model.gearbox)
+    cur, fric = _current_and_friction_work(tau, vel, drv, model)
     hw = half[..., None, None]  # (K, P, 1, 1)
     has_l = bool(np.any(drv.inductance > 0))
     didt = (cur @ Q.deriv) / np.where(half > 0, half, np.inf)[..., None, None] if has_l else None
@@ -201,11 +201,7 @@ def _pieces(
         "pos": positive(power, Q, hw[..., 0]),
         "copper": ((cur * cur) @ Q.w * half[..., None]) * drv.resistance,
         "electromechanical": (emf * cur) @ Q.w * half[..., None],
-        "friction": (
-            _friction_work(tau, vel, drv, model) @ Q.w * half[..., None]
-            if drv.has_friction
-            else np.zeros((K, P, nj))
-        ),
+        "friction": fric @ Q.w * half[..., None] if fric is not None else np.zeros((K, P, nj)),
         "inductive": inductive,
         "bus": positive(power.sum(axis=2), Q, half) if model.bus == "shared" else None,
     }
@@ -220,20 +216,25 @@ def _pieces(
     }
 
 
-def _friction_work(
+def _current_and_friction_work(
     tau: np.ndarray, vel: np.ndarray, drv: DriveArrays, model: EnergyModel
-) -> np.ndarray:
-    """Power [W] the motor's back-EMF delivers against the joint friction, ``kv kr qdot i_f``.
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The armature current [A] and the power [W] its back-EMF delivers against friction.
 
-    ``i_f`` is the friction's share of the current (:func:`friction_torque`
-    times the node's current per torque): with ``kv = kt`` this is
-    ``tau_f qdot / eta``, the friction's share of the electromechanical term.
+    The current is :func:`motor_current`'s, to the last bit; the friction's
+    power is ``kv kr qdot i_f``, ``i_f`` the friction's share of the current
+    (:func:`friction_torque` times the node's current per torque): with
+    ``kv = kt`` this is ``tau_f qdot / eta``, the friction's share of the
+    electromechanical term (``None`` without friction). Both from one
+    friction torque and one current per torque (the hot path computed them
+    twice).
     """
     if not drv.has_friction:
-        return np.zeros_like(vel)
+        return motor_current(tau, vel, drv, model.gearbox), None
     tf = friction_torque(vel, drv)
-    per = current_per_torque(tau + tf, vel, drv, model.gearbox)
-    return vel * drv.emf_per_speed[:, None] * tf * per
+    total = tau + tf
+    per = current_per_torque(total, vel, drv, model.gearbox)
+    return total * per, vel * drv.emf_per_speed[:, None] * tf * per
 
 
 def _split_coulomb_steps(
@@ -273,14 +274,14 @@ def _split_coulomb_steps(
     interp = L.legvander(xs, len(Q.x) - 1) @ Q.to_coef.T  # (G, c + 1, m_sub, m)
     t_s = np.einsum("gcsm,gjm->gcjs", interp, tau[hit])  # (G, c + 1, nj, m)
     v_s = np.einsum("gcsm,gjm->gcjs", interp, vel[hit])
-    cur = motor_current(t_s, v_s, drv, model.gearbox)
+    cur, fric = _current_and_friction_work(t_s, v_s, drv, model)
     volt, emf = armature_voltage(cur, v_s, drv)
     hs = half[hit][:, None] * 0.5 * (b - a)  # (G, c + 1) half-lengths of the parts
     w = hs[..., None]
     out["pos"][hit] = positive_part(volt * cur, Q, w).sum(axis=1)
     out["copper"][hit] = (((cur * cur) @ Q.w) * w).sum(axis=1) * drv.resistance
     out["electromechanical"][hit] = (((emf * cur) @ Q.w) * w).sum(axis=1)
-    out["friction"][hit] = ((_friction_work(t_s, v_s, drv, model) @ Q.w) * w).sum(axis=1)
+    out["friction"][hit] = ((fric @ Q.w) * w).sum(axis=1)  # type: ignore[operator]
     if out["bus"] is not None:
         out["bus"][hit] = positive_part((volt * cur).sum(axis=2), Q, hs).sum(axis=1)
 
