@@ -36,6 +36,8 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -105,9 +107,10 @@ def bench_arm(
     if law != "double-trapezoid":
         optimize(robot, *random_moves(robot, 1, seed)[0], **kw)  # warm-up: imports, CasADi
     for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
-        t0 = time.perf_counter()
-        res = optimize(robot, q0, q1, **kw)
-        wall = time.perf_counter() - t0
+        with counted_samples(robot) as counted:
+            t0 = time.perf_counter()
+            res = optimize(robot, q0, q1, **kw)
+            wall = time.perf_counter() - t0
         records.append(
             {
                 "index": k,
@@ -120,16 +123,41 @@ def bench_arm(
                 "saving_percent": float(res.saving_percent),
                 "wall": wall,
                 "nfev": int(res.nfev),
+                "id_samples": counted[0],
                 "message": res.message,
             }
         )
         print(
             f"  {name} move {k:3d}: status {res.status}, {wall * 1e3:7.0f} ms, "
-            f"nfev {res.nfev:5d}, saving {res.saving_percent:6.2f} %",
+            f"nfev {res.nfev:5d}, ID samples {counted[0]:8d}, saving {res.saving_percent:6.2f} %",
             file=sys.stderr,
             flush=True,
         )
     return {"arm": name, "n_joints": robot.n_joints, "per_sample": per_sample, "moves": records}
+
+
+@contextmanager
+def counted_samples(robot: Any) -> Iterator[list[int]]:
+    """Count the inverse-dynamics samples (``rnea_columns`` columns) computed in the block."""
+    counted = [0]
+    cls = type(robot)
+    rnea = cls.rnea_columns
+
+    def counting(self: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        counted[0] += q.shape[1]
+        return rnea(self, q, v, a)
+
+    cls.rnea_columns = counting  # type: ignore[method-assign]
+    try:
+        yield counted
+    finally:
+        cls.rnea_columns = rnea  # type: ignore[method-assign]
+
+
+def _median_p90(values: list[float]) -> tuple[float, float]:
+    if not values:
+        return math.nan, math.nan
+    return statistics.median(values), float(np.percentile(values, 90))
 
 
 def summarise(arm: dict[str, Any]) -> dict[str, Any]:
@@ -148,6 +176,9 @@ def summarise(arm: dict[str, Any]) -> dict[str, Any]:
         "p90_samples": p90 / arm["per_sample"],
         "counts": counts,
         "median_saving": statistics.median(savings),
+        # deterministic work per move (older records have no sample counts)
+        "nfev": _median_p90([m["nfev"] for m in valid]),
+        "id_samples": _median_p90([m["id_samples"] for m in valid if "id_samples" in m]),
     }
 
 
@@ -165,11 +196,13 @@ def compare(now: dict[str, Any], old_path: Path) -> list[str]:
             if m["q_start"] == p["q_start"] and m["status"] != 3 and p["status"] != 3
         ]
         worse = [(m, p) for m, p in pairs if m["energy_opt"] > p["energy_opt"] * (1 + 1e-9)]
+        better = [(m, p) for m, p in pairs if m["energy_opt"] < p["energy_opt"] * (1 - 1e-9)]
         rel = [(m["energy_opt"] - p["energy_opt"]) / p["energy_ref"] for m, p in pairs]
         worst = max(rel) if rel else math.nan
         lines.append(
             f"{arm['arm']:8s} vs {old_path.name}: {len(pairs)} moves compared, "
-            f"{len(worse)} with a higher E_opt (worst {worst * 100:+.4f} % of E_ref), "
+            f"{len(better)} lower E_opt, {len(worse)} higher (worst {worst * 100:+.4f} % of "
+            f"E_ref), "
             f"median change {statistics.median(rel) * 100 if rel else math.nan:+.4f} % of E_ref"
         )
         for m, p in worse[:5]:
@@ -186,7 +219,8 @@ def table(arms: list[dict[str, Any]]) -> list[str]:
     head = (
         f"{'arm':8s} {'n':>2s} {'valid':>5s} {'median':>8s} {'p90':>8s} {'max':>8s} "
         f"{'med [ID smp]':>12s} {'p90 [ID smp]':>12s} {'ID smp':>7s} "
-        f"{'st0':>4s} {'st1':>4s} {'st2':>4s} {'st3':>4s} {'saving':>7s}"
+        f"{'st0':>4s} {'st1':>4s} {'st2':>4s} {'st3':>4s} {'saving':>7s} "
+        f"{'evals med/p90':>13s} {'counted ID smp med/p90':>22s}"
     )
     lines = [head, "-" * len(head)]
     for arm in arms:
@@ -197,7 +231,9 @@ def table(arms: list[dict[str, Any]]) -> list[str]:
             f"{arm['arm']:8s} {arm['n_joints']:2d} {s['valid']:5d} {s['median']:7.3f}s "
             f"{s['p90']:7.3f}s {s['max']:7.3f}s {s['median_samples']:12,.0f} "
             f"{s['p90_samples']:12,.0f} {arm['per_sample'] * 1e9:5.0f}ns "
-            f"{c[0]:4d} {c[1]:4d} {c[2]:4d} {c[3]:4d} {s['median_saving']:6.2f}%"
+            f"{c[0]:4d} {c[1]:4d} {c[2]:4d} {c[3]:4d} {s['median_saving']:6.2f}% "
+            f"{s['nfev'][0]:6.0f}/{s['nfev'][1]:<6.0f} "
+            f"{s['id_samples'][0]:10,.0f}/{s['id_samples'][1]:<11,.0f}"
         )
     return lines
 
@@ -233,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--law", default="double-trapezoid", choices=LAWS)
+    ap.add_argument("--compare", type=Path, help="an earlier --json output: move-by-move energies")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(
@@ -249,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in arms:
             out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp), args.law))
     before = before_lines(out, arms, args.moves, args.seed) if args.law == LAWS[0] else []
-    for line in table(out["arms"]) + before:
+    for line in table(out["arms"]) + before + (compare(out, args.compare) if args.compare else []):
         print(line)
     if args.json:
         tmp_path = args.json.with_suffix(args.json.suffix + ".tmp")
