@@ -1,24 +1,32 @@
-"""What bounds the double-trapezoid search's time (issue 11): its inverse dynamics, measured.
+"""What bounds the double-trapezoid search's time (issues 11 and 27): its work, measured.
 
 For each arm, on the seeded random moves of ``scripts/bench_arms.py`` (seed
 11, each joint in 20-80 % of its range, default options), prints:
 
 1. the cost of one inverse-dynamics sample (a column of
    ``Robot.rnea_columns``): on a large batch with every core (the unit of
-   issue 11's target, as ``bench_arms.py`` measures it), and at the batch
-   sizes the search uses (one candidate, one 11-candidate gradient) on one
-   thread, which is how the search runs them (below ``PARALLEL_MIN_BATCH``;
-   measured in optimize(), two threads on those batches made the search 1.36x
-   slower: waking the second thread costs more than it saves);
-   also with ``rotor_model="armature"`` (rotor inertia on the diagonal only),
-   to show what the exact rotor bodies cost;
-2. per move, median over the valid moves: wall time, inverse-dynamics
-   samples computed, and the time those samples take at the search's batch
-   sizes (a floor for any search that makes the same evaluations), next to
-   the target's budget (150 000 samples at the large-batch unit);
-3. the same per phase of the search (coarse grid, box L-BFGS-B, active-set
-   SQP, block-Newton, clearance polish, validation: the search energies that
-   rank the candidates and the exact checks of the best).
+   the targets of issues 11 and 27, as ``bench_arms.py`` measures it), and
+   at the batch sizes the search uses (one candidate, one 11-candidate
+   gradient) on one thread, which is how the search runs them (below
+   ``PARALLEL_MIN_BATCH``; measured in optimize(), two threads on those
+   batches made the search 1.36x slower: waking the second thread costs
+   more than it saves); also with ``rotor_model="armature"`` (rotor inertia
+   on the diagonal only), to show what the exact rotor bodies cost;
+2. per move, median over the valid moves: wall time, energy evaluations
+   (``Result.nfev``), inverse-dynamics samples computed, and the time those
+   samples take at the search's batch sizes (a floor for any search that
+   makes the same evaluations), next to the target's budget (150 000
+   samples at the large-batch unit);
+3. the same per phase of the search: the frictionless seed (with friction
+   data the search first runs the same search without friction, whose
+   optimum is one of its starts; its own phases are counted in it), the
+   coarse grid, the box L-BFGS-B, the active-set SQP, block-Newton, the
+   stencil check of the certificate, the clearance polish and validation
+   (the search energies that rank the candidates and the exact checks of
+   the best).
+
+Wall times are the machine's of the moment (other processes share it);
+evaluations and samples are deterministic.
 
 Run: ``python scripts/cost_floor.py [--arms ur5,panda] [--moves 20]``.
 """
@@ -43,13 +51,18 @@ import bench_arms  # noqa: E402
 import ptpopt  # noqa: E402
 
 TARGET_SAMPLES = 150_000
-"""Issue 11's median target, in inverse-dynamics samples."""
+"""The median target of issues 11 and 27, in inverse-dynamics samples' worth of time."""
+
+WHOLE = ("frictionless seed",)
+"""Phases that hold their nested phases' work (the others count in the innermost only)."""
 
 PHASES = (
+    ("ptpopt.optimize.double_trapezoid", "_frictionless_optimum", "frictionless seed"),
     ("ptpopt.optimize.search", "_coarse_search", "coarse grid"),
     ("ptpopt.optimize.search", "_joint_polish", "L-BFGS-B (box)"),
     ("ptpopt.optimize.active_set", "polish_active_set", "active-set SQP"),
     ("ptpopt.optimize.search", "_block_newton", "block-Newton"),
+    ("ptpopt.optimize.search", "_stencil_improvement", "stencil check"),
     ("ptpopt.optimize.double_trapezoid", "_clearance_constrained", "clearance polish"),
     ("ptpopt.optimize.double_trapezoid", "_best_valid", "validation"),
 )
@@ -97,6 +110,8 @@ class Meter:
         meter = self
 
         def timed(*args: Any, **kwargs: Any) -> Any:
+            if any(a in WHOLE for a in meter._active):
+                return fn(*args, **kwargs)
             meter._active.append(label)  # nested phases count in the innermost only
             t0, s0 = time.perf_counter(), meter.samples
             try:
@@ -140,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
             moves = bench_arms.random_moves(robot, args.moves, args.seed)
             ptpopt.optimize(robot, *moves[0])  # warm-up, before the meter
             meter = Meter(robot)
-            walls, samples, floors = [], [], []
+            walls, samples, floors, evals = [], [], [], []
             phases: dict[str, list[float]] = {}
             valid = 0
             for q0, q1 in moves:
@@ -153,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                 valid += 1
                 walls.append(wall)
                 samples.append(meter.samples)
+                evals.append(res.nfev)
                 one = per_sample_cache(robot, meter.calls)
                 floors.append(one)
                 for _, _, label in PHASES:  # 0 where a phase did not run
@@ -164,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
             if not valid:
                 continue
             print(f"  median wall time per move:           {med(walls):7.3f} s")
+            print(f"  median energy evaluations:           {med(evals):9,.0f}")
             print(f"  median inverse-dynamics samples:     {med(samples):9,.0f}")
             print(f"  their time at the search's batches:  {med(floors):7.3f} s  (a floor)")
             print(
