@@ -1,7 +1,7 @@
 """Make the README images ``docs/replay.png``, ``docs/plots.png`` and ``docs/replay_obstacle.png``.
 
 ``docs/replay.png`` is a headless-Chromium screenshot of ``out/replay.html``
-(written first by ``scripts/04_replay.py`` if missing) paused at mid-motion;
+(written first by ``examples/02_replay.py`` if missing) paused at mid-motion;
 ``docs/plots.png`` is the overview figure of :func:`ptpopt.outputs.plots.write_plots`
 for the same case; ``docs/replay_obstacle.png`` is the replay of a UR5 move
 among the obstacles of ``robots/obstacles_example.toml`` (table, wall, ball,
@@ -10,7 +10,7 @@ palette-compressed to stay under 300 kB.
 
 Needs a Chromium browser (Debian: ``apt-get install -y chromium``).
 
-Run: ``python scripts/make_screenshots.py``
+Run: ``python dev/make_screenshots.py``
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ def main() -> None:
     """Write docs/replay.png, docs/plots.png and docs/replay_obstacle.png."""
     html = ROOT / "out" / "replay.html"
     if not html.is_file():
-        subprocess.run([sys.executable, str(ROOT / "scripts" / "04_replay.py")], check=True)
+        subprocess.run([sys.executable, str(ROOT / "examples" / "02_replay.py")], check=True)
     robot, q_start, q_goal = case_robot_and_move(TABLE4[0])
     result = optimize(robot, q_start, q_goal)
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,6 +1,6 @@
 """Quick start: optimise one move of the paper's arm and print what changed.
 
-Run: ``python scripts/01_quickstart.py``
+Run: ``python examples/01_quickstart.py``
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ and the optimal one is solid, with both end-effector paths. ``--all`` also
 writes ``out/replay_paper.html`` with the four cases (a)-(d) on a 2 x 2
 grid sharing one timeline.
 
-Run: ``python scripts/04_replay.py [--all] [--out out/replay.html]``
+Run: ``python examples/02_replay.py [--all] [--out out/replay.html]``
 """
 
 from __future__ import annotations

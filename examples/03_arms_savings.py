@@ -6,7 +6,7 @@ at unchanged cycle time and prints a table. The last column is the smallest
 self-collision clearance of the optimised motion in [mm] (sampled every
 10 ms, convex hulls); the optimiser does not yet constrain it.
 
-Run: ``python scripts/05_arms_savings.py``
+Run: ``python examples/03_arms_savings.py``
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ planner's energy (:func:`ptpopt.optimize`), the direct-transcription bounds
 available saving the planner captures, ``(E_ref - E_opt) / (E_ref - bound_a)``,
 the certified quadrature tolerance, the mesh convergence and the timings.
 
-Run: ``python scripts/07_bound.py [--nodes 120] [--levels 2] [--ur5]``.
+Run: ``python examples/04_bound.py [--nodes 120] [--levels 2] [--ur5]``.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ reference energy, the paper's double-trapezoid optimum
 reshaped, the direct-transcription bounds (variants a and b), the share of
 the available saving each captures, and the wall times.
 
-Run: ``python scripts/07_richer.py [--knots 16] [--nodes 120] [--no-bound]``.
+Run: ``python examples/05_richer.py [--knots 16] [--nodes 120] [--no-bound]``.
 """
 
 from __future__ import annotations

@@ -272,7 +272,7 @@ def test_distance_derivatives_match_differences() -> None:
 
     robot = ptpopt.load_robot("ur5")
     clear = clearance.Clearance(CollisionChecker(robot), 1e-3)
-    # the forearm in the wrist (-1.9 cm): scripts/bench_arms.py's ur5 move 23, its
+    # the forearm in the wrist (-1.9 cm): dev/bench/bench_arms.py's ur5 move 23, its
     # optimum without collision checks at 0.48 s
     base = np.array([-0.366, 3.08, -2.297, 0.814, -2.417, 2.912])
     q = base + np.linspace(-0.05, 0.05, 4)[:, None] * np.array([0, 0, 0, 1, 1, 1])

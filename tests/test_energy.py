@@ -185,7 +185,7 @@ def test_shared_bus_never_draws_more(arm):
 
 def test_search_with_armature_inductance_runs_and_agrees_with_energy():
     """La > 0 (documented, no bundled arm has it): the batched search used to raise
-    'cannot reshape array' in the current-jump term (found by scripts/fuzz.py)."""
+    'cannot reshape array' in the current-jump term (found by dev/contract/fuzz.py)."""
     import dataclasses
 
     import ptpopt

@@ -136,7 +136,7 @@ def test_random_chains(chain_factory, n, seed, log_scale):
 
 
 def test_micro_joule_reference_is_as_accurate_relative_to_itself(arm):
-    """scripts/fuzz.py #412: a near-tie move whose reference draws 1.46 uJ while
+    """dev/contract/fuzz.py #412: a near-tie move whose reference draws 1.46 uJ while
     far more power flows back and forth: the default tolerance (relative to
     sum_j ∫|P_j|) left E_ref 2.8e-6 of itself off; optimize() now asks every
     energy of a run to 1e-7 of E_ref in joules."""

@@ -166,7 +166,7 @@ def test_keeps_the_clearance_from_the_ball(monkeypatch) -> None:
 
 
 def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypatch) -> None:
-    """Panda move 23 of scripts/bench_arms.py (rounded): 2.4 % over panda_joint2's peak torque
+    """Panda move 23 of dev/bench/bench_arms.py (rounded): 2.4 % over panda_joint2's peak torque
     at 98 % in the NLP; at 93.8 % it passes (measured 6.26 J of 16.09 J, 1.6 s)."""
     robot = ptpopt.load_robot("panda")
     q0 = [-0.4355, -0.3445, 0.2218, -0.8727, -0.467, 1.1531, 0.2713]
@@ -184,7 +184,7 @@ def test_lowers_the_drive_limits_where_the_peak_is_between_gauss_points(monkeypa
 
 
 def test_room_inside_the_position_limits_where_a_peak_left_them(tmp_path) -> None:
-    """chain7 move 20 of scripts/bench_arms.py (rounded): j6 2.6e-4 rad past its limit between
+    """chain7 move 20 of dev/bench/bench_arms.py (rounded): j6 2.6e-4 rad past its limit between
     the quadrature points; with 0.53 mrad of room it passes (measured 141.1 of 214.9 J)."""
     from ptpopt.model.chains import random_chain_urdf
 

@@ -326,7 +326,7 @@ def test_peak_current_across_a_coulomb_step_is_the_sampled_one(arm):
 
 
 PANDA_FRICTION_MOVE = (
-    # scripts/friction_savings.py --arms panda --seed 11, move 6: without the frictionless
+    # dev/bench/friction_savings.py --arms panda --seed 11, move 6: without the frictionless
     # optimum among its starts the friction search returned 36.70 J against 35.72 J
     (-0.22250741237032745, -0.39278083022501775, 0.8570523433307591, -2.3993283996811936,
      -1.5039110149829675, 1.650433022853535, -0.886246806848667),

@@ -1,4 +1,4 @@
-"""scripts/fuzz.py counts what it should: a smoke run, and corrupted results that it must catch."""
+"""dev/contract/fuzz.py counts what it should: a smoke run, and corrupted results it must catch."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 
 import ptpopt
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "fuzz.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "dev" / "contract" / "fuzz.py"
 
 
 @pytest.fixture(scope="module")

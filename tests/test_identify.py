@@ -373,12 +373,11 @@ def test_cli_bad_log_is_one_line_exit_2(robot, tmp_path):
 
 
 def test_validate_script_compares_the_model_and_the_log_target(robot, tmp_path, capsys):
-    """scripts/validate_currents.py: with the true drives, our error is the 1 % noise."""
+    """dev/quality/validate_currents.py: with the true drives, our error is the 1 % noise."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(
-        "validate_currents", Path(__file__).resolve().parents[1] / "scripts/validate_currents.py"
-    )
+    script = Path(__file__).resolve().parents[1] / "dev" / "quality" / "validate_currents.py"
+    spec = importlib.util.spec_from_file_location("validate_currents", script)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     t, q, v, i = synthetic(robot, noise=0.01, duration=4.0)

@@ -36,7 +36,7 @@ PANDA_MOVE = (
     (0.0, -45 * DEG, 0.0, -135 * DEG, 0.0, 90 * DEG, 45 * DEG),
     (45 * DEG, -10 * DEG, 15 * DEG, -115 * DEG, 0.0, 110 * DEG, 45 * DEG),
 )
-MOVES = {"ur5": UR5_MOVE, "panda": PANDA_MOVE}  # as in scripts/05_arms_savings.py
+MOVES = {"ur5": UR5_MOVE, "panda": PANDA_MOVE}  # as in examples/03_arms_savings.py
 R2_MOVE = ((-0.68, 1.91), (1.07, 1.32))  # planar_2r, as in tests/test_optimize.py
 
 DYN_DT = 1e-4

@@ -1,4 +1,4 @@
-"""Tests written for mutants of ``scripts/mutants.py`` that the suite let through.
+"""Tests written for mutants of ``dev/contract/mutants.py`` that the suite let through.
 
 Expected values come from dense grids of the robot's torques and the paper's
 electrical model written out here, never from ``ptpopt.energy``.

@@ -1,4 +1,4 @@
-"""Outputs and inputs under abuse: tests written for planted defects of ``scripts/mutants.py``.
+"""Outputs and inputs under abuse: tests written for planted defects of ``dev/contract/mutants.py``.
 
 Each test names, in its docstring, the defect it was written to catch.
 """

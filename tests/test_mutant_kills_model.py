@@ -1,4 +1,4 @@
-"""Tests written for planted defects of ``scripts/mutants.py`` that the suite let through.
+"""Tests written for planted defects of ``dev/contract/mutants.py`` that the suite let through.
 
 Each test names, in its docstring, the defect it was written to catch; the
 expected values are worked out here (dense sampling, the drive constants

@@ -1,4 +1,4 @@
-"""``scripts/mutants.py`` still works: its list, its edits, and one cheap mutant caught.
+"""``dev/contract/mutants.py`` still works: its list, its edits, and one cheap mutant caught.
 
 The full mutation run takes many minutes and is not part of the suite; this
 keeps CI from letting the script rot (an ``old`` text that drifted after a
@@ -11,7 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "mutants.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "dev" / "contract" / "mutants.py"
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

@@ -1,4 +1,4 @@
-"""Smoke-run the numbered example scripts (ruckig's convention)."""
+"""Smoke-run every numbered example (ruckig's convention) and the dev/ scripts' cheap modes."""
 
 from __future__ import annotations
 
@@ -10,7 +10,10 @@ import pytest
 
 from .conftest import require
 
-SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+BENCH = ROOT / "dev" / "bench"
+QUALITY = ROOT / "dev" / "quality"
 
 
 def run(*args: str) -> str:
@@ -20,24 +23,43 @@ def run(*args: str) -> str:
 
 
 def test_quickstart_runs():
-    text = run(str(SCRIPTS / "01_quickstart.py"))
+    text = run(str(EXAMPLES / "01_quickstart.py"))
     assert "E_ref" in text and "saving" in text and "peak speeds" in text
 
 
 def test_replay_script_writes_a_page(tmp_path):
     page = tmp_path / "replay.html"
-    text = run(str(SCRIPTS / "04_replay.py"), "--out", str(page))
+    text = run(str(EXAMPLES / "02_replay.py"), "--out", str(page))
     assert page.stat().st_size > 100_000 and "wrote" in text
 
 
 @pytest.mark.slow
 def test_arms_savings_script_runs():
-    text = run(str(SCRIPTS / "05_arms_savings.py"))
+    text = run(str(EXAMPLES / "03_arms_savings.py"))
     assert "ur5" in text and "panda" in text
 
 
+def test_bound_example_runs():
+    require("casadi")  # the bound's solver
+    text = run(str(EXAMPLES / "04_bound.py"), "--nodes", "20", "--levels", "1")  # coarse: ~3 s
+    assert "share" in text and text.count("Solve_Succeeded") == 8  # 4 cases, variants a and b
+
+
+def test_richer_example_runs():
+    require("casadi")  # the bounds' solver
+    text = run(str(EXAMPLES / "05_richer.py"), "--knots", "4", "--nodes", "20")  # ~25 s
+    assert "E_piec" in text and all(f"({c})" in text for c in "abcd")
+
+
+def test_examples_are_numbered_without_gaps_and_all_run_here():
+    names = sorted(p.name for p in EXAMPLES.glob("*.py"))
+    assert [n[:3] for n in names] == [f"{k:02d}_" for k in range(1, len(names) + 1)], names
+    here = Path(__file__).read_text()
+    assert all(f'EXAMPLES / "{n}"' in here for n in names), names  # each one smoke-run above
+
+
 def test_profile_script_counts_the_inverse_dynamics():
-    text = run(str(SCRIPTS / "profile_move.py"), "chain3", "0", "--top", "3")
+    text = run(str(BENCH / "profile_move.py"), "chain3", "0", "--top", "3")
     assert "RNEA calls" in text and "certificate" in text
 
 
@@ -45,7 +67,7 @@ def test_quality_script_compares_the_laws(tmp_path):
     import json
 
     out = tmp_path / "q.json"
-    text = run(str(SCRIPTS / "quality.py"), "--arms", "chain3", "--moves", "2", "--json", str(out))
+    text = run(str(QUALITY / "quality.py"), "--arms", "chain3", "--moves", "2", "--json", str(out))
     assert "double-trapezoid   median time" in text and "piecewise-linear   median time" in text
     recs = json.loads(out.read_text())["chain3"]
     assert len(recs) == 2
@@ -59,7 +81,7 @@ def test_gap_script_splits_the_gap_by_joint(tmp_path):
     require("casadi")  # the bound's solver
     out = tmp_path / "g.json"
     text = run(
-        str(SCRIPTS / "gap.py"), "--arms", "chain3", "--valid", "1", "--nodes", "30",
+        str(QUALITY / "gap.py"), "--arms", "chain3", "--valid", "1", "--nodes", "30",
         "--samples", "201", "--json", str(out),
     )  # fmt: skip
     assert "median share of the gap per joint" in text and "bound motions closer" in text
@@ -72,7 +94,7 @@ def test_gap_script_splits_the_gap_by_joint(tmp_path):
 
 
 def test_cost_floor_script_counts_samples_per_phase():
-    text = run(str(SCRIPTS / "cost_floor.py"), "--arms", "chain3", "--moves", "2")
+    text = run(str(BENCH / "cost_floor.py"), "--arms", "chain3", "--moves", "2")
     assert "median inverse-dynamics samples" in text and "(a floor)" in text
     assert "coarse grid" in text and "samples needed / target" in text
     # the phases' samples are counted (a positive number on the coarse grid's line)

@@ -28,7 +28,7 @@ require("casadi")  # the start's solver (ptpopt[bound]); fails under CI when mis
 
 SPEED_EPS = 1e-9  # relative slack on the speed limit
 
-# Panda move 0 of scripts/quality.py (seed 11), rounded to 0.1 mrad
+# Panda move 0 of dev/quality/quality.py (seed 11), rounded to 0.1 mrad
 PANDA_Q0 = [-1.2914, -0.0015, 0.3529, -2.4197, -1.2241, 2.8361, -1.4935]
 PANDA_Q1 = [-1.2872, 0.9484, 0.4238, -1.8068, 0.0396, 2.2359, -0.7812]
 

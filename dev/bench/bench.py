@@ -4,7 +4,7 @@ Sections (numbers as in the table):
 
 1. wall time of :func:`ptpopt.optimize` (defaults: full global search,
    collision check on) for the paper's four cases, their total, and the
-   UR5 and Panda moves of ``scripts/05_arms_savings.py``;
+   UR5 and Panda moves of ``examples/03_arms_savings.py``;
 2. energy evaluations per second through :class:`ptpopt.optimize.BatchObjective`
    at a large batch, the cost per quadrature node, and the floor: the cost per
    sample of ``pin.rneaInParallel`` called directly on as many columns;
@@ -18,7 +18,7 @@ Sections (numbers as in the table):
 6. peak memory of the four-case run;
 7. ``python -m ptpopt paper`` as a whole command, import included.
 
-Run: ``python scripts/bench.py [--quick] [--json PATH]``. The default run
+Run: ``python dev/bench/bench.py [--quick] [--json PATH]``. The default run
 does 64 SLSQP starts per case for section 3 (a few minutes); ``--quick``
 uses 8 starts and fewer repeats, and says so in the output.
 """
@@ -58,6 +58,7 @@ from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import ALPHA_RANGE, build_problem
 
 HERE = Path(__file__).resolve().parent
+EXAMPLES = HERE.parents[1] / "examples"
 DEG = math.pi / 180
 
 # Targets of issue 6.
@@ -72,7 +73,7 @@ PAPER_SECONDS = 89.2  # [s], the paper's reported time for the four cases (Sect.
 GRID_POINTS = 4001  # uniform grid of the straightforward method
 SEED = 6  # fixed seed of every random draw (starts, chains, batches)
 
-# Fallback copies of scripts/05_arms_savings.py's moves (used if it cannot be imported).
+# Fallback copies of examples/03_arms_savings.py's moves (used if it cannot be imported).
 _UR_MOVE = (
     (0.0, -90 * DEG, 90 * DEG, -90 * DEG, -90 * DEG, 0.0),
     (70 * DEG, -60 * DEG, 70 * DEG, -100 * DEG, -90 * DEG, 30 * DEG),
@@ -89,15 +90,16 @@ def log(msg: str) -> None:
 
 
 def arm_moves() -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
-    """The UR5 and Panda moves of ``scripts/05_arms_savings.py`` (or fallback copies)."""
+    """The UR5 and Panda moves of ``examples/03_arms_savings.py`` (or fallback copies)."""
     try:
-        spec = importlib.util.spec_from_file_location("_arms_savings", HERE / "05_arms_savings.py")
+        path = EXAMPLES / "03_arms_savings.py"
+        spec = importlib.util.spec_from_file_location("_arms_savings", path)
         assert spec is not None and spec.loader is not None
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
         return {"ur5": mod.MOVES["ur5"], "panda": mod.MOVES["panda"]}
     except Exception as err:  # noqa: BLE001
-        log(f"could not import scripts/05_arms_savings.py ({err}); using copies of its moves")
+        log(f"could not import examples/03_arms_savings.py ({err}); using copies of its moves")
         return {"ur5": _UR_MOVE, "panda": _PANDA_MOVE}
 
 

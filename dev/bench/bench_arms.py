@@ -14,14 +14,14 @@ options (collision check on). The script prints, per arm:
   reference) and the median saving;
 - with ``--json PATH``, every move's energies;
 - beside them, the same moves as recorded with ptpopt 0.1.0
-  (``scripts/records/arms_0.1.0.json``) and a move-by-move energy comparison.
+  (``dev/bench/records/arms_0.1.0.json``) and a move-by-move energy comparison.
 
 With ``--law piecewise-linear`` (the richer law's thorough search) or
 ``--law piecewise-linear-fast`` (its fast search) the same moves run with
 that law; 0.1.0's figures (the paper's law) are then not shown.
 
-Run: ``python scripts/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
-[--seed 11] [--law double-trapezoid] [--json out/arms.json]``. ``scripts/bench.py`` runs it
+Run: ``python dev/bench/bench_arms.py [--moves 50] [--arms ur5,panda,chain6,chain7]
+[--seed 11] [--law double-trapezoid] [--json out/arms.json]``. ``dev/bench/bench.py`` runs it
 for ur5 and panda.
 """
 
@@ -220,7 +220,7 @@ def before_lines(out: dict[str, Any], arms: tuple[str, ...], moves: int, seed: i
         return []
     old = json.loads(BEFORE.read_text())
     old_arms = [{**a, "moves": a["moves"][:moves]} for a in old["arms"] if a["arm"] in arms]
-    lines = ["the same moves with ptpopt 0.1.0 (recorded in scripts/records/arms_0.1.0.json):"]
+    lines = ["the same moves with ptpopt 0.1.0 (recorded in dev/bench/records/arms_0.1.0.json):"]
     lines += table(old_arms)[2:]
     return lines + compare(out, BEFORE)
 

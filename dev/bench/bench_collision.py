@@ -1,7 +1,7 @@
 """Collision-check benchmark (issues 11 and 13): time of one trajectory check.
 
 For each arm, ``--moves`` seeded random moves are drawn with
-``scripts/bench_arms.py``'s ``random_moves`` (every joint uniform in 20-80 %
+``dev/bench/bench_arms.py``'s ``random_moves`` (every joint uniform in 20-80 %
 of its range; seed printed). Each move gives two trajectories: the reference
 and a perturbed one (every free joint's double trapezoid at ``alpha = T/2``
 with ``h1`` at 90 % of its feasible bound, the sign drawn from the seed),
@@ -16,7 +16,7 @@ the kind of motion the optimiser validates. The script prints, per arm:
 - how many trajectories it found collision-free.
 
 Run it on two versions to compare (``PYTHONPATH=<tree> python
-scripts/bench_collision.py [--moves 20] [--seed 11] [--arms ur5,panda]``):
+dev/bench/bench_collision.py [--moves 20] [--seed 11] [--arms ur5,panda]``):
 it uses only the API that both the sampling check and the certified check
 have.
 """

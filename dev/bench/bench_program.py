@@ -12,7 +12,7 @@
 2. A seeded 20-waypoint UR5 program with 25 % slack over its minimum cycle
    time: the totals of ``dwell_at_end``, ``uniform_override`` and ptpopt.
 
-Run: ``python scripts/bench_program.py [--moves 1000] [--slack-waypoints 20]
+Run: ``python dev/bench/bench_program.py [--moves 1000] [--slack-waypoints 20]
 [--seed 12] [--no-dask] [--json out.json]``.
 """
 

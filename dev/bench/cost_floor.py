@@ -1,6 +1,6 @@
 """What bounds the double-trapezoid search's time (issue 11): its inverse dynamics, measured.
 
-For each arm, on the seeded random moves of ``scripts/bench_arms.py`` (seed
+For each arm, on the seeded random moves of ``dev/bench/bench_arms.py`` (seed
 11, each joint in 20-80 % of its range, default options), prints:
 
 1. the cost of one inverse-dynamics sample (a column of
@@ -20,7 +20,7 @@ For each arm, on the seeded random moves of ``scripts/bench_arms.py`` (seed
    SQP, block-Newton, clearance polish, validation: the search energies that
    rank the candidates and the exact checks of the best).
 
-Run: ``python scripts/cost_floor.py [--arms ur5,panda] [--moves 20]``.
+Run: ``python dev/bench/cost_floor.py [--arms ur5,panda] [--moves 20]``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """What joint friction does to the saving: the same seeded moves with and without it.
 
-For each arm and law, on the seeded random moves of ``scripts/bench_arms.py``
+For each arm and law, on the seeded random moves of ``dev/bench/bench_arms.py``
 (every joint uniform in 20-80 % of its range), three numbers per move:
 
 - ``blind``: the saving the frictionless model claims (``--no-friction``);
@@ -18,7 +18,7 @@ friction comes from the arm's drive file (the bundled one, or ``--drives
 ARM=FILE.toml`` to overlay the friction fields of another), with
 ``--scale S`` multiplying every friction torque (0.25: a quarter).
 
-Run: ``python scripts/friction_savings.py [--arms ur5,panda] [--moves 9] [--seed 11]
+Run: ``python dev/bench/friction_savings.py [--arms ur5,panda] [--moves 9] [--seed 11]
 [--laws double-trapezoid,piecewise-linear-fast] [--drives ur5=f.toml] [--scale 1]
 [--json out/friction.json]``. Prints one line per move and a median table.
 """

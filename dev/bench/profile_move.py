@@ -1,13 +1,13 @@
 """Where one move's time goes: cProfile of ``optimize()`` plus the RNEA work it asked for.
 
-Draws the same seeded random moves as ``scripts/bench_arms.py`` (seed 11,
+Draws the same seeded random moves as ``dev/bench/bench_arms.py`` (seed 11,
 each joint in 20-80 % of its range), warms up on the chosen move, then
 profiles one ``optimize()`` call with default options. Prints the wall time,
 status, evaluations, how many inverse-dynamics samples (``rnea_columns``
 columns) it computed, the returned parameters and the top functions.
 
-Run: ``python scripts/profile_move.py ARM INDEX [--sort tottime|cumulative] [--top 30]``,
-e.g. ``python scripts/profile_move.py ur5 7 --sort tottime``.
+Run: ``python dev/bench/profile_move.py ARM INDEX [--sort tottime|cumulative] [--top 30]``,
+e.g. ``python dev/bench/profile_move.py ur5 7 --sort tottime``.
 """
 
 from __future__ import annotations

@@ -105,7 +105,7 @@ redone); the plan of ``n`` moves is a prefix of the plan of more, so a larger
 what the file holds (it may be read while a run writes it). Exit status 0
 for a completed run, with ``--strict`` 1 when N > 0.
 
-Run: ``python scripts/fuzz.py [--quick] [--n 10000] [--seed 0]
+Run: ``python dev/contract/fuzz.py [--quick] [--n 10000] [--seed 0]
 [--robots planar_2r:7000,ur5:1000,panda:1000,chain:1000] [--workers 2]
 [--out fuzz.jsonl] [--report] [--strict]``.
 """
@@ -136,8 +136,8 @@ from numpy.polynomial.legendre import leggauss
 import ptpopt
 from ptpopt.model.chains import random_chain_urdf
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_arms import LAWS, law_keywords  # noqa: E402  (scripts/: the --law names)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from bench_arms import LAWS, law_keywords  # noqa: E402  (dev/bench/: the --law names)
 
 DEFAULT_ROBOTS = {"planar_2r": 7000, "ur5": 1000, "panda": 1000, "chain": 1000}
 """Default mix of the 10 000 moves (proportions when ``--n`` differs)."""
@@ -1265,7 +1265,7 @@ def _robot_expr(key: str) -> str:
     if "+fr" in key:
         k = key.partition("+fr")[2]
         base = _robot_expr(base_key(key))
-        return f"{base} with drives=friction_set(<it>, {k}) (scripts/fuzz.py)"
+        return f"{base} with drives=friction_set(<it>, {k}) (dev/contract/fuzz.py)"
     if key.startswith("chain"):
         n, s = key[5:].split("-")
         return f"load_robot(<a file holding random_chain_urdf({n}, {s})>)"

@@ -17,11 +17,11 @@ already fails would "catch" every mutant.
 
 Usage::
 
-    python scripts/mutants.py                 # every mutant
-    python scripts/mutants.py --list          # the names
-    python scripts/mutants.py --check         # every edit still applies (no tests run)
-    python scripts/mutants.py --only NAME ... # some of them
-    python scripts/mutants.py --jobs 2        # in parallel
+    python dev/contract/mutants.py                 # every mutant
+    python dev/contract/mutants.py --list          # the names
+    python dev/contract/mutants.py --check         # every edit still applies (no tests run)
+    python dev/contract/mutants.py --only NAME ... # some of them
+    python dev/contract/mutants.py --jobs 2        # in parallel
 
 Exit status 0 only when every mutant run is caught (none survived, none
 errored); 1 otherwise; 2 for a bad command line or a failing baseline.
@@ -41,7 +41,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 """The repository whose package is mutated (this script's checkout)."""
 
 TIMEOUT = 1200.0

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Where the saving left on the table sits (issue 15, item 1): the bound's motion, joint by joint.
 
-For seeded random moves (the moves of ``scripts/bench_arms.py``: seed 11,
+For seeded random moves (the moves of ``dev/bench/bench_arms.py``: seed 11,
 each joint in 20-80 % of its range) until ``--valid`` moves per arm have a
 valid reference, this runs the paper's law, the piecewise-linear law and the
 optimal-control bound (variant a, bottleneck kept; needs casadi) and prints,
@@ -20,7 +20,7 @@ Then, per arm, which joints carry the gap (the median share per joint rank
 and the joints that carry most of it most often). ``--json PATH`` writes
 every record.
 
-Run: ``python scripts/gap.py [--arms ur5,panda] [--valid 10] [--nodes 120] [--json out.json]``
+Run: ``python dev/quality/gap.py [--arms ur5,panda] [--valid 10] [--nodes 120] [--json out.json]``
 (about a minute per move: the bound dominates).
 """
 
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 import bench_arms  # noqa: E402
 
@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     from ptpopt.collision import CollisionChecker
 
     out: dict[str, Any] = {"seed": args.seed, "arms": {}}
-    print(f"scripts/gap.py, seed {args.seed}, ptpopt {ptpopt.__version__}")
+    print(f"dev/quality/gap.py, seed {args.seed}, ptpopt {ptpopt.__version__}")
     for arm in args.arms.split(","):
         with tempfile.TemporaryDirectory() as tmp:
             robot = bench_arms.robot_for(arm, Path(tmp))

@@ -2,7 +2,7 @@
 """Energy quality on real arms (issue 15): how much of the available saving each law captures.
 
 For ``--moves`` seeded random moves per arm (the moves of
-``scripts/bench_arms.py``: seed 11, each joint in 20-80 % of its range) this
+``dev/bench/bench_arms.py``: seed 11, each joint in 20-80 % of its range) this
 runs the paper's law (``law="double-trapezoid"``), the piecewise-linear law
 (``law="piecewise-linear"``), optionally the same with the bottleneck
 reshaped (``--reshaped``), optionally the same law's fast search
@@ -21,7 +21,7 @@ optimum instead of the reference (``energy_bound(..., start=result)``).
 A bound marked ``c`` had the clearance as a constraint (its unconstrained motion
 came too close), ``!`` one whose motion does not keep it.
 
-Run: ``python scripts/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--reshaped]
+Run: ``python dev/quality/quality.py [--arms ur5,panda] [--moves 10] [--bound a,b] [--reshaped]
 [--fast] [--warm-start]``.
 """
 
@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 import bench_arms  # noqa: E402
 

@@ -18,7 +18,7 @@ With ``--work``: the positive joint work of each joint, ``∫ max(tau qdot,
 included, as the paper's drive model converts current to joint torque)
 and from the rigid-body torque alone.
 
-Run: ``python scripts/validate_currents.py ROBOT LOG [LOG...] --drives FILE.toml [--work]``
+Run: ``python dev/quality/validate_currents.py ROBOT LOG [LOG...] --drives FILE.toml [--work]``
 (ROBOT a bundled name or a URDF; the logs are the formats of ``ptpopt identify``).
 """
 

@@ -56,7 +56,7 @@ lower bound on what the planner can reach in the sense that
 no motion of the planner's family beat it in the tests
 (``tests/test_bound.py``), not a mathematical certificate.
 
-Mesh convergence (measured with ``scripts/07_bound.py``, paper's 2R arm,
+Mesh convergence (measured with ``examples/04_bound.py``, paper's 2R arm,
 meshes of 60 and 120 intervals, 2 quadrature points each). Going from 60 to
 120 intervals lowers the bound by 0.003 % (case a) to 0.27 % (case c) in
 variant ``"a"`` and by up to 1.9 % (case b) in variant ``"b"``; the bound

@@ -175,7 +175,7 @@ def add_parser(sub: Any) -> None:
         choices=("thorough", "fast"),
         help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
         "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
-        "ur5 and Panda moves of scripts/quality.py, longer where the clearance binds)",
+        "ur5 and Panda moves of dev/quality/quality.py, longer where the clearance binds)",
     )
     p.add_argument(
         "--time-limit",

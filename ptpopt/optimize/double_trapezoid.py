@@ -192,7 +192,7 @@ def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
     then never worse, under friction, than the frictionless optimum (the
     friction surface has its own minima, and the coarse grid can miss the
     basin the frictionless one lies in: Panda move 1 of
-    ``scripts/friction_savings.py``, 5.62 % against 5.78 %). Its checks use
+    ``dev/bench/friction_savings.py``, 5.62 % against 5.78 %). Its checks use
     the exact model with friction; its ranking the frictionless energy.
     """
     problem, s = run.problem, run.settings

@@ -25,7 +25,7 @@ from .result import Result, Status, build_result
 
 ENERGY_ATOL_OF_REF = 1e-7
 """Absolute tolerance of every energy of a run, as a fraction of the reference's (the
-contract is 1e-6 of E_ref on any move; ``scripts/fuzz.py`` counts it)."""
+contract is 1e-6 of E_ref on any move; ``dev/contract/fuzz.py`` counts it)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ constrained."""
 DIST_STEP = 1e-5
 """Central-difference step [rad] of the collision distance in ``q`` (forward differences
 left IPOPT's dual infeasibility at 4e-8, above its tolerance). Measured on a UR5 move
-(ur5 23 of ``scripts/bench_arms.py``): 227 iterations on the fine mesh with 1e-5, 500
+(ur5 23 of ``dev/bench/bench_arms.py``): 227 iterations on the fine mesh with 1e-5, 500
 (the limit) with 1e-6; the convex hulls' distance kinks where its closest features
 change, so what a smaller step gains in accuracy it loses in IPOPT's path."""
 
@@ -132,7 +132,7 @@ def clear_from_coarser(
 
     Those within the coarser mesh's longest interval of a node it
     constrained, and those where ``guess`` is near contact. The guess alone was not
-    enough: the Panda's move 8 of ``scripts/quality.py`` (variant b) ends its
+    enough: the Panda's move 8 of ``dev/quality/quality.py`` (variant b) ends its
     constrained 60-interval solve 3.8 cm clear of contact, so no node of the
     120-interval guess was near; its first solve then went back into contact
     and needed a second (243 iterations, 34 s) with the clearance at 37 nodes.

@@ -128,7 +128,7 @@ def solve_mesh(
     the bound need not), not from the colliding solution, and with the warm
     barrier: measured lower
     and in fewer iterations on the three constrained bounds of
-    ``scripts/quality.py`` (UR5 move 3 (a) 10.256 J in 40 iterations against
+    ``dev/quality/quality.py`` (UR5 move 3 (a) 10.256 J in 40 iterations against
     10.767 J in 61, (b) 9.004 J in 70 against 9.024 J in 162; Panda move 8
     (b), 60 intervals, 50.466 J in 104 against 51.086 J in 136), the same on
     the tests' ball. IPOPT's default barrier from the guess: 9.106 J in 79

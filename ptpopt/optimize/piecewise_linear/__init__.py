@@ -27,7 +27,7 @@ optimum on the uniform knots (:mod:`.start`:
 IPOPT with the exact Hessian, started at the double-trapezoid optimum) where
 that applies, else from the double-trapezoid optimum (and, with
 ``from_reference``, also from the reference). SLSQP alone stays in the
-double trapezoid's basin: on the Panda's move 0 of ``scripts/quality.py`` it
+double trapezoid's basin: on the Panda's move 0 of ``dev/quality/quality.py`` it
 ends at 12.47 J where the transcription's start ends at 8.37 J (bound (a)
 7.98 J). The result is never worse than the double-trapezoid optimum, whose
 breakpoints are knots.

@@ -19,7 +19,7 @@ POSITION_ROUNDS = 3
 POSITION_MARGIN = 1e-6
 """Room [rad or m] kept from a position limit where it is imposed: where the last
 solution's peaks move by a little, the next one's stay inside (ur5 move 48 of
-``scripts/bench_arms.py``: 3e-5 rad past the elbow's limit after one round without
+``dev/bench/bench_arms.py``: 3e-5 rad past the elbow's limit after one round without
 it, 3e-8 after two)."""
 
 
@@ -29,7 +29,7 @@ def extreme_times(traj: Trajectory) -> np.ndarray:
     The positions are piecewise quadratic, so these are the times
     :meth:`~ptpopt.problem.PTPProblem.violations` checks. Imposed at the last
     solution's peaks, the limits hold at the next one's up to how far its
-    peaks move; on ``scripts/bench_arms.py``'s ur5 moves 22 and 48 a grid of
+    peaks move; on ``dev/bench/bench_arms.py``'s ur5 moves 22 and 48 a grid of
     :data:`POSITION_SAMPLES` times per piece alone left the elbow 8e-5 rad
     past its limit between samples, and the scale-back towards the
     double-trapezoid optimum (on that limit) then kept 1-2 % of the way.

@@ -1,7 +1,7 @@
 r"""``law="piecewise-linear"`` with ``search="fast"``: the direct transcription's optimum, checked.
 
 The thorough search (:func:`ptpopt.optimize.piecewise_linear.solver.solve`) spends
-its time in three phases (ur5, ``scripts/quality.py``): the double-trapezoid
+its time in three phases (ur5, ``dev/quality/quality.py``): the double-trapezoid
 optimum (about 1 s), the direct transcription started there (0.6-0.75 s)
 and SLSQP (2.2-2.7 s), to 97 % of bound (a)'s saving on the median move.
 The fast search keeps the one phase that carries most of that saving: IPOPT
@@ -22,7 +22,7 @@ transcription keeps the clearance at its mesh nodes only, with a margin for
 what the motion dips between them: :func:`_clearance`) or it does not lower
 the energy, the thorough search runs instead, the message says why and
 ``Result.options["fast_search_used"]`` is ``False``. Measured:
-``scripts/quality.py --fast``, ``scripts/bench_arms.py --law piecewise-linear-fast``.
+``dev/quality/quality.py --fast``, ``dev/bench/bench_arms.py --law piecewise-linear-fast``.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     (the NLP holds them, at :data:`~.start.LIMIT_SCALE`, at its
     two Gauss points per interval only), it runs again with the limits
     lowered by the peak's excess over that fraction: Panda moves 23 and 45 of
-    ``scripts/bench_arms.py`` went 2.4 % and 2.4e-8 over (and to the thorough
+    ``dev/bench/bench_arms.py`` went 2.4 % and 2.4e-8 over (and to the thorough
     search, 6.7 and 14 s) before. Likewise, where a position leaves its
     limits between the quadrature points (chain7 move 20: 2.6e-4 rad), the
     limits are imposed at the quadrature points from the first solve, twice

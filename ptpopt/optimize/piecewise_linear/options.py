@@ -20,7 +20,7 @@ larger count is almost certainly a typo (100000 ran for minutes)."""
 DEFAULT_KNOTS = 16
 """Uniform interior knots of the default law.
 
-Measured on the paper's four cases (``scripts/07_richer.py``): share of the
+Measured on the paper's four cases (``examples/05_richer.py``): share of the
 bound-a saving captured with 8 / 12 / 16 / 20 uniform knots (plus the ramp,
 reference and planner knots) was at worst 88 / 95 / 97 / 98 %, at about
 0.3 / 0.4 / 0.5 / 0.8 s per case.

@@ -210,7 +210,7 @@ class _Phase:
         """Finite, below the reference's energy and keeping the clearance.
 
         SLSQP from a colliding solution can end far outside (ur5 moves 22 and
-        48 of ``scripts/bench_arms.py``: search energies of 5e8 and 3e7 J).
+        48 of ``dev/bench/bench_arms.py``: search energies of 5e8 and 3e7 J).
         """
         if not self.energy(x) < self.e_ref:  # NaN: not finite
             return False
@@ -227,7 +227,7 @@ class _Phase:
         limits again (:meth:`keep_positions`); where that end point is not
         usable (:meth:`usable`), also from the reference. Every finite end
         point is a candidate (the caller validates them, lowest first).
-        Measured on ``scripts/bench_arms.py``'s four ur5 moves whose
+        Measured on ``dev/bench/bench_arms.py``'s four ur5 moves whose
         piecewise-linear optimum collides (22, 23, 44, 48): 32.3, 22.6, 29.2
         and 47.4 % saved, against 23.3, 10.5, 20.7 and 35.3 % from the
         scale-back alone (about the double trapezoid's).

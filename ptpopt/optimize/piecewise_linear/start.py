@@ -5,7 +5,7 @@ constant acceleration per mesh interval, i.e. a velocity linear between the
 mesh nodes and zero at ``0`` and ``T``: on a mesh whose nodes are among the
 law's knots, it is the piecewise-linear law's own family of motions. Solved
 with its exact Hessian, IPOPT leaves the double trapezoid's basin where SLSQP
-does not (the Panda's move 0 of ``scripts/quality.py``: 12.47 J from the
+does not (the Panda's move 0 of ``dev/quality/quality.py``: 12.47 J from the
 double-trapezoid optimum, 8.37 J from this start, bound 7.98 J), so SLSQP
 then only polishes: its energy integral is ptpopt's own (adaptive, exact at
 the kinks), the transcription's a two-point Gauss rule per interval.
