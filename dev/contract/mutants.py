@@ -54,12 +54,16 @@ IGNORE = shutil.ignore_patterns(
 """What the throwaway copy leaves out."""
 
 # test files, fastest and most pointed first (pytest runs them in this order, -x)
-ENERGY = ("tests/test_contract_energy.py", "tests/test_energy.py")
-OPTIMIZE = ("tests/test_contract_optimize.py", "tests/test_optimize.py")
-ROBOT = ("tests/test_robot.py", "tests/test_contract_energy.py")
-LIMITS = ("tests/test_limits.py",)
-COLLISION = ("tests/test_collision.py", "tests/test_collision_bound.py", "tests/test_limits.py")
-CONSOLE = ("tests/test_console.py", "tests/test_cli.py")
+ENERGY = ("tests/contract/test_contract_energy.py", "tests/energy/test_energy.py")
+OPTIMIZE = ("tests/contract/test_contract_optimize.py", "tests/optimize/test_optimize.py")
+ROBOT = ("tests/model/test_robot.py", "tests/contract/test_contract_energy.py")
+LIMITS = ("tests/problem/test_limits.py",)
+COLLISION = (
+    "tests/collision/test_collision.py",
+    "tests/collision/test_collision_bound.py",
+    "tests/problem/test_limits.py",
+)
+CONSOLE = ("tests/cli/test_console.py", "tests/cli/test_cli.py")
 
 
 @dataclass(frozen=True)
@@ -133,7 +137,7 @@ MUTANTS: tuple[Mutant, ...] = (
                 "if True:",
             ),
         ),
-        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        ("tests/contract/test_contract_energy.py", "tests/model/test_robot.py"),
         'the rotor model silently the armature model (rotor_model="exact" ignored)',
     ),
     m(
@@ -170,7 +174,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "    h2 = h1 * alpha / (duration - alpha)\n",
             "    h2 = h1 * (duration - alpha) / duration\n",
         ),
-        ("tests/test_motion_laws.py",) + OPTIMIZE,
+        ("tests/laws/test_motion_laws.py",) + OPTIMIZE,
         "the second lobe's height h2 not h1 alpha / (T - alpha)",
     ),
     m(
@@ -210,7 +214,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "res = _assemble(sums, jumps, model, refined_peak, arr",
             "res = _assemble(sums, jumps, model, grid_peak, arr",
         ),
-        ("tests/test_limits.py",),
+        ("tests/problem/test_limits.py",),
         "peak torque/current/voltage taken on the grid, not refined",
     ),
     m(
@@ -220,7 +224,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "if lo[k] < self.robot.lower[k] or hi[k] > self.robot.upper[k]:",
             "if False:",
         ),
-        ("tests/test_optimize.py", "tests/test_position_bounds.py"),
+        ("tests/optimize/test_optimize.py", "tests/problem/test_position_bounds.py"),
         "the exact position-limit check removed",
     ),
     m(
@@ -251,7 +255,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "return np.triu(M) + np.triu(M, 1).T",
             "return np.triu(M) + np.triu(M).T",
         ),
-        ("tests/test_robot.py",),
+        ("tests/model/test_robot.py",),
         "M(q) symmetrised with the diagonal counted twice",
     ),
     m(
@@ -261,7 +265,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, v))",
             "return np.array(pin.computeCoriolisMatrix(self.model, self._data, q, v)).T",
         ),
-        ("tests/test_robot.py",),
+        ("tests/model/test_robot.py",),
         "the Coriolis matrix C(q, v) transposed (C^T v is not C v)",
     ),
     m(
@@ -271,7 +275,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "_add_axial_inertia(model, parent, in_parent, (1.0 - kr) * im)",
             "_add_axial_inertia(model, jid, axis, (1.0 - kr) * im)",
         ),
-        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        ("tests/contract/test_contract_energy.py", "tests/model/test_robot.py"),
         "the rotor's share on its parent link put on the child: wrong rotor coupling term",
     ),
     m(
@@ -281,7 +285,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "im, kr = d.rotor_inertia, d.gear_ratio",
             "im, kr = d.rotor_inertia, 1.0",
         ),
-        ("tests/test_contract_energy.py", "tests/test_robot.py"),
+        ("tests/contract/test_contract_energy.py", "tests/model/test_robot.py"),
         "the rotor turning at the joint speed, not kr times it",
     ),
     m(
@@ -315,7 +319,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "accel_time_counted_twice",
         "ptpopt/problem/reference.py",
         ("        T_each = need + Ta\n", "        T_each = need + 2 * Ta\n"),
-        ("tests/test_optimize.py",),
+        ("tests/optimize/test_optimize.py",),
         "accel_time in seconds: T = |dq|/v + 2 Ta (no joint then at its limit)",
     ),
     m(
@@ -345,7 +349,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "volt = volt + drv.inductance[:, None] * didt",
             "volt = volt",
         ),
-        ENERGY + ("tests/test_mutant_kills_energy.py",),
+        ENERGY + ("tests/contract/test_mutant_kills_energy.py",),
         "La di/dt dropped from the armature voltage (only the current steps kept)",
     ),
     m(
@@ -410,7 +414,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "hessian_qq_block_dropped",
         "ptpopt/transcription/dynamics.py",
         ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
-        ("tests/test_bound.py",),
+        ("tests/bound/test_bound.py",),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
     ),
     m(
@@ -420,7 +424,7 @@ MUTANTS: tuple[Mutant, ...] = (
             '    success = finest.status == "Solve_Succeeded"',
             '    success = finest.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")',
         ),
-        ("tests/test_bound.py",),
+        ("tests/bound/test_bound.py",),
         "a bound IPOPT stopped at its 'acceptable' level reported as converged",
     ),
     m(
@@ -430,14 +434,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "    return [W] + ([np.zeros_like(W)] if o.from_reference else []), note",
             "    return starts, note",
         ),
-        ("tests/test_transcription_start.py",),
+        ("tests/transcription/test_transcription_start.py",),
         "the transcription's start computed but the search started from the double trapezoid",
     ),
     m(
         "clearance_constraint_dropped",
         "ptpopt/optimize/clearance.py",
         ("        return dist(z[None])[0] - floor", "        return np.ones(len(dist.t))"),
-        ("tests/test_limits.py",),
+        ("tests/problem/test_limits.py",),
         "the clearance polish run without its clearance constraint (the scale-back repairs it)",
     ),
     m(
@@ -447,14 +451,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "        return np.asarray(self.checker.min_distance(Q), dtype=float) - self.floor",
             "        return np.ones(len(Q))",
         ),
-        ("tests/test_limits.py",),
+        ("tests/problem/test_limits.py",),
         "the piecewise-linear law's clearance search without its constraint",
     ),
     m(
         "near_distance_cached",
         "ptpopt/collision/checker.py",
         ("                    req.enable_cached_gjk_guess = False", "                    pass"),
-        ("tests/test_collision.py",),
+        ("tests/collision/test_collision.py",),
         "the difference quotients' distances with coal's cached guess (history-dependent)",
     ),
     m(
@@ -464,14 +468,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "        issues, breakdown, dist = run.validator.problems(traj)",
             "        _, breakdown, dist = run.validator.problems(traj)\n        issues = []",
         ),
-        ("tests/test_fast_search.py",),
+        ("tests/optimize/test_fast_search.py",),
         "the fast search returns the transcription's motion without the exact checks",
     ),
     m(
         "fast_margin_not_grown",
         "ptpopt/optimize/piecewise_linear/fast.py",
         ("        if margin > MAX_MARGIN:", "        if margin > 0.0:"),
-        ("tests/test_fast_search.py",),
+        ("tests/optimize/test_fast_search.py",),
         "the fast search gives up at the first dip below the clearance (no larger margin)",
     ),
     m(
@@ -481,14 +485,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "            scale *= LIMIT_SCALE / drive_ratio(problem.robot, breakdown)",
             "            scale *= 1.0",
         ),
-        ("tests/test_fast_search.py",),
+        ("tests/optimize/test_fast_search.py",),
         "the fast search retries a drive-limit excess with the same limits",
     ),
     m(
         "fast_position_room_ignored",
         "ptpopt/transcription/nlp.py",
         ("        room = self.position_room\n", "        room = 0.0\n"),
-        ("tests/test_fast_search.py",),
+        ("tests/optimize/test_fast_search.py",),
         "the fast search's room inside the position limits left out (the limits still imposed "
         "at the quadrature points)",
     ),
@@ -500,7 +504,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "drawn_pos = drawn_pos + np.maximum(jumps.sum(axis=2), 0).sum(axis=1)",
             "drawn_pos = drawn_pos + np.maximum(jumps, 0).sum(axis=(1, 2))",
         ),
-        ("tests/test_mutant_kills_energy.py",),
+        ("tests/contract/test_mutant_kills_energy.py",),
         "on a shared bus the current steps' energies clipped per motor, not on the bus sum",
     ),
     m(
@@ -510,7 +514,7 @@ MUTANTS: tuple[Mutant, ...] = (
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)([eE][+-]?\\d+)?$")',
             '_NUMBER = re.compile(r"^[+-]?(\\d+\\.?\\d*|\\.\\d+)$")',
         ),
-        ("tests/test_mutant_kills_io.py",),
+        ("tests/contract/test_mutant_kills_io.py",),
         "the CLI's number pattern without its exponent (--start 1e-3,0 refused)",
     ),
     m(
@@ -520,7 +524,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "numbers = {**guess[jname], **defaults, **values}",
             "numbers = {**guess[jname], **values, **defaults}",
         ),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "[defaults] / default_drive override a joint's own drive values",
     ),
     m(
@@ -530,14 +534,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "    if drv.has_friction:\n        tau = tau + friction_torque(v, drv)",
             "    if False:\n        tau = tau + friction_torque(v, drv)",
         ),
-        ("tests/test_friction.py",),
+        ("tests/energy/test_friction.py",),
         "the motor current leaves the joint friction out",
     ),
     m(
         "coulomb_step_not_cut_in_search",
         "ptpopt/energy/integrate.py",
         ("    if drv.has_coulomb and not has_l and positive is positive_part:", "    if False:"),
-        ("tests/test_friction.py",),
+        ("tests/energy/test_friction.py",),
         "the search's batched rule integrates straight across a Coulomb step",
     ),
     m(
@@ -547,7 +551,7 @@ MUTANTS: tuple[Mutant, ...] = (
             'if model.gearbox == "physical" or DriveArrays.of(robot).has_coulomb:',
             'if model.gearbox == "physical":',
         ),
-        ("tests/test_friction.py",),
+        ("tests/energy/test_friction.py",),
         "the exact energy does not cut the pieces where a speed reverses (Coulomb step)",
     ),
     m(
@@ -557,7 +561,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "numbers = {**guess[jname], **defaults, **values}",
             "numbers = {**defaults, **guess[jname], **values}",
         ),
-        ("tests/test_friction.py", "tests/test_mutant_kills_model.py"),
+        ("tests/energy/test_friction.py", "tests/contract/test_mutant_kills_model.py"),
         "a URDF's placeholder <mechanicalReduction> beats the user's default drive",
     ),
     m(
@@ -567,7 +571,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "    if obj.drives.has_friction:\n        starts = np.concatenate",
             "    if False:\n        starts = np.concatenate",
         ),
-        ("tests/test_friction.py",),
+        ("tests/energy/test_friction.py",),
         "the friction search without the frictionless optimum among its starts",
     ),
     m(
@@ -577,7 +581,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "check = checker.check_trajectory(traj, margin=max(clearance, checker.margin))",
             "check = checker.check_trajectory(traj, margin=clearance)",
         ),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "a ready CollisionChecker's own larger margin ignored (only min_clearance checked)",
     ),
     m(
@@ -587,21 +591,21 @@ MUTANTS: tuple[Mutant, ...] = (
             '"peak_speed_opt": dict(zip(self.joint_names, self.optimal.peak_speed().tolist())),',
             '"peak_speed_opt": dict(zip(self.joint_names, self.reference.peak_speed().tolist())),',
         ),
-        ("tests/test_mutant_kills_io.py",),
+        ("tests/contract/test_mutant_kills_io.py",),
         "the JSON's peak_speed_opt copied from the reference's",
     ),
     m(
         "journal_keeps_crashes",
         "ptpopt/program/journal.py",
         ('REDO = ("crash", "exception")', 'REDO = ("exception",)'),
-        ("tests/test_mutant_kills_io.py",),
+        ("tests/contract/test_mutant_kills_io.py",),
         'journal records with error = "crash" kept on resume instead of run again',
     ),
     m(
         "write_straight_to_target",
         "ptpopt/outputs/writers.py",
         ("    tmp = temp_path(target)\n    try:", "    tmp = target\n    try:"),
-        ("tests/test_mutant_kills_io.py",),
+        ("tests/contract/test_mutant_kills_io.py",),
         "outputs written straight to their target: a failed write deletes the old file",
     ),
     m(
@@ -611,14 +615,14 @@ MUTANTS: tuple[Mutant, ...] = (
             "        if name in free or not is_gripper_like(tree, name):\n            break",
             "        if name in free or not is_gripper_like(tree, name):\n            continue",
         ),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "gripper-like joints locked anywhere along the chain, not only trailing ones",
     ),
     m(
         "wait_at_highest_holding_power",
         "ptpopt/program/run.py",
         ("        j = int(np.argmin(power))", "        j = int(np.argmax(power))"),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "the cell waits at the waypoint with the highest holding power",
     ),
     m(
@@ -628,7 +632,7 @@ MUTANTS: tuple[Mutant, ...] = (
             "share = tol * (hi - lo) / T if T > 0 else np.zeros_like(lo)",
             "share = tol * (hi - lo) if T > 0 else np.zeros_like(lo)",
         ),
-        ("tests/test_mutant_kills_energy.py",),
+        ("tests/contract/test_mutant_kills_energy.py",),
         "each piece's share of the energy tolerance not divided by T (T times too loose)",
     ),
     m(
@@ -638,21 +642,21 @@ MUTANTS: tuple[Mutant, ...] = (
             "least = fixed + float(prog.dwell.sum()) + float(prog.min_duration[free].sum())",
             "least = fixed + float(prog.min_duration[free].sum())",
         ),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "the program's minimum cycle time computed without the dwells",
     ),
     m(
         "speed_bound_without_breakpoints",
         "ptpopt/collision/trajectory.py",
         ("            np.maximum.at(w, k, vb)\n", "            pass\n"),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "the clearance certificate's speed bound ignores the laws' breakpoint speeds",
     ),
     m(
         "lobe_end_acceleration",
         "ptpopt/laws/lobe.py",
         ("((rest > 0) & (rest <= r)) * slope", "((rest >= 0) & (rest <= r)) * slope"),
-        ("tests/test_mutant_kills_model.py",),
+        ("tests/contract/test_mutant_kills_model.py",),
         "a lobe's acceleration at its exact end that of the braking, not of the rest after it",
     ),
     # --- trust under abuse: the fixes' own mutants ------------------------------------
@@ -663,21 +667,21 @@ MUTANTS: tuple[Mutant, ...] = (
             "    return Path(os.path.realpath(p)) if p.is_symlink() else p",
             "    return p",
         ),
-        ("tests/test_outputs_abuse.py",),
+        ("tests/outputs/test_outputs_abuse.py",),
         "an output to a symlink replaces the link, not the file it points to",
     ),
     m(
         "journal_checksum_ignored",
         "ptpopt/program/journal.py",
         ('                if rec.get("checksum") != checksum(rec):', "                if False:"),
-        ("tests/test_outputs_abuse.py",),
+        ("tests/outputs/test_outputs_abuse.py",),
         "an edited journal record trusted on resume (its checksum not checked)",
     ),
     m(
         "journal_failed_write_kept",
         "ptpopt/program/journal.py",
         ("            self._undo(start)\n", "            pass\n"),
-        ("tests/test_outputs_abuse.py",),
+        ("tests/outputs/test_outputs_abuse.py",),
         "a journal write that fails leaves its partial line (or an empty new journal)",
     ),
     m(
@@ -694,7 +698,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "time_budget_never_checked",
         "ptpopt/optimize/budget.py",
         ("        raise OutOfTime\n", "        pass\n"),
-        ("tests/test_time_limit.py",),
+        ("tests/optimize/test_time_limit.py",),
         "the search's time budget never checked (max_time ignored)",
     ),
     m(
@@ -704,7 +708,7 @@ MUTANTS: tuple[Mutant, ...] = (
             '            opts["ipopt.max_wall_time"] = max(left, 1e-3)\n',
             "            pass\n",
         ),
-        ("tests/test_time_limit.py",),
+        ("tests/optimize/test_time_limit.py",),
         "an IPOPT solve not told the time left: the budget overrun by a whole solve",
     ),
     m(

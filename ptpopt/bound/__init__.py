@@ -54,7 +54,7 @@ optimum (its local optima near the bound lie within 0.12 % of each other on
 the paper's case d, from different starts and barrier settings); it is a
 lower bound on what the planner can reach in the sense that
 no motion of the planner's family beat it in the tests
-(``tests/test_bound.py``), not a mathematical certificate.
+(``tests/bound/test_bound.py``), not a mathematical certificate.
 
 Mesh convergence (measured with ``examples/04_bound.py``, paper's 2R arm,
 meshes of 60 and 120 intervals, 2 quadrature points each). Going from 60 to

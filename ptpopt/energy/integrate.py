@@ -31,7 +31,7 @@ quadrature.
   reference (issue 13: a 2.5e-5 J optimum was off by 1.3e-6 J, positive
   power inside one grid cell of the fixed rule). The error against
   an independent dense integration is tested on random moves
-  (``tests/test_energy_adaptive.py``).
+  (``tests/energy/test_energy_adaptive.py``).
 """
 
 from __future__ import annotations

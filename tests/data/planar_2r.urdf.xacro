@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  robots/planar_2r.urdf written as xacro (tests/test_ecosystem_inputs.py):
+  robots/planar_2r.urdf written as xacro (tests/model/test_ecosystem_inputs.py):
   link lengths and masses are xacro properties, the gear ratio is the
   required argument gear_ratio (pass gear_ratio:=120 for the bundled arm),
   and the drive macro comes from the package ptpopt_test_arm through
