@@ -28,7 +28,7 @@ quadrature.
   :data:`DEFAULT_RTOL` times the motion's own ``sum_j ∫ |P_j| dt``. A caller
   comparing motions passes one ``atol`` for all (relative to the reference's
   energy), so that a near-zero optimum is as accurate in joules as the
-  reference (issue 13: a 2.5e-5 J optimum was off by 1.3e-6 J, positive
+  reference (a 2.5e-5 J optimum was once off by 1.3e-6 J: positive
   power inside one grid cell of the fixed rule). The error against
   an independent dense integration is tested on random moves
   (``tests/energy/test_energy_adaptive.py``).
@@ -81,7 +81,7 @@ DEFAULT_RTOL = 1e-9
 """Default tolerance of :func:`energy` relative to the motion's ``sum_j ∫ |P_j| dt``.
 
 ``∫ |P|`` can exceed the drawn energy many times over (a motion that mostly
-brakes: 44 times on the near-zero optimum of issue 13), so the default is kept
+brakes: 44 times on a near-zero optimum of the contract run), so the default is kept
 well below the 1e-6 of ``E_ref`` that the optimiser's results promise."""
 
 MAX_DEPTH = 24
