@@ -1,4 +1,4 @@
-"""How much of the available saving does the planner capture?.
+"""How much of the available saving does the planner capture?
 
 For each of the paper's four cases this prints the reference energy, the
 planner's energy (:func:`ptpopt.optimize`), the direct-transcription bounds
