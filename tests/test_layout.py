@@ -225,10 +225,7 @@ NEVER = (
 )
 """Arrows that must never exist: (from stage, to stage, why)."""
 
-LAZY = {
-    ("ptpopt.optimize.double_trapezoid", "ptpopt.optimize.active_set"): "to be moved with its law",
-    ("ptpopt.optimize.search", "ptpopt.optimize"): "to be moved with its law (active_set)",
-}
+LAZY: dict[tuple[str, str], str] = {}
 """ptpopt imports inside functions outside the CLI, and why (the CLI starts lazily)."""
 
 

@@ -22,6 +22,7 @@ from ..exceptions import PtpoptError
 from ..laws import SumLaw
 from ..model.robot import without_friction
 from ..problem.constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
+from .active_set import Constraints, scaled_to_box
 from .clearance import clearance_polish
 from .result import JointParameters, Result, Status, build_result
 from .run import Run
@@ -128,8 +129,6 @@ def _clearance_constrained(
     run: Run, obj: BatchObjective, alpha: np.ndarray, h1: np.ndarray, issue: str
 ) -> tuple[Any, ...] | None:
     """The clearance polish (:mod:`.clearance`) from a scaled-back motion, validated."""
-    from .active_set import Constraints, scaled_to_box
-
     problem, s = run.problem, run.settings
     cons = Constraints.of(problem)
     x0 = scaled_to_box(obj, cons, cons.scale(alpha[None], h1[None]))[0]

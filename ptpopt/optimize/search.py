@@ -48,6 +48,7 @@ from ..laws.lobe import lobe
 from ..model.robot import Robot
 from ..problem import ALPHA_RANGE, PTPProblem
 from ..problem.constraints import LIMIT_FIELDS, limit_values
+from . import active_set
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""
@@ -535,8 +536,6 @@ def polish(
         starts and every polished point, to be ranked by the caller, and the
         certificate of the polished point (``None`` if none passed).
     """
-    from . import active_set
-
     nf = starts.shape[1]
     candidates = list(starts)
     converged, messages, nit = True, [], 0
