@@ -57,14 +57,14 @@ WHOLE = ("frictionless seed",)
 """Phases that hold their nested phases' work (the others count in the innermost only)."""
 
 PHASES = (
-    ("ptpopt.optimize.double_trapezoid", "_frictionless_optimum", "frictionless seed"),
-    ("ptpopt.optimize.search", "_coarse_search", "coarse grid"),
-    ("ptpopt.optimize.search", "_joint_polish", "L-BFGS-B (box)"),
-    ("ptpopt.optimize.active_set", "polish_active_set", "active-set SQP"),
-    ("ptpopt.optimize.search", "_block_newton", "block-Newton"),
-    ("ptpopt.optimize.search", "_stencil_improvement", "stencil check"),
-    ("ptpopt.optimize.double_trapezoid", "_clearance_constrained", "clearance polish"),
-    ("ptpopt.optimize.double_trapezoid", "_best_valid", "validation"),
+    ("ptpopt.optimize.double_trapezoid.solver", "_frictionless_optimum", "frictionless seed"),
+    ("ptpopt.optimize.double_trapezoid.search", "_coarse_search", "coarse grid"),
+    ("ptpopt.optimize.double_trapezoid.search", "_joint_polish", "L-BFGS-B (box)"),
+    ("ptpopt.optimize.double_trapezoid.active_set", "polish_active_set", "active-set SQP"),
+    ("ptpopt.optimize.double_trapezoid.search", "_block_newton", "block-Newton"),
+    ("ptpopt.optimize.double_trapezoid.search", "_stencil_improvement", "stencil check"),
+    ("ptpopt.optimize.double_trapezoid.solver", "_clearance_constrained", "clearance polish"),
+    ("ptpopt.optimize.double_trapezoid.solver", "_best_valid", "validation"),
 )
 
 

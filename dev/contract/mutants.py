@@ -439,7 +439,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "clearance_constraint_dropped",
-        "ptpopt/optimize/clearance.py",
+        "ptpopt/optimize/double_trapezoid/clearance.py",
         ("        return dist(z[None])[0] - floor", "        return np.ones(len(dist.t))"),
         ("tests/problem/test_limits.py",),
         "the clearance polish run without its clearance constraint (the scale-back repairs it)",
@@ -566,7 +566,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "frictionless_start_dropped",
-        "ptpopt/optimize/double_trapezoid.py",
+        "ptpopt/optimize/double_trapezoid/solver.py",
         (
             "    if obj.drives.has_friction:\n        starts = np.concatenate",
             "    if False:\n        starts = np.concatenate",

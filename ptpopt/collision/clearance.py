@@ -40,7 +40,7 @@ constrained (the exact check of the end point sees every instant)."""
 
 JAC_STEP = 1e-5
 """Difference step of the distances: forward, in the scaled variables, in
-:func:`ptpopt.optimize.clearance.clearance_polish`; central, in ``q`` [rad], in
+:func:`ptpopt.optimize.double_trapezoid.clearance.clearance_polish`; central, in ``q`` [rad], in
 :class:`ptpopt.optimize.piecewise_linear.clearance.KnotDistances`."""
 
 

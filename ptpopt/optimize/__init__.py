@@ -3,9 +3,9 @@
 * :mod:`.registry`: law name -> solver and options type;
 * :mod:`.run`: the shared options validated, the problem and the reference
   (:func:`~.run.prepare`), what every solver starts from;
-* :mod:`.search`: the double-trapezoid search (coarse grid, polish);
-* :mod:`.double_trapezoid`: the paper's law;
-* :mod:`.clearance`: the clearance as a constraint of that law's polish, where it binds;
+* :mod:`.double_trapezoid`: the paper's law, one folder: the solver, its search
+  (coarse grid, polish), the active-set SQP, and the clearance as a
+  constraint of the polish where it binds;
 * :mod:`.piecewise_linear`: the piecewise-linear added law, one folder: its
   options, knots, objective and constraints, the start and the fast search
   (the direct transcription), SLSQP and the solver;
@@ -23,11 +23,7 @@ from ..exceptions import InvalidInputError
 from ..model.robot import Robot
 from ..problem.constraints import LIMIT_FIELDS
 from .double_trapezoid import DoubleTrapezoidOptions
-from .piecewise_linear import PiecewiseLinearOptions
-from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver
-from .result import STATUS_MESSAGES, JointParameters, Result, Status
-from .run import prepare
-from .search import (
+from .double_trapezoid.search import (
     DROP_RTOL,
     KINK_ITER,
     PENALTY,
@@ -36,6 +32,10 @@ from .search import (
     BatchObjective,
     penalised,
 )
+from .piecewise_linear import PiecewiseLinearOptions
+from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver
+from .result import STATUS_MESSAGES, JointParameters, Result, Status
+from .run import prepare
 
 __all__ = [
     "DROP_RTOL",

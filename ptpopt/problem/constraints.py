@@ -262,7 +262,7 @@ class CandidateValidator:
 
         Position limits are sampled in the search and drive limits penalised,
         and collisions are not searched at first (both laws impose the
-        clearance afterwards, where it binds: :mod:`ptpopt.optimize.clearance`),
+        clearance afterwards, where it binds: :mod:`ptpopt.optimize.double_trapezoid.clearance`),
         so a candidate may fail the exact checks; it is then scaled back
         (bisection on one factor in ``(0, 1)``) to the largest factor that
         passes.

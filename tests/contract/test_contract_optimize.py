@@ -148,7 +148,7 @@ def test_short_move_of_the_free_joint_finds_the_small_added_law():
     assert res.success and res.status == 0
     assert res.energy_opt <= 0.0024742
     # the dense grid of the issue, computed here: no feasible point of it is lower
-    from ptpopt.optimize.search import BatchObjective
+    from ptpopt.optimize.double_trapezoid.search import BatchObjective
     from ptpopt.problem import build_problem
 
     problem = build_problem(robot, q0, q1)

@@ -200,7 +200,7 @@ def test_search_with_armature_inductance_runs_and_agrees_with_energy():
     # the inductive energy is there, and the search's batched path (per-piece states,
     # fixed nodes) gives the reported (adaptive energy()) value of the returned motion
     assert any(abs(j.inductive) > 0 for j in res.breakdown_opt.joints)
-    from ptpopt.optimize.search import BatchObjective
+    from ptpopt.optimize.double_trapezoid.search import BatchObjective
     from ptpopt.problem import build_problem
 
     obj = BatchObjective(build_problem(robot, q0, q1))

@@ -16,9 +16,9 @@ import ptpopt
 from ptpopt.energy import DriveArrays, EnergyModel, piecewise_energy
 from ptpopt.energy.gradient import differentiable, node_sensitivities
 from ptpopt.laws.piecewise_linear import zero_displacement_basis
+from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES
 from ptpopt.optimize.piecewise_linear.knots import knot_times
 from ptpopt.optimize.piecewise_linear.objective import KnotObjective
-from ptpopt.optimize.search import SEARCH_NODES
 from ptpopt.problem import build_problem
 
 qd = importlib.import_module("ptpopt.energy.quadrature")  # (the package exports a function)

@@ -15,7 +15,12 @@ import pytest
 
 import ptpopt
 from ptpopt.model.chains import random_chain_urdf
-from ptpopt.optimize.active_set import Breakpoints, Constraints, kink_probes, order_values
+from ptpopt.optimize.double_trapezoid.active_set import (
+    Breakpoints,
+    Constraints,
+    kink_probes,
+    order_values,
+)
 from ptpopt.problem import build_problem
 
 SEED = 20261215
@@ -128,7 +133,7 @@ def test_real_arm_moves_converge_with_a_certificate(arm):
 def test_own_nnls_matches_scipy():
     from scipy.optimize import nnls as scipy_nnls
 
-    from ptpopt.optimize.active_set import nnls
+    from ptpopt.optimize.double_trapezoid.active_set import nnls
 
     rng = np.random.default_rng(SEED + 4)
     for _ in range(200):

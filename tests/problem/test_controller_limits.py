@@ -427,9 +427,7 @@ def test_zero_effort_means_not_given(tmp_path, ur5_plain) -> None:
     assert limit_values(robot, "peak_torque")[k] == robot.drives["elbow_joint"].peak_torque
     res = ptpopt.optimize(robot, *UR5_MOVE, collision=False)
     assert res.energy_opt == plain.energy_opt  # the zero is no limit at all
-    out = run_cli(
-        "info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar)
-    )
+    out = run_cli("info", str(robot.source), "--drives", str(arm_spec("ur5").sidecar))
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     line = next(x for x in lines if x.strip().startswith("elbow_joint ") and "effort" in x)

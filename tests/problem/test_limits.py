@@ -243,7 +243,7 @@ def assert_keeps_the_clearance(ur5: ptpopt.Robot, r: ptpopt.Result) -> None:
 
 def test_clearance_constraint_beats_the_scale_back(ur5, ur5_free, monkeypatch) -> None:
     """Imposing the clearance in the search keeps more saving than scaling all laws back."""
-    dt_mod = importlib.import_module("ptpopt.optimize.double_trapezoid")
+    dt_mod = importlib.import_module("ptpopt.optimize.double_trapezoid.solver")
     res = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL], min_clearance=CLEARANCE)
     assert "clearance was then a constraint" in res.message, res.message
     monkeypatch.setattr(dt_mod, "_clearance_constrained", lambda *a, **k: None)
@@ -424,8 +424,8 @@ def test_clearance_distances_of_a_non_finite_point_count_as_contact(ur5) -> None
     """A NaN SLSQP iterate gets a finite, failing distance, not an error from the checker."""
     from types import SimpleNamespace
 
-    from ptpopt.optimize.active_set import Constraints
-    from ptpopt.optimize.clearance import Distances
+    from ptpopt.optimize.double_trapezoid.active_set import Constraints
+    from ptpopt.optimize.double_trapezoid.clearance import Distances
 
     problem = build_problem(ur5, *UR5_MOVE)
     run = SimpleNamespace(problem=problem, checker=CollisionChecker(ur5))

@@ -11,7 +11,7 @@ from ...energy.quadrature import quadrature
 from ...laws.piecewise_linear import piecewise_linear_basis
 from ...model.robot import Robot
 from ...problem import PTPProblem
-from ..search import penalised
+from ..double_trapezoid.search import penalised
 
 _Tables = tuple[np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]
 """Node times ``(P, m)``, reference ``(q, v, a)`` there, hat basis there."""

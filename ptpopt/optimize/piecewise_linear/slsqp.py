@@ -19,7 +19,7 @@ from ...laws.piecewise_linear import zero_displacement_basis
 from ...problem import PTPProblem
 from ...problem.constraints import has_drive_limits
 from ..budget import check
-from ..search import SEARCH_NODES
+from ..double_trapezoid.search import SEARCH_NODES
 from .clearance import KnotDistances
 from .constraints import POSITION_ROUNDS, extreme_times, linear_constraints
 from .knots import trajectory_from_knots

@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from ..collision.clearance import BAND, JAC_STEP, SAMPLE_DT, SAMPLE_MARGIN
-from ..laws.double_trapezoid import double_trapezoid
-from ..problem import ALPHA_RANGE
+from ...collision.clearance import BAND, JAC_STEP, SAMPLE_DT, SAMPLE_MARGIN
+from ...laws.double_trapezoid import double_trapezoid
+from ...problem import ALPHA_RANGE
 from .active_set import Constraints, ScaledObjective, box_to_scaled, scaled_to_box, slsqp_polish
 
 MAX_ITER = 30
@@ -124,7 +124,7 @@ def clearance_polish(
 
     Args:
         run: The prepared run (its problem, checker and clearance).
-        obj: The :class:`~ptpopt.optimize.search.BatchObjective`.
+        obj: The :class:`~ptpopt.optimize.double_trapezoid.search.BatchObjective`.
         x0: Start in box coordinates ``(nf, 2)``: a motion that keeps the
             clearance (not necessarily the margin above it).
         nodes: Gauss-Legendre nodes per piece of the energies.

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..energy import (
+from ...energy import (
     DEFAULT_NODES,
     PAPER_MODEL,
     DriveArrays,
@@ -43,11 +43,11 @@ from ..energy import (
     piecewise_energy,
     subdivision,
 )
-from ..laws.double_trapezoid import double_trapezoid_breakpoints
-from ..laws.lobe import lobe
-from ..model.robot import Robot
-from ..problem import ALPHA_RANGE, PTPProblem
-from ..problem.constraints import LIMIT_FIELDS, limit_values
+from ...laws.double_trapezoid import double_trapezoid_breakpoints
+from ...laws.lobe import lobe
+from ...model.robot import Robot
+from ...problem import ALPHA_RANGE, PTPProblem
+from ...problem.constraints import LIMIT_FIELDS, limit_values
 from . import active_set
 
 SEARCH_NODES = 4
@@ -495,7 +495,7 @@ class Certificate:
             is lower by :data:`STATIONARY_RTOL` relative.
         kkt_residual: Residual of the KKT conditions in ``(alpha / T,
             h1 / v_lim)``, in units of ``E_ref`` per unit of those (see
-            :func:`ptpopt.optimize.active_set.kkt_residual`): 0 at a KKT
+            :func:`ptpopt.optimize.double_trapezoid.active_set.kkt_residual`): 0 at a KKT
             point of the speed- and position-constrained problem.
         x: The certified point in box coordinates ``(nf, 2)``.
     """
@@ -521,7 +521,7 @@ def polish(
     With one free joint a batched block-Newton search (all starts in a few
     calls). With several, the starts are screened by a short SQP each and
     the best is polished by the active-set method of
-    :mod:`~ptpopt.optimize.active_set` (SQP in the smooth cells between the
+    :mod:`~ptpopt.optimize.double_trapezoid.active_set` (SQP in the smooth cells between the
     energy's kinks). Both end with the stencil check.
 
     Args:

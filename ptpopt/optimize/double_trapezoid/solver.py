@@ -17,15 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from ..energy import energy
-from ..exceptions import PtpoptError
-from ..laws import SumLaw
-from ..model.robot import without_friction
-from ..problem.constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
+from ...energy import energy
+from ...exceptions import PtpoptError
+from ...laws import SumLaw
+from ...model.robot import without_friction
+from ...problem.constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
+from ..result import JointParameters, Result, Status, build_result
+from ..run import Run
 from .active_set import Constraints, scaled_to_box
 from .clearance import clearance_polish
-from .result import JointParameters, Result, Status, build_result
-from .run import Run
 from .search import BatchObjective, polish, search_starts
 
 EFFORT_HINT = (

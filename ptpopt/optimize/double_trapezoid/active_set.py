@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from ..laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
-from ..laws.lobe import lobe
-from ..problem import ALPHA_RANGE, SPEED_MARGIN, PTPProblem
+from ...laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
+from ...laws.lobe import lobe
+from ...problem import ALPHA_RANGE, SPEED_MARGIN, PTPProblem
 
 FD_STEP = 1e-7
 """Forward-difference step in the scaled variables ``(alpha / T, h1 / v_lim)``."""
@@ -436,7 +436,7 @@ def slsqp_polish(
     """SLSQP from ``z0`` in one order cell, under the speed and position limits.
 
     ``extra``: more SLSQP constraints (scipy's dicts), e.g. the clearance of
-    :mod:`~ptpopt.optimize.clearance`.
+    :mod:`~ptpopt.optimize.double_trapezoid.clearance`.
 
     Returns:
         ``(z, iterations, scipy message)``; ``z`` may violate a limit by
