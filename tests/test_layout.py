@@ -279,3 +279,58 @@ def test_own_modules_are_imported_at_the_top() -> None:
         if in_function and _stage(m) != "cli" and (m, target) not in LAZY
     ]
     assert not lazy
+
+
+def _calls(name: str) -> list[str]:
+    """``module:line`` of every call of a function called ``name`` in the package."""
+    out = []
+    for module, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                f = node.func
+                called = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
+                if called == name:
+                    out.append(f"{module}:{node.lineno}")
+    return out
+
+
+def test_solvers_only_search_and_the_result_is_built_once() -> None:
+    """A law's solver returns a Candidate; only the run turns it into the Result."""
+    assert [c.split(":")[0] for c in _calls("build_result")] == ["ptpopt.optimize.run"]
+    assert [c.split(":")[0] for c in _calls("Result")] == ["ptpopt.optimize.result"]
+    checks = {c.split(":")[0] for c in _calls("check_reference")}
+    assert checks == {"ptpopt.optimize"}, checks
+
+
+def test_a_solver_returns_a_candidate(case_a) -> None:  # type: ignore[no-untyped-def]
+    from ptpopt.optimize.registry import SOLVERS
+    from ptpopt.optimize.result import Candidate
+    from ptpopt.optimize.run import check_reference, prepare
+
+    run = prepare(*case_a, collision=False)
+    assert check_reference(run) is None
+    found = SOLVERS["double-trapezoid"].solve(run, None)
+    assert isinstance(found, Candidate) and found.energy < run.ref.total
+    res = run.result(found)
+    assert (res.energy_opt, res.nfev, res.status) == (found.energy, found.nfev, found.status)
+    assert res.energy_opt == optimize(*case_a, collision=False).energy_opt
+
+
+def test_the_reference_is_checked_once_when_the_fast_search_hands_over(monkeypatch, case_a) -> None:  # type: ignore[no-untyped-def]
+    """The fast search handing over to the thorough one does not check the reference again."""
+    from ptpopt.optimize import run as run_module
+
+    robot, q0, q1 = case_a
+    seen: list[int] = []
+    real = run_module.clearance_issue
+
+    def counted(checker, traj, clearance):  # type: ignore[no-untyped-def]
+        seen.append(id(traj))
+        return real(checker, traj, clearance)
+
+    monkeypatch.setattr(run_module, "clearance_issue", counted)
+    limited = ptpopt.load_robot("planar_2r", acceleration_limits=[6.0, 3.0])
+    fast = PiecewiseLinearOptions(search="fast", knots=6, slsqp_maxiter=5)
+    res = optimize(limited, q0, q1, law="piecewise-linear", law_options=fast)
+    assert "searched thoroughly" in res.message, res.message  # it handed over
+    assert len(seen) == 1

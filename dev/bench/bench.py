@@ -53,7 +53,7 @@ from ptpopt import load_robot, optimize
 from ptpopt.energy import DEFAULT_NODES, DriveArrays, energy
 from ptpopt.laws import DoubleTrapezoid, SumLaw, Trajectory
 from ptpopt.model.robot import PARALLEL_MIN_BATCH, _n_threads
-from ptpopt.optimize import SEARCH_NODES, BatchObjective
+from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
 from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import ALPHA_RANGE, build_problem
 

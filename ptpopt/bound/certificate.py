@@ -16,7 +16,7 @@ from ..energy import PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
 from ..laws.motion_law import sample_times
 from ..model.robot import Robot
-from ..problem import PTPProblem, build_problem
+from ..problem import PTPProblem, as_problem
 from ..transcription.clearance import Clearance
 from ..transcription.nlp import load_casadi, solve_mesh, split_state
 from ..transcription.spline import Solution, spline_at
@@ -262,9 +262,9 @@ def _solve_levels(
 
 
 def energy_bound(
-    robot: Robot,
-    q_start: Any,
-    q_goal: Any,
+    robot: Robot | PTPProblem,
+    q_start: Any = None,
+    q_goal: Any = None,
     *,
     variant: str = "a",
     accel_fraction: float | None = None,
@@ -284,7 +284,8 @@ def energy_bound(
     """The least energy of any smooth motion with the planner's constraints.
 
     Args:
-        robot: The robot (see :func:`ptpopt.load_robot`).
+        robot: The robot (:func:`ptpopt.load_robot`), or alone the problem that
+            :func:`ptpopt.optimize` takes (:func:`ptpopt.build_problem`).
         q_start: Start configuration in [rad], shape ``(n_joints,)``.
         q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
         variant: ``"a"`` (bottleneck joints keep the reference trapezoid) or
@@ -336,20 +337,21 @@ def energy_bound(
     Raises:
         SolverUnavailableError: CasADi (with IPOPT) is not installed.
         InvalidInputError: Bad shapes or options, NaN, zero-length move; a
+            problem given with a configuration or keyword it fixes; a
             drive with an inductance ``La > 0`` or a non-paper
             ``energy_model`` (the transcription has no ``La di/dt`` term and
             no shared bus).
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
-    _check_arguments(robot, variant, nodes, levels, quad, energy_model, hessian)
-    ca = load_casadi()
-    problem = build_problem(
+    problem = as_problem(
         robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time
     )
+    _check_arguments(problem.robot, variant, nodes, levels, quad, energy_model, hessian)
+    ca = load_casadi()
     fixed = problem.bottleneck if variant == "a" else ()
     start = _start_motion(start, problem)
-    checker = collision_checker(robot, collision, None)
+    checker = collision_checker(problem.robot, collision, None)
     clearance = DEFAULT_CLEARANCE if min_clearance is None else min_clearance
     keep_clear, ref_issue = _clearance_constraint(problem, checker, clearance)
     solved = _solve_levels(

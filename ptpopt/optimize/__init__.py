@@ -2,7 +2,9 @@
 
 * :mod:`.registry`: law name -> solver and options type;
 * :mod:`.run`: the shared options validated, the problem and the reference
-  (:func:`~.run.prepare`), what every solver starts from;
+  (:func:`~.run.prepare`), what every law's search starts from; the
+  reference's check (:func:`~.run.check_reference`) and the
+  :class:`Result` built from the search's candidate (:meth:`~.run.Run.result`);
 * :mod:`.double_trapezoid`: the paper's law, one folder: the solver, its search
   (coarse grid, polish), the active-set SQP, and the clearance as a
   constraint of the polish where it binds;
@@ -10,44 +12,35 @@
   options, knots, objective and constraints, the start and the fast search
   (the direct transcription), SLSQP and the solver;
 * :mod:`.budget`: the wall-clock budget of a search (``max_time``);
-* :mod:`.result`: :class:`Result`, :class:`Status` and the one builder.
+* :mod:`.result`: :class:`Result`, :class:`Status`, the search's
+  :class:`~.result.Candidate` and the one builder.
+
+:func:`optimize` prepares the run, checks the reference once, hands the run to
+the law's search (which only searches: it returns a
+:class:`~.result.Candidate`, every motion in it through the one validator) and
+builds the :class:`Result` once.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
-from ..problem.constraints import LIMIT_FIELDS
+from ..problem import PTPProblem
 from .double_trapezoid import DoubleTrapezoidOptions
-from .double_trapezoid.search import (
-    DROP_RTOL,
-    KINK_ITER,
-    PENALTY,
-    SEARCH_NODES,
-    STATIONARY_RTOL,
-    BatchObjective,
-    penalised,
-)
 from .piecewise_linear import PiecewiseLinearOptions
 from .registry import LAWS, SOLVERS, LawSolver, available_laws, get_solver
 from .result import STATUS_MESSAGES, JointParameters, Result, Status
-from .run import prepare
+from .run import check_reference, prepare
 
 __all__ = [
-    "DROP_RTOL",
-    "KINK_ITER",
     "LAWS",
-    "LIMIT_FIELDS",
-    "PENALTY",
-    "SEARCH_NODES",
     "SOLVERS",
-    "STATIONARY_RTOL",
     "STATUS_MESSAGES",
-    "BatchObjective",
     "DoubleTrapezoidOptions",
     "JointParameters",
     "LawSolver",
@@ -57,7 +50,6 @@ __all__ = [
     "available_laws",
     "get_solver",
     "optimize",
-    "penalised",
 ]
 
 
@@ -82,9 +74,9 @@ def law_options_for(solver: LawSolver, law_options: Any) -> Any:
 
 
 def optimize(
-    robot: Robot,
-    q_start: Any,
-    q_goal: Any,
+    robot: Robot | PTPProblem,
+    q_start: Any = None,
+    q_goal: Any = None,
     *,
     law: str = "double-trapezoid",
     accel_fraction: float | None = None,
@@ -106,7 +98,12 @@ def optimize(
     """Find the minimum-energy motion with the reference's cycle time.
 
     Args:
-        robot: The robot (see :func:`ptpopt.load_robot`).
+        robot: The robot (see :func:`ptpopt.load_robot`), or the move's
+            :class:`~ptpopt.PTPProblem` from :func:`ptpopt.build_problem`
+            (then without ``q_start``, ``q_goal`` and the move's keywords
+            ``accel_fraction``, ``accel_time``, ``accel_ratio``,
+            ``optimize_stationary``, ``duration``, which it fixes; the same
+            problem can go to :func:`ptpopt.bound.energy_bound`).
         q_start: Start configuration in [rad], shape ``(n_joints,)``.
         q_goal: Goal configuration in [rad], shape ``(n_joints,)``.
         law: Zero-displacement law family (see :func:`available_laws`).
@@ -155,7 +152,8 @@ def optimize(
         ``status=2`` with the best motion found.
 
     Raises:
-        InvalidInputError: Bad shapes or options, NaN, zero-length move, short duration.
+        InvalidInputError: Bad shapes or options, NaN, zero-length move, short
+            duration; a problem given together with a keyword it fixes.
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
@@ -168,4 +166,10 @@ def optimize(
         collision=collision, obstacles=obstacles, min_clearance=min_clearance,
         energy_model=energy_model, t_start=t_start, duration=duration,
     )  # fmt: skip
-    return solver.solve(run, options)
+    found = check_reference(run)
+    if found is None:
+        found = solver.solve(run, options)
+    else:  # the search did not run: the law's options still recorded
+        recorded = {**found.options, **options.recorded(), **solver.not_run}
+        found = dataclasses.replace(found, options=recorded)
+    return run.result(found)

@@ -1,19 +1,20 @@
 """The registry of law families: each law name maps to its solver and its options type.
 
 qpsolvers' ``available_solvers`` pattern: :func:`ptpopt.optimize` looks the
-law up here and hands the prepared :class:`~.run.Run` to its solver; no
-solver calls back into :func:`ptpopt.optimize`.
+law up here and hands the prepared :class:`~.run.Run` to its solver, which
+returns a :class:`~.result.Candidate`; no solver calls back into
+:func:`ptpopt.optimize` or builds a :class:`~.result.Result`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..exceptions import InvalidInputError
 from . import double_trapezoid, piecewise_linear
-from .result import Result
+from .result import Candidate
 from .run import Run
 
 
@@ -24,14 +25,19 @@ class LawSolver:
     Attributes:
         name: The ``law=`` string.
         description: One line for :func:`ptpopt.available_laws` and the CLI.
-        solve: ``solve(run, options) -> Result``.
-        options_type: The frozen dataclass of the law's own options.
+        solve: ``solve(run, options) -> Candidate``: the search, on a run whose
+            reference passed :func:`~.run.check_reference`.
+        options_type: The frozen dataclass of the law's own options; its
+            ``recorded()`` is what :attr:`~.result.Result.options` gets of them.
+        not_run: Entries of :attr:`~.result.Result.options` when the search
+            did not run (the reference is invalid).
     """
 
     name: str
     description: str
-    solve: Callable[[Run, Any], Result]
+    solve: Callable[[Run, Any], Candidate]
     options_type: type
+    not_run: Mapping[str, Any] = field(default_factory=dict)
 
 
 SOLVERS: dict[str, LawSolver] = {
@@ -49,6 +55,7 @@ SOLVERS: dict[str, LawSolver] = {
         "transcription alone (ptpopt.optimize.piecewise_linear.fast)",
         piecewise_linear.solve,
         piecewise_linear.PiecewiseLinearOptions,
+        {"transcription_start_used": False, "fast_search_used": False},
     ),
 }
 """Law name -> solver."""

@@ -1,4 +1,10 @@
-"""The optimiser's result (scipy-like field names), its status codes, and its one builder."""
+"""The optimiser's result (scipy-like field names), its status codes, and its one builder.
+
+A law's search returns a :class:`Candidate`: the motion it found, already
+through the exact checks, and how it got there. :func:`ptpopt.optimize`
+turns it into the :class:`Result` with :func:`build_result`, the one place
+a :class:`Result` is assembled.
+"""
 
 from __future__ import annotations
 
@@ -330,6 +336,46 @@ class Result:
             "wall_time": self.wall_time,
             "options": self.options,
         }
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """What a law's search returns: a checked motion and how it was found, not yet a Result.
+
+    Attributes:
+        optimal: The motion (the reference when nothing improves on it).
+        breakdown: Its exact energy breakdown.
+        min_distance: Its smallest collision distance [m], or ``None``.
+        status: The :class:`Status` code.
+        message: Human-readable explanation.
+        x: Flat law parameters (see :attr:`Result.x`).
+        nit: Iterations.
+        nfev: Energy evaluations.
+        options: The options recorded in :attr:`Result.options`.
+        parameters: Double-trapezoid parameters per free joint, or ``()``.
+        free: Joints carrying an added law; ``None``: the problem's free joints.
+        certificate: Optimality evidence (see :attr:`Result.certificate`).
+        success: Whether the motion is valid (``False`` only with status 3).
+    """
+
+    optimal: Trajectory
+    breakdown: EnergyBreakdown
+    min_distance: float | None
+    status: int
+    message: str
+    x: np.ndarray
+    nit: int
+    nfev: int
+    options: dict[str, Any]
+    parameters: tuple[JointParameters, ...] = ()
+    free: tuple[str, ...] | None = None
+    certificate: dict[str, Any] | None = None
+    success: bool = True
+
+    @property
+    def energy(self) -> float:
+        """Its energy in [J]."""
+        return float(self.breakdown.total)
 
 
 def build_result(

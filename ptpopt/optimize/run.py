@@ -1,10 +1,13 @@
-"""What every law's solver starts from: the validated options, the problem, the reference.
+"""What every law's search starts from, and what turns its candidate into the Result.
 
 :func:`prepare` turns the arguments of :func:`ptpopt.optimize` that every law
 shares into a :class:`Run`: the :class:`~ptpopt.problem.PTPProblem`, the
 reference's energy, the collision checker, the candidate validator and the
 options recorded in :attr:`Result.options`. It is called once per
 :func:`ptpopt.optimize` call; solvers never build the problem again.
+:func:`check_reference` then checks the reference, once, before any law
+searches; a law's search returns a :class:`~.result.Candidate`, and
+:meth:`Run.result` builds the :class:`~.result.Result` from it.
 """
 
 from __future__ import annotations
@@ -15,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from ..collision import DEFAULT_CLEARANCE, collision_checker
+from ..collision import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
-from ..problem import PTPProblem, build_problem
-from ..problem.constraints import CandidateValidator
-from .result import Result, Status, build_result
+from ..problem import PTPProblem, as_problem
+from ..problem.constraints import CandidateValidator, drive_violations
+from .result import Candidate, Result, Status, build_result
 
 ENERGY_ATOL_OF_REF = 1e-7
 """Absolute tolerance of every energy of a run, as a fraction of the reference's (the
@@ -80,27 +83,89 @@ class Run:
     nit: int = 0
     nfev: int = 0
 
-    def reference(
+    def kept(
         self, message: str, success: bool = True, status: int = Status.REFERENCE_KEPT
-    ) -> Result:
-        """The reference motion as the result (nothing improves on it, or it is invalid)."""
+    ) -> Candidate:
+        """The reference motion as the candidate (nothing improves on it, or it is invalid)."""
+        return Candidate(
+            self.problem.reference,
+            self.ref,
+            self.distance_ref,
+            status,
+            message,
+            np.zeros(0),
+            self.nit,
+            self.nfev,
+            self.options,
+            success=success,
+        )
+
+    def result(self, found: Candidate) -> Result:
+        """The :class:`Result` of this run with the candidate ``found``."""
         return build_result(
             self.problem,
             self.ref,
-            self.problem.reference,
-            self.ref,
-            success=success,
-            status=status,
-            message=message,
-            x=np.zeros(0),
-            parameters=(),
-            nit=self.nit,
-            nfev=self.nfev,
-            options=self.options,
+            found.optimal,
+            found.breakdown,
+            status=found.status,
+            message=found.message,
+            x=found.x,
+            parameters=found.parameters,
+            nit=found.nit,
+            nfev=found.nfev,
+            options=found.options,
             t_start=self.t_start,
             distance_ref=self.distance_ref,
-            distance_opt=self.distance_ref,
+            distance_opt=found.min_distance,
+            success=found.success,
+            free=found.free,
+            certificate=found.certificate,
         )
+
+
+EFFORT_HINT = (
+    "; a longer move (optimize(duration=...), a program's --cycle-time) keeps the URDF's "
+    "<limit effort>; effort_limits=False (--no-effort-limits) ignores it"
+)
+"""What a reference over a URDF effort limit can do about it (its message ends so)."""
+
+
+def check_reference(run: Run) -> Candidate | None:
+    """The reference as an invalid candidate (status 3) when it breaks a limit, else ``None``.
+
+    Checked once per :func:`ptpopt.optimize` call, before any law's search:
+    acceleration limits, drive limits, and the clearance (which also sets
+    ``run.distance_ref``).
+    """
+    problem, robot = run.problem, run.problem.robot
+    if robot.acceleration_limit is not None:  # built within them: a guard, not a search
+        broken = [i for i in problem.violations(problem.reference) if "acceleration" in i]
+        if broken:
+            return run.kept(
+                "the reference motion breaks an acceleration limit: " + "; ".join(broken),
+                success=False,
+                status=Status.REFERENCE_INVALID,
+            )
+    bad_ref = drive_violations(robot, run.ref)
+    if bad_ref:
+        return run.kept(
+            "the reference motion already violates a drive limit: "
+            + "; ".join(bad_ref)
+            + (EFFORT_HINT if any("effort limit" in b for b in bad_ref) else ""),
+            success=False,
+            status=Status.REFERENCE_INVALID,
+        )
+    if run.checker is not None:
+        clearance = run.settings.min_clearance
+        issue, run.distance_ref = clearance_issue(run.checker, problem.reference, clearance)
+        if issue:
+            return run.kept(
+                f"the reference motion collides or comes closer than the clearance "
+                f"{clearance:g} m: {issue}",
+                success=False,
+                status=Status.REFERENCE_INVALID,
+            )
+    return None
 
 
 def _settings(
@@ -172,9 +237,9 @@ def _recorded_options(
 
 
 def prepare(
-    robot: Robot,
-    q_start: Any,
-    q_goal: Any,
+    robot: Robot | PTPProblem,
+    q_start: Any = None,
+    q_goal: Any = None,
     *,
     law: str = "double-trapezoid",
     accel_fraction: float | None = None,
@@ -195,7 +260,8 @@ def prepare(
 ) -> Run:
     """Build the problem, validate the shared options, evaluate the reference.
 
-    Arguments as :func:`ptpopt.optimize`.
+    Arguments as :func:`ptpopt.optimize` (a :class:`~ptpopt.problem.PTPProblem`
+    in place of ``robot, q_start, q_goal`` and the move's keywords, or not).
 
     Raises:
         InvalidInputError: Bad shapes or options, NaN, zero-length move, a
@@ -203,7 +269,7 @@ def prepare(
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t0 = time.perf_counter() if t_start is None else t_start
-    problem = build_problem(
+    problem = as_problem(
         robot,
         q_start,
         q_goal,
@@ -216,7 +282,8 @@ def prepare(
     settings = _settings(
         problem, grid, sweeps, polish_starts, maxiter, nodes, min_clearance, energy_model
     )
-    options = _recorded_options(law, problem, settings, optimize_stationary, collision)
+    robot = problem.robot
+    options = _recorded_options(law, problem, settings, problem.optimize_stationary, collision)
     if not isinstance(energy_model, EnergyModel):
         raise InvalidInputError(f"energy_model must be an EnergyModel, got {energy_model!r}")
     ref = energy(robot, problem.reference, nodes=nodes, model=energy_model)

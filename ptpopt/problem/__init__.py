@@ -2,8 +2,10 @@
 
 :mod:`.reference`: :func:`build_problem` validates a move and builds the
 :class:`PTPProblem` (cycle time, reference trapezoids, bottleneck, the exact
-feasible box of the added laws). :mod:`.constraints`: the drive limits and the
-one :class:`CandidateValidator` every law's candidate goes through.
+feasible box of the added laws); :func:`as_problem` takes either a robot
+and a move or that problem (what :func:`ptpopt.optimize` and the bound
+accept). :mod:`.constraints`: the drive limits and the one
+:class:`CandidateValidator` every law's candidate goes through.
 """
 
 from .constraints import CandidateValidator, Validated
@@ -19,6 +21,7 @@ from .reference import (
     POSITION_RTOL,
     SPEED_MARGIN,
     PTPProblem,
+    as_problem,
     build_problem,
     min_duration,
     peak_acceleration,
@@ -40,6 +43,7 @@ __all__ = [
     "CandidateValidator",
     "PTPProblem",
     "Validated",
+    "as_problem",
     "build_problem",
     "min_duration",
     "peak_acceleration",

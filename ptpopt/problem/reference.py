@@ -65,6 +65,7 @@ class PTPProblem:
         bottleneck: Indices of the joints that reach their speed limit.
         free: Indices of the joints that get an added law.
         reference: The reference trajectory (one trapezoid per joint).
+        optimize_stationary: Whether joints that do not move got a law too.
     """
 
     robot: Robot
@@ -76,6 +77,7 @@ class PTPProblem:
     bottleneck: tuple[int, ...]
     free: tuple[int, ...]
     reference: Trajectory
+    optimize_stationary: bool = False
 
     @property
     def bottleneck_names(self) -> tuple[str, ...]:
@@ -474,8 +476,45 @@ def build_problem(
     q0.setflags(write=False)
     q1.setflags(write=False)
     return PTPProblem(
-        robot, q0, q1, T, Ta, ratio, bottleneck, free, Trajectory(robot.joint_names, laws)
+        robot,
+        q0,
+        q1,
+        T,
+        Ta,
+        ratio,
+        bottleneck,
+        free,
+        Trajectory(robot.joint_names, laws),
+        bool(optimize_stationary),
     )
+
+
+def as_problem(robot: Robot | PTPProblem, q_start: Any, q_goal: Any, **move: Any) -> PTPProblem:
+    """The move of a call that takes a robot and a move, or one :class:`PTPProblem`.
+
+    :func:`ptpopt.optimize` and :func:`ptpopt.bound.energy_bound` accept
+    either ``(robot, q_start, q_goal, **move)``, with ``move`` the keywords of
+    :func:`build_problem`, or the problem :func:`build_problem` returned (so
+    the planner and the bound solve the very same problem).
+
+    Raises:
+        InvalidInputError: A problem together with a configuration or a
+            keyword it already fixes; a robot without both configurations.
+        JointLimitViolation: As :func:`build_problem`.
+    """
+    if isinstance(robot, PTPProblem):
+        given = [k for k, v in move.items() if v is not None and v is not False]
+        if q_start is not None or q_goal is not None:
+            given = ["q_start/q_goal", *given]
+        if given:
+            raise InvalidInputError(
+                f"a PTPProblem already fixes {', '.join(given)}: give the problem alone, "
+                "or a robot with q_start and q_goal"
+            )
+        return robot
+    if q_start is None or q_goal is None:
+        raise InvalidInputError("q_start and q_goal are required with a robot")
+    return build_problem(robot, q_start, q_goal, **move)
 
 
 def _speed_limited(

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt import Trajectory, Trapezoid
+from ptpopt import Trajectory
+from ptpopt.laws import Trapezoid
 
 from ..conftest import L1, L2, VLIM, require
 from ..independent import closed_form_2r, dense_energies, drive_constants

@@ -15,8 +15,9 @@ import pytest
 from numpy.polynomial import legendre as L
 
 import ptpopt
-from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from ptpopt import Trajectory
 from ptpopt.energy import EnergyModel, energy
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trapezoid
 from ptpopt.problem import build_problem
 
 from ..independent import closed_form_2r, dense_energies, drive_constants, powers_on_grid

@@ -182,15 +182,15 @@ def test_corrupted_results_are_counted(fuzz, case_a):
     # a trajectory whose added law is too large: too fast, out of range, and not its energy
     free = result.joint_names.index(result.free[0])
     laws = list(result.reference.laws)
-    laws[free] = ptpopt.SumLaw(
-        laws[free], ptpopt.DoubleTrapezoid(result.duration, 0.5 * result.duration, 30.0, 1 / 3)
+    laws[free] = ptpopt.laws.SumLaw(
+        laws[free], ptpopt.laws.DoubleTrapezoid(result.duration, 0.5 * result.duration, 30.0, 1 / 3)
     )
     fast = ptpopt.Trajectory(result.joint_names, tuple(laws))
     assert bad(rep(result, optimal=fast)) == {"speed", "position", "energy_opt"}
     # a trajectory that does not end at the goal (and is too fast on the bottleneck)
     laws = list(result.reference.laws)
     b = laws[0]
-    laws[0] = ptpopt.Trapezoid(b.start, b.displacement * 1.001, b.duration, b.accel_time)
+    laws[0] = ptpopt.laws.Trapezoid(b.start, b.displacement * 1.001, b.duration, b.accel_time)
     off = ptpopt.Trajectory(result.joint_names, tuple(laws))
     assert {"endpoint_q", "speed", "energy_opt"} <= bad(rep(result, optimal=off))
 

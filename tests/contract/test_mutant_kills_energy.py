@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from ptpopt import Trajectory
 from ptpopt.energy import EnergyModel, energy
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trapezoid
 
 from ..independent import GRID, drive_constants, positive_part
 

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
+from ptpopt import Trajectory
 from ptpopt.collision import CollisionChecker, clearance_issue
 from ptpopt.exceptions import InvalidInputError
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trapezoid
 from ptpopt.laws.lobe import lobe
 from ptpopt.program import optimize_program
 

@@ -8,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ptpopt
-from ptpopt import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid, energy
+from ptpopt import Trajectory, energy
 from ptpopt.energy import DEFAULT_NODES
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trapezoid
 
 ACCURACY = 1e-6
 """Required relative agreement of the quadrature with a very fine reference."""

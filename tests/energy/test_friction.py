@@ -143,7 +143,7 @@ def test_sidecar_friction_beats_urdf_dynamics(tmp_path):
 
 
 def test_bad_urdf_dynamics_number(tmp_path):
-    with pytest.raises(ptpopt.URDFError, match="joint1.*dynamics damping='x'"):
+    with pytest.raises(ptpopt.exceptions.URDFError, match="joint1.*dynamics damping='x'"):
         load_robot(_urdf_with_dynamics(tmp_path, damping="x"))
 
 

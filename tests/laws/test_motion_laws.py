@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ptpopt import DoubleTrapezoid, InvalidInputError, SumLaw, Trajectory, Trapezoid
+from ptpopt import InvalidInputError, Trajectory
+from ptpopt.laws import DoubleTrapezoid, SumLaw, Trapezoid
 
 EPS = 1e-12
 """Relative tolerance of exact kinematic identities."""

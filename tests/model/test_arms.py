@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from ptpopt import DriveError, load_robot
+from ptpopt import load_robot
+from ptpopt.exceptions import DriveError
 from ptpopt.model.library import (
     ArmSpec,
     arm_spec,

@@ -15,7 +15,8 @@ import pinocchio as pin
 import pytest
 
 import ptpopt
-from ptpopt import DriveError, InvalidInputError, UnknownJointError, URDFError
+from ptpopt import InvalidInputError
+from ptpopt.exceptions import DriveError, UnknownJointError, URDFError
 from ptpopt.model.xacro_files import find_package
 
 from ..cli_run import MOVE, one_error_line

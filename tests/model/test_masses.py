@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import ptpopt
-from ptpopt import URDFError
+from ptpopt.exceptions import URDFError
 
 from ..cli_run import one_error_line
 from ..cli_run import ptpopt as run_cli

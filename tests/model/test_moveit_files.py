@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 import ptpopt
-from ptpopt import URDFError
 from ptpopt.collision import CollisionChecker
+from ptpopt.exceptions import URDFError
 
 from ..cli_run import MOVE, one_error_line
 from ..cli_run import ptpopt as run_cli

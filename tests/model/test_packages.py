@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 import ptpopt
-from ptpopt import URDFError
 from ptpopt.collision import CollisionChecker
+from ptpopt.exceptions import URDFError
 from ptpopt.model.library import resolve_package_uri
 from ptpopt.model.packages import find_package
 

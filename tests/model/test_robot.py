@@ -9,7 +9,8 @@ import pinocchio as pin
 import pytest
 
 import ptpopt
-from ptpopt import DriveError, InvalidInputError, UnknownJointError, URDFError
+from ptpopt import InvalidInputError
+from ptpopt.exceptions import DriveError, UnknownJointError, URDFError
 from ptpopt.model.rotors import rotor_body_model
 
 from ..conftest import IM, IZZ1, IZZ2, KR, KT, L1, LC1, LC2, M1, M2, RA, VLIM, G
@@ -299,7 +300,7 @@ def test_more_bad_input(tmp_path):
         ptpopt.load_robot("planar_2r", gravity="yes")
     with pytest.raises(InvalidInputError, match="not a number"):
         ptpopt.load_robot("planar_2r", lock={"joint2": "abc"})
-    with pytest.raises(ptpopt.JointLimitViolation, match="joint2"):
+    with pytest.raises(ptpopt.exceptions.JointLimitViolation, match="joint2"):
         ptpopt.load_robot("planar_2r", lock={"joint2": 100.0})
     dup = _edited_2r().replace(
         '<joint name="tool_joint" type="fixed">', '<joint name="joint2" type="fixed">'

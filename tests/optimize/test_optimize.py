@@ -10,8 +10,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ptpopt
-from ptpopt import InvalidInputError, JointLimitViolation
-from ptpopt.optimize import BatchObjective
+from ptpopt import InvalidInputError
+from ptpopt.exceptions import JointLimitViolation
+from ptpopt.optimize.double_trapezoid.search import BatchObjective
 from ptpopt.outputs.writers import write_csv
 from ptpopt.problem import ALPHA_RANGE, build_problem
 
@@ -46,7 +47,7 @@ def check_contract(robot, res):
         assert np.all(np.abs(vs) <= robot.velocity_limit * (1 + SPEED_TOL))
         assert np.all(qs >= robot.lower) and np.all(qs <= robot.upper)
     for law in res.optimal.laws:
-        if isinstance(law, ptpopt.SumLaw):
+        if isinstance(law, ptpopt.laws.SumLaw):
             d, _, _ = law.added.at_time(np.array([T]))
             assert abs(d[0]) < 1e-12
     assert res.energy_opt <= res.energy_ref

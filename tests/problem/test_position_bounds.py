@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import ptpopt
-from ptpopt import DoubleTrapezoid
+from ptpopt.laws import DoubleTrapezoid
 from ptpopt.problem import POSITION_MARGIN, SPEED_MARGIN, build_problem
 
 from ..model.test_robot import ROBOTS

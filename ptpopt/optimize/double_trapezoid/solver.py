@@ -1,10 +1,11 @@
 """The paper's law: a double trapezoid added to every free joint (paper Sect. 3.1).
 
-The solver of ``law="double-trapezoid"``. It checks the reference (drive
-limits, collisions), runs the search of :mod:`.search` through its small
-surface (:class:`~.search.BatchObjective`, :func:`~.search.search_starts`,
-:func:`~.search.polish`), then validates the best candidates exactly and
-builds the :class:`~.result.Result`. When the best candidate comes closer
+The search of ``law="double-trapezoid"``. On a reference that
+:func:`ptpopt.optimize.run.check_reference` passed, it runs the search of
+:mod:`.search` through its small surface (:class:`~.search.BatchObjective`,
+:func:`~.search.search_starts`, :func:`~.search.polish`), then validates the
+best candidates exactly and returns the lowest as a
+:class:`~ptpopt.optimize.result.Candidate`. When the best candidate comes closer
 than the clearance, the clearance becomes a constraint of one more polish
 (:mod:`.clearance`) from its scaled-back motion.
 """
@@ -21,63 +22,30 @@ from ...energy import energy
 from ...exceptions import PtpoptError
 from ...laws import SumLaw
 from ...model.robot import without_friction
-from ...problem.constraints import clearance_issue, drive_violations, has_drive_limits, scale_text
-from ..result import JointParameters, Result, Status, build_result
+from ...problem.constraints import has_drive_limits, scale_text
+from ..result import Candidate, JointParameters, Status
 from ..run import Run
 from .active_set import Constraints, scaled_to_box
 from .clearance import clearance_polish
 from .search import BatchObjective, polish, search_starts
-
-EFFORT_HINT = (
-    "; a longer move (optimize(duration=...), a program's --cycle-time) keeps the URDF's "
-    "<limit effort>; effort_limits=False (--no-effort-limits) ignores it"
-)
-"""What a reference over a URDF effort limit can do about it (its message ends so)."""
 
 
 @dataclass(frozen=True)
 class DoubleTrapezoidOptions:
     """Options of ``law="double-trapezoid"`` beyond the shared ones (none yet)."""
 
+    def recorded(self) -> dict[str, Any]:
+        """The entries written to :attr:`Result.options` (none beyond the shared ones)."""
+        return {}
 
-def check_reference(run: Run) -> Result | None:
-    """The early result when the reference is invalid or nothing can be added, else ``None``."""
-    problem, robot = run.problem, run.problem.robot
-    if robot.acceleration_limit is not None:  # built within them: a guard, not a search
-        broken = [i for i in problem.violations(problem.reference) if "acceleration" in i]
-        if broken:
-            return run.reference(
-                "the reference motion breaks an acceleration limit: " + "; ".join(broken),
-                success=False,
-                status=Status.REFERENCE_INVALID,
-            )
-    bad_ref = drive_violations(robot, run.ref)
-    if bad_ref:
-        return run.reference(
-            "the reference motion already violates a drive limit: "
-            + "; ".join(bad_ref)
-            + (EFFORT_HINT if any("effort limit" in b for b in bad_ref) else ""),
-            success=False,
-            status=Status.REFERENCE_INVALID,
-        )
-    if run.checker is not None:
-        clearance = run.settings.min_clearance
-        issue, run.distance_ref = clearance_issue(run.checker, problem.reference, clearance)
-        if issue:
-            return run.reference(
-                f"the reference motion collides or comes closer than the clearance "
-                f"{clearance:g} m: {issue}",
-                success=False,
-                status=Status.REFERENCE_INVALID,
-            )
-    if not problem.free:
-        why = (
-            "every moving joint is at its speed limit (all are bottlenecks)"
-            if len(problem.bottleneck) > 1
-            else "no joint other than the bottleneck moves"
-        )
-        return run.reference(f"reference kept: {why}")
-    return None
+
+def nothing_to_add(problem: Any) -> str | None:
+    """Why no joint can carry an added law (every moving joint a bottleneck), or ``None``."""
+    if problem.free:
+        return None
+    if len(problem.bottleneck) > 1:
+        return "every moving joint is at its speed limit (all are bottlenecks)"
+    return "no joint other than the bottleneck moves"
 
 
 def _best_valid(
@@ -212,19 +180,20 @@ def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
     return best[5] if best is not None else C[int(np.argmin(blind(C, s.nodes)))]
 
 
-def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
+def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
     """Minimum-energy double trapezoids on the free joints of ``run.problem``.
 
     Args:
-        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`).
+        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`), whose
+            reference :func:`~ptpopt.optimize.run.check_reference` passed.
         options: The law's own options (none yet).
 
     Returns:
-        The :class:`Result` (status 0, 1, 2 or 3).
+        The :class:`~ptpopt.optimize.result.Candidate` (status 0, 1 or 2).
     """
-    early = check_reference(run)
-    if early is not None:
-        return early
+    why = nothing_to_add(run.problem)
+    if why is not None:
+        return run.kept(f"reference kept: {why}")
     problem, s = run.problem, run.settings
     e_ref = run.ref.total
     obj = BatchObjective(problem, penalty=has_drive_limits(problem.robot), model=s.energy_model)
@@ -240,7 +209,7 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
         why = "no added law lowers the energy of this move"
         if notes:
             why += " within the limits (" + "; ".join(notes) + ")"
-        return run.reference(f"reference kept: {why}")
+        return run.kept(f"reference kept: {why}")
     traj, opt_breakdown, dist, alpha, note, x_best = best
     # the certificate speaks of the polished point only, not of another
     # candidate or of a motion scaled back by a check
@@ -251,20 +220,16 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Result:
         message += "; " + note
     if not converged:
         message += "; local polish stopped early: " + "; ".join(messages)
-    return build_result(
-        problem,
-        run.ref,
+    return Candidate(
         traj,
         opt_breakdown,
-        status=Status.OPTIMISED if converged else Status.STOPPED_EARLY,
-        message=message,
-        x=np.column_stack([alpha, h1]).ravel(),
+        dist,
+        Status.OPTIMISED if converged else Status.STOPPED_EARLY,
+        message,
+        np.column_stack([alpha, h1]).ravel(),
+        run.nit,
+        obj.nfev,
+        run.options,
         parameters=params,
-        nit=run.nit,
-        nfev=obj.nfev,
-        options=run.options,
-        t_start=run.t_start,
-        distance_ref=run.distance_ref,
-        distance_opt=dist,
         certificate=cert.as_dict() if certified and cert is not None else None,
     )

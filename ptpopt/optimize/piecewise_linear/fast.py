@@ -43,10 +43,10 @@ from ...problem.constraints import (
 )
 from ...transcription.clearance import Clearance
 from ..budget import check
-from ..double_trapezoid import check_reference
-from ..result import Result, Status
+from ..double_trapezoid import nothing_to_add
+from ..result import Candidate
 from ..run import Run
-from .knots import knot_times, knots_result, trajectory_from_knots
+from .knots import knot_times, knots_candidate, trajectory_from_knots
 from .start import LIMIT_SCALE, Transcribed, transcribe, unsupported
 
 FAST_TOL = 1e-4
@@ -64,8 +64,9 @@ Counts = tuple[int, int]
 """``(iterations, energy evaluations)`` of IPOPT, all transcriptions of a search."""
 
 
-def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
-    """The fast search's :class:`Result`, or ``None`` and why the thorough search must run.
+def solve_fast(run: Run, o: Any) -> tuple[Candidate | None, str, Counts]:
+    """The fast search's :class:`~ptpopt.optimize.result.Candidate`, or ``None`` and why
+    the thorough search must run.
 
     Where the transcription's motion exceeds a drive limit and nothing else
     (the NLP holds them, at :data:`~.start.LIMIT_SCALE`, at its
@@ -78,21 +79,22 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     the excess inside them (where the reference has that room).
 
     Args:
-        run: The prepared run.
+        run: The prepared run, whose reference
+            :func:`~ptpopt.optimize.run.check_reference` passed.
         o: The law's :class:`~.piecewise_linear.PiecewiseLinearOptions`
             (``o.search == "fast"``).
 
     Returns:
-        ``(result, "", counts)``, or ``(None, note, counts)`` with ``note``
+        ``(candidate, "", counts)``, or ``(None, note, counts)`` with ``note``
         ending in :data:`THOROUGH`; ``counts`` IPOPT's work either way.
     """
     problem = run.problem
     joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
-    early = check_reference(run)
-    if early is not None and (early.status == Status.REFERENCE_INVALID or not joints):
-        opts = {**early.options, **o.recorded()}
+    if not joints:
+        opts = {**run.options, **o.recorded()}
         opts.update(transcription_start_used=False, fast_search_used=False)
-        return dataclasses.replace(early, options=opts), "", (0, 0)
+        kept = run.kept(f"reference kept: {nothing_to_add(problem)}")
+        return dataclasses.replace(kept, options=opts), "", (0, 0)
     why = unsupported(problem, run.settings.energy_model)
     if why is not None:
         return None, f"fast search not available ({why}); {THOROUGH}", (0, 0)
@@ -150,7 +152,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Result | None, str, Counts]:
     if room > 0:
         note += f" (position limits {room:.2g} inside)"
     out = dataclasses.replace(out, note=note)
-    return _result(run, o, joints, tk, out, counts, (traj, breakdown, dist)), "", counts
+    return _candidate(run, o, joints, tk, out, counts, (traj, breakdown, dist)), "", counts
 
 
 MAX_MARGIN = 0.02
@@ -184,7 +186,7 @@ def _clearance(run: Run, margin: float) -> Any:
     return Clearance(run.checker, max(run.settings.min_clearance, run.checker.margin) + margin)
 
 
-def _result(
+def _candidate(
     run: Run,
     o: Any,
     joints: tuple[int, ...],
@@ -192,7 +194,7 @@ def _result(
     out: Transcribed,
     counts: Counts,
     found: tuple[Trajectory, EnergyBreakdown, float | None],
-) -> Result:
+) -> Candidate:
     converged = out.status == "Solve_Succeeded"
     message = f"optimised (piecewise-linear law, fast search, {tk.size} interior knots); "
     message += out.note
@@ -202,7 +204,4 @@ def _result(
     opts.update(o.recorded())
     opts.update(transcription_start_used=False, fast_search_used=True)
     counts = (run.nit + counts[0], run.nfev + counts[1])
-    return knots_result(
-        run.problem, run.ref, found, joints, tk, converged, message, counts, opts, run.t_start,
-        run.distance_ref,
-    )  # fmt: skip
+    return knots_candidate(run.problem, found, joints, tk, converged, message, counts, opts)

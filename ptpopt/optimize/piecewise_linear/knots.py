@@ -14,7 +14,7 @@ from ...energy import EnergyBreakdown
 from ...laws import SumLaw, Trajectory
 from ...laws.piecewise_linear import PiecewiseLinearLaw
 from ...problem import PTPProblem
-from ..result import Result, Status, build_result
+from ..result import Candidate, Status
 
 RAMP = 1.0 / 120.0
 """Extra knots at this fraction of ``T`` from 0, ``T``, ``Ta`` and ``T - Ta``: steep ramps there."""
@@ -85,9 +85,8 @@ def added_velocities(
     return out
 
 
-def knots_result(
+def knots_candidate(
     problem: PTPProblem,
-    ref: EnergyBreakdown,
     found: tuple[Trajectory, EnergyBreakdown, float | None],
     joints: tuple[int, ...],
     tk: np.ndarray,
@@ -95,28 +94,21 @@ def knots_result(
     message: str,
     counts: tuple[int, int],
     options: dict[str, Any],
-    t_start: float,
-    distance_ref: float | None,
-) -> Result:
-    """The :class:`Result` of a motion on the knots ``tk``: ``found = (trajectory,
-    breakdown, smallest distance)``, ``counts = (iterations, energy evaluations)``;
-    ``x`` the added knot velocities, joint by joint."""
+) -> Candidate:
+    """The :class:`~ptpopt.optimize.result.Candidate` of a motion on the knots ``tk``:
+    ``found = (trajectory, breakdown, smallest distance)``, ``counts = (iterations,
+    energy evaluations)``; ``x`` the added knot velocities, joint by joint."""
     traj, breakdown, dist = found
     options["knot_times"] = tk.tolist()
-    return build_result(
-        problem,
-        ref,
+    return Candidate(
         traj,
         breakdown,
-        status=Status.OPTIMISED if converged else Status.STOPPED_EARLY,
-        message=message,
-        x=added_velocities(traj, problem, joints, tk).ravel(),
-        parameters=(),
-        nit=counts[0],
-        nfev=counts[1],
-        options=options,
-        t_start=t_start,
-        distance_ref=distance_ref,
-        distance_opt=dist,
+        dist,
+        Status.OPTIMISED if converged else Status.STOPPED_EARLY,
+        message,
+        added_velocities(traj, problem, joints, tk).ravel(),
+        counts[0],
+        counts[1],
+        options,
         free=tuple(problem.robot.joint_names[k] for k in joints),
     )

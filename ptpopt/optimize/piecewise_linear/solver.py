@@ -1,10 +1,9 @@
-"""The solver of ``law="piecewise-linear"``: the thorough search, or the fast one first."""
+"""The search of ``law="piecewise-linear"``: the thorough one, or the fast one first."""
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import time
 from typing import Any
 
 import numpy as np
@@ -14,10 +13,10 @@ from ...problem import PTPProblem
 from ...problem.constraints import has_drive_limits, scale_text
 from .. import double_trapezoid
 from ..budget import OutOfTime, time_limit
-from ..result import Result, Status
+from ..result import Candidate, Status
 from ..run import Run
 from .fast import THOROUGH, solve_fast
-from .knots import knot_times, knots_result, trajectory_from_knots
+from .knots import knot_times, knots_candidate, trajectory_from_knots
 from .objective import KnotObjective
 from .options import FAST_MAX_TIME, PiecewiseLinearOptions
 from .slsqp import solve_phase
@@ -72,15 +71,16 @@ def _search_phases(
     return candidates, nit, nfev, converged, why, notes
 
 
-def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
+def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Candidate:
     """Minimum-energy piecewise-linear added laws, from the double-trapezoid optimum.
 
     Args:
-        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`).
+        run: The prepared run (see :func:`ptpopt.optimize.run.prepare`), whose
+            reference :func:`~ptpopt.optimize.run.check_reference` passed.
         options: The law's options (default :class:`PiecewiseLinearOptions`).
 
     Returns:
-        The :class:`Result`, with ``x`` the flat knot velocities [rad/s]
+        The :class:`~ptpopt.optimize.result.Candidate`, with ``x`` the flat knot velocities [rad/s]
         (joint by joint, in the order of :attr:`Result.free`),
         ``parameters=()``, ``options["knot_times"]`` the knots in [s], and
         ``optimal`` a :class:`Trajectory` of :class:`SumLaw` (reference
@@ -107,13 +107,12 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Result:
             status=Status.TIME_LIMIT,
             message=f"{what}; returned the double-trapezoid optimum",
             options={**base.options, **opts},
-            wall_time=time.perf_counter() - run.t_start,
         )
-    res = run.reference(f"{what}; returned the reference", status=Status.TIME_LIMIT)
+    res = run.kept(f"{what}; returned the reference", status=Status.TIME_LIMIT)
     return dataclasses.replace(res, options={**res.options, **opts})
 
 
-def _solve(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any]) -> Result:
+def _solve(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any]) -> Candidate:
     """:func:`solve` within its budget; ``reached`` says how far it got."""
     if o.search == "fast":
         fast, handed_over, (nit, nfev) = solve_fast(run, o)
@@ -132,7 +131,9 @@ def _solve(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any]) -> Resu
     return _thorough(run, o, reached)
 
 
-def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | None = None) -> Result:
+def _thorough(
+    run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | None = None
+) -> Candidate:
     """The thorough search (see :func:`solve`)."""
     reached = {} if reached is None else reached
     reached["stage"] = THOROUGH_STAGES[0]
@@ -141,18 +142,10 @@ def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | Non
     opts = dict(base.options)
     opts.update(o.recorded())
     opts["transcription_start_used"] = False
-    t_start = run.t_start
 
-    def planner_result(note: str) -> Result:
-        return dataclasses.replace(
-            base,
-            options=opts,
-            message=f"{base.message}; {note}",
-            wall_time=time.perf_counter() - t_start,
-        )
+    def planner_result(note: str) -> Candidate:
+        return dataclasses.replace(base, options=opts, message=f"{base.message}; {note}")
 
-    if base.status == Status.REFERENCE_INVALID:
-        return planner_result("piecewise-linear search not run")
     problem = run.problem
     robot, nodes = problem.robot, run.settings.nodes
     joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
@@ -161,7 +154,7 @@ def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | Non
     extra = [law.breakpoints[1:-1] for law in base.optimal.laws] if o.include_breakpoints else []
     extra_knots = np.concatenate([[], *extra])
     tk = knot_times(problem.duration, problem.accel_time, int(o.knots), extra_knots)
-    e_ref = base.energy_ref
+    e_ref = run.ref.total
     W_dt, starts = starts_on_knots(base, problem, joints, tk, o)
     model = run.settings.energy_model
     starts, start_note = transcription_starts(problem, joints, tk, o, base, model, starts)
@@ -184,7 +177,7 @@ def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | Non
             f"{scale_text(found.scale)} of the way to it from the double-trapezoid optimum"
         )
     traj, breakdown = found.trajectory, found.breakdown
-    if traj is None or breakdown.total >= base.energy_opt:
+    if traj is None or breakdown.total >= base.energy:
         why_not = note or "the piecewise-linear search did not improve on the double trapezoid"
         return dataclasses.replace(planner_result(why_not), nit=base.nit + nit, nfev=nfev)
     message = f"optimised (piecewise-linear law, {tk.size} interior knots)"
@@ -197,10 +190,9 @@ def _thorough(run: Run, o: PiecewiseLinearOptions, reached: dict[str, Any] | Non
     if not converged:
         message += "; SLSQP stopped early: " + "; ".join(why)
     found_at = (traj, breakdown, found.min_distance)
-    return knots_result(
-        problem, base.breakdown_ref, found_at, joints, tk, converged, message,
-        (base.nit + nit, nfev), opts, t_start, base.min_distance_ref,
-    )  # fmt: skip
+    return knots_candidate(
+        problem, found_at, joints, tk, converged, message, (base.nit + nit, nfev), opts
+    )
 
 
 def _lowest_valid(

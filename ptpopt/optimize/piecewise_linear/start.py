@@ -27,7 +27,7 @@ from ...laws import Trajectory
 from ...problem import PTPProblem
 from ...transcription.nlp import load_casadi, solve_mesh, split_state
 from ..budget import remaining
-from ..result import Result, Status
+from ..result import Candidate, Status
 from .knots import knot_times
 from .options import PiecewiseLinearOptions
 
@@ -158,7 +158,7 @@ def transcription_start(
 
 
 def starts_on_knots(
-    base: Result, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
+    base: Candidate, problem: PTPProblem, joints: tuple[int, ...], tk: np.ndarray, o: Any
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The planner's optimum on the knots (exact: its breakpoints are knots), and the starts."""
     _, v_base, _ = base.optimal.at_time(tk)
@@ -178,7 +178,7 @@ def transcription_starts(
     joints: tuple[int, ...],
     tk: np.ndarray,
     o: PiecewiseLinearOptions,
-    base: Result,
+    base: Candidate,
     model: EnergyModel,
     starts: list[np.ndarray],
 ) -> tuple[list[np.ndarray], str]:
