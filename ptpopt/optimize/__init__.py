@@ -83,10 +83,6 @@ def optimize(
     accel_time: float | None = None,
     accel_ratio: float | None = None,
     optimize_stationary: bool = False,
-    grid: tuple[int, int] | None = None,
-    sweeps: int = 2,
-    polish_starts: int | None = None,
-    maxiter: int = 200,
     nodes: int = DEFAULT_NODES,
     collision: Any = True,
     obstacles: Any = None,
@@ -111,14 +107,6 @@ def optimize(
         accel_time: ``Ta`` in [s] instead of ``accel_fraction``.
         accel_ratio: ``t_alpha`` of the added lobes; default ``Ta / T``.
         optimize_stationary: Also add laws to joints that do not move.
-        grid: Coarse grid per joint: points in ``alpha`` and in ``u``;
-            default ``(16, 13)`` with one free joint (plus fine values of
-            ``u`` near 0), ``(12, 9)`` with more (each is searched in turn,
-            so the cost grows linearly with N).
-        sweeps: Passes of the per-joint coarse search over the joints.
-        polish_starts: Grid minima the local polish starts from; default 3
-            with one free joint, 1 with more.
-        maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
         collision: Check the returned motion for self-collision (and
             obstacles) with :class:`ptpopt.collision.CollisionChecker`:
@@ -134,9 +122,10 @@ def optimize(
             in the paper, a shared DC bus, storage, the gearbox direction);
             see :class:`ptpopt.energy.EnergyModel`.
         law_options: The law's own options: a
-            :class:`~ptpopt.optimize.DoubleTrapezoidOptions` or
-            :class:`~ptpopt.optimize.PiecewiseLinearOptions` (default: the
-            law's defaults).
+            :class:`~ptpopt.optimize.DoubleTrapezoidOptions` (the coarse
+            grid, sweeps, polish starts and iterations of the paper's law)
+            or :class:`~ptpopt.optimize.PiecewiseLinearOptions` (default:
+            the law's defaults).
         duration: ``T`` >= the minimum [s]: a speed override (:func:`~ptpopt.build_problem`).
 
     Drive limits (``peak_torque``, ``max_current``, ``bus_voltage`` of the
@@ -161,15 +150,15 @@ def optimize(
     options = law_options_for(solver, law_options)
     run = prepare(
         robot, q_start, q_goal, law=law, accel_fraction=accel_fraction, accel_time=accel_time,
-        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, grid=grid,
-        sweeps=sweeps, polish_starts=polish_starts, maxiter=maxiter, nodes=nodes,
+        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, nodes=nodes,
         collision=collision, obstacles=obstacles, min_clearance=min_clearance,
         energy_model=energy_model, t_start=t_start, duration=duration,
     )  # fmt: skip
+    options = options.resolved(run.problem)  # defaults that depend on the free joints
+    run.options.update(options.recorded())
     found = check_reference(run)
     if found is None:
         found = solver.solve(run, options)
-    else:  # the search did not run: the law's options still recorded
-        recorded = {**found.options, **options.recorded(), **solver.not_run}
-        found = dataclasses.replace(found, options=recorded)
+    else:  # the search did not run
+        found = dataclasses.replace(found, options={**found.options, **solver.not_run})
     return run.result(found)

@@ -36,20 +36,12 @@ class SearchSettings:
     """The search options every law shares, validated.
 
     Attributes:
-        grid: Coarse grid per joint: points in ``alpha`` and in ``u``.
-        sweeps: Passes of the per-joint coarse search over the joints.
-        polish_starts: Grid minima the local polish starts from.
-        maxiter: Iteration limit of each local polish.
         nodes: Gauss-Legendre nodes per piece of the final energies.
         min_clearance: Distance in [m] the returned motion stays above at
             every instant (``None`` given: :data:`~ptpopt.collision.DEFAULT_CLEARANCE`).
         energy_model: The :class:`~ptpopt.energy.EnergyModel`.
     """
 
-    grid: tuple[int, int]
-    sweeps: int
-    polish_starts: int
-    maxiter: int
     nodes: int
     min_clearance: float
     energy_model: EnergyModel
@@ -168,17 +160,8 @@ def check_reference(run: Run) -> Candidate | None:
     return None
 
 
-def _settings(
-    problem: PTPProblem,
-    grid: Any,
-    sweeps: int,
-    polish_starts: int | None,
-    maxiter: int,
-    nodes: Any,
-    min_clearance: Any,
-    energy_model: Any,
-) -> SearchSettings:
-    """Validate the shared options; defaults that depend on the free joints filled in."""
+def _settings(nodes: Any, min_clearance: Any, energy_model: Any) -> SearchSettings:
+    """Validate the shared options."""
     if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 2:
         raise InvalidInputError(f"nodes must be an integer >= 2, got {nodes!r}")
     if min_clearance is None:
@@ -191,20 +174,7 @@ def _settings(
         raise InvalidInputError(
             f"min_clearance must be a finite distance >= 0 m, got {min_clearance!r}"
         )
-    single = len(problem.free) <= 1
-    if grid is None:
-        grid = (16, 13) if single else (12, 9)
-    if polish_starts is None:
-        polish_starts = 3 if single else 1
-    try:
-        na, nu = (int(g) for g in grid)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"grid must be two integers (alpha, u), got {grid!r}") from None
-    if na < 2 or nu < 3:
-        raise InvalidInputError(f"grid must be at least (2, 3), got {grid}")
-    return SearchSettings(
-        (na, nu), sweeps, polish_starts, maxiter, nodes, min_clearance, energy_model
-    )
+    return SearchSettings(nodes, min_clearance, energy_model)
 
 
 def _recorded_options(
@@ -222,10 +192,6 @@ def _recorded_options(
         "accel_time": problem.accel_time,
         "accel_ratio": problem.accel_ratio,
         "optimize_stationary": optimize_stationary,
-        "grid": list(s.grid),
-        "sweeps": s.sweeps,
-        "polish_starts": s.polish_starts,
-        "maxiter": s.maxiter,
         "nodes": s.nodes,
         "gravity": robot.gravity.tolist(),
         "rotor_model": robot.rotor_model,
@@ -246,10 +212,6 @@ def prepare(
     accel_time: float | None = None,
     accel_ratio: float | None = None,
     optimize_stationary: bool = False,
-    grid: tuple[int, int] | None = None,
-    sweeps: int = 2,
-    polish_starts: int | None = None,
-    maxiter: int = 200,
     nodes: int = DEFAULT_NODES,
     collision: Any = True,
     obstacles: Any = None,
@@ -279,9 +241,7 @@ def prepare(
         optimize_stationary=optimize_stationary,
         duration=duration,
     )
-    settings = _settings(
-        problem, grid, sweeps, polish_starts, maxiter, nodes, min_clearance, energy_model
-    )
+    settings = _settings(nodes, min_clearance, energy_model)
     robot = problem.robot
     options = _recorded_options(law, problem, settings, problem.optimize_stationary, collision)
     if not isinstance(energy_model, EnergyModel):

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 import ptpopt
 from ptpopt.energy import energy
+from ptpopt.optimize import DoubleTrapezoidOptions
 from ptpopt.problem import build_problem
 
 from ..independent import dense_energies
@@ -131,7 +132,8 @@ def test_random_chains(chain_factory, n, seed, log_scale):
     q0 = rng.uniform(-2.0, 2.0, n)
     q1 = np.clip(q0 + 10.0**log_scale * rng.uniform(-1.5, 1.5, n), -3.0, 3.0)
     # a short search (the final energies are what is tested, not the optimum)
-    res = ptpopt.optimize(robot, q0, q1, collision=False, grid=(6, 5), sweeps=1, maxiter=30)
+    short = DoubleTrapezoidOptions(grid=(6, 5), sweeps=1, maxiter=30)
+    res = ptpopt.optimize(robot, q0, q1, collision=False, law_options=short)
     check_energies(robot, res, n=2001)
 
 

@@ -18,6 +18,7 @@ import ptpopt
 from ptpopt.cli import main
 from ptpopt.exceptions import InvalidInputError, UnknownJointError, URDFError
 from ptpopt.model.library import arm_spec, example_robot_data_dir
+from ptpopt.optimize import DoubleTrapezoidOptions
 
 ERD = example_robot_data_dir()
 TIAGO = ERD / "tiago_description/robots/tiago.urdf"
@@ -32,7 +33,10 @@ RIGID = dict(
     gear_ratio=100, rotor_inertia=0.0, torque_constant=0.1, resistance=1.0, motor_speed_limit=300.0
 )
 DRIVE = {**RIGID, "rotor_inertia": 1e-5}
-FAST = dict(grid=(2, 3), sweeps=1, maxiter=10, polish_starts=1, collision=False)
+FAST = dict(
+    law_options=DoubleTrapezoidOptions(grid=(2, 3), sweeps=1, maxiter=10, polish_starts=1),
+    collision=False,
+)
 
 # name -> (URDF, chain, lock, start, goal); the moves keep a few joints still, which
 # keeps the optimisations of this file at a few seconds in all

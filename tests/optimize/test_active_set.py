@@ -15,6 +15,7 @@ import pytest
 
 import ptpopt
 from ptpopt.model.chains import random_chain_urdf
+from ptpopt.optimize import DoubleTrapezoidOptions
 from ptpopt.optimize.double_trapezoid.active_set import (
     Breakpoints,
     Constraints,
@@ -149,7 +150,10 @@ def test_several_starts_are_screened_and_the_result_certified(chain_problem):
     """polish_starts > 1: each start gets a short SQP, the best is polished."""
     p = chain_problem
     one = ptpopt.optimize(p.robot, p.q_start, p.q_goal, collision=False)
-    three = ptpopt.optimize(p.robot, p.q_start, p.q_goal, collision=False, polish_starts=3)
+    three = ptpopt.optimize(
+        p.robot, p.q_start, p.q_goal, collision=False,
+        law_options=DoubleTrapezoidOptions(polish_starts=3),
+    )  # fmt: skip
     for res in (one, three):
         assert res.status == 0 and res.certificate["stencil"]
         assert p.violations(res.optimal) == []

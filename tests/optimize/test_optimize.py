@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 import ptpopt
 from ptpopt import InvalidInputError
 from ptpopt.exceptions import JointLimitViolation
+from ptpopt.optimize import DoubleTrapezoidOptions, PiecewiseLinearOptions
 from ptpopt.optimize.double_trapezoid.search import BatchObjective
 from ptpopt.outputs.writers import write_csv
 from ptpopt.problem import ALPHA_RANGE, build_problem
@@ -225,7 +226,6 @@ def test_reference_and_optimum_use_the_same_quadrature(arm):
         (dict(accel_time=1e-300), "accel_time must be >="),
         (dict(accel_fraction=1e-12), "accel_fraction must be in"),
         (dict(nodes=2.5), "nodes must be an integer"),
-        (dict(grid=(2,)), "grid must be two integers"),
         (dict(min_clearance=float("nan")), "min_clearance"),
     ],
 )
@@ -234,7 +234,55 @@ def test_bad_options_raise(arm, kwargs, message):
         ptpopt.optimize(arm, [0.0, 1.0], [0.5, 1.2], **kwargs)
 
 
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(grid=(2,)), "grid must be two integers"),
+        (dict(grid=(1, 5)), r"grid must be at least \(2, 3\)"),
+        (dict(sweeps=0), "sweeps must be an integer >= 1"),
+        (dict(polish_starts=0), "polish_starts must be an integer >= 1"),
+        (dict(maxiter=2.5), "maxiter must be an integer >= 1"),
+    ],
+)
+def test_bad_search_options_raise(kwargs, message):
+    with pytest.raises(InvalidInputError, match=message):
+        DoubleTrapezoidOptions(**kwargs)
+    with pytest.raises(InvalidInputError, match=message):
+        PiecewiseLinearOptions(planner=DoubleTrapezoidOptions(**kwargs))
+
+
+def test_search_options_are_the_law_options_and_recorded_resolved(arm):
+    """The grid's defaults depend on the free joints: the result records what ran."""
+    q0, q1 = [-0.68, 1.91], [1.07, 1.32]
+    res = ptpopt.optimize(arm, q0, q1, collision=False)
+    assert res.options["grid"] == [16, 13] and res.options["polish_starts"] == 3
+    given = ptpopt.optimize(
+        arm, q0, q1, collision=False, law_options=DoubleTrapezoidOptions(grid=(16, 13))
+    )
+    assert given.energy_opt == res.energy_opt and given.options == res.options
+    coarse = ptpopt.optimize(
+        arm, q0, q1, collision=False, law_options=DoubleTrapezoidOptions(grid=(4, 3), maxiter=3)
+    )
+    assert coarse.options["grid"] == [4, 3] and coarse.options["maxiter"] == 3
+    assert coarse.nfev < res.nfev
+    with pytest.raises(TypeError, match="grid"):  # 0.1's keyword: moved to the law's options
+        ptpopt.optimize(arm, q0, q1, grid=(4, 3))
+
+
 def test_non_numeric_configurations_raise(arm):
     for bad in (["a", "b"], [0, 1j], "0,1"):
         with pytest.raises(InvalidInputError, match="real numbers|shape"):
             ptpopt.optimize(arm, bad, [0.0, 1.0])
+
+
+def test_the_piecewise_linear_law_starts_from_its_planner_options(arm):
+    q0, q1 = [-0.68, 1.91], [1.07, 1.32]
+    quick = dict(knots=4, slsqp_maxiter=5, transcription_start=False)
+    coarse = DoubleTrapezoidOptions(grid=(4, 3), maxiter=3)
+    res = ptpopt.optimize(
+        arm, q0, q1, collision=False, law="piecewise-linear",
+        law_options=PiecewiseLinearOptions(planner=coarse, **quick),
+    )  # fmt: skip
+    planner = ptpopt.optimize(arm, q0, q1, collision=False, law_options=coarse)
+    assert res.options["grid"] == [4, 3] and res.options["maxiter"] == 3
+    assert res.success and res.energy_opt <= planner.energy_opt  # never worse than its start

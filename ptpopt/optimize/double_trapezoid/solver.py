@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ...energy import energy
-from ...exceptions import PtpoptError
+from ...exceptions import InvalidInputError, PtpoptError
 from ...laws import SumLaw
 from ...model.robot import without_friction
 from ...problem.constraints import has_drive_limits, scale_text
@@ -32,11 +32,62 @@ from .search import BatchObjective, polish, search_starts
 
 @dataclass(frozen=True)
 class DoubleTrapezoidOptions:
-    """Options of ``law="double-trapezoid"`` beyond the shared ones (none yet)."""
+    """Options of ``law="double-trapezoid"``: its coarse grid and local polish.
+
+    The piecewise-linear law's thorough search starts from this law's
+    optimum, found with its ``planner`` options (the same class).
+
+    Attributes:
+        grid: Coarse grid per joint: points in ``alpha`` and in ``u``;
+            ``None`` (default): ``(16, 13)`` with one free joint (plus fine
+            values of ``u`` near 0), ``(12, 9)`` with more (each joint is
+            searched in turn, so the cost grows linearly with N).
+        sweeps: Passes of the per-joint coarse search over the joints.
+        polish_starts: Grid minima the local polish starts from; ``None``
+            (default): 3 with one free joint, 1 with more.
+        maxiter: Iteration limit of each local polish.
+    """
+
+    grid: tuple[int, int] | None = None
+    sweeps: int = 2
+    polish_starts: int | None = None
+    maxiter: int = 200
+
+    def __post_init__(self) -> None:
+        """Validate the grid and the counts."""
+        if self.grid is not None:
+            try:
+                na, nu = (int(g) for g in self.grid)
+            except (TypeError, ValueError):
+                raise InvalidInputError(
+                    f"grid must be two integers (alpha, u), got {self.grid!r}"
+                ) from None
+            if na < 2 or nu < 3:
+                raise InvalidInputError(f"grid must be at least (2, 3), got {self.grid}")
+            object.__setattr__(self, "grid", (na, nu))
+        for name, low in (("sweeps", 1), ("polish_starts", 1), ("maxiter", 1)):
+            val = getattr(self, name)
+            if val is None and name == "polish_starts":
+                continue
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
+                raise InvalidInputError(f"{name} must be an integer >= {low}, got {val!r}")
+
+    def resolved(self, problem: Any) -> DoubleTrapezoidOptions:
+        """These options with the defaults that depend on the free joints filled in."""
+        single = len(problem.free) <= 1
+        grid = self.grid if self.grid is not None else (16, 13) if single else (12, 9)
+        starts = self.polish_starts
+        starts = starts if starts is not None else 3 if single else 1
+        return dataclasses.replace(self, grid=grid, polish_starts=starts)
 
     def recorded(self) -> dict[str, Any]:
-        """The entries written to :attr:`Result.options` (none beyond the shared ones)."""
-        return {}
+        """The entries written to :attr:`Result.options`."""
+        return {
+            "grid": None if self.grid is None else list(self.grid),
+            "sweeps": self.sweeps,
+            "polish_starts": self.polish_starts,
+            "maxiter": self.maxiter,
+        }
 
 
 def nothing_to_add(problem: Any) -> str | None:
@@ -152,7 +203,7 @@ def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tup
     return h1, tuple(params)
 
 
-def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
+def _frictionless_optimum(run: Run, obj: BatchObjective, o: DoubleTrapezoidOptions) -> np.ndarray:
     """The optimum of the same search without friction, in box coordinates ``(nf, 2)``.
 
     A start (so also a candidate) of the search with friction: its result is
@@ -168,9 +219,9 @@ def _frictionless_optimum(run: Run, obj: BatchObjective) -> np.ndarray:
     # the frictionless run's own scale (its tolerances and penalty): the same search as it
     frictionless = dataclasses.replace(problem.robot, drives=without_friction(problem.robot.drives))
     blind.e_ref = energy(frictionless, problem.reference, model=obj.model).total
-    na, nu = s.grid
-    starts = search_starts(blind, len(problem.free), na, nu, s.sweeps, s.polish_starts)
-    candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, s.maxiter)
+    na, nu = o.grid  # type: ignore[misc]
+    starts = search_starts(blind, len(problem.free), na, nu, o.sweeps, o.polish_starts)
+    candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, o.maxiter)
     C = np.stack(candidates)
     run.nit += nit
     # the lowest candidate that passes the checks, as the frictionless run returns it (its
@@ -186,7 +237,7 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
     Args:
         run: The prepared run (see :func:`ptpopt.optimize.run.prepare`), whose
             reference :func:`~ptpopt.optimize.run.check_reference` passed.
-        options: The law's own options (none yet).
+        options: The law's own options (default :class:`DoubleTrapezoidOptions`).
 
     Returns:
         The :class:`~ptpopt.optimize.result.Candidate` (status 0, 1 or 2).
@@ -195,14 +246,15 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
     if why is not None:
         return run.kept(f"reference kept: {why}")
     problem, s = run.problem, run.settings
+    o = (options if options is not None else DoubleTrapezoidOptions()).resolved(problem)
     e_ref = run.ref.total
     obj = BatchObjective(problem, penalty=has_drive_limits(problem.robot), model=s.energy_model)
     obj.e_ref = e_ref
-    na, nu = s.grid
-    starts = search_starts(obj, len(problem.free), na, nu, s.sweeps, s.polish_starts)
+    na, nu = o.grid  # type: ignore[misc]
+    starts = search_starts(obj, len(problem.free), na, nu, o.sweeps, o.polish_starts)
     if obj.drives.has_friction:
-        starts = np.concatenate([starts, _frictionless_optimum(run, obj)[None]])
-    candidates, nit, converged, messages, cert = polish(obj, starts, s.nodes, e_ref, s.maxiter)
+        starts = np.concatenate([starts, _frictionless_optimum(run, obj, o)[None]])
+    candidates, nit, converged, messages, cert = polish(obj, starts, s.nodes, e_ref, o.maxiter)
     run.nit += nit
     best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
     if best is None or best[1].total >= e_ref:

@@ -91,8 +91,7 @@ def solve_fast(run: Run, o: Any) -> tuple[Candidate | None, str, Counts]:
     problem = run.problem
     joints = tuple(sorted(problem.free + (problem.bottleneck if o.reshape_bottleneck else ())))
     if not joints:
-        opts = {**run.options, **o.recorded()}
-        opts.update(transcription_start_used=False, fast_search_used=False)
+        opts = {**run.options, "transcription_start_used": False, "fast_search_used": False}
         kept = run.kept(f"reference kept: {nothing_to_add(problem)}")
         return dataclasses.replace(kept, options=opts), "", (0, 0)
     why = unsupported(problem, run.settings.energy_model)
@@ -200,8 +199,6 @@ def _candidate(
     message += out.note
     if not converged:
         message += " (not to its tolerance)"
-    opts = dict(run.options)
-    opts.update(o.recorded())
-    opts.update(transcription_start_used=False, fast_search_used=True)
+    opts = {**run.options, "transcription_start_used": False, "fast_search_used": True}
     counts = (run.nit + counts[0], run.nfev + counts[1])
     return knots_candidate(run.problem, found, joints, tk, converged, message, counts, opts)

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ...exceptions import InvalidInputError
 from ..budget import check_budget
+from ..double_trapezoid import DoubleTrapezoidOptions
 
 MAX_KNOTS = 200
 """Most interior knots of the piecewise-linear law (``knots=`` / ``--knots``).
@@ -86,6 +88,8 @@ class PiecewiseLinearOptions:
             double-trapezoid optimum if it was computed, else the reference)
             is returned with ``Status.TIME_LIMIT``
             (:mod:`ptpopt.optimize.budget`).
+        planner: The options of the double-trapezoid search whose optimum
+            the thorough search starts from (and never returns worse than).
     """
 
     knots: int = DEFAULT_KNOTS
@@ -97,6 +101,7 @@ class PiecewiseLinearOptions:
     transcription_start: bool | None = None
     search: str = "thorough"
     max_time: float | None = None
+    planner: DoubleTrapezoidOptions = field(default_factory=DoubleTrapezoidOptions)
 
     def __post_init__(self) -> None:
         """Validate the knot count, the start and the search."""
@@ -114,14 +119,23 @@ class PiecewiseLinearOptions:
                 f"search must be one of {', '.join(map(repr, SEARCHES))}, got {self.search!r}"
             )
         check_budget(self.max_time)
+        if not isinstance(self.planner, DoubleTrapezoidOptions):
+            raise InvalidInputError(
+                f"planner must be a DoubleTrapezoidOptions, got {self.planner!r}"
+            )
         if self.search == "fast" and self.transcription_start is False:
             raise InvalidInputError(
                 "search='fast' is the transcription alone; transcription_start=False contradicts it"
             )
 
+    def resolved(self, problem: Any) -> PiecewiseLinearOptions:
+        """These options with the planner's defaults for ``problem`` filled in."""
+        return dataclasses.replace(self, planner=self.planner.resolved(problem))
+
     def recorded(self) -> dict[str, Any]:
-        """The entries written to :attr:`Result.options`."""
+        """The entries written to :attr:`Result.options` (the planner's among them)."""
         return {
+            **self.planner.recorded(),
             "law": "piecewise-linear",
             "knots": int(self.knots),
             "reshape_bottleneck": bool(self.reshape_bottleneck),

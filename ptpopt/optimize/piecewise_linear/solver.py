@@ -100,7 +100,7 @@ def solve(run: Run, options: PiecewiseLinearOptions | None = None) -> Candidate:
     what = f"time limit of {budget:g} s reached in {reached['stage'] or THOROUGH_STAGES[0]}"
     if reached.get("handed_over"):
         what += f" (after the fast search handed over: {reached['handed_over']})"
-    opts = {**run.options, **o.recorded(), "time_limit_reached": reached["stage"]}
+    opts = {**run.options, "time_limit_reached": reached["stage"]}
     if base is not None and base.success and base.status != Status.REFERENCE_KEPT:
         return dataclasses.replace(
             base,
@@ -137,11 +137,9 @@ def _thorough(
     """The thorough search (see :func:`solve`)."""
     reached = {} if reached is None else reached
     reached["stage"] = THOROUGH_STAGES[0]
-    base = double_trapezoid.solve(run)
+    base = double_trapezoid.solve(run, o.planner)
     reached.update(stage=THOROUGH_STAGES[1], base=base)
-    opts = dict(base.options)
-    opts.update(o.recorded())
-    opts["transcription_start_used"] = False
+    opts = {**base.options, "transcription_start_used": False}
 
     def planner_result(note: str) -> Candidate:
         return dataclasses.replace(base, options=opts, message=f"{base.message}; {note}")
