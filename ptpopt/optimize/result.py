@@ -380,74 +380,52 @@ class Candidate:
 
 def build_result(
     problem: PTPProblem,
-    ref: Any,
-    optimal: Trajectory,
-    opt: Any,
+    ref: EnergyBreakdown,
+    found: Candidate,
     *,
-    status: int,
-    message: str,
-    x: np.ndarray,
-    parameters: tuple[JointParameters, ...],
-    nit: int,
-    nfev: int,
-    options: dict[str, Any],
     t_start: float,
     distance_ref: float | None,
-    distance_opt: float | None,
-    success: bool = True,
-    free: tuple[str, ...] | None = None,
-    certificate: dict[str, Any] | None = None,
 ) -> Result:
-    """The :class:`Result` of ``problem`` with ``optimal`` (breakdowns ``ref``, ``opt``).
+    """The :class:`Result` of ``problem`` with the candidate ``found``.
 
-    The one place a :class:`Result` is assembled, for every law.
+    The one place a :class:`Result` is assembled, for every law (called by
+    :meth:`ptpopt.optimize.run.Run.result`).
 
     Args:
         problem: The PTP problem (reference, bottleneck, free joints).
         ref: Breakdown of the reference.
-        optimal: The returned trajectory.
-        opt: Its breakdown.
-        status: The :class:`Status` code.
-        message: Human-readable explanation.
-        x: Flat law parameters (see :attr:`Result.x`).
-        parameters: Double-trapezoid parameters per free joint, or ``()``.
-        nit: Iterations.
-        nfev: Energy evaluations.
-        options: The options used.
+        found: What the law's search returned.
         t_start: ``time.perf_counter()`` at the start of the call.
         distance_ref: Smallest distance along the reference [m] or ``None``.
-        distance_opt: The same along ``optimal``.
-        success: Whether the result is valid (False only with status 3).
-        free: Joints carrying an added law; default the problem's free joints.
-        certificate: Optimality evidence of ``optimal`` (see :attr:`Result.certificate`).
     """
+    opt = found.breakdown
     return Result(
-        success=success,
-        status=Status(status),
-        message=message,
-        x=x,
+        success=found.success,
+        status=Status(found.status),
+        message=found.message,
+        x=found.x,
         fun=opt.total,
-        nit=nit,
-        nfev=nfev,
+        nit=found.nit,
+        nfev=found.nfev,
         duration=problem.duration,
         accel_time=problem.accel_time,
         joint_names=problem.robot.joint_names,
         bottleneck=problem.bottleneck_names,
-        free=problem.free_names if free is None else free,
+        free=problem.free_names if found.free is None else found.free,
         reference=problem.reference,
-        optimal=optimal,
+        optimal=found.optimal,
         energy_ref=ref.total,
         energy_opt=opt.total,
         breakdown_ref=ref,
         breakdown_opt=opt,
-        parameters=parameters,
+        parameters=found.parameters,
         q_start=problem.q_start,
         q_goal=problem.q_goal,
-        options=options,
+        options=found.options,
         wall_time=time.perf_counter() - t_start,
         min_distance_ref=distance_ref,
-        min_distance_opt=distance_opt,
-        certificate=certificate,
+        min_distance_opt=found.min_distance,
+        certificate=found.certificate,
         friction_unknown=friction_unknown(problem.robot),
         friction_guessed=friction_guessed(problem.robot),
         acceleration_limit=_named_limits(problem.robot),

@@ -95,23 +95,7 @@ class Run:
     def result(self, found: Candidate) -> Result:
         """The :class:`Result` of this run with the candidate ``found``."""
         return build_result(
-            self.problem,
-            self.ref,
-            found.optimal,
-            found.breakdown,
-            status=found.status,
-            message=found.message,
-            x=found.x,
-            parameters=found.parameters,
-            nit=found.nit,
-            nfev=found.nfev,
-            options=found.options,
-            t_start=self.t_start,
-            distance_ref=self.distance_ref,
-            distance_opt=found.min_distance,
-            success=found.success,
-            free=found.free,
-            certificate=found.certificate,
+            self.problem, self.ref, found, t_start=self.t_start, distance_ref=self.distance_ref
         )
 
 
