@@ -334,3 +334,22 @@ def test_the_reference_is_checked_once_when_the_fast_search_hands_over(monkeypat
     res = optimize(limited, q0, q1, law="piecewise-linear", law_options=fast)
     assert "searched thoroughly" in res.message, res.message  # it handed over
     assert len(seen) == 1
+
+
+def test_a_motion_that_skipped_the_checks_never_becomes_a_result(monkeypatch, case_a) -> None:  # type: ignore[no-untyped-def]
+    """The builder takes only the reference or a motion the run's validator passed."""
+    from ptpopt.exceptions import PtpoptError
+    from ptpopt.optimize.double_trapezoid import solver as dt
+    from ptpopt.optimize.registry import SOLVERS
+
+    real = dt.solve
+
+    def unchecked(run, options):  # type: ignore[no-untyped-def]
+        found = real(run, options)
+        copy = dataclasses.replace(found.optimal)  # the same motion, but never checked
+        return dataclasses.replace(found, optimal=copy)
+
+    law = SOLVERS["double-trapezoid"]
+    monkeypatch.setitem(SOLVERS, "double-trapezoid", dataclasses.replace(law, solve=unchecked))
+    with pytest.raises(PtpoptError, match="did not pass the exact checks"):
+        optimize(*case_a, collision=False)

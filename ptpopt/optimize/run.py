@@ -20,7 +20,7 @@ import numpy as np
 
 from ..collision import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, PtpoptError
 from ..model.robot import Robot
 from ..problem import PTPProblem, as_problem
 from ..problem.constraints import CandidateValidator, drive_violations
@@ -93,7 +93,18 @@ class Run:
         )
 
     def result(self, found: Candidate) -> Result:
-        """The :class:`Result` of this run with the candidate ``found``."""
+        """The :class:`Result` of this run with the candidate ``found``.
+
+        Raises:
+            PtpoptError: ``found`` is neither the reference nor a motion that
+                passed this run's validator (a defect of the law's search:
+                never a silently unchecked trajectory).
+        """
+        if found.optimal is not self.problem.reference and not self.validator.passed(found.optimal):
+            raise PtpoptError(
+                f"internal error: the {self.options.get('law')} search returned a motion "
+                "that did not pass the exact checks; please report it"
+            )
         return build_result(
             self.problem, self.ref, found, t_start=self.t_start, distance_ref=self.distance_ref
         )

@@ -222,6 +222,11 @@ class CandidateValidator:
     ) -> None:
         self.problem, self.checker, self.clearance = problem, checker, clearance
         self.model, self.nodes, self.energy_atol = model, nodes, energy_atol
+        self._passed: list[Trajectory] = []  # every motion that passed, for passed()
+
+    def passed(self, traj: Trajectory) -> bool:
+        """Whether this very motion (the object) passed every check of this validator."""
+        return any(t is traj for t in self._passed)
 
     def problems(self, traj: Trajectory) -> tuple[list[str], EnergyBreakdown, float | None]:
         """Failed checks of ``traj``, its breakdown and its smallest distance [m]."""
@@ -234,6 +239,8 @@ class CandidateValidator:
             issue, dist = clearance_issue(self.checker, traj, self.clearance)
             if issue:
                 issues.append(issue)
+        if not issues:
+            self._passed.append(traj)
         return issues, bd, dist
 
     def passes(self, traj: Trajectory) -> tuple[EnergyBreakdown, float | None] | None:
@@ -255,6 +262,7 @@ class CandidateValidator:
         bd = energy(p.robot, traj, model=self.model, nodes=self.nodes, atol=self.energy_atol)
         if drive_violations(p.robot, bd):
             return None
+        self._passed.append(traj)
         return bd, dist
 
     def validate(self, candidate: Trajectory, scaled: Callable[[float], Trajectory]) -> Validated:
