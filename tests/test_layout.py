@@ -303,13 +303,14 @@ def test_solvers_only_search_and_the_result_is_built_once() -> None:
 
 
 def test_a_solver_returns_a_candidate(case_a) -> None:  # type: ignore[no-untyped-def]
+    from ptpopt.optimize import DoubleTrapezoidOptions
     from ptpopt.optimize.registry import SOLVERS
     from ptpopt.optimize.result import Candidate
     from ptpopt.optimize.run import check_reference, prepare
 
-    run = prepare(*case_a, collision=False)
+    run = prepare(*case_a, collision=False, law_options=DoubleTrapezoidOptions())
     assert check_reference(run) is None
-    found = SOLVERS["double-trapezoid"].solve(run, None)
+    found = SOLVERS["double-trapezoid"].solve(run, run.law_options)
     assert isinstance(found, Candidate) and found.energy < run.ref.total
     res = run.result(found)
     assert (res.energy_opt, res.nfev, res.status) == (found.energy, found.nfev, found.status)
@@ -338,7 +339,6 @@ def test_the_reference_is_checked_once_when_the_fast_search_hands_over(monkeypat
 
 def test_a_motion_that_skipped_the_checks_never_becomes_a_result(monkeypatch, case_a) -> None:  # type: ignore[no-untyped-def]
     """The builder takes only the reference or a motion the run's validator passed."""
-    from ptpopt.exceptions import PtpoptError
     from ptpopt.optimize.double_trapezoid import solver as dt
     from ptpopt.optimize.registry import SOLVERS
 
@@ -351,5 +351,5 @@ def test_a_motion_that_skipped_the_checks_never_becomes_a_result(monkeypatch, ca
 
     law = SOLVERS["double-trapezoid"]
     monkeypatch.setitem(SOLVERS, "double-trapezoid", dataclasses.replace(law, solve=unchecked))
-    with pytest.raises(PtpoptError, match="did not pass the exact checks"):
+    with pytest.raises(RuntimeError, match="did not pass the exact checks"):
         optimize(*case_a, collision=False)

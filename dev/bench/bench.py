@@ -5,8 +5,9 @@ Sections (numbers as in the table):
 1. wall time of :func:`ptpopt.optimize` (defaults: full global search,
    collision check on) for the paper's four cases, their total, and the
    UR5 and Panda moves of ``examples/03_arms_savings.py``;
-2. energy evaluations per second through :class:`ptpopt.optimize.BatchObjective`
-   at a large batch, the cost per quadrature node, and the floor: the cost per
+2. energy evaluations per second through
+   :class:`ptpopt.optimize.double_trapezoid.search.BatchObjective` at a large
+   batch, the cost per quadrature node, and the floor: the cost per
    sample of ``pin.rneaInParallel`` called directly on as many columns;
 3. the straightforward method the paper used (a Python loop of ``pin.rnea``
    on a uniform 4001-point grid, trapezoid rule, 64-start SLSQP), run side

@@ -344,11 +344,12 @@ def energy_bound(
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t_start = time.perf_counter()
+    arm = robot.robot if isinstance(robot, PTPProblem) else robot  # options first, as before
+    _check_arguments(arm, variant, nodes, levels, quad, energy_model, hessian)
+    ca = load_casadi()
     problem = as_problem(
         robot, q_start, q_goal, accel_fraction=accel_fraction, accel_time=accel_time
     )
-    _check_arguments(problem.robot, variant, nodes, levels, quad, energy_model, hessian)
-    ca = load_casadi()
     fixed = problem.bottleneck if variant == "a" else ()
     start = _start_motion(start, problem)
     checker = collision_checker(problem.robot, collision, None)

@@ -152,13 +152,11 @@ def optimize(
         robot, q_start, q_goal, law=law, accel_fraction=accel_fraction, accel_time=accel_time,
         accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, nodes=nodes,
         collision=collision, obstacles=obstacles, min_clearance=min_clearance,
-        energy_model=energy_model, t_start=t_start, duration=duration,
+        energy_model=energy_model, t_start=t_start, duration=duration, law_options=options,
     )  # fmt: skip
-    options = options.resolved(run.problem)  # defaults that depend on the free joints
-    run.options.update(options.recorded())
     found = check_reference(run)
     if found is None:
-        found = solver.solve(run, options)
+        found = solver.solve(run, run.law_options)
     else:  # the search did not run
         found = dataclasses.replace(found, options={**found.options, **solver.not_run})
     return run.result(found)

@@ -27,8 +27,12 @@ class LawSolver:
         description: One line for :func:`ptpopt.available_laws` and the CLI.
         solve: ``solve(run, options) -> Candidate``: the search, on a run whose
             reference passed :func:`~.run.check_reference`.
-        options_type: The frozen dataclass of the law's own options; its
-            ``recorded()`` is what :attr:`~.result.Result.options` gets of them.
+        options_type: The frozen dataclass of the law's own options. It has
+            ``resolved(problem)`` (the options with the defaults that depend
+            on the problem filled in), ``planner`` (the
+            :class:`~.double_trapezoid.DoubleTrapezoidOptions` of the
+            double-trapezoid search it uses or starts from) and
+            ``recorded()`` (its own entries of :attr:`~.result.Result.options`).
         not_run: Entries of :attr:`~.result.Result.options` when the search
             did not run (the reference is invalid).
     """

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..collision import DEFAULT_CLEARANCE, clearance_issue, collision_checker
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyBreakdown, EnergyModel, energy
-from ..exceptions import InvalidInputError, PtpoptError
+from ..exceptions import InvalidInputError
 from ..model.robot import Robot
 from ..problem import PTPProblem, as_problem
 from ..problem.constraints import CandidateValidator, drive_violations
@@ -59,6 +59,7 @@ class Run:
         t_start: ``time.perf_counter()`` at the start of the call.
         checker: The collision checker, or ``None``.
         validator: The :class:`~ptpopt.problem.constraints.CandidateValidator`.
+        law_options: The law's options, defaults for this problem filled in.
         distance_ref: Smallest distance along the reference [m] once checked.
         nit: Iterations so far.
         nfev: Energy evaluations so far.
@@ -71,6 +72,7 @@ class Run:
     t_start: float
     checker: Any
     validator: CandidateValidator
+    law_options: Any = None
     distance_ref: float | None = None
     nit: int = 0
     nfev: int = 0
@@ -96,12 +98,12 @@ class Run:
         """The :class:`Result` of this run with the candidate ``found``.
 
         Raises:
-            PtpoptError: ``found`` is neither the reference nor a motion that
-                passed this run's validator (a defect of the law's search:
-                never a silently unchecked trajectory).
+            RuntimeError: ``found`` is neither the reference nor a motion that
+                passed this run's validator (a defect of the law's search, not
+                bad input: never a silently unchecked trajectory).
         """
         if found.optimal is not self.problem.reference and not self.validator.passed(found.optimal):
-            raise PtpoptError(
+            raise RuntimeError(
                 f"internal error: the {self.options.get('law')} search returned a motion "
                 "that did not pass the exact checks; please report it"
             )
@@ -178,8 +180,11 @@ def _recorded_options(
     s: SearchSettings,
     optimize_stationary: bool,
     collision: Any,
+    law_options: Any,
 ) -> dict[str, Any]:
-    """The options written to :attr:`Result.options` (and the CLI's JSON)."""
+    """The options written to :attr:`Result.options` (and the CLI's JSON): the shared
+    ones, the double-trapezoid search's (either law's: the piecewise-linear law's
+    planner) and the law's own."""
     robot, model = problem.robot, s.energy_model
     return {
         "law": law,
@@ -187,6 +192,7 @@ def _recorded_options(
         "accel_time": problem.accel_time,
         "accel_ratio": problem.accel_ratio,
         "optimize_stationary": optimize_stationary,
+        **law_options.planner.search_recorded(),
         "nodes": s.nodes,
         "gravity": robot.gravity.tolist(),
         "rotor_model": robot.rotor_model,
@@ -194,6 +200,7 @@ def _recorded_options(
         "energy_model": dict(model.__dict__) if isinstance(model, EnergyModel) else str(model),
         "min_clearance": s.min_clearance,
         "chain": robot.chain_record(),
+        **law_options.recorded(),
     }
 
 
@@ -214,15 +221,20 @@ def prepare(
     energy_model: EnergyModel = PAPER_MODEL,
     t_start: float | None = None,
     duration: float | None = None,
+    law_options: Any,
 ) -> Run:
     """Build the problem, validate the shared options, evaluate the reference.
 
     Arguments as :func:`ptpopt.optimize` (a :class:`~ptpopt.problem.PTPProblem`
     in place of ``robot, q_start, q_goal`` and the move's keywords, or not).
+    ``law_options``, the law's options object (see
+    :mod:`~ptpopt.optimize.registry`), get their defaults for the problem
+    filled in (:attr:`Run.law_options`) and are recorded in :attr:`Run.options`.
 
     Raises:
         InvalidInputError: Bad shapes or options, NaN, zero-length move, a
-            reference whose energy is not finite.
+            reference whose energy is not finite, a problem given together
+            with a keyword it fixes.
         JointLimitViolation: Start or goal outside the joint limits.
     """
     t0 = time.perf_counter() if t_start is None else t_start
@@ -238,7 +250,10 @@ def prepare(
     )
     settings = _settings(nodes, min_clearance, energy_model)
     robot = problem.robot
-    options = _recorded_options(law, problem, settings, problem.optimize_stationary, collision)
+    law_options = law_options.resolved(problem)
+    options = _recorded_options(
+        law, problem, settings, problem.optimize_stationary, collision, law_options
+    )
     if not isinstance(energy_model, EnergyModel):
         raise InvalidInputError(f"energy_model must be an EnergyModel, got {energy_model!r}")
     ref = energy(robot, problem.reference, nodes=nodes, model=energy_model)
@@ -256,4 +271,4 @@ def prepare(
     validator = CandidateValidator(
         problem, checker, settings.min_clearance, energy_model, nodes, energy_atol=atol
     )
-    return Run(problem, ref, settings, options, t0, checker, validator)
+    return Run(problem, ref, settings, options, t0, checker, validator, law_options)

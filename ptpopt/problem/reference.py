@@ -503,7 +503,8 @@ def as_problem(robot: Robot | PTPProblem, q_start: Any, q_goal: Any, **move: Any
         JointLimitViolation: As :func:`build_problem`.
     """
     if isinstance(robot, PTPProblem):
-        given = [k for k, v in move.items() if v is not None and v is not False]
+        # a keyword is given when not at its default (None; a false flag)
+        given = [k for k, v in move.items() if (v if k == "optimize_stationary" else v is not None)]
         if q_start is not None or q_goal is not None:
             given = ["q_start/q_goal", *given]
         if given:

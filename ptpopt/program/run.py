@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 from concurrent.futures import Executor
@@ -15,12 +16,19 @@ from ..energy import PAPER_MODEL
 from ..exceptions import InvalidInputError, PtpoptError
 from ..model.loader import load_robot
 from ..model.robot import Robot
+from ..optimize import optimize
 from .engine import InlineExecutor, local_pool, run_tasks, stop_workers
 from .journal import Journal
 from .parse import Program, read_program
 from .progress import Progress
 from .slack import FACTORS, allocate, holding_power
 from .worker import MoveTask, RobotSpec, same_robot
+
+OPTIMIZE_KEYWORDS = frozenset(inspect.signature(optimize).parameters) - {"robot"}
+"""The keywords a program passes on to :func:`ptpopt.optimize` for every move."""
+
+SEARCH_FIELDS = ("grid", "sweeps", "polish_starts", "maxiter")
+"""0.1's ``optimize()`` keywords that are fields of ``DoubleTrapezoidOptions`` now."""
 
 
 @dataclass
@@ -116,6 +124,20 @@ def _executor(executor: Any, spec: RobotSpec | None, robot: Robot, workers: Any)
     return executor, None, False, 1
 
 
+def _check_optimize_options(options: dict[str, Any]) -> None:
+    """Refuse what :func:`ptpopt.optimize` would refuse on every move, before the first."""
+    for bad in ("q_start", "q_goal"):
+        if bad in options:
+            raise InvalidInputError(f"{bad} is given by the program's waypoints")
+    unknown = sorted(set(options) - OPTIMIZE_KEYWORDS)
+    if unknown:
+        moved = [k for k in unknown if k in SEARCH_FIELDS]
+        hint = f" ({', '.join(moved)}: give law_options=DoubleTrapezoidOptions(...))"
+        raise InvalidInputError(
+            f"unknown option(s) of ptpopt.optimize: {', '.join(unknown)}" + (hint if moved else "")
+        )
+
+
 def optimize_program(
     robot: Robot | str,
     waypoints: Any,
@@ -168,9 +190,7 @@ def optimize_program(
     if isinstance(robot, (str, Path)):
         robot_spec = robot_spec or RobotSpec(str(robot), (0.0, 0.0, -9.81))
         robot = load_robot(str(robot))
-    for bad in ("q_start", "q_goal"):
-        if bad in optimize_options:
-            raise InvalidInputError(f"{bad} is given by the program's waypoints")
+    _check_optimize_options(optimize_options)
     _check_numbers(workers, cycle_time)
     prog = read_program(robot, waypoints, dwell=dwell, duration=duration, **optimize_options)
     model = optimize_options.get("energy_model", PAPER_MODEL)

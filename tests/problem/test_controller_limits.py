@@ -476,10 +476,11 @@ def test_cli_jerk_warning_once(tmp_path) -> None:
 def test_reference_over_an_acceleration_limit_is_refused() -> None:
     # build_problem keeps the reference within the limits; a problem whose
     # robot has a tighter limit than its reference was built for is refused
+    from ptpopt.optimize import DoubleTrapezoidOptions
     from ptpopt.optimize.run import check_reference, prepare
 
     robot = ptpopt.load_robot("planar_2r", acceleration_limits=5.0)
-    run = prepare(robot, *R2_MOVE, collision=False)
+    run = prepare(robot, *R2_MOVE, collision=False, law_options=DoubleTrapezoidOptions())
     tighter = with_acceleration_limits(robot, {"joint2": 1.0})
     run.problem = dataclasses.replace(run.problem, robot=tighter)
     res = check_reference(run)

@@ -383,3 +383,18 @@ def test_a_worker_keeps_its_arrays_on_the_heap_where_dask_asks_for_trimming() ->
     assert tuned == "True" and again == "True"  # once per process, idempotent
     assert before > 200 * 128  # each 256-page array faulted in again
     assert after < 1000  # the heap is reused
+
+
+@pytest.mark.parametrize(
+    "given, words",
+    [
+        ({"grid": (4, 3)}, "grid (grid: give law_options=DoubleTrapezoidOptions(...))"),
+        ({"maxiter": 3, "bogus": 1}, "bogus, maxiter (maxiter: give law_options="),
+        ({"bogus": 1}, "ptpopt.optimize: bogus"),
+    ],
+)
+def test_an_unknown_optimize_option_is_refused_before_any_move(robot, given, words) -> None:  # type: ignore[no-untyped-def]
+    # before, every move failed in its worker with a TypeError and the program "succeeded"
+    with pytest.raises(InvalidInputError, match="unknown option") as err:
+        optimize_program(robot, [[-0.68, 1.91], [1.07, 1.32]], **given)
+    assert words in str(err.value)

@@ -80,14 +80,23 @@ class DoubleTrapezoidOptions:
         starts = starts if starts is not None else 3 if single else 1
         return dataclasses.replace(self, grid=grid, polish_starts=starts)
 
-    def recorded(self) -> dict[str, Any]:
-        """The entries written to :attr:`Result.options`."""
+    @property
+    def planner(self) -> DoubleTrapezoidOptions:
+        """The double-trapezoid search's options: these."""
+        return self
+
+    def search_recorded(self) -> dict[str, Any]:
+        """The search's entries of :attr:`Result.options` (for either law)."""
         return {
             "grid": None if self.grid is None else list(self.grid),
             "sweeps": self.sweeps,
             "polish_starts": self.polish_starts,
             "maxiter": self.maxiter,
         }
+
+    def recorded(self) -> dict[str, Any]:
+        """The law's own entries of :attr:`Result.options` (none beyond the search's)."""
+        return {}
 
 
 def nothing_to_add(problem: Any) -> str | None:

@@ -82,7 +82,8 @@ class PiecewiseLinearOptions:
             The fast search uses ``knots`` and ``reshape_bottleneck`` only
             (the others shape the thorough search).
         max_time: Wall-clock budget of the whole search in [s], a hand-over
-            to the thorough search included; ``None`` (default): none for
+            to the thorough search included (it starts once the reference
+            has passed its checks); ``None`` (default): none for
             the thorough search, :data:`FAST_MAX_TIME` for the fast one.
             When it runs out, the best valid motion found by then (the
             double-trapezoid optimum if it was computed, else the reference)
@@ -133,9 +134,9 @@ class PiecewiseLinearOptions:
         return dataclasses.replace(self, planner=self.planner.resolved(problem))
 
     def recorded(self) -> dict[str, Any]:
-        """The entries written to :attr:`Result.options` (the planner's among them)."""
+        """The law's own entries of :attr:`Result.options` (its planner's are recorded
+        with the shared options, :meth:`DoubleTrapezoidOptions.search_recorded`)."""
         return {
-            **self.planner.recorded(),
             "law": "piecewise-linear",
             "knots": int(self.knots),
             "reshape_bottleneck": bool(self.reshape_bottleneck),
