@@ -44,6 +44,7 @@ import numpy as np
 from numpy.polynomial import legendre as L
 
 from ..exceptions import InvalidInputError
+from . import fused
 from .electrical import (
     DriveArrays,
     armature_voltage,
@@ -150,6 +151,7 @@ def piecewise_energy(
         pc["volt"],
         Q,
         drv,
+        pc.get("node_peaks") if peaks == "nodes" else None,
     )
 
 
@@ -183,12 +185,14 @@ def _pieces(
     q, v, a = state(t)
     S = K * P * nodes
     tau = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T)  # (nj, S)
+    has_l = bool(np.any(drv.inductance > 0))
+    if positive is positive_part and not has_l and fused.enabled():
+        return _pieces_fused(tau.T.reshape(K, P, nodes, nj), v, half, Q, drv, model)
     # work in (K, P, nj, m): the quadrature axis last
     tau = np.ascontiguousarray(tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2))
     vel = np.ascontiguousarray(v.transpose(0, 1, 3, 2))
     cur, fric = _current_and_friction_work(tau, vel, drv, model)
     hw = half[..., None, None]  # (K, P, 1, 1)
-    has_l = bool(np.any(drv.inductance > 0))
     didt = (cur @ Q.deriv) / np.where(half > 0, half, np.inf)[..., None, None] if has_l else None
     volt, emf = armature_voltage(cur, vel, drv, didt)
     power = volt * cur
@@ -214,6 +218,35 @@ def _pieces(
         "power": power,
         "has_l": has_l,
     }
+
+
+def _pieces_fused(
+    tau: np.ndarray,
+    v: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+) -> dict[str, Any]:
+    """:func:`_pieces` for the fixed rule without inductance, by :func:`fused.node_integrals`.
+
+    ``tau`` and ``v`` are ``(K, P, m, nj)``; the Coulomb steps are split in
+    numpy as on the other path (few pieces have one).
+    """
+    out = fused.node_integrals(tau, v, half, Q, drv, model)
+    cur, volt = out.pop("cur"), out.pop("volt")
+    out["inductive"] = np.zeros(out["pos"].shape)
+    if drv.has_coulomb:
+        _split_coulomb_steps(
+            out,
+            np.ascontiguousarray(tau.transpose(0, 1, 3, 2)),
+            np.ascontiguousarray(v.transpose(0, 1, 3, 2)),
+            half,
+            Q,
+            drv,
+            model,
+        )
+    return {**out, "cur": cur, "volt": volt, "has_l": False}
 
 
 def _current_and_friction_work(
@@ -295,8 +328,13 @@ def _assemble(
     volt: np.ndarray,
     Q: Quadrature,
     drv: DriveArrays,
+    node_peaks: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
-    """The output arrays of :func:`piecewise_energy` from integrals summed over pieces."""
+    """The output arrays of :func:`piecewise_energy` from integrals summed over pieces.
+
+    ``node_peaks``: the current's and voltage's :func:`node_peak`, when the
+    compiled integrand computed them already (``peak`` is then not called).
+    """
     total, copper, electromech = sums["pos"], sums["copper"], sums["electromechanical"]
     inductive = sums["inductive"]
     if jumps is not None:
@@ -322,9 +360,10 @@ def _assemble(
     }
     if peak:
         assert callable(peak)
-        out["peak_current"] = peak(cur, Q)
+        pc, pv = node_peaks if node_peaks is not None else (peak(cur, Q), peak(volt, Q))
+        out["peak_current"] = pc
         out["peak_torque"] = out["peak_current"] * drv.torque_constant
-        out["peak_voltage"] = peak(volt, Q)
+        out["peak_voltage"] = pv
     return out
 
 

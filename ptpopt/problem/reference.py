@@ -15,11 +15,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .. import _jit
 from ..exceptions import InvalidInputError
 from ..laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
 from ..laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
 from ..laws.lobe import lobe
 from ..model.robot import Robot
+from .speed_bounds import speed_interval
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
 """Default ``Ta / T`` of the reference trapezoid (the paper does not give it)."""
@@ -129,6 +131,14 @@ class PTPProblem:
         disp = np.array([self.base(j).displacement for j in ks])
         vpk = np.array([self.base(j).peak_velocity for j in ks])
         vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
+        lo, hi = self.robot.lower[ks], self.robot.upper[ks]
+        if _jit.enabled() and self.robot.acceleration_limit is None:
+            # the speed part compiled (speed_bounds.py); the numpy code below
+            # where a position limit may bind
+            lb, ub = speed_interval(a, T, r, Ta / T, self.base(ks[0]).breakpoints, vpk, vlim)
+            if not np.any(_position_may_bind(lb, ub, a, r, lo, hi, starts, disp)):
+                lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+                return (lb[..., 0], ub[..., 0]) if single else (lb, ub)
         shape = a.shape + (4,)
         tb = np.concatenate(
             [
@@ -146,11 +156,7 @@ class PTPProblem:
         # The added displacement has the sign of h1 and at most |h1| alpha (1 - r)
         # (the first lobe's): position limits that cannot bind at the speed
         # bounds are skipped, the others bound h1 exactly (_position_interval).
-        lo, hi = self.robot.lower[ks], self.robot.upper[ks]
-        reach = np.maximum(-lb, ub) * a * (1 - r)
-        need = (lo > np.minimum(starts, starts + disp) - reach) | (
-            hi < np.maximum(starts, starts + disp) + reach
-        )
+        need = _position_may_bind(lb, ub, a, r, lo, hi, starts, disp)
         if np.any(need):
             idx = np.nonzero(need)
             j = idx[-1]  # joint (last axis) of each entry the limits may bind
@@ -394,6 +400,23 @@ def _position_interval(law: _Piecewise, sign: float, bound: np.ndarray) -> np.nd
         active &= (b - a > POSITION_RTOL * b) & (Fa < -ftol) & (take_a | take_b)
     # b never moved where G(bound) <= 0: the speed bound holds; else the feasible end
     return np.where(start_out, 0.0, np.where(Fb <= 0, b, a))
+
+
+def _position_may_bind(
+    lb: np.ndarray,
+    ub: np.ndarray,
+    a: np.ndarray,
+    r: float,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    starts: np.ndarray,
+    disp: np.ndarray,
+) -> np.ndarray:
+    """Entries whose position limits may bind within ``[lb, ub]`` (see ``h1_bounds``)."""
+    reach = np.maximum(-lb, ub) * a * (1 - r)
+    return (lo > np.minimum(starts, starts + disp) - reach) | (
+        hi < np.maximum(starts, starts + disp) + reach
+    )
 
 
 def _tile(law: _Piecewise, n: int) -> _Piecewise:

@@ -44,11 +44,11 @@ from ...energy import (
     subdivision,
 )
 from ...laws.double_trapezoid import double_trapezoid_breakpoints
-from ...laws.lobe import lobe
 from ...model.robot import Robot
 from ...problem import ALPHA_RANGE, PTPProblem
 from ...problem.constraints import LIMIT_FIELDS, limit_values
 from . import active_set
+from .states import state_function
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""
@@ -114,6 +114,7 @@ class BatchObjective:
         nj, free = problem.robot.n_joints, problem.free
         # added lobe -> joint incidence: first lobes, then second lobes
         self.mix_added = np.concatenate([np.eye(nj)[list(free)]] * 2, axis=0).reshape(-1, nj)
+        self.free_index = np.array(free, dtype=np.int64)
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
@@ -149,36 +150,10 @@ class BatchObjective:
             ),
             axis=1,
         )
-        # The reference lobes of all joints share their shape (start 0, length
-        # T, ratio Ta/T): one unit lobe scaled by each joint's peak speed. The
-        # two lobes of every free joint's added law go in one vectorised call.
-        start = np.concatenate([np.zeros_like(alpha), alpha], axis=1)
-        length = np.concatenate([alpha, T - alpha], axis=1)
-        height = np.concatenate([h1, -h1 * alpha / (T - alpha)], axis=1)
-        start, length, height = (x[:, None, :] for x in (start, length, height))
-        mix, vpk, q0 = self.mix_added, self.vpk, self.q0
-
-        def laws(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            d0, v0, a0 = lobe(t[..., None], 0.0, T, Ta / T, 1.0)
-            d, v, a = lobe(t[..., None], start, length, r, height)
-            return q0 + d0 * vpk + d @ mix, v0 * vpk + v @ mix, a0 * vpk + a @ mix
-
-        # Accelerations are constant inside a piece: the laws are evaluated
-        # once per piece (start position and speed, middle acceleration), and
-        # every node of the piece follows from q0 + v0 s + a s^2 / 2.
-        lo = edges[:, :-1]
-        P = lo.shape[1]
-        # piece starts and middles in one evaluation of the laws
-        q_b, v_b, a_b = laws(np.concatenate([lo, 0.5 * (lo + edges[:, 1:])], axis=1))
-        q_s, v_s, a_m = q_b[:, :P], v_b[:, :P], a_b[:, P:]
-        q_s, v_s, a_m = q_s[:, :, None], v_s[:, :, None], a_m[:, :, None]
-
-        def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            s = (t - lo[..., None])[..., None]  # time into the piece, (K, P, m, 1)
-            v = v_s + a_m * s
-            return q_s + (v_s + 0.5 * a_m * s) * s, v, np.broadcast_to(a_m, v.shape)
-
         self.nfev += K
+        state = state_function(
+            edges, alpha, h1, T, Ta / T, r, self.vpk, self.q0, self.free_index, self.mix_added
+        )
         return piecewise_energy(
             p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives, model=self.model
         )

@@ -1,0 +1,58 @@
+"""The optional numba compiler behind the search's compiled inner loops.
+
+Three inner loops of the double-trapezoid search are compiled when numba is
+installed: the motor integrand (:mod:`ptpopt.energy.fused`), the laws'
+states at the nodes (:mod:`ptpopt.optimize.double_trapezoid.states`) and
+the speed limits' interval of ``h1`` (:mod:`ptpopt.problem.speed_bounds`).
+Each is plain Python at module level, compiled on first use by
+:func:`compiler` (numba is imported then, not with ptpopt), and cached on
+disk by numba, so later processes load it. Each has a numpy twin that
+computes the same numbers (to rounding, or to the bit where stated), which
+runs without numba or with ``PTPOPT_JIT=0``, and which the tests compare it
+with.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from functools import lru_cache
+from typing import Any
+
+JIT_ENV = "PTPOPT_JIT"
+"""Environment variable: ``0`` turns the compiled loops off (numpy only)."""
+
+
+def enabled() -> bool:
+    """Whether the compiled loops run (numba importable and not turned off)."""
+    if os.environ.get(JIT_ENV, "").strip() == "0":
+        return False
+    return _numba() is not None
+
+
+@lru_cache(maxsize=1)
+def _numba() -> Any:
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba
+
+
+def compiler(namespace: dict[str, Any], *names: str) -> Callable[[], dict[str, Any]]:
+    """A getter that compiles ``namespace[name]`` for each name, in place, on its first call.
+
+    The functions are module-level (so numba can cache them); compiling
+    rebinds each name to its compiled dispatcher before any of them runs, so
+    a compiled function that calls another sees the compiled one. Call
+    :func:`enabled` first: the getter needs numba.
+    """
+
+    @lru_cache(maxsize=1)
+    def get() -> dict[str, Any]:
+        njit = _numba().njit(cache=True, nogil=True)
+        for name in names:
+            namespace[name] = njit(namespace[name])
+        return namespace
+
+    return get

@@ -1,0 +1,317 @@
+r"""The search's energy integrand in one compiled pass (optional, with numba).
+
+:func:`~ptpopt.energy.piecewise_energy` turns the torques and speeds at the
+Gauss-Legendre nodes of every piece into each motor's current, voltage and
+power, their integrals over each piece, and the exact integral of the
+power's positive part (:func:`~ptpopt.energy.quadrature.positive_part`).
+In numpy that is some forty array operations per batch, each with its own
+overhead and temporary arrays; on the search's batches (a gradient's 11
+candidates: about 2,000 rows of 4 nodes) the operations cost more than the
+inverse dynamics they follow. :func:`node_integrals` does the same
+arithmetic in one loop over the rows, compiled by numba.
+
+Same model, same rule: the current and friction of
+:func:`~ptpopt.energy.electrical.motor_current`, the voltage of
+:func:`~ptpopt.energy.electrical.armature_voltage`, the positive part
+classified on the same grid and its roots by the same safeguarded Newton
+steps. Only the order of a few floating-point sums differs, so the values
+agree with the numpy path to rounding (``tests/energy/test_fused.py``: to
+1e-13 relative on every bundled friction model, both gearboxes and both
+buses). A row whose Legendre coefficients bound it to one sign
+(``|c_0| > sum |c_k|``, with a margin) skips the grid: the grid would find
+the same sign.
+
+Used only where it applies: no drive inductance (the inductive terms stay
+in numpy), and the fixed rule of the search (the adaptive, error-controlled
+:func:`~ptpopt.energy.energy` that every reported energy comes from is
+numpy only). Without numba, or with the environment variable
+:data:`ptpopt._jit.JIT_ENV` set to ``0``, the numpy path runs; the results agree to
+rounding either way (:mod:`ptpopt._jit`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._jit import compiler, enabled
+from .quadrature import NEWTON_STEPS
+
+if TYPE_CHECKING:
+    from .electrical import DriveArrays
+    from .model import EnergyModel
+    from .quadrature import Quadrature
+
+SIGN_MARGIN = 1e-12
+"""A row is one-signed without the grid when ``|c_0| - sum_k |c_k| > SIGN_MARGIN sum_k |c_k|``."""
+
+__all__ = ["SIGN_MARGIN", "enabled", "node_integrals"]
+
+
+def node_integrals(
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+) -> dict[str, Any]:
+    """Per-piece integrals of ``K`` motions, as ``integrate._pieces`` returns them.
+
+    Args:
+        tau: Rigid-body joint torques [N m] at the nodes, ``(K, P, m, nj)``
+            in any memory order (the RNEA's columns, transposed).
+        vel: Joint speeds [rad/s] at the nodes, same shape.
+        half: Half-lengths of the pieces [s], ``(K, P)``.
+        Q: The quadrature (``m`` nodes).
+        drv: The drive constants (no inductance).
+        model: The energy model (its ``gearbox`` and ``bus``).
+
+    Returns:
+        ``pos``, ``copper``, ``electromechanical``, ``friction`` ``(K, P, nj)``,
+        ``bus`` ``(K, P)`` (shared bus) or ``None``, and the node values
+        ``cur``, ``volt`` ``(K, P, nj, m)``, and ``node_peaks``: the
+        largest ``|cur|`` and ``|volt|`` at the nodes and piece ends, each
+        ``(K, nj)`` (:func:`~ptpopt.energy.quadrature.node_peak`).
+    """
+    K, P, m, nj = tau.shape
+    kern = _compiled()["_integrals"]
+    zeros = np.zeros(nj)
+    fr = drv.has_friction
+    sig = drv.sigmoid is not None
+    per = drv.current_per_torque
+    # the per-torque factor where the load drives the motor back (gearbox="physical")
+    back = (1.0 / (per * drv.gear_ratio_kt)) / drv.gear_ratio_kt
+    drive = np.stack(
+        [
+            per,
+            back,
+            drv.resistance,
+            drv.emf_per_speed,
+            drv.viscous if fr else zeros,
+            drv.coulomb if fr else zeros,
+            *(drv.sigmoid if sig else (zeros, zeros, zeros)),
+        ]
+    )
+    rule = (
+        Q.w,
+        Q.grid,
+        np.ascontiguousarray(Q.to_grid),
+        np.ascontiguousarray(Q.to_grid_int),
+        np.ascontiguousarray(Q.to_coef),
+        np.ascontiguousarray(Q.integ),
+        np.ascontiguousarray(Q.der_coef),
+    )
+    pos, copper, em, fric, bus, cur, volt, peak = kern(
+        np.ascontiguousarray(tau.reshape(K * P, m, nj)),
+        np.ascontiguousarray(vel.reshape(K * P, m, nj)),
+        np.ascontiguousarray(half.reshape(K * P)),
+        drive,
+        (fr, sig, model.gearbox == "physical", model.bus == "shared"),
+        rule,
+        NEWTON_STEPS,
+        SIGN_MARGIN,
+    )
+    shape = (K, P, nj)
+    return {
+        "pos": pos.reshape(shape),
+        "copper": copper.reshape(shape),
+        "electromechanical": em.reshape(shape),
+        "friction": fric.reshape(shape) if fr else np.zeros(shape),
+        "bus": bus.reshape(K, P) if model.bus == "shared" else None,
+        "cur": cur.reshape(K, P, nj, m),
+        "volt": volt.reshape(K, P, nj, m),
+        "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
+    }
+
+
+def _legval(x: float, c: np.ndarray) -> float:
+    # the Legendre recurrence of quadrature._legvander, summed as it goes
+    n = c.shape[0]
+    v0 = 1.0
+    s = c[0]
+    if n == 1:
+        return s
+    v1 = x
+    s += c[1] * v1
+    for i in range(2, n):
+        v2 = (v1 * x * (2 * i - 1) - v0 * (i - 1)) / i
+        s += c[i] * v2
+        v0 = v1
+        v1 = v2
+    return s
+
+
+def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple) -> float:
+    # int_{-1}^{1} max(p, 0) of the node interpolant p of f (as quadrature.positive_part)
+    w, grid, to_grid, to_grid_int, to_coef, integ, der_coef = rule
+    fg, Fg, coef, dc, ic = work
+    m = f.shape[0]
+    G = grid.shape[0]
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += f[j] * to_coef[j, i]
+        coef[i] = s
+    rest = 0.0
+    for i in range(1, m):
+        rest += abs(coef[i])
+    if coef[0] - rest > margin * rest:  # positive everywhere: the grid would agree
+        s = 0.0
+        for j in range(m):
+            s += f[j] * w[j]
+        return s
+    if coef[0] + rest < -margin * rest:  # negative everywhere
+        return 0.0
+    lo = np.inf
+    hi = -np.inf
+    for j in range(m):
+        lo = min(lo, f[j])
+        hi = max(hi, f[j])
+    for g in range(G):
+        s = 0.0
+        for j in range(m):
+            s += f[j] * to_grid[j, g]
+        fg[g] = s
+        lo = min(lo, s)
+        hi = max(hi, s)
+    if lo >= 0:
+        s = 0.0
+        for j in range(m):
+            s += f[j] * w[j]
+        return s
+    if not hi > 0:
+        return 0.0
+    for g in range(G):
+        s = 0.0
+        for j in range(m):
+            s += f[j] * to_grid_int[j, g]
+        Fg[g] = s
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += coef[j] * der_coef[j, i]
+        dc[i] = s
+    for i in range(m + 1):
+        s = 0.0
+        for j in range(m):
+            s += coef[j] * integ[j, i]
+        ic[i] = s
+    total = 0.0
+    for g in range(G - 1):
+        f0 = fg[g]
+        f1 = fg[g + 1]
+        p0 = f0 >= 0
+        if p0 and f1 >= 0:
+            total += Fg[g + 1] - Fg[g]
+        elif p0 != (f1 >= 0):
+            Fr = _legval(_root(grid[g], grid[g + 1], f0, f1, coef, dc, steps), ic)
+            total += (Fr - Fg[g]) if p0 else (Fg[g + 1] - Fr)
+    return total
+
+
+def _root(
+    s0: float, s1: float, f0: float, f1: float, coef: np.ndarray, dc: np.ndarray, steps: int
+) -> float:
+    # the safeguarded Newton steps of quadrature._roots, from the linear estimate
+    r = s0 + (s1 - s0) * f0 / (f0 - f1)
+    b0 = s0
+    b1 = s1
+    for _ in range(steps):
+        val = _legval(r, coef)
+        der = _legval(r, dc)
+        if (val >= 0) == (f0 >= 0):
+            b0 = r
+        else:
+            b1 = r
+        rn = r - val / der if der != 0 else np.nan
+        new = rn if (rn >= b0 and rn <= b1) else 0.5 * (b0 + b1)
+        if new == r:
+            break
+        r = new
+    return r
+
+
+def _friction(v: float, drive: np.ndarray, j: int, sigmoid: bool) -> float:
+    # friction_torque: viscous, Coulomb (sign(0) = 0), Gaz et al.'s sigmoid
+    sgn = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+    tf = drive[4, j] * v + drive[5, j] * sgn
+    if sigmoid:
+        p1, p2, p3 = drive[6, j], drive[7, j], drive[8, j]
+        tf = tf + p1 * (
+            0.5 * (1.0 + np.tanh(0.5 * (p2 * (v + p3)))) - 0.5 * (1.0 + np.tanh(0.5 * (p2 * p3)))
+        )
+    return tf
+
+
+def _peak(x: np.ndarray, to_grid: np.ndarray) -> float:
+    # max |p| at the nodes and both ends of the piece (quadrature.node_peak)
+    m = x.shape[0]
+    pk = 0.0
+    for n in range(m):
+        pk = max(pk, abs(x[n]))
+    for g in (0, to_grid.shape[1] - 1):
+        s = 0.0
+        for n in range(m):
+            s += x[n] * to_grid[n, g]
+        pk = max(pk, abs(s))
+    return pk
+
+
+def _integrals(
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    drive: np.ndarray,
+    flags: tuple,
+    rule: tuple,
+    steps: int,
+    margin: float,
+) -> tuple:
+    # drive rows: current per torque, the same driven back, Ra, kv kr, viscous,
+    # Coulomb, sigmoid phi1-3; flags: friction, sigmoid, physical gearbox, shared bus
+    friction, sigmoid, physical, shared = flags
+    w, to_grid = rule[0], rule[2]
+    R, m, nj = tau.shape
+    G = rule[1].shape[0]
+    pos, copper, em = np.empty((R, nj)), np.empty((R, nj)), np.empty((R, nj))
+    fric, bus = np.zeros((R, nj)), np.zeros(R)
+    cur, volt = np.empty((R, nj, m)), np.empty((R, nj, m))
+    peak = np.empty((R, nj, 2))
+    power, busp = np.empty(m), np.empty(m)
+    work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+    for r in range(R):
+        h = half[r]
+        busp[:] = 0.0
+        for j in range(nj):
+            sc = 0.0
+            se = 0.0
+            sf = 0.0
+            for n in range(m):
+                v = vel[r, n, j]
+                tf = _friction(v, drive, j, sigmoid) if friction else 0.0
+                total = tau[r, n, j] + tf
+                c = drive[1, j] if physical and not total * v >= 0 else drive[0, j]
+                i = total * c
+                emf = v * drive[3, j]
+                u = drive[2, j] * i + emf
+                cur[r, j, n] = i
+                volt[r, j, n] = u
+                power[n] = u * i
+                busp[n] += u * i
+                sc += i * i * w[n]
+                se += emf * i * w[n]
+                sf += v * drive[3, j] * tf * c * w[n]
+            peak[r, j, 0] = _peak(cur[r, j], to_grid)
+            peak[r, j, 1] = _peak(volt[r, j], to_grid)
+            copper[r, j] = sc * h * drive[2, j]
+            em[r, j] = se * h
+            fric[r, j] = sf * h
+            pos[r, j] = _positive(power, rule, steps, margin, work) * h
+        if shared:
+            bus[r] = _positive(busp, rule, steps, margin, work) * h
+    return pos, copper, em, fric, bus, cur, volt, peak
+
+
+_compiled = compiler(globals(), "_legval", "_root", "_positive", "_friction", "_peak", "_integrals")

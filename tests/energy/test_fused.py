@@ -1,0 +1,204 @@
+"""The compiled search loops against their numpy twins (energy, states, speed bounds).
+
+``PTPOPT_JIT=0`` runs the numpy path; with numba installed (CI installs it),
+the compiled loops must give the same numbers: the motor integrand to
+rounding (a few sums in another order), the laws' states and the speed
+bounds to the bit (the same operations in the same order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ptpopt
+from ptpopt import _jit
+from ptpopt.energy import EnergyModel, quadrature
+from ptpopt.energy import fused as fused_module
+from ptpopt.energy.quadrature import positive_part
+from ptpopt.laws.double_trapezoid import double_trapezoid_breakpoints
+from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
+from ptpopt.optimize.double_trapezoid.states import node_states, numpy_state_function
+from ptpopt.problem import build_problem
+
+from ..conftest import require
+from .test_friction import with_friction
+
+require("numba")
+
+RTOL = 1e-13
+"""Agreement of the compiled integrand with numpy, relative to each array's largest value."""
+
+
+def _moves(robot: ptpopt.Robot, n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.lower, robot.upper
+    lo = np.where(np.isfinite(lo), lo, -np.pi)
+    hi = np.where(np.isfinite(hi), hi, np.pi)
+    return [
+        (
+            lo + (hi - lo) * rng.uniform(0.2, 0.8, lo.size),
+            lo + (hi - lo) * rng.uniform(0.2, 0.8, lo.size),
+        )
+        for _ in range(n)
+    ]
+
+
+def _candidates(problem, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    nf = len(problem.free)
+    X = np.empty((n, nf, 2))
+    X[..., 0] = rng.uniform(0.02, 0.98, (n, nf))
+    X[..., 1] = rng.uniform(-1.0, 1.0, (n, nf))
+    X[: n // 4, :, 1] *= 1e-3  # small added laws: power near the reference's
+    return X
+
+
+def _both(monkeypatch, fn):
+    monkeypatch.setenv(_jit.JIT_ENV, "0")
+    a = fn()
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    assert _jit.enabled()
+    b = fn()
+    return a, b
+
+
+ARMS = ("planar_2r", "ur5", "panda")
+"""The bundled arms: no friction (the paper's 2R), UR-class and Gaz et al.'s Panda friction."""
+
+
+@pytest.mark.parametrize("arm", ARMS)
+@pytest.mark.parametrize(
+    "model",
+    [
+        EnergyModel(),
+        EnergyModel(gearbox="physical"),
+        EnergyModel(bus="shared"),
+        EnergyModel(bus="shared", gearbox="physical", recovery=0.5),
+    ],
+    ids=["paper", "physical", "shared", "shared-physical-recovery"],
+)
+def test_compiled_integrand_matches_numpy(monkeypatch, arm: str, model: EnergyModel) -> None:
+    """Every output of the search's energy (breakdown, peaks, drawn) on random candidates."""
+    robot = ptpopt.load_robot(arm)
+    checked = 0
+    for q0, q1 in _moves(robot, 3, seed=len(arm)):
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        obj = BatchObjective(problem, penalty=True, model=model)
+        X = _candidates(problem, 24, seed=checked)
+        a, b = _both(monkeypatch, lambda obj=obj, X=X: obj.evaluate(X, SEARCH_NODES, peaks="nodes"))
+        assert a.keys() == b.keys()
+        for key in a:
+            scale = max(float(np.abs(a[key]).max()), 1e-300)
+            assert np.abs(a[key] - b[key]).max() <= RTOL * scale, (arm, key)
+        checked += 1
+    assert checked >= 2
+
+
+def test_compiled_integrand_with_coulomb_steps_and_other_peaks(monkeypatch, chain_factory) -> None:
+    """Friction with a sigmoid on a random chain (Coulomb steps split in numpy on both
+    paths), and the search's other peak modes."""
+    robot = with_friction(chain_factory(5, 7), b=0.3, c=0.8, sigmoid=(0.4, 30.0, 0.05))
+    for q0, q1 in _moves(robot, 2, seed=3):
+        problem = build_problem(robot, q0, q1)
+        obj = BatchObjective(problem)
+        X = _candidates(problem, 16, seed=5)
+        for peaks in (False, True, "nodes"):
+            a, b = _both(
+                monkeypatch,
+                lambda obj=obj, X=X, peaks=peaks: obj.evaluate(X, SEARCH_NODES, peaks=peaks),
+            )
+            for key in a:
+                scale = max(float(np.abs(a[key]).max()), 1e-300)
+                assert np.abs(a[key] - b[key]).max() <= RTOL * scale, (peaks, key)
+
+
+def test_compiled_positive_part_matches_numpy() -> None:
+    """The compiled positive part against quadrature.positive_part, sign changes included."""
+    rng = np.random.default_rng(11)
+    for m in (2, 4, 8):
+        Q = quadrature(m)
+        f = rng.normal(size=(3000, m))
+        f[:500] += 3.0  # one-signed rows (the coefficient bound decides)
+        f[500:1000] = 1e-3 * rng.normal(size=(500, m)) + 1e-3  # near zero
+        f[1000:1100] = 0.0
+        want = positive_part(f, Q, 1.0)
+        positive = fused_module._compiled()["_positive"]
+        rule = tuple(
+            np.ascontiguousarray(x)
+            for x in (Q.w, Q.grid, Q.to_grid, Q.to_grid_int, Q.to_coef, Q.integ, Q.der_coef)
+        )
+        G = len(Q.grid)
+        work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+        got = np.array([positive(row, rule, 8, fused_module.SIGN_MARGIN, work) for row in f])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(f).max())
+
+
+@pytest.mark.parametrize("arm", ("ur5", "panda"))
+def test_compiled_states_are_the_numpy_states_to_the_bit(arm: str) -> None:
+    """Positions, speeds and accelerations at the nodes: the same operations, the same bits."""
+    robot = ptpopt.load_robot(arm)
+    (q0, q1), *_ = _moves(robot, 1, seed=2)
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem)
+    alpha, h1 = obj.parameters(_candidates(problem, 12, seed=1))
+    T, Ta, r = problem.duration, problem.accel_time, problem.accel_ratio
+    inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(len(alpha), -1)
+    edges = np.sort(
+        np.concatenate(
+            [np.broadcast_to(obj.base_edges, (len(alpha), len(obj.base_edges))), inner], 1
+        ),
+        axis=1,
+    )
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    Q = quadrature(SEARCH_NODES)
+    t = (lo + hi)[..., None] * 0.5 + (0.5 * (hi - lo))[..., None] * Q.x
+    want = numpy_state_function(edges, alpha, h1, T, Ta / T, r, obj.vpk, obj.q0, obj.mix_added)(t)
+    got = node_states(
+        t, lo, 0.5 * (lo + hi), alpha, h1, T, Ta / T, r, obj.vpk, obj.q0, obj.free_index
+    )
+    for w, g in zip(want, got):
+        assert np.array_equal(np.broadcast_to(w, g.shape), g)
+
+
+@pytest.mark.parametrize("arm", ("ur5", "panda", "planar_2r"))
+def test_compiled_speed_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, arm: str) -> None:
+    """``h1_bounds`` with and without numba: identical, binding position limits included."""
+    robot = ptpopt.load_robot(arm)
+    compared = 0
+    for q0, q1 in _moves(robot, 4, seed=9):
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        A = np.random.default_rng(compared).uniform(0.01, 0.99, (50, len(problem.free)))
+        A *= problem.duration
+
+        def bounds(problem=problem, A=A):
+            return (
+                *problem.h1_bounds(problem.free, A),
+                *problem.h1_bounds(problem.free[0], A[:, 0]),
+            )
+
+        for x, y in zip(*_both(monkeypatch, bounds)):
+            assert np.array_equal(x, y)
+        compared += 1
+    # a move that starts at a position limit: the limits bind, the numpy code decides
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    q0 = lo + 1e-3
+    q1 = q0 + 0.3 * (np.where(np.isfinite(robot.upper), robot.upper, np.pi) - lo)
+    problem = build_problem(robot, q0, q1)
+    if problem.free:
+        A = np.linspace(0.05, 0.95, 30)[:, None].repeat(len(problem.free), 1) * problem.duration
+        for x, y in zip(*_both(monkeypatch, lambda: problem.h1_bounds(problem.free, A))):
+            assert np.array_equal(x, y)
+    assert compared >= 2
+
+
+def test_turned_off_by_the_environment(monkeypatch) -> None:
+    """``PTPOPT_JIT=0`` turns the compiled loops off."""
+    monkeypatch.setenv(_jit.JIT_ENV, "0")
+    assert not _jit.enabled()
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    assert _jit.enabled()
