@@ -39,6 +39,37 @@ def _numba() -> Any:
     return numba
 
 
+def call(fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` for a compiled ``fn``, with a Ctrl-C kept a :class:`KeyboardInterrupt`.
+
+    A SIGINT that arrives while numba's compiled code runs Python internally
+    surfaces as a ``SystemError`` ("returned a result with an exception
+    set") with the ``KeyboardInterrupt`` deep in its chain (seen with numba
+    0.68): a program's journal then recorded a failed move instead of
+    stopping. It is raised as the interrupt it is; other errors pass.
+    """
+    try:
+        return fn(*args)
+    except SystemError as exc:
+        if _interrupted(exc):
+            raise KeyboardInterrupt from None
+        raise
+
+
+def _interrupted(exc: BaseException) -> bool:
+    seen: set[int] = set()
+    stack: list[BaseException | None] = [exc]
+    while stack:
+        e = stack.pop()
+        if e is None or id(e) in seen:
+            continue
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        stack += [e.__cause__, e.__context__]
+    return False
+
+
 def compiler(namespace: dict[str, Any], *names: str) -> Callable[[], dict[str, Any]]:
     """A getter that compiles ``namespace[name]`` for each name, in place, on its first call.
 

@@ -137,8 +137,9 @@ def test_moves_run_in_this_process_are_journaled_as_they_finish(tmp_path: Path) 
     first.setdefault(len(out.read_text().splitlines()), time.monotonic())
     assert p.returncode == 0, p.stderr
     assert max(first) == 11
-    # the journal grew move by move (0.1 s apart here), not in one burst at the end
-    # (11 lines within 0.05 s when the moves were all run before any was written)
+    # the journal grew move by move (0.03-0.1 s apart here, polled every 0.01 s), not in
+    # one burst at the end (11 lines within 0.05 s when the moves were all run before any
+    # was written): seen at most sizes, and over several times a burst's length
     t1 = min(t for n, t in first.items() if n)
     grown = {n: round(t - t1, 3) for n, t in first.items() if n}
-    assert grown[11] > 0.4, grown
+    assert len(grown) >= 8 and grown[11] > 0.15, grown

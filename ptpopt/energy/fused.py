@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._jit import compiler, enabled
+from .._jit import call, compiler, enabled
 from .quadrature import NEWTON_STEPS
 
 if TYPE_CHECKING:
@@ -76,7 +76,6 @@ def node_integrals(
         ``(K, nj)`` (:func:`~ptpopt.energy.quadrature.node_peak`).
     """
     K, P, m, nj = tau.shape
-    kern = _compiled()["_integrals"]
     zeros = np.zeros(nj)
     fr = drv.has_friction
     sig = drv.sigmoid is not None
@@ -103,7 +102,8 @@ def node_integrals(
         np.ascontiguousarray(Q.integ),
         np.ascontiguousarray(Q.der_coef),
     )
-    pos, copper, em, fric, bus, cur, volt, peak = kern(
+    pos, copper, em, fric, bus, cur, volt, peak = call(
+        _compiled()["_integrals"],
         np.ascontiguousarray(tau.reshape(K * P, m, nj)),
         np.ascontiguousarray(vel.reshape(K * P, m, nj)),
         np.ascontiguousarray(half.reshape(K * P)),

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import compiler
+from .._jit import call, compiler
 
 __all__ = ["speed_interval"]
 
@@ -43,8 +43,15 @@ def speed_interval(
     """
     a = np.ascontiguousarray(alpha, dtype=float)
     flat = a.reshape(-1, a.shape[-1])
-    lb, ub = _compiled()["_rows"](
-        flat, float(duration), float(ratio), float(ref_ratio), base_breakpoints, vpk, vlim
+    lb, ub = call(
+        _compiled()["_rows"],
+        flat,
+        float(duration),
+        float(ratio),
+        float(ref_ratio),
+        base_breakpoints,
+        vpk,
+        vlim,
     )
     return lb.reshape(a.shape), ub.reshape(a.shape)
 

@@ -202,3 +202,27 @@ def test_turned_off_by_the_environment(monkeypatch) -> None:
     assert not _jit.enabled()
     monkeypatch.setenv(_jit.JIT_ENV, "1")
     assert _jit.enabled()
+
+
+def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:
+    """numba turns a SIGINT during its call into a SystemError with the interrupt in the
+    chain; ``_jit.call`` raises the interrupt, and passes every other error as it is."""
+
+    def interrupted() -> None:
+        try:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as ki:
+                raise SystemError("_numba_unpickle returned a result with an exception set") from ki
+        except SystemError as inner:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from inner
+
+    with pytest.raises(KeyboardInterrupt):
+        _jit.call(interrupted)
+
+    def broken() -> None:
+        raise SystemError("something else")
+
+    with pytest.raises(SystemError, match="something else"):
+        _jit.call(broken)
+    assert _jit.call(lambda x: 2 * x, 21) == 42

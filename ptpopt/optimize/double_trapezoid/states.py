@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ... import _jit
-from ..._jit import compiler
+from ..._jit import call, compiler
 from ...energy import StateFn
 from ...laws.lobe import lobe
 
@@ -133,7 +133,8 @@ def node_states(
     Returns:
         ``(q, v, a)``, each ``(K, P, m, nj)``.
     """
-    return _compiled()["_states"](
+    return call(
+        _compiled()["_states"],
         np.ascontiguousarray(t),
         np.ascontiguousarray(lo),
         np.ascontiguousarray(mid),
