@@ -226,3 +226,29 @@ def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:
     with pytest.raises(SystemError, match="something else"):
         _jit.call(broken)
     assert _jit.call(lambda x: 2 * x, 21) == 42
+
+
+@pytest.mark.parametrize("arm", ("ur5", "panda", "planar_2r"))
+def test_compiled_sqp_rows_are_the_numpy_rows_to_the_bit(monkeypatch, arm: str) -> None:
+    """``Constraints.values`` (speed limits at the breakpoints, exact position range)
+    with and without numba: identical, on moves whose position limits can bind."""
+    from ptpopt.optimize.double_trapezoid.active_set import Constraints
+
+    robot = ptpopt.load_robot(arm)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    moves = _moves(robot, 3, seed=4) + [(lo + 1e-3, lo + 0.3 * (hi - lo))]  # at a limit
+    compared = binding = 0
+    for q0, q1 in moves:
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        cons = Constraints.of(problem)
+        nf = len(problem.free)
+        rng = np.random.default_rng(compared)
+        Z = np.concatenate([rng.uniform(0.02, 0.98, (30, nf)), rng.uniform(-1.5, 1.5, (30, nf))], 1)
+        a, b = _both(monkeypatch, lambda cons=cons, Z=Z: cons.values(Z))
+        assert a.shape == b.shape and np.array_equal(a, b)
+        compared += 1
+        binding += bool(cons.pos.any())
+    assert compared >= 2 and binding >= 1

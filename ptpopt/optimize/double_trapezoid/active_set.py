@@ -32,9 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from ... import _jit
 from ...laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
 from ...laws.lobe import lobe
 from ...problem import ALPHA_RANGE, SPEED_MARGIN, PTPProblem
+from .limit_rows import limit_rows
 
 FD_STEP = 1e-7
 """Forward-difference step in the scaled variables ``(alpha / T, h1 / v_lim)``."""
@@ -94,6 +96,9 @@ class Constraints:
         p = self.problem
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
         alpha, h1 = self.unscale(np.atleast_2d(z))
+        if self.amax is None and _jit.enabled():  # the same rows, compiled (limit_rows.py)
+            args = (self.vpk, self.vlim, self.q0, self.lo, self.hi, self.pos)
+            return limit_rows(alpha, h1, T, Ta, r, *args)
         a = alpha[..., None]
         rest = T - a
         tb = np.concatenate(
