@@ -721,6 +721,51 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_interrupt.py",),
         "in this process every move runs before any is journaled (a Ctrl-C loses them)",
     ),
+    m(
+        "compiled_friction_work_per_torque_dropped",
+        "ptpopt/energy/fused.py",
+        ("sf += v * drive[3, j] * tf * c * w[n]", "sf += v * drive[3, j] * tf * w[n]"),
+        ("tests/energy/test_fused.py",),
+        "the compiled integrand's friction loss without the current per torque",
+    ),
+    m(
+        "compiled_sign_bound_loose",
+        "ptpopt/energy/fused.py",
+        ("if coef[0] - rest > margin * rest:", "if coef[0] - 0.5 * rest > margin * rest:"),
+        ("tests/energy/test_fused.py",),
+        "the compiled positive part trusts a sign bound that does not hold",
+    ),
+    m(
+        "compiled_states_second_lobe_height",
+        "ptpopt/optimize/double_trapezoid/states.py",
+        (
+            "st, ln, ht = al, T - al, -h1[k, f] * al / (T - al)",
+            "st, ln, ht = al, T - al, -h1[k, f]",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the compiled states give the second lobe the first one's height",
+    ),
+    m(
+        "compiled_speed_bound_reference_dropped",
+        "ptpopt/problem/speed_bounds.py",
+        ("cc = vpk[c] * _lobe_speed(t, 0.0, T, ref_ratio, 1.0)", "cc = 0.0"),
+        ("tests/energy/test_fused.py",),
+        "the compiled speed interval of h1 forgets the reference's own speed",
+    ),
+    m(
+        "compiled_position_range_zero_crossings",
+        "ptpopt/optimize/double_trapezoid/limit_rows.py",
+        ("frac = vp / (vp - v) if vp * v < 0 else 0.0", "frac = 0.0"),
+        ("tests/energy/test_fused.py",),
+        "the compiled SQP rows miss the position extremes between breakpoints",
+    ),
+    m(
+        "interrupt_in_compiled_code_lost",
+        "ptpopt/_jit.py",
+        ("            raise KeyboardInterrupt from None\n", "            pass\n"),
+        ("tests/energy/test_fused.py",),
+        "a Ctrl-C inside compiled code becomes a SystemError (a program records a failed move)",
+    ),
 )
 
 

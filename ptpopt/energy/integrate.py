@@ -174,8 +174,9 @@ def _pieces(
     Returns ``pos``, ``copper``, ``electromechanical``, ``inductive`` of shape
     ``(K, P, nj)`` (each motor's ``∫ max(P, 0)`` and the parts of ``∫ P``),
     ``bus`` ``(K, P)`` (``∫ max(sum_j P_j, 0)``, shared bus only, else
-    ``None``), the node values ``cur``, ``volt``, ``power`` ``(K, P, nj, m)``
-    and ``has_l`` (some drive has an inductance).
+    ``None``), the node values ``cur``, ``volt`` ``(K, P, nj, m)`` (and
+    ``power`` on the numpy path), ``has_l`` (some drive has an inductance),
+    and, from the compiled integrand, ``node_peaks`` (see :func:`_assemble`).
     """
     nodes = len(Q.x)
     K, P = lo.shape
@@ -186,11 +187,42 @@ def _pieces(
     S = K * P * nodes
     tau = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T)  # (nj, S)
     has_l = bool(np.any(drv.inductance > 0))
+    tau4 = tau.T.reshape(K, P, nodes, nj)  # (K, P, m, nj), as the states
+    tau_j = vel_j = None  # the same in (K, P, nj, m): the quadrature axis last
     if positive is positive_part and not has_l and fused.enabled():
-        return _pieces_fused(tau.T.reshape(K, P, nodes, nj), v, half, Q, drv, model)
-    # work in (K, P, nj, m): the quadrature axis last
-    tau = np.ascontiguousarray(tau.T.reshape(K, P, nodes, nj).transpose(0, 1, 3, 2))
-    vel = np.ascontiguousarray(v.transpose(0, 1, 3, 2))
+        out = fused.node_integrals(tau4, v, half, Q, drv, model)  # compiled (fused.py)
+        out["inductive"] = np.zeros(out["pos"].shape)
+    else:
+        tau_j, vel_j = _joints_first(tau4), _joints_first(v)
+        out = _node_integrals(tau_j, vel_j, half, Q, drv, model, positive, has_l)
+    if drv.has_coulomb and not has_l and positive is positive_part:
+        if tau_j is None or vel_j is None:
+            tau_j, vel_j = _joints_first(tau4), _joints_first(v)
+        _split_coulomb_steps(out, tau_j, vel_j, half, Q, drv, model)
+    return {**out, "has_l": has_l}
+
+
+def _joints_first(x: np.ndarray) -> np.ndarray:
+    """``(K, P, m, nj)`` node arrays as ``(K, P, nj, m)``, contiguous."""
+    return np.ascontiguousarray(x.transpose(0, 1, 3, 2))
+
+
+def _node_integrals(
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+    positive: Callable[..., np.ndarray],
+    has_l: bool,
+) -> dict[str, Any]:
+    """The per-piece integrals and node values of :func:`_pieces`, in numpy.
+
+    ``tau`` and ``vel`` are ``(K, P, nj, m)``; :func:`fused.node_integrals`
+    is the compiled twin (fixed rule, no inductance).
+    """
+    K, P, nj, _ = tau.shape
     cur, fric = _current_and_friction_work(tau, vel, drv, model)
     hw = half[..., None, None]  # (K, P, 1, 1)
     didt = (cur @ Q.deriv) / np.where(half > 0, half, np.inf)[..., None, None] if has_l else None
@@ -201,52 +233,17 @@ def _pieces(
         inductive = np.sum(wq * drv.inductance[:, None] * didt * cur, axis=-1)
     else:
         inductive = np.zeros((K, P, nj))
-    out = {
+    return {
         "pos": positive(power, Q, hw[..., 0]),
         "copper": ((cur * cur) @ Q.w * half[..., None]) * drv.resistance,
         "electromechanical": (emf * cur) @ Q.w * half[..., None],
         "friction": fric @ Q.w * half[..., None] if fric is not None else np.zeros((K, P, nj)),
         "inductive": inductive,
         "bus": positive(power.sum(axis=2), Q, half) if model.bus == "shared" else None,
-    }
-    if drv.has_coulomb and not has_l and positive is positive_part:
-        _split_coulomb_steps(out, tau, vel, half, Q, drv, model)
-    return {
-        **out,
         "cur": cur,
         "volt": volt,
         "power": power,
-        "has_l": has_l,
     }
-
-
-def _pieces_fused(
-    tau: np.ndarray,
-    v: np.ndarray,
-    half: np.ndarray,
-    Q: Quadrature,
-    drv: DriveArrays,
-    model: EnergyModel,
-) -> dict[str, Any]:
-    """:func:`_pieces` for the fixed rule without inductance, by :func:`fused.node_integrals`.
-
-    ``tau`` and ``v`` are ``(K, P, m, nj)``; the Coulomb steps are split in
-    numpy as on the other path (few pieces have one).
-    """
-    out = fused.node_integrals(tau, v, half, Q, drv, model)
-    cur, volt = out.pop("cur"), out.pop("volt")
-    out["inductive"] = np.zeros(out["pos"].shape)
-    if drv.has_coulomb:
-        _split_coulomb_steps(
-            out,
-            np.ascontiguousarray(tau.transpose(0, 1, 3, 2)),
-            np.ascontiguousarray(v.transpose(0, 1, 3, 2)),
-            half,
-            Q,
-            drv,
-            model,
-        )
-    return {**out, "cur": cur, "volt": volt, "has_l": False}
 
 
 def _current_and_friction_work(
