@@ -20,12 +20,27 @@ from functools import lru_cache
 from typing import Any
 
 JIT_ENV = "PTPOPT_JIT"
-"""Environment variable: ``0`` turns the compiled loops off (numpy only)."""
+"""Environment variable: ``1`` always compiles, ``0`` never (numpy only); unset: by arm size."""
+
+AUTO_MIN_JOINTS = 3
+"""Unless :data:`JIT_ENV` says otherwise, the loops are compiled for arms with this many joints.
+
+numba costs each new process about 0.8 s and 120 MiB to start (measured:
+``python3 -m ptpopt paper``, the 2R's four cases, 0.95 s without, 1.72 s
+with); a 6-joint move saves about half its time (about 0.5 s), a 2R move
+little. So the 2R keeps numpy (and its results to the bit); a 6-joint arm
+breaks even on its first move and gains from the second."""
 
 
-def enabled() -> bool:
-    """Whether the compiled loops run (numba importable and not turned off)."""
-    if os.environ.get(JIT_ENV, "").strip() == "0":
+def enabled(n_joints: int) -> bool:
+    """Whether the compiled loops run for an arm of ``n_joints`` joints.
+
+    ``PTPOPT_JIT=1``: always (if numba is installed); ``0``: never; unset:
+    from :data:`AUTO_MIN_JOINTS` joints on. The choice depends on the arm
+    only, so a move gets the same numbers in a program as alone.
+    """
+    env = os.environ.get(JIT_ENV, "").strip()
+    if env == "0" or (env != "1" and n_joints < AUTO_MIN_JOINTS):
         return False
     return _numba() is not None
 

@@ -189,7 +189,7 @@ def _pieces(
     has_l = bool(np.any(drv.inductance > 0))
     tau4 = tau.T.reshape(K, P, nodes, nj)  # (K, P, m, nj), as the states
     tau_j = vel_j = None  # the same in (K, P, nj, m): the quadrature axis last
-    if positive is positive_part and not has_l and fused.enabled():
+    if positive is positive_part and not has_l and fused.enabled(nj):
         out = fused.node_integrals(tau4, v, half, Q, drv, model)  # compiled (fused.py)
         out["inductive"] = np.zeros(out["pos"].shape)
     else:

@@ -132,7 +132,7 @@ class PTPProblem:
         vpk = np.array([self.base(j).peak_velocity for j in ks])
         vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
         lo, hi = self.robot.lower[ks], self.robot.upper[ks]
-        if _jit.enabled() and self.robot.acceleration_limit is None:
+        if _jit.enabled(self.robot.n_joints) and self.robot.acceleration_limit is None:
             # the speed part compiled (speed_bounds.py); the numpy code below
             # where a position limit may bind
             lb, ub = speed_interval(a, T, r, Ta / T, self.base(ks[0]).breakpoints, vpk, vlim)

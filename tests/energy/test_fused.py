@@ -1,7 +1,7 @@
 """The compiled search loops against their numpy twins (energy, states, speed bounds).
 
-``PTPOPT_JIT=0`` runs the numpy path; with numba installed (CI installs it),
-the compiled loops must give the same numbers: the motor integrand to
+``PTPOPT_JIT=0`` runs the numpy path and ``PTPOPT_JIT=1`` the compiled loops
+(numba is a dependency; CI installs it). They must give the same numbers: the motor integrand to
 rounding (a few sums in another order), the laws' states and the speed
 bounds to the bit (the same operations in the same order).
 """
@@ -58,7 +58,7 @@ def _both(monkeypatch, fn):
     monkeypatch.setenv(_jit.JIT_ENV, "0")
     a = fn()
     monkeypatch.setenv(_jit.JIT_ENV, "1")
-    assert _jit.enabled()
+    assert _jit.enabled(2)
     b = fn()
     return a, b
 
@@ -196,12 +196,15 @@ def test_compiled_speed_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, arm:
     assert compared >= 2
 
 
-def test_turned_off_by_the_environment(monkeypatch) -> None:
-    """``PTPOPT_JIT=0`` turns the compiled loops off."""
+def test_the_environment_and_the_arm_size_choose_the_path(monkeypatch) -> None:
+    """``PTPOPT_JIT=0`` never compiles, ``1`` always; unset, arms from 3 joints on."""
     monkeypatch.setenv(_jit.JIT_ENV, "0")
-    assert not _jit.enabled()
+    assert not _jit.enabled(2) and not _jit.enabled(7)
     monkeypatch.setenv(_jit.JIT_ENV, "1")
-    assert _jit.enabled()
+    assert _jit.enabled(2) and _jit.enabled(7)
+    monkeypatch.delenv(_jit.JIT_ENV)
+    assert _jit.AUTO_MIN_JOINTS == 3
+    assert not _jit.enabled(2) and _jit.enabled(3) and _jit.enabled(7)
 
 
 def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:

@@ -96,7 +96,7 @@ class Constraints:
         p = self.problem
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
         alpha, h1 = self.unscale(np.atleast_2d(z))
-        if self.amax is None and _jit.enabled():  # the same rows, compiled (limit_rows.py)
+        if self.amax is None and _jit.enabled(p.robot.n_joints):  # compiled (limit_rows.py)
             args = (self.vpk, self.vlim, self.q0, self.lo, self.hi, self.pos)
             return limit_rows(alpha, h1, T, Ta, r, *args)
         a = alpha[..., None]

@@ -38,7 +38,7 @@ def state_function(
 ) -> StateFn:
     """The states of ``K`` candidates on their pieces, as :func:`piecewise_energy` asks them.
 
-    Compiled (:func:`node_states`) when :func:`ptpopt._jit.enabled`, else
+    Compiled (:func:`node_states`) when :func:`ptpopt._jit.enabled` for the arm, else
     :func:`numpy_state_function`; both give the same numbers to the bit.
 
     Args:
@@ -48,7 +48,7 @@ def state_function(
         mix: Added lobe to joint incidence, ``(2 n_free, nj)``: first lobes,
             then second lobes (the numpy path's sum).
     """
-    if not _jit.enabled():
+    if not _jit.enabled(len(vpk)):
         return numpy_state_function(edges, alpha, h1, duration, ref_ratio, ratio, vpk, q0, mix)
     lo, mid = edges[:, :-1], 0.5 * (edges[:, :-1] + edges[:, 1:])
 
