@@ -1,9 +1,11 @@
 """The optional numba compiler behind the search's compiled inner loops.
 
-Three inner loops of the double-trapezoid search are compiled when numba is
-installed: the motor integrand (:mod:`ptpopt.energy.fused`), the laws'
-states at the nodes (:mod:`ptpopt.optimize.double_trapezoid.states`) and
-the speed limits' interval of ``h1`` (:mod:`ptpopt.problem.speed_bounds`).
+Four inner loops of the searches are compiled when numba is installed: the
+motor integrand of the fixed quadrature (:mod:`ptpopt.energy.fused`, which
+the piecewise-linear law's objective uses too), the laws' states at the
+nodes (:mod:`ptpopt.optimize.double_trapezoid.states`), the speed limits'
+interval of ``h1`` (:mod:`ptpopt.problem.speed_bounds`) and the SQP's
+limit rows (:mod:`ptpopt.optimize.double_trapezoid.limit_rows`).
 Each is plain Python at module level, compiled on first use by
 :func:`compiler` (numba is imported then, not with ptpopt), and cached on
 disk by numba, so later processes load it. Each has a numpy twin that
@@ -15,21 +17,29 @@ with.
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
+from .exceptions import InvalidInputError
+
 JIT_ENV = "PTPOPT_JIT"
-"""Environment variable: ``1`` always compiles, ``0`` never (numpy only); unset: by arm size."""
+"""Environment variable: ``1`` (``true``, ``on``, ``yes``) always compiles, ``0`` (``false``,
+``off``, ``no``) never (numpy only); unset or empty: by arm size (:data:`AUTO_MIN_JOINTS`)."""
+
+_ON = ("1", "true", "on", "yes")
+_OFF = ("0", "false", "off", "no")
 
 AUTO_MIN_JOINTS = 3
 """Unless :data:`JIT_ENV` says otherwise, the loops are compiled for arms with this many joints.
 
-numba costs each new process about 0.8 s and 120 MiB to start (measured:
+numba costs each new process about 0.8 s and 100 MiB to start (measured:
 ``python3 -m ptpopt paper``, the 2R's four cases, 0.95 s without, 1.72 s
 with); a 6-joint move saves about half its time (about 0.5 s), a 2R move
 little. So the 2R keeps numpy (and its results to the bit); a 6-joint arm
-breaks even on its first move and gains from the second."""
+about breaks even on its first move in a new process (measured: 1.82 s
+against 1.75 s) and gains on every further one."""
 
 
 def enabled(n_joints: int) -> bool:
@@ -39,10 +49,18 @@ def enabled(n_joints: int) -> bool:
     from :data:`AUTO_MIN_JOINTS` joints on. The choice depends on the arm
     only, so a move gets the same numbers in a program as alone.
     """
-    env = os.environ.get(JIT_ENV, "").strip()
-    if env == "0" or (env != "1" and n_joints < AUTO_MIN_JOINTS):
+    env = setting()
+    if env in _OFF or (env not in _ON and n_joints < AUTO_MIN_JOINTS):
         return False
     return _numba() is not None
+
+
+def setting() -> str:
+    """:data:`JIT_ENV` as set in this process, lower case; refuses an unknown value."""
+    env = os.environ.get(JIT_ENV, "").strip().lower()
+    if env and env not in _ON + _OFF:
+        raise InvalidInputError(f"{JIT_ENV} must be 0 or 1 (or unset), got {env!r}")
+    return env
 
 
 @lru_cache(maxsize=1)
@@ -94,11 +112,17 @@ def compiler(namespace: dict[str, Any], *names: str) -> Callable[[], dict[str, A
     :func:`enabled` first: the getter needs numba.
     """
 
-    @lru_cache(maxsize=1)
+    lock = threading.Lock()
+    done: list[bool] = []
+
     def get() -> dict[str, Any]:
-        njit = _numba().njit(cache=True, nogil=True)
-        for name in names:
-            namespace[name] = njit(namespace[name])
+        with lock:  # two threads' first calls must not compile twice
+            if not done:
+                # error_model="numpy": x / 0 gives inf or nan, as in the numpy twins
+                njit = _numba().njit(cache=True, nogil=True, error_model="numpy")
+                for name in names:
+                    namespace[name] = njit(namespace[name])
+                done.append(True)
         return namespace
 
     return get

@@ -149,6 +149,9 @@ def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple
     fg, Fg, coef, dc, ic = work
     m = f.shape[0]
     G = grid.shape[0]
+    for j in range(m):
+        if f[j] != f[j]:  # a NaN row is NaN, as in numpy
+            return f[j]
     for i in range(m):
         s = 0.0
         for j in range(m):
@@ -250,6 +253,8 @@ def _peak(x: np.ndarray, to_grid: np.ndarray) -> float:
     m = x.shape[0]
     pk = 0.0
     for n in range(m):
+        if x[n] != x[n]:  # NaN stays NaN, as numpy's max
+            return x[n]
         pk = max(pk, abs(x[n]))
     for g in (0, to_grid.shape[1] - 1):
         s = 0.0

@@ -161,7 +161,8 @@ def positive_part(f: np.ndarray, Q: Quadrature, half: np.ndarray) -> np.ndarray:
         Integrals of shape ``f.shape[:-1]``.
     """
     lo, hi = _value_range(f, Q)
-    out = np.where(lo >= 0, f @ Q.w, 0.0)
+    # a row with a NaN is NaN (it read 0: a NaN candidate looked like a free motion)
+    out = np.where((lo >= 0) | np.isnan(lo), f @ Q.w, 0.0)
     mixed = (lo < 0) & (hi > 0)
     if np.any(mixed):
         idx = np.nonzero(mixed)

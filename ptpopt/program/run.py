@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import setting
 from ..energy import PAPER_MODEL
 from ..exceptions import InvalidInputError, PtpoptError
 from ..model.loader import load_robot
@@ -198,10 +199,12 @@ def optimize_program(
     spec = robot_spec if robot_spec is not None else RobotSpec.of(robot)
     ex, remake, owned, threads = _executor(executor, spec, robot, workers)
     opts = dict(optimize_options)
+    jit = setting()  # the workers take the client's choice of compiled loops
 
     def task(k: int, T: float, tag: str = "move") -> MoveTask:
         q0, q1 = tuple(prog.waypoints[k].tolist()), tuple(prog.waypoints[k + 1].tolist())
-        return MoveTask(k, q0, q1, float(T), float(prog.min_duration[k]), opts, spec, threads, tag)
+        T0 = float(prog.min_duration[k])
+        return MoveTask(k, q0, q1, float(T), T0, opts, spec, threads, tag, jit)
 
     runner = _Runner(ex, remake, Journal(None, set()), Progress(0))
     failed = True

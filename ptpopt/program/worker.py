@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import JIT_ENV
 from ..exceptions import PtpoptError
 from ..model.loader import load_robot
 from ..model.robot import THREADS_ENV, Robot
@@ -204,6 +205,9 @@ class MoveTask:
         spec: How to load the robot.
         threads: RNEA threads in the worker (``None``: leave as is).
         tag: What the move is for (``"move"``, or a curve sample ``"curve:1.25"``).
+        jit: The client's ``PTPOPT_JIT`` (:func:`ptpopt._jit.setting`), set in
+            the worker so every move takes the path the client's would
+            (``None``: leave the worker's own).
     """
 
     index: int
@@ -215,6 +219,7 @@ class MoveTask:
     spec: RobotSpec | None
     threads: int | None = 1
     tag: str = "move"
+    jit: str | None = None
 
     @property
     def key(self) -> str:
@@ -270,6 +275,8 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     """
     if task.threads is not None:
         os.environ[THREADS_ENV] = str(task.threads)
+    if task.jit is not None:
+        os.environ[JIT_ENV] = task.jit
     # a worker that no initializer set up (Dask's) has a BLAS team per process:
     # two such workers on two cores oversubscribe them (measured 0.81x the pool)
     blas = single_threaded_blas() if task.threads == 1 else contextlib.nullcontext()

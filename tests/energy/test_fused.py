@@ -101,9 +101,10 @@ def test_compiled_integrand_with_coulomb_steps_and_other_peaks(monkeypatch, chai
     """Friction with a sigmoid on a random chain (Coulomb steps split in numpy on both
     paths), and the search's other peak modes."""
     robot = with_friction(chain_factory(5, 7), b=0.3, c=0.8, sigmoid=(0.4, 30.0, 0.05))
-    for q0, q1 in _moves(robot, 2, seed=3):
+    models = (EnergyModel(), EnergyModel(gearbox="physical", bus="shared"))
+    for (q0, q1), model in zip(_moves(robot, 2, seed=3), models):
         problem = build_problem(robot, q0, q1)
-        obj = BatchObjective(problem)
+        obj = BatchObjective(problem, model=model)
         X = _candidates(problem, 16, seed=5)
         for peaks in (False, True, "nodes"):
             a, b = _both(
@@ -124,7 +125,9 @@ def test_compiled_positive_part_matches_numpy() -> None:
         f[:500] += 3.0  # one-signed rows (the coefficient bound decides)
         f[500:1000] = 1e-3 * rng.normal(size=(500, m)) + 1e-3  # near zero
         f[1000:1100] = 0.0
+        f[1100:1110, 1] = np.nan  # a NaN row is NaN on both paths (numpy's used to read 0)
         want = positive_part(f, Q, 1.0)
+        assert np.isnan(want[1100:1110]).all() and not np.isnan(want[:1100]).any()
         positive = fused_module._compiled()["_positive"]
         rule = tuple(
             np.ascontiguousarray(x)
@@ -133,7 +136,7 @@ def test_compiled_positive_part_matches_numpy() -> None:
         G = len(Q.grid)
         work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
         got = np.array([positive(row, rule, 8, fused_module.SIGN_MARGIN, work) for row in f])
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(f).max())
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.nanmax(np.abs(f)))
 
 
 @pytest.mark.parametrize("arm", ("ur5", "panda"))
@@ -196,6 +199,35 @@ def test_compiled_speed_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, arm:
     assert compared >= 2
 
 
+def test_compiled_speed_bounds_of_several_joints_far_from_the_limits(monkeypatch) -> None:
+    """Where no position limit can bind, ``h1_bounds`` of all free joints at once returns
+    the compiled interval (the numpy code is not reached), numpy's to the bit; split
+    times at the ends of their range (0 and T: divisions by zero) agree too."""
+    from ptpopt.problem import reference
+
+    robot = ptpopt.load_robot("ur5")
+    mid = 0.5 * (robot.lower + robot.upper)
+    problem = build_problem(robot, mid, mid + np.array([0.4, -0.3, 0.25, 0.2, -0.35, 0.3]))
+    nf = len(problem.free)
+    assert nf >= 4
+    A = np.random.default_rng(3).uniform(0.01, 0.99, (40, nf)) * problem.duration
+    ends = np.array([[0.0] * nf, [problem.duration] * nf])
+    monkeypatch.setenv(_jit.JIT_ENV, "0")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want, want_ends = problem.h1_bounds(problem.free, A), problem.h1_bounds(problem.free, ends)
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        got_ends = problem.h1_bounds(problem.free, ends)
+
+    def numpy_path(*args, **kwargs):
+        raise AssertionError("the numpy code ran")
+
+    monkeypatch.setattr(reference, "double_trapezoid_breakpoints", numpy_path)
+    got = problem.h1_bounds(problem.free, A)
+    for w, g in zip(want + want_ends, got + got_ends):
+        assert np.array_equal(w, g, equal_nan=True)
+
+
 def test_the_environment_and_the_arm_size_choose_the_path(monkeypatch) -> None:
     """``PTPOPT_JIT=0`` never compiles, ``1`` always; unset, arms from 3 joints on."""
     monkeypatch.setenv(_jit.JIT_ENV, "0")
@@ -205,6 +237,11 @@ def test_the_environment_and_the_arm_size_choose_the_path(monkeypatch) -> None:
     monkeypatch.delenv(_jit.JIT_ENV)
     assert _jit.AUTO_MIN_JOINTS == 3
     assert not _jit.enabled(2) and _jit.enabled(3) and _jit.enabled(7)
+    monkeypatch.setenv(_jit.JIT_ENV, "Off")
+    assert not _jit.enabled(7)
+    monkeypatch.setenv(_jit.JIT_ENV, "maybe")
+    with pytest.raises(ptpopt.InvalidInputError, match="PTPOPT_JIT must be 0 or 1"):
+        _jit.enabled(7)
 
 
 def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:

@@ -350,6 +350,47 @@ def test_a_move_in_an_uninitialised_worker_runs_with_one_blas_thread(robot, monk
         assert rec["success"] and res is not None and len(entered) == expect
 
 
+def test_a_worker_takes_the_clients_choice_of_compiled_loops(robot, monkeypatch) -> None:
+    """A move task carries the client's ``PTPOPT_JIT``; the worker runs with it, whatever
+    its own environment says (a Dask worker started elsewhere)."""
+    import importlib
+
+    from ptpopt.problem import build_problem
+    from ptpopt.program import RobotSpec
+    from ptpopt.program.engine import InlineExecutor
+    from ptpopt.program.worker import MoveTask
+
+    seen = []
+    worker = importlib.import_module("ptpopt.program.worker")
+    real = worker.optimize
+
+    def spy(*args, **kwargs):
+        seen.append(os.environ.get("PTPOPT_JIT"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(worker, "optimize", spy)
+    monkeypatch.setenv("PTPOPT_JIT", "0")
+    spec = RobotSpec.of(robot)
+    T = build_problem(robot, np.array(W[0]), np.array(W[1])).duration
+    task = MoveTask(0, tuple(W[0]), tuple(W[1]), T, T, OPTS, spec, 1, "move", "1")
+    rec, _ = worker.solve_move(task, robot)
+    assert rec["success"] and seen == ["1"]
+    run = importlib.import_module("ptpopt.program.run")
+    made = []
+
+    def recording(*args, **kwargs):
+        made.append(MoveTask(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(run, "MoveTask", recording)
+    for client in ("0", "1"):
+        monkeypatch.setenv("PTPOPT_JIT", client)
+        seen.clear()
+        made.clear()
+        optimize_program(robot, W[:2], executor=InlineExecutor(), **OPTS)
+        assert seen == [client] and [t.jit for t in made] == [client]
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
 def test_a_worker_keeps_its_arrays_on_the_heap_where_dask_asks_for_trimming() -> None:
     """Dask's nanny sets MALLOC_TRIM_THRESHOLD_, which turns every 1 MB array into an

@@ -9,7 +9,7 @@ acceleration) and each node as ``q_s + v_s s + a s^2 / 2``. In numpy that
 is two broadcast lobe evaluations over ``(K, 2P, 2 n_free)`` arrays and a
 dozen more operations; :func:`node_states` does the same arithmetic per
 piece in one compiled loop (numba, see :mod:`ptpopt._jit`), and the search
-uses it when numba is there. The tests compare both to rounding.
+uses it when numba is there. The tests compare both to the bit.
 """
 
 from __future__ import annotations
