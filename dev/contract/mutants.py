@@ -748,7 +748,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "compiled_speed_bound_reference_dropped",
         "ptpopt/problem/speed_bounds.py",
-        ("cc = vpk[c] * _lobe_speed(t, 0.0, T, ref_ratio, 1.0)", "cc = 0.0"),
+        ("cc = vpk[c] * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]", "cc = 0.0"),
         ("tests/energy/test_fused.py",),
         "the compiled speed interval of h1 forgets the reference's own speed",
     ),

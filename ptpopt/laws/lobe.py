@@ -49,3 +49,24 @@ def lobe(
     )
     a = ((tau >= 0) & (tau < r)) * slope - ((rest > 0) & (rest <= r)) * slope
     return d, v, a
+
+
+def lobe_at(
+    t: float, start: float, length: float, ratio: float, height: float
+) -> tuple[float, float, float]:
+    """:func:`lobe` at one time, operation for operation (so to the bit).
+
+    Plain scalar Python, written for the compiled search loops
+    (:mod:`ptpopt._jit` compiles it where they call it); as slow as any
+    Python elsewhere. Same arguments and returns as :func:`lobe`.
+    """
+    tau = t - start
+    r = ratio * length
+    rest = length - tau
+    slope = height / r
+    rise = min(max(tau, 0.0), r)
+    fall = min(max(r - rest, 0.0), r)
+    v = (rise - fall) / r * height
+    d = slope * (0.5 * (rise * rise - fall * fall) + r * max(min(tau, length) - r, 0.0))
+    a = (slope if (tau >= 0 and tau < r) else 0.0) - (slope if (rest > 0 and rest <= r) else 0.0)
+    return d, v, a

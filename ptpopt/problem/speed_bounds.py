@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import call, compiler
+from ..laws.lobe import lobe_at
 
 __all__ = ["speed_interval"]
 
@@ -56,16 +57,6 @@ def speed_interval(
     return lb.reshape(a.shape), ub.reshape(a.shape)
 
 
-def _lobe_speed(t: float, start: float, length: float, ratio: float, height: float) -> float:
-    # the speed of ptpopt.laws.lobe.lobe, operation for operation
-    tau = t - start
-    r = ratio * length
-    rest = length - tau
-    rise = min(max(tau, 0.0), r)
-    fall = min(max(r - rest, 0.0), r)
-    return (rise - fall) / r * height
-
-
 def _rows(
     alpha: np.ndarray,
     T: float,
@@ -100,8 +91,8 @@ def _rows(
             dn_max = -np.inf
             for b in range(tb.shape[0]):
                 t = tb[b]
-                s = _lobe_speed(t, 0.0, al, r, 1.0) + _lobe_speed(t, al, T - al, r, -h2)
-                cc = vpk[c] * _lobe_speed(t, 0.0, T, ref_ratio, 1.0)
+                s = lobe_at(t, 0.0, al, r, 1.0)[1] + lobe_at(t, al, T - al, r, -h2)[1]
+                cc = vpk[c] * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]
                 # as reference._interval: low <= cc + h s <= high
                 if s > 1e-14:
                     up = (high - cc) / s
@@ -119,4 +110,4 @@ def _rows(
     return lb, ub
 
 
-_compiled = compiler(globals(), "_lobe_speed", "_rows")
+_compiled = compiler(globals(), "lobe_at", "_rows")

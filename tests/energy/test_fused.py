@@ -17,6 +17,7 @@ from ptpopt.energy import EnergyModel, quadrature
 from ptpopt.energy import fused as fused_module
 from ptpopt.energy.quadrature import positive_part
 from ptpopt.laws.double_trapezoid import double_trapezoid_breakpoints
+from ptpopt.optimize.double_trapezoid import states as states_module
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
 from ptpopt.optimize.double_trapezoid.states import node_states, numpy_state_function
 from ptpopt.problem import build_problem
@@ -137,6 +138,25 @@ def test_compiled_positive_part_matches_numpy() -> None:
         work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
         got = np.array([positive(row, rule, 8, fused_module.SIGN_MARGIN, work) for row in f])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.nanmax(np.abs(f)))
+
+
+def test_the_scalar_lobe_is_the_vectorised_lobe_to_the_bit() -> None:
+    """``lobe_at`` (the compiled loops' lobe) against ``lobe``, phase by phase and at the
+    breakpoints, as plain Python and compiled."""
+    from ptpopt.laws.lobe import lobe, lobe_at
+
+    rng = np.random.default_rng(5)
+    start, length = rng.uniform(-1, 1, 400), rng.uniform(0.1, 2, 400)
+    ratio, height = rng.uniform(0.05, 0.5, 400), rng.normal(size=400)
+    r = ratio * length
+    t = start + np.choose(rng.integers(0, 6, 400), [-r, 0 * r, 0.5 * r, r, length - r, length])
+    t[:100] = start[:100] + rng.uniform(-0.5, 1.5, 100) * length[:100]
+    want = lobe(t, start, length, ratio, height)
+    compiled = states_module._compiled()["lobe_at"]
+    for fn in (lobe_at, compiled):
+        got = np.array([fn(*args) for args in zip(t, start, length, ratio, height)]).T
+        for w, g in zip(want, got):
+            assert np.array_equal(w, g)
 
 
 @pytest.mark.parametrize("arm", ("ur5", "panda"))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._jit import call, compiler
+from ...laws.lobe import lobe_at
 
 __all__ = ["limit_rows"]
 
@@ -61,29 +62,14 @@ def limit_rows(
     )
 
 
-def _lobe(
-    t: float, start: float, length: float, ratio: float, height: float
-) -> tuple[float, float]:
-    # displacement and speed of ptpopt.laws.lobe.lobe, operation for operation
-    tau = t - start
-    r = ratio * length
-    rest = length - tau
-    slope = height / r
-    rise = min(max(tau, 0.0), r)
-    fall = min(max(r - rest, 0.0), r)
-    v = (rise - fall) / r * height
-    d = slope * (0.5 * (rise * rise - fall * fall) + r * max(min(tau, length) - r, 0.0))
-    return d, v
-
-
 def _state(
     t: float, T: float, Ta: float, r: float, al: float, h: float, vpk: float, q0: float
 ) -> tuple[float, float]:
     # position and speed of one joint: reference plus h1 times the unit double trapezoid
     h2 = 1.0 * al / (T - al)
-    d1, v1 = _lobe(t, 0.0, al, r, 1.0)
-    d2, v2 = _lobe(t, al, T - al, r, -h2)
-    dref, unit = _lobe(t, 0.0, T, Ta / T, 1.0)
+    d1, v1, _ = lobe_at(t, 0.0, al, r, 1.0)
+    d2, v2, _ = lobe_at(t, al, T - al, r, -h2)
+    dref, unit, _ = lobe_at(t, 0.0, T, Ta / T, 1.0)
     return q0 + vpk * dref + h * (d1 + d2), vpk * unit + h * (v1 + v2)
 
 
@@ -160,4 +146,4 @@ def _rows(
     return out
 
 
-_compiled = compiler(globals(), "_lobe", "_state", "_rows")
+_compiled = compiler(globals(), "lobe_at", "_state", "_rows")

@@ -19,7 +19,7 @@ import numpy as np
 from ... import _jit
 from ..._jit import call, compiler
 from ...energy import StateFn
-from ...laws.lobe import lobe
+from ...laws.lobe import lobe, lobe_at
 
 __all__ = ["node_states", "numpy_state_function", "state_function"]
 
@@ -149,22 +149,6 @@ def node_states(
     )
 
 
-def _lobe(
-    t: float, start: float, length: float, ratio: float, height: float
-) -> tuple[float, float, float]:
-    # ptpopt.laws.lobe.lobe for one time, operation for operation
-    tau = t - start
-    r = ratio * length
-    rest = length - tau
-    slope = height / r
-    rise = min(max(tau, 0.0), r)
-    fall = min(max(r - rest, 0.0), r)
-    v = (rise - fall) / r * height
-    d = slope * (0.5 * (rise * rise - fall * fall) + r * max(min(tau, length) - r, 0.0))
-    a = (slope if (tau >= 0 and tau < r) else 0.0) - (slope if (rest > 0 and rest <= r) else 0.0)
-    return d, v, a
-
-
 def _states(
     t: np.ndarray,
     lo: np.ndarray,
@@ -194,8 +178,8 @@ def _states(
         for p in range(P):
             t0 = lo[k, p]
             tm = mid[k, p]
-            d0, v0, _ = _lobe(t0, 0.0, T, ref_ratio, 1.0)
-            _, _, a0 = _lobe(tm, 0.0, T, ref_ratio, 1.0)
+            d0, v0, _ = lobe_at(t0, 0.0, T, ref_ratio, 1.0)
+            _, _, a0 = lobe_at(tm, 0.0, T, ref_ratio, 1.0)
             for j in range(nj):
                 added_d[j] = 0.0
                 added_v[j] = 0.0
@@ -208,8 +192,8 @@ def _states(
                         st, ln, ht = 0.0, al, h1[k, f]
                     else:
                         st, ln, ht = al, T - al, -h1[k, f] * al / (T - al)
-                    d, vv, _ = _lobe(t0, st, ln, ratio, ht)
-                    _, _, aa = _lobe(tm, st, ln, ratio, ht)
+                    d, vv, _ = lobe_at(t0, st, ln, ratio, ht)
+                    _, _, aa = lobe_at(tm, st, ln, ratio, ht)
                     j = free[f]
                     added_d[j] += d
                     added_v[j] += vv
@@ -228,4 +212,4 @@ def _states(
     return q, v, a
 
 
-_compiled = compiler(globals(), "_lobe", "_states")
+_compiled = compiler(globals(), "lobe_at", "_states")
