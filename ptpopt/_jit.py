@@ -16,12 +16,14 @@ with.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
+from . import _threads
 from .exceptions import InvalidInputError
 
 JIT_ENV = "PTPOPT_JIT"
@@ -69,6 +71,12 @@ def _numba() -> Any:
         import numba
     except ImportError:
         return None
+    # numba's first compile or cache load imports scipy.linalg.cython_blas
+    # (numba.np.linalg.ensure_blas), and with it scipy's own OpenBLAS: load it
+    # now, so that an open single_threaded_blas block holds it too
+    with contextlib.suppress(ImportError):
+        import scipy.linalg.cython_blas  # noqa: F401
+    _threads.hold_loaded()
     return numba
 
 

@@ -51,9 +51,10 @@ from scipy.optimize import minimize
 
 import ptpopt
 from ptpopt import load_robot, optimize
+from ptpopt._threads import SMALL_BATCH
 from ptpopt.energy import DEFAULT_NODES, DriveArrays, energy
 from ptpopt.laws import DoubleTrapezoid, SumLaw, Trajectory
-from ptpopt.model.robot import PARALLEL_MIN_BATCH, _n_threads
+from ptpopt.model.robot import _n_threads
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
 from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import ALPHA_RANGE, build_problem
@@ -257,13 +258,15 @@ def bench_throughput(
         obj(X, m)  # warm-up
         t, _ = median_time(lambda m=m: obj(X, m), repeat)
         S = K * pieces * m
-        threads = _n_threads() if S >= PARALLEL_MIN_BATCH else 1
+        team = _n_threads() if S >= SMALL_BATCH else 1
         Q = np.asfortranarray(rng.uniform(-1, 1, (model.nq, S)))
         V = np.asfortranarray(rng.uniform(-1, 1, (model.nv, S)))
         A = np.asfortranarray(rng.uniform(-1, 1, (model.nv, S)))
         cols = (Q, V, A, np.empty((model.nv, S), order="F"))
-        t_floor = _rnea_floor(pool, threads, cols, max(3, repeat))
         t_floor1 = _rnea_floor(pool, 1, cols, max(3, repeat))
+        t_team = _rnea_floor(pool, team, cols, max(3, repeat)) if team > 1 else t_floor1
+        # rnea_columns runs the faster of one thread and the team (ptpopt._threads)
+        threads, t_floor = (team, t_team) if t_team < t_floor1 else (1, t_floor1)
         out["nodes"][m] = {
             "time_s": t,
             "candidates_per_s": K / t,

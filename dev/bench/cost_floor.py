@@ -7,11 +7,12 @@ For each arm, on the seeded random moves of ``dev/bench/bench_arms.py`` (seed
    ``Robot.rnea_columns``): on a large batch with every core (the unit of
    the targets of issues 11 and 27, as ``bench_arms.py`` measures it), and
    at the batch sizes the search uses (one candidate, one 11-candidate
-   gradient) on one thread, which is how the search runs them (below
-   ``PARALLEL_MIN_BATCH``; measured in optimize(), two threads on those
-   batches made the search 1.36x slower: waking the second thread costs
-   more than it saves); also with ``rotor_model="armature"`` (rotor inertia
-   on the diagonal only), to show what the exact rotor bodies cost;
+   gradient) on one thread and on every core (``rnea_columns`` runs the
+   faster of the two, as it measures them: ``ptpopt._threads``; with
+   OpenBLAS held to one thread in the search, two threads take about 0.6x
+   the time on an idle 2-core machine); also with
+   ``rotor_model="armature"`` (rotor inertia on the diagonal only), to show
+   what the exact rotor bodies cost;
 2. per move, median over the valid moves: wall time, energy evaluations
    (``Result.nfev``), inverse-dynamics samples computed, and the time those
    samples take at the search's batch sizes (a floor for any search that
@@ -49,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_arms  # noqa: E402
 
 import ptpopt  # noqa: E402
+from ptpopt.model.robot import _n_threads  # noqa: E402
 
 TARGET_SAMPLES = 150_000
 """The median target of issues 11 and 27, in inverse-dynamics samples' worth of time."""
@@ -146,11 +148,14 @@ def main(argv: list[str] | None = None) -> int:
             armature = ptpopt.load_robot(arm_name, rotor_model="armature") if arm_name else None
             print(f"\n{arm} ({robot.n_joints} joints, {robot.model.njoints - 1} Pinocchio joints)")
             print(f"  one sample, large batch, all cores (the target's unit): {unit * 1e9:6.0f} ns")
+            team = _n_threads()
             for n in (124, 1364):
-                line = f"  one sample, batch {n:5d}, 1 thread (as the search): "
-                line += f"{per_sample(robot, n, 1) * 1e9:7.0f} ns"
+                one = per_sample(robot, n, 1)
+                line = f"  one sample, batch {n:5d}, 1 thread: {one * 1e9:5.0f} ns"
                 if armature is not None:
-                    line += f"  (armature rotors {per_sample(armature, n, 1) * 1e9:5.0f} ns)"
+                    line += f" (armature rotors {per_sample(armature, n, 1) * 1e9:5.0f} ns)"
+                if team > 1:
+                    line += f"; {team} threads: {per_sample(robot, n, team) * 1e9:5.0f} ns"
                 print(line)
             moves = bench_arms.random_moves(robot, args.moves, args.seed)
             ptpopt.optimize(robot, *moves[0])  # warm-up, before the meter
@@ -201,16 +206,16 @@ _COST: dict[tuple[int, int, int], float] = {}
 
 
 def per_sample_cache(robot: Any, calls: list[int]) -> float:
-    """Time of the RNEA calls ``calls`` (their batch sizes) on one thread, from a small table."""
-    from ptpopt.model.robot import PARALLEL_MIN_BATCH, _n_threads
+    """Time of the RNEA calls ``calls`` (their batch sizes) as the search runs them (a table)."""
+    from ptpopt._threads import SMALL_BATCH
 
     total = 0.0
     for n in calls:
         size = 1 << max(0, int(np.ceil(np.log2(max(n, 1)))))  # nearest power of two above
-        threads = _n_threads() if n >= PARALLEL_MIN_BATCH else 1  # as rnea_columns runs it
-        key = (id(robot), size, threads)
-        if key not in _COST:
-            _COST[key] = per_sample(robot, size, threads, repeat=10)
+        team = _n_threads() if n >= SMALL_BATCH else 1
+        key = (id(robot), size, team)
+        if key not in _COST:  # rnea_columns runs the faster of one thread and the team
+            _COST[key] = min(per_sample(robot, size, k, repeat=10) for k in {1, team})
         total += n * _COST[key]
     return total
 

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.polynomial import legendre as L
 
+from .._threads import single_threaded_blas
 from ..exceptions import InvalidInputError
 from . import fused
 from .electrical import (
@@ -426,15 +427,18 @@ def energy(
             isinstance(tol, (int, float, np.floating)) and not isinstance(tol, bool) and tol >= 0
         ):
             raise InvalidInputError(f"{name} must be a number >= 0, got {tol!r}")
-    edges = _edges(robot, trajectory, model)
 
     def state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return trajectory.at_time(t)
 
-    if not adaptive:
-        res = piecewise_energy(robot, edges[None], state, nodes=nodes, peaks="refined", model=model)
-        return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
-    res, err = _adaptive_energy(robot, edges, state, quadrature(nodes), model, atol, rtol)
+    with single_threaded_blas():  # the same numbers on any core count (ptpopt._threads)
+        edges = _edges(robot, trajectory, model)
+        if not adaptive:
+            res = piecewise_energy(
+                robot, edges[None], state, nodes=nodes, peaks="refined", model=model
+            )
+            return breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
+        res, err = _adaptive_energy(robot, edges, state, quadrature(nodes), model, atol, rtol)
     bd = breakdown_from_arrays(robot, {k: v[0] for k, v in res.items()}, model)
     return dataclasses.replace(bd, error_estimate=err)
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .._threads import SMALL_BATCH, RneaThreads
 from ..exceptions import (
     InvalidInputError,
     JointLimitViolation,
@@ -30,9 +31,6 @@ from ..exceptions import (
     URDFError,
 )
 from .drives import FRICTION_FIELDS, Drive
-
-PARALLEL_MIN_BATCH = 4096
-"""Batches smaller than this run RNEA on one thread (waking a team costs more)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +139,10 @@ class Robot:
         return pin.ModelPool(self.model, _n_threads())
 
     @cached_property
+    def _threads(self) -> RneaThreads:
+        return RneaThreads()
+
+    @cached_property
     def _data(self) -> Any:
         return self.model.createData()
 
@@ -190,20 +192,18 @@ class Robot:
         """Unchecked batched RNEA on column-major arrays ``(n_joints, n)``.
 
         The inner loop of the energy evaluation: one call into Pinocchio's
-        C++ (``rneaInParallel``) for all samples. No validation.
+        C++ (``rneaInParallel``) for all samples, on the threads that
+        :class:`ptpopt._threads.RneaThreads` picks (the torques do not depend
+        on them). No validation.
         """
         n = q.shape[1]
         out = np.empty((self.n_joints, n), order="F")
         if n == 0:
             return out
-        pin.rneaInParallel(
-            _n_threads() if n >= PARALLEL_MIN_BATCH else 1,
-            self._pool,
-            np.asfortranarray(q),
-            np.asfortranarray(v),
-            np.asfortranarray(a),
-            out,
-        )
+        q, v, a = (np.asfortranarray(x) for x in (q, v, a))
+        team = min(_n_threads(), self._pool.size()) if n >= SMALL_BATCH else 1
+        # the same torques on any number of threads: the choice moves the time only
+        self._threads.run(n, team, lambda k: pin.rneaInParallel(k, self._pool, q, v, a, out))
         return out
 
     def mass_matrix(self, q: Any) -> np.ndarray:

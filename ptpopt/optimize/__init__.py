@@ -27,6 +27,7 @@ import dataclasses
 import time
 from typing import Any
 
+from .._threads import single_threaded_blas
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
 from ..model.robot import Robot
@@ -148,15 +149,17 @@ def optimize(
     t_start = time.perf_counter()
     solver = get_solver(law)
     options = law_options_for(solver, law_options)
-    run = prepare(
-        robot, q_start, q_goal, law=law, accel_fraction=accel_fraction, accel_time=accel_time,
-        accel_ratio=accel_ratio, optimize_stationary=optimize_stationary, nodes=nodes,
-        collision=collision, obstacles=obstacles, min_clearance=min_clearance,
-        energy_model=energy_model, t_start=t_start, duration=duration, law_options=options,
-    )  # fmt: skip
-    found = check_reference(run)
-    if found is None:
-        found = solver.solve(run, run.law_options)
-    else:  # the search did not run
-        found = dataclasses.replace(found, options={**found.options, **solver.not_run})
-    return run.result(found)
+    with single_threaded_blas():  # faster here, and the same numbers on any core count
+        run = prepare(
+            robot, q_start, q_goal, law=law, accel_fraction=accel_fraction,
+            accel_time=accel_time, accel_ratio=accel_ratio,
+            optimize_stationary=optimize_stationary, nodes=nodes, collision=collision,
+            obstacles=obstacles, min_clearance=min_clearance, energy_model=energy_model,
+            t_start=t_start, duration=duration, law_options=options,
+        )  # fmt: skip
+        found = check_reference(run)
+        if found is None:
+            found = solver.solve(run, run.law_options)
+        else:  # the search did not run
+            found = dataclasses.replace(found, options={**found.options, **solver.not_run})
+        return run.result(found)

@@ -25,11 +25,11 @@ from typing import Any
 import numpy as np
 
 from .._jit import JIT_ENV
+from .._threads import single_threaded_blas
 from ..exceptions import PtpoptError
 from ..model.loader import load_robot
 from ..model.robot import THREADS_ENV, Robot
 from ..optimize import optimize
-from ..optimize.piecewise_linear import single_threaded_blas
 from ..version import __version__
 
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", THREADS_ENV)

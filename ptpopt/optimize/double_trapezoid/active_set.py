@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ... import _jit
+from ..._threads import single_threaded_blas
 from ...laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
 from ...laws.lobe import lobe
 from ...problem import ALPHA_RANGE, SPEED_MARGIN, PTPProblem
@@ -459,14 +460,15 @@ def slsqp_polish(
         {"type": "ineq", "fun": lambda z: G @ z + g, "jac": lambda z: G},
         *(extra or []),
     ]
-    sol = minimize(
-        sobj.fun,
-        z0,
-        jac=sobj.grad,
-        method="SLSQP",
-        constraints=constraints,
-        options={"maxiter": min(maxiter, CELL_ITER), "ftol": 1e-12},
-    )
+    with single_threaded_blas():  # also holds scipy's own OpenBLAS, loaded with minimize
+        sol = minimize(
+            sobj.fun,
+            z0,
+            jac=sobj.grad,
+            method="SLSQP",
+            constraints=constraints,
+            options={"maxiter": min(maxiter, CELL_ITER), "ftol": 1e-12},
+        )
     return np.asarray(sol.x, dtype=float), int(sol.nit), str(sol.message)
 
 

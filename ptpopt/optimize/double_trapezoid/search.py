@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._threads import single_threaded_blas
 from ...energy import (
     DEFAULT_NODES,
     PAPER_MODEL,
@@ -265,14 +266,15 @@ def _joint_polish(
         E = obj(Z.reshape(-1, nf, 2), nodes) / scale
         return float(E[0]), (E[1:] - E[0]) / hs
 
-    sol = minimize(
-        fun_grad,
-        x0.ravel(),
-        jac=True,
-        method="L-BFGS-B",
-        bounds=list(zip(lower, upper)),
-        options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-8},
-    )
+    with single_threaded_blas():  # also holds scipy's own OpenBLAS, loaded with minimize
+        sol = minimize(
+            fun_grad,
+            x0.ravel(),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=list(zip(lower, upper)),
+            options={"maxiter": maxiter, "ftol": 1e-10, "gtol": 1e-8},
+        )
     sol.x = np.clip(sol.x, lower, upper)
     return sol
 

@@ -54,7 +54,6 @@ direct transcription's start), :mod:`.fast` (the fast search),
 from .knots import knot_times
 from .objective import KnotObjective
 from .options import DEFAULT_KNOTS, FAST_MAX_TIME, MAX_KNOTS, SEARCHES, PiecewiseLinearOptions
-from .slsqp import single_threaded_blas
 from .solver import solve
 from .start import FELL_BACK
 
@@ -67,6 +66,5 @@ __all__ = [
     "KnotObjective",
     "PiecewiseLinearOptions",
     "knot_times",
-    "single_threaded_blas",
     "solve",
 ]

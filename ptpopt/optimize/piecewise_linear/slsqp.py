@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..._threads import single_threaded_blas
 from ...collision import clearance_issue
 from ...collision.clearance import SAMPLE_MARGIN
 from ...energy import PAPER_MODEL, EnergyModel
@@ -27,47 +25,6 @@ from .objective import KnotObjective
 
 FD_STEP = 1e-7
 """Forward-difference step of the gradient, relative to each joint's speed limit."""
-
-
-_BLAS_SYMBOLS = (
-    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-    ("openblas_get_num_threads", "openblas_set_num_threads"),
-    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-)
-
-
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Run the block with every loaded OpenBLAS on one thread (restored after).
-
-    SLSQP's subproblems are tiny; with a multi-threaded OpenBLAS each of its
-    LAPACK calls pays a thread wake-up, measured 75x slower on 2 cores. This
-    is what ``threadpoolctl`` does, for OpenBLAS only and without the
-    dependency; where the libraries cannot be found (not Linux) it does
-    nothing.
-    """
-    saved: list[tuple[Any, int]] = []
-    try:
-        with open("/proc/self/maps") as fh:
-            paths = {line.split()[-1] for line in fh if "openblas" in line.lower()}
-    except OSError:
-        paths = set()
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for get, put in _BLAS_SYMBOLS:
-            if hasattr(lib, get) and hasattr(lib, put):
-                saved.append((getattr(lib, put), int(getattr(lib, get)())))
-                getattr(lib, put)(1)
-                break
-    try:
-        yield
-    finally:
-        for put, n in saved:
-            put(n)
 
 
 def solve_phase(
