@@ -111,13 +111,22 @@ def _interrupted(exc: BaseException) -> bool:
     return False
 
 
-def compiler(namespace: dict[str, Any], *names: str) -> Callable[[], dict[str, Any]]:
+def compiler(
+    namespace: dict[str, Any], *names: str, inline: tuple[str, ...] = ()
+) -> Callable[[], dict[str, Any]]:
     """A getter that compiles ``namespace[name]`` for each name, in place, on its first call.
 
     The functions are module-level (so numba can cache them); compiling
     rebinds each name to its compiled dispatcher before any of them runs, so
     a compiled function that calls another sees the compiled one. Call
     :func:`enabled` first: the getter needs numba.
+
+    ``inline``: helpers compiled into their callers (numba's
+    ``inline="always"``). A call of a compiled function that takes arrays
+    counts references to each (atomic operations); for a helper called per
+    row with a dozen arrays that cost more than its arithmetic (the fused
+    integrand: 93 ms against 77 ms inlined, ``dev/bench/cost_floor.py``'s
+    move). Inlining changes no operation, so no result.
     """
 
     lock = threading.Lock()
@@ -127,9 +136,11 @@ def compiler(namespace: dict[str, Any], *names: str) -> Callable[[], dict[str, A
         with lock:  # two threads' first calls must not compile twice
             if not done:
                 # error_model="numpy": x / 0 gives inf or nan, as in the numpy twins
-                njit = _numba().njit(cache=True, nogil=True, error_model="numpy")
+                nb = _numba()
+                njit = nb.njit(cache=True, nogil=True, error_model="numpy")
+                helper = nb.njit(inline="always", nogil=True, error_model="numpy")
                 for name in names:
-                    namespace[name] = njit(namespace[name])
+                    namespace[name] = (helper if name in inline else njit)(namespace[name])
                 done.append(True)
         return namespace
 

@@ -146,7 +146,7 @@ def _legval(x: float, c: np.ndarray) -> float:
 def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple) -> float:
     # int_{-1}^{1} max(p, 0) of the node interpolant p of f (as quadrature.positive_part)
     w, grid, to_grid, to_grid_int, to_coef, integ, der_coef = rule
-    fg, Fg, coef, dc, ic = work
+    fg, coef, dc, ic = work
     m = f.shape[0]
     G = grid.shape[0]
     for j in range(m):
@@ -167,15 +167,20 @@ def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple
         return s
     if coef[0] + rest < -margin * rest:  # negative everywhere
         return 0.0
+    if m == 2 and coef[1] != 0:  # a line: its one root, where the grid's search ends too
+        c0 = coef[0]
+        c1 = coef[1]
+        r = min(1.0, max(-1.0, -c0 / c1))
+        if c1 > 0:  # int_r^1 (c0 + c1 x) dx
+            return c0 * (1.0 - r) + 0.5 * c1 * (1.0 - r * r)
+        return c0 * (r + 1.0) + 0.5 * c1 * (r * r - 1.0)
     lo = np.inf
     hi = -np.inf
     for j in range(m):
         lo = min(lo, f[j])
         hi = max(hi, f[j])
     for g in range(G):
-        s = 0.0
-        for j in range(m):
-            s += f[j] * to_grid[j, g]
+        s = _grid_value(f, to_grid, g)
         fg[g] = s
         lo = min(lo, s)
         hi = max(hi, s)
@@ -186,11 +191,6 @@ def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple
         return s
     if not hi > 0:
         return 0.0
-    for g in range(G):
-        s = 0.0
-        for j in range(m):
-            s += f[j] * to_grid_int[j, g]
-        Fg[g] = s
     for i in range(m):
         s = 0.0
         for j in range(m):
@@ -201,17 +201,32 @@ def _positive(f: np.ndarray, rule: tuple, steps: int, margin: float, work: tuple
         for j in range(m):
             s += coef[j] * integ[j, i]
         ic[i] = s
+    # the grid intervals' integrals, summed run by run: over a run of intervals where the
+    # power stays >= 0 the sum telescopes to the antiderivative's change, so it is read
+    # at the runs' ends only (at a grid point, or at a root as in numpy)
     total = 0.0
+    start = _grid_value(f, to_grid_int, 0) if fg[0] >= 0 else 0.0
     for g in range(G - 1):
         f0 = fg[g]
         f1 = fg[g + 1]
         p0 = f0 >= 0
-        if p0 and f1 >= 0:
-            total += Fg[g + 1] - Fg[g]
-        elif p0 != (f1 >= 0):
+        if p0 != (f1 >= 0):
             Fr = _legval(_root(grid[g], grid[g + 1], f0, f1, coef, dc, steps), ic)
-            total += (Fr - Fg[g]) if p0 else (Fg[g + 1] - Fr)
+            if p0:
+                total += Fr - start
+            else:
+                start = Fr
+    if fg[G - 1] >= 0:
+        total += _grid_value(f, to_grid_int, G - 1) - start
     return total
+
+
+def _grid_value(f: np.ndarray, to_grid: np.ndarray, g: int) -> float:
+    # the node interpolant (or its antiderivative, with to_grid_int) at grid point g
+    s = 0.0
+    for j in range(f.shape[0]):
+        s += f[j] * to_grid[j, g]
+    return s
 
 
 def _root(
@@ -257,10 +272,7 @@ def _peak(x: np.ndarray, to_grid: np.ndarray) -> float:
             return x[n]
         pk = max(pk, abs(x[n]))
     for g in (0, to_grid.shape[1] - 1):
-        s = 0.0
-        for n in range(m):
-            s += x[n] * to_grid[n, g]
-        pk = max(pk, abs(s))
+        pk = max(pk, abs(_grid_value(x, to_grid, g)))
     return pk
 
 
@@ -285,7 +297,7 @@ def _integrals(
     cur, volt = np.empty((R, nj, m)), np.empty((R, nj, m))
     peak = np.empty((R, nj, 2))
     power, busp = np.empty(m), np.empty(m)
-    work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+    work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
     for r in range(R):
         h = half[r]
         busp[:] = 0.0
@@ -319,4 +331,14 @@ def _integrals(
     return pos, copper, em, fric, bus, cur, volt, peak
 
 
-_compiled = compiler(globals(), "_legval", "_root", "_positive", "_friction", "_peak", "_integrals")
+_compiled = compiler(
+    globals(),
+    "_legval",
+    "_root",
+    "_grid_value",
+    "_positive",
+    "_friction",
+    "_peak",
+    "_integrals",
+    inline=("_legval", "_root", "_grid_value", "_positive", "_friction", "_peak"),
+)

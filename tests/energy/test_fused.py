@@ -135,7 +135,7 @@ def test_compiled_positive_part_matches_numpy() -> None:
             for x in (Q.w, Q.grid, Q.to_grid, Q.to_grid_int, Q.to_coef, Q.integ, Q.der_coef)
         )
         G = len(Q.grid)
-        work = (np.empty(G), np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+        work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
         got = np.array([positive(row, rule, 8, fused_module.SIGN_MARGIN, work) for row in f])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.nanmax(np.abs(f)))
 
