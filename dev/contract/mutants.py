@@ -766,6 +766,47 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/energy/test_fused.py",),
         "a Ctrl-C inside compiled code becomes a SystemError (a program records a failed move)",
     ),
+    m(
+        "compiled_positive_part_last_run_dropped",
+        "ptpopt/energy/fused.py",
+        ("    if fg[G - 1] >= 0:\n        total +=", "    if fg[G - 1] > 1e300:\n        total +="),
+        ("tests/energy/test_fused.py",),
+        "the compiled positive part forgets the run of positive power that ends its piece",
+    ),
+    m(
+        "compiled_line_root_wrong_side",
+        "ptpopt/energy/fused.py",
+        ("        if c1 > 0:  # int_r^1", "        if c1 < 0:  # int_r^1"),
+        ("tests/energy/test_fused.py",),
+        "the compiled positive part of a line integrates the negative side",
+    ),
+    m(
+        "blas_not_held_to_one_thread",
+        "ptpopt/_threads.py",
+        (
+            "            if n != 1:\n                put(1)",
+            "            if n != 1:\n                put(n)",
+        ),
+        ("tests/test_threads.py",),
+        "OpenBLAS keeps its team in the search (slower, and results depend on the core count)",
+    ),
+    m(
+        "rnea_threads_keep_the_slower",
+        "ptpopt/_threads.py",
+        (
+            "best, other = (1, team) if one <= many else (team, 1)",
+            "best, other = (team, 1) if one <= many else (1, team)",
+        ),
+        ("tests/test_threads.py",),
+        "the RNEA runs on whichever of one thread and the team was measured slower",
+    ),
+    m(
+        "blas_restored_by_a_nested_block",
+        "ptpopt/_threads.py",
+        ("            if _DEPTH[0] == 0:\n", "            if _DEPTH[0] >= 0:\n"),
+        ("tests/test_threads.py",),
+        "a nested block's end gives OpenBLAS its team back while the outer search still runs",
+    ),
 )
 
 
