@@ -101,3 +101,28 @@ def test_cost_floor_script_counts_samples_per_phase():
     lines = [ln for ln in text.splitlines() if ln.strip().startswith("coarse grid")]
     assert lines, text
     assert int(lines[0].split("ms")[1].split()[0].replace(",", "")) > 0
+
+
+def test_arm_benchmark_compares_only_moves_with_the_same_reference_energy(tmp_path):
+    """A recorded move whose E_ref differs (other drive data, e.g. friction) is not compared."""
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("bench_arms_cmp", BENCH / "bench_arms.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(BENCH))
+    try:
+        spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    finally:
+        sys.path.remove(str(BENCH))
+
+    def move(k: int, e_ref: float, e_opt: float) -> dict:
+        return {"index": k, "q_start": [k], "status": 0, "energy_ref": e_ref, "energy_opt": e_opt}
+
+    old = {"arms": [{"arm": "x", "moves": [move(0, 10.0, 8.0), move(1, 10.0, 8.0)]}]}
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    now = {"arms": [{"arm": "x", "moves": [move(0, 10.0 * (1 + 1e-7), 8.1), move(1, 11.0, 9.5)]}]}
+    lines = mod.compare(now, path)
+    assert "1 of 2 moves not compared" in lines[0]
+    assert "1 moves compared, 0 lower E_opt, 1 higher (worst +1.0000 % of E_ref)" in lines[1]

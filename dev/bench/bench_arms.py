@@ -190,11 +190,21 @@ def compare(now: dict[str, Any], old_path: Path) -> list[str]:
         prev = old.get(arm["arm"])
         if prev is None:
             continue
-        pairs = [
+        same = [
             (m, p)
             for m, p in zip(arm["moves"], prev["moves"])
             if m["q_start"] == p["q_start"] and m["status"] != 3 and p["status"] != 3
         ]
+        # a reference energy farther than the energies' accuracy (1e-6 of E_ref each): another
+        # model or drive data (e.g. friction since 0.1.0), so the optima are not comparable
+        pairs = [(m, p) for m, p in same if abs(m["energy_ref"] / p["energy_ref"] - 1) <= 1e-5]
+        if len(pairs) < len(same):
+            lines.append(
+                f"{arm['arm']:8s} vs {old_path.name}: {len(same) - len(pairs)} of {len(same)} "
+                "moves not compared: their E_ref differs (another energy model or drive data)"
+            )
+        if not pairs:
+            continue
         worse = [(m, p) for m, p in pairs if m["energy_opt"] > p["energy_opt"] * (1 + 1e-9)]
         better = [(m, p) for m, p in pairs if m["energy_opt"] < p["energy_opt"] * (1 - 1e-9)]
         rel = [(m["energy_opt"] - p["energy_opt"]) / p["energy_ref"] for m, p in pairs]
