@@ -12,8 +12,8 @@ instead of 560 (``dev/bench/rnea_threads.py``). So:
   products are small: one thread is as fast). It also makes their numbers
   independent of the machine's core count: OpenBLAS splits a product's sums
   by its thread count, and the search is sensitive to that rounding.
-- :class:`RneaThreads` picks one thread or the robot's team for each
-  RNEA batch by the speed it measures: two threads take about
+- :class:`MeasuredThreads` picks one thread or the team for each RNEA
+  batch by the speed it measures: two threads take about
   0.6x the time on an idle 2-core machine, and about 2x when another
   process keeps the cores busy (two searches side by side), which no
   setting known in advance gets right for both. The torques are the same
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import os
 import statistics
 import sys
 import threading
@@ -134,6 +135,21 @@ def _pin() -> None:
                 put(1)
 
 
+THREADS_ENV = "PTPOPT_THREADS"
+"""Environment variable: the team's size (default the usable cores; a program's workers set 1)."""
+
+
+def team_size() -> int:
+    """The team's threads: :data:`THREADS_ENV` if a positive integer, else the usable cores."""
+    env = os.environ.get(THREADS_ENV, "").strip()
+    if env.isdigit() and int(env) >= 1:
+        return int(env)
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 SMALL_BATCH = 64
 """RNEA batches below this many samples run on one thread (a team's wake-up costs more)."""
 
@@ -154,7 +170,7 @@ WARM = 3
 """Timings of each choice taken, alternately, before either is preferred."""
 
 
-class RneaThreads:
+class MeasuredThreads:
     """Threads for each batched RNEA call: one or the team, whichever is measured faster.
 
     Below :data:`SMALL_BATCH` samples: one. From there, per size class

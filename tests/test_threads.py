@@ -19,7 +19,7 @@ from ptpopt._threads import (
     EXPLORE_MAX,
     SMALL_BATCH,
     WARM,
-    RneaThreads,
+    MeasuredThreads,
     single_threaded_blas,
 )
 
@@ -117,7 +117,9 @@ class _Clock:
         return self.t
 
 
-def _drive(chooser: RneaThreads, clock: _Clock, cost: dict[int, float], calls: int) -> list[int]:
+def _drive(
+    chooser: MeasuredThreads, clock: _Clock, cost: dict[int, float], calls: int
+) -> list[int]:
     used = []
     for _ in range(calls):
 
@@ -131,7 +133,7 @@ def _drive(chooser: RneaThreads, clock: _Clock, cost: dict[int, float], calls: i
 
 def test_the_faster_choice_wins_and_the_slower_is_timed_ever_more_rarely() -> None:
     clock = _Clock()
-    ch = RneaThreads(clock)
+    ch = MeasuredThreads(clock)
     used = _drive(ch, clock, {1: 1.0, 2: 0.6}, 3000)
     assert used[: 2 * WARM] == [1, 2] * WARM
     rest = used[2 * WARM :]
@@ -144,7 +146,7 @@ def test_the_faster_choice_wins_and_the_slower_is_timed_ever_more_rarely() -> No
 
 def test_the_choice_follows_the_load_both_ways() -> None:
     clock = _Clock()
-    ch = RneaThreads(clock)
+    ch = MeasuredThreads(clock)
     _drive(ch, clock, {1: 1.0, 2: 0.6}, 200)
     busy = _drive(ch, clock, {1: 1.1, 2: 30.0}, 3000)  # another process takes the cores
     first_one = busy.index(1)
@@ -165,7 +167,7 @@ def test_small_batches_and_a_team_of_one_are_never_timed() -> None:
         ticks.append(1)
         return 0.0
 
-    ch = RneaThreads(clock)
+    ch = MeasuredThreads(clock)
     used = []
     for n, team in ((SMALL_BATCH - 1, 2), (10_000, 1), (1, 8)):
         ch.run(n, team, used.append)

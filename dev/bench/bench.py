@@ -51,10 +51,9 @@ from scipy.optimize import minimize
 
 import ptpopt
 from ptpopt import load_robot, optimize
-from ptpopt._threads import SMALL_BATCH
+from ptpopt._threads import SMALL_BATCH, team_size
 from ptpopt.energy import DEFAULT_NODES, DriveArrays, energy
 from ptpopt.laws import DoubleTrapezoid, SumLaw, Trajectory
-from ptpopt.model.robot import _n_threads
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
 from ptpopt.paper import TABLE4, case_robot_and_move
 from ptpopt.problem import ALPHA_RANGE, build_problem
@@ -132,7 +131,7 @@ def machine() -> dict[str, Any]:
     return {
         "cpu": cpu,
         "cores_online": os.cpu_count(),
-        "cores_usable": _n_threads(),
+        "cores_usable": team_size(),
         "load_average_at_start": load,
         "python": platform.python_version(),
         "numpy": np.__version__,
@@ -253,12 +252,12 @@ def bench_throughput(
         "nodes": {},
     }
     model = robot.model
-    pool = pin.ModelPool(model, _n_threads())
+    pool = pin.ModelPool(model, team_size())
     for m in (SEARCH_NODES, DEFAULT_NODES):
         obj(X, m)  # warm-up
         t, _ = median_time(lambda m=m: obj(X, m), repeat)
         S = K * pieces * m
-        team = _n_threads() if S >= SMALL_BATCH else 1
+        team = team_size() if S >= SMALL_BATCH else 1
         Q = np.asfortranarray(rng.uniform(-1, 1, (model.nq, S)))
         V = np.asfortranarray(rng.uniform(-1, 1, (model.nv, S)))
         A = np.asfortranarray(rng.uniform(-1, 1, (model.nv, S)))

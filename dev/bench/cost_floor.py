@@ -50,7 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_arms  # noqa: E402
 
 import ptpopt  # noqa: E402
-from ptpopt.model.robot import _n_threads  # noqa: E402
+from ptpopt._threads import team_size  # noqa: E402
 
 TARGET_SAMPLES = 150_000
 """The median target of issues 11 and 27, in inverse-dynamics samples' worth of time."""
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
             armature = ptpopt.load_robot(arm_name, rotor_model="armature") if arm_name else None
             print(f"\n{arm} ({robot.n_joints} joints, {robot.model.njoints - 1} Pinocchio joints)")
             print(f"  one sample, large batch, all cores (the target's unit): {unit * 1e9:6.0f} ns")
-            team = _n_threads()
+            team = team_size()
             for n in (124, 1364):
                 one = per_sample(robot, n, 1)
                 line = f"  one sample, batch {n:5d}, 1 thread: {one * 1e9:5.0f} ns"
@@ -212,7 +212,7 @@ def per_sample_cache(robot: Any, calls: list[int]) -> float:
     total = 0.0
     for n in calls:
         size = 1 << max(0, int(np.ceil(np.log2(max(n, 1)))))  # nearest power of two above
-        team = _n_threads() if n >= SMALL_BATCH else 1
+        team = team_size() if n >= SMALL_BATCH else 1
         key = (id(robot), size, team)
         if key not in _COST:  # rnea_columns runs the faster of one thread and the team
             _COST[key] = min(per_sample(robot, size, k, repeat=10) for k in {1, team})

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._threads import SMALL_BATCH, RneaThreads
+from .._threads import SMALL_BATCH, MeasuredThreads, team_size
 from ..exceptions import (
     InvalidInputError,
     JointLimitViolation,
@@ -136,11 +135,11 @@ class Robot:
 
     @cached_property
     def _pool(self) -> Any:
-        return pin.ModelPool(self.model, _n_threads())
+        return pin.ModelPool(self.model, team_size())
 
     @cached_property
-    def _threads(self) -> RneaThreads:
-        return RneaThreads()
+    def _threads(self) -> MeasuredThreads:
+        return MeasuredThreads()
 
     @cached_property
     def _data(self) -> Any:
@@ -193,7 +192,7 @@ class Robot:
 
         The inner loop of the energy evaluation: one call into Pinocchio's
         C++ (``rneaInParallel``) for all samples, on the threads that
-        :class:`ptpopt._threads.RneaThreads` picks (the torques do not depend
+        :class:`ptpopt._threads.MeasuredThreads` picks (the torques do not depend
         on them). No validation.
         """
         n = q.shape[1]
@@ -201,7 +200,7 @@ class Robot:
         if n == 0:
             return out
         q, v, a = (np.asfortranarray(x) for x in (q, v, a))
-        team = min(_n_threads(), self._pool.size()) if n >= SMALL_BATCH else 1
+        team = min(team_size(), self._pool.size()) if n >= SMALL_BATCH else 1
         # the same torques on any number of threads: the choice moves the time only
         self._threads.run(n, team, lambda k: pin.rneaInParallel(k, self._pool, q, v, a, out))
         return out
@@ -311,20 +310,6 @@ class Robot:
             "base_pose": None if self.base_pose is None else self.base_pose.tolist(),
             "gravity": self.gravity.tolist(),
         }
-
-
-THREADS_ENV = "PTPOPT_THREADS"
-"""Environment variable: threads of the batched RNEA (a program's workers set 1)."""
-
-
-def _n_threads() -> int:
-    env = os.environ.get(THREADS_ENV, "").strip()
-    if env.isdigit() and int(env) >= 1:
-        return int(env)
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def readonly(x: Any) -> np.ndarray:

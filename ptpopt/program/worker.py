@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 
 from .._jit import JIT_ENV
-from .._threads import single_threaded_blas
+from .._threads import THREADS_ENV, single_threaded_blas
 from ..exceptions import PtpoptError
 from ..model.loader import load_robot
-from ..model.robot import THREADS_ENV, Robot
+from ..model.robot import Robot
 from ..optimize import optimize
 from ..version import __version__
 

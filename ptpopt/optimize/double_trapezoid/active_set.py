@@ -42,6 +42,9 @@ from .limit_rows import limit_rows
 FD_STEP = 1e-7
 """Forward-difference step in the scaled variables ``(alpha / T, h1 / v_lim)``."""
 
+SQP_FTOL = 1e-12
+"""SLSQP's ``ftol`` in each order cell (on ``E / E_ref``)."""
+
 ACTIVE_TOL = 1e-7
 """A scaled constraint below this counts as active in the KKT check."""
 
@@ -467,7 +470,7 @@ def slsqp_polish(
             jac=sobj.grad,
             method="SLSQP",
             constraints=constraints,
-            options={"maxiter": min(maxiter, CELL_ITER), "ftol": 1e-12},
+            options={"maxiter": min(maxiter, CELL_ITER), "ftol": SQP_FTOL},
         )
     return np.asarray(sol.x, dtype=float), int(sol.nit), str(sol.message)
 
