@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
-import statistics
 import sys
 import threading
 import time
@@ -101,17 +101,26 @@ def single_threaded_blas() -> Iterator[None]:
     restored when the last block ends.
     """
     with _LOCK:
+        try:
+            _pin()
+        except BaseException:  # e.g. a Ctrl-C while the maps are read: nothing stays held
+            if _DEPTH[0] == 0:
+                _restore()
+            raise
         _DEPTH[0] += 1
-        _pin()
     try:
         yield
     finally:
         with _LOCK:
             _DEPTH[0] -= 1
             if _DEPTH[0] == 0:
-                for put, n in _PINNED.values():
-                    put(n)
-                _PINNED.clear()
+                _restore()
+
+
+def _restore() -> None:
+    for put, n in _PINNED.values():
+        put(n)
+    _PINNED.clear()
 
 
 def hold_loaded() -> None:
@@ -144,6 +153,12 @@ def team_size() -> int:
     env = os.environ.get(THREADS_ENV, "").strip()
     if env.isdigit() and int(env) >= 1:
         return int(env)
+    return _usable_cores()
+
+
+@functools.lru_cache(maxsize=1)
+def _usable_cores() -> int:
+    # read once: a system call on every RNEA call cost 5 % of a small batch's time
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
@@ -166,6 +181,10 @@ KEPT = 5
 """Timings kept per size class and thread count; their median is the estimate (an outlier,
 such as the team's first call, which starts its threads, does not count)."""
 
+REEXPLORE = 0.8
+"""A timing of the slower-looking choice below this fraction of the other's median has it
+timed again at once (a single timing near the other's is noise)."""
+
 WARM = 3
 """Timings of each choice taken, alternately, before either is preferred."""
 
@@ -179,11 +198,12 @@ class MeasuredThreads:
     :data:`KEPT` calls. Both are timed alternately on the first calls
     (:data:`WARM` each); then the one that looks slower is timed again after
     :data:`EXPLORE` calls, then after twice as many, and so on up to
-    :data:`EXPLORE_MAX`; when the choice changes the interval starts again,
-    and a timing of the slower-looking choice that beats the other's median
-    is taken again at once. So the choice follows the machine's load both
-    ways at a bounded cost. A team of
-    one is never timed.
+    :data:`EXPLORE_MAX`; when the choice changes the interval starts again.
+    Such a timing takes two calls in a row (the first wakes a team that has
+    slept since long; the second shows it awake). A timing of the slower-looking
+    choice well below the other's median (:data:`REEXPLORE`) has it timed
+    again at once. So the choice follows the machine's load both ways at a
+    bounded cost. A team of one is never timed.
 
     Args:
         clock: The timer (``time.perf_counter``; a test passes its own).
@@ -194,11 +214,16 @@ class MeasuredThreads:
         self.times: dict[tuple[int, int], deque[float]] = {}  # (size, threads) -> s per sample
         self.calls: dict[int, int] = {}
         self.state: dict[int, tuple[int, int, int]] = {}  # size -> (best, interval, next call)
+        self.second: dict[int, int] = {}  # size -> threads of an exploration's second call
 
     def cost(self, n: int, threads: int) -> float | None:
         """Median time per sample [s] of the last calls of ``n``'s size class on ``threads``."""
         kept = self.times.get((n.bit_length(), threads))
-        return statistics.median(kept) if kept else None
+        if not kept:
+            return None
+        s = sorted(kept)
+        h = len(s) // 2
+        return s[h] if len(s) % 2 else 0.5 * (s[h - 1] + s[h])
 
     def choose(self, n: int, team: int) -> int:
         """Threads for a batch of ``n`` samples (and counts the call)."""
@@ -216,8 +241,11 @@ class MeasuredThreads:
         was, every, due = self.state.get(size, (0, EXPLORE, k + EXPLORE))
         if best != was:
             every, due = EXPLORE, k + EXPLORE
+        if size in self.second:  # an exploration's second call: the one that counts
+            return self.second.pop(size)
         if k >= due:
             self.state[size] = (best, min(2 * every, EXPLORE_MAX), k + min(2 * every, EXPLORE_MAX))
+            self.second[size] = other
             return other
         self.state[size] = (best, every, due)
         return best
@@ -238,8 +266,8 @@ class MeasuredThreads:
         size = n.bit_length()
         self.times.setdefault((size, threads), deque(maxlen=KEPT)).append(per)
         best, _, _ = self.state.get(size, (threads, 0, 0))
-        if threads != best and per < (self.cost(n, best) or 0.0):
-            # the slower-looking choice was faster this time: time it again at once, so
-            # its median turns within a few calls when the load has gone
+        if threads != best and per < REEXPLORE * (self.cost(n, best) or 0.0):
+            # the slower-looking choice was clearly faster this time: time it again at
+            # once, so its median turns within a few calls when the load has gone
             self.state[size] = (best, EXPLORE, self.calls[size])
         return threads

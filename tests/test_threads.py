@@ -51,6 +51,24 @@ def test_blas_is_held_to_one_thread_inside_and_restored_after(two_blas_threads) 
     assert set(_blas_threads()) == {2}
 
 
+def test_a_failure_on_entry_leaves_nothing_held(two_blas_threads, monkeypatch) -> None:
+    """A Ctrl-C while the libraries are being held (e.g. reading the maps) holds nothing."""
+    real = _threads._pin
+
+    def failing() -> None:
+        real()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_threads, "_pin", failing)
+    with pytest.raises(KeyboardInterrupt), single_threaded_blas():
+        pass
+    monkeypatch.undo()
+    assert set(_blas_threads()) == {2} and _threads._DEPTH[0] == 0
+    with single_threaded_blas():
+        assert set(_blas_threads()) == {1}
+    assert set(_blas_threads()) == {2}
+
+
 def test_blas_is_restored_when_the_last_of_several_threads_ends(two_blas_threads) -> None:
     inside, release, seen = threading.Event(), threading.Event(), []
 
@@ -90,10 +108,13 @@ def test_optimize_runs_every_rnea_with_blas_on_one_thread(two_blas_threads, monk
 
 
 def test_results_do_not_depend_on_the_blas_thread_count() -> None:
-    """The paper's 2R move (numpy path) in two processes, OpenBLAS on one and two threads."""
+    """The README's UR5 move in two processes, OpenBLAS on one and on two threads. Before
+    BLAS was held, these gave 0x1.241ab691504fep+4 J (2360 evaluations) and
+    0x1.241ab69150c1dp+4 J (2398); the 2R's products are too small to tell."""
     code = (
-        "import json, ptpopt; from ptpopt.paper import TABLE4, case_robot_and_move; "
-        "r = ptpopt.optimize(*case_robot_and_move(TABLE4[0])); "
+        "import json, ptpopt; "
+        "r = ptpopt.optimize(ptpopt.load_robot('ur5'), [0, -1.57, 1.57, -1.57, -1.57, 0], "
+        "[1.2, -1.05, 1.22, -1.75, -1.57, 0.52], collision=False); "
         "print(json.dumps([r.energy_opt.hex(), r.nfev]))"
     )
     out = []
@@ -138,10 +159,42 @@ def test_the_faster_choice_wins_and_the_slower_is_timed_ever_more_rarely() -> No
     assert used[: 2 * WARM] == [1, 2] * WARM
     rest = used[2 * WARM :]
     assert rest.count(2) > 0.99 * len(rest)
-    # the explorations: after EXPLORE calls, then twice as many, ... up to EXPLORE_MAX
-    n_explore = rest.count(1)
-    assert 3 <= n_explore <= 10
+    # the explorations: after EXPLORE calls, then twice as many, ... up to EXPLORE_MAX,
+    # two calls each (the first, which wakes the team, does not count)
+    runs = _runs(rest, 1)
+    assert 3 <= len(runs) <= 10 and set(runs) == {2}
     assert ch.cost(500, 2) == pytest.approx(0.6) and ch.cost(500, 1) == pytest.approx(1.0)
+
+
+def _runs(used: list[int], k: int) -> list[int]:
+    """Lengths of the runs of ``k`` in ``used``."""
+    out, n = [], 0
+    for x in [*used, None]:
+        if x == k:
+            n += 1
+        elif n:
+            out.append(n)
+            n = 0
+    return out
+
+
+def test_the_team_wins_back_although_it_wakes_slowly() -> None:
+    """After a busy phase the team is timed two calls in a row: the first after a sleep is
+    slow (its threads wake up), the second shows it awake, and it wins again."""
+    clock = _Clock()
+    ch = MeasuredThreads(clock)
+    _drive(ch, clock, {1: 1.0, 2: 30.0}, 200)  # busy: one thread wins
+    used: list[int] = []
+    for _ in range(4 * EXPLORE_MAX):  # calm, but a team idle for two calls wakes slowly
+        cold = len(used) >= 2 and used[-1] == 1 and used[-2] == 1
+        cost = {1: 1.0, 2: 3.0 if cold else 0.6}
+
+        def call(k: int, cost=cost) -> None:  # type: ignore[no-untyped-def]
+            clock.t += 500 * cost[k]
+            used.append(k)
+
+        ch.run(500, 2, call)
+    assert used[-500:].count(2) > 0.99 * 500
 
 
 def test_the_choice_follows_the_load_both_ways() -> None:
@@ -152,12 +205,14 @@ def test_the_choice_follows_the_load_both_ways() -> None:
     first_one = busy.index(1)
     assert first_one == 3  # the median of the team's last 5 timings turns after 3 slow ones
     tail = busy[first_one:]
-    assert tail.count(2) <= 10  # rarely timed again, at a bounded cost
+    assert set(_runs(tail, 2)) == {2} and len(_runs(tail, 2)) <= 10  # rarely, at a bounded cost
     calm = _drive(ch, clock, {1: 1.0, 2: 0.6}, 3 * EXPLORE_MAX)
     back = calm.index(2)
     assert back <= EXPLORE_MAX + 1
-    assert calm[back : back + 3] == [2, 2, 2]  # timed again at once while it beats the other
-    assert calm[back + 3 :].count(1) <= 10
+    # timed again at once while it clearly beats the other: three counted timings turn the
+    # median of the last five, each the second of two calls
+    assert calm[back : back + 6] == [2] * 6
+    assert len(_runs(calm[back + 6 :], 1)) <= 10
 
 
 def test_small_batches_and_a_team_of_one_are_never_timed() -> None:

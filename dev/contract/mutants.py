@@ -803,7 +803,10 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "blas_restored_by_a_nested_block",
         "ptpopt/_threads.py",
-        ("            if _DEPTH[0] == 0:\n", "            if _DEPTH[0] >= 0:\n"),
+        (
+            "            _DEPTH[0] -= 1\n            if _DEPTH[0] == 0:\n",
+            "            _DEPTH[0] -= 1\n            if _DEPTH[0] >= 0:\n",
+        ),
         ("tests/test_threads.py",),
         "a nested block's end gives OpenBLAS its team back while the outer search still runs",
     ),

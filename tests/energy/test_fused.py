@@ -127,6 +127,12 @@ def test_compiled_positive_part_matches_numpy() -> None:
         f[500:1000] = 1e-3 * rng.normal(size=(500, m)) + 1e-3  # near zero
         f[1000:1100] = 0.0
         f[1100:1110, 1] = np.nan  # a NaN row is NaN on both paths (numpy's used to read 0)
+        # lines through a grid point, and zero at either end of the piece (both slopes)
+        for i, root in enumerate(np.concatenate([Q.grid, [-1.0, 1.0]])):
+            f[1200 + 2 * i] = (Q.x - root) * (1 + i)
+            f[1201 + 2 * i] = (root - Q.x) * (1 + i)
+        f[1300:1400] = np.abs(f[1300:1400])
+        f[1300:1400, -1] = -1e-6  # positive but at the last node
         want = positive_part(f, Q, 1.0)
         assert np.isnan(want[1100:1110]).all() and not np.isnan(want[:1100]).any()
         positive = fused_module._compiled()["_positive"]
@@ -137,7 +143,9 @@ def test_compiled_positive_part_matches_numpy() -> None:
         G = len(Q.grid)
         work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
         got = np.array([positive(row, rule, 8, fused_module.SIGN_MARGIN, work) for row in f])
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.nanmax(np.abs(f)))
+        scale = np.abs(f).max(axis=1)  # each row to its own scale
+        ok = np.isnan(want) & np.isnan(got) | (np.abs(got - want) <= 1e-14 * scale)
+        assert ok.all(), (m, np.flatnonzero(~ok)[:5])
 
 
 def test_the_scalar_lobe_is_the_vectorised_lobe_to_the_bit() -> None:
