@@ -125,8 +125,8 @@ def compiler(
     ``inline="always"``). A call of a compiled function that takes arrays
     counts references to each (atomic operations); for a helper called per
     row with a dozen arrays that cost more than its arithmetic (the fused
-    integrand: 93 ms against 77 ms inlined, ``dev/bench/cost_floor.py``'s
-    move). Inlining changes no operation, so no result.
+    integrand on the median UR5 move's 154 calls: 93 ms, 77 ms inlined).
+    Inlining changes no operation, so no result.
     """
 
     lock = threading.Lock()

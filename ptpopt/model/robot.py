@@ -2,11 +2,11 @@
 
 A :class:`Robot` is made by :func:`ptpopt.model.loader.load_robot` (see that
 module for how a URDF, its drive data and the rotors become one). It answers
-the questions the optimiser asks: inverse dynamics in batches (RNEA on a pool
-of threads, :data:`THREADS_ENV`), the mass matrix, gravity and Coriolis
-terms, link positions, joint limits; and its variants: without friction
-(:func:`without_friction`), with acceleration limits
-(:func:`with_acceleration_limits`).
+the questions the optimiser asks: inverse dynamics in batches (RNEA on one
+thread or a pool, whichever :mod:`ptpopt._threads` measures faster), the
+mass matrix, gravity and Coriolis terms, link positions, joint limits; and
+its variants: without friction (:func:`without_friction`), with acceleration
+limits (:func:`with_acceleration_limits`).
 """
 
 from __future__ import annotations
