@@ -76,6 +76,22 @@ def double_trapezoid_breakpoints(
     return np.stack([0 * T, r * al, al - r * al, al, al + r * rest, T - r * rest, T], axis=-1)
 
 
+def breakpoints_into(out: np.ndarray, duration: float, alpha: float, ratio: float) -> None:
+    """:func:`double_trapezoid_breakpoints` of one law into ``out[:7]``, operation for operation.
+
+    Plain scalar Python, written for the compiled search loops (which compile
+    it where they call it, as :func:`ptpopt.laws.lobe.lobe_at`).
+    """
+    rest = duration - alpha
+    out[0] = 0 * duration
+    out[1] = ratio * alpha
+    out[2] = alpha - ratio * alpha
+    out[3] = alpha
+    out[4] = alpha + ratio * rest
+    out[5] = duration - ratio * rest
+    out[6] = duration
+
+
 def double_trapezoid(
     t: np.ndarray,
     duration: np.ndarray | float,

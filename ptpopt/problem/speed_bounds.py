@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import call, compiler
+from ..laws.double_trapezoid import breakpoints_into
 from ..laws.lobe import lobe_at
 
 __all__ = ["speed_interval"]
@@ -73,15 +74,7 @@ def _rows(
     for i in range(R):
         for c in range(nk):
             al = alpha[i, c]
-            rest = T - al
-            # double_trapezoid_breakpoints, then the reference's
-            tb[0] = 0.0 * T
-            tb[1] = r * al
-            tb[2] = al - r * al
-            tb[3] = al
-            tb[4] = al + r * rest
-            tb[5] = T - r * rest
-            tb[6] = T
+            breakpoints_into(tb, T, al, r)  # the added law's, then the reference's
             for b in range(base.shape[0]):
                 tb[7 + b] = base[b]
             h2 = 1.0 * al / (T - al)
@@ -110,4 +103,6 @@ def _rows(
     return lb, ub
 
 
-_compiled = compiler(globals(), "lobe_at", "_rows")
+_compiled = compiler(
+    globals(), "lobe_at", "breakpoints_into", "_rows", inline=("breakpoints_into",)
+)

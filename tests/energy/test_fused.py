@@ -320,3 +320,21 @@ def test_compiled_sqp_rows_are_the_numpy_rows_to_the_bit(monkeypatch, arm: str) 
         compared += 1
         binding += bool(cons.pos.any())
     assert compared >= 2 and binding >= 1
+
+
+def test_the_scalar_breakpoints_are_the_vectorised_ones_to_the_bit() -> None:
+    """``breakpoints_into`` (the compiled loops' breakpoints) against
+    ``double_trapezoid_breakpoints``, as plain Python and compiled."""
+    from ptpopt.laws.double_trapezoid import breakpoints_into
+    from ptpopt.problem import speed_bounds
+
+    rng = np.random.default_rng(8)
+    T = rng.uniform(0.1, 5, 300)
+    al, r = T * rng.uniform(0.02, 0.98, 300), rng.uniform(0.05, 0.5, 300)
+    want = double_trapezoid_breakpoints(T, al, r)
+    compiled = speed_bounds._compiled()["breakpoints_into"]
+    for fn in (breakpoints_into, compiled):
+        got = np.empty((300, 7))
+        for k in range(300):
+            fn(got[k], T[k], al[k], r[k])
+        assert np.array_equal(got, want)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._jit import call, compiler
+from ...laws.double_trapezoid import breakpoints_into
 from ...laws.lobe import lobe_at
 
 __all__ = ["limit_rows"]
@@ -114,13 +115,7 @@ def _rows(
             if not pos[f]:
                 continue
             # the exact position range: breakpoints of both laws, sorted, and zero crossings
-            ts[0] = 0 * T
-            ts[1] = r * al
-            ts[2] = al - r * al
-            ts[3] = al
-            ts[4] = al + r * rest
-            ts[5] = T - r * rest
-            ts[6] = T
+            breakpoints_into(ts, T, al, r)
             ts[7] = Ta
             ts[8] = T - Ta
             ts.sort()
@@ -146,4 +141,6 @@ def _rows(
     return out
 
 
-_compiled = compiler(globals(), "lobe_at", "_state", "_rows")
+_compiled = compiler(
+    globals(), "lobe_at", "breakpoints_into", "_state", "_rows", inline=("breakpoints_into",)
+)
