@@ -12,8 +12,13 @@
 2. A seeded 20-waypoint UR5 program with 25 % slack over its minimum cycle
    time: the totals of ``dwell_at_end``, ``uniform_override`` and ptpopt.
 
-Run: ``python dev/bench/bench_program.py [--moves 1000] [--slack-waypoints 20]
-[--seed 12] [--no-dask] [--json out.json]``.
+With ``--cycle N`` the program of section 1 is a cell's cycle instead: ``N``
+seeded waypoints visited in turn and back to the first, repeated until
+``--moves`` moves (a real cell's program repeats its cycle; each distinct
+move is optimised once).
+
+Run: ``python dev/bench/bench_program.py [--moves 1000] [--cycle N]
+[--slack-waypoints 20] [--seed 12] [--no-dask] [--json out.json]``.
 """
 
 from __future__ import annotations
@@ -77,8 +82,19 @@ def run_dask(robot: ptpopt.Robot, wps: np.ndarray) -> dict[str, Any] | None:
             "energies": [m["energy_opt"] for m in res.moves]}  # fmt: skip
 
 
+def cyclic_program(robot: ptpopt.Robot, n_cycle: int, moves: int, seed: int) -> np.ndarray:
+    """``moves + 1`` waypoints: ``n_cycle`` seeded ones in turn, back to the first, repeated."""
+    cell = seeded_program(robot, n_cycle, seed)
+    return cell[np.arange(moves + 1) % n_cycle]
+
+
 def throughput(robot: ptpopt.Robot, args: argparse.Namespace) -> dict[str, Any]:
-    wps = seeded_program(robot, args.moves + 1, args.seed)
+    if args.cycle:
+        wps = cyclic_program(robot, args.cycle, args.moves, args.seed)
+        print(f"a cycle of {args.cycle} waypoints ({args.cycle} distinct moves), "
+              f"{args.moves} moves")  # fmt: skip
+    else:
+        wps = seeded_program(robot, args.moves + 1, args.seed)
     runs: dict[str, Any] = {}
     for n in (1, 2):
         runs[f"local{n}"] = run_local(robot, wps, n)
@@ -107,7 +123,8 @@ def throughput(robot: ptpopt.Robot, args: argparse.Namespace) -> dict[str, Any]:
     t4 = 1e4 / runs["local2"]["rate"]
     print(f"extrapolated 10^4 moves at the 2-worker rate: {t4 / 60:.1f} min (target < 10 min)")
     return {"runs": {k: {x: y for x, y in v.items() if x != "energies"} for k, v in runs.items()},
-            "speedup": speedup, "identical": same, "extrapolated_1e4_s": t4}  # fmt: skip
+            "speedup": speedup, "identical": same, "extrapolated_1e4_s": t4,
+            "energies": runs["local1"]["energies"]}  # fmt: skip
 
 
 def slack(robot: ptpopt.Robot, args: argparse.Namespace) -> dict[str, Any]:
@@ -142,6 +159,13 @@ def slack(robot: ptpopt.Robot, args: argparse.Namespace) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--moves", type=int, default=1000)
+    p.add_argument(
+        "--cycle",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the program repeats a cycle of N waypoints (default: all distinct)",
+    )
     p.add_argument("--slack-waypoints", type=int, default=20)
     p.add_argument("--slack", type=float, default=0.25)
     p.add_argument("--seed", type=int, default=12)
@@ -152,7 +176,9 @@ def main(argv: list[str] | None = None) -> int:
     robot = ptpopt.load_robot("ur5")
     print(f"ptpopt {ptpopt.__version__}, python {platform.python_version()}, seed {args.seed}, "
           f"{len(__import__('os').sched_getaffinity(0))} usable cores")  # fmt: skip
-    out: dict[str, Any] = {"seed": args.seed, "moves": args.moves}
+    if args.cycle == 1 or args.cycle < 0:
+        p.error("--cycle must be at least 2 waypoints")
+    out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "cycle": args.cycle}
     if not args.no_throughput:
         out["throughput"] = throughput(robot, args)
     if args.slack_waypoints >= 2:

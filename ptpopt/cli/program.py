@@ -79,16 +79,24 @@ def run(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     s = res.summary
-    print(f"robot {robot.name!r}: {s['moves']} moves, cycle time {s['cycle_time']:.6g} s "
+    repeats = s["moves"] - s["distinct_moves"]
+    note = f", {repeats} of them repeats (copied, not run again)" if repeats else ""
+    print(f"robot {robot.name!r}: {s['moves']} moves{note}, cycle time {s['cycle_time']:.6g} s "
           f"(minimum {s['min_cycle_time']:.6g} s)", file=say)  # fmt: skip
     print(f"E_ref = {s['energy_ref_total']:.6g} J, E_opt = {s['energy_opt_total']:.6g} J "
           f"(holding {s['energy_hold']:.3g} J)", file=say)  # fmt: skip
     for name, b in s.get("baselines", {}).items():
         print(f"baseline {name}: {b['energy_opt_total']:.6g} J with ptpopt's moves, "
               f"{b['energy_ref_total']:.6g} J with the reference moves", file=say)  # fmt: skip
+    repeats_of: dict[int, int] = {}  # a failed move's repeats are not listed one by one
     for m in res.moves:
-        if not m.get("success"):
-            print(f"move {m['index']} failed: {m['message']}", file=sys.stderr)
+        if not m.get("success") and "same_as" in m and m["same_as"][1] == "move":
+            repeats_of[m["same_as"][0]] = repeats_of.get(m["same_as"][0], 0) + 1
+    for m in res.moves:
+        if not m.get("success") and "same_as" not in m:
+            n = repeats_of.get(m["index"], 0)
+            more = f" (and its {n} repeat{'s' * (n > 1)})" if n else ""
+            print(f"move {m['index']} failed: {m['message']}{more}", file=sys.stderr)
     if res.redone:
         print(f"{res.redone} journal records failed their checksum and were run again",
               file=sys.stderr)  # fmt: skip

@@ -23,7 +23,7 @@ from .journal import Journal
 from .parse import Program, read_program
 from .progress import Progress
 from .slack import FACTORS, allocate, holding_power
-from .worker import MoveTask, RobotSpec, same_robot
+from .worker import MoveTask, RobotSpec, repeat_record, same_robot
 
 OPTIMIZE_KEYWORDS = frozenset(inspect.signature(optimize).parameters) - {"robot"}
 """The keywords a program passes on to :func:`ptpopt.optimize` for every move."""
@@ -85,17 +85,41 @@ class _Runner:
         self.results: dict[str, Any] = {}
 
     def run(self, tasks: list[MoveTask]) -> dict[str, dict[str, Any]]:
+        """Records of ``tasks`` by key: from the journal, or run once per distinct move.
+
+        Tasks with the same inputs (:attr:`MoveTask.same_key`: a cyclic
+        program's repeats) run once; the others get a copy of its record
+        (:func:`repeat_record`) when it finishes, journaled at once like it.
+        """
         out = {t.key: self.journal.done[t.key] for t in tasks if t.key in self.journal.done}
         for rec in out.values():
             self.progress.update(rec)
-        todo = [t for t in tasks if t.key not in out]
+        known = {t.same_key: out[t.key] for t in tasks if t.key in out}
+        groups: dict[str, list[MoveTask]] = {}
+        for t in tasks:
+            if t.key not in out:
+                groups.setdefault(t.same_key, []).append(t)
+        first = {g[0].key: g for g in groups.values()}
 
         def done(rec: dict[str, Any], res: Any) -> None:
-            self.journal.write(rec)
-            out[rec["key"]] = rec
-            self.results[rec["key"]] = res
-            self.progress.update(rec)
+            for t in first[rec["key"]]:
+                r = rec if t.key == rec["key"] else repeat_record(rec, t)
+                self.journal.write(r)
+                out[t.key] = r
+                self.results[t.key] = res
+                self.progress.update(r)
 
+        for same, group in list(groups.items()):
+            rec = known.get(same)
+            if rec is not None:  # journaled at another place (resumed): the same record
+                for t in group:
+                    r = repeat_record(rec, t)
+                    self.journal.write(r)
+                    out[t.key] = r
+                    self.progress.update(r)
+                del groups[same]
+                del first[group[0].key]
+        todo = [g[0] for g in groups.values()]
         if todo:
             self.executor = run_tasks(todo, self.executor, done, remake=self.remake)
         return out
@@ -349,6 +373,7 @@ def _summary(robot: Robot, prog: Program, res: ProgramResult, power: np.ndarray,
         "robot": robot.name,
         "joint_names": list(robot.joint_names),
         "moves": prog.n_moves,
+        "distinct_moves": sum(1 for m in res.moves if "same_as" not in m),
         "waypoints": len(prog.waypoints),
         "cycle_time": float(res.durations.sum() + prog.dwell.sum() + w),
         "cycle_time_requested": cycle_time,

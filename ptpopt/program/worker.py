@@ -221,20 +221,52 @@ class MoveTask:
     tag: str = "move"
     jit: str | None = None
 
-    @property
-    def key(self) -> str:
-        """Hash of everything the move's result depends on (resume matches it)."""
-        payload = {
-            "index": self.index,
+    def _inputs(self) -> dict[str, Any]:
+        """What :func:`ptpopt.optimize` is given for this move, as text (exact floats)."""
+        return {
             "q_start": [repr(x) for x in self.q_start],
             "q_goal": [repr(x) for x in self.q_goal],
             "duration": repr(self.duration),
             "options": sorted((k, repr(v)) for k, v in self.options.items()),
             "robot": repr(self.spec),
-            "tag": self.tag,
             "version": __version__,
         }
+
+    @property
+    def key(self) -> str:
+        """Hash of everything the move's result depends on, and its place (resume matches it)."""
+        payload = {"index": self.index, **self._inputs(), "tag": self.tag}
         return hashlib.sha256(json.dumps(payload).encode()).hexdigest()[:24]
+
+    @property
+    def same_key(self) -> str:
+        """Hash of the move's inputs alone: equal for the same move at another place.
+
+        A cyclic program repeats its moves; :func:`ptpopt.optimize` is
+        deterministic (to the bit, on any number of cores), so a repeat's
+        result is its first occurrence's and is not computed again.
+        """
+        return hashlib.sha256(json.dumps(self._inputs()).encode()).hexdigest()[:24]
+
+
+def repeat_record(rec: dict[str, Any], task: MoveTask) -> dict[str, Any]:
+    """The record of ``task`` from the record ``rec`` of the same move at another place.
+
+    Everything the optimisation returned is ``rec``'s; ``index``, ``tag``,
+    ``key`` and ``duration`` are ``task``'s, ``same_as`` names the move it
+    was copied from (``[index, tag]``) and ``wall_time`` is 0 (nothing ran).
+    """
+    out = {k: v for k, v in rec.items() if k not in ("worker", "same_as")}
+    out.update(
+        index=task.index,
+        tag=task.tag,
+        key=task.key,
+        duration=task.duration,
+        same_as=list(rec.get("same_as") or (rec["index"], rec["tag"])),
+    )
+    if "wall_time" in out:
+        out["wall_time"] = 0.0
+    return out
 
 
 def record_of(task: MoveTask, result: Any = None, error: BaseException | None = None,

@@ -85,6 +85,73 @@ def test_inline_program_and_its_records(robot, inline) -> None:  # type: ignore[
     assert s["cycle_time"] == pytest.approx(sum(inline.durations) + 0.3)
 
 
+def _counted_optimize(monkeypatch):  # type: ignore[no-untyped-def]
+    """Patch the worker's optimize (inline runs) to record each move it is asked for."""
+    mod = sys.modules["ptpopt.program.worker"]
+    real, calls = mod.optimize, []
+
+    def counted(rb, q0, q1, **kw):  # type: ignore[no-untyped-def]
+        calls.append((tuple(q0), tuple(q1), kw.get("duration")))
+        return real(rb, q0, q1, **kw)
+
+    monkeypatch.setattr(mod, "optimize", counted)
+    return calls
+
+
+CYCLE = [W[0], W[1], W[0], W[1], W[0], W[2]]  # moves 0 and 2 the same, 1 and 3 the same
+
+
+def test_a_cyclic_programs_repeats_run_once_and_equal_their_own_run(robot, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    calls = _counted_optimize(monkeypatch)
+    res = optimize_program(robot, CYCLE, executor="inline", **OPTS)
+    assert len(calls) == 3 and len(res.moves) == 5  # A->B, B->A, A->C
+    m = res.moves
+    assert [r.get("same_as") for r in m] == [None, None, [0, "move"], [1, "move"], None]
+    assert len({r["key"] for r in m}) == 5 and [r["index"] for r in m] == list(range(5))
+    assert m[2]["wall_time"] == 0.0 and "worker" not in m[2]
+    fields = ("energy_opt", "energy_ref", "status", "parameters", "message", "q_start", "q_goal")
+    for k, first in ((2, 0), (3, 1)):
+        assert res.results[k] is res.results[first]
+        assert all(m[k][f] == m[first][f] for f in fields)
+    # what a run of the repeat gives, to the bit (not merely its first occurrence's record)
+    own = ptpopt.optimize(robot, np.array(CYCLE[3]), np.array(CYCLE[4]), duration=m[3]["duration"],
+                          **OPTS)  # fmt: skip
+    assert own.energy_opt == m[3]["energy_opt"] and own.energy_ref == m[3]["energy_ref"]
+    assert m[3]["energy_opt"] != m[2]["energy_opt"]  # B->A is not A->B
+    s = res.summary
+    assert s["energy_moves_opt"] == pytest.approx(sum(r["energy_opt"] for r in m), rel=1e-15)
+    assert s["moves"] == 5 and s["distinct_moves"] == 3
+
+
+def test_a_repeat_is_copied_from_the_journal_on_resume(robot, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "m.jsonl"
+    optimize_program(robot, CYCLE[:2], executor="inline", out=out, **OPTS)  # move 0 only
+    calls = _counted_optimize(monkeypatch)
+    res = optimize_program(robot, CYCLE, executor="inline", out=out, **OPTS)
+    assert sorted(c[:2] for c in calls) == sorted([(tuple(W[1]), tuple(W[0])),
+                                                   (tuple(W[0]), tuple(W[2]))])  # fmt: skip
+    recs = [json.loads(x) for x in out.read_text().splitlines()]
+    assert sorted(r["index"] for r in recs) == list(range(5))
+    by = {r["index"]: r for r in recs}
+    assert by[2]["same_as"] == [0, "move"] and by[2]["energy_opt"] == by[0]["energy_opt"]
+    assert by[3]["same_as"] == [1, "move"]
+    assert res.moves[2]["energy_opt"] == res.moves[0]["energy_opt"]
+    calls.clear()
+    again = optimize_program(robot, CYCLE, executor="inline", out=out, **OPTS)
+    assert calls == []
+    assert [r["energy_opt"] for r in again.moves] == [r["energy_opt"] for r in res.moves]
+
+
+def test_slack_curves_of_repeated_moves_are_computed_once(robot, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    t_min = sum(read_program(robot, CYCLE).min_duration)
+    calls = _counted_optimize(monkeypatch)
+    res = optimize_program(robot, CYCLE, executor="inline", cycle_time=1.2 * t_min, **OPTS)
+    assert len(calls) == len(set(calls))  # no move at one duration asked twice
+    d = res.durations
+    assert d[0] == d[2] and d[1] == d[3]  # the same curve, the same share of the slack
+    assert res.summary["cycle_time"] == pytest.approx(1.2 * t_min, rel=1e-9)
+
+
 def test_holding_power_is_ra_i_squared(robot) -> None:  # type: ignore[no-untyped-def]
     q = np.array([0.3, -0.4])
     tau = robot.gravity_torque(q)
@@ -111,7 +178,8 @@ def test_allocation_is_the_convex_optimum() -> None:
     assert b.durations[0] == 3.0 and b.wait == pytest.approx(4.0)
 
 
-def test_a_failing_move_is_recorded_and_the_program_goes_on(robot, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def _fail_from_b(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Every move that starts at joint1 = 1.0 (W[1]) raises in the worker."""
     mod = sys.modules["ptpopt.program.worker"]  # where a move calls optimize
     real = mod.optimize
 
@@ -121,6 +189,10 @@ def test_a_failing_move_is_recorded_and_the_program_goes_on(robot, monkeypatch, 
         return real(rb, q0, q1, **kw)
 
     monkeypatch.setattr(mod, "optimize", flaky)
+
+
+def test_a_failing_move_is_recorded_and_the_program_goes_on(robot, monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    _fail_from_b(monkeypatch)
     out = tmp_path / "m.jsonl"
     res = optimize_program(robot, W, executor="inline", out=out, **OPTS)
     assert not res.success and res.summary["failed"] == [1]
@@ -128,6 +200,17 @@ def test_a_failing_move_is_recorded_and_the_program_goes_on(robot, monkeypatch, 
     bad = next(r for r in recs if r["index"] == 1)
     assert bad["status"] == -1 and not bad["success"] and "solver exploded" in bad["message"]
     assert next(r for r in recs if r["index"] == 0)["success"]
+
+
+def test_a_failed_moves_repeats_are_reported_once(monkeypatch, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    _fail_from_b(monkeypatch)
+    prog = tmp_path / "p.csv"  # A B A B A: B->A (move 1) fails, and its repeat (move 3)
+    prog.write_text("joint1,joint2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n")
+    argv = ["program", "planar_2r", str(prog), "--workers", "0", "--no-collision", "--quiet"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "move 1 failed: RuntimeError: solver exploded (and its 1 repeat)" in err
+    assert "move 3" not in err
 
 
 def test_cycle_time_beats_both_baselines(robot) -> None:  # type: ignore[no-untyped-def]
@@ -264,6 +347,10 @@ def test_cli_program_outputs(tmp_path, capsys) -> None:  # type: ignore[no-untyp
     t_opt = [float(r.split(",")[1]) for r in rows[1:] if r.startswith("optimal")]
     assert t_opt[0] == 0 and np.all(np.diff(t_opt) > 0)
     assert t_opt[-1] == pytest.approx(s["cycle_time"], abs=1e-9)
+    capsys.readouterr()
+    prog.write_text("joint1,joint2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n1.0,1.2\n")  # A B A B
+    assert main(["program", "planar_2r", str(prog), "--workers", "0", "--no-collision"]) == 0
+    assert "3 moves, 1 of them repeats (copied, not run again)" in capsys.readouterr().out
     prog.write_text("joint1,joint9\n0,0\n1,1\n")
     assert main(["program", "planar_2r", str(prog), "--workers", "0"]) == 2
     assert "column 'joint9': unknown joint" in capsys.readouterr().err
