@@ -626,6 +626,33 @@ MUTANTS: tuple[Mutant, ...] = (
         "the cell waits at the waypoint with the highest holding power",
     ),
     m(
+        "repeats_keyed_by_their_place",
+        "ptpopt/program/worker.py",
+        (
+            "json.dumps(self._inputs()).encode()",
+            "json.dumps([self._inputs(), self.index]).encode()",
+        ),
+        ("tests/program/test_program.py",),
+        "a program's repeated moves are run again (the same move keyed by its index)",
+    ),
+    m(
+        "repeats_keyed_without_duration",
+        "ptpopt/program/worker.py",
+        (
+            '            "duration": repr(self.duration),\n            "options"',
+            '            "options"',
+        ),
+        ("tests/program/test_program.py",),
+        "the same move at another T counts as a repeat (its record copied from the other T)",
+    ),
+    m(
+        "journaled_repeats_not_copied",
+        "ptpopt/program/run.py",
+        ("            rec = known.get(same)\n", "            rec = None\n"),
+        ("tests/program/test_program.py",),
+        "a resumed run optimises again the repeats of moves already in the journal",
+    ),
+    m(
         "tolerance_share_not_over_T",
         "ptpopt/energy/integrate.py",
         (
