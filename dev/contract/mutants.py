@@ -680,6 +680,16 @@ MUTANTS: tuple[Mutant, ...] = (
         "the clearance certificate's speed bound ignores the laws' breakpoint speeds",
     ),
     m(
+        "trajectory_lobes_summed_in_another_order",
+        "ptpopt/laws/motion_law.py",
+        (
+            "q[..., added] = q[..., added] + (d[..., first] + d[..., second])",
+            "q[..., added] = (q[..., added] + d[..., first]) + d[..., second]",
+        ),
+        ("tests/laws/test_motion_laws.py",),
+        "a trajectory's one-call positions summed in another order than its laws' (other bits)",
+    ),
+    m(
         "lobe_end_acceleration",
         "ptpopt/laws/lobe.py",
         ("((rest > 0) & (rest <= r)) * slope", "((rest >= 0) & (rest <= r)) * slope"),

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from functools import cached_property
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..exceptions import InvalidInputError
+from .double_trapezoid import DoubleTrapezoid
+from .lobe import lobe
 from .trapezoid import Trapezoid
 
 MAX_SAMPLES = 10_000_000
@@ -133,8 +136,57 @@ class Trajectory:
             ``(n, n_joints)`` (or ``(n_joints,)`` for scalar ``t``).
         """
         t = np.asarray(t, dtype=float)
+        table = self._lobe_table
+        if table is None:
+            return self.at_time_by_law(t)
+        starts, lengths, ratios, heights, offset, base, first, second, added = table
+        d, v, a = lobe(t[..., None], starts, lengths, ratios, heights)  # (..., n_lobes)
+        # each law's own sums, in its own order: start + base, then + (lobe 1 + lobe 2)
+        q, qd, qdd = offset + d[..., base], v[..., base], a[..., base]
+        if len(added):
+            q[..., added] = q[..., added] + (d[..., first] + d[..., second])
+            qd[..., added] = qd[..., added] + (v[..., first] + v[..., second])
+            qdd[..., added] = qdd[..., added] + (a[..., first] + a[..., second])
+        return q, qd, qdd
+
+    def at_time_by_law(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`at_time` law by law (any :class:`MotionLaw`; the same numbers, to the bit)."""
+        t = np.asarray(t, dtype=float)
         parts = [law.at_time(t) for law in self.laws]
         return tuple(np.stack([p[k] for p in parts], axis=-1) for k in range(3))  # type: ignore[return-value]
+
+    @cached_property
+    def _lobe_table(self) -> tuple[Any, ...] | None:
+        """Every joint's lobes as columns, for one :func:`lobe` call (``None``: another law).
+
+        Only trapezoids and trapezoids plus a double trapezoid: their
+        :meth:`at_time` is lobes, operation for operation, so evaluating all
+        lobes in one call gives the same bits as law by law (tested), for
+        a fraction of the calls (the clearance check evaluates trajectories
+        thousands of times).
+        """
+        rows: list[tuple[float, float, float, float]] = []
+        offset, base, first, second, added = [], [], [], [], []
+        for j, law in enumerate(self.laws):
+            ref = law.base if type(law) is SumLaw else law
+            if type(ref) is not Trapezoid:
+                return None
+            base.append(len(rows))
+            offset.append(ref.start)
+            rows.append((0.0, ref.duration, ref.accel_time / ref.duration, ref.peak_velocity))
+            if type(law) is SumLaw:
+                dt = law.added
+                if type(dt) is not DoubleTrapezoid:
+                    return None
+                h2 = dt.h1 * dt.alpha / (dt.duration - dt.alpha)  # as double_trapezoid()
+                added.append(j)
+                first.append(len(rows))
+                rows.append((0.0, dt.alpha, dt.accel_ratio, dt.h1))
+                second.append(len(rows))
+                rows.append((dt.alpha, dt.duration - dt.alpha, dt.accel_ratio, -h2))
+        cols = np.array(rows, dtype=float).T
+        index = [np.array(x, dtype=np.intp) for x in (base, first, second, added)]
+        return (*cols, np.array(offset, dtype=float), *index)
 
     def sample(self, dt: float = 1e-3) -> np.ndarray:
         """Sample times ``0, dt, 2 dt, ..., T`` in [s]; ``T`` always included."""

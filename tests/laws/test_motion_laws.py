@@ -97,3 +97,53 @@ def test_law_validation():
         DoubleTrapezoid(1.0, 0.5, 1.0, 0.6)
     with pytest.raises(InvalidInputError):
         SumLaw(Trapezoid(0, 1, 1.0, 0.3), DoubleTrapezoid(2.0, 0.5, 1.0, 0.3))
+
+
+def _bits(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float).view(np.int64)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    T=durations,
+    f=fractions,
+    r=fractions,
+    rows=st.lists(
+        st.tuples(
+            st.floats(-3, 3),
+            st.floats(-4, 4),
+            st.floats(0.02, 0.98),
+            st.floats(-6, 6),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=7,
+    ),  # fmt: skip
+)
+def test_trajectory_at_time_in_one_lobe_call_is_law_by_law_to_the_bit(T, f, r, rows):
+    laws = []
+    for q0, dq, s, h1, free in rows:
+        base = Trapezoid(q0, dq, T, f * T)
+        laws.append(SumLaw(base, DoubleTrapezoid(T, s * T, h1, r)) if free else base)
+    traj = Trajectory(tuple(f"j{k}" for k in range(len(laws))), tuple(laws))
+    assert traj._lobe_table is not None  # the one-call path is the one tested
+    # every breakpoint (where the branches of a lobe meet), a grid, and one scalar time
+    t = np.concatenate([traj.breakpoints, np.linspace(0, T, 97), [-0.0, T * (1 + 1e-16)]])
+    for tt in (t, float(t[len(t) // 2]), 0.0):
+        fast, slow = traj.at_time(tt), traj.at_time_by_law(tt)
+        for x, y in zip(fast, slow):
+            assert x.shape == y.shape
+            np.testing.assert_array_equal(_bits(x), _bits(y))
+
+
+def test_trajectory_with_another_law_is_evaluated_law_by_law():
+    from ptpopt.laws.piecewise_linear import PiecewiseLinearLaw
+
+    base = Trapezoid(0.1, 0.8, 1.0, 0.25)
+    knots = np.array([0.25, 0.5, 0.75])
+    pl = PiecewiseLinearLaw.from_values(1.0, knots, np.array([0.3, -0.6, 0.3]))
+    traj = Trajectory(("a", "b"), (base, SumLaw(base, pl)))
+    assert traj._lobe_table is None
+    q, v, _ = traj.at_time(np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_array_equal(q, traj.at_time_by_law(np.array([0.0, 0.5, 1.0]))[0])
+    assert v[1, 1] == pytest.approx(base.at_time(0.5)[1] + pl.at_time(0.5)[1], rel=1e-15)
