@@ -251,16 +251,20 @@ def _root(
     return r
 
 
-def _friction(v: float, drive: np.ndarray, j: int, sigmoid: bool) -> float:
-    # friction_torque: viscous, Coulomb (sign(0) = 0), Gaz et al.'s sigmoid
+def _friction(v: float, drive: np.ndarray, j: int, sigmoid: bool, at_rest: float) -> float:
+    # friction_torque: viscous, Coulomb (sign(0) = 0), Gaz et al.'s sigmoid; at_rest is
+    # _sigmoid_at_rest(drive, j), the sigmoid's value at v = 0 (the same for every sample)
     sgn = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
     tf = drive[4, j] * v + drive[5, j] * sgn
     if sigmoid:
         p1, p2, p3 = drive[6, j], drive[7, j], drive[8, j]
-        tf = tf + p1 * (
-            0.5 * (1.0 + np.tanh(0.5 * (p2 * (v + p3)))) - 0.5 * (1.0 + np.tanh(0.5 * (p2 * p3)))
-        )
+        tf = tf + p1 * (0.5 * (1.0 + np.tanh(0.5 * (p2 * (v + p3)))) - at_rest)
     return tf
+
+
+def _sigmoid_at_rest(drive: np.ndarray, j: int) -> float:
+    # 0.5 (1 + tanh(phi2 phi3 / 2)): the sigmoid at rest, subtracted so that tau_f(0) = 0
+    return 0.5 * (1.0 + np.tanh(0.5 * (drive[7, j] * drive[8, j])))
 
 
 def _peak(x: np.ndarray, to_grid: np.ndarray) -> float:
@@ -298,6 +302,10 @@ def _integrals(
     peak = np.empty((R, nj, 2))
     power, busp = np.empty(m), np.empty(m)
     work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+    at_rest = np.zeros(nj)  # one tanh per joint and call, not one per sample
+    if friction and sigmoid:
+        for j in range(nj):
+            at_rest[j] = _sigmoid_at_rest(drive, j)
     for r in range(R):
         h = half[r]
         busp[:] = 0.0
@@ -307,7 +315,7 @@ def _integrals(
             sf = 0.0
             for n in range(m):
                 v = vel[r, n, j]
-                tf = _friction(v, drive, j, sigmoid) if friction else 0.0
+                tf = _friction(v, drive, j, sigmoid, at_rest[j]) if friction else 0.0
                 total = tau[r, n, j] + tf
                 c = drive[1, j] if physical and not total * v >= 0 else drive[0, j]
                 i = total * c
@@ -338,7 +346,16 @@ _compiled = compiler(
     "_grid_value",
     "_positive",
     "_friction",
+    "_sigmoid_at_rest",
     "_peak",
     "_integrals",
-    inline=("_legval", "_root", "_grid_value", "_positive", "_friction", "_peak"),
+    inline=(
+        "_legval",
+        "_root",
+        "_grid_value",
+        "_positive",
+        "_friction",
+        "_sigmoid_at_rest",
+        "_peak",
+    ),
 )
