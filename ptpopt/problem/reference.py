@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -97,6 +98,16 @@ class PTPProblem:
         assert isinstance(law, Trapezoid)
         return law
 
+    @cached_property
+    def _reference_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every joint's reference start, displacement and peak velocity (read per search call)."""
+        laws = [self.base(j) for j in range(len(self.reference.laws))]
+        return (
+            np.array([law.start for law in laws]),
+            np.array([law.displacement for law in laws]),
+            np.array([law.peak_velocity for law in laws]),
+        )
+
     def h1_bounds(self, k: int | Sequence[int], alpha: Any) -> tuple[np.ndarray, np.ndarray]:
         """Exact interval of ``h1`` that keeps joint(s) ``k`` within their limits.
 
@@ -127,9 +138,7 @@ class PTPProblem:
         alpha = np.asarray(alpha, dtype=float)
         a = alpha[..., None] if single else alpha  # (..., nk)
         T, r, Ta = self.duration, self.accel_ratio, self.accel_time
-        starts = np.array([self.base(j).start for j in ks])
-        disp = np.array([self.base(j).displacement for j in ks])
-        vpk = np.array([self.base(j).peak_velocity for j in ks])
+        starts, disp, vpk = (x[ks] for x in self._reference_arrays)
         vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
         lo, hi = self.robot.lower[ks], self.robot.upper[ks]
         if _jit.enabled(self.robot.n_joints) and self.robot.acceleration_limit is None:

@@ -116,6 +116,8 @@ class BatchObjective:
         # added lobe -> joint incidence: first lobes, then second lobes
         self.mix_added = np.concatenate([np.eye(nj)[list(free)]] * 2, axis=0).reshape(-1, nj)
         self.free_index = np.array(free, dtype=np.int64)
+        # the drive limits the penalty reads, once (each call rebuilt them from the drives)
+        self.limits = tuple(limit_values(problem.robot, lim) for _, lim, _ in LIMIT_FIELDS)
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
@@ -175,13 +177,23 @@ class BatchObjective:
         res = self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
         if self.penalty:
             return penalised(
-                self.problem.robot, res, res["drawn"], self.e_ref, margin=NODE_PEAK_MARGIN
+                self.problem.robot,
+                res,
+                res["drawn"],
+                self.e_ref,
+                margin=NODE_PEAK_MARGIN,
+                limits=self.limits,
             )
         return res["drawn"]
 
 
 def penalised(
-    robot: Robot, res: dict[str, np.ndarray], E: np.ndarray, e_ref: float, margin: float = 1e-9
+    robot: Robot,
+    res: dict[str, np.ndarray],
+    E: np.ndarray,
+    e_ref: float,
+    margin: float = 1e-9,
+    limits: tuple[np.ndarray, ...] | None = None,
 ) -> np.ndarray:
     """``E`` plus :data:`PENALTY` ``* e_ref`` per unit of relative drive-limit excess.
 
@@ -193,10 +205,13 @@ def penalised(
         E: Energies of the ``K`` candidates in [J].
         e_ref: Scale of the penalty in [J] (the reference energy).
         margin: Relative margin below each limit where the penalty starts.
+        limits: ``limit_values(robot, lim)`` for each of :data:`LIMIT_FIELDS`
+            (computed here when not given).
     """
     excess = np.zeros_like(E)
-    for peak, lim, _ in LIMIT_FIELDS:
-        limit = limit_values(robot, lim)
+    if limits is None:
+        limits = tuple(limit_values(robot, lim) for _, lim, _ in LIMIT_FIELDS)
+    for (peak, _, _), limit in zip(LIMIT_FIELDS, limits):
         excess += np.maximum(res[peak] / (limit * (1 - margin)) - 1.0, 0.0).sum(axis=1)
     return E + PENALTY * e_ref * excess
 
