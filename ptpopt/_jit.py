@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import lru_cache
 from typing import Any
 
@@ -57,12 +57,45 @@ def enabled(n_joints: int) -> bool:
     return _numba() is not None
 
 
+_LOCAL = threading.local()
+
+
 def setting() -> str:
-    """:data:`JIT_ENV` as set in this process, lower case; refuses an unknown value."""
-    env = os.environ.get(JIT_ENV, "").strip().lower()
+    """:data:`JIT_ENV` as set in this process, lower case; refuses an unknown value.
+
+    Inside :func:`override`, that block's value (in its thread only).
+    """
+    value = getattr(_LOCAL, "value", None)
+    if value is not None:
+        return str(value)
+    return _checked(os.environ.get(JIT_ENV, ""))
+
+
+def _checked(value: str) -> str:
+    env = value.strip().lower()
     if env and env not in _ON + _OFF:
         raise InvalidInputError(f"{JIT_ENV} must be 0 or 1 (or unset), got {env!r}")
     return env
+
+
+@contextlib.contextmanager
+def override(value: str | None) -> Iterator[None]:
+    """Within this block, in this thread only, :func:`setting` is ``value`` (``None``: as set).
+
+    A program's move takes its client's choice of compiled loops this way,
+    without writing it into the environment of the process it runs in (the
+    caller's own, with an inline or thread-pool executor).
+    """
+    if value is None:
+        yield
+        return
+    checked = _checked(value)
+    prev = getattr(_LOCAL, "value", None)
+    _LOCAL.value = checked
+    try:
+        yield
+    finally:
+        _LOCAL.value = prev
 
 
 @lru_cache(maxsize=1)

@@ -148,8 +148,38 @@ THREADS_ENV = "PTPOPT_THREADS"
 """Environment variable: the team's size (default the usable cores; a program's workers set 1)."""
 
 
+_LOCAL = threading.local()
+
+
+@contextlib.contextmanager
+def team_override(n: int | None) -> Iterator[None]:
+    """Within this block, in this thread only, :func:`team_size` is ``n`` (``None``: as set).
+
+    A program's move in the caller's own process (an inline or thread-pool
+    executor) runs on its task's threads without touching the process's
+    environment: the value ends with the block and no other thread sees it.
+    """
+    if n is None:
+        yield
+        return
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"threads must be an integer >= 1, got {n!r}")
+    prev = getattr(_LOCAL, "team", None)
+    _LOCAL.team = n
+    try:
+        yield
+    finally:
+        _LOCAL.team = prev
+
+
 def team_size() -> int:
-    """The team's threads: :data:`THREADS_ENV` if a positive integer, else the usable cores."""
+    """The team's threads: :func:`team_override`'s value, else :func:`process_team_size`."""
+    n = getattr(_LOCAL, "team", None)
+    return int(n) if n is not None else process_team_size()
+
+
+def process_team_size() -> int:
+    """:data:`THREADS_ENV` if a positive integer, else the usable cores (no override)."""
     env = os.environ.get(THREADS_ENV, "").strip()
     if env.isdigit() and int(env) >= 1:
         return int(env)

@@ -255,3 +255,29 @@ def test_a_pool_made_for_fewer_threads_than_asked_is_not_overrun(monkeypatch) ->
     monkeypatch.setenv("PTPOPT_THREADS", "4")
     for _ in range(2 * WARM + 2):
         assert np.array_equal(robot.rnea_columns(q, v, a), first)
+
+
+def test_a_moves_override_is_its_threads_alone_and_does_not_size_the_pool(monkeypatch) -> None:
+    """A program's move in this process runs under ``team_override(1)``: that thread sees 1,
+    others the process's size, and a pool first made under it is still the process's size."""
+    from ptpopt._threads import process_team_size, team_override, team_size
+
+    monkeypatch.setenv("PTPOPT_THREADS", "3")
+    robot = ptpopt.load_robot("planar_2r")
+    rng = np.random.default_rng(5)
+    q, v, a = (rng.uniform(-1, 1, (2, 500)) for _ in range(3))
+    other: list[int] = []
+    with team_override(1):
+        assert team_size() == 1 and process_team_size() == 3
+        t = threading.Thread(target=lambda: other.append(team_size()))
+        t.start()
+        t.join()
+        with team_override(2):  # nested: the inner value, then the outer again
+            assert team_size() == 2
+        assert team_size() == 1
+        first = robot.rnea_columns(q, v, a)
+    assert other == [3] and team_size() == 3
+    assert robot._pool.size() == 3  # sized for the process, not for the move's override
+    assert np.array_equal(robot.rnea_columns(q, v, a), first)
+    with pytest.raises(ValueError, match="threads must be an integer"), team_override(0):
+        pass

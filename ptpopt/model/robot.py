@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._threads import SMALL_BATCH, MeasuredThreads, team_size
+from .._threads import SMALL_BATCH, MeasuredThreads, process_team_size, team_size
 from ..exceptions import (
     InvalidInputError,
     JointLimitViolation,
@@ -135,7 +135,8 @@ class Robot:
 
     @cached_property
     def _pool(self) -> Any:
-        return pin.ModelPool(self.model, team_size())
+        # sized for the process, not for a move's override that happens to come first
+        return pin.ModelPool(self.model, max(team_size(), process_team_size()))
 
     @cached_property
     def _threads(self) -> MeasuredThreads:

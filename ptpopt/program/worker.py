@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import JIT_ENV
-from .._threads import THREADS_ENV, single_threaded_blas
+from .._jit import override as jit_override
+from .._threads import THREADS_ENV, single_threaded_blas, team_override
 from ..exceptions import PtpoptError
 from ..model.loader import load_robot
 from ..model.robot import Robot
@@ -305,10 +305,8 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     A move that raises is returned as a record with ``status = -1`` and the
     message (bad input: ``error = "invalid"``, anything else ``"exception"``).
     """
-    if task.threads is not None:
-        os.environ[THREADS_ENV] = str(task.threads)
-    if task.jit is not None:
-        os.environ[JIT_ENV] = task.jit
+    # the task's RNEA threads and compiled loops, for this call in this thread only (the
+    # process may be the user's own: an inline or thread-pool executor)
     # a worker that no initializer set up (Dask's) has a BLAS team per process:
     # two such workers on two cores oversubscribe them (measured 0.81x the pool)
     blas = single_threaded_blas() if task.threads == 1 else contextlib.nullcontext()
@@ -317,7 +315,7 @@ def solve_move(task: MoveTask, robot: Robot | None = None) -> tuple[dict[str, An
     t0 = time.perf_counter()
     try:
         rb = robot if robot is not None else task.spec.load()  # type: ignore[union-attr]
-        with blas:
+        with team_override(task.threads), jit_override(task.jit), blas:
             res = optimize(rb, np.array(task.q_start), np.array(task.q_goal),
                            duration=task.duration, **task.options)  # fmt: skip
     except PtpoptError as err:

@@ -451,8 +451,10 @@ def test_a_worker_takes_the_clients_choice_of_compiled_loops(robot, monkeypatch)
     worker = importlib.import_module("ptpopt.program.worker")
     real = worker.optimize
 
+    from ptpopt._jit import setting
+
     def spy(*args, **kwargs):
-        seen.append(os.environ.get("PTPOPT_JIT"))
+        seen.append(setting())
         return real(*args, **kwargs)
 
     monkeypatch.setattr(worker, "optimize", spy)
@@ -476,6 +478,41 @@ def test_a_worker_takes_the_clients_choice_of_compiled_loops(robot, monkeypatch)
         made.clear()
         optimize_program(robot, W[:2], executor=InlineExecutor(), **OPTS)
         assert seen == [client] and [t.jit for t in made] == [client]
+
+
+def test_a_move_run_in_the_callers_process_leaves_its_environment_alone(robot, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """An inline or thread-pool executor runs moves in the user's process: a task's threads
+    and compiled-loop choice hold for its own call, in its own thread, and end with it."""
+    import importlib
+    import threading
+
+    from ptpopt._jit import setting
+    from ptpopt._threads import process_team_size, team_size
+    from ptpopt.problem import build_problem
+    from ptpopt.program import RobotSpec
+    from ptpopt.program.worker import MoveTask
+
+    monkeypatch.delenv("PTPOPT_THREADS", raising=False)
+    monkeypatch.setenv("PTPOPT_JIT", "1")
+    before = dict(os.environ)
+    worker = importlib.import_module("ptpopt.program.worker")
+    real = worker.optimize
+    seen, other = [], []
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append((team_size(), setting()))
+        t = threading.Thread(target=lambda: other.append((team_size(), setting())))
+        t.start()
+        t.join()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(worker, "optimize", spy)
+    T = build_problem(robot, np.array(W[0]), np.array(W[1])).duration
+    task = MoveTask(0, tuple(W[0]), tuple(W[1]), T, T, OPTS, RobotSpec.of(robot), 1, "move", "0")
+    rec, _ = worker.solve_move(task, robot)
+    assert rec["success"] and seen == [(1, "0")]
+    assert other == [(process_team_size(), "1")]  # another thread saw the process's own
+    assert dict(os.environ) == before and setting() == "1" and team_size() == process_team_size()
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
