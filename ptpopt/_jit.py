@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
@@ -78,24 +78,14 @@ def _checked(value: str) -> str:
     return env
 
 
-@contextlib.contextmanager
-def override(value: str | None) -> Iterator[None]:
+def override(value: str | None) -> contextlib.AbstractContextManager[None]:
     """Within this block, in this thread only, :func:`setting` is ``value`` (``None``: as set).
 
     A program's move takes its client's choice of compiled loops this way,
     without writing it into the environment of the process it runs in (the
     caller's own, with an inline or thread-pool executor).
     """
-    if value is None:
-        yield
-        return
-    checked = _checked(value)
-    prev = getattr(_LOCAL, "value", None)
-    _LOCAL.value = checked
-    try:
-        yield
-    finally:
-        _LOCAL.value = prev
+    return _threads.thread_value(_LOCAL, "value", None if value is None else _checked(value))
 
 
 @lru_cache(maxsize=1)

@@ -152,24 +152,29 @@ _LOCAL = threading.local()
 
 
 @contextlib.contextmanager
-def team_override(n: int | None) -> Iterator[None]:
+def thread_value(local: threading.local, name: str, value: Any) -> Iterator[None]:
+    """``local.name = value`` within this block (``None``: left as it is), restored after."""
+    if value is None:
+        yield
+        return
+    prev = getattr(local, name, None)
+    setattr(local, name, value)
+    try:
+        yield
+    finally:
+        setattr(local, name, prev)
+
+
+def team_override(n: int | None) -> contextlib.AbstractContextManager[None]:
     """Within this block, in this thread only, :func:`team_size` is ``n`` (``None``: as set).
 
     A program's move in the caller's own process (an inline or thread-pool
     executor) runs on its task's threads without touching the process's
     environment: the value ends with the block and no other thread sees it.
     """
-    if n is None:
-        yield
-        return
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
         raise ValueError(f"threads must be an integer >= 1, got {n!r}")
-    prev = getattr(_LOCAL, "team", None)
-    _LOCAL.team = n
-    try:
-        yield
-    finally:
-        _LOCAL.team = prev
+    return thread_value(_LOCAL, "team", n)
 
 
 def team_size() -> int:
