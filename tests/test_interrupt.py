@@ -123,7 +123,9 @@ def test_moves_run_in_this_process_are_journaled_as_they_finish(tmp_path: Path) 
     """What a Ctrl-C with ``--workers 0`` keeps: every move finished before it. Each
     move is journaled when it ends, not all of them once the last one has run."""
     prog = tmp_path / "p.csv"
-    prog.write_text("joint1,joint2\n" + "0.2,0.5\n1.0,1.2\n0.3,0.1\n-0.5,0.8\n" * 3)  # 11 moves
+    # 12 distinct waypoints: 11 moves, none a repeat (a repeat is journaled with its original)
+    rows = "".join(f"{0.1 * k - 0.5:.2f},{0.7 - 0.12 * k + 0.9 * (k % 2):.2f}\n" for k in range(12))
+    prog.write_text("joint1,joint2\n" + rows)  # 11 moves
     out = tmp_path / "m.jsonl"
     cmd = [sys.executable, "-m", "ptpopt", "program", "planar_2r", str(prog), "--workers", "0",
            "--out", str(out), "--quiet"]  # fmt: skip
