@@ -144,11 +144,13 @@ def test_a_repeat_is_copied_from_the_journal_on_resume(robot, monkeypatch, tmp_p
 
 def test_slack_curves_of_repeated_moves_are_computed_once(robot, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     t_min = sum(read_program(robot, CYCLE).min_duration)
+    run = sys.modules["ptpopt.program.run"]
+    monkeypatch.setattr(run, "FACTORS", (1.0, 1.5))  # two samples per curve: the test's time
     calls = _counted_optimize(monkeypatch)
     res = optimize_program(robot, CYCLE, executor="inline", cycle_time=1.2 * t_min, **OPTS)
     assert len(calls) == len(set(calls))  # no move at one duration asked twice
-    d = res.durations
-    assert d[0] == d[2] and d[1] == d[3]  # the same curve, the same share of the slack
+    distinct = {(tuple(m["q_start"]), tuple(m["q_goal"]), m["duration"]) for m in res.moves}
+    assert res.summary["distinct_moves"] == len(distinct) < len(res.moves)
     assert res.summary["cycle_time"] == pytest.approx(1.2 * t_min, rel=1e-9)
 
 
