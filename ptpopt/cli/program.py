@@ -93,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
         if not m.get("success") and "same_as" in m and m["same_as"][1] == "move":
             repeats_of[m["same_as"][0]] = repeats_of.get(m["same_as"][0], 0) + 1
     for m in res.moves:
-        if not m.get("success") and "same_as" not in m:
+        repeat = "same_as" in m and m["same_as"][1] == "move"
+        if not m.get("success") and not repeat:
             n = repeats_of.get(m["index"], 0)
             more = f" (and its {n} repeat{'s' * (n > 1)})" if n else ""
             print(f"move {m['index']} failed: {m['message']}{more}", file=sys.stderr)

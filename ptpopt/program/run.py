@@ -257,7 +257,10 @@ def optimize_program(
     moves = [recs[t.key] for t in plan["tasks"]]
     results = [runner.results.get(t.key) for t in plan["tasks"]]
     res = ProgramResult(prog, moves, results, plan["durations"], plan["wait"], redone=redone)
-    res.summary = _summary(robot, prog, res, power, cycle_time, brakes, plan.get("baselines"))
+    # moves with the same inputs (start, goal, T, options) are one move, run once
+    distinct = len({t.same_key for t in plan["tasks"]})
+    res.summary = _summary(robot, prog, res, power, cycle_time, brakes, plan.get("baselines"),
+                           distinct)  # fmt: skip
     return res
 
 
@@ -361,7 +364,8 @@ def _baselines(prog: Program, samples: dict, free: list[int], s: float, slack: f
 
 
 def _summary(robot: Robot, prog: Program, res: ProgramResult, power: np.ndarray,
-             cycle_time: Any, brakes: bool, base: dict | None) -> dict[str, Any]:  # fmt: skip
+             cycle_time: Any, brakes: bool, base: dict | None,
+             distinct: int) -> dict[str, Any]:  # fmt: skip
     """The JSON summary of a program run."""
     ok = [m for m in res.moves if m.get("energy_opt") is not None]
     e_opt = float(sum(m["energy_opt"] for m in ok))
@@ -373,7 +377,7 @@ def _summary(robot: Robot, prog: Program, res: ProgramResult, power: np.ndarray,
         "robot": robot.name,
         "joint_names": list(robot.joint_names),
         "moves": prog.n_moves,
-        "distinct_moves": sum(1 for m in res.moves if "same_as" not in m),
+        "distinct_moves": distinct,
         "waypoints": len(prog.waypoints),
         "cycle_time": float(res.durations.sum() + prog.dwell.sum() + w),
         "cycle_time_requested": cycle_time,
