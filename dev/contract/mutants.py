@@ -653,16 +653,6 @@ MUTANTS: tuple[Mutant, ...] = (
         "a resumed run optimises again the repeats of moves already in the journal",
     ),
     m(
-        "sqp_gradient_against_a_perturbed_value",
-        "ptpopt/optimize/double_trapezoid/active_set.py",
-        (
-            "return (self.values(Z[1:]) - self._cache[key]) / h",
-            "return (self.values(Z[1:]) - self.values(Z[1:2])[0]) / h",
-        ),
-        ("tests/optimize/test_active_set.py",),
-        "an SQP gradient after the value differences against a perturbed point, not the point",
-    ),
-    m(
         "move_override_not_restored",
         "ptpopt/_threads.py",
         ("        setattr(local, name, prev)\n", "        pass\n"),

@@ -19,12 +19,9 @@ from ptpopt.optimize import DoubleTrapezoidOptions
 from ptpopt.optimize.double_trapezoid.active_set import (
     Breakpoints,
     Constraints,
-    ScaledObjective,
-    box_to_scaled,
     kink_probes,
     order_values,
 )
-from ptpopt.optimize.double_trapezoid.search import BatchObjective
 from ptpopt.problem import build_problem
 
 SEED = 20261215
@@ -38,27 +35,6 @@ def chain_problem(tmp_path_factory):
     rng = np.random.default_rng(SEED)
     q0, q1 = rng.uniform(-1.5, 1.5, 5), rng.uniform(-1.5, 1.5, 5)
     return build_problem(robot, q0, q1)
-
-
-def test_a_gradient_after_the_value_reuses_it_and_is_the_same_to_the_bit(chain_problem):
-    obj = BatchObjective(chain_problem, penalty=True)
-    cons = Constraints.of(chain_problem)
-    nf = len(chain_problem.free)
-    rng = np.random.default_rng(SEED)
-    for _ in range(5):
-        x = np.column_stack([rng.uniform(0.1, 0.9, nf), rng.uniform(-1, 1, nf)])
-        z = box_to_scaled(obj, cons, x[None])[0]
-        cold = ScaledObjective(obj, cons, 4, 3.0)
-        n0 = obj.nfev
-        g_cold = cold.grad(z)
-        assert obj.nfev - n0 == 2 * nf + 1
-        warm = ScaledObjective(obj, cons, 4, 3.0)
-        f = warm.fun(z)
-        n0 = obj.nfev
-        g_warm = warm.grad(z)
-        assert obj.nfev - n0 == 2 * nf  # the value at z itself is not computed again
-        assert f == cold.fun(z)
-        np.testing.assert_array_equal(g_warm, g_cold)
 
 
 def test_speed_constraints_vanish_exactly_at_the_exact_h1_bounds(chain_problem):

@@ -394,22 +394,14 @@ class ScaledObjective:
         return h
 
     def grad(self, z: np.ndarray) -> np.ndarray:
-        """One-sided difference gradient, every coordinate in one batched call.
-
-        The energy at ``z`` itself comes from the cache when :meth:`fun` has
-        computed it (SLSQP asks for it first): a candidate's energy does not
-        depend on the batch it is in, so this is the same number.
-        """
+        """One-sided difference gradient, every coordinate in one batched call."""
         self.nit += 1
         n = z.size
         h = self.steps(z)
-        key = z.tobytes()
         Z = np.repeat(z[None], n + 1, axis=0)
         Z[np.arange(1, n + 1), np.arange(n)] += h
-        if key in self._cache:
-            return (self.values(Z[1:]) - self._cache[key]) / h
         E = self.values(Z)
-        self._cache[key] = float(E[0])
+        self._cache[z.tobytes()] = float(E[0])
         return (E[1:] - E[0]) / h
 
 
