@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             more = f" (and its {n} repeat{'s' * (n > 1)})" if n else ""
             print(f"move {m['index']} failed: {m['message']}{more}", file=sys.stderr)
     if res.redone:
-        print(f"{res.redone} journal records failed their checksum and were run again",
+        print(f"{res.redone} journal records failed their checksum and were redone",
               file=sys.stderr)  # fmt: skip
     if args.out:
         print(f"wrote {args.out}", file=say)

@@ -254,7 +254,7 @@ def optimize_program(
             runner.executor.shutdown(wait=not failed, cancel_futures=failed)
             if failed:
                 stop_workers(runner.executor)
-    moves = [recs[t.key] for t in plan["tasks"]]
+    moves = _provenance(plan["tasks"], [recs[t.key] for t in plan["tasks"]])
     results = [runner.results.get(t.key) for t in plan["tasks"]]
     res = ProgramResult(prog, moves, results, plan["durations"], plan["wait"], redone=redone)
     # moves with the same inputs (start, goal, T, options) are one move, run once
@@ -262,6 +262,23 @@ def optimize_program(
     res.summary = _summary(robot, prog, res, power, cycle_time, brakes, plan.get("baselines"),
                            distinct)  # fmt: skip
     return res
+
+
+def _provenance(tasks: list[MoveTask], recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The program's records with ``same_as`` naming the first earlier move of the same inputs.
+
+    A journal line says what its record was copied from when it was written;
+    after a resume (a lost line, an edited program) that can be another move,
+    or none. The returned records say it of this program: the first move of
+    each set of equal inputs has no ``same_as``, every later one names it.
+    """
+    first: dict[str, MoveTask] = {}
+    out = []
+    for t, rec in zip(tasks, recs):
+        f = first.setdefault(t.same_key, t)
+        clean = {k: v for k, v in rec.items() if k != "same_as"}
+        out.append(clean if f is t else {**clean, "same_as": [f.index, f.tag]})
+    return out
 
 
 def _check_numbers(workers: Any, cycle_time: Any) -> None:

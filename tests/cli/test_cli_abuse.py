@@ -85,6 +85,6 @@ def test_an_edited_journal_record_is_redone_and_said(program: Path, tmp_path: Pa
     out.write_text("\n".join([json.dumps(rec)] + lines[1:]) + "\n")
     again = run_cli(*cmd)
     assert again.returncode == 0, again.stderr
-    assert "1 journal records failed their checksum and were run again" in again.stderr
+    assert "1 journal records failed their checksum and were redone" in again.stderr
     assert json.loads(js.read_text())["energy_opt_total"] == pytest.approx(total, rel=1e-12)
     assert all(json.loads(x)["energy_opt"] > 0 for x in out.read_text().splitlines())

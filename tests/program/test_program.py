@@ -215,6 +215,35 @@ def test_a_failed_moves_repeats_are_reported_once(monkeypatch, tmp_path, capsys)
     assert "move 3" not in err
 
 
+def test_resumed_repeats_name_the_first_move(robot, monkeypatch, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """A journal line's ``same_as`` is what it was copied from when written: after a lost
+    line the program's records, and the failure report, still name the first move."""
+    mod = sys.modules["ptpopt.program.worker"]
+    real = mod.optimize
+
+    def refused(rb, q0, q1, **kw):  # type: ignore[no-untyped-def]
+        if q0[0] == 0.2 and q1[0] == 1.0:  # A -> B: a bad move, kept on resume
+            raise InvalidInputError("A to B refused")
+        return real(rb, q0, q1, **kw)
+
+    monkeypatch.setattr(mod, "optimize", refused)
+    prog, out = tmp_path / "p.csv", tmp_path / "m.jsonl"
+    prog.write_text("joint1,joint2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n1.0,1.2\n0.3,0.1\n")  # A B A B C
+    argv = ["program", "planar_2r", str(prog), "--workers", "0", "--no-collision", "--quiet",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 1
+    kept = [x for x in out.read_text().splitlines() if json.loads(x)["index"] != 0]
+    out.write_text("".join(f"{x}\n" for x in kept))  # move 0's line lost, its repeat's kept
+    capsys.readouterr()
+    assert main(argv) == 1
+    assert "move 0 failed: InvalidInputError: A to B refused (and its 1 repeat)" in (
+        capsys.readouterr().err
+    )
+    res = optimize_program(robot, prog, executor="inline", out=out, **OPTS)
+    assert [m.get("same_as") for m in res.moves] == [None, None, [0, "move"], None]
+    assert not res.moves[0]["success"] and res.moves[0]["message"] == res.moves[2]["message"]
+
+
 def test_cycle_time_beats_both_baselines(robot) -> None:  # type: ignore[no-untyped-def]
     t_min = sum(read_program(robot, W).min_duration)
     res = optimize_program(robot, W, executor="inline", cycle_time=1.25 * t_min, **OPTS)
