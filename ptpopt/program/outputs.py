@@ -19,13 +19,17 @@ HTML_MAX_MOVES = 16
 
 
 def move_results(robot: Robot, res: Any, options: dict[str, Any]) -> list[Any]:
-    """The :class:`~ptpopt.Result` of every move; moves read back on resume are re-run here."""
-    out = []
+    """The :class:`~ptpopt.Result` of every move; moves read back on resume are re-run here
+    (once per distinct move: a repeat takes its first occurrence's)."""
+    out: list[Any] = []
+    done: dict[str, Any] = {}
     for rec, r in zip(res.moves, res.results):
         if r is None and rec.get("success"):
             task = MoveTask(rec["index"], tuple(rec["q_start"]), tuple(rec["q_goal"]),
                             rec["duration"], rec["min_duration"], options, None, None)  # fmt: skip
-            _, r = solve_move(task, robot)
+            if task.same_key not in done:
+                done[task.same_key] = solve_move(task, robot)[1]
+            r = done[task.same_key]
         out.append(r)
     return out
 

@@ -244,6 +244,20 @@ def test_resumed_repeats_name_the_first_move(robot, monkeypatch, tmp_path, capsy
     assert not res.moves[0]["success"] and res.moves[0]["message"] == res.moves[2]["message"]
 
 
+def test_outputs_of_a_resumed_cyclic_program_solve_each_move_once(monkeypatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    prog, out, csvp = tmp_path / "p.csv", tmp_path / "m.jsonl", tmp_path / "t.csv"
+    prog.write_text(
+        "joint1,joint2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n1.0,1.2\n0.2,0.5\n"
+    )  # 4 moves, 2 distinct
+    argv = ["program", "planar_2r", str(prog), "--workers", "0", "--no-collision", "--quiet",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    calls = _counted_optimize(monkeypatch)
+    assert main([*argv, "--csv", str(csvp), "--dt", "0.01"]) == 0  # resumed: the CSV re-solves
+    assert sorted(c[:2] for c in calls) == [(tuple(W[0]), tuple(W[1])), (tuple(W[1]), tuple(W[0]))]
+    assert sum(r.startswith("optimal") for r in csvp.read_text().splitlines()) > 4
+
+
 def test_cycle_time_beats_both_baselines(robot) -> None:  # type: ignore[no-untyped-def]
     t_min = sum(read_program(robot, W).min_duration)
     res = optimize_program(robot, W, executor="inline", cycle_time=1.25 * t_min, **OPTS)
