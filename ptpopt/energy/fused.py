@@ -339,8 +339,7 @@ def _integrals(
     return pos, copper, em, fric, bus, cur, volt, peak
 
 
-_compiled = compiler(
-    globals(),
+_HELPERS = (
     "_legval",
     "_root",
     "_grid_value",
@@ -348,14 +347,7 @@ _compiled = compiler(
     "_friction",
     "_sigmoid_at_rest",
     "_peak",
-    "_integrals",
-    inline=(
-        "_legval",
-        "_root",
-        "_grid_value",
-        "_positive",
-        "_friction",
-        "_sigmoid_at_rest",
-        "_peak",
-    ),
 )
+"""The integrand's helpers, compiled into it (inlined)."""
+
+_compiled = compiler(globals(), *_HELPERS, "_integrals", inline=_HELPERS)
