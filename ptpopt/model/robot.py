@@ -29,6 +29,8 @@ from ..exceptions import (
     UnknownJointError,
     URDFError,
 )
+from .adjoint import ModelArrays, rnea_vjp
+from .adjoint import arrays as adjoint_arrays
 from .drives import FRICTION_FIELDS, Drive
 
 
@@ -205,6 +207,27 @@ class Robot:
         # the same torques on any number of threads: the choice moves the time only
         self._threads.run(n, team, lambda k: pin.rneaInParallel(k, self._pool, q, v, a, out))
         return out
+
+    @cached_property
+    def _adjoint(self) -> ModelArrays | None:
+        return adjoint_arrays(self.model)
+
+    @property
+    def has_rnea_vjp(self) -> bool:
+        """Whether :meth:`rnea_vjp` applies (every joint revolute)."""
+        return self._adjoint is not None
+
+    def rnea_vjp(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Unchecked torques and exact gradient of ``lam . tau``, row-major ``(n, n_joints)``.
+
+        ``(tau, d/dq, d/dqdot, d/dqddot)`` of ``sum_j lam_j tau_j`` per sample
+        (:func:`ptpopt.model.adjoint.rnea_vjp`), rotors and gravity included,
+        at about 1.5 RNEA samples' cost. Only where :attr:`has_rnea_vjp`.
+        """
+        assert self._adjoint is not None, "rnea_vjp: a joint is not revolute (has_rnea_vjp)"
+        return rnea_vjp(self._adjoint, q, v, a, lam)
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Joint-space inertia matrix ``M(q)`` in [kg m^2], rotors included."""
