@@ -10,6 +10,9 @@ options (collision check on). The script prints, per arm:
 - the median, p90 and max wall time per move, also expressed in
   inverse-dynamics samples of the same robot: the cost of one column of
   ``Robot.rnea_columns`` on a large batch, measured in this run;
+- the samples counted per move (median and p90): columns of ``rnea_columns``,
+  plus the rows of ``Robot.rnea_vjp`` (the RNEA's exact vector-Jacobian
+  product) weighted by their cost in RNEA samples, measured in this run;
 - the status counts (0 optimised, 1 reference kept, 2 stopped early, 3 bad
   reference) and the median saving;
 - with ``--json PATH``, every move's energies;
@@ -70,17 +73,31 @@ def random_moves(robot: Any, n: int, seed: int) -> list[tuple[np.ndarray, np.nda
     return [(rng.uniform(a, b), rng.uniform(a, b)) for _ in range(n)]
 
 
+def _best_time(fn: Any, repeat: int) -> float:
+    """The shortest of ``repeat`` timed calls of ``fn()``, after one untimed one."""
+    fn()  # warm the pool, compile or load
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def id_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
     """Seconds per column of ``robot.rnea_columns`` on a batch of ``n``."""
     rng = np.random.default_rng(0)
     cols = [np.asfortranarray(rng.uniform(-1, 1, (robot.n_joints, n))) for _ in range(3)]
-    robot.rnea_columns(*cols)  # warm the pool
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        robot.rnea_columns(*cols)
-        best = min(best, time.perf_counter() - t0)
-    return best / n
+    return _best_time(lambda: robot.rnea_columns(*cols), repeat) / n
+
+
+def vjp_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
+    """Seconds per sample of ``robot.rnea_vjp`` on a batch of ``n`` (NaN where it is not there)."""
+    if not getattr(robot, "has_rnea_vjp", False):  # another arm, or an older ptpopt
+        return math.nan
+    rng = np.random.default_rng(0)
+    rows = [rng.uniform(-1, 1, (n, robot.n_joints)) for _ in range(4)]
+    return _best_time(lambda: robot.rnea_vjp(*rows), repeat) / n
 
 
 LAWS = ("double-trapezoid", "piecewise-linear", "piecewise-linear-fast")
@@ -102,6 +119,7 @@ def bench_arm(
     """Optimise ``moves`` random moves of one arm; per-move records and summary."""
     robot = robot_for(name, tmp)
     per_sample = id_sample_cost(robot)
+    vjp_ratio = vjp_sample_cost(robot) / per_sample  # a VJP sample in RNEA samples' time
     records = []
     kw = law_keywords(law)
     if law != "double-trapezoid":
@@ -123,35 +141,59 @@ def bench_arm(
                 "saving_percent": float(res.saving_percent),
                 "wall": wall,
                 "nfev": int(res.nfev),
-                "id_samples": counted[0],
+                # RNEA samples, plus the RNEA's vector-Jacobian products at their measured cost
+                "id_samples": round(counted[0] + counted[1] * vjp_ratio)
+                if counted[1]
+                else counted[0],
+                "rnea_samples": counted[0],
+                "vjp_samples": counted[1],
                 "message": res.message,
             }
         )
         print(
             f"  {name} move {k:3d}: status {res.status}, {wall * 1e3:7.0f} ms, "
-            f"nfev {res.nfev:5d}, ID samples {counted[0]:8d}, saving {res.saving_percent:6.2f} %",
+            f"nfev {res.nfev:5d}, ID samples {counted[0]:8d} + VJP {counted[1]:8d}, "
+            f"saving {res.saving_percent:6.2f} %",
             file=sys.stderr,
             flush=True,
         )
-    return {"arm": name, "n_joints": robot.n_joints, "per_sample": per_sample, "moves": records}
+    return {
+        "arm": name,
+        "n_joints": robot.n_joints,
+        "per_sample": per_sample,
+        "vjp_per_rnea_sample": vjp_ratio,
+        "moves": records,
+    }
 
 
 @contextmanager
 def counted_samples(robot: Any) -> Iterator[list[int]]:
-    """Count the inverse-dynamics samples (``rnea_columns`` columns) computed in the block."""
-    counted = [0]
+    """Count the inverse-dynamics samples computed in the block.
+
+    ``[rnea_columns columns, rnea_vjp rows]``: the RNEA's and its
+    vector-Jacobian product's samples.
+    """
+    counted = [0, 0]
     cls = type(robot)
-    rnea = cls.rnea_columns
+    rnea, vjp = cls.rnea_columns, getattr(cls, "rnea_vjp", None)
 
     def counting(self: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         counted[0] += q.shape[1]
         return rnea(self, q, v, a)
 
+    def counting_vjp(self: Any, q: np.ndarray, *rest: np.ndarray) -> Any:
+        counted[1] += q.shape[0]
+        return vjp(self, q, *rest)
+
     cls.rnea_columns = counting  # type: ignore[method-assign]
+    if vjp is not None:
+        cls.rnea_vjp = counting_vjp  # type: ignore[method-assign]
     try:
         yield counted
     finally:
         cls.rnea_columns = rnea  # type: ignore[method-assign]
+        if vjp is not None:
+            cls.rnea_vjp = vjp  # type: ignore[method-assign]
 
 
 def _median_p90(values: list[float]) -> tuple[float, float]:

@@ -29,7 +29,7 @@ MESH_INTERVALS = DEFAULT_NODES
 """The same number under a name that says what it counts (mesh intervals)."""
 
 HESSIANS = {
-    "exact": "the Lagrangian's Hessian from batched RNEA differences (Dynamics.hessian)",
+    "exact": "the Lagrangian's Hessian, the RNEA's from its exact gradient (Dynamics.hessian)",
     "limited-memory": "IPOPT's L-BFGS approximation (slower, rarely reaches Solve_Succeeded)",
 }
 """The Hessians IPOPT can use."""

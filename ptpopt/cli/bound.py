@@ -121,7 +121,7 @@ def add_parser(sub: Any) -> None:
         "--hessian",
         default="exact",
         choices=tuple(HESSIANS),
-        help="IPOPT's Hessian of the Lagrangian (default exact: batched RNEA differences)",
+        help="IPOPT's Hessian of the Lagrangian (default exact: from the RNEA's exact gradient)",
     )
     p.add_argument(
         "--no-collision",

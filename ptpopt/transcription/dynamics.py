@@ -1,4 +1,11 @@
-"""The RNEA inside CasADi: torques, their Jacobian and the Lagrangian's Hessian, as callbacks."""
+"""The RNEA inside CasADi: torques, their Jacobian and the Lagrangian's Hessian, as callbacks.
+
+Where the arm's joints are all revolute (:attr:`~ptpopt.model.robot.Robot.has_rnea_vjp`),
+the derivatives come from the RNEA's exact vector-Jacobian product
+(:mod:`ptpopt.model.adjoint`): the Jacobian row by row, the Hessian from it
+by differences in ``qdot`` (exact: the gradient is linear in ``qdot``) and
+one-sided ones in ``q``. Otherwise, from differences of the batched RNEA.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +17,13 @@ import numpy as np
 from ..model.robot import Robot
 
 HESS_STEP = 1e-4
-"""Central-difference step in ``q`` [rad] of :meth:`Dynamics.hessian`."""
+"""Forward-difference step in ``q`` [rad] of :meth:`Dynamics.hessian` by RNEA differences."""
+
+VJP_STEP = 1e-7
+"""Forward-difference step in ``q`` [rad] of the exact gradient, in :meth:`Dynamics.hessian`.
+
+The gradient itself is exact (no second difference), so the step can be
+small: truncation about ``1e-7`` relative, rounding about ``1e-9``."""
 
 
 class Dynamics:
@@ -33,6 +46,7 @@ class Dynamics:
         if any(not 0 <= j < self.n for j in self.free):
             raise ValueError(f"free joints {free!r} outside 0..{self.n - 1}")
         self.calls = 0
+        self.exact = robot.has_rnea_vjp
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         X = np.asarray(x, dtype=float).reshape(self.npts, 3, self.n)
@@ -48,8 +62,18 @@ class Dynamics:
         F = np.array(self.free, dtype=int)
         return np.concatenate([F, self.n + F, 2 * self.n + F])
 
+    def _vjp(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact ``d(lam . tau)/d(q, v, a)`` of row-major cases ``(C, n)``, each ``(C, n)``."""
+        self.calls += 1
+        _, gq, gv, ga = self.robot.rnea_vjp(q, v, a, lam)
+        return gq, gv, ga
+
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """Blocks ``J[p, c, r] = d tau_r / d x_c`` at point ``p`` (zero for non-free ``c``)."""
+        if self.exact:
+            return self._jacobian_vjp(x)
         q, v, a = self.split(x)
         n, P, F = self.n, self.npts, self.free
         m = len(F)
@@ -72,8 +96,75 @@ class Dynamics:
         J[:, self._columns()] = np.concatenate([dq, dv, da], axis=1)  # (r, c, p)
         return J.transpose(2, 1, 0)
 
+    def _jacobian_vjp(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` row by row: one exact vector-Jacobian product per torque."""
+        q, v, a = self.split(x)  # (n, P)
+        n, P = self.n, self.npts
+        rep = lambda y: np.tile(y.T, (n, 1))  # noqa: E731  (n * P, n): row r, then point
+        lam = np.repeat(np.eye(n), P, axis=0)
+        gq, gv, ga = self._vjp(rep(q), rep(v), rep(a), lam)
+        J = np.zeros((P, 3 * n, n))
+        cols = self._columns()
+        G = np.concatenate([gq, gv, ga], axis=1).reshape(n, P, 3 * n)  # (r, p, c)
+        J[:, cols] = G[:, :, cols].transpose(1, 2, 0)
+        return J
+
+    def _hessian_vjp(self, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """:meth:`hessian` from the exact gradient ``g`` of ``mu . tau``.
+
+        ``tau = M(q) qddot + c(q, qdot) + g(q)``: ``d g/d qddot`` has no
+        ``qdot``-``qddot`` and ``qddot``-``qddot`` blocks, and ``g``'s
+        ``qdot`` part is linear in ``qdot``, so its forward difference with a
+        unit step is the exact ``qdot``-``qdot`` block. The blocks with ``q``
+        are forward differences of ``g`` in ``q`` (step :data:`VJP_STEP`),
+        the ``q``-``q`` one symmetrised. ``1 + 2 m`` products per point for
+        ``m`` free joints (the RNEA differences: ``(m + 1)(m + 3) + ...``).
+        """
+        q, v, a = (y.T for y in self.split(x))  # (P, n)
+        n, P, F = self.n, self.npts, self.free
+        m = len(F)
+        lam = np.asarray(mu, dtype=float).reshape(P, n)
+        h = VJP_STEP
+        Qs, Vs = [q], [v]
+        for i in F:
+            Qs.append(q.copy())
+            Qs[-1][:, i] += h
+            Vs.append(v)
+        for i in F:
+            Qs.append(q)
+            Vs.append(v.copy())
+            Vs[-1][:, i] += 1.0
+        C = 1 + 2 * m
+        gq, gv, ga = self._vjp(
+            np.concatenate(Qs), np.concatenate(Vs), np.tile(a, (C, 1)), np.tile(lam, (C, 1))
+        )
+        Fi = list(F)
+        gq, gv, ga = (g.reshape(C, P, n)[:, :, Fi] for g in (gq, gv, ga))  # (case, P, m)
+        dq = [(g[1 : m + 1] - g[0]) / h for g in (gq, gv, ga)]  # (i, P, k): d g_k / d q_i
+        Hqq = 0.5 * (dq[0] + dq[0].transpose(2, 1, 0))  # (i, P, k)
+        Hvv = gv[m + 1 :] - gv[0]  # (i, P, k): d g_v_k / d v_i, exact
+        Hs = np.zeros((P, 3 * m, 3 * m))
+        Hs[:, :m, :m] = Hqq.transpose(1, 0, 2)
+        Hs[:, :m, m : 2 * m] = dq[1].transpose(1, 0, 2)
+        Hs[:, m : 2 * m, :m] = dq[1].transpose(1, 2, 0)
+        Hs[:, :m, 2 * m :] = dq[2].transpose(1, 0, 2)
+        Hs[:, 2 * m :, :m] = dq[2].transpose(1, 2, 0)
+        Hs[:, m : 2 * m, m : 2 * m] = 0.5 * (Hvv + Hvv.transpose(2, 1, 0)).transpose(1, 0, 2)
+        return self._all_columns(Hs)
+
+    def _all_columns(self, Hs: np.ndarray) -> np.ndarray:
+        """Free-column blocks ``(P, 3m, 3m)`` as ``(P, 3n, 3n)``, zeros elsewhere."""
+        if self.free == tuple(range(self.n)):
+            return Hs
+        cols = self._columns()
+        H = np.zeros((self.npts, 3 * self.n, 3 * self.n))
+        H[:, cols[:, None], cols[None, :]] = Hs
+        return H
+
     def hessian(self, x: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """Blocks ``H[p] = d^2 (mu_p . tau(x_p)) / dx_p^2``, shape ``(P, 3n, 3n)``.
+
+        With :attr:`exact` (every joint revolute): :meth:`_hessian_vjp`. Otherwise:
 
         The torque is quadratic in ``qdot`` and linear in ``qddot``
         (``tau = M(q) qddot + c(q, qdot) + g(q)``), so every block but the
@@ -86,6 +177,8 @@ class Dynamics:
         samples per point for 6 joints. One batched RNEA call. Rows and
         columns of joints that are not free are zero.
         """
+        if self.exact:
+            return self._hessian_vjp(x, mu)
         q, v, a = self.split(x)
         n, P, F = self.n, self.npts, self.free
         m = len(F)
@@ -154,12 +247,7 @@ class Dynamics:
         Hs[:, :m, 2 * m :] = Hqa.transpose(2, 1, 0)
         Hs[:, 2 * m :, :m] = Hqa.transpose(2, 0, 1)
         Hs[:, m : 2 * m, m : 2 * m] = Hvv
-        if self.free == tuple(range(n)):
-            return Hs
-        cols = self._columns()
-        H = np.zeros((P, 3 * n, 3 * n))
-        H[:, cols[:, None], cols[None, :]] = Hs
-        return H
+        return self._all_columns(Hs)
 
 
 def callback_class(ca: Any) -> Any:

@@ -115,8 +115,14 @@ def _drawn_from_nodes(robot, tau, vel, half, model):
     return res["drawn"]
 
 
+@pytest.mark.parametrize("vjp", [True, False], ids=["vjp", "rnea-differences"])
 @pytest.mark.parametrize("model", MODELS[:2], ids=["per-motor", "shared"])
-def test_knot_objective_gradient_matches_differences(model: EnergyModel) -> None:
+def test_knot_objective_gradient_matches_differences(model: EnergyModel, vjp, monkeypatch) -> None:
+    """Both pull-backs through the RNEA: its exact VJP, and its differences (prismatic arms)."""
+    from ptpopt.model.robot import Robot
+
+    if not vjp:
+        monkeypatch.setattr(Robot, "has_rnea_vjp", property(lambda self: False))
     robot = ptpopt.load_robot("ur5")
     prob = build_problem(robot, *UR5_MOVE)
     joints = tuple(prob.free)

@@ -110,11 +110,13 @@ class KnotObjective:
     def gradient(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray | None:
         """``d E / d W`` [J s/rad] of one knot-velocity set ``W`` ``(len(joints), K)``.
 
-        The derivative of :meth:`__call__`'s function, from one motion: the
-        torque's Jacobian at the nodes by differences of the batched RNEA
-        (central in ``q``; in ``qdot`` central, exact for the quadratic; in
-        ``qddot`` one-sided, exact for the linear), chained with
-        :func:`ptpopt.energy.gradient.node_sensitivities` and the hat basis.
+        The derivative of :meth:`__call__`'s function, from one motion:
+        :func:`ptpopt.energy.gradient.node_sensitivities` at the nodes, pulled
+        back through the RNEA by its exact vector-Jacobian product
+        (:meth:`~ptpopt.model.robot.Robot.rnea_vjp`; an arm with a joint
+        that is not revolute takes the torque's Jacobian by differences of
+        the batched RNEA: central in ``q``; in ``qdot`` central, exact for the
+        quadratic; in ``qddot`` one-sided, exact for the linear), and the hat basis.
         ``None`` where that does not apply: a drive with an inductance, or a
         drive-limit penalty that is active at ``W`` (the caller then takes
         finite differences).
@@ -131,13 +133,21 @@ class KnotObjective:
         q, v, a = (r.copy() for r in ref)  # (P, m, nj) each
         for x, M in zip((q, v, a), basis, strict=True):
             x[..., cols] += np.einsum("pmk,fk->pmf", M, W)
-        tau, jac = _torque_jacobian(self.problem.robot, q, v, a, cols)
+        robot = self.problem.robot
         half = 0.5 * np.diff(self.edges)[None]  # (1, P)
-        _, d_tau, d_vel = node_sensitivities(
-            tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half,
-            quadrature(nodes), self.drives, self.model,
-        )  # fmt: skip
-        d_tau, d_vel = d_tau[0].transpose(0, 2, 1), d_vel[0].transpose(0, 2, 1)  # (P, m, nj)
+        if robot.has_rnea_vjp:  # the exact vector-Jacobian product: one pass per node
+            shape, nj = q.shape, q.shape[-1]
+            rows = [x.reshape(-1, nj) for x in (q, v, a)]
+            tau = robot.rnea_columns(*(x.T for x in rows)).T.reshape(shape)
+            d_tau, d_vel = self._node_sensitivities(tau, v, half, nodes)
+            _, gq, gv, ga = robot.rnea_vjp(*rows, d_tau.reshape(-1, nj))
+            G = (gq.reshape(shape), gv.reshape(shape) + d_vel, ga.reshape(shape))
+            grad = np.zeros((len(cols), self.knots.size))
+            for g, M in zip(G, basis, strict=True):
+                grad += np.einsum("pmf,pmk->fk", g[..., cols], M)
+            return grad
+        tau, jac = _torque_jacobian(robot, q, v, a, cols)
+        d_tau, d_vel = self._node_sensitivities(tau, v, half, nodes)
         grad = np.zeros((len(cols), self.knots.size))
         for J, M, extra in zip(jac, basis, (None, d_vel[..., cols], None), strict=True):
             G = np.einsum("pmj,pmjf->pmf", d_tau, J)
@@ -145,6 +155,16 @@ class KnotObjective:
                 G = G + extra
             grad += np.einsum("pmf,pmk->fk", G, M)
         return grad
+
+    def _node_sensitivities(
+        self, tau: np.ndarray, v: np.ndarray, half: np.ndarray, nodes: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``dE/dtau`` and ``dE/dqdot`` at the nodes, ``(P, m, nj)`` each, of one motion."""
+        _, d_tau, d_vel = node_sensitivities(
+            tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half,
+            quadrature(nodes), self.drives, self.model,
+        )  # fmt: skip
+        return d_tau[0].transpose(0, 2, 1), d_vel[0].transpose(0, 2, 1)
 
 
 JAC_STEP_Q = 1e-6
