@@ -103,6 +103,16 @@ def test_cost_floor_script_counts_samples_per_phase():
     assert int(lines[0].split("ms")[1].split()[0].replace(",", "")) > 0
 
 
+def test_gradient_cost_script_times_both_gradients_and_checks_them():
+    text = run(
+        str(BENCH / "gradient_cost.py"), "--arms", "ur5", "--moves", "2", "--points", "1",
+        "--repeat", "1",
+    )  # fmt: skip
+    row = next(ln for ln in text.splitlines() if ln.startswith("ur5"))
+    points, agree = int(row.split()[1]), float(row.split()[-1])
+    assert points >= 1 and agree < 1e-5, text
+
+
 def test_arm_benchmark_compares_only_moves_with_the_same_reference_energy(tmp_path):
     """A recorded move whose E_ref differs (other drive data, e.g. friction) is not compared."""
     import importlib.util

@@ -73,7 +73,7 @@ def random_moves(robot: Any, n: int, seed: int) -> list[tuple[np.ndarray, np.nda
     return [(rng.uniform(a, b), rng.uniform(a, b)) for _ in range(n)]
 
 
-def _best_time(fn: Any, repeat: int) -> float:
+def best_time(fn: Any, repeat: int) -> float:
     """The shortest of ``repeat`` timed calls of ``fn()``, after one untimed one."""
     fn()  # warm the pool, compile or load
     best = math.inf
@@ -88,7 +88,7 @@ def id_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
     """Seconds per column of ``robot.rnea_columns`` on a batch of ``n``."""
     rng = np.random.default_rng(0)
     cols = [np.asfortranarray(rng.uniform(-1, 1, (robot.n_joints, n))) for _ in range(3)]
-    return _best_time(lambda: robot.rnea_columns(*cols), repeat) / n
+    return best_time(lambda: robot.rnea_columns(*cols), repeat) / n
 
 
 def vjp_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
@@ -97,19 +97,22 @@ def vjp_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
         return math.nan
     rng = np.random.default_rng(0)
     rows = [rng.uniform(-1, 1, (n, robot.n_joints)) for _ in range(4)]
-    return _best_time(lambda: robot.rnea_vjp(*rows), repeat) / n
+    return best_time(lambda: robot.rnea_vjp(*rows), repeat) / n
 
 
-LAWS = ("double-trapezoid", "piecewise-linear", "piecewise-linear-fast")
-"""``--law``: the paper's (default), the richer law's thorough search, its fast search."""
+LAWS = ("double-trapezoid", "double-trapezoid-exact", "piecewise-linear", "piecewise-linear-fast")
+"""``--law``: the paper's (default), the paper's with ``gradient="exact"``, the richer law's
+thorough search, its fast search."""
 
 
 def law_keywords(law: str) -> dict[str, Any]:
     """The keywords of :func:`ptpopt.optimize` for ``--law``."""
-    if law == "piecewise-linear-fast":
-        from ptpopt.optimize import PiecewiseLinearOptions
+    from ptpopt.optimize import DoubleTrapezoidOptions, PiecewiseLinearOptions
 
+    if law == "piecewise-linear-fast":
         return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
+    if law == "double-trapezoid-exact":
+        return {"law": "double-trapezoid", "law_options": DoubleTrapezoidOptions(gradient="exact")}
     return {"law": law}
 
 
@@ -122,7 +125,7 @@ def bench_arm(
     vjp_ratio = vjp_sample_cost(robot) / per_sample  # a VJP sample in RNEA samples' time
     records = []
     kw = law_keywords(law)
-    if law != "double-trapezoid":
+    if law not in LAWS[:2]:
         optimize(robot, *random_moves(robot, 1, seed)[0], **kw)  # warm-up: imports, CasADi
     for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
         with counted_samples(robot) as counted:
@@ -337,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name in arms:
             out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp), args.law))
-    before = before_lines(out, arms, args.moves, args.seed) if args.law == LAWS[0] else []
+    before = before_lines(out, arms, args.moves, args.seed) if args.law in LAWS[:2] else []
     for line in table(out["arms"]) + before + (compare(out, args.compare) if args.compare else []):
         print(line)
     if args.json:

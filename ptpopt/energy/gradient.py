@@ -49,7 +49,8 @@ def node_sensitivities(
     Q: Quadrature,
     drv: DriveArrays,
     model: EnergyModel,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    per_piece: bool = False,
+) -> tuple[np.ndarray, ...]:
     """Drawn energy of ``K`` motions and its derivatives at the nodes.
 
     Args:
@@ -60,10 +61,15 @@ def node_sensitivities(
         drv: Drive constants (resistive: see :func:`differentiable`).
         model: The energy model.
 
+        per_piece: Also return each piece's share of ``E``, ``(K, P)`` [J]
+            (the rule is homogeneous in ``half``: the share over ``half`` is
+            ``dE/dhalf``).
+
     Returns:
         ``(E, dE_dtau, dE_dvel)``: the drawn energy [J], shape ``(K,)``, as
         :func:`~ptpopt.energy.piecewise_energy` computes it, and its partial
-        derivatives [J/(N m)] and [J s/rad], shape of ``tau``.
+        derivatives [J/(N m)] and [J s/rad], shape of ``tau``; with
+        ``per_piece``, the pieces' shares as a fourth.
     """
     cur = motor_current(tau, vel, drv, model.gearbox)
     # the current per torque at each node (the physical gearbox's depends on the power's sign)
@@ -85,4 +91,7 @@ def node_sensitivities(
     net = (power * w_net).sum(axis=(1, 2, 3))
     r = model.recovery
     weights = (1.0 - r) * w_pos + r * w_net
-    return pos - r * (pos - net), weights * dp_dtau, weights * dp_dvel
+    out = (pos - r * (pos - net), weights * dp_dtau, weights * dp_dvel)
+    if per_piece:  # each value is its nodes' values times their weights
+        return (*out, np.einsum("kpjm,kpjm->kp", np.broadcast_to(weights, power.shape), power))
+    return out

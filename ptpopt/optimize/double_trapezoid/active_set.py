@@ -394,8 +394,12 @@ class ScaledObjective:
         return h
 
     def grad(self, z: np.ndarray) -> np.ndarray:
-        """One-sided difference gradient, every coordinate in one batched call."""
+        """One-sided differences in one batch (the exact gradient if the objective asks)."""
         self.nit += 1
+        if getattr(self.obj, "exact_gradient", False):
+            g = self.exact_grad(z)
+            if g is not None:
+                return g
         n = z.size
         h = self.steps(z)
         Z = np.repeat(z[None], n + 1, axis=0)
@@ -403,6 +407,25 @@ class ScaledObjective:
         E = self.values(Z)
         self._cache[z.tobytes()] = float(E[0])
         return (E[1:] - E[0]) / h
+
+    def exact_grad(self, z: np.ndarray) -> np.ndarray | None:
+        """The gradient from one motion (:func:`~.gradient.energy_gradient`), where it applies.
+
+        ``None`` outside ``ALPHA_RANGE`` (:meth:`values` clips there), on a
+        wall of the order cell and where the gradient module says so; the
+        value it computes is :meth:`fun`'s, to the bit, and is cached.
+        """
+        nf = z.size // 2
+        if np.any(z[:nf] < ALPHA_RANGE[0]) or np.any(z[:nf] > ALPHA_RANGE[1]):
+            return None
+        alpha, h1 = self.cons.unscale(z[None])
+        value, g = self.obj.value_and_gradient_ah(alpha, h1, self.nodes)
+        self._cache[z.tobytes()] = value / self.scale
+        if g is None:
+            return None
+        return (
+            np.concatenate([g[0] * self.obj.problem.duration, g[1] * self.cons.vlim]) / self.scale
+        )
 
 
 def linear_rows(cell: np.ndarray | None, nf: int) -> tuple[np.ndarray, np.ndarray]:

@@ -49,6 +49,7 @@ from ...model.robot import Robot
 from ...problem import ALPHA_RANGE, PTPProblem
 from ...problem.constraints import LIMIT_FIELDS, limit_values
 from . import active_set
+from .gradient import energy_gradient
 from .states import state_function
 
 SEARCH_NODES = 4
@@ -103,6 +104,7 @@ class BatchObjective:
         self.model = model
         self.drives = DriveArrays.of(problem.robot)
         self.nfev = 0
+        self.exact_gradient = False  # the polish's gradients: DoubleTrapezoidOptions.gradient
         ref = problem.reference
         self.q0 = np.array([law.start for law in ref.laws])  # type: ignore[attr-defined]
         self.vpk = np.array([law.peak_velocity for law in ref.laws])  # type: ignore[attr-defined]
@@ -174,7 +176,12 @@ class BatchObjective:
         self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES
     ) -> np.ndarray:
         """Like calling the objective, for ``alpha`` [s] and ``h1`` [rad/s] of ``(K, n_free)``."""
-        res = self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
+        return self._value(
+            self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
+        )
+
+    def _value(self, res: dict[str, np.ndarray]) -> np.ndarray:
+        """The drawn energies of :meth:`evaluate_ah`'s result, penalised if asked."""
         if self.penalty:
             return penalised(
                 self.problem.robot,
@@ -185,6 +192,22 @@ class BatchObjective:
                 limits=self.limits,
             )
         return res["drawn"]
+
+    def value_and_gradient_ah(
+        self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES
+    ) -> tuple[float, tuple[np.ndarray, np.ndarray] | None]:
+        """:meth:`energy_ah` of one candidate ``(1, n_free)``, and its exact gradient.
+
+        The gradient is ``(dE/dalpha, dE/dh1)``
+        (:func:`~.gradient.energy_gradient`), ``None`` where that does not
+        apply or a drive-limit penalty is active (the caller then takes
+        differences). The value is :meth:`energy_ah`'s, to the bit.
+        """
+        res = self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
+        value = float(self._value(res)[0])
+        if value > res["drawn"][0]:
+            return value, None
+        return value, energy_gradient(self, alpha, h1, nodes)
 
 
 def penalised(
@@ -266,7 +289,7 @@ def _coarse_search(
 def _joint_polish(
     obj: BatchObjective, x0: np.ndarray, nodes: int, scale: float, maxiter: int
 ) -> Any:
-    """L-BFGS-B over all free joints' parameters, batched forward differences."""
+    """L-BFGS-B over all free joints' parameters (batched forward differences or exact)."""
     from scipy.optimize import minimize  # imported here: scipy.optimize is slow to import
 
     nf = x0.shape[0]
@@ -275,8 +298,12 @@ def _joint_polish(
     step = 1e-7
 
     def fun_grad(z: np.ndarray) -> tuple[float, np.ndarray]:
-        Z = np.repeat(z[None], 1 + z.size, axis=0)
         hs = np.where(z + step <= upper, step, -step)
+        if obj.exact_gradient:
+            exact = _box_gradient(obj, z.reshape(1, nf, 2), nodes, hs.reshape(nf, 2)[:, 0])
+            if exact is not None:
+                return exact[0] / scale, exact[1].ravel() / scale
+        Z = np.repeat(z[None], 1 + z.size, axis=0)
         Z[np.arange(1, z.size + 1), np.arange(z.size)] += hs
         E = obj(Z.reshape(-1, nf, 2), nodes) / scale
         return float(E[0]), (E[1:] - E[0]) / hs
@@ -292,6 +319,33 @@ def _joint_polish(
         )
     sol.x = np.clip(sol.x, lower, upper)
     return sol
+
+
+def _box_gradient(
+    obj: BatchObjective, X: np.ndarray, nodes: int, a_step: np.ndarray
+) -> tuple[float, np.ndarray] | None:
+    """The energy and its exact gradient in box coordinates ``(a, u)``, ``(nf, 2)``.
+
+    ``alpha = a T``; ``h1 = u ub(alpha)`` for ``u >= 0``, ``-u lb(alpha)``
+    below, so ``dE/du = dE/dh1 ub`` (or ``-lb``) and ``dE/da = T (dE/dalpha +
+    dE/dh1 u ub'(alpha))``: the exact gradient of the energy
+    (:meth:`BatchObjective.value_and_gradient_ah`) and the bounds' slope by
+    a one-sided difference with the step ``a_step`` (of ``a``, signed) the
+    differences take. ``None`` where the exact gradient does not apply.
+    """
+    p = obj.problem
+    alpha, h1 = obj.parameters(X)
+    value, g = obj.value_and_gradient_ah(alpha, h1, nodes)
+    if g is None:
+        return None
+    T, u = p.duration, X[0, :, 1]
+    lb, ub = p.h1_bounds(p.free, alpha)
+    lb2, ub2 = p.h1_bounds(p.free, alpha + a_step * T)
+    up = u >= 0
+    width = np.where(up, ub[0], -lb[0])
+    slope = np.where(up, ub2[0] - ub[0], -(lb2[0] - lb[0])) / (a_step * T)
+    grad = np.stack([T * (g[0] + g[1] * u * slope), g[1] * width], axis=-1)
+    return value, grad
 
 
 _OFFSETS = np.array(

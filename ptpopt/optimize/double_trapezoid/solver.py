@@ -29,6 +29,9 @@ from .active_set import Constraints, scaled_to_box
 from .clearance import clearance_polish
 from .search import BatchObjective, polish, search_starts
 
+GRADIENTS = ("differences", "exact")
+"""The polish's gradients (:attr:`DoubleTrapezoidOptions.gradient`)."""
+
 
 @dataclass(frozen=True)
 class DoubleTrapezoidOptions:
@@ -46,12 +49,20 @@ class DoubleTrapezoidOptions:
         polish_starts: Grid minima the local polish starts from; ``None``
             (default): 3 with one free joint, 1 with more.
         maxiter: Iteration limit of each local polish.
+        gradient: How the local polish takes its gradients: ``"differences"``
+            (default: one-sided differences, ``1 + 2 n_free`` candidates in
+            one batch) or ``"exact"`` (from one motion and the RNEA's exact
+            vector-Jacobian product, :mod:`~.gradient`; differences where
+            it does not apply). Measured, the exact one is not faster yet
+            and ends single moves in other local minima, both ways
+            (``docs/performance.md``).
     """
 
     grid: tuple[int, int] | None = None
     sweeps: int = 2
     polish_starts: int | None = None
     maxiter: int = 200
+    gradient: str = "differences"
 
     def __post_init__(self) -> None:
         """Validate the grid and the counts."""
@@ -71,6 +82,10 @@ class DoubleTrapezoidOptions:
                 continue
             if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
                 raise InvalidInputError(f"{name} must be an integer >= {low}, got {val!r}")
+        if self.gradient not in GRADIENTS:
+            raise InvalidInputError(
+                f"gradient must be one of {', '.join(GRADIENTS)}, got {self.gradient!r}"
+            )
 
     def resolved(self, problem: Any) -> DoubleTrapezoidOptions:
         """These options with the defaults that depend on the free joints filled in."""
@@ -92,6 +107,7 @@ class DoubleTrapezoidOptions:
             "sweeps": self.sweeps,
             "polish_starts": self.polish_starts,
             "maxiter": self.maxiter,
+            "gradient": self.gradient,
         }
 
     def recorded(self) -> dict[str, Any]:
@@ -225,6 +241,7 @@ def _frictionless_optimum(run: Run, obj: BatchObjective, o: DoubleTrapezoidOptio
     problem, s = run.problem, run.settings
     blind = BatchObjective(problem, penalty=obj.penalty, model=obj.model)
     blind.drives = obj.drives.without_friction()
+    blind.exact_gradient = obj.exact_gradient
     # the frictionless run's own scale (its tolerances and penalty): the same search as it
     frictionless = dataclasses.replace(problem.robot, drives=without_friction(problem.robot.drives))
     blind.e_ref = energy(frictionless, problem.reference, model=obj.model).total
@@ -259,6 +276,7 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
     e_ref = run.ref.total
     obj = BatchObjective(problem, penalty=has_drive_limits(problem.robot), model=s.energy_model)
     obj.e_ref = e_ref
+    obj.exact_gradient = o.gradient == "exact"
     na, nu = o.grid  # type: ignore[misc]
     starts = search_starts(obj, len(problem.free), na, nu, o.sweeps, o.polish_starts)
     if obj.drives.has_friction:

@@ -1,0 +1,111 @@
+"""What one gradient of the paper law's search costs: exact against differences.
+
+On the seeded random moves of ``dev/bench/bench_arms.py`` (seed 11), at
+random points of each move's box (``a`` in 0.3-0.7, ``u`` in -0.6-0.6), this
+times, best of ``--repeat``:
+
+- ``differences``: the polish's one-sided differences, one batched
+  evaluation of ``1 + 2 n_free`` candidates on 4 nodes per piece (what the
+  search runs by default);
+- ``exact``: :func:`ptpopt.optimize.double_trapezoid.gradient.energy_gradient`
+  (one motion, the RNEA's vector-Jacobian product), plus one value;
+- ``one value``: a single candidate's energy, the floor of either;
+
+and prints the medians over the points, with the largest difference
+between the two gradients (relative, in ``(alpha, h1)``; the differences'
+own error is about their step, 1e-7 of the scale).
+
+Run: ``python dev/bench/gradient_cost.py [--arms ur5,panda] [--moves 6] [--points 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_arms import _best_time as best_time  # noqa: E402
+from bench_arms import random_moves, robot_for  # noqa: E402
+
+from ptpopt.optimize.double_trapezoid.gradient import energy_gradient  # noqa: E402
+from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective  # noqa: E402
+from ptpopt.problem.reference import build_problem  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arms", default="ur5,panda")
+    ap.add_argument("--moves", type=int, default=6)
+    ap.add_argument("--points", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=20)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    head = ("arm", "points", "differences", "exact", "one value", "agree")
+    print("{:8s} {:>6s} {:>12s} {:>9s} {:>10s} {:>8s}".format(*head))
+    with tempfile.TemporaryDirectory() as tmp:
+        for arm in args.arms.split(","):
+            robot = robot_for(arm, Path(tmp))
+            rows: list[tuple[float, float, float]] = []
+            worst = 0.0
+            for q0, q1 in random_moves(robot, args.moves, 11):
+                prob = build_problem(robot, q0, q1)
+                if not prob.free:
+                    continue
+                obj = BatchObjective(prob)
+                nf = len(prob.free)
+                for _ in range(args.points):
+                    X = np.stack([rng.uniform(0.3, 0.7, nf), rng.uniform(-0.6, 0.6, nf)], -1)
+                    alpha, h1 = obj.parameters(X[None])
+                    exact = energy_gradient(obj, alpha, h1, SEARCH_NODES)
+                    if exact is None:
+                        continue
+                    rows.append(_times(obj, X, alpha, h1, args.repeat))
+                    worst = max(worst, _agreement(obj, alpha, h1, np.stack(exact)))
+            med = [statistics.median(c) * 1e6 for c in zip(*rows)] if rows else [math.nan] * 3
+            print(
+                f"{arm:8s} {len(rows):6d} {med[0]:10.0f}us {med[1]:7.0f}us {med[2]:8.0f}us "
+                f"{worst:8.1e}"
+            )
+
+
+def _times(
+    obj: Any, X: np.ndarray, alpha: np.ndarray, h1: np.ndarray, repeat: int
+) -> tuple[float, float, float]:
+    """Seconds of the differences' batch, the exact gradient with its value, one value."""
+    Z = np.repeat(X[None], 1 + 2 * X.shape[0], axis=0)
+
+    def exact() -> None:
+        obj.energy_ah(alpha, h1, SEARCH_NODES)
+        energy_gradient(obj, alpha, h1, SEARCH_NODES)
+
+    return (
+        best_time(lambda: obj(Z, SEARCH_NODES), repeat),
+        best_time(exact, repeat),
+        best_time(lambda: obj.energy_ah(alpha, h1, SEARCH_NODES), repeat),
+    )
+
+
+def _agreement(obj: Any, alpha: np.ndarray, h1: np.ndarray, exact: np.ndarray) -> float:
+    """Largest relative difference to central differences of the objective (step 1e-6)."""
+    ref = np.zeros_like(exact)
+    for k, (x, step) in enumerate(((alpha, 1e-6 * obj.problem.duration), (h1, 1e-6))):
+        for f in range(x.shape[1]):
+            up, down = x.copy(), x.copy()
+            up[0, f] += step
+            down[0, f] -= step
+            pair = ((up, h1), (down, h1)) if k == 0 else ((alpha, up), (alpha, down))
+            e = [obj.energy_ah(*p, SEARCH_NODES)[0] for p in pair]
+            ref[k, f] = (e[0] - e[1]) / (2 * step)
+    return float(np.abs(exact - ref).max() / np.abs(ref).max())
+
+
+if __name__ == "__main__":
+    main()

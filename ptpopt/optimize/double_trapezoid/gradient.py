@@ -1,0 +1,179 @@
+r"""The exact gradient of the search's energy in the added laws' parameters.
+
+:class:`~.search.BatchObjective` integrates the drawn energy on pieces
+between the sorted breakpoints of the reference and of every added law,
+with a fixed Gauss-Legendre rule. Inside an order cell (a fixed sorted order
+of the breakpoints, see :mod:`.active_set`) that sum is a smooth function
+of ``(alpha_f, h1_f)``; :func:`energy_gradient` computes its derivative
+from one motion instead of ``1 + 2 n_free`` motions by differences:
+
+.. math::
+
+    \frac{dE}{d\theta} = \sum_{\text{nodes}} \Big(
+        g_q \cdot \frac{dq}{d\theta} + g_{\dot q} \cdot \frac{d\dot q}{d\theta}
+        + g_{\ddot q} \cdot \frac{d\ddot q}{d\theta} \Big)
+      + \sum_{\text{pieces}} \frac{E_p}{h_p} \frac{dh_p}{d\theta}
+
+- ``g``: ``dE/dtau`` and ``dE/dqdot`` at the nodes
+  (:func:`ptpopt.energy.gradient.node_sensitivities`), ``dE/dtau`` pulled
+  back through the RNEA by its exact vector-Jacobian product
+  (:meth:`~ptpopt.model.robot.Robot.rnea_vjp`);
+- ``d(q, qdot, qddot)/dtheta`` at a node: the added law's own partial
+  derivatives (closed form, below) plus, for ``alpha``, the node's motion
+  (breakpoints, hence pieces and nodes, move with ``alpha``): ``qdot dt``,
+  ``qddot dt`` (the acceleration is constant inside a piece);
+- ``E_p / h_p``: the fixed-rule integral is homogeneous in each piece's
+  half-length ``h_p``.
+
+A trapezoidal lobe of start ``s``, length ``L`` and height ``h`` at a fixed
+time ``t`` (``tau = t - s``): ``d/dh`` is the unit-height lobe, ``d/ds =
+-(qdot, qddot, 0)``, ``d/dL = (d/L - qdot tau/L, -qddot tau/L, -qddot/L)``.
+The added law is the lobes ``(0, alpha, h1)`` and ``(alpha, T - alpha,
+-h1 alpha/(T - alpha))``.
+
+Returns ``None`` where this does not apply, and the caller takes
+differences: a drive with an inductance; a breakpoint on another (a wall:
+the one-sided derivative is the cell's); a Coulomb step inside a piece (a
+joint with Coulomb friction reversing between breakpoints, which the energy
+integrates by cutting the piece there). ``tests/optimize/test_gradient.py``
+holds it to central differences of the objective.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ...energy.gradient import differentiable, node_sensitivities
+from ...energy.quadrature import quadrature
+from ...laws.double_trapezoid import double_trapezoid_breakpoints
+from ...laws.lobe import lobe
+from .states import state_function
+
+WALL = 1e-12
+"""A piece shorter than this (relative to ``T``) whose length moves with ``alpha`` is a wall."""
+
+REST = 1e-9
+"""A speed this small (relative to the joint's largest at the nodes) is read as zero."""
+
+
+def energy_gradient(
+    obj: Any, alpha: np.ndarray, h1: np.ndarray, nodes: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(dE/dalpha [J/s], dE/dh1 [J s/rad])``, each ``(n_free,)``, of one candidate.
+
+    Args:
+        obj: The :class:`~.search.BatchObjective` (its drawn energy, no penalty).
+        alpha: Split times [s], ``(1, n_free)``.
+        h1: First lobes' heights [rad/s], ``(1, n_free)``.
+        nodes: Gauss-Legendre nodes per piece.
+    """
+    p = obj.problem
+    robot, drv = p.robot, obj.drives
+    if not (differentiable(drv) and robot.has_rnea_vjp):
+        return None
+    T, r = p.duration, p.accel_ratio
+    nf = alpha.shape[1]
+    edges, dedge = _edges(obj, alpha, r)
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    half = 0.5 * (hi - lo)  # (1, P)
+    dhalf = 0.5 * (dedge[1:] - dedge[:-1])  # (P, nf)
+    if np.any((half[0] <= WALL * T) & np.any(dhalf != 0.0, axis=1)):
+        return None
+    Q = quadrature(nodes)
+    t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (1, P, m)
+    dmid = 0.5 * (dedge[:-1] + dedge[1:])
+    dt = dmid[:, None, :] + dhalf[:, None, :] * Q.x[None, :, None]  # (P, m, nf)
+    state = state_function(
+        edges, alpha, h1, T, p.accel_time / T, r, obj.vpk, obj.q0, obj.free_index, obj.mix_added
+    )
+    q, v, a = (x[0] for x in state(t))  # (P, m, nj)
+    P, m, nj = q.shape
+    if drv.has_coulomb and _reverses_inside(v, Q.x, drv.coulomb):
+        return None
+    rows = [x.reshape(P * m, nj) for x in (q, v, a)]
+    tau = robot.rnea_columns(*(x.T for x in rows)).T.reshape(P, m, nj)
+    _, d_tau, d_vel, per_piece = node_sensitivities(
+        tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half, Q, drv, obj.model,
+        per_piece=True,
+    )  # fmt: skip
+    lam = d_tau[0].transpose(0, 2, 1).reshape(P * m, nj)
+    _, gq, gv, ga = robot.rnea_vjp(*rows, lam)
+    gq, ga = gq.reshape(P, m, nj), ga.reshape(P, m, nj)
+    gv = gv.reshape(P, m, nj) + d_vel[0].transpose(0, 2, 1)
+    # the nodes' motion with alpha, and the pieces' lengths
+    g_alpha = np.einsum("pm,pmf->f", (gq * v + gv * a).sum(axis=-1), dt)
+    g_alpha += (per_piece[0] / np.where(half[0] > 0, half[0], np.inf)) @ dhalf
+    # the added laws' own partial derivatives at fixed times
+    da, dh = _law_partials(t[0], alpha[0], h1[0], T, r)  # each 3 x (P, m, nf)
+    free = obj.free_index
+    g_h1 = np.zeros(nf)
+    for g, x_a, x_h in zip((gq, gv, ga), da, dh, strict=True):
+        g_alpha += np.einsum("pmf,pmf->f", g[..., free], x_a)
+        g_h1 += np.einsum("pmf,pmf->f", g[..., free], x_h)
+    return g_alpha, g_h1
+
+
+def _edges(obj: Any, alpha: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sorted piece edges ``(1, P + 1)`` and their derivatives in ``alpha`` ``(P + 1, nf)``.
+
+    The same edges as :meth:`~.search.BatchObjective.evaluate_ah`: the base
+    edges and each added law's five inner breakpoints ``r alpha``,
+    ``(1 - r) alpha``, ``alpha``, ``alpha + r (T - alpha)``, ``T - r (T -
+    alpha)``, whose derivatives are ``r, 1 - r, 1, 1 - r, r``.
+    """
+    T = obj.problem.duration
+    nf = alpha.shape[1]
+    inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(1, -1)
+    base = obj.base_edges
+    every = np.concatenate([base, inner[0]])
+    slopes = np.zeros((every.size, nf))
+    per_law = np.array([r, 1.0 - r, 1.0, 1.0 - r, r])
+    for f in range(nf):
+        slopes[base.size + 5 * f : base.size + 5 * f + 5, f] = per_law
+    order = np.argsort(every, kind="stable")
+    return every[order][None], slopes[order]
+
+
+def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:
+    """Whether a joint with Coulomb friction reverses strictly inside a piece.
+
+    ``v`` ``(P, m, nj)`` is linear in time inside a piece: its ends follow
+    from two nodes ``x[0]``, ``x[1]`` (of ``[-1, 1]``). An end within
+    rounding of zero (``T``, where every law stops, reads ``1e-16``) is not
+    a reversal inside: the energy's cut there has no length, and the speed
+    there does not move with the parameters.
+    """
+    slope = (v[:, 1] - v[:, 0]) / (x[1] - x[0])
+    start = v[:, 0] - slope * (x[0] + 1.0)
+    end = v[:, 0] + slope * (1.0 - x[0])
+    tiny = REST * np.abs(v).max(axis=(0, 1))  # (nj,)
+    inside = (start * end < 0) & (np.abs(start) > tiny) & (np.abs(end) > tiny)
+    return bool(np.any(inside & (coulomb > 0)))
+
+
+def _law_partials(
+    t: np.ndarray, alpha: np.ndarray, h1: np.ndarray, T: float, r: float
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """``d(q, qdot, qddot)/dalpha`` and ``/dh1`` of each added law at fixed ``t`` ``(P, m)``.
+
+    Returns two triples of ``(P, m, nf)`` arrays (closed form, module docstring).
+    """
+    tt = t[..., None]  # (P, m, 1)
+    rest = T - alpha
+    d1, v1, a1 = lobe(tt, 0.0, alpha, r, 1.0)  # unit first lobes
+    d2, v2, a2 = lobe(tt, alpha, rest, r, 1.0)  # unit second lobes
+    h2 = -h1 * alpha / rest
+    dh2 = -h1 * T / rest**2  # d h2 / d alpha
+    s1, s2 = tt / alpha, (tt - alpha) / rest  # time into each lobe over its length
+    # first lobe: its length is alpha
+    q_a = h1 * (d1 / alpha - v1 * s1)
+    v_a = -h1 * a1 * s1
+    a_a = -h1 * a1 / alpha
+    # second lobe: start alpha, length T - alpha, height h2(alpha)
+    q_a = q_a - h2 * v2 - h2 * (d2 / rest - v2 * s2) + dh2 * d2
+    v_a = v_a - h2 * a2 + h2 * a2 * s2 + dh2 * v2
+    a_a = a_a + h2 * a2 / rest + dh2 * a2
+    k = -alpha / rest  # d h2 / d h1
+    return (q_a, v_a, a_a), (d1 + k * d2, v1 + k * v2, a1 + k * a2)
