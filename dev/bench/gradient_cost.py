@@ -32,8 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_arms import _best_time as best_time  # noqa: E402
-from bench_arms import random_moves, robot_for  # noqa: E402
+from bench_arms import best_time, random_moves, robot_for  # noqa: E402
 
 from ptpopt.optimize.double_trapezoid.gradient import energy_gradient  # noqa: E402
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective  # noqa: E402
