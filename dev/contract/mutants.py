@@ -64,6 +64,7 @@ COLLISION = (
     "tests/problem/test_limits.py",
 )
 CONSOLE = ("tests/cli/test_console.py", "tests/cli/test_cli.py")
+GRAD_TESTS = ("tests/optimize/test_gradient.py",)
 
 
 @dataclass(frozen=True)
@@ -853,6 +854,128 @@ MUTANTS: tuple[Mutant, ...] = (
         ),
         ("tests/test_threads.py",),
         "a nested block's end gives OpenBLAS its team back while the outer search still runs",
+    ),
+    # --- the RNEA's vector-Jacobian product and its consumers ---------------------
+    m(
+        "vjp_armature_dropped_from_its_gradient",
+        "ptpopt/model/adjoint.py",
+        ("        ga[s, i] = armature[i] * li", "        ga[s, i] = 0.0 * li"),
+        ("tests/model/test_adjoint.py",),
+        "the compiled VJP leaves the armature out of d(lam.tau)/dqddot",
+    ),
+    m(
+        "vjp_parent_moment_arm_sign",
+        "ptpopt/model/adjoint.py",
+        (
+            "            nn[p, 0] += y[0] + ry * x[2] - rz * x[1]",
+            "            nn[p, 0] += y[0] - ry * x[2] + rz * x[1]",
+        ),
+        ("tests/model/test_adjoint.py",),
+        "the compiled RNEA adds a child's force moment to its parent with the wrong sign (x)",
+    ),
+    m(
+        "vjp_angular_adjoint_lost_on_the_way_up",
+        "ptpopt/model/adjoint.py",
+        (
+            "            omb[p, 0] += x[0] + t1 * u[2] - t2 * u[1] + ry * s2 - rz * s1",
+            "            omb[p, 0] += t1 * u[2] - t2 * u[1] + ry * s2 - rz * s1",
+        ),
+        ("tests/model/test_adjoint.py",),
+        "the reverse sweep drops R wb from the parent's angular-velocity adjoint (x only)",
+    ),
+    m(
+        "transcription_hessian_qdot_block_not_symmetrised",
+        "ptpopt/transcription/dynamics.py",
+        (
+            "        Hvv = gv[m + 1 :] - gv[0]  # (i, P, k): d g_v_k / d v_i, exact",
+            "        Hvv = 2.0 * (gv[m + 1 :] - gv[0])  # (i, P, k)",
+        ),
+        ("tests/model/test_adjoint.py",),
+        "the transcription's qdot-qdot Hessian block twice its value",
+    ),
+    m(
+        "transcription_hessian_step_too_large",
+        "ptpopt/transcription/dynamics.py",
+        ("        h = VJP_STEP", "        h = 1e-2"),
+        ("tests/model/test_adjoint.py",),
+        "the exact gradient differenced in q with a step of 1e-2 (the Hessian off by ~1e-2)",
+    ),
+    m(
+        "knot_gradient_without_the_direct_speed_term",
+        "ptpopt/optimize/piecewise_linear/objective.py",
+        (
+            "            G = (gq.reshape(shape), gv.reshape(shape) + d_vel, ga.reshape(shape))",
+            "            G = (gq.reshape(shape), gv.reshape(shape), ga.reshape(shape))",
+        ),
+        ("tests/energy/test_energy_gradient.py",),
+        "the piecewise-linear gradient misses dE/dqdot (the back-EMF and friction terms)",
+    ),
+    m(
+        "exact_gradient_nodes_do_not_move",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            '    g_alpha = np.einsum("pm,pmf->f", (gq * v + gv * a).sum(axis=-1), dt)',
+            "    g_alpha = np.zeros(nf)",
+        ),
+        GRAD_TESTS,
+        "the exact gradient forgets that the nodes move with alpha",
+    ),
+    m(
+        "exact_gradient_pieces_do_not_grow",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            "    g_alpha += (per_piece[0] / np.where(half[0] > 0, half[0], np.inf)) @ dhalf",
+            "    g_alpha += 0.0",
+        ),
+        GRAD_TESTS,
+        "the exact gradient forgets the pieces' lengths move with alpha",
+    ),
+    m(
+        "exact_gradient_second_lobe_start_sign",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            "    q_a = q_a - h2 * v2 - h2 * (d2 / rest - v2 * s2) + dh2 * d2",
+            "    q_a = q_a + h2 * v2 - h2 * (d2 / rest - v2 * s2) + dh2 * d2",
+        ),
+        GRAD_TESTS,
+        "the second lobe's shift with alpha enters the position with the wrong sign",
+    ),
+    m(
+        "exact_gradient_across_a_coulomb_step",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            "    return bool(np.any(inside & (coulomb > 0)))",
+            "    return False",
+        ),
+        GRAD_TESTS,
+        "the exact gradient is used across a Coulomb step inside a piece (the energy cuts there)",
+    ),
+    m(
+        "exact_gradient_on_a_wall",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            "    if np.any((half[0] <= WALL * T) & np.any(dhalf != 0.0, axis=1)):",
+            "    if False:",
+        ),
+        GRAD_TESTS,
+        "the exact gradient is used on a wall of the order cell (one side's, maybe not the cell's)",
+    ),
+    m(
+        "exact_gradient_under_an_active_penalty",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        ('        if value > res["drawn"][0]:', '        if value > 2 * res["drawn"][0] + 1e300:'),
+        GRAD_TESTS,
+        "the exact gradient of the drawn energy is used while the drive-limit penalty is active",
+    ),
+    m(
+        "box_gradient_bounds_slope_ignored",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        (
+            "    slope = np.where(up, ub2[0] - ub[0], -(lb2[0] - lb[0])) / (a_step * T)",
+            "    slope = 0.0 * u",
+        ),
+        GRAD_TESTS,
+        "the valley's box gradient ignores that the bounds of h1 move with alpha",
     ),
 )
 
