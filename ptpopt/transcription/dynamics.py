@@ -27,7 +27,7 @@ small: truncation about ``1e-7`` relative, rounding about ``1e-9``."""
 
 
 class Dynamics:
-    """Batched RNEA with a finite-difference Jacobian, for CasADi callbacks.
+    """Batched RNEA and its derivatives (exact VJP, or differences), for CasADi callbacks.
 
     Inputs are stacked point by point: ``x = [q_p, v_p, a_p]_p``; the
     output is ``tau = [tau_p]_p``. Derivatives are taken in the inputs of
@@ -118,7 +118,7 @@ class Dynamics:
         unit step is the exact ``qdot``-``qdot`` block. The blocks with ``q``
         are forward differences of ``g`` in ``q`` (step :data:`VJP_STEP`),
         the ``q``-``q`` one symmetrised. ``1 + 2 m`` products per point for
-        ``m`` free joints (the RNEA differences: ``(m + 1)(m + 3) + ...``).
+        ``m`` free joints (the RNEA differences: ``3 (m + 1)^2`` samples).
         """
         q, v, a = (y.T for y in self.split(x))  # (P, n)
         n, P, F = self.n, self.npts, self.free
@@ -273,7 +273,9 @@ def callback_class(ca: Any) -> Any:
 
         def eval(self, arg: Any) -> Any:
             values = self.fn(*(np.asarray(a).ravel() for a in arg))
-            return [ca.DM(self.sp_out, values)]
+            # from a list: CasADi reads a numpy array element by element (2.4x as long,
+            # measured on a Hessian's 66 150 nonzeros: 8.3 against 3.4 ms)
+            return [ca.DM(self.sp_out, np.asarray(values, dtype=float).ravel().tolist())]
 
     return Numeric
 
