@@ -5,8 +5,9 @@ For weights ``lambda`` per sample, :func:`rnea_vjp` returns the torques
 ``qdot`` and ``qddot``: the forward recursion of the Newton-Euler equations
 (the classical form: link velocities and accelerations outward, link forces
 inward), then its reverse-mode derivative, the same two sweeps backwards.
-It costs a few RNEA passes per sample, whatever the number of joints, where
-differences of the RNEA cost one pass per input (``3n``).
+Compiled, it costs about one of Pinocchio's batched RNEA samples per sample
+(0.8x on the ur5 and the Panda, measured), whatever the number of joints,
+where differences of the RNEA cost one sample per input (``3n``).
 
 Pinocchio computes ``d tau / d(q, qdot, qddot)`` (``computeRNEADerivatives``)
 one sample per call, about 7 us a sample for the Panda from Python: more

@@ -224,7 +224,7 @@ class Robot:
 
         ``(tau, d/dq, d/dqdot, d/dqddot)`` of ``sum_j lam_j tau_j`` per sample
         (:func:`ptpopt.model.adjoint.rnea_vjp`), rotors and gravity included,
-        at about 1.5 RNEA samples' cost. Only where :attr:`has_rnea_vjp`.
+        at about one RNEA sample's cost. Only where :attr:`has_rnea_vjp`.
         """
         assert self._adjoint is not None, "rnea_vjp: a joint is not revolute (has_rnea_vjp)"
         return rnea_vjp(self._adjoint, q, v, a, lam)

@@ -143,7 +143,9 @@ def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:
     from two nodes ``x[0]``, ``x[1]`` (of ``[-1, 1]``). An end within
     rounding of zero (``T``, where every law stops, reads ``1e-16``) is not
     a reversal inside: the energy's cut there has no length, and the speed
-    there does not move with the parameters.
+    there does not move with the parameters. (A reversal that is not at such
+    an end but within :data:`REST` of one is read the same way: the gradient
+    is then one side's of its kink, inside a band that narrow.)
     """
     slope = (v[:, 1] - v[:, 0]) / (x[1] - x[0])
     start = v[:, 0] - slope * (x[0] + 1.0)
