@@ -123,6 +123,13 @@ class BatchObjective:
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
+        alpha, h1, _, _ = self.parameters_and_bounds(X)
+        return alpha, h1
+
+    def parameters_and_bounds(
+        self, X: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`parameters` and the interval ``(lb, ub)`` of ``h1`` they scale ``u`` to."""
         p = self.problem
         alpha = X[..., 0] * p.duration
         flat = alpha.reshape(-1, alpha.shape[-1])
@@ -132,7 +139,7 @@ class BatchObjective:
             rows, inverse = np.unique(flat, axis=0, return_inverse=True)
             lb, ub = (b[inverse.ravel()].reshape(alpha.shape) for b in p.h1_bounds(p.free, rows))
         u = X[..., 1]
-        return alpha, np.where(u >= 0, u * ub, -u * lb)
+        return alpha, np.where(u >= 0, u * ub, -u * lb), lb, ub
 
     def evaluate(
         self, X: np.ndarray, nodes: int = DEFAULT_NODES, peaks: bool = False
@@ -334,12 +341,11 @@ def _box_gradient(
     differences take. ``None`` where the exact gradient does not apply.
     """
     p = obj.problem
-    alpha, h1 = obj.parameters(X)
+    alpha, h1, lb, ub = obj.parameters_and_bounds(X)
     value, g = obj.value_and_gradient_ah(alpha, h1, nodes)
     if g is None:
         return None
     T, u = p.duration, X[0, :, 1]
-    lb, ub = p.h1_bounds(p.free, alpha)
     lb2, ub2 = p.h1_bounds(p.free, alpha + a_step * T)
     up = u >= 0
     width = np.where(up, ub[0], -lb[0])
