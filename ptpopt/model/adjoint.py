@@ -5,8 +5,9 @@ For weights ``lambda`` per sample, :func:`rnea_vjp` returns the torques
 ``qdot`` and ``qddot``: the forward recursion of the Newton-Euler equations
 (the classical form: link velocities and accelerations outward, link forces
 inward), then its reverse-mode derivative, the same two sweeps backwards.
-Compiled, it costs about one of Pinocchio's batched RNEA samples per sample
-(0.8x on the ur5 and the Panda, measured), whatever the number of joints,
+Compiled, on one thread, it costs 0.8x one of Pinocchio's RNEA samples on one
+thread (1.3-1.5x its two-thread batched sample; ur5 and Panda, 120 to 20 000
+samples, measured), whatever the number of joints,
 where differences of the RNEA cost one sample per input (``3n``).
 
 Pinocchio computes ``d tau / d(q, qdot, qddot)`` (``computeRNEADerivatives``)
