@@ -166,8 +166,7 @@ def _vjp_numpy(
     T = lambda i, x: np.einsum("sji,sj->si", R[i], x)  # noqa: E731  R_i^T x
     M = lambda i, x: np.einsum("sij,sj->si", R[i], x)  # noqa: E731  R_i x
     zero = np.zeros((S, 3))
-    om, dom, acc, w, F, N = ([zero] * n for _ in range(6))
-    om, dom, acc, w, F, N = list(om), list(dom), list(acc), list(w), list(F), list(N)
+    om, dom, acc, w, F, N = ([zero] * n for _ in range(6))  # six lists, filled below
     for i in range(n):
         p = A.parent[i]
         z, r, cm, Ic = A.axis[i], A.origin[i], A.com[i], A.inertia[i]
