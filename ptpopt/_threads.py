@@ -27,11 +27,13 @@ import contextlib
 import ctypes
 import functools
 import os
+import queue
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from typing import Any
 
 _BLAS_SYMBOLS = (
@@ -222,6 +224,61 @@ timed again at once (a single timing near the other's is noise)."""
 
 WARM = 3
 """Timings of each choice taken, alternately, before either is preferred."""
+
+
+class _Helpers:
+    """Daemon threads that run :func:`split`'s ranges, fed by one queue."""
+
+    def __init__(self, n: int) -> None:
+        self.jobs: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        for k in range(n):
+            threading.Thread(target=self._work, name=f"ptpopt-split-{k}", daemon=True).start()
+
+    def _work(self) -> None:
+        while True:
+            fill, lo, hi, done = self.jobs.get()
+            try:
+                fill(lo, hi)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                done.set_exception(exc)
+            else:
+                done.set_result(None)
+
+    def submit(self, fill: Callable[[int, int], None], lo: int, hi: int) -> Future[None]:
+        done: Future[None] = Future()
+        self.jobs.put((fill, lo, hi, done))
+        return done
+
+
+_HELPERS: dict[int, _Helpers] = {}
+""":func:`split`'s helper threads, by their number, started on first use."""
+
+# a forked child has none of its parent's threads: it starts its own
+os.register_at_fork(after_in_child=_HELPERS.clear)
+
+
+def split(n: int, threads: int, fill: Callable[[int, int], None]) -> None:
+    """``fill(lo, hi)`` over ``threads`` contiguous ranges of ``range(n)``, at the same time.
+
+    The first range runs on the calling thread, the others on daemon helper
+    threads (started on first use and kept). They overlap only if ``fill``
+    releases the GIL (a numba ``nogil`` loop does). Returns when all are
+    done; an exception of any range is raised.
+    """
+    if threads <= 1 or n < 2:
+        fill(0, n)
+        return
+    with _LOCK:
+        helpers = _HELPERS.get(threads - 1)
+        if helpers is None:
+            helpers = _HELPERS[threads - 1] = _Helpers(threads - 1)
+    cuts = [n * k // threads for k in range(threads + 1)]
+    futures = [helpers.submit(fill, cuts[k], cuts[k + 1]) for k in range(1, threads)]
+    try:
+        fill(cuts[0], cuts[1])
+    finally:
+        for f in futures:
+            f.result()
 
 
 class MeasuredThreads:

@@ -281,3 +281,18 @@ def test_a_moves_override_is_its_threads_alone_and_does_not_size_the_pool(monkey
     assert np.array_equal(robot.rnea_columns(q, v, a), first)
     with pytest.raises(ValueError, match="threads must be an integer"), team_override(0):
         pass
+
+
+def _split_ranges():
+    seen = []
+    _threads.split(4, 2, lambda lo, hi: seen.append((lo, hi)))
+    return sorted(seen)
+
+
+def test_split_runs_in_a_forked_child():
+    """A forked child has no helper threads: it starts its own (none wait on a dead queue)."""
+    import multiprocessing
+
+    assert _split_ranges() == [(0, 2), (2, 4)]  # the parent's helpers are running
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.apply_async(_split_ranges).get(timeout=60) == [(0, 2), (2, 4)]

@@ -133,6 +133,22 @@ def rnea_vjp(
     return _vjp_numpy(A, *args)
 
 
+def rnea_rows(
+    A: ModelArrays, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray, lo: int, hi: int
+) -> None:
+    """The torques of samples ``lo:hi`` into ``out[lo:hi]``, compiled, each array ``(S, n)``.
+
+    The forward half of :func:`rnea_vjp` (:func:`_outward`, :func:`_inward`),
+    without the gradient: Pinocchio's RNEA to rounding (``tests/model``), at
+    about 0.4 us a ur5 or Panda sample on one thread. It releases the GIL, so
+    threads can fill disjoint ranges of ``out`` at once. ``q``, ``v``, ``a``
+    C-contiguous floats. Only where :func:`ptpopt._jit.enabled`; otherwise the
+    caller asks Pinocchio (there is no numpy twin: Pinocchio is the reference).
+    """
+    model = (A.parent, A.rotation, A.origin, A.axis, A.mass, A.com, A.inertia, A.armature)
+    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi)
+
+
 def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack(
         [
@@ -277,6 +293,22 @@ def _vjp_loop(
         _back_inward(s, model, a, lam, R, vec, tmp, out)
         _back_outward(s, model, v, R, vec, tmp, out)
     return out
+
+
+def _rnea_loop(
+    model: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray, lo: int, hi: int
+) -> None:
+    """:func:`_vjp_loop`'s forward sweeps alone, samples ``lo:hi``, into ``tau`` (compiled).
+
+    ``model``: the :class:`ModelArrays` fields as a tuple, in their order.
+    """
+    n = q.shape[1]
+    R = np.empty((n, 3, 3))
+    vec = np.empty((12, n, 3))
+    tmp = np.empty((3, 3))
+    for s in range(lo, hi):
+        _outward(s, model, q, v, a, R, vec, tmp)
+        _inward(s, model, a, R, vec, tmp, tau)
 
 
 def _outward(s, model, q, v, a, R, vec, tmp):  # type: ignore[no-untyped-def]
@@ -510,6 +542,7 @@ def _back_outward(s, model, v, R, vec, tmp, out):  # type: ignore[no-untyped-def
 _compiled = compiler(
     globals(),
     "_vjp_loop",
+    "_rnea_loop",
     "_outward",
     "_inward",
     "_back_inward",

@@ -22,14 +22,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._threads import SMALL_BATCH, MeasuredThreads, process_team_size, team_size
+from .._jit import enabled as compiled_loops
+from .._threads import SMALL_BATCH, MeasuredThreads, process_team_size, split, team_size
 from ..exceptions import (
     InvalidInputError,
     JointLimitViolation,
     UnknownJointError,
     URDFError,
 )
-from .adjoint import ModelArrays, rnea_vjp
+from .adjoint import ModelArrays, rnea_rows, rnea_vjp
 from .adjoint import arrays as adjoint_arrays
 from .drives import FRICTION_FIELDS, Drive
 
@@ -207,6 +208,41 @@ class Robot:
         # the same torques on any number of threads: the choice moves the time only
         self._threads.run(n, team, lambda k: pin.rneaInParallel(k, self._pool, q, v, a, out))
         return out
+
+    def torques(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Unchecked batched torques of row-major samples ``(n, n_joints)``: the search's sample.
+
+        The compiled Newton-Euler recursion
+        (:func:`ptpopt.model.adjoint.rnea_rows`) where it applies (every joint
+        revolute, compiled loops on: :func:`ptpopt._jit.enabled`), on one
+        thread or split over the team, whichever
+        :class:`~ptpopt._threads.MeasuredThreads` measures faster: about 0.4 of
+        Pinocchio's batched sample at the search's batch sizes. Elsewhere
+        Pinocchio's :meth:`rnea_columns`. The two agree to rounding
+        (``tests/model/test_adjoint.py``: 1e-13 of the torques' scale on every
+        bundled arm). The energies ptpopt reports are Pinocchio's: the search
+        uses this one for its candidates only.
+        """
+        A = self._adjoint
+        if A is None or not compiled_loops(self.n_joints):
+            return self.rnea_columns(np.asarray(q).T, np.asarray(v).T, np.asarray(a).T).T
+        q, v, a = (np.ascontiguousarray(x, dtype=float) for x in (q, v, a))
+        n = q.shape[0]
+        out = np.empty((n, self.n_joints))
+        if n == 0:
+            return out
+        team = team_size() if n >= SMALL_BATCH else 1
+
+        def fill(lo: int, hi: int) -> None:
+            rnea_rows(A, q, v, a, out, lo, hi)
+
+        # each sample computed alone: the same torques on any number of threads
+        self._compiled_threads.run(n, team, lambda k: split(n, k, fill))
+        return out
+
+    @cached_property
+    def _compiled_threads(self) -> MeasuredThreads:
+        return MeasuredThreads()
 
     @cached_property
     def _adjoint(self) -> ModelArrays | None:

@@ -6,6 +6,11 @@
 random 3D chains with unaligned axes, a branching tree and the paper's
 closed-form 2R (eqs. 4-9), compiled and in numpy; and its consumers: the
 transcription's Jacobian and Hessian, the piecewise-linear law's gradient.
+
+Its forward half alone (``rnea_rows``, ``Robot.torques``) is the search's
+compiled sample: held to Pinocchio's RNEA to 1e-13 of the scale on the same
+arms, chains and tree, the same bits on one thread and two, and Pinocchio's
+own numbers where it does not apply.
 """
 
 from __future__ import annotations
@@ -148,6 +153,96 @@ def test_compiled_and_numpy_agree(monkeypatch):
     ref = robot.rnea_vjp(q, v, a, lam)
     for x, y in zip(jit, ref, strict=True):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-13 * np.abs(y).max())
+
+
+TORQUE_RTOL = 1e-13
+"""The compiled forward RNEA against Pinocchio's, relative to the largest torque."""
+
+
+def _torque_error(robot, seed=0, S=300):
+    q, v, a, _ = _samples(robot.n_joints, S=S, seed=seed)
+    ref = robot.rnea_columns(q.T, v.T, a.T).T
+    got = robot.torques(q, v, a)
+    assert got.shape == ref.shape == (S, robot.n_joints)
+    return np.abs(got - ref).max() / np.abs(ref).max()
+
+
+@pytest.fixture
+def compiled(monkeypatch):
+    if _jit._numba() is None:
+        pytest.skip("numba is not installed")
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_compiled_torques_match_pinocchio_on_every_bundled_arm(arm, compiled):
+    assert _torque_error(ptpopt.load_robot(arm)) < TORQUE_RTOL
+
+
+@pytest.mark.parametrize("n", [3, 6, 7])
+def test_compiled_torques_match_pinocchio_on_random_chains(n, tmp_path, compiled):
+    path = tmp_path / f"chain{n}.urdf"
+    path.write_text(random_chain_urdf(n, seed=20 + n))
+    assert _torque_error(ptpopt.load_robot(path, gravity=True), seed=n) < TORQUE_RTOL
+
+
+def test_compiled_torques_on_a_branching_tree(compiled):
+    model = pin.buildModelFromXML(TREE)
+    model.armature[:] = [0.3, 0.1, 0.2]
+    A = adjoint.arrays(model)
+    q, v, a, _ = _samples(3, S=50)
+    out = np.full((50, 3), np.nan)
+    adjoint.rnea_rows(A, q, v, a, out, 0, 20)
+    adjoint.rnea_rows(A, q, v, a, out, 20, 50)
+    data = model.createData()
+    ref = np.array([pin.rnea(model, data, q[s], v[s], a[s]) for s in range(50)])
+    assert np.abs(out - ref).max() < TORQUE_RTOL * np.abs(ref).max()
+
+
+def test_compiled_torques_the_same_bits_on_one_thread_and_two(compiled):
+    """The measured choice of threads alternates on the first calls: every call is equal."""
+    from ptpopt import _threads
+
+    robot = ptpopt.load_robot("ur5")
+    q, v, a, _ = _samples(6, S=1000, seed=3)
+    with _threads.team_override(2):
+        runs = [robot.torques(q, v, a) for _ in range(4)]
+    with _threads.team_override(1):
+        runs.append(robot.torques(q, v, a))
+    assert {k for (_, k) in robot._compiled_threads.times} == {1, 2}  # both were timed
+    for r in runs[1:]:
+        assert np.array_equal(r, runs[0])
+
+
+def test_torques_are_pinocchios_where_the_compiled_sample_does_not_apply(monkeypatch, tmp_path):
+    """Compiled loops off, or a prismatic joint: Robot.torques is Pinocchio's RNEA, to the bit."""
+    from .test_chain import GANTRY, RIGID
+
+    monkeypatch.setenv(_jit.JIT_ENV, "0")
+    robot = ptpopt.load_robot("ur5")
+    q, v, a, _ = _samples(6, S=100)
+    assert np.array_equal(robot.torques(q, v, a), robot.rnea_columns(q.T, v.T, a.T).T)
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    path = tmp_path / "gantry.urdf"
+    path.write_text(GANTRY)
+    gantry = ptpopt.load_robot(path, default_drive=RIGID)
+    q, v, a, _ = _samples(gantry.n_joints, S=100)
+    assert np.array_equal(gantry.torques(q, v, a), gantry.rnea_columns(q.T, v.T, a.T).T)
+
+
+def test_split_covers_every_range_and_raises_what_a_range_raises():
+    from ptpopt import _threads
+
+    seen = []
+    _threads.split(10, 3, lambda lo, hi: seen.append((lo, hi)))
+    assert sorted(seen) == [(0, 3), (3, 6), (6, 10)]
+
+    def fail(lo, hi):
+        if lo > 0:
+            raise ValueError("helper range failed")
+
+    with pytest.raises(ValueError, match="helper range failed"):
+        _threads.split(10, 2, fail)
 
 
 def test_prismatic_joints_are_not_covered(tmp_path):
