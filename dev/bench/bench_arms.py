@@ -12,7 +12,9 @@ options (collision check on). The script prints, per arm:
   ``Robot.rnea_columns`` on a large batch, measured in this run;
 - the samples counted per move (median and p90): columns of ``rnea_columns``,
   plus the rows of ``Robot.rnea_vjp`` (the RNEA's exact vector-Jacobian
-  product) weighted by their cost in RNEA samples, measured in this run;
+  product) and the compiled samples of ``Robot.torques`` (the search's
+  forward RNEA), each weighted by its cost in RNEA samples, measured in this
+  run;
 - the status counts (0 optimised, 1 reference kept, 2 stopped early, 3 bad
   reference) and the median saving;
 - with ``--json PATH``, every move's energies;
@@ -100,6 +102,15 @@ def vjp_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
     return best_time(lambda: robot.rnea_vjp(*rows), repeat) / n
 
 
+def compiled_sample_cost(robot: Any, n: int = 20000, repeat: int = 5) -> float:
+    """Seconds per row of ``robot.torques`` on a batch of ``n`` (NaN where it is not there)."""
+    if not hasattr(robot, "torques"):  # an older ptpopt
+        return math.nan
+    rng = np.random.default_rng(0)
+    rows = [rng.uniform(-1, 1, (n, robot.n_joints)) for _ in range(3)]
+    return best_time(lambda: robot.torques(*rows), repeat) / n
+
+
 LAWS = ("double-trapezoid", "double-trapezoid-exact", "piecewise-linear", "piecewise-linear-fast")
 """``--law``: the paper's (default), the paper's with ``gradient="exact"``, the richer law's
 thorough search, its fast search."""
@@ -123,6 +134,7 @@ def bench_arm(
     robot = robot_for(name, tmp)
     per_sample = id_sample_cost(robot)
     vjp_ratio = vjp_sample_cost(robot) / per_sample  # a VJP sample in RNEA samples' time
+    fwd_ratio = compiled_sample_cost(robot) / per_sample  # a compiled sample, the same
     records = []
     kw = law_keywords(law)
     if law not in LAWS[:2]:
@@ -144,18 +156,22 @@ def bench_arm(
                 "saving_percent": float(res.saving_percent),
                 "wall": wall,
                 "nfev": int(res.nfev),
-                # RNEA samples, plus the RNEA's vector-Jacobian products at their measured cost
-                "id_samples": round(counted[0] + counted[1] * vjp_ratio)
-                if counted[1]
-                else counted[0],
+                # RNEA samples, plus the VJPs and compiled samples at their measured cost
+                "id_samples": round(
+                    counted[0]
+                    + (counted[1] * vjp_ratio if counted[1] else 0)
+                    + (counted[2] * fwd_ratio if counted[2] else 0)
+                ),
                 "rnea_samples": counted[0],
                 "vjp_samples": counted[1],
+                "compiled_samples": counted[2],
                 "message": res.message,
             }
         )
         print(
             f"  {name} move {k:3d}: status {res.status}, {wall * 1e3:7.0f} ms, "
-            f"nfev {res.nfev:5d}, ID samples {counted[0]:8d} + VJP {counted[1]:8d}, "
+            f"nfev {res.nfev:5d}, ID samples {counted[0]:8d} + VJP {counted[1]:8d} "
+            f"+ compiled {counted[2]:8d}, "
             f"saving {res.saving_percent:6.2f} %",
             file=sys.stderr,
             flush=True,
@@ -165,6 +181,7 @@ def bench_arm(
         "n_joints": robot.n_joints,
         "per_sample": per_sample,
         "vjp_per_rnea_sample": vjp_ratio,
+        "compiled_per_rnea_sample": fwd_ratio,
         "moves": records,
     }
 
@@ -173,12 +190,20 @@ def bench_arm(
 def counted_samples(robot: Any) -> Iterator[list[int]]:
     """Count the inverse-dynamics samples computed in the block.
 
-    ``[rnea_columns columns, rnea_vjp rows]``: the RNEA's and its
-    vector-Jacobian product's samples.
+    ``[rnea_columns columns, rnea_vjp rows, compiled rows]``: the RNEA's, its
+    vector-Jacobian product's and the compiled forward RNEA's samples (those
+    of ``Robot.torques`` that do not fall back to ``rnea_columns``).
     """
-    counted = [0, 0]
+    counted = [0, 0, 0]
     cls = type(robot)
     rnea, vjp = cls.rnea_columns, getattr(cls, "rnea_vjp", None)
+    module = sys.modules[cls.__module__]
+    rows = getattr(module, "rnea_rows", None)
+
+    def counting_rows(A: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray, *rest: Any) -> None:
+        out, lo, hi = rest
+        counted[2] += hi - lo
+        rows(A, q, v, a, out, lo, hi)
 
     def counting(self: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         counted[0] += q.shape[1]
@@ -191,12 +216,16 @@ def counted_samples(robot: Any) -> Iterator[list[int]]:
     cls.rnea_columns = counting  # type: ignore[method-assign]
     if vjp is not None:
         cls.rnea_vjp = counting_vjp  # type: ignore[method-assign]
+    if rows is not None:
+        module.rnea_rows = counting_rows
     try:
         yield counted
     finally:
         cls.rnea_columns = rnea  # type: ignore[method-assign]
         if vjp is not None:
             cls.rnea_vjp = vjp  # type: ignore[method-assign]
+        if rows is not None:
+            module.rnea_rows = rows
 
 
 def _median_p90(values: list[float]) -> tuple[float, float]:

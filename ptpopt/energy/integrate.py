@@ -104,6 +104,7 @@ def piecewise_energy(
     peaks: bool | str = False,
     drives: DriveArrays | None = None,
     model: EnergyModel = PAPER_MODEL,
+    compiled_rnea: bool = False,
 ) -> dict[str, np.ndarray]:
     """Energy of a batch of motions, integrated piece by piece with a fixed rule.
 
@@ -128,6 +129,9 @@ def piecewise_energy(
             search's penalty, which keeps a margin for what lies between).
         drives: Precomputed :class:`DriveArrays` (optional).
         model: The :class:`EnergyModel` (default: the paper's).
+        compiled_rnea: The torques by :meth:`Robot.torques` (the search's
+            candidates: compiled where it applies, Pinocchio's to rounding)
+            instead of Pinocchio's RNEA (what ptpopt reports).
 
     Returns:
         Arrays of shape ``(K, n_joints)`` in [J]: ``total``, ``copper``,
@@ -139,7 +143,9 @@ def piecewise_energy(
     """
     Q = quadrature(nodes)
     drv = drives or DriveArrays.of(robot)
-    pc = _pieces(robot, edges[:, :-1], edges[:, 1:], state, Q, drv, model, positive_part)
+    pc = _pieces(
+        robot, edges[:, :-1], edges[:, 1:], state, Q, drv, model, positive_part, compiled_rnea
+    )
     jumps = None
     if pc["has_l"]:
         jumps = _inductive_jumps(robot, edges, state, pc["cur"], Q, drv)  # (K, P + 1, nj)
@@ -169,8 +175,11 @@ def _pieces(
     drv: DriveArrays,
     model: EnergyModel,
     positive: Callable[..., np.ndarray],
+    compiled_rnea: bool = False,
 ) -> dict[str, Any]:
     """Per-piece integrals of ``K`` motions on pieces ``[lo, hi]`` of shape ``(K, P)``.
+
+    ``compiled_rnea``: torques by :meth:`Robot.torques` (see :func:`piecewise_energy`).
 
     Returns ``pos``, ``copper``, ``electromechanical``, ``inductive`` of shape
     ``(K, P, nj)`` (each motor's ``∫ max(P, 0)`` and the parts of ``∫ P``),
@@ -186,9 +195,12 @@ def _pieces(
     t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (K, P, m)
     q, v, a = state(t)
     S = K * P * nodes
-    tau = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T)  # (nj, S)
+    if compiled_rnea:
+        tau4 = robot.torques(q.reshape(S, nj), v.reshape(S, nj), a.reshape(S, nj))
+    else:
+        tau4 = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T).T
+    tau4 = tau4.reshape(K, P, nodes, nj)  # (K, P, m, nj), as the states
     has_l = bool(np.any(drv.inductance > 0))
-    tau4 = tau.T.reshape(K, P, nodes, nj)  # (K, P, m, nj), as the states
     tau_j = vel_j = None  # the same in (K, P, nj, m): the quadrature axis last
     if positive is positive_part and not has_l and fused.enabled(nj):
         out = fused.node_integrals(tau4, v, half, Q, drv, model)  # compiled (fused.py)

@@ -167,7 +167,14 @@ class BatchObjective:
             edges, alpha, h1, T, Ta / T, r, self.vpk, self.q0, self.free_index, self.mix_added
         )
         return piecewise_energy(
-            p.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives, model=self.model
+            p.robot,
+            edges,
+            state,
+            nodes=nodes,
+            peaks=peaks,
+            drives=self.drives,
+            model=self.model,
+            compiled_rnea=True,
         )
 
     def __call__(self, X: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
