@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._jit import call, compiler, enabled
+from .._threads import SMALL_BATCH, MeasuredThreads, split, team_size
 from .quadrature import NEWTON_STEPS
 
 if TYPE_CHECKING:
@@ -47,6 +48,9 @@ SIGN_MARGIN = 1e-12
 """A row is one-signed without the grid when ``|c_0| - sum_k |c_k| > SIGN_MARGIN sum_k |c_k|``."""
 
 __all__ = ["SIGN_MARGIN", "enabled", "node_integrals"]
+
+_THREADS = MeasuredThreads()
+"""One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster."""
 
 
 def node_integrals(
@@ -102,17 +106,28 @@ def node_integrals(
         np.ascontiguousarray(Q.integ),
         np.ascontiguousarray(Q.der_coef),
     )
-    pos, copper, em, fric, bus, cur, volt, peak = call(
-        _compiled()["_integrals"],
-        np.ascontiguousarray(tau.reshape(K * P, m, nj)),
-        np.ascontiguousarray(vel.reshape(K * P, m, nj)),
-        np.ascontiguousarray(half.reshape(K * P)),
-        drive,
-        (fr, sig, model.gearbox == "physical", model.bus == "shared"),
-        rule,
-        NEWTON_STEPS,
-        SIGN_MARGIN,
+    R = K * P
+    tau_r = np.ascontiguousarray(tau.reshape(R, m, nj))
+    vel_r = np.ascontiguousarray(vel.reshape(R, m, nj))
+    half_r = np.ascontiguousarray(half.reshape(R))
+    flags = (fr, sig, model.gearbox == "physical", model.bus == "shared")
+    out = (
+        *(np.empty((R, nj)) for _ in range(3)),
+        np.zeros((R, nj)),
+        np.zeros(R),
+        np.empty((R, nj, m)),
+        np.empty((R, nj, m)),
+        np.empty((R, nj, 2)),
     )
+    loop = _compiled()["_integrals"]
+
+    def fill(lo: int, hi: int) -> None:
+        call(loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out, lo, hi)
+
+    # each row alone: the same numbers on one thread or split over the team
+    team = team_size() if R >= SMALL_BATCH else 1
+    _THREADS.run(R, team, lambda k: split(R, k, fill))
+    pos, copper, em, fric, bus, cur, volt, peak = out
     shape = (K, P, nj)
     return {
         "pos": pos.reshape(shape),
@@ -289,24 +304,26 @@ def _integrals(
     rule: tuple,
     steps: int,
     margin: float,
-) -> tuple:
+    out: tuple,
+    lo: int,
+    hi: int,
+) -> None:
     # drive rows: current per torque, the same driven back, Ra, kv kr, viscous,
-    # Coulomb, sigmoid phi1-3; flags: friction, sigmoid, physical gearbox, shared bus
+    # Coulomb, sigmoid phi1-3; flags: friction, sigmoid, physical gearbox, shared bus.
+    # Rows lo:hi into out = (pos, copper, em, fric, bus, cur, volt, peak), fric and
+    # bus zero on entry; each row alone, so threads may fill disjoint ranges
     friction, sigmoid, physical, shared = flags
     w, to_grid = rule[0], rule[2]
-    R, m, nj = tau.shape
+    m, nj = tau.shape[1], tau.shape[2]
     G = rule[1].shape[0]
-    pos, copper, em = np.empty((R, nj)), np.empty((R, nj)), np.empty((R, nj))
-    fric, bus = np.zeros((R, nj)), np.zeros(R)
-    cur, volt = np.empty((R, nj, m)), np.empty((R, nj, m))
-    peak = np.empty((R, nj, 2))
+    pos, copper, em, fric, bus, cur, volt, peak = out
     power, busp = np.empty(m), np.empty(m)
     work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
     at_rest = np.zeros(nj)  # one tanh per joint and call, not one per sample
     if friction and sigmoid:
         for j in range(nj):
             at_rest[j] = _sigmoid_at_rest(drive, j)
-    for r in range(R):
+    for r in range(lo, hi):
         h = half[r]
         busp[:] = 0.0
         for j in range(nj):
@@ -336,7 +353,6 @@ def _integrals(
             pos[r, j] = _positive(power, rule, steps, margin, work) * h
         if shared:
             bus[r] = _positive(busp, rule, steps, margin, work) * h
-    return pos, copper, em, fric, bus, cur, volt, peak
 
 
 _HELPERS = (

@@ -117,6 +117,27 @@ def test_compiled_integrand_with_coulomb_steps_and_other_peaks(monkeypatch, chai
                 assert np.abs(a[key] - b[key]).max() <= RTOL * scale, (peaks, key)
 
 
+def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> None:
+    """The rows split over two threads (each row alone): every output equal to one thread's."""
+    from ptpopt import _threads
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    robot = ptpopt.load_robot("panda")
+    q0, q1 = _moves(robot, 1, seed=2)[0]
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem, penalty=True, model=EnergyModel(bus="shared"))
+    X = _candidates(problem, 40, seed=1)
+    fused_module._THREADS.__init__()  # forget earlier timings: both choices are timed first
+    with _threads.team_override(2):
+        runs = [obj.evaluate(X, SEARCH_NODES, peaks="nodes") for _ in range(4)]
+    with _threads.team_override(1):
+        runs.append(obj.evaluate(X, SEARCH_NODES, peaks="nodes"))
+    assert {k for (_, k) in fused_module._THREADS.times} == {1, 2}
+    for r in runs[1:]:
+        for key in r:
+            assert np.array_equal(r[key], runs[0][key]), key
+
+
 def test_compiled_positive_part_matches_numpy() -> None:
     """The compiled positive part against quadrature.positive_part, sign changes included."""
     rng = np.random.default_rng(11)
