@@ -55,7 +55,7 @@ class Dynamics:
     def tau(self, x: np.ndarray) -> np.ndarray:
         q, v, a = self.split(x)
         self.calls += 1
-        return self.robot.rnea_columns(q, v, a).T.ravel()
+        return self.robot.torques(q.T, v.T, a.T).ravel()
 
     def _columns(self) -> np.ndarray:
         """Input columns (of ``3n``) of the free joints: their ``q``, then ``v``, then ``a``."""

@@ -93,7 +93,7 @@ def energy_gradient(
     if drv.has_coulomb and _reverses_inside(v, Q.x, drv.coulomb):
         return None
     rows = [x.reshape(P * m, nj) for x in (q, v, a)]
-    tau = robot.rnea_columns(*(x.T for x in rows)).T.reshape(P, m, nj)
+    tau = robot.torques(*rows).reshape(P, m, nj)
     _, d_tau, d_vel, per_piece = node_sensitivities(
         tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half, Q, drv, obj.model,
         per_piece=True,

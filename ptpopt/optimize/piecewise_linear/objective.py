@@ -97,7 +97,7 @@ class KnotObjective:
         self.nfev += B
         return piecewise_energy(
             self.problem.robot, edges, state, nodes=nodes, peaks=peaks, drives=self.drives,
-            model=self.model,
+            model=self.model, compiled_rnea=True,
         )  # fmt: skip
 
     def __call__(self, W: np.ndarray, nodes: int = DEFAULT_NODES) -> np.ndarray:
@@ -138,7 +138,7 @@ class KnotObjective:
         if robot.has_rnea_vjp:  # the exact vector-Jacobian product: one pass per node
             shape, nj = q.shape, q.shape[-1]
             rows = [x.reshape(-1, nj) for x in (q, v, a)]
-            tau = robot.rnea_columns(*(x.T for x in rows)).T.reshape(shape)
+            tau = robot.torques(*rows).reshape(shape)
             d_tau, d_vel = self._node_sensitivities(tau, v, half, nodes)
             _, gq, gv, ga = robot.rnea_vjp(*rows, d_tau.reshape(-1, nj))
             G = (gq.reshape(shape), gv.reshape(shape) + d_vel, ga.reshape(shape))
