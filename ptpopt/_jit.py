@@ -1,12 +1,14 @@
 """The optional numba compiler behind the search's compiled inner loops.
 
-Five inner loops are compiled when numba is installed: the
+Six inner loops are compiled when numba is installed: the
 motor integrand of the fixed quadrature (:mod:`ptpopt.energy.fused`, which
 the piecewise-linear law's objective uses too), the laws' states at the
 nodes (:mod:`ptpopt.optimize.double_trapezoid.states`), the speed limits'
 interval of ``h1`` (:mod:`ptpopt.problem.speed_bounds`), the SQP's
-limit rows (:mod:`ptpopt.optimize.double_trapezoid.limit_rows`) and the
-RNEA's vector-Jacobian product (:mod:`ptpopt.model.adjoint`).
+limit rows (:mod:`ptpopt.optimize.double_trapezoid.limit_rows`), and the
+RNEA's forward sweeps and its vector-Jacobian product
+(:mod:`ptpopt.model.adjoint`; the forward sweeps' twin is Pinocchio's RNEA
+itself, :meth:`ptpopt.model.robot.Robot.torques`).
 Each is plain Python at module level, compiled on first use by
 :func:`compiler` (numba is imported then, not with ptpopt), and cached on
 disk by numba, so later processes load it. Each has a numpy twin that

@@ -113,6 +113,16 @@ def test_gradient_cost_script_times_both_gradients_and_checks_them():
     assert points >= 1 and agree < 1e-5, text
 
 
+def test_compiled_sample_script_times_both_samples_and_checks_them():
+    require("numba")
+    script = str(BENCH / "compiled_sample.py")
+    text = run(script, "--arms", "ur5", "--sizes", "100", "--repeat", "2")
+    row = next(ln for ln in text.splitlines() if ln.startswith("ur5"))
+    cells = row.split()
+    assert int(cells[1]) == 100 and all(float(c) > 0 for c in cells[2:5]), text
+    assert float(cells[5]) < 1e-12, text
+
+
 def test_arm_benchmark_compares_only_moves_with_the_same_reference_energy(tmp_path):
     """A recorded move whose E_ref differs (other drive data, e.g. friction) is not compared."""
     import importlib.util
