@@ -4,7 +4,9 @@ For each arm, on the seeded random moves of ``dev/bench/bench_arms.py`` (seed
 11, each joint in 20-80 % of its range, default options), prints:
 
 1. the cost of one inverse-dynamics sample (a column of
-   ``Robot.rnea_columns``): on a large batch with every core (the unit of
+   ``Robot.rnea_columns``, Pinocchio's; and a row of the compiled
+   ``Robot.torques`` that the search's candidates use): on a large batch
+   with every core (the unit of
    the targets of issues 11 and 27, as ``bench_arms.py`` measures it), and
    at the batch sizes the search uses (one candidate, one 11-candidate
    gradient) on one thread and on every core (``rnea_columns`` runs the
@@ -70,6 +72,36 @@ PHASES = (
 )
 
 
+def per_compiled_sample(robot: Any, n: int, threads: int, repeat: int = 50) -> float:
+    """Seconds per row of the compiled RNEA (``Robot.torques``'s) on ``n`` rows, ``threads``."""
+    from ptpopt._threads import split
+    from ptpopt.model.adjoint import rnea_rows
+
+    A = robot._adjoint
+    rng = np.random.default_rng(0)
+    q, v, a = (rng.uniform(-1, 1, (n, robot.n_joints)) for _ in range(3))
+    out = np.empty((n, robot.n_joints))
+
+    def fill(lo: int, hi: int) -> None:
+        rnea_rows(A, q, v, a, out, lo, hi)
+
+    split(n, threads, fill)
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            split(n, threads, fill)
+        best = min(best, (time.perf_counter() - t0) / repeat)
+    return best / n
+
+
+def compiled(robot: Any) -> bool:
+    """Whether ``Robot.torques`` runs the compiled RNEA on this robot (else Pinocchio's)."""
+    from ptpopt import _jit
+
+    return getattr(robot, "_adjoint", None) is not None and _jit.enabled(robot.n_joints)
+
+
 def per_sample(robot: Any, n: int, threads: int, repeat: int = 50) -> float:
     """Seconds per column of Pinocchio's batched RNEA on ``n`` columns, ``threads`` threads."""
     import pinocchio as pin
@@ -89,20 +121,33 @@ def per_sample(robot: Any, n: int, threads: int, repeat: int = 50) -> float:
 
 
 class Meter:
-    """Wall time, evaluations and RNEA samples per phase of ``optimize()``."""
+    """Wall time, evaluations and RNEA samples per phase of ``optimize()``.
+
+    ``calls``: ``(samples, kind)`` of every RNEA call, ``kind`` ``"pinocchio"``
+    or ``"compiled"`` (a compiled ``Robot.torques`` call; one that falls back
+    to Pinocchio counts as its ``rnea_columns`` call).
+    """
 
     def __init__(self, robot: Any) -> None:
         self.samples = 0
-        self.calls: list[int] = []
+        self.calls: list[tuple[int, str]] = []
         self.phase: dict[str, list[float]] = {}
-        original = robot.rnea_columns
+        original, torques = robot.rnea_columns, getattr(robot, "torques", None)
+        fast = compiled(robot)
 
         def counting(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
             self.samples += q.shape[1]
-            self.calls.append(q.shape[1])
+            self.calls.append((q.shape[1], "pinocchio"))
             return original(q, v, a)
 
+        def counting_rows(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+            self.samples += q.shape[0]
+            self.calls.append((q.shape[0], "compiled"))
+            return torques(q, v, a)
+
         object.__setattr__(robot, "rnea_columns", counting)  # the robot is a frozen dataclass
+        if torques is not None and fast:
+            object.__setattr__(robot, "torques", counting_rows)
         self._active: list[str] = []
         for mod_name, fn_name, label in PHASES:
             self._wrap(importlib.import_module(mod_name), fn_name, label)
@@ -156,6 +201,10 @@ def main(argv: list[str] | None = None) -> int:
                     line += f" (armature rotors {per_sample(armature, n, 1) * 1e9:5.0f} ns)"
                 if team > 1:
                     line += f"; {team} threads: {per_sample(robot, n, team) * 1e9:5.0f} ns"
+                if compiled(robot):
+                    line += f"; compiled 1 thread {per_compiled_sample(robot, n, 1) * 1e9:5.0f} ns"
+                    if team > 1:
+                        line += f", {team}: {per_compiled_sample(robot, n, team) * 1e9:5.0f} ns"
                 print(line)
             moves = bench_arms.random_moves(robot, args.moves, args.seed)
             ptpopt.optimize(robot, *moves[0])  # warm-up, before the meter
@@ -202,20 +251,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-_COST: dict[tuple[int, int, int], float] = {}
+_COST: dict[tuple[int, int, int, str], float] = {}
 
 
-def per_sample_cache(robot: Any, calls: list[int]) -> float:
-    """Time of the RNEA calls ``calls`` (their batch sizes) as the search runs them (a table)."""
+def per_sample_cache(robot: Any, calls: list[tuple[int, str]]) -> float:
+    """Time of the RNEA calls ``calls`` (batch sizes, kinds) as the search runs them (a table)."""
     from ptpopt._threads import SMALL_BATCH
 
     total = 0.0
-    for n in calls:
+    for n, kind in calls:
         size = 1 << max(0, int(np.ceil(np.log2(max(n, 1)))))  # nearest power of two above
         team = team_size() if n >= SMALL_BATCH else 1
-        key = (id(robot), size, team)
-        if key not in _COST:  # rnea_columns runs the faster of one thread and the team
-            _COST[key] = min(per_sample(robot, size, k, repeat=10) for k in {1, team})
+        key = (id(robot), size, team, kind)
+        if key not in _COST:  # both run the faster of one thread and the team
+            timing = per_compiled_sample if kind == "compiled" else per_sample
+            _COST[key] = min(timing(robot, size, k, repeat=10) for k in {1, team})
         total += n * _COST[key]
     return total
 

@@ -855,6 +855,44 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_threads.py",),
         "a nested block's end gives OpenBLAS its team back while the outer search still runs",
     ),
+    # --- the search's compiled torques and the split over threads ----------------
+    m(
+        "split_skips_the_helpers_range",
+        "ptpopt/_threads.py",
+        (
+            "cuts[k + 1]) for k in range(1, threads)]",
+            "cuts[k + 1]) for k in range(1, threads - 1)]",
+        ),
+        ("tests/model/test_adjoint.py", "tests/test_threads.py"),
+        "a split over two threads never hands the second range to its helper",
+    ),
+    m(
+        "compiled_torques_take_speeds_for_accelerations",
+        "ptpopt/model/robot.py",
+        (
+            "            rnea_rows(A, q, v, a, out, lo, hi)",
+            "            rnea_rows(A, q, v, v, out, lo, hi)",
+        ),
+        ("tests/model/test_adjoint.py",),
+        "Robot.torques passes the speeds where the accelerations go",
+    ),
+    m(
+        "search_torques_without_inertia",
+        "ptpopt/energy/integrate.py",
+        (
+            "v.reshape(S, nj), a.reshape(S, nj))",
+            "v.reshape(S, nj), 0.0 * a.reshape(S, nj))",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the search's candidates get their torques without the accelerations",
+    ),
+    m(
+        "fused_rows_range_loses_its_last_row",
+        "ptpopt/energy/fused.py",
+        ("    for r in range(lo, hi):", "    for r in range(lo, hi - 1):"),
+        ("tests/energy/test_fused.py",),
+        "the compiled integrand leaves the last row of each range unintegrated",
+    ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
         "vjp_armature_dropped_from_its_gradient",
