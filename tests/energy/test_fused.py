@@ -117,6 +117,24 @@ def test_compiled_integrand_with_coulomb_steps_and_other_peaks(monkeypatch, chai
                 assert np.abs(a[key] - b[key]).max() <= RTOL * scale, (peaks, key)
 
 
+@pytest.mark.parametrize("arm", ["ur5", "panda"])
+def test_search_energies_are_the_reported_energies(monkeypatch, arm: str) -> None:
+    """The search's candidates (compiled torques, fixed rule) against ptpopt.energy (Pinocchio's
+    RNEA, adaptive) of the same motions: to 1e-6 with 16 nodes, the Panda with its friction."""
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    robot = ptpopt.load_robot(arm)
+    q0, q1 = _moves(robot, 1, seed=7)[0]
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem)
+    X = _candidates(problem, 4, seed=2)
+    X[0, :, 1] = 0.0  # the reference itself
+    alpha, h1 = obj.parameters(X)
+    batched = obj.energy_ah(alpha, h1, 16)
+    for k in range(len(X)):
+        reported = ptpopt.energy(robot, problem.trajectory(alpha[k], h1[k])).total
+        assert batched[k] == pytest.approx(reported, rel=1e-6), k
+
+
 def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> None:
     """The rows split over two threads (each row alone): every output equal to one thread's."""
     from ptpopt import _threads
