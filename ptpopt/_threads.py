@@ -254,7 +254,8 @@ _HELPERS: dict[int, _Helpers] = {}
 """:func:`split`'s helper threads, by their number, started on first use."""
 
 # a forked child has none of its parent's threads: it starts its own
-os.register_at_fork(after_in_child=_HELPERS.clear)
+if hasattr(os, "register_at_fork"):  # not on Windows (which does not fork)
+    os.register_at_fork(after_in_child=_HELPERS.clear)
 
 
 def split(n: int, threads: int, fill: Callable[[int, int], None]) -> None:
@@ -333,8 +334,9 @@ class MeasuredThreads:
         was, every, due = self.state.get(size, (0, EXPLORE, k + EXPLORE))
         if best != was:
             every, due = EXPLORE, k + EXPLORE
-        if size in self.second:  # an exploration's second call: the one that counts
-            return self.second.pop(size)
+        second = self.second.pop(size, None)  # not a test-then-pop: threads share this
+        if second is not None:  # an exploration's second call: the one that counts
+            return second
         if k >= due:
             self.state[size] = (best, min(2 * every, EXPLORE_MAX), k + min(2 * every, EXPLORE_MAX))
             self.second[size] = other

@@ -192,18 +192,20 @@ def counted_samples(robot: Any) -> Iterator[list[int]]:
 
     ``[rnea_columns columns, rnea_vjp rows, compiled rows]``: the RNEA's, its
     vector-Jacobian product's and the compiled forward RNEA's samples (those
-    of ``Robot.torques`` that do not fall back to ``rnea_columns``).
+    of ``Robot.torques`` where it is compiled; elsewhere it calls ``rnea_columns``).
     """
     counted = [0, 0, 0]
     cls = type(robot)
     rnea, vjp = cls.rnea_columns, getattr(cls, "rnea_vjp", None)
-    module = sys.modules[cls.__module__]
-    rows = getattr(module, "rnea_rows", None)
+    torques = getattr(cls, "torques", None)
+    from ptpopt import _jit
 
-    def counting_rows(A: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray, *rest: Any) -> None:
-        out, lo, hi = rest
-        counted[2] += hi - lo
-        rows(A, q, v, a, out, lo, hi)
+    # Robot.torques is compiled where the adjoint applies; elsewhere it calls rnea_columns
+    fast = getattr(robot, "_adjoint", None) is not None and _jit.enabled(robot.n_joints)
+
+    def counting_rows(self: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        counted[2] += q.shape[0]  # on the caller's thread, before any split
+        return torques(self, q, v, a)
 
     def counting(self: Any, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         counted[0] += q.shape[1]
@@ -216,16 +218,16 @@ def counted_samples(robot: Any) -> Iterator[list[int]]:
     cls.rnea_columns = counting  # type: ignore[method-assign]
     if vjp is not None:
         cls.rnea_vjp = counting_vjp  # type: ignore[method-assign]
-    if rows is not None:
-        module.rnea_rows = counting_rows
+    if torques is not None and fast:
+        cls.torques = counting_rows  # type: ignore[method-assign]
     try:
         yield counted
     finally:
         cls.rnea_columns = rnea  # type: ignore[method-assign]
         if vjp is not None:
             cls.rnea_vjp = vjp  # type: ignore[method-assign]
-        if rows is not None:
-            module.rnea_rows = rows
+        if torques is not None and fast:
+            cls.torques = torques  # type: ignore[method-assign]
 
 
 def _median_p90(values: list[float]) -> tuple[float, float]:

@@ -49,8 +49,9 @@ SIGN_MARGIN = 1e-12
 
 __all__ = ["SIGN_MARGIN", "enabled", "node_integrals"]
 
-_THREADS = MeasuredThreads()
-"""One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster."""
+_THREADS: dict[tuple[int, int], MeasuredThreads] = {}
+"""One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster:
+timed per ``(joints, nodes)`` (a row's cost grows with both)."""
 
 
 def node_integrals(
@@ -126,7 +127,8 @@ def node_integrals(
 
     # each row alone: the same numbers on one thread or split over the team
     team = team_size() if R >= SMALL_BATCH else 1
-    _THREADS.run(R, team, lambda k: split(R, k, fill))
+    threads = _THREADS.get((nj, m)) or _THREADS.setdefault((nj, m), MeasuredThreads())
+    threads.run(R, team, lambda k: split(R, k, fill))
     pos, copper, em, fric, bus, cur, volt, peak = out
     shape = (K, P, nj)
     return {

@@ -130,6 +130,7 @@ def test_search_energies_are_the_reported_energies(monkeypatch, arm: str) -> Non
     X[0, :, 1] = 0.0  # the reference itself
     alpha, h1 = obj.parameters(X)
     batched = obj.energy_ah(alpha, h1, 16)
+    assert robot._compiled_threads.calls  # the candidates' torques were the compiled ones
     for k in range(len(X)):
         reported = ptpopt.energy(robot, problem.trajectory(alpha[k], h1[k])).total
         assert batched[k] == pytest.approx(reported, rel=1e-6), k
@@ -145,12 +146,13 @@ def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> 
     problem = build_problem(robot, q0, q1)
     obj = BatchObjective(problem, penalty=True, model=EnergyModel(bus="shared"))
     X = _candidates(problem, 40, seed=1)
-    fused_module._THREADS.__init__()  # forget earlier timings: both choices are timed first
+    fused_module._THREADS.clear()  # forget earlier timings: both choices are timed first
     with _threads.team_override(2):
         runs = [obj.evaluate(X, SEARCH_NODES, peaks="nodes") for _ in range(4)]
     with _threads.team_override(1):
         runs.append(obj.evaluate(X, SEARCH_NODES, peaks="nodes"))
-    assert {k for (_, k) in fused_module._THREADS.times} == {1, 2}
+    timed = fused_module._THREADS[(robot.n_joints, SEARCH_NODES)].times
+    assert {k for (_, k) in timed} == {1, 2}
     for r in runs[1:]:
         for key in r:
             assert np.array_equal(r[key], runs[0][key]), key
