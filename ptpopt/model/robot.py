@@ -216,8 +216,9 @@ class Robot:
         (:func:`ptpopt.model.adjoint.rnea_rows`) where it applies (every joint
         revolute, compiled loops on: :func:`ptpopt._jit.enabled`), on one
         thread or split over the team, whichever
-        :class:`~ptpopt._threads.MeasuredThreads` measures faster: about 0.4 of
-        Pinocchio's batched sample at the search's batch sizes. Elsewhere
+        :class:`~ptpopt._threads.MeasuredThreads` measures faster: about half
+        Pinocchio's batched sample at the search's batches of 1,000 and more
+        on two cores (``dev/bench/compiled_sample.py``). Elsewhere
         Pinocchio's :meth:`rnea_columns`. The two agree to rounding
         (``tests/model/test_adjoint.py``: 1e-13 of the torques' scale on every
         bundled arm). The energies ptpopt reports are Pinocchio's: the search
