@@ -4,7 +4,8 @@ Six inner loops are compiled when numba is installed: the
 motor integrand of the fixed quadrature (:mod:`ptpopt.energy.fused`, which
 the piecewise-linear law's objective uses too), the laws' states at the
 nodes (:mod:`ptpopt.optimize.double_trapezoid.states`), the speed limits'
-interval of ``h1`` (:mod:`ptpopt.problem.speed_bounds`), the SQP's
+interval of ``h1`` within the speed and position limits
+(:mod:`ptpopt.problem.speed_bounds`), the SQP's
 limit rows (:mod:`ptpopt.optimize.double_trapezoid.limit_rows`), and the
 RNEA's forward sweeps and its vector-Jacobian product
 (:mod:`ptpopt.model.adjoint`; the forward sweeps' twin is Pinocchio's RNEA

@@ -893,6 +893,34 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/energy/test_fused.py",),
         "the compiled integrand leaves the last row of each range unintegrated",
     ),
+    # --- h1's interval within the position limits, compiled ---------------------------
+    m(
+        "compiled_position_tangent_step_reversed",
+        "ptpopt/problem/speed_bounds.py",
+        ("        newton = b - Fb / gb", "        newton = b + Fb / gb"),
+        ("tests/energy/test_fused.py",),
+        "the compiled position root find steps along the tangent the wrong way",
+    ),
+    m(
+        "compiled_position_without_the_margin",
+        "ptpopt/problem/reference.py",
+        (
+            "                low, high = _position_limits(lo, hi)",
+            "                low, high = lo, hi",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the compiled position part keeps to the limits themselves, not the margin inside",
+    ),
+    m(
+        "compiled_position_limits_ignored",
+        "ptpopt/problem/reference.py",
+        (
+            "            if np.any(need):\n                low, high",
+            "            if False:\n                low, high",
+        ),
+        ("tests/problem/test_position_bounds.py", "tests/energy/test_fused.py"),
+        "with numba, h1's interval ignores the position limits",
+    ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
         "vjp_armature_dropped_from_its_gradient",

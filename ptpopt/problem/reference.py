@@ -22,7 +22,7 @@ from ..laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
 from ..laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
 from ..laws.lobe import lobe
 from ..model.robot import Robot
-from .speed_bounds import speed_interval
+from .speed_bounds import position_interval, speed_interval
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
 """Default ``Ta / T`` of the reference trapezoid (the paper does not give it)."""
@@ -144,10 +144,19 @@ class PTPProblem:
         if _jit.enabled(self.robot.n_joints) and self.robot.acceleration_limit is None:
             # the speed part compiled (speed_bounds.py); the numpy code below
             # where a position limit may bind
-            lb, ub = speed_interval(a, T, r, Ta / T, self.base(ks[0]).breakpoints, vpk, vlim)
-            if not np.any(_position_may_bind(lb, ub, a, r, lo, hi, starts, disp)):
-                lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
-                return (lb[..., 0], ub[..., 0]) if single else (lb, ub)
+            # the speed part, then the position part where it may bind, compiled
+            # (speed_bounds.py): the numpy code's numbers, to the bit
+            base = self.base(ks[0]).breakpoints
+            lb, ub = speed_interval(a, T, r, Ta / T, base, vpk, vlim)
+            need = _position_may_bind(lb, ub, a, r, lo, hi, starts, disp)
+            if np.any(need):
+                low, high = _position_limits(lo, hi)
+                lb, ub = position_interval(
+                    a, need, T, r, Ta / T, base, vpk, starts, low, high, lb, ub,
+                    POSITION_ITER, POSITION_RTOL,
+                )  # fmt: skip
+            lb, ub = np.minimum(lb, 0.0), np.maximum(ub, 0.0)
+            return (lb[..., 0], ub[..., 0]) if single else (lb, ub)
         shape = a.shape + (4,)
         tb = np.concatenate(
             [
@@ -174,9 +183,7 @@ class PTPProblem:
             def sort(x: np.ndarray) -> np.ndarray:
                 return np.take_along_axis(x[idx], order, axis=-1)
 
-            width = np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0)
-            span = POSITION_MARGIN * np.maximum(1.0, width[j])
-            low, high = lo[j] + span, hi[j] - span
+            low, high = (x[j] for x in _position_limits(lo, hi))
             law = _Piecewise.of(
                 sort(tb),
                 starts[j, None] + vpk[j, None] * sort(dref),
@@ -409,6 +416,13 @@ def _position_interval(law: _Piecewise, sign: float, bound: np.ndarray) -> np.nd
         active &= (b - a > POSITION_RTOL * b) & (Fa < -ftol) & (take_a | take_b)
     # b never moved where G(bound) <= 0: the speed bound holds; else the feasible end
     return np.where(start_out, 0.0, np.where(Fb <= 0, b, a))
+
+
+def _position_limits(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The position limits that ``h1_bounds`` keeps to: :data:`POSITION_MARGIN` inside them."""
+    width = np.where(np.isfinite(hi - lo), np.abs(hi - lo), 1.0)
+    span = POSITION_MARGIN * np.maximum(1.0, width)
+    return lo + span, hi - span
 
 
 def _position_may_bind(

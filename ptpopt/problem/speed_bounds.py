@@ -1,4 +1,4 @@
-r"""The speed limits' interval of ``h1`` for many split times at once, compiled.
+r"""The speed and position limits' interval of ``h1`` for many split times at once, compiled.
 
 :meth:`PTPProblem.h1_bounds` intersects, at the 11 breakpoints of the
 reference and of the added law, the linear constraints
@@ -6,10 +6,15 @@ reference and of the added law, the linear constraints
 position limits, where they may bind). The search asks for it on every
 candidate batch, mostly a gradient's few rows, where numpy's per-operation
 overhead is the whole cost. :func:`speed_interval` computes the speed part
-per entry in one compiled loop (numba, see :mod:`ptpopt._jit`), operation
-for operation as the numpy code (the tests compare both); ``h1_bounds``
-uses it when numba is there, no acceleration limit is set and the position
-limits cannot bind, and its numpy path otherwise.
+per entry in one compiled loop (numba, see :mod:`ptpopt._jit`), and
+:func:`position_interval` the position part where it may bind (the law
+sorted at its breakpoints, the bracketing root find of
+``reference._position_interval``), each operation for operation as the
+numpy code: the same bits, signed zeros included (the tests compare both).
+``h1_bounds`` uses them when numba is there and no acceleration limit is
+set, and its numpy path otherwise. On the Panda, whose position limits
+often may bind, the compiled position part took ``h1_bounds`` from 0.67 to
+0.12 s of a profile of three moves.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from .._jit import call, compiler
 from ..laws.double_trapezoid import breakpoints_into
 from ..laws.lobe import lobe_at
 
-__all__ = ["speed_interval"]
+__all__ = ["position_interval", "speed_interval"]
 
 
 def speed_interval(
@@ -56,6 +61,205 @@ def speed_interval(
         vlim,
     )
     return lb.reshape(a.shape), ub.reshape(a.shape)
+
+
+def position_interval(
+    alpha: np.ndarray,
+    need: np.ndarray,
+    duration: float,
+    ratio: float,
+    ref_ratio: float,
+    base_breakpoints: np.ndarray,
+    vpk: np.ndarray,
+    starts: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    iters: int,
+    rtol: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(lb, ub)`` narrowed to the position limits where ``need``, per entry, compiled.
+
+    The position part of :meth:`PTPProblem.h1_bounds` (its numpy code:
+    ``reference._position_interval`` on the law sorted at its breakpoints),
+    operation for operation, entry by entry: the same bits (the tests compare
+    both). ``alpha``, ``need``, ``lb``, ``ub``: ``(..., nk)``; ``vpk``,
+    ``starts``: the joints' reference peak speeds and starts; ``low``,
+    ``high``: their position limits with the margin, each ``(nk,)``.
+    """
+    a = np.ascontiguousarray(alpha, dtype=float)
+    shape = a.shape
+    flat = (-1, shape[-1])
+    lo, hi = call(
+        _compiled()["_position_rows"],
+        a.reshape(flat),
+        np.ascontiguousarray(need).reshape(flat),
+        (float(duration), float(ratio), float(ref_ratio), float(rtol)),
+        int(iters),
+        base_breakpoints,
+        np.ascontiguousarray(np.stack([vpk, starts, low, high])),
+        np.array(lb, dtype=float).reshape(flat),
+        np.array(ub, dtype=float).reshape(flat),
+    )
+    return lo.reshape(shape), hi.reshape(shape)
+
+
+_EIGHT_EPS = 8 * float(np.finfo(float).eps)
+"""``8 * eps``, as ``reference._position_interval``'s tolerance is written (a power of two)."""
+
+
+def _maximum(x: float, y: float) -> float:
+    # np.maximum of two floats: a NaN wins, ties keep the first (its sign of zero)
+    if x != x:
+        return x
+    if y != y:
+        return y
+    return x if x >= y else y
+
+
+def _minimum(x: float, y: float) -> float:
+    if x != x:
+        return x
+    if y != y:
+        return y
+    return x if x <= y else y
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    # np.clip: max(x, lo) then min(., hi), each keeping x's NaN, ties going to the bound
+    if x != x:
+        return x
+    y = x if x > lo else lo
+    return y if y < hi else hi
+
+
+def _excursion(law: np.ndarray, B: int, low: float, high: float, h: float, work: np.ndarray):
+    """``reference._excursion`` of one entry: ``(F(h), dF/dh)``.
+
+    ``law``: rows t, qr, vr, d, s, dt, curv of the sorted law (dt, curv on
+    ``B - 1`` pieces); ``work``: rows for the candidate positions and their
+    slopes, ``(2, 2 B - 1)``.
+    """
+    qa, da = work[0], work[1]
+    for b in range(B):
+        qa[b] = law[1, b] + h * law[3, b]
+        da[b] = law[3, b]
+    for b in range(B - 1):
+        v0 = law[2, b] + h * law[4, b]
+        v1 = law[2, b + 1] + h * law[4, b + 1]
+        tau = v0 / (v0 - v1) * law[5, b] if (v0 * v1 < 0) and (law[5, b] > 0) else 0.0
+        qa[B + b] = qa[b] + 0.5 * v0 * tau
+        da[B + b] = law[3, b] + (law[4, b] + 0.5 * law[6, b] * tau) * tau
+    kmax = kmin = 0
+    nan_at = -1
+    for k in range(2 * B - 1):  # np.argmax / argmin: the first NaN, else the first extreme
+        x = qa[k]
+        if x != x:
+            nan_at = k
+            break
+        if x > qa[kmax]:
+            kmax = k
+        if x < qa[kmin]:
+            kmin = k
+    if nan_at >= 0:
+        kmax = kmin = nan_at
+    up = qa[kmax] - high
+    dn = low - qa[kmin]
+    return _maximum(up, dn), (da[kmax] if up >= dn else -da[kmin])
+
+
+def _position_end(law, B, low, high, sign, bound, iters, rtol, work):  # type: ignore[no-untyped-def]
+    """``reference._position_interval`` of one entry (the same steps, the same bits)."""
+    b = _maximum(bound, 0.0) if np.isfinite(bound) else 0.0
+    a = 0.0
+    Fa = _excursion(law, B, low, high, 0.0, work)[0]
+    Fb, gb = _excursion(law, B, low, high, sign * b, work)
+    gb = sign * gb
+    start_out = Fa > 0
+    top = abs(law[1, 0])  # np.abs(qr).max(), then np.maximum(., 1.0)
+    for k in range(1, B):
+        top = _maximum(top, abs(law[1, k]))
+    ftol = _EIGHT_EPS * _maximum(top, 1.0)
+    active = (not start_out) and (Fb > 0)
+    pts, Fp, gp = np.empty(3), np.empty(3), np.empty(3)
+    for _ in range(iters):
+        if not active:
+            break
+        chord = _clip(a - Fa * (b - a) / (Fb - Fa), a, b)
+        newton = b - Fb / gb
+        newton = _clip(newton if (gb > 0 and np.isfinite(newton)) else b, a, b)
+        pts[0], pts[1], pts[2] = chord, 0.5 * (a + b), newton
+        for k in range(3):
+            F, g = _excursion(law, B, low, high, sign * pts[k], work)
+            Fp[k], gp[k] = F, sign * g
+        ka = kb = 0
+        for k in range(1, 3):  # argmax / argmin of the ok / bad points (first on ties)
+            if Fp[k] <= 0 and pts[k] > (pts[ka] if Fp[ka] <= 0 else -np.inf):
+                ka = k
+            if Fp[k] > 0 and pts[k] < (pts[kb] if Fp[kb] > 0 else np.inf):
+                kb = k
+        take_a = Fp[ka] <= 0 and pts[ka] > a
+        take_b = Fp[kb] > 0 and pts[kb] < b
+        if take_a:
+            a, Fa = pts[ka], Fp[ka]
+        if take_b:
+            b, Fb, gb = pts[kb], Fp[kb], gp[kb]
+        active = (b - a > rtol * b) and (Fa < -ftol) and (take_a or take_b)
+    if start_out:
+        return 0.0
+    return b if Fb <= 0 else a
+
+
+def _sorted_law(tb, al, T, r, ref_ratio, vpk, start, law, order):  # type: ignore[no-untyped-def]
+    """The entry's law at its breakpoints ``tb``, sorted (stable), into ``law`` (see above)."""
+    B = tb.shape[0]
+    for k in range(B):  # insertion sort: np.argsort(kind="stable")
+        order[k] = k
+        m = k
+        while m > 0 and tb[order[m - 1]] > tb[order[m]]:
+            order[m - 1], order[m] = order[m], order[m - 1]
+            m -= 1
+    h2 = 1.0 * al / (T - al)
+    for k in range(B):
+        t = tb[order[k]]
+        d1, v1, _ = lobe_at(t, 0.0, al, r, 1.0)
+        d2, v2, _ = lobe_at(t, al, T - al, r, -h2)
+        dref, unit, _ = lobe_at(t, 0.0, T, ref_ratio, 1.0)
+        law[0, k] = t
+        law[1, k] = start + vpk * dref
+        law[2, k] = vpk * unit
+        law[3, k] = d1 + d2
+        law[4, k] = v1 + v2
+    for k in range(B - 1):
+        dt = law[0, k + 1] - law[0, k]
+        law[5, k] = dt
+        law[6, k] = (law[4, k + 1] - law[4, k]) / dt if dt > 0 else 0.0
+
+
+def _position_rows(alpha, need, consts, iters, base, joints, lb, ub):  # type: ignore[no-untyped-def]
+    T, r, ref_ratio, rtol = consts
+    R, nk = alpha.shape
+    B = 7 + base.shape[0]
+    tb = np.empty(B)
+    order = np.empty(B, dtype=np.int64)
+    law = np.zeros((7, B))
+    work = np.empty((2, 2 * B - 1))
+    for i in range(R):
+        for c in range(nk):
+            if not need[i, c]:
+                continue
+            al = alpha[i, c]
+            breakpoints_into(tb, T, al, r)
+            for b in range(base.shape[0]):
+                tb[7 + b] = base[b]
+            _sorted_law(tb, al, T, r, ref_ratio, joints[0, c], joints[1, c], law, order)
+            low, high = joints[2, c], joints[3, c]
+            lo = _position_end(law, B, low, high, -1.0, -lb[i, c], iters, rtol, work)
+            hi = _position_end(law, B, low, high, 1.0, ub[i, c], iters, rtol, work)
+            lb[i, c] = _maximum(lb[i, c], -lo)
+            ub[i, c] = _minimum(ub[i, c], hi)
+    return lb, ub
 
 
 def _rows(
@@ -103,6 +307,15 @@ def _rows(
     return lb, ub
 
 
+_INLINE = ("breakpoints_into", "_maximum", "_minimum", "_clip", "_excursion", "_sorted_law")
+
 _compiled = compiler(
-    globals(), "lobe_at", "breakpoints_into", "_rows", inline=("breakpoints_into",)
+    globals(),
+    "lobe_at",
+    "breakpoints_into",
+    "_rows",
+    "_position_end",
+    "_position_rows",
+    *_INLINE[1:],
+    inline=_INLINE,
 )

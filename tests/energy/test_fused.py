@@ -268,6 +268,43 @@ def test_compiled_speed_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, arm:
     assert compared >= 2
 
 
+@pytest.mark.parametrize("arm", ("panda", "z1", "ur10"))
+def test_compiled_position_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, arm: str) -> None:
+    """Moves near the position limits, split times over the whole range: ``h1_bounds`` with
+    the compiled position part equals numpy's to the bit (signed zeros included), and the
+    compiled position part ran on many entries."""
+    from ptpopt.problem import reference
+
+    ran = []
+    compiled = reference.position_interval
+
+    def counting(a, need, *rest):
+        ran.append(int(np.sum(need)))
+        return compiled(a, need, *rest)
+
+    monkeypatch.setattr(reference, "position_interval", counting)
+    robot = ptpopt.load_robot(arm)
+    rng = np.random.default_rng(len(arm))
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    compared = 0
+    for m in range(6):
+        f0, f1 = rng.uniform(0.0, 1.0, lo.size), rng.uniform(0.0, 1.0, lo.size)
+        if m % 2 == 0:
+            f0 = 0.02 * f0  # near the lower limits
+        problem = build_problem(robot, lo + (hi - lo) * (1e-3 + 0.998 * f0), lo + (hi - lo) * f1)
+        if not problem.free:
+            continue
+        A = rng.uniform(0.0, 1.0, (60, len(problem.free))) * problem.duration
+        A[:3] = problem.duration * np.array([0.02, 0.5, 0.98])[:, None]
+        with np.errstate(all="ignore"):
+            a, b = _both(monkeypatch, lambda p=problem, A=A: p.h1_bounds(p.free, A))
+        for x, y in zip(a, b, strict=True):
+            assert np.array_equal(x.view(np.int64), y.view(np.int64))
+        compared += 1
+    assert compared >= 3 and sum(ran) > 50
+
+
 def test_compiled_speed_bounds_of_several_joints_far_from_the_limits(monkeypatch) -> None:
     """Where no position limit can bind, ``h1_bounds`` of all free joints at once returns
     the compiled interval (the numpy code is not reached), numpy's to the bit; split

@@ -5,6 +5,8 @@ out -2.37523 instead of the exact -2.37507, leaving the limit by 9e-5 rad at
 that bound. Here a move whose position limit binds at most split times is
 checked against a brute-force search over 10^6 time samples (plus every
 breakpoint) of the laws' own ``at_time``, independent of ``ptpopt/problem/reference.py``.
+Each test runs on the numpy code and on the compiled one
+(``ptpopt/problem/speed_bounds.py``, which the arms of 3 joints and more take).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 import pytest
 
 import ptpopt
+from ptpopt import _jit
 from ptpopt.laws import DoubleTrapezoid
 from ptpopt.problem import POSITION_MARGIN, SPEED_MARGIN, build_problem
 
@@ -20,6 +23,15 @@ from ..model.test_robot import ROBOTS
 
 SAMPLES = 1_000_001
 """Time samples of the brute-force search (its own error here is ~4e-10 rad/s)."""
+
+
+@pytest.fixture(params=["numpy", "compiled"], autouse=True)
+def bounds_code(request, monkeypatch):
+    """The numpy code (the 2R's default) and the compiled one (numba's, forced here)."""
+    if request.param == "compiled" and _jit._numba() is None:
+        pytest.skip("numba is not installed")
+    monkeypatch.setenv(_jit.JIT_ENV, "1" if request.param == "compiled" else "0")
+    return request.param
 
 
 @pytest.fixture(scope="module")
