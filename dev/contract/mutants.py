@@ -415,7 +415,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "hessian_qq_block_dropped",
         "ptpopt/transcription/dynamics.py",
         ("        Hs[:, :m, :m] = Hqq\n", "        Hs[:, :m, :m] = 0.0 * Hqq\n"),
-        ("tests/bound/test_bound.py",),
+        ("tests/bound/test_bound.py", "tests/model/test_adjoint.py"),
         "the RNEA's q-q second derivatives left out of IPOPT's Hessian",
     ),
     m(

@@ -293,7 +293,9 @@ def test_transcription_derivatives_from_the_vjp(free):
     scale = np.abs(ref).max()
     assert np.abs(J - J_fd).max() < 1e-9 * np.abs(J).max()
     assert np.abs(H - ref).max() < 1e-6 * scale
-    assert np.abs(H_fd - ref).max() > 1e-5 * scale  # what the exact gradient improves on
+    # what the exact gradient improves on (1.2e-4 and 2.8e-4 of the scale measured); the
+    # differences are still the Hessian a prismatic joint's arm gets, to their error
+    assert 1e-5 * scale < np.abs(H_fd - ref).max() < 3e-3 * scale
     np.testing.assert_array_equal(H, H.transpose(0, 2, 1))
     if free is not None:
         other = np.setdiff1d(np.arange(3 * robot.n_joints), dyn._columns())
