@@ -142,10 +142,8 @@ class PTPProblem:
         vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
         lo, hi = self.robot.lower[ks], self.robot.upper[ks]
         if _jit.enabled(self.robot.n_joints) and self.robot.acceleration_limit is None:
-            # the speed part compiled (speed_bounds.py); the numpy code below
-            # where a position limit may bind
             # the speed part, then the position part where it may bind, compiled
-            # (speed_bounds.py): the numpy code's numbers, to the bit
+            # (speed_bounds.py): the numpy code's numbers below, to the bit
             base = self.base(ks[0]).breakpoints
             lb, ub = speed_interval(a, T, r, Ta / T, base, vpk, vlim)
             need = _position_may_bind(lb, ub, a, r, lo, hi, starts, disp)
