@@ -169,11 +169,14 @@ def _excursion(law: np.ndarray, B: int, low: float, high: float, h: float, work:
     return _maximum(up, dn), (da[kmax] if up >= dn else -da[kmin])
 
 
-def _position_end(law, B, low, high, sign, bound, iters, rtol, work):  # type: ignore[no-untyped-def]
-    """``reference._position_interval`` of one entry (the same steps, the same bits)."""
+def _position_end(law, B, low, high, sign, bound, F0, iters, rtol, work):  # type: ignore[no-untyped-def]
+    """``reference._position_interval`` of one entry (the same steps, the same bits).
+
+    ``F0``: the excursion at ``h = 0`` (the reference's), the same for both ends.
+    """
     b = _maximum(bound, 0.0) if np.isfinite(bound) else 0.0
     a = 0.0
-    Fa = _excursion(law, B, low, high, 0.0, work)[0]
+    Fa = F0
     Fb, gb = _excursion(law, B, low, high, sign * b, work)
     gb = sign * gb
     start_out = Fa > 0
@@ -255,8 +258,9 @@ def _position_rows(alpha, need, consts, iters, base, joints, lb, ub):  # type: i
                 tb[7 + b] = base[b]
             _sorted_law(tb, al, T, r, ref_ratio, joints[0, c], joints[1, c], law, order)
             low, high = joints[2, c], joints[3, c]
-            lo = _position_end(law, B, low, high, -1.0, -lb[i, c], iters, rtol, work)
-            hi = _position_end(law, B, low, high, 1.0, ub[i, c], iters, rtol, work)
+            F0 = _excursion(law, B, low, high, 0.0, work)[0]
+            lo = _position_end(law, B, low, high, -1.0, -lb[i, c], F0, iters, rtol, work)
+            hi = _position_end(law, B, low, high, 1.0, ub[i, c], F0, iters, rtol, work)
             lb[i, c] = _maximum(lb[i, c], -lo)
             ub[i, c] = _minimum(ub[i, c], hi)
     return lb, ub
