@@ -113,6 +113,16 @@ def test_gradient_cost_script_times_both_gradients_and_checks_them():
     assert points >= 1 and agree < 1e-5, text
 
 
+def test_evaluation_cost_script_times_the_call_and_its_sample_per_batch():
+    require("numba")
+    text = run(str(BENCH / "evaluation_cost.py"), "--arms", "ur5", "--moves", "1", "--repeat", "2")
+    rows = [ln.split() for ln in text.splitlines() if ln.startswith("ur5")]
+    # one row per batch (K 1, 13, 108) and team size, each timed: call and sample positive
+    assert {(int(r[2]), int(r[3])) for r in rows} == {(1, 4), (13, 4), (108, 2)}, text
+    assert all(float(r[4]) > 0 and float(r[5]) > 0 for r in rows), text
+    assert all(abs(float(r[4]) - float(r[5]) - float(r[6])) < 0.2 for r in rows), text
+
+
 def test_compiled_sample_script_times_both_samples_and_checks_them():
     require("numba")
     script = str(BENCH / "compiled_sample.py")
