@@ -74,13 +74,63 @@ def node_integrals(
         model: The energy model (its ``gearbox`` and ``bus``).
 
     Returns:
-        ``pos``, ``copper``, ``electromechanical``, ``friction`` ``(K, P, nj)``,
+        ``pos``, ``copper``, ``electromechanical``, ``friction`` ``(K, P, nj)``
+        (``friction`` ``None`` without friction: zero),
         ``bus`` ``(K, P)`` (shared bus) or ``None``, and the node values
         ``cur``, ``volt`` ``(K, P, nj, m)``, and ``node_peaks``: the
         largest ``|cur|`` and ``|volt|`` at the nodes and piece ends, each
         ``(K, nj)`` (:func:`~ptpopt.energy.quadrature.node_peak`).
     """
     K, P, m, nj = tau.shape
+    drive, rule, flags = _constants(Q, drv, model)
+    R = K * P
+    tau_r = np.ascontiguousarray(tau.reshape(R, m, nj))
+    vel_r = np.ascontiguousarray(vel.reshape(R, m, nj))
+    half_r = np.ascontiguousarray(half.reshape(R))
+    fr = drv.has_friction
+    out = (
+        *(np.empty((R, nj)) for _ in range(3)),
+        np.zeros((R, nj)),
+        np.zeros(R),
+        np.empty((R, nj, m)),
+        np.empty((R, nj, m)),
+        np.empty((R, nj, 2)),
+    )
+    loop = _compiled()["_integrals"]
+
+    def fill(lo: int, hi: int) -> None:
+        call(loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out, lo, hi)
+
+    # each row alone: the same numbers on one thread or split over the team
+    team = team_size() if R >= SMALL_BATCH else 1
+    threads = _THREADS.get((nj, m)) or _THREADS.setdefault((nj, m), MeasuredThreads())
+    threads.run(R, team, lambda k: split(R, k, fill))
+    pos, copper, em, fric, bus, cur, volt, peak = out
+    shape = (K, P, nj)
+    return {
+        "pos": pos.reshape(shape),
+        "copper": copper.reshape(shape),
+        "electromechanical": em.reshape(shape),
+        "friction": fric.reshape(shape) if fr else None,
+        "bus": bus.reshape(K, P) if model.bus == "shared" else None,
+        "cur": cur.reshape(K, P, nj, m),
+        "volt": volt.reshape(K, P, nj, m),
+        "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
+    }
+
+
+_CONSTANTS: dict[tuple[int, int, str, str], tuple[Any, ...]] = {}
+""":func:`_constants` of the latest drives and rules, by their identity (a search evaluates
+the same drives on the same rule thousands of times)."""
+
+
+def _constants(Q: Quadrature, drv: DriveArrays, model: EnergyModel) -> tuple[Any, ...]:
+    """``(drive, rule, flags)``: the compiled integrand's drive rows, rule and switches."""
+    key = (id(drv), id(Q), model.gearbox, model.bus)
+    hit = _CONSTANTS.get(key)
+    if hit is not None and hit[0] is drv and hit[1] is Q:  # the same objects, not new ones
+        return hit[2]  # type: ignore[no-any-return]
+    nj = drv.resistance.shape[0]
     zeros = np.zeros(nj)
     fr = drv.has_friction
     sig = drv.sigmoid is not None
@@ -107,40 +157,13 @@ def node_integrals(
         np.ascontiguousarray(Q.integ),
         np.ascontiguousarray(Q.der_coef),
     )
-    R = K * P
-    tau_r = np.ascontiguousarray(tau.reshape(R, m, nj))
-    vel_r = np.ascontiguousarray(vel.reshape(R, m, nj))
-    half_r = np.ascontiguousarray(half.reshape(R))
     flags = (fr, sig, model.gearbox == "physical", model.bus == "shared")
-    out = (
-        *(np.empty((R, nj)) for _ in range(3)),
-        np.zeros((R, nj)),
-        np.zeros(R),
-        np.empty((R, nj, m)),
-        np.empty((R, nj, m)),
-        np.empty((R, nj, 2)),
-    )
-    loop = _compiled()["_integrals"]
-
-    def fill(lo: int, hi: int) -> None:
-        call(loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out, lo, hi)
-
-    # each row alone: the same numbers on one thread or split over the team
-    team = team_size() if R >= SMALL_BATCH else 1
-    threads = _THREADS.get((nj, m)) or _THREADS.setdefault((nj, m), MeasuredThreads())
-    threads.run(R, team, lambda k: split(R, k, fill))
-    pos, copper, em, fric, bus, cur, volt, peak = out
-    shape = (K, P, nj)
-    return {
-        "pos": pos.reshape(shape),
-        "copper": copper.reshape(shape),
-        "electromechanical": em.reshape(shape),
-        "friction": fric.reshape(shape) if fr else np.zeros(shape),
-        "bus": bus.reshape(K, P) if model.bus == "shared" else None,
-        "cur": cur.reshape(K, P, nj, m),
-        "volt": volt.reshape(K, P, nj, m),
-        "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
-    }
+    if len(_CONSTANTS) >= 8:
+        _CONSTANTS.clear()
+    # the entry holds drv and Q, so neither id can be reused while it is kept
+    out = (drive, rule, flags)
+    _CONSTANTS[key] = (drv, Q, out)
+    return out
 
 
 def _legval(x: float, c: np.ndarray) -> float:

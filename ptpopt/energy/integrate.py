@@ -149,8 +149,12 @@ def piecewise_energy(
     jumps = None
     if pc["has_l"]:
         jumps = _inductive_jumps(robot, edges, state, pc["cur"], Q, drv)  # (K, P + 1, nj)
+    sums = {k: v.sum(axis=1) for k, v in pc.items() if k in _SUMMED and v is not None}
+    for k in ("friction", "inductive"):  # None: zero on every piece, so their sums are zeros
+        if k not in sums:
+            sums[k] = np.zeros(pc["pos"].shape[::2])
     return _assemble(
-        {k: v.sum(axis=1) for k, v in pc.items() if k in _SUMMED and v is not None},
+        sums,
         jumps,
         model,
         peaks and {"refined": refined_peak, "nodes": node_peak}.get(str(peaks), grid_peak),
@@ -181,8 +185,10 @@ def _pieces(
 
     ``compiled_rnea``: torques by :meth:`Robot.torques` (see :func:`piecewise_energy`).
 
-    Returns ``pos``, ``copper``, ``electromechanical``, ``inductive`` of shape
-    ``(K, P, nj)`` (each motor's ``∫ max(P, 0)`` and the parts of ``∫ P``),
+    Returns ``pos``, ``copper``, ``electromechanical``, ``friction``, ``inductive`` of
+    shape ``(K, P, nj)`` (each motor's ``∫ max(P, 0)`` and the parts of ``∫ P``; from
+    the compiled integrand ``inductive``, and ``friction`` without friction, are
+    ``None``: zero),
     ``bus`` ``(K, P)`` (``∫ max(sum_j P_j, 0)``, shared bus only, else
     ``None``), the node values ``cur``, ``volt`` ``(K, P, nj, m)`` (and
     ``power`` on the numpy path), ``has_l`` (some drive has an inductance),
@@ -204,7 +210,7 @@ def _pieces(
     tau_j = vel_j = None  # the same in (K, P, nj, m): the quadrature axis last
     if positive is positive_part and not has_l and fused.enabled(nj):
         out = fused.node_integrals(tau4, v, half, Q, drv, model)  # compiled (fused.py)
-        out["inductive"] = np.zeros(out["pos"].shape)
+        out["inductive"] = None  # zero: piecewise_energy's sums are zeros without adding them
     else:
         tau_j, vel_j = _joints_first(tau4), _joints_first(v)
         out = _node_integrals(tau_j, vel_j, half, Q, drv, model, positive, has_l)

@@ -76,6 +76,24 @@ def double_trapezoid_breakpoints(
     return np.stack([0 * T, r * al, al - r * al, al, al + r * rest, T - r * rest, T], axis=-1)
 
 
+def inner_breakpoints(duration: float, alpha: np.ndarray, ratio: float) -> np.ndarray:
+    """The five interior breakpoints of double trapezoids of one duration and ratio.
+
+    :func:`double_trapezoid_breakpoints` ``[..., 1:-1]`` for a float ``duration``
+    and ``ratio`` and a float array ``alpha``, operation for operation (so to
+    the bit), without the broadcasting: shape ``alpha.shape + (5,)``. The
+    search computes them on every call of its objective.
+    """
+    rest = duration - alpha
+    out = np.empty(alpha.shape + (5,))
+    out[..., 0] = ratio * alpha
+    out[..., 1] = alpha - ratio * alpha
+    out[..., 2] = alpha
+    out[..., 3] = alpha + ratio * rest
+    out[..., 4] = duration - ratio * rest
+    return out
+
+
 def breakpoints_into(out: np.ndarray, duration: float, alpha: float, ratio: float) -> None:
     """:func:`double_trapezoid_breakpoints` of one law into ``out[:7]``, operation for operation.
 

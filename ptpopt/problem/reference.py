@@ -108,6 +108,22 @@ class PTPProblem:
             np.array([law.peak_velocity for law in laws]),
         )
 
+    def _joint_arrays(self, ks: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """:meth:`h1_bounds`' constants of joints ``ks``: reference start, displacement and
+        peak speed, speed limit with its margin, position limits and those kept to.
+
+        Computed once per set of joints (the search asks for the same free joints
+        on every call of its objective).
+        """
+        cache = self.__dict__.setdefault("_joint_arrays_cache", {})
+        if ks not in cache:
+            idx = np.array(ks, dtype=int)
+            starts, disp, vpk = (x[idx] for x in self._reference_arrays)
+            vlim = self.robot.velocity_limit[idx] * (1 - SPEED_MARGIN)
+            lo, hi = self.robot.lower[idx], self.robot.upper[idx]
+            cache[ks] = (starts, disp, vpk, vlim, lo, hi, *_position_limits(lo, hi))
+        return cache[ks]  # type: ignore[no-any-return]
+
     def h1_bounds(self, k: int | Sequence[int], alpha: Any) -> tuple[np.ndarray, np.ndarray]:
         """Exact interval of ``h1`` that keeps joint(s) ``k`` within their limits.
 
@@ -138,9 +154,7 @@ class PTPProblem:
         alpha = np.asarray(alpha, dtype=float)
         a = alpha[..., None] if single else alpha  # (..., nk)
         T, r, Ta = self.duration, self.accel_ratio, self.accel_time
-        starts, disp, vpk = (x[ks] for x in self._reference_arrays)
-        vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)
-        lo, hi = self.robot.lower[ks], self.robot.upper[ks]
+        starts, disp, vpk, vlim, lo, hi, low, high = self._joint_arrays(tuple(ks.tolist()))
         if _jit.enabled(self.robot.n_joints) and self.robot.acceleration_limit is None:
             # the speed part, then the position part where it may bind, compiled
             # (speed_bounds.py): the numpy code's numbers below, to the bit
@@ -148,7 +162,6 @@ class PTPProblem:
             lb, ub = speed_interval(a, T, r, Ta / T, base, vpk, vlim)
             need = _position_may_bind(lb, ub, a, r, lo, hi, starts, disp)
             if np.any(need):
-                low, high = _position_limits(lo, hi)
                 lb, ub = position_interval(
                     a, need, T, r, Ta / T, base, vpk, starts, low, high, lb, ub,
                     POSITION_ITER, POSITION_RTOL,
@@ -181,7 +194,7 @@ class PTPProblem:
             def sort(x: np.ndarray) -> np.ndarray:
                 return np.take_along_axis(x[idx], order, axis=-1)
 
-            low, high = (x[j] for x in _position_limits(lo, hi))
+            low, high = low[j], high[j]
             law = _Piecewise.of(
                 sort(tb),
                 starts[j, None] + vpk[j, None] * sort(dref),

@@ -13,7 +13,7 @@ import pytest
 
 import ptpopt
 from ptpopt import _jit
-from ptpopt.energy import EnergyModel, quadrature
+from ptpopt.energy import DriveArrays, EnergyModel, quadrature
 from ptpopt.energy import fused as fused_module
 from ptpopt.energy.quadrature import positive_part
 from ptpopt.laws.double_trapezoid import double_trapezoid_breakpoints
@@ -416,3 +416,36 @@ def test_the_scalar_breakpoints_are_the_vectorised_ones_to_the_bit() -> None:
         for k in range(300):
             fn(got[k], T[k], al[k], r[k])
         assert np.array_equal(got, want)
+
+
+def test_the_search_inner_breakpoints_are_the_vectorised_ones_to_the_bit() -> None:
+    """``inner_breakpoints`` (the objective's, without broadcasting) against
+    ``double_trapezoid_breakpoints[..., 1:-1]``, on batches of several joints."""
+    from ptpopt.laws.double_trapezoid import inner_breakpoints
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        T, r = float(rng.uniform(0.1, 5)), float(rng.uniform(0.05, 0.5))
+        al = T * rng.uniform(0.02, 0.98, (int(rng.integers(1, 40)), int(rng.integers(1, 7))))
+        got = inner_breakpoints(T, al, r)
+        want = double_trapezoid_breakpoints(T, al, r)[..., 1:-1]
+        assert got.shape == want.shape
+        assert np.array_equal(got.view(np.int64), want.view(np.int64))
+
+
+def test_the_integrand_constants_follow_the_drives_and_the_rule() -> None:
+    """The compiled integrand's constants are kept per drives, rule and model, by identity:
+    the same objects give the kept ones; other drives (friction, another rule) their own."""
+    robot = ptpopt.load_robot("panda")
+    drv = DriveArrays.of(robot)
+    plain = drv.without_friction()
+    for model in (EnergyModel(), EnergyModel(gearbox="physical", bus="shared")):
+        a = fused_module._constants(quadrature(4), drv, model)
+        assert fused_module._constants(quadrature(4), drv, model) is a
+        b = fused_module._constants(quadrature(4), plain, model)
+        assert b is not a and not b[2][0] and a[2][0]  # the friction switch
+        assert np.array_equal(b[0][4:], np.zeros_like(b[0][4:]))  # no friction rows
+        assert np.array_equal(a[0][6:], drv.sigmoid)
+        c = fused_module._constants(quadrature(2), drv, model)
+        assert c[1][0].shape == (2,) and a[1][0].shape == (4,)
+        assert a[2][2:] == (model.gearbox == "physical", model.bus == "shared")

@@ -144,3 +144,21 @@ def test_vectorised_over_alpha_and_joints(tight):
     flat = tight.h1_bounds(1, alpha.ravel())
     np.testing.assert_array_equal(flat[0], lb.ravel())
     np.testing.assert_array_equal(flat[1], ub.ravel())
+
+
+def test_the_kept_joint_constants_belong_to_their_joints_and_their_robot(tight):
+    """``h1_bounds`` keeps each set of joints' limits once: asked in any order the bounds
+    are a fresh problem's, and a problem made from it with another robot keeps its own."""
+    import dataclasses
+
+    T = tight.duration
+    alpha = np.array([[0.3, 0.6], [0.5, 0.2]]) * T
+    fresh = build_problem(tight.robot, [-0.68, 1.91], [1.07, 1.32])
+    for ks in ([1, 1], [0, 1], [1, 0], [0, 0], [1, 1]):
+        got, want = tight.h1_bounds(ks, alpha), fresh.h1_bounds(ks, alpha)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+    wide = dataclasses.replace(tight.robot, upper=np.full(2, np.pi), lower=np.full(2, -np.pi))
+    other = dataclasses.replace(tight, robot=wide)
+    narrow, free = tight.h1_bounds([1], alpha[:, :1]), other.h1_bounds([1], alpha[:, :1])
+    assert np.all(free[1] >= narrow[1]) and np.any(free[1] > narrow[1])

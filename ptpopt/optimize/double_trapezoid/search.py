@@ -44,7 +44,7 @@ from ...energy import (
     piecewise_energy,
     subdivision,
 )
-from ...laws.double_trapezoid import double_trapezoid_breakpoints
+from ...laws.double_trapezoid import inner_breakpoints
 from ...model.robot import Robot
 from ...problem import ALPHA_RANGE, PTPProblem
 from ...problem.constraints import LIMIT_FIELDS, limit_values
@@ -155,7 +155,7 @@ class BatchObjective:
         p = self.problem
         K = alpha.shape[0]
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
-        inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(K, -1)
+        inner = inner_breakpoints(T, alpha, r).reshape(K, -1)
         edges = np.sort(
             np.concatenate(
                 [np.broadcast_to(self.base_edges, (K, len(self.base_edges))), inner], axis=1
