@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 SIGN_MARGIN = 1e-12
 """A row is one-signed without the grid when ``|c_0| - sum_k |c_k| > SIGN_MARGIN sum_k |c_k|``."""
 
-__all__ = ["SIGN_MARGIN", "enabled", "node_integrals"]
+__all__ = ["SIGN_MARGIN", "enabled", "node_integrals", "sum_over_pieces"]
 
 _THREADS: dict[tuple[int, int], MeasuredThreads] = {}
 """One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster:
@@ -117,6 +117,37 @@ def node_integrals(
         "volt": volt.reshape(K, P, nj, m),
         "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
     }
+
+
+def sum_over_pieces(arrays: list[np.ndarray]) -> list[np.ndarray]:
+    """``x.sum(axis=1)`` of each ``(K, P, nj)`` array, ``nj >= 2``, to the bit, compiled.
+
+    numpy reduces a middle axis in order (``0 + x[:, 0] + x[:, 1] + ...``: its
+    pairwise summation applies along a contiguous last axis only, so not with
+    ``nj >= 2`` joints there); this loop adds in that order, in one call for
+    all the arrays. On the search's batches the numpy sums cost a tenth of the
+    call (their inner loop is ``nj`` long). ``tests/energy/test_fused.py``
+    compares both, bit for bit.
+    """
+    K, P, nj = arrays[0].shape
+    out = np.empty((len(arrays), K, nj))
+    rows = tuple(np.ascontiguousarray(x) for x in arrays)
+    call(_compiled()["_sums"], rows, out)
+    return list(out)
+
+
+def _sums(arrays: tuple, out: np.ndarray) -> None:
+    # out[i, k, j] = 0 + arrays[i][k, 0, j] + arrays[i][k, 1, j] + ..., in that order
+    # (from numpy's +0: a sum of -0.0 is +0.0, as numpy's)
+    for i in range(len(arrays)):
+        x = arrays[i]
+        K, P, nj = x.shape
+        for k in range(K):
+            for j in range(nj):
+                s = 0.0
+                for p in range(P):
+                    s += x[k, p, j]
+                out[i, k, j] = s
 
 
 _CONSTANTS: dict[tuple[int, int, str, str], tuple[Any, ...]] = {}
@@ -391,4 +422,4 @@ _HELPERS = (
 )
 """The integrand's helpers, compiled into it (inlined)."""
 
-_compiled = compiler(globals(), *_HELPERS, "_integrals", inline=_HELPERS)
+_compiled = compiler(globals(), *_HELPERS, "_integrals", "_sums", inline=_HELPERS)

@@ -149,10 +149,7 @@ def piecewise_energy(
     jumps = None
     if pc["has_l"]:
         jumps = _inductive_jumps(robot, edges, state, pc["cur"], Q, drv)  # (K, P + 1, nj)
-    sums = {k: v.sum(axis=1) for k, v in pc.items() if k in _SUMMED and v is not None}
-    for k in ("friction", "inductive"):  # None: zero on every piece, so their sums are zeros
-        if k not in sums:
-            sums[k] = np.zeros(pc["pos"].shape[::2])
+    sums = _sums(pc, robot.n_joints)
     return _assemble(
         sums,
         jumps,
@@ -168,6 +165,27 @@ def piecewise_energy(
 
 _SUMMED = ("pos", "copper", "electromechanical", "friction", "inductive", "bus")
 """Per-piece integrals that :func:`_assemble` sums over pieces."""
+
+
+def _sums(pc: dict[str, Any], nj: int) -> dict[str, np.ndarray]:
+    """:data:`_SUMMED`'s integrals of :func:`_pieces` summed over the pieces.
+
+    The ``(K, P, nj)`` ones in one compiled call where the compiled loops run
+    (:func:`fused.sum_over_pieces`, numpy's sums to the bit), else numpy's;
+    ``None`` (the compiled integrand's zero friction and inductive terms) as
+    zeros without adding them; the shared bus's ``(K, P)`` by numpy.
+    """
+    keys = [k for k in _SUMMED[:-1] if pc.get(k) is not None]
+    if nj >= 2 and fused.enabled(nj):
+        sums = dict(zip(keys, fused.sum_over_pieces([pc[k] for k in keys]), strict=True))
+    else:
+        sums = {k: pc[k].sum(axis=1) for k in keys}
+    for k in ("friction", "inductive"):  # None: zero on every piece, so their sums are zeros
+        if k not in sums:
+            sums[k] = np.zeros(pc["pos"].shape[::2])
+    if pc.get("bus") is not None:
+        sums["bus"] = pc["bus"].sum(axis=1)
+    return sums
 
 
 def _pieces(

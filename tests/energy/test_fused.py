@@ -449,3 +449,21 @@ def test_the_integrand_constants_follow_the_drives_and_the_rule() -> None:
         c = fused_module._constants(quadrature(2), drv, model)
         assert c[1][0].shape == (2,) and a[1][0].shape == (4,)
         assert a[2][2:] == (model.gearbox == "physical", model.bus == "shared")
+
+
+def test_the_compiled_sums_over_pieces_are_numpys_to_the_bit() -> None:
+    """``sum_over_pieces`` against ``x.sum(axis=1)`` on ``(K, P, nj >= 2)`` arrays of
+    every scale, with signed zeros, infinities and NaN among them."""
+    rng = np.random.default_rng(10)
+    for _ in range(200):
+        K, P, nj = int(rng.integers(1, 120)), int(rng.integers(1, 90)), int(rng.integers(2, 9))
+        xs = [
+            rng.standard_normal((K, P, nj)) * 10.0 ** rng.integers(-8, 8, (K, P, nj))
+            for _ in range(int(rng.integers(1, 5)))
+        ]
+        special = rng.random((K, P, nj))
+        xs[0][special < 0.01] = -0.0
+        xs[-1][special > 0.998] = rng.choice([np.inf, -np.inf, np.nan])
+        got = fused_module.sum_over_pieces(xs)
+        for g, x in zip(got, xs, strict=True):
+            assert np.array_equal(g.view(np.int64), x.sum(axis=1).view(np.int64)), (K, P, nj)
