@@ -109,8 +109,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "speed_margin_sign",
         "ptpopt/problem/reference.py",
         (
-            "vlim = self.robot.velocity_limit[ks] * (1 - SPEED_MARGIN)",
-            "vlim = self.robot.velocity_limit[ks] * (1 + SPEED_MARGIN)",
+            "vlim = self.robot.velocity_limit[idx] * (1 - SPEED_MARGIN)",
+            "vlim = self.robot.velocity_limit[idx] * (1 + SPEED_MARGIN)",
         ),
         OPTIMIZE,
         "the speed-limit margin with the wrong sign (1 + SPEED_MARGIN)",
@@ -905,21 +905,60 @@ MUTANTS: tuple[Mutant, ...] = (
         "compiled_position_without_the_margin",
         "ptpopt/problem/reference.py",
         (
-            "                low, high = _position_limits(lo, hi)",
-            "                low, high = lo, hi",
+            "            cache[ks] = (starts, disp, vpk, vlim, lo, hi, *_position_limits(lo, hi))",
+            "            cache[ks] = (starts, disp, vpk, vlim, lo, hi, lo, hi)",
         ),
-        ("tests/energy/test_fused.py",),
-        "the compiled position part keeps to the limits themselves, not the margin inside",
+        ("tests/problem/test_position_bounds.py", "tests/energy/test_fused.py"),
+        "h1's interval keeps to the position limits themselves, not the margin inside",
     ),
     m(
         "compiled_position_limits_ignored",
         "ptpopt/problem/reference.py",
         (
-            "            if np.any(need):\n                low, high",
-            "            if False:\n                low, high",
+            "            if np.any(need):\n                lb, ub = position_interval(",
+            "            if False:\n                lb, ub = position_interval(",
         ),
         ("tests/problem/test_position_bounds.py", "tests/energy/test_fused.py"),
         "with numba, h1's interval ignores the position limits",
+    ),
+    # --- the objective's fixed cost per call (stop 38) ------------------------------
+    m(
+        "inner_breakpoints_ratio_on_the_wrong_lobe",
+        "ptpopt/laws/double_trapezoid.py",
+        ("    out[..., 3] = alpha + ratio * rest", "    out[..., 3] = alpha + ratio * alpha"),
+        ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
+        "the search's pieces cut where the second lobe's ramp does not end",
+    ),
+    m(
+        "integrand_constants_of_other_drives",
+        "ptpopt/energy/fused.py",
+        (
+            "    hit = _CONSTANTS.get(key)\n"
+            "    if hit is not None and hit[0] is drv and hit[1] is Q:",
+            "    hit = next(iter(_CONSTANTS.values()), None)\n    if hit is not None:",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the compiled integrand keeps the first drives' constants for every drive",
+    ),
+    m(
+        "sums_over_pieces_skip_the_first",
+        "ptpopt/energy/fused.py",
+        (
+            "                for p in range(P):\n                    s += x[k, p, j]",
+            "                for p in range(1, P):\n                    s += x[k, p, j]",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the compiled sums over the pieces leave the first piece out",
+    ),
+    m(
+        "joint_constants_of_the_first_joints",
+        "ptpopt/problem/reference.py",
+        (
+            "        return cache[ks]  # type: ignore[no-any-return]",
+            "        return next(iter(cache.values()))  # type: ignore[no-any-return]",
+        ),
+        ("tests/problem/test_position_bounds.py",),
+        "h1_bounds reads the limits of the first joints it was asked for, whichever are asked",
     ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
