@@ -12,8 +12,10 @@ prints, best of ``--repeat`` and median over the moves:
   batch alone (:meth:`ptpopt.Robot.torques`,
   :func:`ptpopt.energy.fused.node_integrals`): the part that grows with the
   samples;
-- ``rest``: the difference, the call's fixed cost (numpy and Python around
-  the compiled loops), which is paid once per call whatever ``K`` is.
+- ``rest``: the difference, everything but the torques and the integrand:
+  the speed bounds, the laws' states, the numpy and Python around the
+  compiled loops (a fixed cost per call, and what grows with ``K`` besides
+  the sample).
 
 Both on one thread and on the team (``ptpopt._threads``). The figures are
 the machine's of the moment: compare runs made one after the other.
@@ -129,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
             moves = random_moves(robot, args.moves, 11)
             for team in sorted({1, _threads.team_size()}):
                 for (K, nodes), rows in measure(robot, moves, args.repeat, team).items():
+                    if not rows:  # no move with a free joint
+                        print(f"{arm:8s} {team:7d} {K:4d} {nodes:5d}  (no move with a free joint)")
+                        continue
                     call = statistics.median(c for c, _ in rows) * 1e6
                     sample = statistics.median(s for _, s in rows) * 1e6
                     print(

@@ -120,19 +120,22 @@ def node_integrals(
 
 
 def sum_over_pieces(arrays: list[np.ndarray]) -> list[np.ndarray]:
-    """``x.sum(axis=1)`` of each ``(K, P, nj)`` array, ``nj >= 2``, to the bit, compiled.
+    """``x.sum(axis=1)`` of C-contiguous ``(K, P, nj)`` arrays, ``nj >= 2``, to the bit.
 
-    numpy reduces a middle axis in order (``0 + x[:, 0] + x[:, 1] + ...``: its
-    pairwise summation applies along a contiguous last axis only, so not with
-    ``nj >= 2`` joints there); this loop adds in that order, in one call for
-    all the arrays. On the search's batches the numpy sums cost a tenth of the
-    call (their inner loop is ``nj`` long). ``tests/energy/test_fused.py``
-    compares both, bit for bit.
+    numpy reduces the middle axis of such an array in order (``0 + x[:, 0] +
+    x[:, 1] + ...``: its pairwise summation applies along the axis that is
+    contiguous in memory, here the ``nj >= 2`` joints, not the pieces); this
+    compiled loop adds in that order, in one call for all the arrays. Another
+    layout numpy may sum pairwise: the caller keeps numpy's sums there
+    (``integrate._sums``). On the search's batches the numpy sums cost a
+    tenth of the call (their inner loop is ``nj`` long).
+    ``tests/energy/test_fused.py`` compares both, bit for bit.
     """
+    if not all(x.flags.c_contiguous and x.ndim == 3 for x in arrays):
+        raise ValueError("sum_over_pieces takes C-contiguous (K, P, nj) arrays")
     K, P, nj = arrays[0].shape
     out = np.empty((len(arrays), K, nj))
-    rows = tuple(np.ascontiguousarray(x) for x in arrays)
-    call(_compiled()["_sums"], rows, out)
+    call(_compiled()["_sums"], tuple(arrays), out)
     return list(out)
 
 
@@ -156,7 +159,11 @@ the same drives on the same rule thousands of times)."""
 
 
 def _constants(Q: Quadrature, drv: DriveArrays, model: EnergyModel) -> tuple[Any, ...]:
-    """``(drive, rule, flags)``: the compiled integrand's drive rows, rule and switches."""
+    """``(drive, rule, flags)``: the compiled integrand's drive rows, rule and switches.
+
+    Kept per ``drv`` and ``Q`` by identity: both are read only (a
+    :class:`DriveArrays` is never changed in place; new drives are a new one).
+    """
     key = (id(drv), id(Q), model.gearbox, model.bus)
     hit = _CONSTANTS.get(key)
     if hit is not None and hit[0] is drv and hit[1] is Q:  # the same objects, not new ones

@@ -171,12 +171,14 @@ def _sums(pc: dict[str, Any], nj: int) -> dict[str, np.ndarray]:
     """:data:`_SUMMED`'s integrals of :func:`_pieces` summed over the pieces.
 
     The ``(K, P, nj)`` ones in one compiled call where the compiled loops run
-    (:func:`fused.sum_over_pieces`, numpy's sums to the bit), else numpy's;
-    ``None`` (the compiled integrand's zero friction and inductive terms) as
-    zeros without adding them; the shared bus's ``(K, P)`` by numpy.
+    and every array is C-contiguous (:func:`fused.sum_over_pieces`, numpy's sums
+    to the bit; numpy sums another layout pairwise), else numpy's; ``None`` (the
+    compiled integrand's zero friction and inductive terms) as zeros without
+    adding them; the shared bus's ``(K, P)`` by numpy.
     """
     keys = [k for k in _SUMMED[:-1] if pc.get(k) is not None]
-    if nj >= 2 and fused.enabled(nj):
+    contiguous = all(pc[k].flags.c_contiguous for k in keys)
+    if nj >= 2 and contiguous and fused.enabled(nj):
         sums = dict(zip(keys, fused.sum_over_pieces([pc[k] for k in keys]), strict=True))
     else:
         sums = {k: pc[k].sum(axis=1) for k in keys}

@@ -113,7 +113,7 @@ class PTPProblem:
         peak speed, speed limit with its margin, position limits and those kept to.
 
         Computed once per set of joints (the search asks for the same free joints
-        on every call of its objective).
+        on every call of its objective); the arrays are shared, read only.
         """
         cache = self.__dict__.setdefault("_joint_arrays_cache", {})
         if ks not in cache:

@@ -467,3 +467,51 @@ def test_the_compiled_sums_over_pieces_are_numpys_to_the_bit() -> None:
         got = fused_module.sum_over_pieces(xs)
         for g, x in zip(got, xs, strict=True):
             assert np.array_equal(g.view(np.int64), x.sum(axis=1).view(np.int64)), (K, P, nj)
+    # another layout numpy may sum pairwise: refused (the caller keeps numpy's sums there)
+    x = np.ascontiguousarray(rng.standard_normal((3, 4, 50))).transpose(0, 2, 1)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        fused_module.sum_over_pieces([x])
+
+
+@pytest.mark.parametrize(
+    "drives", ["panda", "coulomb", "inductance"], ids=["sigmoid", "coulomb", "inductance"]
+)
+def test_the_search_energies_with_the_compiled_sums_are_numpys_to_the_bit(
+    monkeypatch, chain_factory, drives: str
+) -> None:
+    """Every output of the search's energy with the compiled sums over the pieces and with
+    numpy's, bit for bit: friction with a sigmoid or Coulomb steps (cut in numpy after the
+    integrand), an inductance (the numpy integrand), both gearboxes and both buses."""
+    import dataclasses
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    if drives == "panda":
+        robot = ptpopt.load_robot("panda")
+    else:
+        base = with_friction(chain_factory(5, 4), b=0.3, c=0.8)
+        extra = {"inductance": 2e-3} if drives == "inductance" else {}
+        robot = ptpopt.load_robot(
+            base.source,
+            drives={n: dataclasses.replace(d, **extra) for n, d in base.drives.items()},
+        )
+    compiled = fused_module.sum_over_pieces
+    calls = []
+
+    def counted(xs):
+        calls.append(len(xs))
+        return compiled(xs)
+
+    monkeypatch.setattr(fused_module, "sum_over_pieces", counted)
+    models = (EnergyModel(), EnergyModel(gearbox="physical", bus="shared", recovery=0.5))
+    for (q0, q1), model in zip(_moves(robot, 2, seed=4), models, strict=True):
+        problem = build_problem(robot, q0, q1)
+        obj = BatchObjective(problem, penalty=True, model=model)
+        X = _candidates(problem, 12, seed=6)
+        a = obj.evaluate(X, SEARCH_NODES, peaks="nodes")
+        with monkeypatch.context() as mp:
+            mp.setattr(fused_module, "sum_over_pieces", lambda xs: [x.sum(axis=1) for x in xs])
+            b = obj.evaluate(X, SEARCH_NODES, peaks="nodes")
+        assert a.keys() == b.keys()
+        for key in a:
+            assert np.array_equal(a[key].view(np.int64), b[key].view(np.int64)), (model, key)
+    assert len(calls) >= 2  # the compiled sums ran (C-contiguous arrays on every path)
