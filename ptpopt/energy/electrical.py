@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -77,10 +78,15 @@ class DriveArrays:
         """The same drives with no friction (the paper's model)."""
         return dataclasses.replace(self, viscous=None, coulomb=None, sigmoid=None)
 
-    @property
+    @cached_property
     def has_coulomb(self) -> bool:
         """Whether some joint has Coulomb friction (its torque jumps where ``qdot`` = 0)."""
         return self.coulomb is not None and bool(np.any(self.coulomb > 0))
+
+    @cached_property
+    def has_inductance(self) -> bool:
+        """Whether some drive has an armature inductance (its current lags the voltage)."""
+        return bool(np.any(self.inductance > 0))
 
 
 def _col(x: np.ndarray, axis: int) -> np.ndarray:

@@ -149,9 +149,48 @@ def piecewise_energy(
     jumps = None
     if pc["has_l"]:
         jumps = _inductive_jumps(robot, edges, state, pc["cur"], Q, drv)  # (K, P + 1, nj)
-    sums = _sums(pc, robot.n_joints)
+    return _finish(pc, jumps, robot.n_joints, model, peaks, Q, drv)
+
+
+def piecewise_energy_at_nodes(
+    robot: Robot,
+    half: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    nodes: int,
+    peaks: bool | str,
+    drives: DriveArrays,
+    model: EnergyModel,
+    compiled_rnea: bool = False,
+) -> dict[str, np.ndarray]:
+    """:func:`piecewise_energy` of motions whose states at the nodes are known already.
+
+    ``half``: the pieces' half lengths [s] ``(K, P)``; ``q``, ``v``, ``a``: the
+    states at ``nodes`` Gauss-Legendre nodes of each piece, ``(K, P, nodes,
+    n_joints)`` (what ``state`` returns there). The same numbers as
+    :func:`piecewise_energy`, to the bit. Not for drives with an inductance
+    (their current's jumps at the piece ends need the state function).
+    """
+    if drives.has_inductance:
+        raise ValueError("piecewise_energy_at_nodes: drives with an inductance need the states")
+    Q = quadrature(nodes)
+    pc = _pieces_at(robot, half, q, v, a, Q, drives, model, positive_part, compiled_rnea)
+    return _finish(pc, None, robot.n_joints, model, peaks, Q, drives)
+
+
+def _finish(
+    pc: dict[str, Any],
+    jumps: np.ndarray | None,
+    nj: int,
+    model: EnergyModel,
+    peaks: bool | str,
+    Q: Quadrature,
+    drv: DriveArrays,
+) -> dict[str, np.ndarray]:
+    """:func:`piecewise_energy`'s arrays from :func:`_pieces`' integrals."""
     return _assemble(
-        sums,
+        _sums(pc, nj),
         jumps,
         model,
         peaks and {"refined": refined_peak, "nodes": node_peak}.get(str(peaks), grid_peak),
@@ -214,19 +253,35 @@ def _pieces(
     ``power`` on the numpy path), ``has_l`` (some drive has an inductance),
     and, from the compiled integrand, ``node_peaks`` (see :func:`_assemble`).
     """
-    nodes = len(Q.x)
-    K, P = lo.shape
-    nj = robot.n_joints
     half = 0.5 * (hi - lo)  # (K, P)
     t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (K, P, m)
     q, v, a = state(t)
+    return _pieces_at(robot, half, q, v, a, Q, drv, model, positive, compiled_rnea)
+
+
+def _pieces_at(
+    robot: Robot,
+    half: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+    positive: Callable[..., np.ndarray],
+    compiled_rnea: bool = False,
+) -> dict[str, Any]:
+    """:func:`_pieces` from the states at the nodes, ``(K, P, m, nj)`` each."""
+    nodes = len(Q.x)
+    K, P = half.shape
+    nj = robot.n_joints
     S = K * P * nodes
     if compiled_rnea:
         tau4 = robot.torques(q.reshape(S, nj), v.reshape(S, nj), a.reshape(S, nj))
     else:
         tau4 = robot.rnea_columns(q.reshape(S, nj).T, v.reshape(S, nj).T, a.reshape(S, nj).T).T
     tau4 = tau4.reshape(K, P, nodes, nj)  # (K, P, m, nj), as the states
-    has_l = bool(np.any(drv.inductance > 0))
+    has_l = drv.has_inductance
     tau_j = vel_j = None  # the same in (K, P, nj, m): the quadrature axis last
     if positive is positive_part and not has_l and fused.enabled(nj):
         out = fused.node_integrals(tau4, v, half, Q, drv, model)  # compiled (fused.py)

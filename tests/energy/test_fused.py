@@ -20,7 +20,7 @@ from ptpopt.laws.double_trapezoid import double_trapezoid_breakpoints
 from ptpopt.optimize.double_trapezoid import states as states_module
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
 from ptpopt.optimize.double_trapezoid.states import node_states, numpy_state_function
-from ptpopt.problem import build_problem
+from ptpopt.problem import ALPHA_RANGE, build_problem
 
 from ..conftest import require
 from .test_friction import with_friction
@@ -208,6 +208,14 @@ def test_the_scalar_lobe_is_the_vectorised_lobe_to_the_bit() -> None:
             assert np.array_equal(w, g)
 
 
+def _sorted_edges(obj, alpha: np.ndarray) -> np.ndarray:
+    """The objective's piece boundaries by numpy: its base edges and the laws' inner breakpoints."""
+    p = obj.problem
+    inner = double_trapezoid_breakpoints(p.duration, alpha, p.accel_ratio)[..., 1:-1]
+    base = np.broadcast_to(obj.base_edges, (len(alpha), len(obj.base_edges)))
+    return np.sort(np.concatenate([base, inner.reshape(len(alpha), -1)], 1), axis=1)
+
+
 @pytest.mark.parametrize("arm", ("ur5", "panda"))
 def test_compiled_states_are_the_numpy_states_to_the_bit(arm: str) -> None:
     """Positions, speeds and accelerations at the nodes: the same operations, the same bits."""
@@ -217,13 +225,7 @@ def test_compiled_states_are_the_numpy_states_to_the_bit(arm: str) -> None:
     obj = BatchObjective(problem)
     alpha, h1 = obj.parameters(_candidates(problem, 12, seed=1))
     T, Ta, r = problem.duration, problem.accel_time, problem.accel_ratio
-    inner = double_trapezoid_breakpoints(T, alpha, r)[..., 1:-1].reshape(len(alpha), -1)
-    edges = np.sort(
-        np.concatenate(
-            [np.broadcast_to(obj.base_edges, (len(alpha), len(obj.base_edges))), inner], 1
-        ),
-        axis=1,
-    )
+    edges = _sorted_edges(obj, alpha)
     lo, hi = edges[:, :-1], edges[:, 1:]
     Q = quadrature(SEARCH_NODES)
     t = (lo + hi)[..., None] * 0.5 + (0.5 * (hi - lo))[..., None] * Q.x
@@ -515,3 +517,137 @@ def test_the_search_energies_with_the_compiled_sums_are_numpys_to_the_bit(
         for key in a:
             assert np.array_equal(a[key].view(np.int64), b[key].view(np.int64)), (model, key)
     assert len(calls) >= 2  # the compiled sums ran (C-contiguous arrays on every path)
+
+
+def _front_by_numpy(obj, alpha, h1, nodes):
+    """The objective's pieces and node states as numpy and :func:`node_states` make them."""
+    problem = obj.problem
+    T, Ta, r = problem.duration, problem.accel_time, problem.accel_ratio
+    edges = _sorted_edges(obj, alpha)
+    lo, hi = edges[:, :-1], edges[:, 1:]
+    half = 0.5 * (hi - lo)
+    t = (lo + hi)[..., None] * 0.5 + half[..., None] * quadrature(nodes).x
+    states = node_states(
+        t, lo, 0.5 * (lo + hi), alpha, h1, T, Ta / T, r, obj.vpk, obj.q0, obj.free_index
+    )
+    return (edges, half, *states)
+
+
+@pytest.mark.parametrize("arm", ("ur5", "panda", "planar_2r"))
+def test_candidate_nodes_are_the_objectives_pieces_and_states_to_the_bit(arm: str) -> None:
+    """``candidate_nodes`` (one compiled call) against numpy's breakpoints, sort and node
+    times and the compiled states: every array as int64 words, on 1 to 108 candidates and
+    2 to 8 nodes, with alpha at both ends of its range, equal alphas (tied breakpoints)
+    and h1 = 0."""
+    robot = ptpopt.load_robot(arm)
+    checked = 0
+    for q0, q1 in _moves(robot, 2, seed=11):
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        obj = BatchObjective(problem)
+        T, Ta, r = problem.duration, problem.accel_time, problem.accel_ratio
+        for K, nodes in ((1, 4), (13, 4), (108, 2), (7, 8)):
+            X = _candidates(problem, K, seed=K)
+            X[0, :, 0] = ALPHA_RANGE[0]
+            X[-1, :, 0] = ALPHA_RANGE[1]
+            if K > 2:
+                X[1, :, 0] = X[1, 0, 0]  # every joint's law split at the same time
+                X[2, :, 1] = 0.0
+            alpha, h1 = obj.parameters(X)
+            want = _front_by_numpy(obj, alpha, h1, nodes)
+            got = states_module.candidate_nodes(
+                alpha, h1, obj.base_edges, quadrature(nodes).x, T, Ta / T, r,
+                obj.vpk, obj.q0, obj.free_index,
+            )  # fmt: skip
+            assert len(got) == len(want)
+            for w, g in zip(want, got, strict=True):
+                assert w.shape == g.shape
+                assert np.array_equal(w.view(np.int64), g.view(np.int64)), (arm, K, nodes)
+            checked += 1
+    assert checked >= 4
+
+
+@pytest.mark.parametrize("drives", ["panda", "coulomb"], ids=["sigmoid", "coulomb"])
+def test_the_objective_from_the_node_states_is_piecewise_energys_to_the_bit(
+    monkeypatch, chain_factory, drives: str
+) -> None:
+    """The objective's energy through ``candidate_nodes`` and ``piecewise_energy_at_nodes``
+    against ``piecewise_energy`` with the state function (the path before them): every
+    output as int64 words, for friction with a sigmoid or Coulomb steps, both gearboxes,
+    both buses, recovery and every peak mode; and the fused path ran."""
+    from ptpopt.energy.integrate import piecewise_energy
+    from ptpopt.optimize.double_trapezoid import search as search_module
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    if drives == "panda":
+        robot = ptpopt.load_robot("panda")
+    else:
+        robot = with_friction(chain_factory(5, 9), b=0.3, c=0.8)
+    calls = []
+    front = states_module.candidate_nodes
+
+    def counted(*args):
+        calls.append(len(args[0]))
+        return front(*args)
+
+    monkeypatch.setattr(search_module, "candidate_nodes", counted)
+    models = (
+        EnergyModel(),
+        EnergyModel(gearbox="physical"),
+        EnergyModel(gearbox="physical", bus="shared", recovery=0.5),
+    )
+    for (q0, q1), model in zip(_moves(robot, 3, seed=8), models, strict=True):
+        problem = build_problem(robot, q0, q1)
+        obj = BatchObjective(problem, penalty=True, model=model)
+        alpha, h1 = obj.parameters(_candidates(problem, 11, seed=3))
+        T, Ta, r = problem.duration, problem.accel_time, problem.accel_ratio
+        edges = _sorted_edges(obj, alpha)
+        state = states_module.state_function(
+            edges, alpha, h1, T, Ta / T, r, obj.vpk, obj.q0, obj.free_index, obj.mix_added
+        )
+        for peaks in (False, True, "nodes"):
+            got = obj.evaluate_ah(alpha, h1, SEARCH_NODES, peaks=peaks)
+            want = piecewise_energy(
+                robot, edges, state, nodes=SEARCH_NODES, peaks=peaks, drives=obj.drives,
+                model=model, compiled_rnea=True,
+            )  # fmt: skip
+            assert got.keys() == want.keys()
+            for key in want:
+                assert np.array_equal(want[key].view(np.int64), got[key].view(np.int64)), (
+                    model,
+                    peaks,
+                    key,
+                )
+    assert len(calls) == 9  # three models, three peak modes: the fused path every time
+
+
+def test_an_inductance_keeps_the_state_function(monkeypatch, chain_factory) -> None:
+    """Drives with an inductance: the objective keeps ``piecewise_energy`` (its current's
+    jumps need the states between the nodes), and the node-state entry refuses them."""
+    import dataclasses
+
+    from ptpopt.energy.integrate import piecewise_energy_at_nodes
+    from ptpopt.optimize.double_trapezoid import search as search_module
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    base = chain_factory(4, 5)
+    robot = ptpopt.load_robot(
+        base.source,
+        drives={n: dataclasses.replace(d, inductance=2e-3) for n, d in base.drives.items()},
+    )
+    assert DriveArrays.of(robot).has_inductance
+    assert not DriveArrays.of(base).has_inductance
+    monkeypatch.setattr(
+        search_module, "candidate_nodes", lambda *a: pytest.fail("fused path with an inductance")
+    )
+    (q0, q1), *_ = _moves(robot, 1, seed=2)
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem)
+    E = obj(_candidates(problem, 5, seed=1), SEARCH_NODES)
+    assert E.shape == (5,) and np.all(np.isfinite(E))
+    q = np.zeros((1, 2, SEARCH_NODES, robot.n_joints))
+    with pytest.raises(ValueError, match="inductance"):
+        piecewise_energy_at_nodes(
+            robot, np.ones((1, 2)), q, q, q, SEARCH_NODES, False, obj.drives, obj.model
+        )

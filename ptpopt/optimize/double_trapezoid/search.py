@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import _jit
 from ..._threads import single_threaded_blas
 from ...energy import (
     DEFAULT_NODES,
@@ -42,15 +43,17 @@ from ...energy import (
     DriveArrays,
     EnergyModel,
     piecewise_energy,
+    quadrature,
     subdivision,
 )
+from ...energy.integrate import piecewise_energy_at_nodes
 from ...laws.double_trapezoid import inner_breakpoints
 from ...model.robot import Robot
 from ...problem import ALPHA_RANGE, PTPProblem
 from ...problem.constraints import LIMIT_FIELDS, limit_values
 from . import active_set
 from .gradient import energy_gradient
-from .states import state_function
+from .states import candidate_nodes, state_function
 
 SEARCH_NODES = 4
 """Gauss-Legendre nodes per piece in the local search (1e-6 relative)."""
@@ -155,6 +158,17 @@ class BatchObjective:
         p = self.problem
         K = alpha.shape[0]
         T, Ta, r = p.duration, p.accel_time, p.accel_ratio
+        if not self.drives.has_inductance and _jit.enabled(p.robot.n_joints):
+            # pieces and node states in one compiled call, the same numbers as below (an
+            # inductance's jumps at the piece ends need the state function)
+            self.nfev += K
+            _, half, q, v, a = candidate_nodes(
+                alpha, h1, self.base_edges, quadrature(nodes).x, T, Ta / T, r,
+                self.vpk, self.q0, self.free_index,
+            )  # fmt: skip
+            return piecewise_energy_at_nodes(
+                p.robot, half, q, v, a, nodes, peaks, self.drives, self.model, compiled_rnea=True
+            )
         inner = inner_breakpoints(T, alpha, r).reshape(K, -1)
         edges = np.sort(
             np.concatenate(

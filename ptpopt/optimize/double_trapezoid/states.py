@@ -9,7 +9,10 @@ acceleration) and each node as ``q_s + v_s s + a s^2 / 2``. In numpy that
 is two broadcast lobe evaluations over ``(K, 2P, 2 n_free)`` arrays and a
 dozen more operations; :func:`node_states` does the same arithmetic per
 piece in one compiled loop (numba, see :mod:`ptpopt._jit`), and the search
-uses it when numba is there. The tests compare both to the bit.
+uses it when numba is there. :func:`candidate_nodes` does more in the same
+call: each candidate's breakpoints, their sort and the nodes on its pieces,
+then the states (the objective's whole way to the torques, one Python call
+instead of five). The tests compare both to the bit.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from ..._jit import call, compiler
 from ...energy import StateFn
 from ...laws.lobe import lobe, lobe_at
 
-__all__ = ["node_states", "numpy_state_function", "state_function"]
+__all__ = ["candidate_nodes", "node_states", "numpy_state_function", "state_function"]
 
 
 def state_function(
@@ -212,4 +215,101 @@ def _states(
     return q, v, a
 
 
-_compiled = compiler(globals(), "lobe_at", "_states")
+def candidate_nodes(
+    alpha: np.ndarray,
+    h1: np.ndarray,
+    base_edges: np.ndarray,
+    x: np.ndarray,
+    duration: float,
+    ref_ratio: float,
+    ratio: float,
+    vpk: np.ndarray,
+    q0: np.ndarray,
+    free: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Pieces and node states of ``K`` candidates in one compiled call.
+
+    What :meth:`~.search.BatchObjective.evaluate_ah` and
+    :func:`ptpopt.energy.piecewise_energy` compute before the torques, operation
+    for operation (so to the bit): each candidate's breakpoints (``base_edges``
+    and the added laws' :func:`~ptpopt.laws.double_trapezoid.inner_breakpoints`,
+    sorted), the pieces' half lengths, the Gauss-Legendre nodes ``x`` mapped
+    onto them and :func:`node_states` there. Only where :func:`ptpopt._jit.enabled`.
+
+    Args:
+        alpha, h1: The added laws' split times [s] and first heights [rad/s],
+            ``(K, n_free)``.
+        base_edges: The reference's breakpoints and the subdivision [s], sorted, ``(B,)``.
+        x: Nodes on ``[-1, 1]``, ``(m,)``.
+        duration, ref_ratio, ratio, vpk, q0, free: As :func:`node_states`.
+
+    Returns:
+        ``(edges, half, q, v, a)``: ``(K, P + 1)``, ``(K, P)`` and ``(K, P, m, nj)`` each,
+        with ``P = B + 5 n_free - 1``.
+    """
+    return call(  # type: ignore[no-any-return]
+        _compiled()["_candidate_nodes"],
+        np.ascontiguousarray(alpha, dtype=float),
+        np.ascontiguousarray(h1, dtype=float),
+        base_edges,
+        x,
+        float(duration),
+        float(ref_ratio),
+        float(ratio),
+        vpk,
+        q0,
+        free,
+    )
+
+
+def _candidate_nodes(
+    alpha: np.ndarray,
+    h1: np.ndarray,
+    base: np.ndarray,
+    x: np.ndarray,
+    T: float,
+    ref_ratio: float,
+    ratio: float,
+    vpk: np.ndarray,
+    q0: np.ndarray,
+    free: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    K, nf = alpha.shape
+    B = base.shape[0]
+    E = B + 5 * nf
+    m = x.shape[0]
+    edges = np.empty((K, E))
+    row = np.empty(E)
+    for k in range(K):
+        row[:B] = base
+        for f in range(nf):  # inner_breakpoints, joint by joint (its reshape's order)
+            al = alpha[k, f]
+            rest = T - al
+            i = B + 5 * f
+            row[i] = ratio * al
+            row[i + 1] = al - ratio * al
+            row[i + 2] = al
+            row[i + 3] = al + ratio * rest
+            row[i + 4] = T - ratio * rest
+        edges[k] = np.sort(row)
+    P = E - 1
+    lo = np.empty((K, P))
+    mid = np.empty((K, P))
+    half = np.empty((K, P))
+    t = np.empty((K, P, m))
+    for k in range(K):
+        for p in range(P):
+            a0 = edges[k, p]
+            b0 = edges[k, p + 1]
+            h = 0.5 * (b0 - a0)
+            c = (a0 + b0) * 0.5
+            lo[k, p] = a0
+            mid[k, p] = 0.5 * (a0 + b0)
+            half[k, p] = h
+            for n in range(m):
+                t[k, p, n] = c + h * x[n]
+    q, v, a = _states(t, lo, mid, alpha, h1, T, ref_ratio, ratio, vpk, q0, free)
+    return edges, half, q, v, a
+
+
+_compiled = compiler(globals(), "lobe_at", "_states", "_candidate_nodes")
