@@ -123,6 +123,20 @@ def test_evaluation_cost_script_times_the_call_and_its_sample_per_batch():
     assert all(abs(float(r[4]) - float(r[5]) - float(r[6])) < 0.2 for r in rows), text
 
 
+def test_line_search_script_counts_the_sqp_values_gradients_and_stalls():
+    require("numba")
+    text = run(str(BENCH / "line_search.py"), "--arms", "ur5", "--moves", "2", "--stall", "2")
+    rows = [ln.split() for ln in text.splitlines() if ln.startswith("ur5")]
+    assert len(rows) == 2, text
+    for row in rows:
+        values, gradients, stalls, at_kink = (int(x) for x in (row[3], row[4], row[6], row[7]))
+        # a polished move asks for values and gradients; a stall is an iteration, a kink a stall
+        assert int(row[2]) == 3 or (values > 0 and gradients > 0), text
+        assert 0 <= at_kink <= stalls <= gradients, text
+    total = next(ln for ln in text.splitlines() if ln.startswith("all:"))
+    assert int(total.split()[1]) == sum(int(r[3]) for r in rows), text
+
+
 def test_compiled_sample_script_times_both_samples_and_checks_them():
     require("numba")
     script = str(BENCH / "compiled_sample.py")
