@@ -960,6 +960,38 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/problem/test_position_bounds.py",),
         "h1_bounds reads the limits of the first joints it was asked for, whichever are asked",
     ),
+    # --- the objective's pieces and states in one compiled call (stop 39) ----------
+    m(
+        "candidate_nodes_without_the_sort",
+        "ptpopt/optimize/double_trapezoid/states.py",
+        ("        edges[k] = np.sort(row)", "        edges[k] = row"),
+        ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
+        "the fused front leaves each candidate's breakpoints unsorted (negative pieces)",
+    ),
+    m(
+        "candidate_nodes_first_lobe_ramp_of_the_second",
+        "ptpopt/optimize/double_trapezoid/states.py",
+        ("            row[i + 1] = al - ratio * al", "            row[i + 1] = al - ratio * rest"),
+        ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
+        "the fused front cuts the first lobe's braking ramp where the second lobe's ends",
+    ),
+    m(
+        "candidate_nodes_from_the_piece_start",
+        "ptpopt/optimize/double_trapezoid/states.py",
+        ("                t[k, p, n] = c + h * x[n]", "                t[k, p, n] = a0 + h * x[n]"),
+        ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
+        "the fused front's nodes start at each piece's start, not around its middle",
+    ),
+    m(
+        "inductance_forgotten_by_the_fused_objective",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        (
+            "        if not self.drives.has_inductance and _jit.enabled(p.robot.n_joints):",
+            "        if _jit.enabled(p.robot.n_joints):",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the objective takes the node-state path with drives whose current has jumps",
+    ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
         "vjp_armature_dropped_from_its_gradient",
