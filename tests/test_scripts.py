@@ -130,9 +130,10 @@ def test_line_search_script_counts_the_sqp_values_gradients_and_stalls():
     assert len(rows) == 2, text
     for row in rows:
         values, gradients, stalls, at_kink = (int(x) for x in (row[3], row[4], row[6], row[7]))
-        # a polished move asks for values and gradients; a stall is an iteration, a kink a stall
-        assert int(row[2]) == 3 or (values > 0 and gradients > 0), text
-        assert 0 <= at_kink <= stalls <= gradients, text
+        # a polished move asks for values and gradients (each iteration at least one value,
+        # the run's start one more); a stall is an iteration (runs end one), a kink a stall
+        assert int(row[2]) == 3 or (values >= gradients > 0), text
+        assert 0 <= at_kink <= stalls <= values, text
     total = next(ln for ln in text.splitlines() if ln.startswith("all:"))
     assert int(total.split()[1]) == sum(int(r[3]) for r in rows), text
 

@@ -235,6 +235,9 @@ def candidate_nodes(
     and the added laws' :func:`~ptpopt.laws.double_trapezoid.inner_breakpoints`,
     sorted), the pieces' half lengths, the Gauss-Legendre nodes ``x`` mapped
     onto them and :func:`node_states` there. Only where :func:`ptpopt._jit.enabled`.
+    ``alpha`` and ``h1`` are taken as float64 (every caller's; numpy would compute
+    float32 inputs in float32). The sort may order a -0.0 and a 0.0 otherwise than
+    numpy's, which no breakpoint here can be (``alpha`` lies inside ``ALPHA_RANGE``).
 
     Args:
         alpha, h1: The added laws' split times [s] and first heights [rad/s],
