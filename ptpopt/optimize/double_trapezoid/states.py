@@ -307,7 +307,7 @@ def _candidate_nodes(
             h = 0.5 * (b0 - a0)
             c = (a0 + b0) * 0.5
             lo[k, p] = a0
-            mid[k, p] = 0.5 * (a0 + b0)
+            mid[k, p] = c  # state_function's 0.5 * (lo + hi): the same product
             half[k, p] = h
             for n in range(m):
                 t[k, p, n] = c + h * x[n]
