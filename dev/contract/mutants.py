@@ -992,6 +992,17 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/energy/test_fused.py",),
         "the objective takes the node-state path with drives whose current has jumps",
     ),
+    # --- the scale-back's early stop ---------------------------------------------------
+    m(
+        "scale_back_stops_without_the_slope",
+        "ptpopt/problem/constraints.py",
+        (
+            "if held and kept[1].total - slope * (bad - good) > beat:",
+            "if held and kept[1].total > beat:",
+        ),
+        ("tests/problem/test_scale_back.py",),
+        "a scale-back stops as soon as its kept motion is above the beat, bracket or not",
+    ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
         "vjp_armature_dropped_from_its_gradient",

@@ -44,6 +44,15 @@ LIMIT_FIELDS = (
 BISECTION_STEPS = 30
 """Bisection steps of the scale-back of a candidate that fails a check."""
 
+SCALE_SLOPE = 4.0
+"""A bound on how fast a scaled-back motion's energy falls, per unit of scale, in ``E_ref``.
+
+A scale-back that only has to beat a motion already found stops once its
+kept energy, less this slope times the bracket left, is above that motion's
+(:meth:`CandidateValidator.validate`'s ``beat``). Measured on the ur5's
+clearance moves (``dev/bench/scale_back.py``): the energy's secant between
+consecutive passing scales fell at most 0.44 ``E_ref`` per unit of scale."""
+
 
 EFFORT_RTOL = 1e-9
 """The URDF's effort limit replaces a drive's ``peak_torque`` only where it is tighter
@@ -265,7 +274,13 @@ class CandidateValidator:
         self._passed.append(traj)
         return bd, dist
 
-    def validate(self, candidate: Trajectory, scaled: Callable[[float], Trajectory]) -> Validated:
+    def validate(
+        self,
+        candidate: Trajectory,
+        scaled: Callable[[float], Trajectory],
+        beat: float | None = None,
+        slope: float = 0.0,
+    ) -> Validated:
         """The candidate if it passes every check, else the furthest scaled motion that does.
 
         Position limits are sampled in the search and drive limits penalised,
@@ -279,6 +294,15 @@ class CandidateValidator:
             candidate: The candidate motion.
             scaled: ``scaled(s)``: the motion a fraction ``s`` of the way
                 from one known to pass (``s = 0``) to the candidate.
+            beat: An energy [J] the caller already holds a motion for, or
+                ``None``. The bisection then stops early, with the motion
+                it has kept, once that motion's energy less ``slope`` times
+                the bracket still open is above ``beat``: if the energy falls
+                no faster than ``slope`` [J per unit of scale], the furthest
+                motion that passes cannot come below ``beat`` either, so the
+                caller, which keeps the lower, decides as it would have after
+                every step.
+            slope: That bound in [J] (see :data:`SCALE_SLOPE`).
         """
         issues, bd, dist = self.problems(candidate)
         if not issues:
@@ -294,6 +318,9 @@ class CandidateValidator:
                 bad = mid
             else:
                 good, kept = mid, (t_mid, *passed)
+            held = beat is not None and kept is not None
+            if held and kept[1].total - slope * (bad - good) > beat:
+                break  # cannot win against what the caller holds (see beat)
         if kept is None:
             return Validated(None, None, None, good, issues[0], clearance_only)
         return Validated(kept[0], kept[1], kept[2], good, issues[0], clearance_only)

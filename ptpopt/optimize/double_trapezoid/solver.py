@@ -22,7 +22,7 @@ from ...energy import energy
 from ...exceptions import InvalidInputError, PtpoptError
 from ...laws import SumLaw
 from ...model.robot import without_friction
-from ...problem.constraints import has_drive_limits, scale_text
+from ...problem.constraints import SCALE_SLOPE, has_drive_limits, scale_text
 from ..result import Candidate, JointParameters, Status
 from ..run import Run
 from .active_set import Constraints, scaled_to_box
@@ -142,6 +142,8 @@ def _best_valid(
         found = run.validator.validate(
             problem.trajectory(alpha, h1),
             lambda s, alpha=alpha, h1=h1: problem.trajectory(alpha, h1 * s),
+            None if best is None else best[1].total,  # a scale-back that cannot win stops early
+            SCALE_SLOPE * run.ref.total,
         )
         if found.trajectory is None:
             continue
