@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -136,6 +137,20 @@ def test_line_search_script_counts_the_sqp_values_gradients_and_stalls():
         assert 0 <= at_kink <= stalls <= values, text
     total = next(ln for ln in text.splitlines() if ln.startswith("all:"))
     assert int(total.split()[1]) == sum(int(r[3]) for r in rows), text
+
+
+def test_scale_back_script_counts_the_early_stops_and_audits_them():
+    """Program move 3 (seed 12) collides unconstrained: its later candidates' scale-backs stop
+    early, and run to their end none would have beaten the motion held."""
+    text = run(str(BENCH / "scale_back.py"), "--program", "4", "--moves", "0", "--audit")
+    summary = next(ln for ln in text.splitlines() if ln.startswith("4 moves in"))
+    scale_backs, trials, early = (
+        int(re.search(rf"(\d+) {w}", summary).group(1))  # type: ignore[union-attr]
+        for w in ("scale-backs", "trials", "stopped early")
+    )
+    assert scale_backs >= 2 and early >= 1 and trials < 30 * scale_backs, text
+    audit = next(ln for ln in text.splitlines() if ln.startswith("audit:"))
+    assert re.search(rf"0 of {early} would have won", audit), text
 
 
 def test_compiled_sample_script_times_both_samples_and_checks_them():

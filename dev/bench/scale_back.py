@@ -60,6 +60,7 @@ class Counter:
         self.audit = audit
         self.validates = self.bisections = self.trials = self.early = 0
         self.would_win = 0
+        self.early_trials = 0  # trials the early stops took
         self.full_trials = 0  # trials the early stops' bisections took when run to the end
         self.slope = 0.0  # [E_ref per unit of scale], steepest between passing scales
         self._validate = constraints.CandidateValidator.validate
@@ -94,6 +95,7 @@ class Counter:
             counter.trials += len(log)
             stopped = len(log) < constraints.BISECTION_STEPS
             counter.early += stopped
+            counter.early_trials += len(log) if stopped else 0
             if counter.audit and beat is not None:
                 full: list[tuple[float, float | None]] = []
 
@@ -144,11 +146,13 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{len(todo)} moves in {wall:.1f} s: {counter.validates} validations, "
         f"{counter.bisections} scale-backs, {counter.trials} trials, "
-        f"{counter.early} stopped early (SCALE_SLOPE {constraints.SCALE_SLOPE:g})"
+        f"{counter.early} stopped early after {counter.early_trials} trials in all "
+        f"(SCALE_SLOPE {constraints.SCALE_SLOPE:g})"
     )
     if args.audit:
         print(
-            f"audit: the early stops run to the end took {counter.full_trials} trials; "
+            f"audit: the early stops run to the end took {counter.full_trials} trials "
+            f"({counter.full_trials - counter.early_trials} more); "
             f"{counter.would_win} of {counter.early} would have won; steepest fall of the "
             f"energy between passing scales {counter.slope:.3f} E_ref per unit of scale"
         )

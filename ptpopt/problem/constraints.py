@@ -49,9 +49,11 @@ SCALE_SLOPE = 4.0
 
 A scale-back that only has to beat a motion already found stops once its
 kept energy, less this slope times the bracket left, is above that motion's
-(:meth:`CandidateValidator.validate`'s ``beat``). Measured on the ur5's
-clearance moves (``dev/bench/scale_back.py``): the energy's secant between
-consecutive passing scales fell at most 0.44 ``E_ref`` per unit of scale."""
+(:meth:`CandidateValidator.validate`'s ``beat``). Measured on 140 seeded
+ur5 moves (``python dev/bench/scale_back.py --program 100 --moves 40
+--audit``): over their 38 scale-backs the energy's secant between
+consecutive passing scales fell at most 0.48 ``E_ref`` per unit of scale,
+and none of the 21 that stopped early would have won had it run on."""
 
 
 EFFORT_RTOL = 1e-9

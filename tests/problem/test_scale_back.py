@@ -79,7 +79,7 @@ def test_the_early_stop_never_changes_what_the_caller_keeps(margin) -> None:
         assert margin < 0 or trials == full_trials  # at the beat itself: no stop either
 
 
-def test_the_slope_bound_is_in_units_of_the_reference_energy() -> None:
+def test_the_slope_bound_keeps_a_fourfold_margin_over_the_measured_fall() -> None:
     """The solver passes ``SCALE_SLOPE`` times ``E_ref``; the bound is far above the fall
-    measured on real clearance moves (0.44 ``E_ref`` per unit of scale)."""
-    assert constraints.SCALE_SLOPE >= 4 * 0.44
+    measured on real clearance moves (0.48 ``E_ref`` per unit of scale)."""
+    assert constraints.SCALE_SLOPE >= 4 * 0.48
