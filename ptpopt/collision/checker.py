@@ -108,6 +108,7 @@ class CollisionChecker(TrajectoryChecks):
         for i, j in pairs:
             geom.addCollisionPair(pin.CollisionPair(i, j))
         self._names = names
+        self._result_lists: dict[int, tuple[Any, list[Any]]] = {}  # see _results
         self._gdata = self._new_data()
         self._gdata_near: Any = None  # see _near_data
         if isinstance(allowed_at, str) and allowed_at == "auto":
@@ -200,6 +201,20 @@ class CollisionChecker(TrajectoryChecks):
             self._gdata_near = gdata
         return self._gdata_near
 
+    def _results(self, gdata: Any) -> list[Any]:
+        """``gdata.distanceResults`` as a list, made once per scratch data.
+
+        Each entry is boost.python's proxy to one element of the C++ vector,
+        which ``computeDistances`` overwrites in place: a read gives what the
+        last query wrote. Iterating the vector afresh made new proxies every
+        time: reading the UR5's 16 pair distances took 12.6 µs so, and 2.2 µs
+        from this list (measured). The list keeps ``gdata`` alive with it.
+        """
+        cached = self._result_lists.get(id(gdata))
+        if cached is None or cached[0] is not gdata:
+            cached = self._result_lists[id(gdata)] = (gdata, list(gdata.distanceResults))
+        return cached[1]
+
     def _pair_names(self, k: int) -> tuple[str, str]:
         cp = self._geom.collisionPairs[k]
         return (self._names[cp.first], self._names[cp.second])
@@ -240,9 +255,10 @@ class CollisionChecker(TrajectoryChecks):
         Q = self._check_q(q_samples)
         out = np.empty((len(Q), self.n_pairs))
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
+        results = self._results(gdata)
         for s, q in enumerate(Q):
             pin.computeDistances(model, data, geom, gdata, q)
-            out[s] = [r.min_distance for r in gdata.distanceResults]
+            out[s] = [r.min_distance for r in results]
         return out
 
     def min_distance(self, q_samples: Any) -> np.ndarray:
@@ -300,7 +316,7 @@ class CollisionChecker(TrajectoryChecks):
         if self.n_pairs == 0:
             return out
         model, data, geom, gdata = self._model, self._data, self._geom, self._near_data()
-        results = gdata.distanceResults
+        results = self._results(gdata)
         for s, q in enumerate(B):
             k = pin.computeDistances(model, data, geom, gdata, q)
             d = np.array([r.min_distance for r in results])
@@ -322,7 +338,7 @@ class CollisionChecker(TrajectoryChecks):
         if self.n_pairs == 0:
             return out, idx
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
-        results = gdata.distanceResults
+        results = self._results(gdata)
         for s, q in enumerate(Q):
             k = pin.computeDistances(model, data, geom, gdata, q)
             idx[s] = k

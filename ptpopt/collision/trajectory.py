@@ -91,7 +91,7 @@ class TrajectoryChecks:
 
     Part of :class:`~ptpopt.collision.checker.CollisionChecker`, which holds the
     geometry (``_model``, ``_data``, ``_geom``, ``_gdata``), the pair queries
-    (``_check_q``, ``_pair_names``, ``n_pairs``) and :attr:`pair_rates`.
+    (``_check_q``, ``_pair_names``, ``n_pairs``, ``_results``) and :attr:`pair_rates`.
     """
 
     def check_trajectory(
@@ -220,7 +220,7 @@ class TrajectoryChecks:
             reach[:-1] = step
             reach[1:] = np.maximum(reach[1:], step)
         model, data, geom, gdata = self._model, self._data, self._geom, self._gdata
-        results = gdata.distanceResults
+        results = self._results(gdata)
         floor = margin + DISTANCE_TOLERANCE
         for s, q in enumerate(Q):
             k = pin.computeDistances(model, data, geom, gdata, q)
