@@ -992,6 +992,17 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/energy/test_fused.py",),
         "the objective takes the node-state path with drives whose current has jumps",
     ),
+    # --- the pair distances read through kept proxies ---------------------------------
+    m(
+        "sample_distances_read_from_the_other_scratch_data",
+        "ptpopt/collision/trajectory.py",
+        (
+            "        results = self._results(gdata)",
+            "        results = self._results(self._near_data())",
+        ),
+        ("tests/collision/test_collision_bound.py", "tests/collision/test_collision.py"),
+        "check_trajectory queries one scratch data and reads the pair distances of the other",
+    ),
     # --- the scale-back's early stop ---------------------------------------------------
     m(
         "scale_back_stops_without_the_slope",

@@ -173,6 +173,34 @@ def test_min_distance_near_equals_min_distance(checker, step) -> None:
         checker.min_distance_near(base, near)
 
 
+def test_pair_distances_read_through_the_kept_proxies_are_each_querys_own(ur5) -> None:
+    """The checker reads pair distances through boost.python proxies made once per scratch
+    data: they give what the last query wrote, the same as the vector read afresh, query
+    after query, on the checker's own data and on the difference quotients' data."""
+    import pinocchio as pin
+
+    checker = CollisionChecker(ur5)
+    rng = np.random.default_rng(3)
+    Q = np.array(UR5_HOME) + rng.normal(scale=0.8, size=(12, 6))
+    for gdata in (checker._gdata, checker._near_data()):
+        kept = checker._results(gdata)
+        assert checker._results(gdata) is kept and len(kept) == checker.n_pairs
+        rows = []
+        for q in Q:
+            pin.computeDistances(checker._model, checker._data, checker._geom, gdata, q)
+            fresh = [r.min_distance for r in gdata.distanceResults]
+            assert [r.min_distance for r in kept] == fresh
+            rows.append(fresh)
+        assert len({tuple(r) for r in rows}) == len(Q)  # the queries did differ
+    # and what the public queries return, row by row, is each configuration's own (to coal's
+    # warm start: a fresh checker's first query of a configuration differs in the last bits)
+    D = checker.pair_distances(Q)
+    for q, row in zip(Q, D, strict=True):
+        np.testing.assert_allclose(
+            CollisionChecker(ur5).pair_distances(q)[0], row, rtol=0, atol=DISTANCE_TOLERANCE
+        )
+
+
 def test_planar_2r_uses_visual_geometry() -> None:
     robot = load_robot("planar_2r")
     c = CollisionChecker(robot)
