@@ -66,7 +66,8 @@ def _decide(value: str, n_joints: int) -> bool:
     The search asks four or five times per objective call. Checking the
     setting and deciding each time took 4.7 µs a call on the project's 2-core
     VM; with this cache :func:`enabled` takes 2.9 µs, most of it reading the
-    environment (which a test or a user may change between calls).
+    environment (which a test or a user may change between calls). A test that
+    patches :func:`_numba` or :data:`AUTO_MIN_JOINTS` calls ``_decide.cache_clear()``.
     """
     env = _checked(value)
     if env in _OFF or (env not in _ON and n_joints < AUTO_MIN_JOINTS):

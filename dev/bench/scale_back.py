@@ -10,9 +10,12 @@ script counts, over seeded ur5 moves with default options:
   bound, energy), and how many stopped early;
 - with ``--audit``, each early stop's bisection run on to its end beside the
   real one: how many would then have beaten the motion held (the early stop
-  would have changed the result; must be 0), and the steepest fall of the
-  energy between consecutive passing scales, in ``E_ref`` per unit of scale
-  (the bound assumed is :data:`SCALE_SLOPE`).
+  would have changed the result; must be 0), and, over every scale-back (the
+  early stops run to their end), the steepest fall of the energy between
+  consecutive passing scales, in units of the reference's ``sum_j ∫|P_j|``
+  per unit of scale (the bound assumed is :data:`SCALE_SLOPE`). The audit's
+  extra checks move coal's warm start for the queries after them, so an
+  audited run is not bit for bit the plain one.
 
 Moves: ``--program N`` moves of the program benchmark's seeded ur5 program
 (seed 12, ``dev/bench/bench_program.py``) and ``--moves M`` of
@@ -62,7 +65,8 @@ class Counter:
         self.would_win = 0
         self.early_trials = 0  # trials the early stops took
         self.full_trials = 0  # trials the early stops' bisections took when run to the end
-        self.slope = 0.0  # [E_ref per unit of scale], steepest between passing scales
+        self.slope = 0.0  # steepest fall between passing scales, per unit of scale
+        self.scale = 0.0  # [J] the current move's reference sum_j ∫|P_j|
         self._validate = constraints.CandidateValidator.validate
         self._passes = constraints.CandidateValidator.passes
         self._log: list[tuple[float, float | None]] | None = None
@@ -96,7 +100,10 @@ class Counter:
             stopped = len(log) < constraints.BISECTION_STEPS
             counter.early += stopped
             counter.early_trials += len(log) if stopped else 0
-            if counter.audit and beat is not None:
+            if slope > 0:  # the move's energy scale: the reference's sum_j ∫|P_j| [J]
+                counter.scale = slope / constraints.SCALE_SLOPE
+            trials = log
+            if counter.audit and stopped:
                 full: list[tuple[float, float | None]] = []
 
                 def traced_full(s: float) -> Any:
@@ -106,15 +113,14 @@ class Counter:
                 counter._log = full
                 whole = counter._validate(self, cand, traced_full)
                 counter._log = None
-                if stopped:
-                    counter.full_trials += len(full)
-                    won = whole.breakdown is not None and whole.breakdown.total < beat
-                    counter.would_win += won
-                e_ref = slope / constraints.SCALE_SLOPE if slope else 1.0
-                ok = sorted((s, e) for s, e in full if e is not None)
-                for (s0, e0), (s1, e1) in zip(ok, ok[1:], strict=False):
-                    if s1 > s0:
-                        counter.slope = max(counter.slope, abs(e1 - e0) / (s1 - s0) / e_ref)
+                counter.full_trials += len(full)
+                won = whole.breakdown is not None and whole.breakdown.total < beat
+                counter.would_win += won
+                trials = full
+            ok = sorted((s, e) for s, e in trials if e is not None)
+            for (s0, e0), (s1, e1) in zip(ok, ok[1:], strict=False):
+                if s1 > s0 and counter.scale > 0:
+                    counter.slope = max(counter.slope, abs(e1 - e0) / (s1 - s0) / counter.scale)
             return found
 
         constraints.CandidateValidator.validate = validate  # type: ignore[method-assign]
@@ -153,8 +159,9 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"audit: the early stops run to the end took {counter.full_trials} trials "
             f"({counter.full_trials - counter.early_trials} more); "
-            f"{counter.would_win} of {counter.early} would have won; steepest fall of the "
-            f"energy between passing scales {counter.slope:.3f} E_ref per unit of scale"
+            f"{counter.would_win} of {counter.early} would have won; over every scale-back "
+            f"the steepest fall of the energy between passing scales was {counter.slope:.3f} "
+            "times the reference's sum_j ∫|P_j| per unit of scale"
         )
     return 1 if counter.would_win else 0
 

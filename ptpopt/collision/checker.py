@@ -176,6 +176,7 @@ class CollisionChecker(TrajectoryChecks):
 
     # ------------------------------------------------------------------ helpers
     def _new_data(self) -> Any:
+        self._result_lists = {}  # proxies into the old data's results (see _results)
         gdata = self._geom.createData()
         for req in gdata.collisionRequests:
             req.security_margin = self.margin
@@ -209,9 +210,10 @@ class CollisionChecker(TrajectoryChecks):
         last query wrote. Iterating the vector afresh made new proxies every
         time: reading the UR5's 16 pair distances took 12.6 µs so, and 2.2 µs
         from this list (measured). The list keeps ``gdata`` alive with it.
+        New pairs need new scratch data (:meth:`_new_data`), which clears it.
         """
-        cached = self._result_lists.get(id(gdata))
-        if cached is None or cached[0] is not gdata:
+        cached = self._result_lists.get(id(gdata))  # kept alive here, so its id is its own
+        if cached is None:
             cached = self._result_lists[id(gdata)] = (gdata, list(gdata.distanceResults))
         return cached[1]
 

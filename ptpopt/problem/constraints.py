@@ -45,15 +45,15 @@ BISECTION_STEPS = 30
 """Bisection steps of the scale-back of a candidate that fails a check."""
 
 SCALE_SLOPE = 4.0
-"""A bound on how fast a scaled-back motion's energy falls, per unit of scale, in ``E_ref``.
+"""A bound on how fast a scaled-back motion's energy falls per unit of scale, as a multiple of
+the reference's ``sum_j ∫ |P_j| dt`` (at least ``E_ref``, and positive whatever the model).
 
-A scale-back that only has to beat a motion already found stops once its
-kept energy, less this slope times the bracket left, is above that motion's
-(:meth:`CandidateValidator.validate`'s ``beat``). Measured on 140 seeded
-ur5 moves (``python dev/bench/scale_back.py --program 100 --moves 40
+A scale-back that only has to beat a motion already found stops once it
+cannot (:meth:`CandidateValidator.validate`'s ``beat``). Measured on 140
+seeded ur5 moves (``python dev/bench/scale_back.py --program 100 --moves 40
 --audit``): over their 38 scale-backs the energy's secant between
-consecutive passing scales fell at most 0.48 ``E_ref`` per unit of scale,
-and none of the 21 that stopped early would have won had it run on."""
+consecutive passing scales fell at most 0.25 times that scale per unit of
+scale, and none of the 21 that stopped early would have won had it run on."""
 
 
 EFFORT_RTOL = 1e-9
@@ -299,11 +299,13 @@ class CandidateValidator:
             beat: An energy [J] the caller already holds a motion for, or
                 ``None``. The bisection then stops early, with the motion
                 it has kept, once that motion's energy less ``slope`` times
-                the bracket still open is above ``beat``: if the energy falls
-                no faster than ``slope`` [J per unit of scale], the furthest
-                motion that passes cannot come below ``beat`` either, so the
-                caller, which keeps the lower, decides as it would have after
-                every step.
+                the bracket still open, less twice the breakdowns'
+                ``energy_atol``, is above ``beat``: if the energy falls no
+                faster than ``slope`` [J per unit of scale], the furthest
+                motion that passes cannot come below ``beat`` either, even
+                as computed, so the caller, which keeps the lower, decides as
+                it would have after every step. Never without an
+                ``energy_atol`` or with ``slope <= 0``.
             slope: That bound in [J] (see :data:`SCALE_SLOPE`).
         """
         issues, bd, dist = self.problems(candidate)
@@ -312,6 +314,10 @@ class CandidateValidator:
         # the clearance is checked last, only when every other check passed
         clearance_only = dist is not None and len(issues) == 1
         good, bad, kept = 0.0, 1.0, None
+        if beat is None or self.energy_atol is None or not slope > 0:
+            beat = None  # no early stop (see beat)
+        else:
+            beat += 2.0 * self.energy_atol  # each computed energy is within atol of its own
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (good + bad)
             t_mid = scaled(mid)

@@ -22,7 +22,7 @@ from ptpopt.collision import CollisionChecker, Obstacle
 from ptpopt.energy import energy
 from ptpopt.model.drives import FIELDS
 from ptpopt.model.library import robots_dir
-from ptpopt.problem import build_problem
+from ptpopt.problem import build_problem, constraints
 
 from ..independent import friction
 from ..optimize.test_optimize import check_contract
@@ -255,6 +255,34 @@ def test_clearance_constraint_beats_the_scale_back(ur5, ur5_free, monkeypatch) -
     # optimum through the ball is lower still
     assert res.energy_opt < scaled.energy_opt - 0.02 * res.energy_ref
     assert ur5_free.energy_opt < res.energy_opt
+
+
+def test_only_later_candidates_scale_back_against_the_motion_held(ur5, monkeypatch) -> None:
+    """The first candidate's scale-back runs to its end (it has nothing to beat); a later one
+    gets the energy of the motion already held and a positive slope bound (SCALE_SLOPE times
+    the reference's sum_j ∫|P_j|), and what it returns after stopping early does not win."""
+    calls = []
+    validate = constraints.CandidateValidator.validate
+
+    def spy(self, candidate, scaled, beat=None, slope=0.0):
+        found = validate(self, candidate, scaled, beat, slope)
+        calls.append((beat, slope, found))
+        return found
+
+    monkeypatch.setattr(constraints.CandidateValidator, "validate", spy)
+    res = ptpopt.optimize(ur5, *UR5_MOVE, obstacles=[BALL], min_clearance=CLEARANCE)
+    assert "clearance was then a constraint" in res.message, res.message
+    assert calls[0][0] is None and calls[0][2].scale < 1  # rank 0, scaled back
+    ref = res.breakdown_ref
+    want = constraints.SCALE_SLOPE * sum(j.total + j.braking for j in ref.joints)
+    held = [c for c in calls if c[0] is not None]
+    assert held, "no later candidate was scaled back: the test misses its case"
+    seen = [c[2].breakdown.total for c in calls if c[2].breakdown is not None]
+    for beat, slope, found in held:
+        assert slope == pytest.approx(want, rel=1e-6) and slope > 0
+        assert any(abs(beat - e) <= 1e-12 * abs(e) for e in seen)  # a motion held
+        assert found.breakdown.total > beat  # stopped early, and lost
+    assert res.energy_opt == pytest.approx(min(seen), rel=1e-12)
 
 
 # Regression: collisions were once checked only at 5 ms samples, so the

@@ -13,11 +13,11 @@ from types import SimpleNamespace
 
 import pytest
 
-from ptpopt.problem import constraints
 from ptpopt.problem.constraints import BISECTION_STEPS, CandidateValidator
 
 S_PASS = 0.6180339887  # the largest scale that passes
 E0, FALL = 100.0, 30.0  # [J] the energy at scale 0 and its fall per unit of scale
+ATOL = 1e-6  # [J] the breakdowns' tolerance
 
 
 def energy_at(s: float) -> float:
@@ -27,8 +27,9 @@ def energy_at(s: float) -> float:
 class Synthetic(CandidateValidator):
     """A validator whose motions are scales, with the checks above, counting its trials."""
 
-    def __init__(self) -> None:
+    def __init__(self, energy_atol: float | None = ATOL) -> None:
         self.trials: list[float] = []
+        self.energy_atol = energy_atol
 
     def problems(self, traj):  # the candidate (scale 1) fails the clearance only
         return ["collision or clearance"], SimpleNamespace(total=energy_at(traj)), -0.01
@@ -38,8 +39,8 @@ class Synthetic(CandidateValidator):
         return (SimpleNamespace(total=energy_at(traj)), 0.002) if traj <= S_PASS else None
 
 
-def run(beat=None, slope=0.0):
-    v = Synthetic()
+def run(beat=None, slope=0.0, energy_atol=ATOL):
+    v = Synthetic(energy_atol)
     found = v.validate(1.0, lambda s: s, beat, slope)
     return found, v.trials
 
@@ -60,26 +61,30 @@ def test_a_scale_back_that_cannot_win_stops_early_and_loses() -> None:
     found, trials = run(beat, slope=4 * E0)
     assert len(trials) < BISECTION_STEPS // 2, len(trials)
     assert found.breakdown.total > beat and found.scale <= full.scale
-    # the stop is exact under its bound: the bracket left, times the slope, cannot close it
-    assert found.breakdown.total - 4 * E0 * 2.0 ** -len(trials) > beat
+    # the stop is exact under its bound: the bracket left, times the slope, and the two
+    # energies' tolerances cannot close it
+    assert found.breakdown.total - 4 * E0 * 2.0 ** -len(trials) - 2 * ATOL > beat
 
 
-@pytest.mark.parametrize("margin", [-1e-3, 0.0, 1e-7, 1.0])
+@pytest.mark.parametrize("margin", [-1e-3, -2 * ATOL, -ATOL, 0.0, 1e-7, 1.0])
 def test_the_early_stop_never_changes_what_the_caller_keeps(margin) -> None:
     """Whatever the beat, the caller (which keeps the lower energy) decides as after the full
     bisection: a beat the full answer would get below never stops it early (the answer is
-    the full one, trial for trial), and otherwise what is returned does not get below it."""
+    the full one, trial for trial), and otherwise what is returned does not get below it.
+    Within twice the tolerance of the full answer, the bisection runs to its end."""
     full, full_trials = run()
     beat = full.breakdown.total + margin
     found, trials = run(beat, slope=4 * E0)
-    if full.breakdown.total < beat:
+    if full.breakdown.total < beat or margin >= -2 * ATOL:
         assert trials == full_trials and found.scale == full.scale
     else:
-        assert not found.breakdown.total < beat
-        assert margin < 0 or trials == full_trials  # at the beat itself: no stop either
+        assert not found.breakdown.total < beat and len(trials) < len(full_trials)
 
 
-def test_the_slope_bound_keeps_a_fourfold_margin_over_the_measured_fall() -> None:
-    """The solver passes ``SCALE_SLOPE`` times ``E_ref``; the bound is far above the fall
-    measured on real clearance moves (0.48 ``E_ref`` per unit of scale)."""
-    assert constraints.SCALE_SLOPE >= 4 * 0.48
+@pytest.mark.parametrize(("slope", "energy_atol"), [(-4 * E0, ATOL), (0.0, ATOL), (4 * E0, None)])
+def test_no_early_stop_without_a_positive_slope_or_a_tolerance(slope, energy_atol) -> None:
+    """A slope of zero or below (an energy scale that is not positive) bounds nothing, and
+    without a tolerance the energies' errors are unknown: the bisection runs to its end."""
+    full, full_trials = run()
+    found, trials = run(full.breakdown.total - 5.0, slope=slope, energy_atol=energy_atol)
+    assert trials == full_trials and found.scale == full.scale

@@ -143,7 +143,7 @@ def _best_valid(
             problem.trajectory(alpha, h1),
             lambda s, alpha=alpha, h1=h1: problem.trajectory(alpha, h1 * s),
             None if best is None else best[1].total,  # a scale-back that cannot win stops early
-            SCALE_SLOPE * run.ref.total,
+            SCALE_SLOPE * sum(j.total + j.braking for j in run.ref.joints),  # ∫|P|, >= 0
         )
         if found.trajectory is None:
             continue
