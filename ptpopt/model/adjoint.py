@@ -295,20 +295,201 @@ def _vjp_loop(
     return out
 
 
+BLOCK = 32
+"""Samples per block of :func:`_rnea_loop` (the inner loops run over a block)."""
+
+# The blocked sweeps' scratch, flat so that every offset is a constant multiple of
+# BLOCK: W holds per joint R (9 rows, R[e, c] at 3 e + c), om, dom, acc, f, n; IN
+# the parent's om, dom, acc and the joint's sin q, cos q, qdot, qddot; C a child's
+# force and moment in its parent's frame.
+_OM, _DOM, _ACC, _FF, _NN, _NROW = 9, 12, 15, 18, 21, 24
+_SN, _CS, _QD, _QDD, _NIN = 9, 10, 11, 12, 13
+
+
 def _rnea_loop(
     model: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray, lo: int, hi: int
 ) -> None:
     """:func:`_vjp_loop`'s forward sweeps alone, samples ``lo:hi``, into ``tau`` (compiled).
 
     ``model``: the :class:`ModelArrays` fields as a tuple, in their order.
+
+    The same operations as :func:`_outward` and :func:`_inward`, in the same
+    order for each sample, so the same torques to the bit
+    (``tests/model/test_adjoint.py``), but run over blocks of :data:`BLOCK`
+    samples with the block innermost: each inner loop reads one flat array
+    and writes another at constant offsets, which LLVM vectorises (the
+    per-sample loop's scratch rows could alias; it ran scalar). Measured
+    ``dev/bench/compiled_sample.py``: see ``docs/performance.md``.
     """
+    parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
     n = q.shape[1]
-    R = np.empty((n, 3, 3))
-    vec = np.empty((12, n, 3))
-    tmp = np.empty((3, 3))
-    for s in range(lo, hi):
-        _outward(s, model, q, v, a, R, vec, tmp)
-        _inward(s, model, a, R, vec, tmp, tau)
+    W = np.empty(n * _NROW * BLOCK)
+    IN = np.empty(_NIN * BLOCK)
+    C = np.empty(6 * BLOCK)
+    for s0 in range(lo, hi, BLOCK):
+        m = min(BLOCK, hi - s0)
+        for i in range(n):
+            p = parent[i]
+            if p >= 0:
+                op = p * _NROW * BLOCK
+                for k in range(9):  # the parent's om, dom, acc
+                    for b in range(m):
+                        IN[k * BLOCK + b] = W[op + (_OM + k) * BLOCK + b]
+            else:
+                for k in range(6):
+                    for b in range(m):
+                        IN[k * BLOCK + b] = 0.0
+                for k in range(3):
+                    for b in range(m):
+                        IN[(6 + k) * BLOCK + b] = base_acc[k]
+            for b in range(m):
+                x = q[s0 + b, i]
+                IN[_SN * BLOCK + b] = np.sin(x)
+                IN[_CS * BLOCK + b] = np.cos(x)
+                IN[_QD * BLOCK + b] = v[s0 + b, i]
+                IN[_QDD * BLOCK + b] = a[s0 + b, i]
+            _out_block(IN, W, i * _NROW * BLOCK, m, i, model)
+        for i in range(n - 1, -1, -1):
+            p = parent[i]
+            o = i * _NROW * BLOCK
+            z0, z1, z2 = axis[i, 0], axis[i, 1], axis[i, 2]
+            arm = armature[i]
+            for b in range(m):
+                t = z0 * W[o + _NN * BLOCK + b] + z1 * W[o + (_NN + 1) * BLOCK + b]
+                t = t + z2 * W[o + (_NN + 2) * BLOCK + b]
+                tau[s0 + b, i] = t + arm * a[s0 + b, i]
+            if p >= 0:
+                _in_block(W, o, C, m, origin[i, 0], origin[i, 1], origin[i, 2])
+                op = p * _NROW * BLOCK
+                for k in range(6):
+                    row = (_FF + k) * BLOCK  # f then n: adjacent rows
+                    for b in range(m):
+                        W[op + row + b] += C[k * BLOCK + b]
+
+
+def _axis_rotation(z0, z1, z2, sn, k):  # type: ignore[no-untyped-def]
+    """``Rot(z, q) = I + sin q K + (1 - cos q) K^2``, ``K = [z]x``, by rows; ``k = 1 - cos q``."""
+    r00 = 1.0 + k * (z0 * z0 - 1.0)
+    r11 = 1.0 + k * (z1 * z1 - 1.0)
+    r22 = 1.0 + k * (z2 * z2 - 1.0)
+    r01 = k * z0 * z1 - sn * z2
+    r10 = k * z0 * z1 + sn * z2
+    r02 = k * z0 * z2 + sn * z1
+    r20 = k * z0 * z2 - sn * z1
+    r12 = k * z1 * z2 - sn * z0
+    r21 = k * z1 * z2 + sn * z0
+    return r00, r01, r02, r10, r11, r12, r20, r21, r22
+
+
+def _out_block(IN, W, o, m, i, model):  # type: ignore[no-untyped-def]
+    """:func:`_outward` for joint ``i`` on a block: ``IN`` in, ``W[o:]`` out."""
+    parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
+    z0, z1, z2 = axis[i, 0], axis[i, 1], axis[i, 2]
+    rx, ry, rz = origin[i, 0], origin[i, 1], origin[i, 2]
+    m0, m1, m2 = com[i, 0], com[i, 1], com[i, 2]
+    mi = mass[i]
+    b00, b01, b02 = rotation[i, 0, 0], rotation[i, 0, 1], rotation[i, 0, 2]
+    b10, b11, b12 = rotation[i, 1, 0], rotation[i, 1, 1], rotation[i, 1, 2]
+    b20, b21, b22 = rotation[i, 2, 0], rotation[i, 2, 1], rotation[i, 2, 2]
+    i00, i01, i02 = inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 0, 2]
+    i10, i11, i12 = inertia[i, 1, 0], inertia[i, 1, 1], inertia[i, 1, 2]
+    i20, i21, i22 = inertia[i, 2, 0], inertia[i, 2, 1], inertia[i, 2, 2]
+    B = BLOCK
+    for b in range(m):
+        rot = _axis_rotation(z0, z1, z2, IN[_SN * B + b], 1.0 - IN[_CS * B + b])
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+        # R = R0 Rot, row e of R0 times the columns
+        Ra = b00 * r00 + b01 * r10 + b02 * r20
+        Rb = b00 * r01 + b01 * r11 + b02 * r21
+        Rc = b00 * r02 + b01 * r12 + b02 * r22
+        Rd = b10 * r00 + b11 * r10 + b12 * r20
+        Re = b10 * r01 + b11 * r11 + b12 * r21
+        Rf = b10 * r02 + b11 * r12 + b12 * r22
+        Rg = b20 * r00 + b21 * r10 + b22 * r20
+        Rh = b20 * r01 + b21 * r11 + b22 * r21
+        Rk = b20 * r02 + b21 * r12 + b22 * r22
+        W[o + 0 * B + b] = Ra
+        W[o + 1 * B + b] = Rb
+        W[o + 2 * B + b] = Rc
+        W[o + 3 * B + b] = Rd
+        W[o + 4 * B + b] = Re
+        W[o + 5 * B + b] = Rf
+        W[o + 6 * B + b] = Rg
+        W[o + 7 * B + b] = Rh
+        W[o + 8 * B + b] = Rk
+        o0, o1, o2 = IN[0 * B + b], IN[1 * B + b], IN[2 * B + b]
+        d0, d1, d2 = IN[3 * B + b], IN[4 * B + b], IN[5 * B + b]
+        c0, c1, c2 = IN[6 * B + b], IN[7 * B + b], IN[8 * B + b]
+        # u = dom_p x r + om_p x (om_p x r) + acc_p
+        t0, t1, t2 = o1 * rz - o2 * ry, o2 * rx - o0 * rz, o0 * ry - o1 * rx
+        u0 = d1 * rz - d2 * ry + o1 * t2 - o2 * t1 + c0
+        u1 = d2 * rx - d0 * rz + o2 * t0 - o0 * t2 + c1
+        u2 = d0 * ry - d1 * rx + o0 * t1 - o1 * t0 + c2
+        qd, qdd = IN[_QD * B + b], IN[_QDD * B + b]
+        # w = R^T om_p, x = R^T dom_p, acc = R^T u
+        w0 = Ra * o0 + Rd * o1 + Rg * o2
+        w1 = Rb * o0 + Re * o1 + Rh * o2
+        w2 = Rc * o0 + Rf * o1 + Rk * o2
+        x0 = Ra * d0 + Rd * d1 + Rg * d2
+        x1 = Rb * d0 + Re * d1 + Rh * d2
+        x2 = Rc * d0 + Rf * d1 + Rk * d2
+        ac0 = Ra * u0 + Rd * u1 + Rg * u2
+        ac1 = Rb * u0 + Re * u1 + Rh * u2
+        ac2 = Rc * u0 + Rf * u1 + Rk * u2
+        W[o + _ACC * B + b] = ac0
+        W[o + (_ACC + 1) * B + b] = ac1
+        W[o + (_ACC + 2) * B + b] = ac2
+        o0, o1, o2 = w0 + z0 * qd, w1 + z1 * qd, w2 + z2 * qd
+        W[o + _OM * B + b] = o0
+        W[o + (_OM + 1) * B + b] = o1
+        W[o + (_OM + 2) * B + b] = o2
+        d0 = x0 + (w1 * z2 - w2 * z1) * qd + z0 * qdd
+        d1 = x1 + (w2 * z0 - w0 * z2) * qd + z1 * qdd
+        d2 = x2 + (w0 * z1 - w1 * z0) * qd + z2 * qdd
+        W[o + _DOM * B + b] = d0
+        W[o + (_DOM + 1) * B + b] = d1
+        W[o + (_DOM + 2) * B + b] = d2
+        # F = m (dom x c + om x (om x c) + acc), N = I dom + om x I om
+        t0, t1, t2 = o1 * m2 - o2 * m1, o2 * m0 - o0 * m2, o0 * m1 - o1 * m0
+        F0 = mi * (d1 * m2 - d2 * m1 + o1 * t2 - o2 * t1 + ac0)
+        F1 = mi * (d2 * m0 - d0 * m2 + o2 * t0 - o0 * t2 + ac1)
+        F2 = mi * (d0 * m1 - d1 * m0 + o0 * t1 - o1 * t0 + ac2)
+        y0 = i00 * o0 + i01 * o1 + i02 * o2
+        y1 = i10 * o0 + i11 * o1 + i12 * o2
+        y2 = i20 * o0 + i21 * o1 + i22 * o2
+        e0 = i00 * d0 + i01 * d1 + i02 * d2
+        e1 = i10 * d0 + i11 * d1 + i12 * d2
+        e2 = i20 * d0 + i21 * d1 + i22 * d2
+        W[o + _FF * B + b] = F0
+        W[o + (_FF + 1) * B + b] = F1
+        W[o + (_FF + 2) * B + b] = F2
+        # n_i starts as N + c x F
+        W[o + _NN * B + b] = e0 + o1 * y2 - o2 * y1 + m1 * F2 - m2 * F1
+        W[o + (_NN + 1) * B + b] = e1 + o2 * y0 - o0 * y2 + m2 * F0 - m0 * F2
+        W[o + (_NN + 2) * B + b] = e2 + o0 * y1 - o1 * y0 + m0 * F1 - m1 * F0
+
+
+def _in_block(W, o, C, m, rx, ry, rz):  # type: ignore[no-untyped-def]
+    """A child's force and moment in its parent's frame (:func:`_inward`), ``W[o:]`` into ``C``."""
+    B = BLOCK
+    for b in range(m):
+        f0, f1, f2 = W[o + _FF * B + b], W[o + (_FF + 1) * B + b], W[o + (_FF + 2) * B + b]
+        n0, n1, n2 = W[o + _NN * B + b], W[o + (_NN + 1) * B + b], W[o + (_NN + 2) * B + b]
+        Ra, Rb, Rc = W[o + 0 * B + b], W[o + 1 * B + b], W[o + 2 * B + b]
+        Rd, Re, Rf = W[o + 3 * B + b], W[o + 4 * B + b], W[o + 5 * B + b]
+        Rg, Rh, Rk = W[o + 6 * B + b], W[o + 7 * B + b], W[o + 8 * B + b]
+        x0 = Ra * f0 + Rb * f1 + Rc * f2
+        x1 = Rd * f0 + Re * f1 + Rf * f2
+        x2 = Rg * f0 + Rh * f1 + Rk * f2
+        y0 = Ra * n0 + Rb * n1 + Rc * n2
+        y1 = Rd * n0 + Re * n1 + Rf * n2
+        y2 = Rg * n0 + Rh * n1 + Rk * n2
+        C[0 * B + b] = x0
+        C[1 * B + b] = x1
+        C[2 * B + b] = x2
+        C[3 * B + b] = y0 + ry * x2 - rz * x1
+        C[4 * B + b] = y1 + rz * x0 - rx * x2
+        C[5 * B + b] = y2 + rx * x1 - ry * x0
 
 
 def _outward(s, model, q, v, a, R, vec, tmp):  # type: ignore[no-untyped-def]
@@ -320,17 +501,8 @@ def _outward(s, model, q, v, a, R, vec, tmp):  # type: ignore[no-untyped-def]
     for i in range(n):
         z0, z1, z2 = axis[i, 0], axis[i, 1], axis[i, 2]
         sn, cs = np.sin(q[s, i]), np.cos(q[s, i])
-        k = 1.0 - cs
-        # Rot(z, q) = I + sin K + (1 - cos) K^2, K = [z]x
-        r00 = 1.0 + k * (z0 * z0 - 1.0)
-        r11 = 1.0 + k * (z1 * z1 - 1.0)
-        r22 = 1.0 + k * (z2 * z2 - 1.0)
-        r01 = k * z0 * z1 - sn * z2
-        r10 = k * z0 * z1 + sn * z2
-        r02 = k * z0 * z2 + sn * z1
-        r20 = k * z0 * z2 - sn * z1
-        r12 = k * z1 * z2 - sn * z0
-        r21 = k * z1 * z2 + sn * z0
+        rot = _axis_rotation(z0, z1, z2, sn, 1.0 - cs)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
         for e in range(3):
             b0, b1, b2 = rotation[i, e, 0], rotation[i, e, 1], rotation[i, e, 2]
             R[i, e, 0] = b0 * r00 + b1 * r10 + b2 * r20
@@ -547,5 +719,16 @@ _compiled = compiler(
     "_inward",
     "_back_inward",
     "_back_outward",
-    inline=("_outward", "_inward", "_back_inward", "_back_outward"),
+    "_out_block",
+    "_in_block",
+    "_axis_rotation",
+    inline=(
+        "_outward",
+        "_inward",
+        "_back_inward",
+        "_back_outward",
+        "_out_block",
+        "_in_block",
+        "_axis_rotation",
+    ),
 )

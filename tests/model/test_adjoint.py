@@ -214,6 +214,38 @@ def test_compiled_torques_the_same_bits_on_one_thread_and_two(compiled):
         assert np.array_equal(r, runs[0])
 
 
+@pytest.mark.parametrize("arm", ["ur5", "panda", "tree", "chain7"])
+def test_blocked_torques_are_the_per_sample_sweeps_to_the_bit(arm, compiled, tmp_path):
+    """``rnea_rows`` (blocks of samples) gives the per-sample sweeps' torques, bit for bit.
+
+    The per-sample sweeps are ``_outward`` and ``_inward`` as ``rnea_vjp``
+    runs them (its first output). Ranges start and end inside blocks, and
+    span one sample, one block, a block and one, many blocks; the inputs
+    include zeros, a signed zero and large values.
+    """
+    if arm == "tree":
+        model = pin.buildModelFromXML(TREE)
+        model.armature[:] = [0.3, 0.1, 0.2]
+    elif arm == "chain7":
+        path = tmp_path / "chain7.urdf"
+        path.write_text(random_chain_urdf(7, seed=41))
+        model = ptpopt.load_robot(path, gravity=True).model
+    else:
+        model = ptpopt.load_robot(arm).model
+    A = adjoint.arrays(model)
+    n = A.parent.size
+    S = 3 * adjoint.BLOCK + 5
+    q, v, a, lam = _samples(n, S=S, seed=17)
+    q[0], v[1], a[2] = 0.0, -0.0, 0.0
+    q[3] *= 40.0
+    ref = adjoint.rnea_vjp(A, q, v, a, lam)[0]
+    bounds = [0, 1, 2, adjoint.BLOCK + 2, 2 * adjoint.BLOCK + 3, S]
+    out = np.full((S, n), np.nan)
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        adjoint.rnea_rows(A, q, v, a, out, lo, hi)
+    assert np.array_equal(out.view(np.int64), ref.view(np.int64))
+
+
 def test_torques_are_pinocchios_where_the_compiled_sample_does_not_apply(monkeypatch, tmp_path):
     """Compiled loops off, or a prismatic joint: Robot.torques is Pinocchio's RNEA, to the bit."""
     from .test_chain import GANTRY, RIGID
