@@ -381,6 +381,15 @@ def _axis_rotation(z0, z1, z2, sn, k):  # type: ignore[no-untyped-def]
     return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
+def _mat3(A, x0, x1, x2):  # type: ignore[no-untyped-def]
+    """``A x`` for a 3x3 ``A`` given row by row as a 9-tuple, each row summed left to right."""
+    return (
+        A[0] * x0 + A[1] * x1 + A[2] * x2,
+        A[3] * x0 + A[4] * x1 + A[5] * x2,
+        A[6] * x0 + A[7] * x1 + A[8] * x2,
+    )
+
+
 def _out_block(IN, W, o, m, i, model):  # type: ignore[no-untyped-def]
     """:func:`_outward` for joint ``i`` on a block: ``IN`` in, ``W[o:]`` out."""
     parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
@@ -391,23 +400,20 @@ def _out_block(IN, W, o, m, i, model):  # type: ignore[no-untyped-def]
     b00, b01, b02 = rotation[i, 0, 0], rotation[i, 0, 1], rotation[i, 0, 2]
     b10, b11, b12 = rotation[i, 1, 0], rotation[i, 1, 1], rotation[i, 1, 2]
     b20, b21, b22 = rotation[i, 2, 0], rotation[i, 2, 1], rotation[i, 2, 2]
-    i00, i01, i02 = inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 0, 2]
-    i10, i11, i12 = inertia[i, 1, 0], inertia[i, 1, 1], inertia[i, 1, 2]
-    i20, i21, i22 = inertia[i, 2, 0], inertia[i, 2, 1], inertia[i, 2, 2]
+    Ic = (
+        inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 0, 2],
+        inertia[i, 1, 0], inertia[i, 1, 1], inertia[i, 1, 2],
+        inertia[i, 2, 0], inertia[i, 2, 1], inertia[i, 2, 2],
+    )  # fmt: skip
     B = BLOCK
     for b in range(m):
         rot = _axis_rotation(z0, z1, z2, IN[_SN * B + b], 1.0 - IN[_CS * B + b])
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
         # R = R0 Rot, row e of R0 times the columns
-        Ra = b00 * r00 + b01 * r10 + b02 * r20
-        Rb = b00 * r01 + b01 * r11 + b02 * r21
-        Rc = b00 * r02 + b01 * r12 + b02 * r22
-        Rd = b10 * r00 + b11 * r10 + b12 * r20
-        Re = b10 * r01 + b11 * r11 + b12 * r21
-        Rf = b10 * r02 + b11 * r12 + b12 * r22
-        Rg = b20 * r00 + b21 * r10 + b22 * r20
-        Rh = b20 * r01 + b21 * r11 + b22 * r21
-        Rk = b20 * r02 + b21 * r12 + b22 * r22
+        R0 = (b00, b01, b02, b10, b11, b12, b20, b21, b22)
+        Ra, Rd, Rg = _mat3(R0, r00, r10, r20)  # column by column
+        Rb, Re, Rh = _mat3(R0, r01, r11, r21)
+        Rc, Rf, Rk = _mat3(R0, r02, r12, r22)
         W[o + 0 * B + b] = Ra
         W[o + 1 * B + b] = Rb
         W[o + 2 * B + b] = Rc
@@ -427,15 +433,10 @@ def _out_block(IN, W, o, m, i, model):  # type: ignore[no-untyped-def]
         u2 = d0 * ry - d1 * rx + o0 * t1 - o1 * t0 + c2
         qd, qdd = IN[_QD * B + b], IN[_QDD * B + b]
         # w = R^T om_p, x = R^T dom_p, acc = R^T u
-        w0 = Ra * o0 + Rd * o1 + Rg * o2
-        w1 = Rb * o0 + Re * o1 + Rh * o2
-        w2 = Rc * o0 + Rf * o1 + Rk * o2
-        x0 = Ra * d0 + Rd * d1 + Rg * d2
-        x1 = Rb * d0 + Re * d1 + Rh * d2
-        x2 = Rc * d0 + Rf * d1 + Rk * d2
-        ac0 = Ra * u0 + Rd * u1 + Rg * u2
-        ac1 = Rb * u0 + Re * u1 + Rh * u2
-        ac2 = Rc * u0 + Rf * u1 + Rk * u2
+        Rt = (Ra, Rd, Rg, Rb, Re, Rh, Rc, Rf, Rk)
+        w0, w1, w2 = _mat3(Rt, o0, o1, o2)
+        x0, x1, x2 = _mat3(Rt, d0, d1, d2)
+        ac0, ac1, ac2 = _mat3(Rt, u0, u1, u2)
         W[o + _ACC * B + b] = ac0
         W[o + (_ACC + 1) * B + b] = ac1
         W[o + (_ACC + 2) * B + b] = ac2
@@ -454,12 +455,8 @@ def _out_block(IN, W, o, m, i, model):  # type: ignore[no-untyped-def]
         F0 = mi * (d1 * m2 - d2 * m1 + o1 * t2 - o2 * t1 + ac0)
         F1 = mi * (d2 * m0 - d0 * m2 + o2 * t0 - o0 * t2 + ac1)
         F2 = mi * (d0 * m1 - d1 * m0 + o0 * t1 - o1 * t0 + ac2)
-        y0 = i00 * o0 + i01 * o1 + i02 * o2
-        y1 = i10 * o0 + i11 * o1 + i12 * o2
-        y2 = i20 * o0 + i21 * o1 + i22 * o2
-        e0 = i00 * d0 + i01 * d1 + i02 * d2
-        e1 = i10 * d0 + i11 * d1 + i12 * d2
-        e2 = i20 * d0 + i21 * d1 + i22 * d2
+        y0, y1, y2 = _mat3(Ic, o0, o1, o2)
+        e0, e1, e2 = _mat3(Ic, d0, d1, d2)
         W[o + _FF * B + b] = F0
         W[o + (_FF + 1) * B + b] = F1
         W[o + (_FF + 2) * B + b] = F2
@@ -478,12 +475,9 @@ def _in_block(W, o, C, m, rx, ry, rz):  # type: ignore[no-untyped-def]
         Ra, Rb, Rc = W[o + 0 * B + b], W[o + 1 * B + b], W[o + 2 * B + b]
         Rd, Re, Rf = W[o + 3 * B + b], W[o + 4 * B + b], W[o + 5 * B + b]
         Rg, Rh, Rk = W[o + 6 * B + b], W[o + 7 * B + b], W[o + 8 * B + b]
-        x0 = Ra * f0 + Rb * f1 + Rc * f2
-        x1 = Rd * f0 + Re * f1 + Rf * f2
-        x2 = Rg * f0 + Rh * f1 + Rk * f2
-        y0 = Ra * n0 + Rb * n1 + Rc * n2
-        y1 = Rd * n0 + Re * n1 + Rf * n2
-        y2 = Rg * n0 + Rh * n1 + Rk * n2
+        R = (Ra, Rb, Rc, Rd, Re, Rf, Rg, Rh, Rk)
+        x0, x1, x2 = _mat3(R, f0, f1, f2)
+        y0, y1, y2 = _mat3(R, n0, n1, n2)
         C[0 * B + b] = x0
         C[1 * B + b] = x1
         C[2 * B + b] = x2
@@ -722,6 +716,7 @@ _compiled = compiler(
     "_out_block",
     "_in_block",
     "_axis_rotation",
+    "_mat3",
     inline=(
         "_outward",
         "_inward",
@@ -730,5 +725,6 @@ _compiled = compiler(
         "_out_block",
         "_in_block",
         "_axis_rotation",
+        "_mat3",
     ),
 )
