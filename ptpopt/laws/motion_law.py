@@ -125,6 +125,16 @@ class Trajectory:
         """Sorted union of all joints' breakpoints in [s]."""
         return np.unique(np.concatenate([law.breakpoints for law in self.laws]))
 
+    @property
+    def pointwise(self) -> bool:
+        """Whether :meth:`at_time` at a time gives the same bits whatever times come with it.
+
+        True for trapezoids and double trapezoids (their lobes, element by
+        element); a piecewise-linear law's basis products go through BLAS,
+        whose sums can depend on the batch in the last bit.
+        """
+        return self._lobe_table is not None
+
     def at_time(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint positions, velocities, accelerations at times ``t``.
 

@@ -280,12 +280,28 @@ class PTPProblem:
     def _position_ranges(
         self, trajectory: Trajectory, tb: np.ndarray, tz: np.ndarray, cross: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Each joint's exact smallest and largest position, at the breakpoints and zeros."""
-        lo, hi = [], []
-        for k in range(self.robot.n_joints):
-            qk = trajectory.at_time(np.concatenate([tb, tz[cross[:, k], k]]))[0][:, k]
-            lo.append(qk.min())
-            hi.append(qk.max())
+        """Each joint's exact smallest and largest position, at the breakpoints and zeros.
+
+        Where the motion's values at a time do not depend on the other times
+        evaluated with it (:attr:`Trajectory.pointwise`), one evaluation at
+        the breakpoints and every joint's zeros together; a min or max is
+        exact, so that is one evaluation per joint at its own times, to the
+        bit (0.9 ms a call on the ur5's scale-back, most of ``violations``).
+        """
+        n = self.robot.n_joints
+        zeros = [tz[cross[:, k], k] for k in range(n)]
+        if getattr(trajectory, "pointwise", False):
+            q = trajectory.at_time(np.concatenate([tb, *zeros]))[0]
+            columns, start = [], len(tb)
+            for k in range(n):
+                stop = start + len(zeros[k])
+                columns.append(np.concatenate([q[: len(tb), k], q[start:stop, k]]))
+                start = stop
+        else:
+            at = trajectory.at_time
+            columns = [at(np.concatenate([tb, zeros[k]]))[0][:, k] for k in range(n)]
+        lo = [qk.min() for qk in columns]
+        hi = [qk.max() for qk in columns]
         return np.array(lo), np.array(hi)
 
 

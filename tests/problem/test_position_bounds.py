@@ -162,3 +162,51 @@ def test_the_kept_joint_constants_belong_to_their_joints_and_their_robot(tight):
     other = dataclasses.replace(tight, robot=wide)
     narrow, free = tight.h1_bounds([1], alpha[:, :1]), other.h1_bounds([1], alpha[:, :1])
     assert np.all(free[1] >= narrow[1]) and np.any(free[1] > narrow[1])
+
+
+def test_position_ranges_in_one_evaluation_are_each_joints_own_to_the_bit():
+    """The exact position ranges, all joints in one evaluation, give the per-joint ones.
+
+    On ur5 and Panda candidates of the paper's law with velocity zeros inside
+    pieces (the ranges' extra times), and a piecewise-linear motion, which is
+    not pointwise (BLAS sums) and keeps the per-joint evaluations.
+    """
+    from ptpopt.laws import PiecewiseLinearLaw
+    from ptpopt.laws.motion_law import SumLaw, Trajectory
+    from ptpopt.problem.reference import velocity_zeros
+
+    def per_joint(traj, tb, tz, cross):
+        n = len(traj.laws)
+        cols = [traj.at_time(np.concatenate([tb, tz[cross[:, k], k]]))[0][:, k] for k in range(n)]
+        return np.array([c.min() for c in cols]), np.array([c.max() for c in cols])
+
+    rng = np.random.default_rng(3)
+    zeros = 0
+    for arm in ("ur5", "panda"):
+        robot = ptpopt.load_robot(arm)
+        q0 = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.3, 0.45, robot.n_joints)
+        q1 = robot.lower + (robot.upper - robot.lower) * rng.uniform(0.55, 0.7, robot.n_joints)
+        p = build_problem(robot, q0, q1)
+        for _ in range(10):
+            alpha = rng.uniform(0.1, 0.9, len(p.free)) * p.duration
+            lb, ub = p.h1_bounds(list(p.free), alpha)
+            traj = p.trajectory(alpha, rng.uniform(lb, ub))
+            assert traj.pointwise
+            tb, _, tz, cross = velocity_zeros(traj)
+            zeros += int(cross.sum())
+            got = p._position_ranges(traj, tb, tz, cross)
+            for g, w in zip(got, per_joint(traj, tb, tz, cross), strict=True):
+                assert np.array_equal(g.view(np.int64), w.view(np.int64))
+    assert zeros > 20  # the zeros inside pieces were exercised
+    robot = ptpopt.load_robot("ur5")
+    p = build_problem(robot, np.zeros(6), np.full(6, 0.5))
+    T = p.duration
+    knots = np.linspace(0, T, 9)[1:-1]
+    pl = PiecewiseLinearLaw.from_values(T, knots, rng.uniform(-1, 1, len(knots)))
+    laws = tuple(SumLaw(p.base(k), pl) for k in range(6))
+    traj = Trajectory(robot.joint_names, laws)
+    assert not traj.pointwise
+    tb, _, tz, cross = velocity_zeros(traj)
+    got = p._position_ranges(traj, tb, tz, cross)
+    for g, w in zip(got, per_joint(traj, tb, tz, cross), strict=True):
+        assert np.array_equal(g, w)
