@@ -1014,6 +1014,31 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/problem/test_scale_back.py",),
         "a scale-back stops as soon as its kept motion is above the beat, bracket or not",
     ),
+    # --- the compiled RNEA over blocks of samples, the position ranges -------------
+    m(
+        "blocked_rnea_child_moment_regrouped",
+        "ptpopt/model/adjoint.py",
+        (
+            "        C[3 * B + b] = y0 + ry * x2 - rz * x1",
+            "        C[3 * B + b] = y0 + (ry * x2 - rz * x1)",
+        ),
+        ("tests/model/test_adjoint.py",),
+        "the blocked RNEA sums a child's moment in another order: right to 1e-16, not to the bit",
+    ),
+    m(
+        "blocked_rnea_last_block_short_by_one",
+        "ptpopt/model/adjoint.py",
+        ("        m = min(BLOCK, hi - s0)", "        m = min(BLOCK, hi - s0 - 1)"),
+        ("tests/model/test_adjoint.py",),
+        "the blocked RNEA leaves the last sample of a range that ends inside a block unwritten",
+    ),
+    m(
+        "position_ranges_read_the_first_joints_zeros",
+        "ptpopt/problem/reference.py",
+        ("                start = stop\n", "                start = start\n"),
+        ("tests/problem/test_position_bounds.py",),
+        "every joint's position range reads the first joint's velocity zeros",
+    ),
     # --- the RNEA's vector-Jacobian product and its consumers ---------------------
     m(
         "vjp_armature_dropped_from_its_gradient",
