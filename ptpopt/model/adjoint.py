@@ -139,8 +139,9 @@ def rnea_rows(
     """The torques of samples ``lo:hi`` into ``out[lo:hi]``, compiled, each array ``(S, n)``.
 
     The forward half of :func:`rnea_vjp` (:func:`_outward`, :func:`_inward`),
-    without the gradient: Pinocchio's RNEA to rounding (``tests/model``), at
-    about 0.4 us a ur5 or Panda sample on one thread. It releases the GIL, so
+    without the gradient, over blocks of samples (:func:`_rnea_loop`):
+    Pinocchio's RNEA to rounding (``tests/model``), at about 0.26-0.35 us a
+    ur5 or Panda sample on one thread. It releases the GIL, so
     threads can fill disjoint ranges of ``out`` at once. ``q``, ``v``, ``a``
     C-contiguous floats. Only where :func:`ptpopt._jit.enabled`; otherwise the
     caller asks Pinocchio (there is no numpy twin: Pinocchio is the reference).
