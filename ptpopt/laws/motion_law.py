@@ -129,9 +129,11 @@ class Trajectory:
     def pointwise(self) -> bool:
         """Whether :meth:`at_time` at a time gives the same bits whatever times come with it.
 
-        True for trapezoids and double trapezoids (their lobes, element by
-        element); a piecewise-linear law's basis products go through BLAS,
-        whose sums can depend on the batch in the last bit.
+        True where :meth:`at_time` evaluates lobes (every joint a trapezoid,
+        or a trapezoid plus a double trapezoid: only ``+ - * /``, ``min``,
+        ``max`` and comparisons, element by element). False otherwise, which
+        is conservative: a piecewise-linear law's basis products go through
+        BLAS, whose sums can move a last bit with the batch (measured).
         """
         return self._lobe_table is not None
 

@@ -42,6 +42,7 @@ inertia about it, ``m_i`` the mass::
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -147,7 +148,24 @@ def rnea_rows(
     caller asks Pinocchio (there is no numpy twin: Pinocchio is the reference).
     """
     model = (A.parent, A.rotation, A.origin, A.axis, A.mass, A.com, A.inertia, A.armature)
-    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi)
+    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi, _vector_math())
+
+
+@lru_cache(maxsize=1)
+def _vector_math() -> bool:
+    """Whether numba vectorises ``sin`` and ``cos`` (Intel's SVML): then the per-sample sweeps.
+
+    The blocked sweeps take each block's sines and cosines in a loop of their
+    own; with SVML, LLVM would vectorise it with SVML's functions (within an
+    ulp of libm's, not the same bits) in the vector lanes and libm's in the
+    remainder, so a sample's torque would depend on its place in its block,
+    hence on the range and the threads' split. Without SVML (the default
+    numba wheels, this project's machines) that loop stays libm's, call by
+    call, as in the per-sample sweeps.
+    """
+    from numba.core import config
+
+    return bool(config.USING_SVML)
 
 
 def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -308,7 +326,14 @@ _SN, _CS, _QD, _QDD, _NIN = 9, 10, 11, 12, 13
 
 
 def _rnea_loop(
-    model: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray, lo: int, hi: int
+    model: tuple,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    tau: np.ndarray,
+    lo: int,
+    hi: int,
+    per_sample: bool,
 ) -> None:
     """:func:`_vjp_loop`'s forward sweeps alone, samples ``lo:hi``, into ``tau`` (compiled).
 
@@ -321,9 +346,19 @@ def _rnea_loop(
     and writes another at constant offsets, which LLVM vectorises (the
     per-sample loop's scratch rows could alias; it ran scalar). Measured
     ``dev/bench/compiled_sample.py``: see ``docs/performance.md``.
+
+    ``per_sample``: the per-sample sweeps instead (:func:`_vector_math`).
     """
     parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
-    n = q.shape[1]
+    n = parent.shape[0]
+    if per_sample:
+        R = np.empty((n, 3, 3))
+        vec = np.empty((12, n, 3))
+        tmp = np.empty((3, 3))
+        for s in range(lo, hi):
+            _outward(s, model, q, v, a, R, vec, tmp)
+            _inward(s, model, a, R, vec, tmp, tau)
+        return
     W = np.empty(n * _NROW * BLOCK)
     IN = np.empty(_NIN * BLOCK)
     C = np.empty(6 * BLOCK)

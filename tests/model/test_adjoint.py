@@ -214,32 +214,41 @@ def test_compiled_torques_the_same_bits_on_one_thread_and_two(compiled):
         assert np.array_equal(r, runs[0])
 
 
-@pytest.mark.parametrize("arm", ["ur5", "panda", "tree", "chain7"])
-def test_blocked_torques_are_the_per_sample_sweeps_to_the_bit(arm, compiled, tmp_path):
+@pytest.mark.parametrize("arm", ["ur5", "panda", "tree", "chain3", "chain7", "chain12"])
+@pytest.mark.parametrize("per_sample", [False, True])
+def test_blocked_torques_are_the_per_sample_sweeps_to_the_bit(
+    arm, per_sample, compiled, tmp_path, monkeypatch
+):
     """``rnea_rows`` (blocks of samples) gives the per-sample sweeps' torques, bit for bit.
 
     The per-sample sweeps are ``_outward`` and ``_inward`` as ``rnea_vjp``
     runs them (its first output). Ranges start and end inside blocks, and
-    span one sample, one block, a block and one, many blocks; the inputs
-    include zeros, a signed zero and large values.
+    span one sample, none, a block and a few, several blocks; the inputs
+    include zeros, a signed zero and large values. The random chains' axes
+    are not aligned with their frames (no zero terms to hide a regrouped
+    sum). ``per_sample``: the fallback where numba would vectorise the sines
+    (``_vector_math``).
     """
+    monkeypatch.setattr(adjoint, "_vector_math", lambda: per_sample)
     if arm == "tree":
         model = pin.buildModelFromXML(TREE)
         model.armature[:] = [0.3, 0.1, 0.2]
-    elif arm == "chain7":
-        path = tmp_path / "chain7.urdf"
-        path.write_text(random_chain_urdf(7, seed=41))
+    elif arm.startswith("chain"):
+        n = int(arm[5:])
+        path = tmp_path / f"{arm}.urdf"
+        path.write_text(random_chain_urdf(n, seed=40 + n))
         model = ptpopt.load_robot(path, gravity=True).model
     else:
         model = ptpopt.load_robot(arm).model
     A = adjoint.arrays(model)
     n = A.parent.size
-    S = 3 * adjoint.BLOCK + 5
+    B = adjoint.BLOCK
+    S = 5 * B + 7
     q, v, a, lam = _samples(n, S=S, seed=17)
     q[0], v[1], a[2] = 0.0, -0.0, 0.0
     q[3] *= 40.0
     ref = adjoint.rnea_vjp(A, q, v, a, lam)[0]
-    bounds = [0, 1, 2, adjoint.BLOCK + 2, 2 * adjoint.BLOCK + 3, S]
+    bounds = [0, 1, 2, B + 2, B + 2, 2 * B + 3, S]
     out = np.full((S, n), np.nan)
     for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
         adjoint.rnea_rows(A, q, v, a, out, lo, hi)
