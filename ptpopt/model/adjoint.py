@@ -741,10 +741,7 @@ def _back_outward(s, model, v, R, vec, tmp, out):  # type: ignore[no-untyped-def
             accb[p, 2] += u[2]
 
 
-_compiled = compiler(
-    globals(),
-    "_vjp_loop",
-    "_rnea_loop",
+_HELPERS = (
     "_outward",
     "_inward",
     "_back_inward",
@@ -753,14 +750,7 @@ _compiled = compiler(
     "_in_block",
     "_axis_rotation",
     "_mat3",
-    inline=(
-        "_outward",
-        "_inward",
-        "_back_inward",
-        "_back_outward",
-        "_out_block",
-        "_in_block",
-        "_axis_rotation",
-        "_mat3",
-    ),
 )
+"""The sweeps' helpers, compiled into the loops that call them (inlined)."""
+
+_compiled = compiler(globals(), "_vjp_loop", "_rnea_loop", *_HELPERS, inline=_HELPERS)
