@@ -121,6 +121,24 @@ def _numba() -> Any:
     return numba
 
 
+@lru_cache(maxsize=1)
+def vector_math() -> bool:
+    """Whether numba vectorises math functions (``sin``, ``cos``, ``tanh``) with Intel's SVML.
+
+    The blocked loops (:func:`ptpopt.model.adjoint.rnea_rows`,
+    :func:`ptpopt.energy.fused.node_integrals`) call such functions in loops
+    over a block; with SVML, LLVM would vectorise them with SVML's functions
+    (within an ulp of libm's, not the same bits) in the vector lanes and
+    libm's in the remainder, so a sample's numbers would depend on its place
+    in its block, hence on the range and the threads' split. They then run
+    their per-sample or per-row loops instead. Without SVML (numba's wheels,
+    this project's machines) those loops call libm, one value at a time.
+    """
+    from numba.core import config
+
+    return bool(config.USING_SVML)
+
+
 def call(fn: Callable[..., Any], *args: Any) -> Any:
     """``fn(*args)`` for a compiled ``fn``, with a Ctrl-C kept a :class:`KeyboardInterrupt`.
 

@@ -1033,6 +1033,20 @@ MUTANTS: tuple[Mutant, ...] = (
         "the blocked RNEA leaves the last sample of a range that ends inside a block unwritten",
     ),
     m(
+        "blocked_integrand_copper_regrouped",
+        "ptpopt/energy/fused.py",
+        ("                    SC[b] += i * i * wn", "                    SC[b] += i * (i * wn)"),
+        ("tests/energy/test_fused.py",),
+        "the blocked integrand sums the copper loss in another order: right to 1e-16, not the bits",
+    ),
+    m(
+        "blocked_integrand_peaks_without_the_piece_ends",
+        "ptpopt/energy/fused.py",
+        ("    for g in (0, G1):\n", "    for g in (0,):\n"),
+        ("tests/energy/test_fused.py",),
+        "the blocked integrand's peaks leave out the interpolant at the piece's end",
+    ),
+    m(
         "position_ranges_read_the_first_joints_zeros",
         "ptpopt/problem/reference.py",
         ("                start = stop\n", "                start = start\n"),

@@ -8,7 +8,8 @@ In numpy that is some forty array operations per batch, each with its own
 overhead and temporary arrays; on the search's batches (a gradient's 11
 candidates: about 2,000 rows of 4 nodes) the operations cost more than the
 inverse dynamics they follow. :func:`node_integrals` does the same
-arithmetic in one loop over the rows, compiled by numba.
+arithmetic in one loop over the rows, compiled by numba, in blocks of
+:data:`ROWS` rows (:func:`_integrals_blocked`, the same numbers to the bit).
 
 Same model, same rule: the current and friction of
 :func:`~ptpopt.energy.electrical.motor_current`, the voltage of
@@ -35,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._jit import call, compiler, enabled
+from .._jit import call, compiler, enabled, vector_math
 from .._threads import SMALL_BATCH, MeasuredThreads, split, team_size
 from .quadrature import NEWTON_STEPS
 
@@ -96,7 +97,8 @@ def node_integrals(
         np.empty((R, nj, m)),
         np.empty((R, nj, 2)),
     )
-    loop = _compiled()["_integrals"]
+    # blocks of rows, unless numba would vectorise tanh with SVML (_jit.vector_math)
+    loop = _compiled()["_integrals" if vector_math() else "_integrals_blocked"]
 
     def fill(lo: int, hi: int) -> None:
         call(loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out, lo, hi)
@@ -418,6 +420,178 @@ def _integrals(
             bus[r] = _positive(busp, rule, steps, margin, work) * h
 
 
+ROWS = 16
+"""Rows per block of :func:`_integrals_blocked`."""
+
+
+def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, lo, hi):  # type: ignore[no-untyped-def]
+    """:func:`_integrals` over blocks of :data:`ROWS` rows, the block innermost (compiled).
+
+    The same operations in the same order for each row, so the same numbers
+    to the bit (``tests/energy/test_fused.py``); the loops over a block read
+    and write flat arrays at offsets that are constant multiples of the
+    block, which LLVM vectorises (a row's nodes, its sums, its peaks and its
+    positive part's Legendre coefficients). A row whose positive part is not
+    one-signed by its coefficients, or that holds a NaN, goes through
+    :func:`_positive` (and :func:`_peak`) itself.
+    """
+    friction, sigmoid, physical, shared = flags
+    w, to_grid = rule[0], rule[2]
+    m, nj = tau.shape[1], tau.shape[2]
+    G = rule[1].shape[0]
+    pos, copper, em, fric, bus, cur, volt, peak = out
+    RB = ROWS
+    TV = np.empty(m * RB)
+    VV = np.empty(m * RB)
+    CUR = np.empty(m * RB)
+    VOLT = np.empty(m * RB)
+    PW = np.empty(m * RB)
+    BUS = np.empty(m * RB)
+    CO = np.empty(m * RB)
+    SC = np.empty(RB)
+    SE = np.empty(RB)
+    SF = np.empty(RB)
+    H = np.empty(RB)
+    A = np.empty(RB)
+    Bv = np.empty(RB)
+    RES = np.empty(RB)
+    FLAG = np.empty(RB, dtype=np.bool_)
+    row = np.empty(m)
+    work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
+    at_rest = np.zeros(nj)
+    if friction and sigmoid:
+        for j in range(nj):
+            at_rest[j] = _sigmoid_at_rest(drive, j)
+    for r0 in range(lo, hi, RB):
+        mb = min(RB, hi - r0)
+        for b in range(mb):
+            H[b] = half[r0 + b]
+        for k in range(m * RB):
+            BUS[k] = 0.0
+        for j in range(nj):
+            c_fwd, c_back, ra, kv = drive[0, j], drive[1, j], drive[2, j], drive[3, j]
+            rest_j = at_rest[j]
+            for n in range(m):
+                for b in range(mb):
+                    TV[n * RB + b] = tau[r0 + b, n, j]
+                    VV[n * RB + b] = vel[r0 + b, n, j]
+            for b in range(mb):
+                SC[b] = 0.0
+                SE[b] = 0.0
+                SF[b] = 0.0
+            for n in range(m):
+                wn = w[n]
+                for b in range(mb):
+                    v = VV[n * RB + b]
+                    tf = _friction(v, drive, j, sigmoid, rest_j) if friction else 0.0
+                    total = TV[n * RB + b] + tf
+                    c = c_back if physical and not total * v >= 0 else c_fwd
+                    i = total * c
+                    emf = v * kv
+                    u = ra * i + emf
+                    CUR[n * RB + b] = i
+                    VOLT[n * RB + b] = u
+                    PW[n * RB + b] = u * i
+                    BUS[n * RB + b] += u * i
+                    SC[b] += i * i * wn
+                    SE[b] += emf * i * wn
+                    SF[b] += v * kv * tf * c * wn
+            for b in range(mb):
+                r = r0 + b
+                for n in range(m):
+                    cur[r, j, n] = CUR[n * RB + b]
+                    volt[r, j, n] = VOLT[n * RB + b]
+                h = H[b]
+                copper[r, j] = SC[b] * h * ra
+                em[r, j] = SE[b] * h
+                fric[r, j] = SF[b] * h
+            _peaks(CUR, mb, m, to_grid, A, FLAG, row, RES)
+            for b in range(mb):
+                peak[r0 + b, j, 0] = A[b]
+            _peaks(VOLT, mb, m, to_grid, A, FLAG, row, RES)
+            for b in range(mb):
+                peak[r0 + b, j, 1] = A[b]
+            _positives(PW, mb, m, rule, steps, margin, work, CO, A, Bv, RES, FLAG, row)
+            for b in range(mb):
+                pos[r0 + b, j] = RES[b] * H[b]
+        if shared:
+            _positives(BUS, mb, m, rule, steps, margin, work, CO, A, Bv, RES, FLAG, row)
+            for b in range(mb):
+                bus[r0 + b] = RES[b] * H[b]
+
+
+def _peaks(X, mb, m, to_grid, PK, NANF, row, S):  # type: ignore[no-untyped-def]
+    # _peak of each row of the block (a row with a NaN through _peak itself)
+    RB = ROWS
+    G1 = to_grid.shape[1] - 1
+    for b in range(mb):
+        PK[b] = 0.0
+        NANF[b] = False
+    for n in range(m):
+        for b in range(mb):
+            x = X[n * RB + b]
+            NANF[b] = NANF[b] or x != x
+            PK[b] = max(PK[b], abs(x))
+    for g in (0, G1):
+        for b in range(mb):
+            S[b] = 0.0
+        for k in range(m):
+            t = to_grid[k, g]
+            for b in range(mb):
+                S[b] += X[k * RB + b] * t
+        for b in range(mb):
+            PK[b] = max(PK[b], abs(S[b]))
+    for b in range(mb):
+        if NANF[b]:
+            for n in range(m):
+                row[n] = X[n * RB + b]
+            PK[b] = _peak(row, to_grid)
+
+
+def _positives(P, mb, m, rule, steps, margin, work, CO, REST, SUMW, RES, SLOW, row):  # type: ignore[no-untyped-def]
+    # _positive of each row of the block: the one-signed rows here, the others through it
+    RB = ROWS
+    w, to_coef = rule[0], rule[4]
+    for b in range(mb):
+        SLOW[b] = False
+    for n in range(m):
+        for b in range(mb):
+            x = P[n * RB + b]
+            SLOW[b] = SLOW[b] or x != x
+    for i in range(m):
+        for b in range(mb):
+            CO[i * RB + b] = 0.0
+        for k in range(m):
+            t = to_coef[k, i]
+            for b in range(mb):
+                CO[i * RB + b] += P[k * RB + b] * t
+    for b in range(mb):
+        REST[b] = 0.0
+        SUMW[b] = 0.0
+    for i in range(1, m):
+        for b in range(mb):
+            REST[b] += abs(CO[i * RB + b])
+    for k in range(m):
+        t = w[k]
+        for b in range(mb):
+            SUMW[b] += P[k * RB + b] * t
+    for b in range(mb):
+        c0 = CO[b]
+        rest = REST[b]
+        if SLOW[b]:
+            pass
+        elif c0 - rest > margin * rest:
+            RES[b] = SUMW[b]
+        elif c0 + rest < -margin * rest:
+            RES[b] = 0.0
+        else:
+            SLOW[b] = True
+        if SLOW[b]:
+            for n in range(m):
+                row[n] = P[n * RB + b]
+            RES[b] = _positive(row, rule, steps, margin, work)
+
+
 _HELPERS = (
     "_legval",
     "_root",
@@ -426,7 +600,11 @@ _HELPERS = (
     "_friction",
     "_sigmoid_at_rest",
     "_peak",
+    "_peaks",
+    "_positives",
 )
 """The integrand's helpers, compiled into it (inlined)."""
 
-_compiled = compiler(globals(), *_HELPERS, "_integrals", "_sums", inline=_HELPERS)
+_compiled = compiler(
+    globals(), *_HELPERS, "_integrals", "_integrals_blocked", "_sums", inline=_HELPERS
+)

@@ -42,12 +42,11 @@ inertia about it, ``m_i`` the mass::
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
-from .._jit import call, compiler, enabled
+from .._jit import call, compiler, enabled, vector_math
 
 _AXES = {
     "JointModelRX": (1.0, 0.0, 0.0),
@@ -148,24 +147,7 @@ def rnea_rows(
     caller asks Pinocchio (there is no numpy twin: Pinocchio is the reference).
     """
     model = (A.parent, A.rotation, A.origin, A.axis, A.mass, A.com, A.inertia, A.armature)
-    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi, _vector_math())
-
-
-@lru_cache(maxsize=1)
-def _vector_math() -> bool:
-    """Whether numba vectorises ``sin`` and ``cos`` (Intel's SVML): then the per-sample sweeps.
-
-    The blocked sweeps take each block's sines and cosines in a loop of their
-    own; with SVML, LLVM would vectorise it with SVML's functions (within an
-    ulp of libm's, not the same bits) in the vector lanes and libm's in the
-    remainder, so a sample's torque would depend on its place in its block,
-    hence on the range and the threads' split. Without SVML (the default
-    numba wheels, this project's machines) that loop stays libm's, call by
-    call, as in the per-sample sweeps.
-    """
-    from numba.core import config
-
-    return bool(config.USING_SVML)
+    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi, vector_math())
 
 
 def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -347,7 +329,7 @@ def _rnea_loop(
     per-sample loop's scratch rows could alias; it ran scalar). Measured
     ``dev/bench/compiled_sample.py``: see ``docs/performance.md``.
 
-    ``per_sample``: the per-sample sweeps instead (:func:`_vector_math`).
+    ``per_sample``: the per-sample sweeps instead (:func:`ptpopt._jit.vector_math`).
     """
     parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
     n = parent.shape[0]

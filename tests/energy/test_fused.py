@@ -136,6 +136,74 @@ def test_search_energies_are_the_reported_energies(monkeypatch, arm: str) -> Non
         assert batched[k] == pytest.approx(reported, rel=1e-6), k
 
 
+def _node_integrals_both(monkeypatch, tau, vel, half, Q, drv, model):
+    """:func:`fused.node_integrals` row by row (``_integrals``) and over blocks of rows."""
+    out = []
+    for per_row in (True, False):
+        monkeypatch.setattr(fused_module, "vector_math", lambda per_row=per_row: per_row)
+        out.append(fused_module.node_integrals(tau, vel, half, Q, drv, model))
+    return out
+
+
+@pytest.mark.parametrize("nodes", [2, 4, 8])
+def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
+    monkeypatch, chain_factory, nodes: int
+) -> None:
+    """Every output of the integrand over blocks of rows is the row-by-row one, bit for bit.
+
+    The ur5 and the Panda, a random chain with viscous and Coulomb friction
+    and Gaz's sigmoid, every gearbox and bus; rows whose power changes sign
+    (the roots) or not, speeds through zero, row counts that end inside a
+    block, and rows with a NaN or an infinity.
+    """
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    robots = [
+        ptpopt.load_robot("ur5"),
+        ptpopt.load_robot("panda"),
+        with_friction(chain_factory(5, 7), b=0.3, c=0.8, sigmoid=(0.4, 30.0, 0.05)),
+    ]
+    models = [
+        EnergyModel(),
+        EnergyModel(gearbox="physical"),
+        EnergyModel(bus="shared"),
+        EnergyModel(bus="shared", gearbox="physical", recovery=0.5),
+    ]
+    Q = quadrature(nodes)
+    rng = np.random.default_rng(nodes)
+    signs = 0
+    for robot in robots:
+        drv = DriveArrays.of(robot)
+        nj = robot.n_joints
+        for K, P in ((1, 7), (3, 16), (5, 37)):
+            scale = rng.uniform(0.1, 30.0, nj)
+            tau = rng.normal(size=(K, P, nodes, nj)) * scale
+            vel = rng.normal(size=(K, P, nodes, nj)) * rng.uniform(0.05, 2.0, nj)
+            vel[0, 0, 0, 0] = 0.0
+            vel[0, 1, :, 1] = -0.0
+            tau[-1, 2, 0, 0] = np.nan
+            vel[-1, 3, 1, 1] = np.inf
+            half = rng.uniform(1e-3, 0.1, (K, P))
+            for model in models:
+                a, b = _node_integrals_both(monkeypatch, tau, vel, half, Q, drv, model)
+                assert a.keys() == b.keys()
+                for key in a:
+                    x, y = a[key], b[key]
+                    if x is None:
+                        assert y is None
+                        continue
+                    for xs, ys in zip(
+                        x if key == "node_peaks" else (x,),
+                        y if key == "node_peaks" else (y,),
+                        strict=True,
+                    ):
+                        assert np.array_equal(
+                            np.asarray(xs).view(np.int64), np.asarray(ys).view(np.int64)
+                        ), (robot.name, K, P, model, key)
+                power = a["cur"] * a["volt"]
+                signs += int(((power.min(axis=-1) < 0) & (power.max(axis=-1) > 0)).sum())
+    assert signs > 100  # the rows through the roots were exercised
+
+
 def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> None:
     """The rows split over two threads (each row alone): every output equal to one thread's."""
     from ptpopt import _threads

@@ -227,9 +227,9 @@ def test_blocked_torques_are_the_per_sample_sweeps_to_the_bit(
     include zeros, a signed zero and large values. The random chains' axes
     are not aligned with their frames (no zero terms to hide a regrouped
     sum). ``per_sample``: the fallback where numba would vectorise the sines
-    (``_vector_math``).
+    (``ptpopt._jit.vector_math``).
     """
-    monkeypatch.setattr(adjoint, "_vector_math", lambda: per_sample)
+    monkeypatch.setattr(adjoint, "vector_math", lambda: per_sample)
     if arm == "tree":
         model = pin.buildModelFromXML(TREE)
         model.armature[:] = [0.3, 0.1, 0.2]
