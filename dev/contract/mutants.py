@@ -1035,7 +1035,10 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "blocked_integrand_copper_regrouped",
         "ptpopt/energy/fused.py",
-        ("                    SC[b] += i * i * wn", "                    SC[b] += i * (i * wn)"),
+        (
+            "                        SC[b] += i * i * wn",
+            "                        SC[b] += i * (i * wn)",
+        ),
         ("tests/energy/test_fused.py",),
         "the blocked integrand sums the copper loss in another order: right to 1e-16, not the bits",
     ),

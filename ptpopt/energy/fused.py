@@ -468,56 +468,60 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
             H[b] = half[r0 + b]
         for k in range(m * RB):
             BUS[k] = 0.0
-        for j in range(nj):
-            c_fwd, c_back, ra, kv = drive[0, j], drive[1, j], drive[2, j], drive[3, j]
-            rest_j = at_rest[j]
-            for n in range(m):
-                for b in range(mb):
-                    TV[n * RB + b] = tau[r0 + b, n, j]
-                    VV[n * RB + b] = vel[r0 + b, n, j]
-            for b in range(mb):
-                SC[b] = 0.0
-                SE[b] = 0.0
-                SF[b] = 0.0
-            for n in range(m):
-                wn = w[n]
-                for b in range(mb):
-                    v = VV[n * RB + b]
-                    tf = _friction(v, drive, j, sigmoid, rest_j) if friction else 0.0
-                    total = TV[n * RB + b] + tf
-                    c = c_back if physical and not total * v >= 0 else c_fwd
-                    i = total * c
-                    emf = v * kv
-                    u = ra * i + emf
-                    CUR[n * RB + b] = i
-                    VOLT[n * RB + b] = u
-                    PW[n * RB + b] = u * i
-                    BUS[n * RB + b] += u * i
-                    SC[b] += i * i * wn
-                    SE[b] += emf * i * wn
-                    SF[b] += v * kv * tf * c * wn
-            for b in range(mb):
-                r = r0 + b
+        # the joints, then (shared bus) the bus: one site each for _peaks and _positives,
+        # which are inlined with the row-by-row helpers (half the code numba compiles)
+        for j in range(nj + 1):
+            if j == nj and not shared:
+                break
+            if j < nj:
+                c_fwd, c_back, ra, kv = drive[0, j], drive[1, j], drive[2, j], drive[3, j]
+                rest_j = at_rest[j]
                 for n in range(m):
-                    cur[r, j, n] = CUR[n * RB + b]
-                    volt[r, j, n] = VOLT[n * RB + b]
-                h = H[b]
-                copper[r, j] = SC[b] * h * ra
-                em[r, j] = SE[b] * h
-                fric[r, j] = SF[b] * h
-            _peaks(CUR, mb, m, to_grid, A, FLAG, row, RES)
-            for b in range(mb):
-                peak[r0 + b, j, 0] = A[b]
-            _peaks(VOLT, mb, m, to_grid, A, FLAG, row, RES)
-            for b in range(mb):
-                peak[r0 + b, j, 1] = A[b]
-            _positives(PW, mb, m, rule, steps, margin, work, CO, A, Bv, RES, FLAG, row)
-            for b in range(mb):
-                pos[r0 + b, j] = RES[b] * H[b]
-        if shared:
-            _positives(BUS, mb, m, rule, steps, margin, work, CO, A, Bv, RES, FLAG, row)
-            for b in range(mb):
-                bus[r0 + b] = RES[b] * H[b]
+                    for b in range(mb):
+                        TV[n * RB + b] = tau[r0 + b, n, j]
+                        VV[n * RB + b] = vel[r0 + b, n, j]
+                for b in range(mb):
+                    SC[b] = 0.0
+                    SE[b] = 0.0
+                    SF[b] = 0.0
+                for n in range(m):
+                    wn = w[n]
+                    for b in range(mb):
+                        v = VV[n * RB + b]
+                        tf = _friction(v, drive, j, sigmoid, rest_j) if friction else 0.0
+                        total = TV[n * RB + b] + tf
+                        c = c_back if physical and not total * v >= 0 else c_fwd
+                        i = total * c
+                        emf = v * kv
+                        u = ra * i + emf
+                        CUR[n * RB + b] = i
+                        VOLT[n * RB + b] = u
+                        PW[n * RB + b] = u * i
+                        BUS[n * RB + b] += u * i
+                        SC[b] += i * i * wn
+                        SE[b] += emf * i * wn
+                        SF[b] += v * kv * tf * c * wn
+                for b in range(mb):
+                    r = r0 + b
+                    for n in range(m):
+                        cur[r, j, n] = CUR[n * RB + b]
+                        volt[r, j, n] = VOLT[n * RB + b]
+                    h = H[b]
+                    copper[r, j] = SC[b] * h * ra
+                    em[r, j] = SE[b] * h
+                    fric[r, j] = SF[b] * h
+                for kind in range(2):
+                    _peaks(CUR if kind == 0 else VOLT, mb, m, to_grid, A, FLAG, row, RES)
+                    for b in range(mb):
+                        peak[r0 + b, j, kind] = A[b]
+            src = PW if j < nj else BUS
+            _positives(src, mb, m, rule, steps, margin, work, CO, A, Bv, RES, FLAG, row)
+            if j < nj:
+                for b in range(mb):
+                    pos[r0 + b, j] = RES[b] * H[b]
+            else:
+                for b in range(mb):
+                    bus[r0 + b] = RES[b] * H[b]
 
 
 def _peaks(X, mb, m, to_grid, PK, NANF, row, S):  # type: ignore[no-untyped-def]

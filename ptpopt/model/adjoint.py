@@ -139,7 +139,7 @@ def rnea_rows(
     """The torques of samples ``lo:hi`` into ``out[lo:hi]``, compiled, each array ``(S, n)``.
 
     The forward half of :func:`rnea_vjp` (:func:`_outward`, :func:`_inward`),
-    without the gradient, over blocks of samples (:func:`_rnea_loop`):
+    without the gradient, over blocks of samples (:func:`_rnea_blocked`):
     Pinocchio's RNEA to rounding (``tests/model``), at about 0.26-0.35 us a
     ur5 or Panda sample on one thread. It releases the GIL, so
     threads can fill disjoint ranges of ``out`` at once. ``q``, ``v``, ``a``
@@ -147,7 +147,9 @@ def rnea_rows(
     caller asks Pinocchio (there is no numpy twin: Pinocchio is the reference).
     """
     model = (A.parent, A.rotation, A.origin, A.axis, A.mass, A.com, A.inertia, A.armature)
-    call(_compiled()["_rnea_loop"], (*model, A.base_acc), q, v, a, out, lo, hi, vector_math())
+    # blocks of samples, unless numba would vectorise their sines with SVML (vector_math)
+    loop = _compiled()["_rnea_loop" if vector_math() else "_rnea_blocked"]
+    call(loop, (*model, A.base_acc), q, v, a, out, lo, hi)
 
 
 def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -308,39 +310,36 @@ _SN, _CS, _QD, _QDD, _NIN = 9, 10, 11, 12, 13
 
 
 def _rnea_loop(
-    model: tuple,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    tau: np.ndarray,
-    lo: int,
-    hi: int,
-    per_sample: bool,
+    model: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray, lo: int, hi: int
 ) -> None:
     """:func:`_vjp_loop`'s forward sweeps alone, samples ``lo:hi``, into ``tau`` (compiled).
 
     ``model``: the :class:`ModelArrays` fields as a tuple, in their order.
+    Sample by sample; :func:`_rnea_blocked` is the same over blocks of samples.
+    """
+    n = model[0].shape[0]
+    R = np.empty((n, 3, 3))
+    vec = np.empty((12, n, 3))
+    tmp = np.empty((3, 3))
+    for s in range(lo, hi):
+        _outward(s, model, q, v, a, R, vec, tmp)
+        _inward(s, model, a, R, vec, tmp, tau)
+
+
+def _rnea_blocked(
+    model: tuple, q: np.ndarray, v: np.ndarray, a: np.ndarray, tau: np.ndarray, lo: int, hi: int
+) -> None:
+    """:func:`_rnea_loop` over blocks of :data:`BLOCK` samples, the same torques (compiled).
 
     The same operations as :func:`_outward` and :func:`_inward`, in the same
-    order for each sample, so the same torques to the bit
-    (``tests/model/test_adjoint.py``), but run over blocks of :data:`BLOCK`
-    samples with the block innermost: each inner loop reads one flat array
-    and writes another at constant offsets, which LLVM vectorises (the
-    per-sample loop's scratch rows could alias; it ran scalar). Measured
-    ``dev/bench/compiled_sample.py``: see ``docs/performance.md``.
-
-    ``per_sample``: the per-sample sweeps instead (:func:`ptpopt._jit.vector_math`).
+    order for each sample (``tests/model/test_adjoint.py``), but with the
+    block innermost: each inner loop reads one flat array and writes another
+    at constant offsets, which LLVM vectorises (the per-sample loop's scratch
+    rows could alias; it ran scalar). Measured ``dev/bench/compiled_sample.py``:
+    see ``docs/performance.md``.
     """
     parent, rotation, origin, axis, mass, com, inertia, armature, base_acc = model
     n = parent.shape[0]
-    if per_sample:
-        R = np.empty((n, 3, 3))
-        vec = np.empty((12, n, 3))
-        tmp = np.empty((3, 3))
-        for s in range(lo, hi):
-            _outward(s, model, q, v, a, R, vec, tmp)
-            _inward(s, model, a, R, vec, tmp, tau)
-        return
     W = np.empty(n * _NROW * BLOCK)
     IN = np.empty(_NIN * BLOCK)
     C = np.empty(6 * BLOCK)
@@ -735,4 +734,6 @@ _HELPERS = (
 )
 """The sweeps' helpers, compiled into the loops that call them (inlined)."""
 
-_compiled = compiler(globals(), "_vjp_loop", "_rnea_loop", *_HELPERS, inline=_HELPERS)
+_compiled = compiler(
+    globals(), "_vjp_loop", "_rnea_loop", "_rnea_blocked", *_HELPERS, inline=_HELPERS
+)
