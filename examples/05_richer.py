@@ -7,7 +7,7 @@ reference energy, the paper's double-trapezoid optimum
 reshaped, the direct-transcription bounds (variants a and b), the share of
 the available saving each captures, and the wall times.
 
-Run: ``python examples/05_richer.py [--knots 16] [--nodes 120] [--no-bound]``.
+Run: ``python examples/05_richer.py [--knots 16] [--nodes 120] [--no-bound] [--no-warm-up]``.
 """
 
 from __future__ import annotations
@@ -24,8 +24,14 @@ def main() -> None:
     ap.add_argument("--knots", type=int, default=DEFAULT_KNOTS, help="uniform interior knots")
     ap.add_argument("--nodes", type=int, default=120, help="finest mesh of the bounds")
     ap.add_argument("--no-bound", action="store_true", help="skip the bounds (no casadi)")
+    ap.add_argument(
+        "--no-warm-up",
+        action="store_true",
+        help="no untimed first run (the times then include imports and caches)",
+    )
     args = ap.parse_args()
-    compare_laws("piecewise-linear", knots=args.knots, bound=False)  # warm-up: imports, caches
+    if not args.no_warm_up:
+        compare_laws("piecewise-linear", knots=args.knots, bound=False)  # imports, caches
     print(
         compare_laws(
             "piecewise-linear", knots=args.knots, bound=not args.no_bound, bound_nodes=args.nodes

@@ -48,7 +48,8 @@ def test_bound_example_runs():
 
 def test_richer_example_runs():
     require("casadi")  # the bounds' solver
-    text = run(str(EXAMPLES / "05_richer.py"), "--knots", "4", "--nodes", "20")  # ~25 s
+    # the untimed warm-up run of the laws is left out: it doubled this test's time
+    text = run(str(EXAMPLES / "05_richer.py"), "--knots", "4", "--nodes", "20", "--no-warm-up")
     assert "E_piec" in text and all(f"({c})" in text for c in "abcd")
 
 
