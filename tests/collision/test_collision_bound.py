@@ -178,23 +178,42 @@ def test_reference_closer_than_the_clearance_is_status_3() -> None:
     assert "reference" in res.message and f"{clearance:g} m" in res.message
 
 
-def _dense_min_distance(robot, traj, step: float) -> tuple[float, float]:
-    """Smallest distance over samples ``step`` apart: a loop of our own over Pinocchio/coal."""
+def _dense_min_distance(robot, traj, step: float, coarse: float = 1e-3) -> tuple[float, float]:
+    """Smallest distance over samples ``step`` apart: a loop of our own over Pinocchio/coal.
+
+    Sampled every ``coarse`` first; then every ``step`` inside each coarse
+    interval that could hold the minimum: one whose lower end value is within
+    twice the largest change between coarse neighbours of the coarse minimum
+    (a dip inside an interval falls at most about half that change below its
+    ends, at the rates seen on the coarse grid). Every other interval lies
+    higher than that margin, so skipping it cannot hide the minimum.
+    """
     checker = CollisionChecker(robot)  # a fresh one: its pairs, not the cached checker
     model, geom = robot.model, checker._geom
     data, gdata = model.createData(), geom.createData()
     for req in gdata.distanceRequests:
         req.enable_signed_distance = True
-    t = np.arange(0.0, traj.duration + step / 2, step)
-    t[-1] = min(t[-1], traj.duration)
-    Q = traj.at_time(t)[0]
-    worst, t_worst = math.inf, 0.0
     results = gdata.distanceResults
-    for ti, q in zip(t, Q):
-        k = pin.computeDistances(model, data, geom, gdata, q)
-        d = results[k].min_distance
-        if d < worst:
-            worst, t_worst = d, float(ti)
+
+    def distances(t: np.ndarray) -> np.ndarray:
+        out = np.empty(t.size)
+        for i, q in enumerate(traj.at_time(t)[0]):
+            out[i] = results[pin.computeDistances(model, data, geom, gdata, q)].min_distance
+        return out
+
+    tc = np.linspace(0.0, traj.duration, max(2, math.ceil(traj.duration / coarse) + 1))
+    dc = distances(tc)
+    margin = 2.0 * float(np.max(np.abs(np.diff(dc))))
+    k = int(np.argmin(dc))
+    worst, t_worst = float(dc[k]), float(tc[k])
+    low = np.minimum(dc[:-1], dc[1:])
+    windows = np.flatnonzero(low <= worst + margin)
+    for i in windows:
+        t = np.arange(tc[i], tc[i + 1], step)
+        d = distances(t)
+        j = int(np.argmin(d))
+        if d[j] < worst:
+            worst, t_worst = float(d[j]), float(t[j])
     return worst, t_worst
 
 
