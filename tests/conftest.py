@@ -6,6 +6,7 @@ import contextlib
 import importlib
 import os
 import shutil
+import signal
 
 import numpy as np
 import pytest
@@ -20,6 +21,14 @@ from ptpopt.paper import GOAL_XY, START_XY
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):  # (any value: derandomised examples never hurt)
     settings.load_profile("ci")
+
+# A suite started as a background job of a non-interactive shell (`pytest &`)
+# inherits SIGINT ignored: Python then installs no KeyboardInterrupt handler,
+# and the processes the tests start ignore Ctrl-C too, which the interrupt
+# tests (tests/test_interrupt.py) send. Python's own default is what a
+# terminal run has.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def in_ci() -> bool:
