@@ -151,16 +151,21 @@ def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
 ) -> None:
     """Every output of the integrand over blocks of rows is the row-by-row one, bit for bit.
 
-    The ur5 and the Panda, a random chain with viscous and Coulomb friction
-    and Gaz's sigmoid, every gearbox and bus; rows whose power changes sign
-    (the roots) or not, speeds through zero, row counts that end inside a
-    block, and rows with a NaN or an infinity.
+    The ur5 and the Panda, random chains with viscous and Coulomb friction
+    with and without Gaz's sigmoid, every gearbox and bus; rows whose power
+    changes sign (the roots) or not, speeds through zero, row counts that end
+    inside a block, and rows with a NaN or an infinity. Not held: which NaN
+    (its sign bit) a sum gives where an input NaN meets one the CPU makes
+    (inf - inf), since the compiler may swap an addition's operands (found by
+    review: 41 of 192 fuzzed cases of 0, inf and NaN inputs, all NaN against
+    NaN in the copper, electromechanical and friction sums).
     """
     monkeypatch.setenv(_jit.JIT_ENV, "1")
     robots = [
         ptpopt.load_robot("ur5"),
         ptpopt.load_robot("panda"),
         with_friction(chain_factory(5, 7), b=0.3, c=0.8, sigmoid=(0.4, 30.0, 0.05)),
+        with_friction(chain_factory(4, 9), b=0.2, c=0.5),  # Coulomb's sign, no sigmoid
     ]
     models = [
         EnergyModel(),
