@@ -2,7 +2,7 @@
 
 Prints, as float hex, the energies, ``T``, the law parameters ``x``, ``nfev``,
 the clearance and the friction losses of: the README's 2R move (the paper's
-law and the piecewise-linear fast search), the paper's four cases, the
+law and the piecewise-linear fast and thorough searches), the paper's four cases, the
 README's UR5 move (both laws), two seeded Panda moves (bundled friction), and
 one ``energy()`` breakdown. About a minute on 2 cores.
 
@@ -49,6 +49,8 @@ def main() -> None:
     qs, qg = (ptpopt.planar_ik(rob, xy, "righty") for xy in ((0.3, 0.0), (0.0, 0.4)))
     show("2r-readme", optimize(rob, qs, qg))
     show("2r-pl-fast", optimize(rob, qs, qg, **fast))
+    # the thorough search's SQP runs the numpy gradient (ptpopt.model.adjoint._vjp_numpy)
+    show("2r-pl-thorough", optimize(rob, qs, qg, law="piecewise-linear"))
     for case, _robot, res in run_paper():
         show(f"paper-{case}", res)
     ur5 = load_robot("ur5")

@@ -153,14 +153,23 @@ def rnea_rows(
 
 
 def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.stack(
-        [
-            x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1],
-            x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2],
-            x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0],
-        ],
-        axis=1,
-    )
+    """Row by row ``x × y`` of ``(S, 3)`` arrays (either may be one ``(3,)`` vector).
+
+    The same products and differences as ``np.cross`` (so the same bits),
+    written into one array: no ``np.stack`` and no broadcast copies, which
+    made this the numpy gradient's largest cost.
+    """
+    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    o0, o1, o2 = out[..., 0], out[..., 1], out[..., 2]
+    np.multiply(x1, y2, out=o0)
+    np.subtract(o0, x2 * y1, out=o0)
+    np.multiply(x2, y0, out=o1)
+    np.subtract(o1, x0 * y2, out=o1)
+    np.multiply(x0, y1, out=o2)
+    np.subtract(o2, x1 * y0, out=o2)
+    return out
 
 
 def _joint_rotations(A: ModelArrays, q: np.ndarray) -> np.ndarray:
@@ -191,35 +200,35 @@ def _vjp_numpy(
         z, r, cm, Ic = A.axis[i], A.origin[i], A.com[i], A.inertia[i]
         om_p, dom_p = (om[p], dom[p]) if p >= 0 else (zero, zero)
         acc_p = acc[p] if p >= 0 else np.broadcast_to(A.base_acc, (S, 3))
-        rr = np.broadcast_to(r, (S, 3))
+        rr = r
         w[i] = T(i, om_p)
         om[i] = w[i] + z * v[:, i, None]
-        dom[i] = T(i, dom_p) + _cross(w[i], np.broadcast_to(z, (S, 3))) * v[:, i, None]
+        dom[i] = T(i, dom_p) + _cross(w[i], z) * v[:, i, None]
         dom[i] = dom[i] + z * a[:, i, None]
         acc[i] = T(i, _cross(dom_p, rr) + _cross(om_p, _cross(om_p, rr)) + acc_p)
-        cc = np.broadcast_to(cm, (S, 3))
+        cc = cm
         F[i] = A.mass[i] * (_cross(dom[i], cc) + _cross(om[i], _cross(om[i], cc)) + acc[i])
         N[i] = dom[i] @ Ic.T + _cross(om[i], om[i] @ Ic.T)
     f, nn = [zero.copy() for _ in range(n)], [zero.copy() for _ in range(n)]
     for i in range(n - 1, -1, -1):
-        cc = np.broadcast_to(A.com[i], (S, 3))
+        cc = A.com[i]
         f[i] = F[i] + f[i]
         nn[i] = N[i] + _cross(cc, F[i]) + nn[i]
         p = A.parent[i]
         if p >= 0:
             Rf = M(i, f[i])
             f[p] = f[p] + Rf
-            nn[p] = nn[p] + M(i, nn[i]) + _cross(np.broadcast_to(A.origin[i], (S, 3)), Rf)
+            nn[p] = nn[p] + M(i, nn[i]) + _cross(A.origin[i], Rf)
     tau = np.stack([nn[i] @ A.axis[i] for i in range(n)], axis=1) + a * A.armature
     gq, gv = np.zeros((S, n)), np.zeros((S, n))
     ga = lam * A.armature
     # reverse of the inward sweep: root to leaves
     fb, nb = [zero] * n, [zero] * n
     for i in range(n):
-        z = np.broadcast_to(A.axis[i], (S, 3))
+        z = A.axis[i]
         p = A.parent[i]
         if p >= 0:
-            af = T(i, fb[p] + _cross(nb[p], np.broadcast_to(A.origin[i], (S, 3))))
+            af = T(i, fb[p] + _cross(nb[p], A.origin[i]))
             an = T(i, nb[p])
             gq[:, i] += np.sum(z * (_cross(f[i], af) + _cross(nn[i], an)), axis=1)
         else:
@@ -229,8 +238,8 @@ def _vjp_numpy(
     # reverse of the outward sweep: leaves to root
     omb, domb, accb = ([zero.copy() for _ in range(n)] for _ in range(3))
     for i in range(n - 1, -1, -1):
-        z = np.broadcast_to(A.axis[i], (S, 3))
-        cc = np.broadcast_to(A.com[i], (S, 3))
+        z = A.axis[i]
+        cc = A.com[i]
         Ic = A.inertia[i]
         Fb = fb[i] + _cross(nb[i], cc)
         Nb = nb[i]
@@ -253,7 +262,7 @@ def _vjp_numpy(
             axis=1,
         )
         if p >= 0:
-            rr = np.broadcast_to(A.origin[i], (S, 3))
+            rr = A.origin[i]
             omb[p] = (
                 omb[p] + M(i, wb) + _cross(_cross(om[p], rr), ub) + _cross(rr, _cross(ub, om[p]))
             )
