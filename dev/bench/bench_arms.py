@@ -116,19 +116,29 @@ LAWS = ("double-trapezoid", "double-trapezoid-exact", "piecewise-linear", "piece
 thorough search, its fast search."""
 
 
-def law_keywords(law: str) -> dict[str, Any]:
-    """The keywords of :func:`ptpopt.optimize` for ``--law``."""
+def law_keywords(law: str, polish_starts: int | None = None) -> dict[str, Any]:
+    """The keywords of :func:`ptpopt.optimize` for ``--law`` (and ``--polish-starts``)."""
     from ptpopt.optimize import DoubleTrapezoidOptions, PiecewiseLinearOptions
 
+    planner = DoubleTrapezoidOptions(polish_starts=polish_starts)
     if law == "piecewise-linear-fast":
         return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
     if law == "double-trapezoid-exact":
-        return {"law": "double-trapezoid", "law_options": DoubleTrapezoidOptions(gradient="exact")}
-    return {"law": law}
+        planner = DoubleTrapezoidOptions(gradient="exact", polish_starts=polish_starts)
+    if polish_starts is None and law != "double-trapezoid-exact":
+        return {"law": law}  # each law's own defaults
+    if law == "piecewise-linear":
+        return {"law": law, "law_options": PiecewiseLinearOptions(planner=planner)}
+    return {"law": "double-trapezoid", "law_options": planner}
 
 
 def bench_arm(
-    name: str, moves: int, seed: int, tmp: Path, law: str = "double-trapezoid"
+    name: str,
+    moves: int,
+    seed: int,
+    tmp: Path,
+    law: str = "double-trapezoid",
+    polish_starts: int | None = None,
 ) -> dict[str, Any]:
     """Optimise ``moves`` random moves of one arm; per-move records and summary."""
     robot = robot_for(name, tmp)
@@ -136,7 +146,7 @@ def bench_arm(
     vjp_ratio = vjp_sample_cost(robot) / per_sample  # a VJP sample in RNEA samples' time
     fwd_ratio = compiled_sample_cost(robot) / per_sample  # a compiled sample, the same
     records = []
-    kw = law_keywords(law)
+    kw = law_keywords(law, polish_starts)
     if law not in LAWS[:2]:
         optimize(robot, *random_moves(robot, 1, seed)[0], **kw)  # warm-up: imports, CasADi
     for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
@@ -356,6 +366,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--law", default="double-trapezoid", choices=LAWS)
     ap.add_argument("--compare", type=Path, help="an earlier --json output: move-by-move energies")
+    ap.add_argument(
+        "--polish-starts",
+        type=int,
+        help="the paper's law's polish_starts (DoubleTrapezoidOptions; default: its own)",
+    )
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(
@@ -364,13 +379,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}; "
-        f"law {args.law}"
+        f"law {args.law}" + (f", polish_starts {args.polish_starts}" if args.polish_starts else "")
     )
     arms = tuple(args.arms.split(","))
     out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "arms": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name in arms:
-            out["arms"].append(bench_arm(name, args.moves, args.seed, Path(tmp), args.law))
+            out["arms"].append(
+                bench_arm(name, args.moves, args.seed, Path(tmp), args.law, args.polish_starts)
+            )
     before = before_lines(out, arms, args.moves, args.seed) if args.law in LAWS[:2] else []
     for line in table(out["arms"]) + before + (compare(out, args.compare) if args.compare else []):
         print(line)

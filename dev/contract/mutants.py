@@ -569,8 +569,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "frictionless_start_dropped",
         "ptpopt/optimize/double_trapezoid/solver.py",
         (
-            "    if obj.drives.has_friction:\n        starts = np.concatenate",
-            "    if False:\n        starts = np.concatenate",
+            "    if obj.drives.has_friction:\n        fl = _frictionless_optimum",
+            "    if False:\n        fl = _frictionless_optimum",
         ),
         ("tests/energy/test_friction.py",),
         "the friction search without the frictionless optimum among its starts",
@@ -1177,6 +1177,16 @@ MUTANTS: tuple[Mutant, ...] = (
         ),
         GRAD_TESTS,
         "the valley's box gradient ignores that the bounds of h1 move with alpha",
+    ),
+    m(
+        "second_start_not_polished",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        (
+            "    if not len(rest):\n        return one",
+            "    if True:\n        return one",
+        ),
+        ("tests/optimize/test_active_set.py",),
+        "polish_starts >= 2 with several free joints polishes the grid's best minimum only",
     ),
 )
 

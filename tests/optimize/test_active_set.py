@@ -147,7 +147,7 @@ def test_own_nnls_matches_scipy():
 
 
 def test_several_starts_are_screened_and_the_result_certified(chain_problem):
-    """polish_starts > 1: each start gets a short SQP, the best is polished."""
+    """polish_starts > 1: the grid's best minimum and the best screened other are polished."""
     p = chain_problem
     one = ptpopt.optimize(p.robot, p.q_start, p.q_goal, collision=False)
     three = ptpopt.optimize(
@@ -158,3 +158,41 @@ def test_several_starts_are_screened_and_the_result_certified(chain_problem):
         assert res.status == 0 and res.certificate["stencil"]
         assert p.violations(res.optimal) == []
         assert res.energy_opt < res.energy_ref
+
+
+def _ur5_bench_moves(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``dev/bench/bench_arms.py``'s seed-11 ur5 moves (joints uniform in 20-80 % of range)."""
+    robot = ptpopt.load_robot("ur5")
+    rng = np.random.default_rng(11)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    a, b = lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo)
+    return [(rng.uniform(a, b), rng.uniform(a, b)) for _ in range(n)]
+
+
+@pytest.mark.slow
+def test_two_polished_starts_never_end_above_one_and_can_end_lower():
+    """polish_starts=2 keeps the one-start polish as a candidate, so it is never higher.
+
+    Move 5: the screen alone (0.2.0 before stop 43) picked a start that ended
+    0.108 % of E_ref above the one-start optimum. Move 14: the second polish
+    ends in another basin, 1.19 % of E_ref lower (both measured on this
+    benchmark, ``bench_arms.py --arms ur5 --moves 40 --polish-starts 2``).
+    The final energies are the adaptive ones, and the candidates are ranked
+    by the search's quadrature, so "never higher" holds to their accuracy
+    (1e-6 of E_ref).
+    """
+    robot = ptpopt.load_robot("ur5")
+    moves = _ur5_bench_moves(15)
+    lower = {}
+    for k in (5, 14):
+        q0, q1 = moves[k]
+        one = ptpopt.optimize(robot, q0, q1)
+        two = ptpopt.optimize(robot, q0, q1, law_options=DoubleTrapezoidOptions(polish_starts=2))
+        for res in (one, two):
+            assert res.status == 0 and res.certificate["stencil"], (k, res.message)
+        assert two.energy_ref == one.energy_ref
+        assert two.energy_opt <= one.energy_opt + 1e-6 * one.energy_ref, k
+        assert two.options["polish_starts"] == 2
+        lower[k] = (one.energy_opt - two.energy_opt) / one.energy_ref
+    assert lower[14] > 0.005, lower

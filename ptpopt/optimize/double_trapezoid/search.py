@@ -587,7 +587,12 @@ class Certificate:
 
 
 def polish(
-    obj: BatchObjective, starts: np.ndarray, nodes: int, e_ref: float, maxiter: int
+    obj: BatchObjective,
+    starts: np.ndarray,
+    nodes: int,
+    e_ref: float,
+    maxiter: int,
+    first: int | None = None,
 ) -> tuple[list[np.ndarray], int, bool, list[str], Certificate | None]:
     """Local polish of all free joints' parameters together, from ``starts``.
 
@@ -595,7 +600,11 @@ def polish(
     calls). With several, the starts are screened by a short SQP each and
     the best is polished by the active-set method of
     :mod:`~ptpopt.optimize.double_trapezoid.active_set` (SQP in the smooth cells between the
-    energy's kinks). Both end with the stencil check.
+    energy's kinks). With ``first``, only ``starts[:first]`` are screened
+    and polished so; the best of the others after their own screen is
+    polished too, and the lower of the two is certified. The caller ranks
+    every candidate, so this never ends higher than ``starts[:first]``
+    alone (to the energies' accuracy). Both end with the stencil check.
 
     Args:
         obj: The batched objective.
@@ -603,6 +612,9 @@ def polish(
         nodes: Gauss-Legendre nodes per piece.
         e_ref: Scale of the energy in [J] (the reference's).
         maxiter: Iteration limit of each polish.
+        first: With several free joints: the starts of the first polish
+            (default all); the others make a second
+            (``DoubleTrapezoidOptions(polish_starts >= 2)``).
 
     Returns:
         ``(candidates, iterations, converged, messages, certificate)``: the
@@ -626,10 +638,46 @@ def polish(
                 messages.append(why)
         kkt = active_set.kkt_at(obj, best, nodes, e_ref)
         return candidates, nit, converged, messages, Certificate(converged, kkt, best)
-    x0 = starts[0]
-    if len(starts) > 1:
-        x0 = active_set.screen_starts(obj, starts, COARSE_NODES, e_ref, maxiter)
-        candidates.append(x0)
+    head, rest = (starts, starts[:0]) if first is None else (starts[:first], starts[first:])
+    one = _polish_several(obj, _screened(obj, head, e_ref, maxiter, candidates), nodes, e_ref,
+                          maxiter, candidates)  # fmt: skip
+    if not len(rest):
+        return one
+    # a second polish from the best of the others: the caller ranks every
+    # candidate, so the two never end higher than the first alone
+    two = _polish_several(obj, _screened(obj, rest, e_ref, maxiter, candidates), nodes, e_ref,
+                          maxiter, candidates)  # fmt: skip
+    E = obj(np.stack([one[4].x, two[4].x]), nodes)
+    keep = two if E[1] < E[0] else one
+    return candidates, one[1] + two[1], keep[2], one[3] + two[3], keep[4]
+
+
+def _screened(
+    obj: BatchObjective,
+    starts: np.ndarray,
+    e_ref: float,
+    maxiter: int,
+    candidates: list[np.ndarray],
+) -> np.ndarray:
+    """The start to polish: the only one, or the best after a short SQP each (a candidate)."""
+    if len(starts) == 1:
+        return starts[0]
+    x0 = active_set.screen_starts(obj, starts, COARSE_NODES, e_ref, maxiter)
+    candidates.append(x0)
+    return x0
+
+
+def _polish_several(
+    obj: BatchObjective,
+    x0: np.ndarray,
+    nodes: int,
+    e_ref: float,
+    maxiter: int,
+    candidates: list[np.ndarray],
+) -> tuple[list[np.ndarray], int, bool, list[str], Certificate]:
+    """:func:`polish` of several free joints from one start ``x0`` (appends to ``candidates``)."""
+    messages: list[str] = []
+    nit = 0
     if VALLEY_ITER:
         # a quasi-Newton run in the box first, blind to the kinks: it travels down
         # valleys that cross many of them fast; the cell descent then settles exactly

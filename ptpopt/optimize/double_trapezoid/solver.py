@@ -47,7 +47,11 @@ class DoubleTrapezoidOptions:
             searched in turn, so the cost grows linearly with N).
         sweeps: Passes of the per-joint coarse search over the joints.
         polish_starts: Grid minima the local polish starts from; ``None``
-            (default): 3 with one free joint, 1 with more.
+            (default): 3 with one free joint, 1 with more. With several free
+            joints and ``polish_starts >= 2``, the grid's best minimum is
+            polished as with 1, the best of the others after a short SQP
+            each is polished too, and the lower is kept: never higher than
+            one start, about 1.3-1.7x the time (``docs/guide/search.md``).
         maxiter: Iteration limit of each local polish.
         gradient: How the local polish takes its gradients: ``"differences"``
             (default: one-sided differences, ``1 + 2 n_free`` candidates in
@@ -249,6 +253,8 @@ def _frictionless_optimum(run: Run, obj: BatchObjective, o: DoubleTrapezoidOptio
     blind.e_ref = energy(frictionless, problem.reference, model=obj.model).total
     na, nu = o.grid  # type: ignore[misc]
     starts = search_starts(blind, len(problem.free), na, nu, o.sweeps, o.polish_starts)
+    if len(problem.free) > 1:  # one polish, as with polish_starts=1: the same start as it
+        starts = starts[:1]
     candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, o.maxiter)
     C = np.stack(candidates)
     run.nit += nit
@@ -281,9 +287,16 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
     obj.exact_gradient = o.gradient == "exact"
     na, nu = o.grid  # type: ignore[misc]
     starts = search_starts(obj, len(problem.free), na, nu, o.sweeps, o.polish_starts)
+    first = 1  # several free joints: the first polish's starts (see polish)
     if obj.drives.has_friction:
-        starts = np.concatenate([starts, _frictionless_optimum(run, obj, o)[None]])
-    candidates, nit, converged, messages, cert = polish(obj, starts, s.nodes, e_ref, o.maxiter)
+        fl = _frictionless_optimum(run, obj, o)[None]
+        if len(problem.free) > 1:  # the grid's best minimum and the frictionless optimum
+            starts, first = np.concatenate([starts[:1], fl, starts[1:]]), 2
+        else:
+            starts = np.concatenate([starts, fl])
+    candidates, nit, converged, messages, cert = polish(
+        obj, starts, s.nodes, e_ref, o.maxiter, first=first
+    )
     run.nit += nit
     best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
     if best is None or best[1].total >= e_ref:
