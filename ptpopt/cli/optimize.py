@@ -50,14 +50,18 @@ def _optimize_one(args: argparse.Namespace, robot: Any, q0: Any, q1: Any) -> Any
 
 def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
     """``law_options`` from ``--knots``, ``--reshape-bottleneck``, ``--transcription-start``,
-    ``--search`` and ``--time-limit`` (none given: the law's defaults)."""
+    ``--search``, ``--time-limit`` and ``--polish-starts`` (none given: the law's defaults)."""
     start = getattr(args, "transcription_start", "auto")
     search = getattr(args, "search", "thorough")
     limit = getattr(args, "time_limit", None)
+    planner = _planner(getattr(args, "polish_starts", None))
     if start == "auto" and search == "thorough" and limit is None:
         if args.knots is None and not args.reshape_bottleneck:
-            return {}
-        if args.law != "piecewise-linear":
+            if planner is None:
+                return {}
+            if args.law != "piecewise-linear":
+                return {"law_options": planner}
+        elif args.law != "piecewise-linear":
             raise InvalidInputError("--knots and --reshape-bottleneck need --law piecewise-linear")
     if args.law != "piecewise-linear":
         flag = (
@@ -80,8 +84,20 @@ def _law_keywords(args: argparse.Namespace) -> dict[str, Any]:
             transcription_start=None if start == "auto" else start == "on",
             search=search,
             max_time=limit,
+            **({} if planner is None else {"planner": planner}),
         )
     }
+
+
+def _planner(starts: int | None) -> Any:
+    """The paper's law's options for ``--polish-starts`` (``None``: not given)."""
+    if starts is None:
+        return None
+    if starts < 1:
+        raise InvalidInputError(f"--polish-starts must be an integer >= 1, got {starts}")
+    from ..optimize import DoubleTrapezoidOptions
+
+    return DoubleTrapezoidOptions(polish_starts=starts)
 
 
 @contextlib.contextmanager
@@ -190,6 +206,15 @@ def add_parser(sub: Any) -> None:
         "--reshape-bottleneck",
         action="store_true",
         help="piecewise-linear law: also reshape the bottleneck's ramps",
+    )
+    p.add_argument(
+        "--polish-starts",
+        type=int,
+        metavar="N",
+        help="the paper's law's search (also the piecewise-linear law's planner): grid "
+        "minima the polish starts from (default 3 with one free joint, 1 with more); with "
+        "several free joints, 2 or more also polish the best other start and keep the "
+        "lower: never a higher energy, about 1.3-1.7x the time",
     )
     acc = p.add_mutually_exclusive_group()
     acc.add_argument(
