@@ -121,8 +121,9 @@ def law_keywords(law: str, polish_starts: int | None = None) -> dict[str, Any]:
     from ptpopt.optimize import DoubleTrapezoidOptions, PiecewiseLinearOptions
 
     planner = DoubleTrapezoidOptions(polish_starts=polish_starts)
-    if law == "piecewise-linear-fast":
-        return {"law": "piecewise-linear", "law_options": PiecewiseLinearOptions(search="fast")}
+    if law == "piecewise-linear-fast":  # its planner runs only where it hands over
+        fast = PiecewiseLinearOptions(search="fast", planner=planner)
+        return {"law": "piecewise-linear", "law_options": fast}
     if law == "double-trapezoid-exact":
         planner = DoubleTrapezoidOptions(gradient="exact", polish_starts=polish_starts)
     if polish_starts is None and law != "double-trapezoid-exact":

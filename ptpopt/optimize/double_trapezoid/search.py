@@ -586,6 +586,21 @@ class Certificate:
         }
 
 
+@dataclass(frozen=True)
+class PolishEnd:
+    """How one local polish ended.
+
+    Attributes:
+        converged: It passed the stencil check.
+        messages: Why not, when not.
+        certificate: The :class:`Certificate` of its point.
+    """
+
+    converged: bool
+    messages: list[str]
+    certificate: Certificate
+
+
 def polish(
     obj: BatchObjective,
     starts: np.ndarray,
@@ -593,7 +608,7 @@ def polish(
     e_ref: float,
     maxiter: int,
     first: int | None = None,
-) -> tuple[list[np.ndarray], int, bool, list[str], Certificate | None]:
+) -> tuple[list[np.ndarray], int, list[PolishEnd]]:
     """Local polish of all free joints' parameters together, from ``starts``.
 
     With one free joint a batched block-Newton search (all starts in a few
@@ -601,10 +616,10 @@ def polish(
     the best is polished by the active-set method of
     :mod:`~ptpopt.optimize.double_trapezoid.active_set` (SQP in the smooth cells between the
     energy's kinks). With ``first``, only ``starts[:first]`` are screened
-    and polished so; the best of the others after their own screen is
-    polished too, and the lower of the two is certified. The caller ranks
-    every candidate, so this never ends higher than ``starts[:first]``
-    alone (to the energies' accuracy). Both end with the stencil check.
+    and polished so; the best of the others (screened if several) is
+    polished too. The caller ranks and checks every candidate, so this never
+    ends higher than ``starts[:first]`` alone (to the energies' accuracy).
+    Both end with the stencil check.
 
     Args:
         obj: The batched objective.
@@ -617,9 +632,10 @@ def polish(
             (``DoubleTrapezoidOptions(polish_starts >= 2)``).
 
     Returns:
-        ``(candidates, iterations, converged, messages, certificate)``: the
-        starts and every polished point, to be ranked by the caller, and the
-        certificate of the polished point (``None`` if none passed).
+        ``(candidates, iterations, ends)``: the starts and every polished
+        point, to be ranked by the caller, and how each polish ended (one
+        :class:`PolishEnd`, two with a second polish; the first is the
+        first polish's).
     """
     nf = starts.shape[1]
     candidates = list(starts)
@@ -637,19 +653,15 @@ def polish(
             if not converged:
                 messages.append(why)
         kkt = active_set.kkt_at(obj, best, nodes, e_ref)
-        return candidates, nit, converged, messages, Certificate(converged, kkt, best)
+        return candidates, nit, [PolishEnd(converged, messages, Certificate(converged, kkt, best))]
     head, rest = (starts, starts[:0]) if first is None else (starts[:first], starts[first:])
-    one = _polish_several(obj, _screened(obj, head, e_ref, maxiter, candidates), nodes, e_ref,
-                          maxiter, candidates)  # fmt: skip
-    if not len(rest):
-        return one
-    # a second polish from the best of the others: the caller ranks every
-    # candidate, so the two never end higher than the first alone
-    two = _polish_several(obj, _screened(obj, rest, e_ref, maxiter, candidates), nodes, e_ref,
-                          maxiter, candidates)  # fmt: skip
-    E = obj(np.stack([one[4].x, two[4].x]), nodes)
-    keep = two if E[1] < E[0] else one
-    return candidates, one[1] + two[1], keep[2], one[3] + two[3], keep[4]
+    ends = []
+    for group in (head, rest) if len(rest) else (head,):
+        x0 = _screened(obj, group, e_ref, maxiter, candidates)
+        n_it, end = _polish_several(obj, x0, nodes, e_ref, maxiter, candidates)
+        nit += n_it
+        ends.append(end)
+    return candidates, nit, ends
 
 
 def _screened(
@@ -674,8 +686,12 @@ def _polish_several(
     e_ref: float,
     maxiter: int,
     candidates: list[np.ndarray],
-) -> tuple[list[np.ndarray], int, bool, list[str], Certificate]:
-    """:func:`polish` of several free joints from one start ``x0`` (appends to ``candidates``)."""
+) -> tuple[int, PolishEnd]:
+    """:func:`polish` of several free joints from one start ``x0`` (appends to ``candidates``).
+
+    Returns:
+        ``(iterations, end)``.
+    """
     messages: list[str] = []
     nit = 0
     if VALLEY_ITER:
@@ -690,7 +706,7 @@ def _polish_several(
     )
     candidates.append(out.x)
     if out.converged:
-        return candidates, nit + out.nit, True, messages, Certificate(True, out.kkt, out.x)
+        return nit + out.nit, PolishEnd(True, messages, Certificate(True, out.kkt, out.x))
     # a kink the cells do not know (two added laws' breakpoints meeting):
     # the pattern search of block-Newton creeps along it, then the stencil again
     xs, n_it = _block_newton(obj, out.x[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
@@ -700,4 +716,4 @@ def _polish_several(
     kkt = active_set.kkt_at(obj, x, nodes, e_ref)
     if not ok:
         messages.append(out.message)
-    return candidates, nit + out.nit + n_it, ok, messages, Certificate(ok, kkt, x)
+    return nit + out.nit + n_it, PolishEnd(ok, messages, Certificate(ok, kkt, x))

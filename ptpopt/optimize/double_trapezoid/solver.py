@@ -48,9 +48,10 @@ class DoubleTrapezoidOptions:
         sweeps: Passes of the per-joint coarse search over the joints.
         polish_starts: Grid minima the local polish starts from; ``None``
             (default): 3 with one free joint, 1 with more. With several free
-            joints and ``polish_starts >= 2``, the grid's best minimum is
-            polished as with 1, the best of the others after a short SQP
-            each is polished too, and the lower is kept: never higher than
+            joints and ``polish_starts >= 2``, the grid's best minimum
+            (with friction, and the frictionless optimum) is polished as
+            with 1, the best of the others after a short SQP each is
+            polished too, and the lower valid one is kept: never higher than
             one start, about 1.3-1.7x the time (``docs/guide/search.md``).
         maxiter: Iteration limit of each local polish.
         gradient: How the local polish takes its gradients: ``"differences"``
@@ -237,6 +238,10 @@ def _parameters(run: Run, traj: Any, alpha: np.ndarray) -> tuple[np.ndarray, tup
 def _frictionless_optimum(run: Run, obj: BatchObjective, o: DoubleTrapezoidOptions) -> np.ndarray:
     """The optimum of the same search without friction, in box coordinates ``(nf, 2)``.
 
+    With several free joints it is always the one-start search's (whatever
+    ``polish_starts``), so the first polish of :func:`solve` starts where it
+    does with one start.
+
     A start (so also a candidate) of the search with friction: its result is
     then never worse, under friction, than the frictionless optimum (the
     friction surface has its own minima, and the coarse grid can miss the
@@ -294,20 +299,25 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
             starts, first = np.concatenate([starts[:1], fl, starts[1:]]), 2
         else:
             starts = np.concatenate([starts, fl])
-    candidates, nit, converged, messages, cert = polish(
-        obj, starts, s.nodes, e_ref, o.maxiter, first=first
-    )
+    candidates, nit, ends = polish(obj, starts, s.nodes, e_ref, o.maxiter, first=first)
     run.nit += nit
-    best, notes = _best_valid(run, obj, np.stack(candidates), len(starts))
+    # after a second polish every candidate may be checked: the lowest ones can all
+    # fail a check the search does not see, and the first polish's must stay in reach
+    window = len(starts) if len(ends) == 1 else len(candidates)
+    best, notes = _best_valid(run, obj, np.stack(candidates), window)
     if best is None or best[1].total >= e_ref:
         why = "no added law lowers the energy of this move"
         if notes:
             why += " within the limits (" + "; ".join(notes) + ")"
         return run.kept(f"reference kept: {why}")
     traj, opt_breakdown, dist, alpha, note, x_best = best
-    # the certificate speaks of the polished point only, not of another
-    # candidate or of a motion scaled back by a check
-    certified = cert is not None and not note and np.array_equal(x_best, cert.x)
+    # the status, messages and certificate are of the polish whose point was
+    # returned (else the first's); the certificate speaks of the polished point
+    # only, not of another candidate or of a motion scaled back by a check
+    mine = [e for e in ends if np.array_equal(x_best, e.certificate.x)]
+    end = mine[0] if mine else ends[0]
+    converged, messages, cert = end.converged, end.messages, end.certificate
+    certified = not note and np.array_equal(x_best, cert.x)
     h1, params = _parameters(run, traj, alpha)
     message = "optimised"
     if note:
@@ -325,5 +335,5 @@ def solve(run: Run, options: DoubleTrapezoidOptions | None = None) -> Candidate:
         obj.nfev,
         run.options,
         parameters=params,
-        certificate=cert.as_dict() if certified and cert is not None else None,
+        certificate=cert.as_dict() if certified else None,
     )
