@@ -103,6 +103,11 @@ def _csv_energy(robot, path):
             # up to dt^2 |slope change| / 8 at a kink of max(P, 0); |diff2(P)| dt / 4
             # covers both with a margin
             bound += np.sum(np.abs(np.diff(P, 2))) * np.diff(t).max() / 4
+            # where the power changes sign inside an interval, the kink of max(P, 0) has
+            # no sample on one side, so the second differences miss it (a move that starts
+            # downhill: P > 0 at t = 0 only, for under a microsecond): up to dt max / 2
+            sign = (P[:-1] > 0) != (P[1:] > 0)
+            bound += np.sum((np.maximum(P[:-1], P[1:]) * np.diff(t))[sign]) / 2
         out[law] = (total, bound)
     return out
 
