@@ -1182,8 +1182,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "second_start_not_polished",
         "ptpopt/optimize/double_trapezoid/search.py",
         (
-            "    if not len(rest):\n        return one",
-            "    if True:\n        return one",
+            "    for group in (head, rest) if len(rest) else (head,):",
+            "    for group in (head,):",
         ),
         ("tests/optimize/test_active_set.py",),
         "polish_starts >= 2 with several free joints polishes the grid's best minimum only",

@@ -169,53 +169,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("optimize", help="optimise one move of a robot")
     add_robot_args(p)
     add_move_args(p)
-    p.add_argument(
-        "--law",
-        default="double-trapezoid",
-        choices=sorted(LAWS),
-        help="zero-displacement law family (default: the paper's)",
-    )
-    p.add_argument(
-        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
-    )
-    p.add_argument(
-        "--transcription-start",
-        default="auto",
-        choices=("auto", "on", "off"),
-        help="piecewise-linear law: start from the direct transcription's optimum (IPOPT; "
-        "auto: where CasADi is installed and the energy model is the paper's)",
-    )
-    p.add_argument(
-        "--search",
-        default="thorough",
-        choices=("thorough", "fast"),
-        help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
-        "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
-        "ur5 and Panda moves of dev/quality/quality.py, longer where the clearance binds)",
-    )
-    p.add_argument(
-        "--time-limit",
-        type=finite_float,
-        metavar="SECONDS",
-        help="piecewise-linear law: wall-clock budget of the search, a hand-over from the "
-        "fast to the thorough search included (default: none for thorough, "
-        f"{FAST_MAX_TIME:g} s for fast); when it runs out the best valid motion found is "
-        "returned with status 4",
-    )
-    p.add_argument(
-        "--reshape-bottleneck",
-        action="store_true",
-        help="piecewise-linear law: also reshape the bottleneck's ramps",
-    )
-    p.add_argument(
-        "--polish-starts",
-        type=int,
-        metavar="N",
-        help="the paper's law's search (also the piecewise-linear law's planner): grid "
-        "minima the polish starts from (default 3 with one free joint, 1 with more); with "
-        "several free joints, 2 or more also polish the best other start and keep the "
-        "lower: never a higher energy, about 1.3-1.7x the time",
-    )
+    _add_law_args(p)
     acc = p.add_mutually_exclusive_group()
     acc.add_argument(
         "--accel-fraction", type=finite_float, help="Ta/T of the reference (default 1/3)"
@@ -274,3 +228,54 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
+
+
+def _add_law_args(p: Any) -> None:
+    """The law family and its options: ``--law`` to ``--polish-starts``."""
+    p.add_argument(
+        "--law",
+        default="double-trapezoid",
+        choices=sorted(LAWS),
+        help="zero-displacement law family (default: the paper's)",
+    )
+    p.add_argument(
+        "--knots", type=int, help=f"knots of the piecewise-linear law (at most {MAX_KNOTS})"
+    )
+    p.add_argument(
+        "--transcription-start",
+        default="auto",
+        choices=("auto", "on", "off"),
+        help="piecewise-linear law: start from the direct transcription's optimum (IPOPT; "
+        "auto: where CasADi is installed and the energy model is the paper's)",
+    )
+    p.add_argument(
+        "--search",
+        default="thorough",
+        choices=("thorough", "fast"),
+        help="piecewise-linear law: thorough (default; never worse than the paper's law) or "
+        "fast (the direct transcription alone, checked exactly; a median 0.6-0.9 s on the "
+        "ur5 and Panda moves of dev/quality/quality.py, longer where the clearance binds)",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=finite_float,
+        metavar="SECONDS",
+        help="piecewise-linear law: wall-clock budget of the search, a hand-over from the "
+        "fast to the thorough search included (default: none for thorough, "
+        f"{FAST_MAX_TIME:g} s for fast); when it runs out the best valid motion found is "
+        "returned with status 4",
+    )
+    p.add_argument(
+        "--reshape-bottleneck",
+        action="store_true",
+        help="piecewise-linear law: also reshape the bottleneck's ramps",
+    )
+    p.add_argument(
+        "--polish-starts",
+        type=int,
+        metavar="N",
+        help="the paper's law's search (also the piecewise-linear law's planner): grid "
+        "minima the polish starts from (default 3 with one free joint, 1 with more); with "
+        "several free joints, 2 or more also polish the best other start and keep the "
+        "lower: never a higher energy, about 1.3-1.7x the time",
+    )
