@@ -115,6 +115,20 @@ def test_gradient_cost_script_times_both_gradients_and_checks_them():
     assert points >= 1 and agree < 1e-5, text
 
 
+def test_cross_move_batching_merges_evaluations_and_keeps_every_move_to_the_bit():
+    require("numba")  # the merged loops are the compiled ones
+    text = run(
+        str(BENCH / "cross_move_batching.py"), "--arm", "chain3", "--moves", "3",
+        "--threads", "2", "--rounds", "1",
+    )  # fmt: skip
+    calls, requests = (
+        int(x) for x in re.search(r"merged calls (\d+), requests (\d+)", text).groups()
+    )
+    assert 0 < calls < requests, text  # some calls held two moves' rows: the check below bites
+    assert "same result to the bit: 3 of 3; errors 0" in text, text
+    assert text.count(" rows: RNEA ") == 4, text
+
+
 def test_evaluation_cost_script_times_the_call_and_its_sample_per_batch():
     require("numba")
     text = run(str(BENCH / "evaluation_cost.py"), "--arms", "ur5", "--moves", "1", "--repeat", "2")
