@@ -111,8 +111,11 @@ def test_gradient_cost_script_times_both_gradients_and_checks_them():
         "--repeat", "1",
     )  # fmt: skip
     row = next(ln for ln in text.splitlines() if ln.startswith("ur5"))
-    points, agree = int(row.split()[1]), float(row.split()[-1])
+    cols = row.split()
+    points, agree = int(cols[1]), float(cols[5])
     assert points >= 1 and agree < 1e-5, text
+    shares = [float(c.rstrip("%")) for c in cols[6:8]]  # the weights' and compiled loops' shares
+    assert len(shares) == 2 and all(0 <= x <= 100 for x in shares) and sum(shares) > 0, text
 
 
 def test_cross_move_batching_merges_evaluations_and_keeps_every_move_to_the_bit():

@@ -10,6 +10,11 @@ times, best of ``--repeat``:
 - ``exact``: :func:`ptpopt.optimize.double_trapezoid.gradient.energy_gradient`
   (one motion, the RNEA's vector-Jacobian product), plus one value;
 - ``one value``: a single candidate's energy, the floor of either;
+- of the exact gradient's time, the shares spent in the positive part's
+  weights (:func:`ptpopt.energy.fused.positive_part_weights` where the
+  compiled loops run, else the numpy
+  :func:`ptpopt.energy.quadrature.positive_part_weights`) and in the other
+  compiled loops (the RNEA and its vector-Jacobian product);
 
 and prints the medians over the points, with the largest difference
 between the two gradients (relative, in ``(alpha, h1)``; the differences'
@@ -21,10 +26,12 @@ Run: ``python dev/bench/gradient_cost.py [--arms ur5,panda] [--moves 6] [--point
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -34,9 +41,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_arms import best_time, random_moves, robot_for  # noqa: E402
 
+from ptpopt import _jit  # noqa: E402
+from ptpopt.energy import gradient as egrad  # noqa: E402
 from ptpopt.optimize.double_trapezoid.gradient import energy_gradient  # noqa: E402
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective  # noqa: E402
 from ptpopt.problem.reference import build_problem  # noqa: E402
+
+_CALLERS = [
+    importlib.import_module(name)
+    for name in (
+        "ptpopt._jit",
+        "ptpopt.model.adjoint",
+        "ptpopt.energy.fused",
+        "ptpopt.optimize.double_trapezoid.states",
+    )  # fmt: skip
+]
+"""The modules whose compiled calls go through ``_jit.call`` (timed by :func:`_shares`)."""
 
 
 def main() -> None:
@@ -47,12 +67,12 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=20)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
-    head = ("arm", "points", "differences", "exact", "one value", "agree")
-    print("{:8s} {:>6s} {:>12s} {:>9s} {:>10s} {:>8s}".format(*head))
+    head = ("arm", "points", "differences", "exact", "one value", "agree", "weights", "compiled")
+    print("{:8s} {:>6s} {:>12s} {:>9s} {:>10s} {:>8s} {:>8s} {:>9s}".format(*head))
     with tempfile.TemporaryDirectory() as tmp:
         for arm in args.arms.split(","):
             robot = robot_for(arm, Path(tmp))
-            rows: list[tuple[float, float, float]] = []
+            rows: list[tuple[float, ...]] = []
             worst = 0.0
             for q0, q1 in random_moves(robot, args.moves, 11):
                 prob = build_problem(robot, q0, q1)
@@ -68,28 +88,75 @@ def main() -> None:
                         continue
                     rows.append(_times(obj, X, alpha, h1, args.repeat))
                     worst = max(worst, _agreement(obj, alpha, h1, np.stack(exact)))
-            med = [statistics.median(c) * 1e6 for c in zip(*rows)] if rows else [math.nan] * 3
+            med = [statistics.median(c) for c in zip(*rows)] if rows else [math.nan] * 5
             print(
-                f"{arm:8s} {len(rows):6d} {med[0]:10.0f}us {med[1]:7.0f}us {med[2]:8.0f}us "
-                f"{worst:8.1e}"
+                f"{arm:8s} {len(rows):6d} {med[0] * 1e6:10.0f}us {med[1] * 1e6:7.0f}us "
+                f"{med[2] * 1e6:8.0f}us {worst:8.1e} {med[3]:7.0%} {med[4]:8.0%}"
             )
 
 
 def _times(
     obj: Any, X: np.ndarray, alpha: np.ndarray, h1: np.ndarray, repeat: int
-) -> tuple[float, float, float]:
-    """Seconds of the differences' batch, the exact gradient with its value, one value."""
+) -> tuple[float, ...]:
+    """Seconds of the differences' batch, the exact gradient with its value, one value;
+    the exact gradient's shares in the positive part's weights and the compiled loops."""
     Z = np.repeat(X[None], 1 + 2 * X.shape[0], axis=0)
 
     def exact() -> None:
         obj.energy_ah(alpha, h1, SEARCH_NODES)
         energy_gradient(obj, alpha, h1, SEARCH_NODES)
 
-    return (
+    times = (
         best_time(lambda: obj(Z, SEARCH_NODES), repeat),
         best_time(exact, repeat),
         best_time(lambda: obj.energy_ah(alpha, h1, SEARCH_NODES), repeat),
     )
+    return (*times, *_shares(lambda: energy_gradient(obj, alpha, h1, SEARCH_NODES), repeat))
+
+
+def _shares(fn: Any, repeat: int) -> tuple[float, float]:
+    """Fractions of ``fn``'s time in the positive part's weights (numpy's or the compiled
+    twin, whichever runs) and in the other compiled calls."""
+    spent = {"weights": 0.0, "compiled": 0.0, "inside": False}
+    real_np, real_fused, real_call = (
+        egrad.positive_part_weights, egrad.fused.positive_part_weights, _jit.call,
+    )  # fmt: skip
+
+    def timed_weights(real: Any) -> Any:
+        def weights(*a: Any) -> Any:
+            t0 = time.perf_counter()
+            spent["inside"] = True
+            try:
+                return real(*a)
+            finally:
+                spent["inside"] = False
+                spent["weights"] += time.perf_counter() - t0
+
+        return weights
+
+    def call(f: Any, *a: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return real_call(f, *a)
+        finally:
+            if not spent["inside"]:
+                spent["compiled"] += time.perf_counter() - t0
+
+    mods = [m for m in _CALLERS if getattr(m, "call", None) is real_call]
+    egrad.positive_part_weights = timed_weights(real_np)
+    egrad.fused.positive_part_weights = timed_weights(real_fused)
+    for m in mods:
+        m.call = call
+    try:
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            fn()
+        total = time.perf_counter() - t0
+    finally:
+        egrad.positive_part_weights, egrad.fused.positive_part_weights = real_np, real_fused
+        for m in mods:
+            m.call = real_call
+    return spent["weights"] / total, spent["compiled"] / total
 
 
 def _agreement(obj: Any, alpha: np.ndarray, h1: np.ndarray, exact: np.ndarray) -> float:

@@ -774,6 +774,16 @@ MUTANTS: tuple[Mutant, ...] = (
         "the compiled integrand's friction loss without the current per torque",
     ),
     m(
+        "compiled_weights_root_side_swapped",
+        "ptpopt/energy/fused.py",
+        (
+            "                        if p0:\n                            weights[r, n] += Lr",
+            "                        if not p0:\n                            weights[r, n] += Lr",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the compiled exact gradient's weights take the negative side of each root",
+    ),
+    m(
         "compiled_sign_bound_loose",
         "ptpopt/energy/fused.py",
         ("if coef[0] - rest > margin * rest:", "if coef[0] - 0.5 * rest > margin * rest:"),

@@ -48,7 +48,7 @@ if TYPE_CHECKING:
 SIGN_MARGIN = 1e-12
 """A row is one-signed without the grid when ``|c_0| - sum_k |c_k| > SIGN_MARGIN sum_k |c_k|``."""
 
-__all__ = ["SIGN_MARGIN", "enabled", "node_integrals", "sum_over_pieces"]
+__all__ = ["SIGN_MARGIN", "enabled", "node_integrals", "positive_part_weights", "sum_over_pieces"]
 
 _THREADS: dict[tuple[int, int], MeasuredThreads] = {}
 """One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster:
@@ -596,6 +596,106 @@ def _positives(P, mb, m, rule, steps, margin, work, CO, REST, SUMW, RES, SLOW, r
             RES[b] = _positive(row, rule, steps, margin, work)
 
 
+_RULES: dict[int, tuple[Any, ...]] = {}
+""":func:`positive_part_weights`'s rule arrays, by the quadrature's identity (kept with it)."""
+
+
+def positive_part_weights(
+    f: np.ndarray, Q: Quadrature, half: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~ptpopt.energy.quadrature.positive_part_weights` in one compiled loop.
+
+    The same classification (the node values and the bracketing grid), the
+    same roots (the safeguarded Newton steps of :func:`_root`) and the same
+    weights ``∫_{p > 0} l_n``, summed in another order, so the values and
+    weights agree with numpy's to rounding (``tests/energy/test_fused.py``).
+    The exact gradient (:func:`~ptpopt.energy.gradient.node_sensitivities`)
+    spent 40-45 % of its time in the numpy version (``dev/bench/gradient_cost.py``).
+
+    Args, returns: as the numpy version (``half`` broadcast to ``f.shape[:-1]``).
+    """
+    shape = f.shape
+    m = shape[-1]
+    F = np.ascontiguousarray(f.reshape(-1, m), dtype=float)
+    H = np.ascontiguousarray(np.broadcast_to(half, shape[:-1]), dtype=float).reshape(-1)
+    hit = _RULES.get(id(Q))
+    if hit is None or hit[0] is not Q:
+        if len(_RULES) >= 8:
+            _RULES.clear()
+        rule = tuple(
+            np.ascontiguousarray(x, dtype=float)
+            for x in (Q.w, Q.grid, Q.to_grid, Q.to_grid_int, Q.to_coef, Q.integ, Q.der_coef)
+        )
+        # row n: the Legendre coefficients of the antiderivative of l_n (from -1)
+        hit = _RULES[id(Q)] = (Q, rule, np.ascontiguousarray(Q.to_coef @ Q.integ))
+    values = np.empty(F.shape[0])
+    weights = np.empty(F.shape)
+    call(_compiled()["_weights_rows"], F, H, hit[1], hit[2], NEWTON_STEPS, values, weights)
+    return values.reshape(shape[:-1]), weights.reshape(shape)
+
+
+def _weights_rows(F, H, rule, anti, steps, values, weights):  # type: ignore[no-untyped-def]
+    # per row: quadrature.positive_part_weights (its _value_range and _mixed_weights)
+    w, grid, to_grid, to_grid_int, to_coef, integ, der_coef = rule
+    M, m = F.shape
+    G = grid.shape[0]
+    fg = np.empty(G)
+    coef = np.empty(m)
+    dc = np.empty(m)
+    for r in range(M):
+        nan = False
+        lo = np.inf
+        hi = -np.inf
+        for j in range(m):
+            x = F[r, j]
+            nan = nan or x != x
+            lo = min(lo, x)
+            hi = max(hi, x)
+        for g in range(G):
+            fg[g] = _grid_value(F[r], to_grid, g)
+            if m > 2 or g == 0 or g == G - 1:  # two nodes: a line, its ends decide
+                lo = min(lo, fg[g])
+                hi = max(hi, fg[g])
+        for n in range(m):
+            weights[r, n] = 0.0
+        if nan:  # a NaN row has zero weights, so a NaN value (numpy's lo is NaN)
+            pass
+        elif lo >= 0:
+            for n in range(m):
+                weights[r, n] = w[n]
+        elif hi > 0:
+            for i in range(m):
+                s = 0.0
+                for j in range(m):
+                    s += F[r, j] * to_coef[j, i]
+                coef[i] = s
+            for i in range(m):
+                s = 0.0
+                for j in range(m):
+                    s += coef[j] * der_coef[j, i]
+                dc[i] = s
+            for g in range(G - 1):
+                p0 = fg[g] >= 0
+                p1 = fg[g + 1] >= 0
+                if p0 and p1:
+                    for n in range(m):
+                        weights[r, n] += to_grid_int[n, g + 1] - to_grid_int[n, g]
+                elif p0 != p1:
+                    root = _root(grid[g], grid[g + 1], fg[g], fg[g + 1], coef, dc, steps)
+                    for n in range(m):
+                        Lr = _legval(root, anti[n])
+                        if p0:
+                            weights[r, n] += Lr - to_grid_int[n, g]
+                        else:
+                            weights[r, n] += to_grid_int[n, g + 1] - Lr
+        h = H[r]
+        s = 0.0
+        for n in range(m):
+            weights[r, n] = weights[r, n] * h
+            s += F[r, n] * weights[r, n]
+        values[r] = s
+
+
 _HELPERS = (
     "_legval",
     "_root",
@@ -610,5 +710,11 @@ _HELPERS = (
 """The integrand's helpers, compiled into it (inlined)."""
 
 _compiled = compiler(
-    globals(), *_HELPERS, "_integrals", "_integrals_blocked", "_sums", inline=_HELPERS
+    globals(),
+    *_HELPERS,
+    "_integrals",
+    "_integrals_blocked",
+    "_sums",
+    "_weights_rows",
+    inline=_HELPERS,
 )

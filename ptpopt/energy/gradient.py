@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import fused
 from .electrical import (
     DriveArrays,
     armature_voltage,
@@ -81,11 +82,13 @@ def node_sensitivities(
     dp_dvel = drv.emf_per_speed[:, None] * cur
     if drv.has_friction:  # the motor also supplies tau_f(qdot); Coulomb's step is a cell wall
         dp_dvel = dp_dvel + dp_dtau * friction_slope(vel, drv)
+    # the compiled twin where the compiled loops run (numpy's to rounding, in a tenth the time)
+    weigh = fused.positive_part_weights if fused.enabled(tau.shape[2]) else positive_part_weights
     if model.bus == "shared":
-        vals, w = positive_part_weights(power.sum(axis=2), Q, half)  # (K, P), (K, P, m)
+        vals, w = weigh(power.sum(axis=2), Q, half)  # (K, P), (K, P, m)
         pos, w_pos = vals.sum(axis=1), w[:, :, None, :]
     else:
-        vals, w_pos = positive_part_weights(power, Q, half[..., None])  # (K, P, nj[, m])
+        vals, w_pos = weigh(power, Q, half[..., None])  # (K, P, nj[, m])
         pos = vals.sum(axis=(1, 2))
     w_net = Q.w * half[..., None, None]  # (K, P, 1, m)
     net = (power * w_net).sum(axis=(1, 2, 3))

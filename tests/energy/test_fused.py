@@ -15,7 +15,7 @@ import ptpopt
 from ptpopt import _jit
 from ptpopt.energy import DriveArrays, EnergyModel, quadrature
 from ptpopt.energy import fused as fused_module
-from ptpopt.energy.quadrature import positive_part
+from ptpopt.energy.quadrature import positive_part, positive_part_weights
 from ptpopt.laws.double_trapezoid import double_trapezoid_breakpoints
 from ptpopt.optimize.double_trapezoid import states as states_module
 from ptpopt.optimize.double_trapezoid.search import SEARCH_NODES, BatchObjective
@@ -260,6 +260,38 @@ def test_compiled_positive_part_matches_numpy() -> None:
         scale = np.abs(f).max(axis=1)  # each row to its own scale
         ok = np.isnan(want) & np.isnan(got) | (np.abs(got - want) <= 1e-14 * scale)
         assert ok.all(), (m, np.flatnonzero(~ok)[:5])
+
+
+def test_compiled_positive_part_weights_match_numpy() -> None:
+    """The compiled weights of the exact gradient against quadrature.positive_part_weights."""
+    require("numba")
+    rng = np.random.default_rng(12)
+    for m in (2, 4, 8):
+        Q = quadrature(m)
+        f = rng.normal(size=(3000, m))
+        f[:500] += 3.0  # positive everywhere: the Gauss-Legendre weights
+        f[500:1000] = 1e-3 * rng.normal(size=(500, m)) + 1e-3  # near zero, mixed signs
+        f[1000:1100] = 0.0
+        f[1100:1110, 1] = np.nan  # NaN rows: zero weights, a NaN value, on both paths
+        f[1200:1300] = -np.abs(f[1200:1300])  # negative at the nodes (maybe not between)
+        for i, root in enumerate(np.concatenate([Q.grid, [-1.0, 1.0]])):  # lines through roots
+            f[1400 + 2 * i] = (Q.x - root) * (1 + i)
+            f[1401 + 2 * i] = (root - Q.x) * (1 + i)
+        half = rng.uniform(0.01, 0.2, size=3000)
+        want_v, want_w = positive_part_weights(f, Q, half)
+        got_v, got_w = fused_module.positive_part_weights(
+            f.reshape(30, 100, m), Q, half.reshape(30, 100)
+        )
+        got_v, got_w = got_v.reshape(-1), got_w.reshape(-1, m)
+        assert np.isnan(want_v[1100:1110]).all() and np.isnan(got_v[1100:1110]).all()
+        scale = np.abs(f).max(axis=1) * half
+        ok = np.isnan(want_v) & np.isnan(got_v) | (np.abs(got_v - want_v) <= 1e-14 * scale)
+        assert ok.all(), (m, np.flatnonzero(~ok)[:5])
+        assert np.abs(got_w - want_w).max() <= 1e-14, m  # |weights| <= 2 half
+        mixed = (want_w != 0).any(axis=1) & (
+            np.abs(want_w - Q.w * half[:, None]).max(axis=1) > 1e-9
+        )
+        assert mixed.sum() > 500, m  # the sign changes were exercised, not only the shortcuts
 
 
 def test_the_scalar_lobe_is_the_vectorised_lobe_to_the_bit() -> None:
