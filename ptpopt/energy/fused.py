@@ -609,6 +609,8 @@ def positive_part_weights(
     same roots (the safeguarded Newton steps of :func:`_root`) and the same
     weights ``∫_{p > 0} l_n``, summed in another order, so the values and
     weights agree with numpy's to rounding (``tests/energy/test_fused.py``).
+    A row with a NaN or an infinity has zero weights and a NaN value (numpy's
+    weights of an infinite row may be NaN; its value is NaN too).
     The exact gradient (:func:`~ptpopt.energy.gradient.node_sensitivities`)
     spent 40-45 % of its time in the numpy version (``dev/bench/gradient_cost.py``).
 
@@ -648,17 +650,18 @@ def _weights_rows(F, H, rule, anti, steps, values, weights):  # type: ignore[no-
         hi = -np.inf
         for j in range(m):
             x = F[r, j]
-            nan = nan or x != x
+            nan = nan or not abs(x) < np.inf
             lo = min(lo, x)
             hi = max(hi, x)
         for g in range(G):
             fg[g] = _grid_value(F[r], to_grid, g)
             if m > 2 or g == 0 or g == G - 1:  # two nodes: a line, its ends decide
+                nan = nan or fg[g] != fg[g]
                 lo = min(lo, fg[g])
                 hi = max(hi, fg[g])
         for n in range(m):
             weights[r, n] = 0.0
-        if nan:  # a NaN row has zero weights, so a NaN value (numpy's lo is NaN)
+        if nan:  # a NaN or infinite row: zero weights, so a NaN value (numpy's lo is NaN)
             pass
         elif lo >= 0:
             for n in range(m):

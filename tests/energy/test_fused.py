@@ -273,21 +273,26 @@ def test_compiled_positive_part_weights_match_numpy() -> None:
         f[500:1000] = 1e-3 * rng.normal(size=(500, m)) + 1e-3  # near zero, mixed signs
         f[1000:1100] = 0.0
         f[1100:1110, 1] = np.nan  # NaN rows: zero weights, a NaN value, on both paths
+        f[1110:1115, 0] = np.inf  # and infinite ones (inf * 0 on the grid is NaN in numpy)
+        f[1115:1120, -1] = -np.inf
         f[1200:1300] = -np.abs(f[1200:1300])  # negative at the nodes (maybe not between)
         for i, root in enumerate(np.concatenate([Q.grid, [-1.0, 1.0]])):  # lines through roots
             f[1400 + 2 * i] = (Q.x - root) * (1 + i)
             f[1401 + 2 * i] = (root - Q.x) * (1 + i)
         half = rng.uniform(0.01, 0.2, size=3000)
-        want_v, want_w = positive_part_weights(f, Q, half)
+        with np.errstate(invalid="ignore"):  # numpy's grid of an infinite row: inf * 0
+            want_v, want_w = positive_part_weights(f, Q, half)
         got_v, got_w = fused_module.positive_part_weights(
             f.reshape(30, 100, m), Q, half.reshape(30, 100)
         )
         got_v, got_w = got_v.reshape(-1), got_w.reshape(-1, m)
-        assert np.isnan(want_v[1100:1110]).all() and np.isnan(got_v[1100:1110]).all()
+        assert np.isnan(want_v[1100:1120]).all() and np.isnan(got_v[1100:1120]).all()
+        assert (got_w[1100:1120] == 0).all() and (want_w[1100:1110] == 0).all()
         scale = np.abs(f).max(axis=1) * half
         ok = np.isnan(want_v) & np.isnan(got_v) | (np.abs(got_v - want_v) <= 1e-14 * scale)
         assert ok.all(), (m, np.flatnonzero(~ok)[:5])
-        assert np.abs(got_w - want_w).max() <= 1e-14, m  # |weights| <= 2 half
+        finite = np.isfinite(f).all(axis=1)  # numpy's weights of an infinite row may be NaN
+        assert np.abs(got_w - want_w)[finite].max() <= 1e-14, m  # |weights| <= 2 half
         mixed = (want_w != 0).any(axis=1) & (
             np.abs(want_w - Q.w * half[:, None]).max(axis=1) > 1e-9
         )
