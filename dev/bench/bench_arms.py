@@ -116,17 +116,25 @@ LAWS = ("double-trapezoid", "double-trapezoid-exact", "piecewise-linear", "piece
 thorough search, its fast search."""
 
 
-def law_keywords(law: str, polish_starts: int | None = None) -> dict[str, Any]:
-    """The keywords of :func:`ptpopt.optimize` for ``--law`` (and ``--polish-starts``)."""
+def law_keywords(
+    law: str,
+    polish_starts: int | None = None,
+    grid: tuple[int, int] | None = None,
+    sweeps: int | None = None,
+) -> dict[str, Any]:
+    """The keywords of :func:`ptpopt.optimize` for ``--law`` (and the paper's law's options:
+    ``--polish-starts``, ``--grid``, ``--sweeps``; ``None``: the law's own)."""
     from ptpopt.optimize import DoubleTrapezoidOptions, PiecewiseLinearOptions
 
-    planner = DoubleTrapezoidOptions(polish_starts=polish_starts)
+    given = {"polish_starts": polish_starts, "grid": grid, "sweeps": sweeps}
+    opts = {k: v for k, v in given.items() if v is not None}
+    planner = DoubleTrapezoidOptions(**opts)
     if law == "piecewise-linear-fast":  # its planner runs only where it hands over
         fast = PiecewiseLinearOptions(search="fast", planner=planner)
         return {"law": "piecewise-linear", "law_options": fast}
     if law == "double-trapezoid-exact":
-        planner = DoubleTrapezoidOptions(gradient="exact", polish_starts=polish_starts)
-    if polish_starts is None and law != "double-trapezoid-exact":
+        planner = DoubleTrapezoidOptions(gradient="exact", **opts)
+    if not opts and law != "double-trapezoid-exact":
         return {"law": law}  # each law's own defaults
     if law == "piecewise-linear":
         return {"law": law, "law_options": PiecewiseLinearOptions(planner=planner)}
@@ -140,6 +148,8 @@ def bench_arm(
     tmp: Path,
     law: str = "double-trapezoid",
     polish_starts: int | None = None,
+    grid: tuple[int, int] | None = None,
+    sweeps: int | None = None,
 ) -> dict[str, Any]:
     """Optimise ``moves`` random moves of one arm; per-move records and summary."""
     robot = robot_for(name, tmp)
@@ -147,7 +157,7 @@ def bench_arm(
     vjp_ratio = vjp_sample_cost(robot) / per_sample  # a VJP sample in RNEA samples' time
     fwd_ratio = compiled_sample_cost(robot) / per_sample  # a compiled sample, the same
     records = []
-    kw = law_keywords(law, polish_starts)
+    kw = law_keywords(law, polish_starts, grid, sweeps)
     if law not in LAWS[:2]:
         optimize(robot, *random_moves(robot, 1, seed)[0], **kw)  # warm-up: imports, CasADi
     for k, (q0, q1) in enumerate(random_moves(robot, moves, seed)):
@@ -358,6 +368,15 @@ def before_lines(out: dict[str, Any], arms: tuple[str, ...], moves: int, seed: i
     return lines + compare(out, BEFORE)
 
 
+def _grid(text: str) -> tuple[int, int]:
+    """``--grid A,U`` as ``(A, U)``."""
+    try:
+        a, u = (int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--grid takes A,U (two integers), got {text!r}") from None
+    return a, u
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -372,6 +391,12 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         help="the paper's law's polish_starts (DoubleTrapezoidOptions; default: its own)",
     )
+    ap.add_argument(
+        "--grid",
+        type=_grid,
+        help="the paper's law's coarse grid, points in alpha and u as A,U (default: its own)",
+    )
+    ap.add_argument("--sweeps", type=int, help="the paper's law's sweeps (default: its own)")
     args = ap.parse_args(argv)
     load = os.getloadavg()
     print(
@@ -380,14 +405,30 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"ptpopt {ptpopt.__version__}, Python {platform.python_version()}; seed {args.seed}; "
-        f"law {args.law}" + (f", polish_starts {args.polish_starts}" if args.polish_starts else "")
-    )
+        f"law {args.law}"
+        + "".join(
+            f", {name} {value}"
+            for name, value in (
+                ("polish_starts", args.polish_starts), ("grid", args.grid), ("sweeps", args.sweeps)
+            )
+            if value is not None
+        )
+    )  # fmt: skip
     arms = tuple(args.arms.split(","))
     out: dict[str, Any] = {"seed": args.seed, "moves": args.moves, "arms": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name in arms:
             out["arms"].append(
-                bench_arm(name, args.moves, args.seed, Path(tmp), args.law, args.polish_starts)
+                bench_arm(
+                    name,
+                    args.moves,
+                    args.seed,
+                    Path(tmp),
+                    args.law,
+                    args.polish_starts,
+                    args.grid,
+                    args.sweeps,
+                )  # fmt: skip
             )
     before = before_lines(out, arms, args.moves, args.seed) if args.law in LAWS[:2] else []
     for line in table(out["arms"]) + before + (compare(out, args.compare) if args.compare else []):
