@@ -188,7 +188,20 @@ def _constants(Q: Quadrature, drv: DriveArrays, model: EnergyModel) -> tuple[Any
             *(drv.sigmoid if sig else (zeros, zeros, zeros)),
         ]
     )
-    rule = (
+    rule = _rule(Q)
+    flags = (fr, sig, model.gearbox == "physical", model.bus == "shared")
+    if len(_CONSTANTS) >= 8:
+        _CONSTANTS.clear()
+    # the entry holds drv and Q, so neither id can be reused while it is kept
+    out = (drive, rule, flags)
+    _CONSTANTS[key] = (drv, Q, out)
+    return out
+
+
+def _rule(Q: Quadrature) -> tuple[np.ndarray, ...]:
+    """The quadrature's arrays as the compiled loops read them (contiguous; ``Q``'s own where
+    they are already)."""
+    return (
         Q.w,
         Q.grid,
         np.ascontiguousarray(Q.to_grid),
@@ -197,13 +210,6 @@ def _constants(Q: Quadrature, drv: DriveArrays, model: EnergyModel) -> tuple[Any
         np.ascontiguousarray(Q.integ),
         np.ascontiguousarray(Q.der_coef),
     )
-    flags = (fr, sig, model.gearbox == "physical", model.bus == "shared")
-    if len(_CONSTANTS) >= 8:
-        _CONSTANTS.clear()
-    # the entry holds drv and Q, so neither id can be reused while it is kept
-    out = (drive, rule, flags)
-    _CONSTANTS[key] = (drv, Q, out)
-    return out
 
 
 def _legval(x: float, c: np.ndarray) -> float:
@@ -624,12 +630,8 @@ def positive_part_weights(
     if hit is None or hit[0] is not Q:
         if len(_RULES) >= 8:
             _RULES.clear()
-        rule = tuple(
-            np.ascontiguousarray(x, dtype=float)
-            for x in (Q.w, Q.grid, Q.to_grid, Q.to_grid_int, Q.to_coef, Q.integ, Q.der_coef)
-        )
-        # row n: the Legendre coefficients of the antiderivative of l_n (from -1)
-        hit = _RULES[id(Q)] = (Q, rule, np.ascontiguousarray(Q.to_coef @ Q.integ))
+        # row n of the last: the Legendre coefficients of the antiderivative of l_n (from -1)
+        hit = _RULES[id(Q)] = (Q, _rule(Q), np.ascontiguousarray(Q.to_coef @ Q.integ))
     values = np.empty(F.shape[0])
     weights = np.empty(F.shape)
     call(_compiled()["_weights_rows"], F, H, hit[1], hit[2], NEWTON_STEPS, values, weights)

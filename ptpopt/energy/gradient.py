@@ -82,7 +82,7 @@ def node_sensitivities(
     dp_dvel = drv.emf_per_speed[:, None] * cur
     if drv.has_friction:  # the motor also supplies tau_f(qdot); Coulomb's step is a cell wall
         dp_dvel = dp_dvel + dp_dtau * friction_slope(vel, drv)
-    # the compiled twin where the compiled loops run (numpy's to rounding, in a tenth the time)
+    # the compiled twin where the compiled loops run (numpy's to rounding, 3-10x as fast)
     weigh = fused.positive_part_weights if fused.enabled(tau.shape[2]) else positive_part_weights
     if model.bus == "shared":
         vals, w = weigh(power.sum(axis=2), Q, half)  # (K, P), (K, P, m)
