@@ -13,7 +13,10 @@ is computed alone, so every move gets the same numbers to the bit as when it
 runs alone; the script checks that, and prints the moves per second of both.
 
 It is a measurement, not a feature: the patch is this script's, and the
-program runner (:mod:`ptpopt.program`) does not use it.
+program runner (:mod:`ptpopt.program`) does not use it. Since the search's
+values come from one compiled call (``fused.drawn_energies``), which does not
+go through ``_pieces_at``, the script turns that call off in both runs: it
+measures the path it was written for (stop 44's), the same numbers to the bit.
 
 Run: ``python dev/bench/cross_move_batching.py [--arm ur5] [--moves 24] [--threads 8]``.
 """
@@ -42,6 +45,9 @@ import bench_arms  # noqa: E402
 import ptpopt  # noqa: E402
 from ptpopt.energy import fused, integrate  # noqa: E402
 from ptpopt.energy.quadrature import positive_part  # noqa: E402
+
+# the search's values through _pieces_at, which the broker merges (the docstring)
+fused.drawn_applies = lambda *_: False  # type: ignore[assignment]
 
 _REAL_PIECES_AT = integrate._pieces_at
 

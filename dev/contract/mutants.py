@@ -784,6 +784,23 @@ MUTANTS: tuple[Mutant, ...] = (
         "the compiled exact gradient's weights take the negative side of each root",
     ),
     m(
+        "compiled_value_torque_limit_read_as_voltage",
+        "ptpopt/energy/fused.py",
+        (
+            "                col = 0 if f < 2 else 1  # the torque's peak is the current's",
+            "                col = 0 if f == 1 else 1  # the torque's peak is the current's",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the search's compiled value holds the motor torque's peak from the voltage's",
+    ),
+    m(
+        "compiled_value_net_without_electromechanical",
+        "ptpopt/energy/fused.py",
+        ("            dn += (c + e) + 0.0", "            dn += c + 0.0"),
+        ("tests/energy/test_fused.py",),
+        "the search's compiled value leaves the electromechanical part out of the net energy",
+    ),
+    m(
         "compiled_sign_bound_loose",
         "ptpopt/energy/fused.py",
         ("if coef[0] - rest > margin * rest:", "if coef[0] - 0.5 * rest > margin * rest:"),

@@ -48,7 +48,15 @@ if TYPE_CHECKING:
 SIGN_MARGIN = 1e-12
 """A row is one-signed without the grid when ``|c_0| - sum_k |c_k| > SIGN_MARGIN sum_k |c_k|``."""
 
-__all__ = ["SIGN_MARGIN", "enabled", "node_integrals", "positive_part_weights", "sum_over_pieces"]
+__all__ = [
+    "SIGN_MARGIN",
+    "drawn_applies",
+    "drawn_energies",
+    "enabled",
+    "node_integrals",
+    "positive_part_weights",
+    "sum_over_pieces",
+]
 
 _THREADS: dict[tuple[int, int], MeasuredThreads] = {}
 """One thread or the team for :func:`node_integrals`'s rows, whichever is measured faster:
@@ -83,12 +91,41 @@ def node_integrals(
         ``(K, nj)`` (:func:`~ptpopt.energy.quadrature.node_peak`).
     """
     K, P, m, nj = tau.shape
+    pos, copper, em, fric, bus, cur, volt, peak = _integrand(tau, vel, half, Q, drv, model)
+    fr = drv.has_friction
+    shape = (K, P, nj)
+    return {
+        "pos": pos.reshape(shape),
+        "copper": copper.reshape(shape),
+        "electromechanical": em.reshape(shape),
+        "friction": fric.reshape(shape) if fr else None,
+        "bus": bus.reshape(K, P) if model.bus == "shared" else None,
+        "cur": cur.reshape(K, P, nj, m),
+        "volt": volt.reshape(K, P, nj, m),
+        "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
+    }
+
+
+def _integrand(
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+) -> tuple[np.ndarray, ...]:
+    """The compiled integrand's arrays, one row per piece of each motion (:func:`node_integrals`).
+
+    ``(pos, copper, electromechanical, friction, bus, cur, volt, peak)``, shapes
+    ``(R, nj)`` four times, ``(R,)``, ``(R, nj, m)`` twice and ``(R, nj, 2)``, with
+    ``R = K P`` (the peaks: the largest ``|cur|`` and ``|volt|`` of each piece).
+    """
+    K, P, m, nj = tau.shape
     drive, rule, flags = _constants(Q, drv, model)
     R = K * P
     tau_r = np.ascontiguousarray(tau.reshape(R, m, nj))
     vel_r = np.ascontiguousarray(vel.reshape(R, m, nj))
     half_r = np.ascontiguousarray(half.reshape(R))
-    fr = drv.has_friction
     out = (
         *(np.empty((R, nj)) for _ in range(3)),
         np.zeros((R, nj)),
@@ -107,18 +144,122 @@ def node_integrals(
     team = team_size() if R >= SMALL_BATCH else 1
     threads = _THREADS.get((nj, m)) or _THREADS.setdefault((nj, m), MeasuredThreads())
     threads.run(R, team, lambda k: split(R, k, fill))
-    pos, copper, em, fric, bus, cur, volt, peak = out
-    shape = (K, P, nj)
-    return {
-        "pos": pos.reshape(shape),
-        "copper": copper.reshape(shape),
-        "electromechanical": em.reshape(shape),
-        "friction": fric.reshape(shape) if fr else None,
-        "bus": bus.reshape(K, P) if model.bus == "shared" else None,
-        "cur": cur.reshape(K, P, nj, m),
-        "volt": volt.reshape(K, P, nj, m),
-        "node_peaks": tuple(peak.reshape(K, P, nj, 2).max(axis=1).transpose(2, 0, 1)),
-    }
+    return out
+
+
+DRAWN_MAX_JOINTS = 7
+""":func:`drawn_energies` takes arms up to this many joints: numpy sums a row of fewer than
+eight values in order (``0 + x_0 + x_1 + ...``), which its loop repeats; from eight on,
+pairwise."""
+
+
+def drawn_applies(drv: DriveArrays, model: EnergyModel, n_joints: int) -> bool:
+    """Whether :func:`drawn_energies` gives ``piecewise_energy``'s ``drawn`` for these drives.
+
+    No inductance and no Coulomb friction (the numpy path cuts a piece where a
+    Coulomb step reverses), one bus per motor, 2 to :data:`DRAWN_MAX_JOINTS`
+    joints, and the compiled loops on (:func:`enabled`).
+    """
+    return (
+        2 <= n_joints <= DRAWN_MAX_JOINTS
+        and not drv.has_inductance
+        and not drv.has_coulomb
+        and model.bus != "shared"
+        and enabled(n_joints)
+    )
+
+
+def drawn_energies(
+    tau: np.ndarray,
+    vel: np.ndarray,
+    half: np.ndarray,
+    Q: Quadrature,
+    drv: DriveArrays,
+    model: EnergyModel,
+    limits: np.ndarray | None = None,
+    scale: float = 0.0,
+) -> np.ndarray:
+    """The drawn energy [J] of ``K`` motions, penalised at their drive limits if asked.
+
+    The search's value of a batch, to the bit: ``piecewise_energy``'s
+    ``drawn`` (what ``integrate._sums`` and ``integrate._assemble`` make of
+    the integrand's rows) plus, with ``limits``, ``scale`` times the summed
+    relative excess of each joint's node peaks over them (the search's
+    ``penalised``), in one compiled pass after the integrand: the same
+    operations in the same order, without the per-piece arrays, the
+    dictionaries and the dozen numpy calls of that path, which cost a
+    one-candidate batch more than its integrand (``dev/bench/profile_move.py``).
+    ``tests/optimize/test_search.py`` holds the two paths to the bit. Only
+    where :func:`drawn_applies`.
+
+    Args:
+        tau, vel, half, Q, drv, model: As :func:`node_integrals`.
+        limits: ``(3, nj)``: the motor torque [N m], current [A] and bus
+            voltage [V] each peak is held to (``inf`` where none), already
+            times ``1 - margin``; ``None``: no penalty.
+        scale: The penalty [J] per unit of relative excess.
+
+    Returns:
+        ``(K,)``.
+    """
+    K = tau.shape[0]
+    pos, copper, em, _, _, _, _, peak = _integrand(tau, vel, half, Q, drv, model)
+    E = np.empty(K)
+    lim = np.empty((3, 0)) if limits is None else np.ascontiguousarray(limits, dtype=float)
+    call(
+        _compiled()["_drawn"], pos, copper, em, peak, drv.torque_constant, lim,
+        float(model.recovery), limits is not None, float(scale), E,
+    )  # fmt: skip
+    return E
+
+
+def _drawn(pos, copper, em, peak, torque_constant, limits, recovery, penalised, scale, out):  # type: ignore[no-untyped-def]
+    # per motion k, the operations of integrate._sums, integrate._assemble and the
+    # search's penalised, in their order: each joint's sums over the pieces from 0
+    # (fused._sums), net = (copper + electromechanical) + 0 (the zero inductive
+    # part), the joints' sums from 0, drawn = pos - recovery (pos - net); the peaks'
+    # maxima over the pieces (a NaN kept, as numpy's), the torque's from the
+    # current's, each field's excess max(peak / limit - 1, 0) summed from 0 over
+    # the joints, the fields added to 0 in order, and drawn + scale * excess
+    R, nj = pos.shape
+    K = out.shape[0]
+    P = R // K
+    for k in range(K):
+        r0 = k * P
+        dp = 0.0
+        dn = 0.0
+        for j in range(nj):
+            s = 0.0
+            for p in range(P):
+                s += pos[r0 + p, j]
+            c = 0.0
+            for p in range(P):
+                c += copper[r0 + p, j]
+            e = 0.0
+            for p in range(P):
+                e += em[r0 + p, j]
+            dp += s
+            dn += (c + e) + 0.0
+        drawn = dp - recovery * (dp - dn)
+        if penalised:
+            excess = 0.0
+            for f in range(3):
+                col = 0 if f < 2 else 1  # the torque's peak is the current's
+                sf = 0.0
+                for j in range(nj):
+                    mx = peak[r0, j, col]
+                    for p in range(1, P):
+                        x = peak[r0 + p, j, col]
+                        if mx == mx and (x > mx or x != x):
+                            mx = x
+                    if f == 0:
+                        mx = mx * torque_constant[j]
+                    y = mx / limits[f, j] - 1.0
+                    # numpy's maximum(y, 0): y where y >= 0 or y is NaN
+                    sf += y if (y >= 0.0 or y != y) else 0.0
+                excess += sf
+            drawn = drawn + scale * excess
+        out[k] = drawn
 
 
 def sum_over_pieces(arrays: list[np.ndarray]) -> list[np.ndarray]:
@@ -721,5 +862,6 @@ _compiled = compiler(
     "_integrals_blocked",
     "_sums",
     "_weights_rows",
+    "_drawn",
     inline=_HELPERS,
 )

@@ -629,6 +629,98 @@ def test_the_search_energies_with_the_compiled_sums_are_numpys_to_the_bit(
     assert len(calls) >= 2  # the compiled sums ran (C-contiguous arrays on every path)
 
 
+def _held_to(robot: ptpopt.Robot, share: float) -> ptpopt.Robot:
+    """``robot`` with every drive's torque, current and voltage limit at ``share`` of the
+    reference motion's usual peaks (so that the search's penalty is active)."""
+    import dataclasses
+
+    drives = {
+        n: dataclasses.replace(
+            d, peak_torque=share * 0.5, max_current=share * 5.0, bus_voltage=share * 20.0
+        )
+        for n, d in robot.drives.items()
+    }
+    return ptpopt.load_robot(robot.source, drives=drives)
+
+
+@pytest.mark.parametrize(
+    "arm", ["planar_2r", "ur5", "panda", "viscous", "held"], ids=lambda a: str(a)
+)
+def test_the_compiled_value_is_the_objectives_value_to_the_bit(
+    monkeypatch, chain_factory, arm: str
+) -> None:
+    """The search's value through ``fused.drawn_energies`` against ``evaluate_ah`` and
+    ``_value`` (the path it replaces), as int64 words: 2 to 7 joints, no friction, a
+    sigmoid and a viscous one, both gearboxes, recovery, the penalty off and on (and active:
+    drive limits below the motions' peaks), 1 to 40 candidates, 2 and 4 nodes, a NaN
+    candidate; and the compiled value ran."""
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    if arm == "viscous":
+        robot = with_friction(chain_factory(5, 3), b=0.4)
+    elif arm == "held":
+        robot = _held_to(with_friction(chain_factory(6, 8), b=0.2), 0.3)
+    else:
+        robot = ptpopt.load_robot(arm)
+    drawn = fused_module.drawn_energies
+    calls = []
+
+    def counted(*args):
+        calls.append(args[0].shape[0])
+        return drawn(*args)
+
+    monkeypatch.setattr(fused_module, "drawn_energies", counted)
+    models = (EnergyModel(), EnergyModel(gearbox="physical", recovery=0.5))
+    penalised = 0
+    for (q0, q1), model in zip(_moves(robot, 2, seed=5), models, strict=True):
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        for penalty in (False, True):
+            obj = BatchObjective(problem, penalty=penalty, model=model)
+            obj.e_ref = 1.7
+            for K, nodes in ((1, 4), (11, 4), (40, 2)):
+                X = _candidates(problem, K, seed=K + 1)
+                if K == 11:
+                    X[3, 0, 1] = np.nan
+                alpha, h1 = obj.parameters(X)
+                got = obj.energy_ah(alpha, h1, nodes)
+                res = obj.evaluate_ah(alpha, h1, nodes, peaks="nodes" if penalty else False)
+                want = obj._value(res)
+                assert np.array_equal(want.view(np.int64), got.view(np.int64)), (model, K)
+                penalised += int(np.sum(want > res["drawn"]))
+    assert len(calls) >= 6  # the compiled value ran for every batch
+    if arm == "held":
+        assert penalised >= 20  # the penalty's sums were compared where they are not zero
+
+
+@pytest.mark.parametrize("case", ["coulomb", "shared", "joints", "numpy"])
+def test_the_objective_keeps_its_general_value_where_the_compiled_one_does_not_apply(
+    monkeypatch, chain_factory, case: str
+) -> None:
+    """Coulomb friction (the numpy path cuts the pieces at its steps), a shared bus, more
+    than ``DRAWN_MAX_JOINTS`` joints, and the compiled loops off: ``energy_ah`` is
+    ``evaluate_ah`` and ``_value``, and the compiled value is not called."""
+    monkeypatch.setenv(_jit.JIT_ENV, "0" if case == "numpy" else "1")
+    model = EnergyModel(bus="shared") if case == "shared" else EnergyModel()
+    if case == "coulomb":
+        robot = with_friction(chain_factory(4, 2), b=0.2, c=0.5)
+    elif case == "joints":
+        robot = chain_factory(fused_module.DRAWN_MAX_JOINTS + 1, 2)
+    else:
+        robot = chain_factory(4, 2)
+    monkeypatch.setattr(
+        fused_module, "drawn_energies", lambda *a: pytest.fail("the compiled value ran")
+    )
+    (q0, q1), *_ = _moves(robot, 1, seed=3)
+    problem = build_problem(robot, q0, q1)
+    obj = BatchObjective(problem, penalty=True, model=model)
+    alpha, h1 = obj.parameters(_candidates(problem, 6, seed=2))
+    got = obj.energy_ah(alpha, h1, SEARCH_NODES)
+    want = obj._value(obj.evaluate_ah(alpha, h1, SEARCH_NODES, peaks="nodes"))
+    assert np.array_equal(want.view(np.int64), got.view(np.int64))
+    assert not fused_module.drawn_applies(obj.drives, model, robot.n_joints)
+
+
 def _front_by_numpy(obj, alpha, h1, nodes):
     """The objective's pieces and node states as numpy and :func:`node_states` make them."""
     problem = obj.problem

@@ -42,6 +42,7 @@ from ...energy import (
     PAPER_MODEL,
     DriveArrays,
     EnergyModel,
+    fused,
     piecewise_energy,
     quadrature,
     subdivision,
@@ -123,6 +124,7 @@ class BatchObjective:
         self.free_index = np.array(free, dtype=np.int64)
         # the drive limits the penalty reads, once (each call rebuilt them from the drives)
         self.limits = tuple(limit_values(problem.robot, lim) for _, lim, _ in LIMIT_FIELDS)
+        self._held: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None  # see _held_limits
 
     def parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map box coordinates to ``(alpha [s], h1 [rad/s])``, each ``(K, n_free)``."""
@@ -203,10 +205,43 @@ class BatchObjective:
     def energy_ah(
         self, alpha: np.ndarray, h1: np.ndarray, nodes: int = DEFAULT_NODES
     ) -> np.ndarray:
-        """Like calling the objective, for ``alpha`` [s] and ``h1`` [rad/s] of ``(K, n_free)``."""
+        """Like calling the objective, for ``alpha`` [s] and ``h1`` [rad/s] of ``(K, n_free)``.
+
+        Where the compiled loops run and :func:`ptpopt.energy.fused.drawn_applies`,
+        the value comes from :func:`~ptpopt.energy.fused.drawn_energies`: the
+        same numbers as :meth:`evaluate_ah` and :meth:`_value`, to the bit, at
+        about half a one-candidate batch's time.
+        """
+        if fused.drawn_applies(self.drives, self.model, self.problem.robot.n_joints):
+            return self._drawn_energy(alpha, h1, nodes)
         return self._value(
             self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
         )
+
+    def _drawn_energy(self, alpha: np.ndarray, h1: np.ndarray, nodes: int) -> np.ndarray:
+        """:meth:`energy_ah` by the compiled value (states and torques as :meth:`evaluate_ah`'s)."""
+        p = self.problem
+        T = p.duration
+        Q = quadrature(nodes)
+        self.nfev += alpha.shape[0]
+        _, half, q, v, a = candidate_nodes(
+            alpha, h1, self.base_edges, Q.x, T, p.accel_time / T, p.accel_ratio,
+            self.vpk, self.q0, self.free_index,
+        )  # fmt: skip
+        K, P, m, nj = q.shape
+        S = K * P * m
+        tau = p.robot.torques(q.reshape(S, nj), v.reshape(S, nj), a.reshape(S, nj))
+        return fused.drawn_energies(
+            tau.reshape(K, P, m, nj), v, half, Q, self.drives, self.model,
+            self._held_limits() if self.penalty else None, PENALTY * self.e_ref,
+        )  # fmt: skip
+
+    def _held_limits(self) -> np.ndarray:
+        """:attr:`limits` as :func:`penalised` divides by them, ``(3, nj)``, kept while they are."""
+        if self._held is None or self._held[0] is not self.limits:
+            held = np.stack([lim * (1 - NODE_PEAK_MARGIN) for lim in self.limits])
+            self._held = (self.limits, held)
+        return self._held[1]
 
     def _value(self, res: dict[str, np.ndarray]) -> np.ndarray:
         """The drawn energies of :meth:`evaluate_ah`'s result, penalised if asked."""
