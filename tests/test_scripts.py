@@ -204,3 +204,11 @@ def test_arm_benchmark_compares_only_moves_with_the_same_reference_energy(tmp_pa
     lines = mod.compare(now, path)
     assert "1 of 2 moves not compared" in lines[0]
     assert "1 moves compared, 0 lower E_opt, 1 higher (worst +1.0000 % of E_ref)" in lines[1]
+
+
+def test_value_path_script_runs_both_paths_and_finds_the_same_moves():
+    require("numba")  # the compiled value needs the compiled loops
+    text = run(str(BENCH / "value_path.py"), "--arm", "chain3", "--moves", "2", "--rounds", "2")
+    assert "the same energies, evaluations and statuses both ways: True" in text, text
+    per_round = int(re.search(r"compiled values per round: (\d+), general: 0", text).group(1))
+    assert per_round > 10, text  # the compiled value ran (the search's every batch)
