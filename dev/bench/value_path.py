@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {'compiled' if on else 'general ':8s} [s]: {row}")
     ratio = statistics.median(times[True]) / statistics.median(times[False])
     pairs = [a / b for a, b in zip(times[True], times[False], strict=True)]
-    print(f"  compiled / general: median ratio {ratio:.3f}, per round {min(pairs):.3f}-{max(pairs):.3f}")
+    spread = f"{min(pairs):.3f}-{max(pairs):.3f}"
+    print(f"  compiled / general: median ratio {ratio:.3f}, per round {spread}")
     print(f"  compiled values per round: {calls[True] // args.rounds}, general: {calls[False]}")
     print(f"  the same energies, evaluations and statuses both ways: {same}")
     return 0 if same and calls[True] > 0 and calls[False] == 0 else 1
