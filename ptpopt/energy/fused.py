@@ -567,8 +567,12 @@ def _integrals(
             bus[r] = _positive(busp, rule, steps, margin, work) * h
 
 
-ROWS = 16
-"""Rows per block of :func:`_integrals_blocked`."""
+ROWS = 128
+"""Rows per block of :func:`_integrals_blocked` (any size gives the same numbers).
+
+Measured against 16 on the search's batches (one thread, best of three, two
+alternated rounds, ``docs/performance.md``): 0.62-0.77x the time of a ur5
+gradient's or coarse grid's batch, 0.84-0.91x a Panda's."""
 
 
 def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, lo, hi):  # type: ignore[no-untyped-def]

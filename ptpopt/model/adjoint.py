@@ -307,8 +307,9 @@ def _vjp_loop(
     return out
 
 
-BLOCK = 32
-"""Samples per block of :func:`_rnea_loop` (the inner loops run over a block)."""
+BLOCK = 128
+"""Samples per block of :func:`_rnea_blocked` (the inner loops run over a block; any size
+gives the same torques). Against 32 on the search's batches: 0.91-1.0x the time."""
 
 # The blocked sweeps' scratch, flat so that every offset is a constant multiple of
 # BLOCK: W holds per joint R (9 rows, R[e, c] at 3 e + c), om, dom, acc, f, n; IN

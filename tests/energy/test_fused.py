@@ -179,7 +179,7 @@ def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
     for robot in robots:
         drv = DriveArrays.of(robot)
         nj = robot.n_joints
-        for K, P in ((1, 7), (3, 16), (5, 37)):
+        for K, P in ((1, 7), (3, 16), (5, 37), (7, 41)):  # up to two blocks and a part
             scale = rng.uniform(0.1, 30.0, nj)
             tau = rng.normal(size=(K, P, nodes, nj)) * scale
             vel = rng.normal(size=(K, P, nodes, nj)) * rng.uniform(0.05, 2.0, nj)
