@@ -189,7 +189,7 @@ def drawn_energies(
     operations in the same order, without the per-piece arrays, the
     dictionaries and the dozen numpy calls of that path, which cost a
     one-candidate batch more than its integrand (``dev/bench/profile_move.py``).
-    ``tests/optimize/test_search.py`` holds the two paths to the bit. Only
+    ``tests/energy/test_fused.py`` holds the two paths to the bit. Only
     where :func:`drawn_applies`.
 
     Args:
@@ -203,8 +203,10 @@ def drawn_energies(
         ``(K,)``.
     """
     K = tau.shape[0]
-    pos, copper, em, _, _, _, _, peak = _integrand(tau, vel, half, Q, drv, model)
     E = np.empty(K)
+    if K == 0:
+        return E
+    pos, copper, em, _, _, _, _, peak = _integrand(tau, vel, half, Q, drv, model)
     lim = np.empty((3, 0)) if limits is None else np.ascontiguousarray(limits, dtype=float)
     call(
         _compiled()["_drawn"], pos, copper, em, peak, drv.torque_constant, lim,

@@ -678,7 +678,7 @@ def test_the_compiled_value_is_the_objectives_value_to_the_bit(
         for penalty in (False, True):
             obj = BatchObjective(problem, penalty=penalty, model=model)
             obj.e_ref = 1.7
-            for K, nodes in ((1, 4), (11, 4), (40, 2)):
+            for K, nodes in ((0, 4), (1, 4), (11, 4), (40, 2)):
                 X = _candidates(problem, K, seed=K + 1)
                 if K == 11:
                     X[3, 0, 1] = np.nan
