@@ -801,6 +801,18 @@ MUTANTS: tuple[Mutant, ...] = (
         "the search's compiled value leaves the electromechanical part out of the net energy",
     ),
     m(
+        "shared_friction_without_comparing_speeds",
+        "ptpopt/energy/fused.py",
+        (
+            "                                hit = rp >= lo and vel[rp, n, j] == v\n"
+            "                                if not hit:",
+            "                                hit = rp >= lo\n"
+            "                                if not hit:",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the integrand takes the candidate before's friction without comparing the speeds",
+    ),
+    m(
         "compiled_sign_bound_loose",
         "ptpopt/energy/fused.py",
         ("if coef[0] - rest > margin * rest:", "if coef[0] - 0.5 * rest > margin * rest:"),

@@ -135,16 +135,28 @@ def _integrand(
         np.empty((R, nj, 2)),
     )
     # blocks of rows, unless numba would vectorise tanh with SVML (_jit.vector_math)
-    loop = _compiled()["_integrals" if vector_math() else "_integrals_blocked"]
+    if vector_math():
+        loop, extra = _compiled()["_integrals"], ()
+    else:  # the motions share their friction's tanh where their speeds are the same
+        share = drv.sigmoid is not None and K > 1
+        TF = np.empty((R, nj, m)) if share else _NO_FRICTION
+        loop, extra = _compiled()["_integrals_blocked"], (P if share else 0, TF)
 
     def fill(lo: int, hi: int) -> None:
-        call(loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out, lo, hi)
+        call(
+            loop, tau_r, vel_r, half_r, drive, flags, rule, NEWTON_STEPS, SIGN_MARGIN, out,
+            lo, hi, *extra,
+        )  # fmt: skip
 
     # each row alone: the same numbers on one thread or split over the team
     team = team_size() if R >= SMALL_BATCH else 1
     threads = _THREADS.get((nj, m)) or _THREADS.setdefault((nj, m), MeasuredThreads())
     threads.run(R, team, lambda k: split(R, k, fill))
     return out
+
+
+_NO_FRICTION = np.empty((1, 1, 1))
+""":func:`_integrals_blocked`'s ``TF`` when the motions share no friction torques (never read)."""
 
 
 DRAWN_MAX_JOINTS = 7
@@ -577,7 +589,7 @@ alternated rounds, ``docs/performance.md``): 0.62-0.77x the time of a ur5
 gradient's or coarse grid's batch, 0.84-0.91x a Panda's."""
 
 
-def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, lo, hi):  # type: ignore[no-untyped-def]
+def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, lo, hi, stride, TF):  # type: ignore[no-untyped-def]
     """:func:`_integrals` over blocks of :data:`ROWS` rows, the block innermost (compiled).
 
     The same operations in the same order for each row, so the same numbers
@@ -587,6 +599,15 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
     positive part's Legendre coefficients). A row whose positive part is not
     one-signed by its coefficients, or that holds a NaN, goes through
     :func:`_positive` (and :func:`_peak`) itself.
+
+    ``stride > 0``: the rows are motions of ``stride`` pieces each, which
+    mostly share their joints' speeds (a gradient's candidates, a grid over
+    one joint). A node whose speed equals the same node's one motion before,
+    or the first motion's (both in ``lo:hi``), takes that node's friction
+    torque from ``TF`` ``(R, nj, m)``, where each node's is kept: the same
+    numbers (the same speed; a zero speed, whose sign could matter, and NaN
+    are computed). With Gaz's sigmoid, whose ``tanh`` was 40 % of the Panda's
+    integrand; ``stride = 0`` and any ``TF`` otherwise.
     """
     friction, sigmoid, physical, shared = flags
     w, to_grid = rule[0], rule[2]
@@ -641,7 +662,23 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
                     wn = w[n]
                     for b in range(mb):
                         v = VV[n * RB + b]
-                        tf = _friction(v, drive, j, sigmoid, rest_j) if friction else 0.0
+                        tf = 0.0
+                        if friction:
+                            r = r0 + b
+                            hit = False
+                            if stride > 0 and r >= stride and v != 0.0:
+                                # the motion before, else the first: computed in this range
+                                rp = r - stride
+                                hit = rp >= lo and vel[rp, n, j] == v
+                                if not hit:
+                                    rp = r % stride
+                                    hit = rp >= lo and vel[rp, n, j] == v
+                                if hit:
+                                    tf = TF[rp, j, n]
+                            if not hit:
+                                tf = _friction(v, drive, j, sigmoid, rest_j)
+                            if stride > 0:
+                                TF[r, j, n] = tf
                         total = TV[n * RB + b] + tf
                         c = c_back if physical and not total * v >= 0 else c_fwd
                         i = total * c

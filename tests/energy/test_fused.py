@@ -209,6 +209,62 @@ def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
     assert signs > 100  # the rows through the roots were exercised
 
 
+@pytest.mark.parametrize("nodes", [2, 4])
+def test_candidates_share_their_friction_where_their_speeds_are_the_same(
+    monkeypatch, chain_factory, nodes: int
+) -> None:
+    """The blocked integrand takes a node's sigmoid friction from the candidate before, or
+    the first, where its speed is the same: every output the row-by-row integrand's, bit for
+    bit, on candidates that share most speeds (one joint's differ, as a gradient's and a
+    grid's), with speeds of +0, -0 and NaN where they are shared, on one thread and two."""
+    from ptpopt import _threads
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    robots = [
+        ptpopt.load_robot("panda"),
+        with_friction(chain_factory(5, 7), b=0.3, c=0.8, sigmoid=(0.4, 30.0, 0.05)),
+    ]
+    Q = quadrature(nodes)
+    rng = np.random.default_rng(nodes + 20)
+    for robot in robots:
+        drv = DriveArrays.of(robot)
+        assert drv.sigmoid is not None
+        nj = robot.n_joints
+        K, P = 9, 41  # more than a block of rows, and pieces that end inside one
+        tau = rng.normal(size=(K, P, nodes, nj)) * rng.uniform(0.1, 30.0, nj)
+        vel = np.repeat(rng.normal(size=(1, P, nodes, nj)), K, axis=0)
+        for k in range(1, K):  # candidate k moves joint k % nj otherwise
+            vel[k, :, :, k % nj] += rng.normal(size=(P, nodes)) * 1e-3
+        vel[:, 0, 0, 0] = 0.0
+        vel[::2, 1, 0, 1] = -0.0
+        vel[:, 2, 1, 2] = np.nan
+        vel[3, 4, :, 0] = vel[2, 4, :, 0]  # equal to the one before, not to the first
+        vel[3, 4, :, 0] += 0.5
+        vel[4, 4, :, 0] = vel[3, 4, :, 0]
+        assert np.mean(vel[1:] == vel[:1]) > 0.6  # most nodes are shared
+        half = rng.uniform(1e-3, 0.1, (K, P))
+        for model in (EnergyModel(), EnergyModel(gearbox="physical", bus="shared")):
+            want, got = _node_integrals_both(monkeypatch, tau, vel, half, Q, drv, model)
+            fused_module._THREADS.clear()  # both choices timed first: some calls split
+            with _threads.team_override(2):
+                split = [fused_module.node_integrals(tau, vel, half, Q, drv, model)]
+                split += [fused_module.node_integrals(tau, vel, half, Q, drv, model)]
+            for out in (got, *split):
+                for key in want:
+                    x, y = want[key], out[key]
+                    if x is None:
+                        assert y is None
+                        continue
+                    for xs, ys in zip(
+                        x if key == "node_peaks" else (x,),
+                        y if key == "node_peaks" else (y,),
+                        strict=True,
+                    ):
+                        assert np.array_equal(
+                            np.asarray(xs).view(np.int64), np.asarray(ys).view(np.int64)
+                        ), (robot.name, model, key)
+
+
 def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> None:
     """The rows split over two threads (each row alone): every output equal to one thread's."""
     from ptpopt import _threads
