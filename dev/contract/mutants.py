@@ -804,10 +804,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "shared_friction_without_comparing_speeds",
         "ptpopt/energy/fused.py",
         (
-            "                                hit = rp >= lo and vel[rp, n, j] == v\n"
-            "                                if not hit:",
-            "                                hit = rp >= lo\n"
-            "                                if not hit:",
+            "                            if rp >= lo and vel[rp, n, j] == v:",
+            "                            if rp >= lo:",
         ),
         ("tests/energy/test_fused.py",),
         "the integrand takes the candidate before's friction without comparing the speeds",

@@ -596,18 +596,13 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
     to the bit (``tests/energy/test_fused.py``); the loops over a block read
     and write flat arrays at offsets that are constant multiples of the
     block, which LLVM vectorises (a row's nodes, its sums, its peaks and its
-    positive part's Legendre coefficients). A row whose positive part is not
-    one-signed by its coefficients, or that holds a NaN, goes through
-    :func:`_positive` (and :func:`_peak`) itself.
+    positive part's Legendre coefficients). A row whose positive part is not one-signed
+    by its coefficients, or holds a NaN, goes through :func:`_positive` (and :func:`_peak`).
 
-    ``stride > 0``: the rows are motions of ``stride`` pieces each, which
-    mostly share their joints' speeds (a gradient's candidates, a grid over
-    one joint). A node whose speed equals the same node's one motion before,
-    or the first motion's (both in ``lo:hi``), takes that node's friction
-    torque from ``TF`` ``(R, nj, m)``, where each node's is kept: the same
-    numbers (the same speed; a zero speed, whose sign could matter, and NaN
-    are computed). With Gaz's sigmoid, whose ``tanh`` was 40 % of the Panda's
-    integrand; ``stride = 0`` and any ``TF`` otherwise.
+    ``stride > 0``: motions of ``stride`` pieces each (a gradient's, a grid's). A node
+    whose speed is the same node's one motion before, or the first motion's (in
+    ``lo:hi``), takes that friction torque from ``TF`` ``(R, nj, m)``, where each is
+    kept: the same number (zero and NaN speeds computed; for Gaz's sigmoid's ``tanh``).
     """
     friction, sigmoid, physical, shared = flags
     w, to_grid = rule[0], rule[2]
@@ -615,20 +610,8 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
     G = rule[1].shape[0]
     pos, copper, em, fric, bus, cur, volt, peak = out
     RB = ROWS
-    TV = np.empty(m * RB)
-    VV = np.empty(m * RB)
-    CUR = np.empty(m * RB)
-    VOLT = np.empty(m * RB)
-    PW = np.empty(m * RB)
-    BUS = np.empty(m * RB)
-    CO = np.empty(m * RB)
-    SC = np.empty(RB)
-    SE = np.empty(RB)
-    SF = np.empty(RB)
-    H = np.empty(RB)
-    A = np.empty(RB)
-    Bv = np.empty(RB)
-    RES = np.empty(RB)
+    TV, VV, CUR, VOLT, PW, BUS, CO = _block_rows(m)
+    SC, SE, SF, H, A, Bv, RES = _block_rows(0)
     FLAG = np.empty(RB, dtype=np.bool_)
     row = np.empty(m)
     work = (np.empty(G), np.empty(m), np.empty(m), np.empty(m + 1))
@@ -654,28 +637,22 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
                     for b in range(mb):
                         TV[n * RB + b] = tau[r0 + b, n, j]
                         VV[n * RB + b] = vel[r0 + b, n, j]
-                for b in range(mb):
-                    SC[b] = 0.0
-                    SE[b] = 0.0
-                    SF[b] = 0.0
+                SC[:mb] = 0.0
+                SE[:mb] = 0.0
+                SF[:mb] = 0.0
                 for n in range(m):
                     wn = w[n]
                     for b in range(mb):
                         v = VV[n * RB + b]
                         tf = 0.0
                         if friction:
-                            r = r0 + b
-                            hit = False
+                            r, rp = r0 + b, -1
                             if stride > 0 and r >= stride and v != 0.0:
-                                # the motion before, else the first: computed in this range
-                                rp = r - stride
-                                hit = rp >= lo and vel[rp, n, j] == v
-                                if not hit:
-                                    rp = r % stride
-                                    hit = rp >= lo and vel[rp, n, j] == v
-                                if hit:
-                                    tf = TF[rp, j, n]
-                            if not hit:
+                                # the motion before, else the first (done in this range)
+                                rp = r - stride if vel[r - stride, n, j] == v else r % stride
+                            if rp >= lo and vel[rp, n, j] == v:
+                                tf = TF[rp, j, n]
+                            else:
                                 tf = _friction(v, drive, j, sigmoid, rest_j)
                             if stride > 0:
                                 TF[r, j, n] = tf
@@ -712,6 +689,15 @@ def _integrals_blocked(tau, vel, half, drive, flags, rule, steps, margin, out, l
             else:
                 for b in range(mb):
                     bus[r0 + b] = RES[b] * H[b]
+
+
+def _block_rows(m):  # type: ignore[no-untyped-def]
+    # seven scratch rows of a block, m values per row of it (m = 0: one)
+    n = max(m, 1) * ROWS
+    return (
+        np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+        np.empty(n),
+    )  # fmt: skip
 
 
 def _peaks(X, mb, m, to_grid, PK, NANF, row, S):  # type: ignore[no-untyped-def]
@@ -892,6 +878,7 @@ _HELPERS = (
     "_positive",
     "_friction",
     "_sigmoid_at_rest",
+    "_block_rows",
     "_peak",
     "_peaks",
     "_positives",
