@@ -145,6 +145,22 @@ def _node_integrals_both(monkeypatch, tau, vel, half, Q, drv, model):
     return out
 
 
+def _assert_same_words(want: dict, got: dict, label: tuple) -> None:
+    """Every array of two ``node_integrals`` results the same as int64 words (``None`` alike)."""
+    assert want.keys() == got.keys()
+    for key in want:
+        x, y = want[key], got[key]
+        if x is None:
+            assert y is None, (*label, key)
+            continue
+        xs, ys = (x, y) if key == "node_peaks" else ((x,), (y,))
+        for u, w in zip(xs, ys, strict=True):
+            assert np.array_equal(np.asarray(u).view(np.int64), np.asarray(w).view(np.int64)), (
+                *label,
+                key,
+            )
+
+
 @pytest.mark.parametrize("nodes", [2, 4, 8])
 def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
     monkeypatch, chain_factory, nodes: int
@@ -190,20 +206,7 @@ def test_the_blocked_integrand_is_the_row_by_row_integrand_to_the_bit(
             half = rng.uniform(1e-3, 0.1, (K, P))
             for model in models:
                 a, b = _node_integrals_both(monkeypatch, tau, vel, half, Q, drv, model)
-                assert a.keys() == b.keys()
-                for key in a:
-                    x, y = a[key], b[key]
-                    if x is None:
-                        assert y is None
-                        continue
-                    for xs, ys in zip(
-                        x if key == "node_peaks" else (x,),
-                        y if key == "node_peaks" else (y,),
-                        strict=True,
-                    ):
-                        assert np.array_equal(
-                            np.asarray(xs).view(np.int64), np.asarray(ys).view(np.int64)
-                        ), (robot.name, K, P, model, key)
+                _assert_same_words(a, b, (robot.name, K, P, model))
                 power = a["cur"] * a["volt"]
                 signs += int(((power.min(axis=-1) < 0) & (power.max(axis=-1) > 0)).sum())
     assert signs > 100  # the rows through the roots were exercised
@@ -250,19 +253,7 @@ def test_candidates_share_their_friction_where_their_speeds_are_the_same(
                 split = [fused_module.node_integrals(tau, vel, half, Q, drv, model)]
                 split += [fused_module.node_integrals(tau, vel, half, Q, drv, model)]
             for out in (got, *split):
-                for key in want:
-                    x, y = want[key], out[key]
-                    if x is None:
-                        assert y is None
-                        continue
-                    for xs, ys in zip(
-                        x if key == "node_peaks" else (x,),
-                        y if key == "node_peaks" else (y,),
-                        strict=True,
-                    ):
-                        assert np.array_equal(
-                            np.asarray(xs).view(np.int64), np.asarray(ys).view(np.int64)
-                        ), (robot.name, model, key)
+                _assert_same_words(want, out, (robot.name, model))
 
 
 def test_compiled_integrand_the_same_bits_on_one_thread_and_two(monkeypatch) -> None:
