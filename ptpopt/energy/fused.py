@@ -200,7 +200,7 @@ def drawn_energies(
     ``penalised``), in one compiled pass after the integrand: the same
     operations in the same order, without the per-piece arrays, the
     dictionaries and the dozen numpy calls of that path, which cost a
-    one-candidate batch more than its integrand (``dev/bench/profile_move.py``).
+    one-candidate batch more than its integrand (``dev/bench/evaluation_cost.py``).
     ``tests/energy/test_fused.py`` holds the two paths to the bit. Only
     where :func:`drawn_applies`.
 

@@ -210,7 +210,7 @@ class BatchObjective:
         Where the compiled loops run and :func:`ptpopt.energy.fused.drawn_applies`,
         the value comes from :func:`~ptpopt.energy.fused.drawn_energies`: the
         same numbers as :meth:`evaluate_ah` and :meth:`_value`, to the bit, at
-        about half a one-candidate batch's time.
+        about two thirds of a one-candidate call's time (``dev/bench/evaluation_cost.py``).
         """
         if fused.drawn_applies(self.drives, self.model, self.problem.robot.n_joints):
             return self._drawn_energy(alpha, h1, nodes)
