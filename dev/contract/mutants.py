@@ -811,6 +811,33 @@ MUTANTS: tuple[Mutant, ...] = (
         "the integrand takes the candidate before's friction without comparing the speeds",
     ),
     m(
+        "box_bounds_reused_by_u",
+        "ptpopt/problem/speed_bounds.py",
+        (
+            "if i > 0 and bits[i, c, 0] == bits[i - 1, c, 0]:",
+            "if i > 0 and bits[i, c, 1] == bits[i - 1, c, 1]:",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the search's compiled bounds take the row before's where u, not a, is the same",
+    ),
+    m(
+        "box_bounds_without_position_part",
+        "ptpopt/problem/speed_bounds.py",
+        ("                if need:\n", "                if need and False:\n"),
+        ("tests/energy/test_fused.py",),
+        "the search's compiled bounds leave out the position limits",
+    ),
+    m(
+        "box_bounds_zero_tie_to_the_first",
+        "ptpopt/problem/speed_bounds.py",
+        (
+            "lb, ub = _np_minimum(lb, 0.0), _np_maximum(ub, 0.0)",
+            "lb, ub = _minimum(lb, 0.0), _maximum(ub, 0.0)",
+        ),
+        ("tests/energy/test_fused.py",),
+        "the search's compiled bounds hold their ends to 0 with another sign of zero than numpy",
+    ),
+    m(
         "compiled_sign_bound_loose",
         "ptpopt/energy/fused.py",
         ("if coef[0] - rest > margin * rest:", "if coef[0] - 0.5 * rest > margin * rest:"),
@@ -830,7 +857,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "compiled_speed_bound_reference_dropped",
         "ptpopt/problem/speed_bounds.py",
-        ("cc = vpk[c] * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]", "cc = 0.0"),
+        ("cc = vpk * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]", "cc = 0.0"),
         ("tests/energy/test_fused.py",),
         "the compiled speed interval of h1 forgets the reference's own speed",
     ),

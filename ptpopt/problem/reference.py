@@ -22,7 +22,7 @@ from ..laws import DoubleTrapezoid, SumLaw, Trajectory, Trapezoid
 from ..laws.double_trapezoid import double_trapezoid, double_trapezoid_breakpoints
 from ..laws.lobe import lobe
 from ..model.robot import Robot
-from .speed_bounds import position_interval, speed_interval
+from .speed_bounds import box_parameters, position_interval, speed_interval
 
 DEFAULT_ACCEL_FRACTION = 1.0 / 3.0
 """Default ``Ta / T`` of the reference trapezoid (the paper does not give it)."""
@@ -123,6 +123,32 @@ class PTPProblem:
             lo, hi = self.robot.lower[idx], self.robot.upper[idx]
             cache[ks] = (starts, disp, vpk, vlim, lo, hi, *_position_limits(lo, hi))
         return cache[ks]  # type: ignore[no-any-return]
+
+    def box_parameters(
+        self, ks: tuple[int, ...], X: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The search's ``(alpha, h1, lb, ub)`` of box coordinates ``X`` ``(..., len(ks), 2)``.
+
+        ``alpha = X[..., 0] T``, ``(lb, ub) = h1_bounds(ks, alpha)`` and ``h1 =
+        u ub`` for ``u = X[..., 1] >= 0``, ``-u lb`` below, in one compiled
+        call (:func:`ptpopt.problem.speed_bounds.box_parameters`): the same
+        numbers to the bit. ``None`` where :meth:`h1_bounds` takes its numpy
+        path (no numba, ``PTPOPT_JIT=0``, small arms, acceleration limits):
+        the caller computes them so.
+        """
+        if not _jit.enabled(self.robot.n_joints) or self.robot.acceleration_limit is not None:
+            return None
+        cache = self.__dict__.setdefault("_box_cache", {})
+        if ks not in cache:
+            starts, disp, vpk, vlim, lo, hi, low, high = self._joint_arrays(ks)
+            T = self.duration
+            cache[ks] = (
+                np.array([T, self.accel_ratio, self.accel_time / T, POSITION_RTOL]),
+                POSITION_ITER,
+                self.base(ks[0]).breakpoints,
+                np.ascontiguousarray(np.stack((vpk, starts, low, high, vlim, lo, hi, disp))),
+            )
+        return box_parameters(X, *cache[ks])
 
     def h1_bounds(self, k: int | Sequence[int], alpha: Any) -> tuple[np.ndarray, np.ndarray]:
         """Exact interval of ``h1`` that keeps joint(s) ``k`` within their limits.

@@ -25,7 +25,7 @@ from .._jit import call, compiler
 from ..laws.double_trapezoid import breakpoints_into
 from ..laws.lobe import lobe_at
 
-__all__ = ["position_interval", "speed_interval"]
+__all__ = ["box_parameters", "position_interval", "speed_interval"]
 
 
 def speed_interval(
@@ -105,6 +105,41 @@ def position_interval(
     return lo.reshape(shape), hi.reshape(shape)
 
 
+def box_parameters(
+    X: np.ndarray, consts: np.ndarray, iters: int, base_breakpoints: np.ndarray, joints: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(alpha, h1, lb, ub)`` of box coordinates ``X`` ``(..., nk, 2)``, in one compiled call.
+
+    The search's map from ``(a, u)`` to ``(alpha = a T, h1)``, with ``h1 = u
+    ub(alpha)`` for ``u >= 0`` and ``-u lb(alpha)`` below, and the interval
+    ``(lb, ub)`` of :meth:`PTPProblem.h1_bounds` (its compiled path: the
+    speed part, the position part where it may bind): the numbers of
+    ``alpha = X[..., 0] * T``, ``h1_bounds`` and ``np.where`` to the bit, at
+    one call's overhead instead of a dozen numpy calls' (see
+    ``docs/performance.md``). The bounds depend on ``alpha`` only, so an
+    entry whose ``a`` has the bits of the row before's or the first row's (a
+    coarse grid's rows, a gradient's) takes theirs. Each output has
+    ``X.shape[:-1]``.
+
+    Args:
+        consts: ``(4,)``: ``T`` [s], the added law's acceleration ratio, the
+            reference's ``Ta / T`` and the position part's relative tolerance.
+        iters: The position part's iterations.
+        base_breakpoints: The reference's 4 breakpoints [s].
+        joints: ``(8, nk)``: rows reference peak speed, start, the position
+            limits kept to (low, high), the speed limit with its margin, the
+            position limits (lower, upper) and the reference's displacement.
+    """
+    a = X if X.dtype == np.float64 and X.flags.c_contiguous else np.ascontiguousarray(X, float)
+    flat = a if a.ndim == 3 else a.reshape(-1, a.shape[-2], 2)
+    rows = _compiled()["_box_rows"]
+    out = call(rows, flat, flat.view(np.int64), consts, iters, base_breakpoints, joints)
+    if a.ndim == 3:
+        return out[0], out[1], out[2], out[3]
+    alpha, h1, lb, ub = (x.reshape(a.shape[:-1]) for x in out)
+    return alpha, h1, lb, ub
+
+
 _EIGHT_EPS = 8 * float(np.finfo(float).eps)
 """``8 * eps``, as ``reference._position_interval``'s tolerance is written (a power of two)."""
 
@@ -124,6 +159,25 @@ def _minimum(x: float, y: float) -> float:
     if y != y:
         return y
     return x if x <= y else y
+
+
+def _np_minimum(x: float, y: float) -> float:
+    # np.minimum of two floats on x86 (minpd): a NaN wins, ties go to the second (so
+    # np.minimum(-0.0, 0.0) is 0.0); _minimum keeps the first, as the position part's
+    # numpy code needs nowhere else
+    if x != x:
+        return x
+    if y != y:
+        return y
+    return x if x < y else y
+
+
+def _np_maximum(x: float, y: float) -> float:
+    if x != x:
+        return x
+    if y != y:
+        return y
+    return x if x > y else y
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
@@ -240,30 +294,68 @@ def _sorted_law(tb, al, T, r, ref_ratio, vpk, start, law, order):  # type: ignor
         law[6, k] = (law[4, k + 1] - law[4, k]) / dt if dt > 0 else 0.0
 
 
-def _position_rows(alpha, need, consts, iters, base, joints, lb, ub):  # type: ignore[no-untyped-def]
+def _position_entry(tb, order, law, work, al, consts, iters, base, joints, c, lb, ub):  # type: ignore[no-untyped-def]
+    """One entry of :func:`_position_rows`: ``(lb, ub)`` of joint column ``c`` narrowed."""
     T, r, ref_ratio, rtol = consts
-    R, nk = alpha.shape
+    B = tb.shape[0]
+    breakpoints_into(tb, T, al, r)
+    for b in range(base.shape[0]):
+        tb[7 + b] = base[b]
+    _sorted_law(tb, al, T, r, ref_ratio, joints[0, c], joints[1, c], law, order)
+    low, high = joints[2, c], joints[3, c]
+    F0 = _excursion(law, B, low, high, 0.0, work)[0]
+    lo = _position_end(law, B, low, high, -1.0, -lb, F0, iters, rtol, work)
+    hi = _position_end(law, B, low, high, 1.0, ub, F0, iters, rtol, work)
+    return _maximum(lb, -lo), _minimum(ub, hi)
+
+
+def _scratch(base):  # type: ignore[no-untyped-def]
+    """The position part's work arrays: breakpoints, their order, the sorted law, excursions."""
     B = 7 + base.shape[0]
-    tb = np.empty(B)
-    order = np.empty(B, dtype=np.int64)
-    law = np.zeros((7, B))
-    work = np.empty((2, 2 * B - 1))
+    return np.empty(B), np.empty(B, dtype=np.int64), np.zeros((7, B)), np.empty((2, 2 * B - 1))
+
+
+def _position_rows(alpha, need, consts, iters, base, joints, lb, ub):  # type: ignore[no-untyped-def]
+    R, nk = alpha.shape
+    tb, order, law, work = _scratch(base)
     for i in range(R):
         for c in range(nk):
             if not need[i, c]:
                 continue
-            al = alpha[i, c]
-            breakpoints_into(tb, T, al, r)
-            for b in range(base.shape[0]):
-                tb[7 + b] = base[b]
-            _sorted_law(tb, al, T, r, ref_ratio, joints[0, c], joints[1, c], law, order)
-            low, high = joints[2, c], joints[3, c]
-            F0 = _excursion(law, B, low, high, 0.0, work)[0]
-            lo = _position_end(law, B, low, high, -1.0, -lb[i, c], F0, iters, rtol, work)
-            hi = _position_end(law, B, low, high, 1.0, ub[i, c], F0, iters, rtol, work)
-            lb[i, c] = _maximum(lb[i, c], -lo)
-            ub[i, c] = _minimum(ub[i, c], hi)
+            lb[i, c], ub[i, c] = _position_entry(
+                tb, order, law, work, alpha[i, c], consts, iters, base, joints, c,
+                lb[i, c], ub[i, c],
+            )  # fmt: skip
     return lb, ub
+
+
+def _speed_entry(tb, al, T, r, ref_ratio, base, vpk, vlim):  # type: ignore[no-untyped-def]
+    """One entry of :func:`_rows`: ``(lb, ub)`` of ``h1`` within the speed limit ``vlim``."""
+    breakpoints_into(tb, T, al, r)  # the added law's, then the reference's
+    for b in range(base.shape[0]):
+        tb[7 + b] = base[b]
+    h2 = 1.0 * al / (T - al)
+    high = vlim
+    low = -vlim
+    up_min = np.inf
+    dn_max = -np.inf
+    for b in range(tb.shape[0]):
+        t = tb[b]
+        s = lobe_at(t, 0.0, al, r, 1.0)[1] + lobe_at(t, al, T - al, r, -h2)[1]
+        cc = vpk * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]
+        # as reference._interval: low <= cc + h s <= high
+        if s > 1e-14:
+            up = (high - cc) / s
+            dn = (low - cc) / s
+        elif s < -1e-14:
+            up = (low - cc) / s
+            dn = (high - cc) / s
+        else:
+            up = np.inf
+            dn = -np.inf
+        up_min = min(up_min, up)
+        dn_max = max(dn_max, dn)
+    return dn_max, up_min
 
 
 def _rows(
@@ -281,37 +373,69 @@ def _rows(
     tb = np.empty(7 + base.shape[0])
     for i in range(R):
         for c in range(nk):
-            al = alpha[i, c]
-            breakpoints_into(tb, T, al, r)  # the added law's, then the reference's
-            for b in range(base.shape[0]):
-                tb[7 + b] = base[b]
-            h2 = 1.0 * al / (T - al)
-            high = vlim[c]
-            low = -vlim[c]
-            up_min = np.inf
-            dn_max = -np.inf
-            for b in range(tb.shape[0]):
-                t = tb[b]
-                s = lobe_at(t, 0.0, al, r, 1.0)[1] + lobe_at(t, al, T - al, r, -h2)[1]
-                cc = vpk[c] * lobe_at(t, 0.0, T, ref_ratio, 1.0)[1]
-                # as reference._interval: low <= cc + h s <= high
-                if s > 1e-14:
-                    up = (high - cc) / s
-                    dn = (low - cc) / s
-                elif s < -1e-14:
-                    up = (low - cc) / s
-                    dn = (high - cc) / s
-                else:
-                    up = np.inf
-                    dn = -np.inf
-                up_min = min(up_min, up)
-                dn_max = max(dn_max, dn)
-            lb[i, c] = dn_max
-            ub[i, c] = up_min
+            lb[i, c], ub[i, c] = _speed_entry(
+                tb, alpha[i, c], T, r, ref_ratio, base, vpk[c], vlim[c]
+            )
     return lb, ub
 
 
-_INLINE = ("breakpoints_into", "_maximum", "_minimum", "_clip", "_excursion", "_sorted_law")
+def _box_rows(X, bits, consts, iters, base, joints):  # type: ignore[no-untyped-def]
+    """:func:`box_parameters`' loop: rows alpha, h1, lb, ub of each entry, ``(4, R, nk)``.
+
+    ``joints``: rows vpk, starts, low, high (as :func:`_position_rows`'), then
+    vlim, lo, hi, disp. An entry whose ``X[..., 0]`` has the bits of the row
+    before's or the first row's in its column takes that row's bounds (the
+    same input, so the same numbers); the others are computed in the order of
+    ``PTPProblem.h1_bounds``: the speed part, the position part where
+    ``reference._position_may_bind``, both ends held to 0.
+    """
+    T, r, ref_ratio, rtol = consts[0], consts[1], consts[2], consts[3]
+    R, nk = X.shape[0], X.shape[1]
+    out = np.empty((4, R, nk))
+    tb, order, law, work = _scratch(base)
+    for i in range(R):
+        for c in range(nk):
+            al = X[i, c, 0] * T
+            u = X[i, c, 1]
+            if i > 0 and bits[i, c, 0] == bits[i - 1, c, 0]:
+                lb, ub = out[2, i - 1, c], out[3, i - 1, c]
+            elif i > 1 and bits[i, c, 0] == bits[0, c, 0]:
+                lb, ub = out[2, 0, c], out[3, 0, c]
+            else:
+                lb, ub = _speed_entry(tb, al, T, r, ref_ratio, base, joints[0, c], joints[4, c])
+                # reference._position_may_bind, operation for operation
+                reach = _np_maximum(-lb, ub) * al * (1.0 - r)
+                st = joints[1, c]
+                end = st + joints[7, c]
+                need = (joints[5, c] > _np_minimum(st, end) - reach) or (
+                    joints[6, c] < _np_maximum(st, end) + reach
+                )
+                if need:
+                    lb, ub = _position_entry(
+                        tb, order, law, work, al, (T, r, ref_ratio, rtol), iters, base, joints,
+                        c, lb, ub,
+                    )  # fmt: skip
+                lb, ub = _np_minimum(lb, 0.0), _np_maximum(ub, 0.0)
+            out[0, i, c] = al
+            out[1, i, c] = u * ub if u >= 0 else -u * lb
+            out[2, i, c] = lb
+            out[3, i, c] = ub
+    return out
+
+
+_INLINE = (
+    "breakpoints_into",
+    "_maximum",
+    "_minimum",
+    "_clip",
+    "_excursion",
+    "_sorted_law",
+    "_np_minimum",
+    "_np_maximum",
+    "_scratch",
+    "_speed_entry",
+    "_position_entry",
+)
 
 _compiled = compiler(
     globals(),
@@ -320,6 +444,7 @@ _compiled = compiler(
     "_rows",
     "_position_end",
     "_position_rows",
+    "_box_rows",
     *_INLINE[1:],
     inline=_INLINE,
 )

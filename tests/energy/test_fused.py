@@ -464,6 +464,94 @@ def test_compiled_position_bounds_are_the_numpy_bounds_to_the_bit(monkeypatch, a
     assert compared >= 3 and sum(ran) > 50
 
 
+def _box_batches(problem, seed: int) -> list[np.ndarray]:
+    """The search's batch shapes in box coordinates, with the entries that are hard to get right.
+
+    One candidate; a gradient's (a base row, then each coordinate moved); a
+    coarse grid's row (one joint's ``a`` over a grid, each repeated for every
+    ``u``: rows that share ``u`` but not ``a``, and runs of the same ``a``);
+    and random rows with ``a`` at 0 and 1 (divisions by zero), signed zeros
+    and NaN in ``u`` and ``a``.
+    """
+    rng = np.random.default_rng(seed)
+    nf = len(problem.free)
+    one = np.stack([rng.uniform(0.05, 0.95, nf), rng.uniform(-1, 1, nf)], axis=-1)[None]
+    grad = np.repeat(one, 1 + 2 * nf, axis=0)
+    grad.reshape(1 + 2 * nf, -1)[np.arange(1, 1 + 2 * nf), np.arange(2 * nf)] += 1e-7
+    A, U = (g.ravel() for g in np.meshgrid(np.linspace(0.05, 0.95, 9), np.linspace(-1, 1, 7)))
+    grid = np.repeat(one, A.size, axis=0)
+    grid[:, nf - 1, 0], grid[:, nf - 1, 1] = np.sort(A), U
+    odd = np.stack([rng.uniform(0.0, 1.0, (40, nf)), rng.uniform(-1, 1, (40, nf))], axis=-1)
+    odd[0, :, 0], odd[1, :, 0] = 0.0, 1.0
+    odd[2, :, 1], odd[3, :, 1], odd[4, 0, 1], odd[5, 0, 0] = -0.0, 0.0, np.nan, np.nan
+    odd[6] = odd[5]  # the same bits as the row before: NaN included
+    odd[9, :, 0] = odd[0, :, 0]  # the same a as the first row, u its own
+    return [one, grad, grid, odd]
+
+
+@pytest.mark.parametrize("arm", ("ur5", "panda", "z1"))
+def test_box_parameters_are_the_searchs_alpha_h1_and_bounds_to_the_bit(monkeypatch, arm) -> None:
+    """``BatchObjective.parameters_and_bounds`` by one compiled call and by ``h1_bounds`` and
+    numpy: the same int64 words, on the search's batch shapes, on moves whose position limits
+    bind (the position part changed the speed part's interval on many entries)."""
+    from ptpopt.optimize.double_trapezoid import search
+    from ptpopt.problem import reference
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    robot = ptpopt.load_robot(arm)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    moves = _moves(robot, 3, seed=4) + [(lo + 1e-3 * (hi - lo), lo + 0.4 * (hi - lo))]
+    compared = narrowed = 0
+    for m, (q0, q1) in enumerate(moves):
+        problem = build_problem(robot, q0, q1)
+        if not problem.free:
+            continue
+        obj = BatchObjective(problem)
+        for X in _box_batches(problem, m):
+            with np.errstate(all="ignore"):
+                monkeypatch.setattr(search, "BOX_COMPILED", False)
+                want = obj.parameters_and_bounds(X)
+                monkeypatch.setattr(search, "BOX_COMPILED", True)
+                got = obj.parameters_and_bounds(X)
+                alone = problem.box_parameters(problem.free, X[0])  # one row, (nf, 2)
+                k = tuple(problem.free)
+                speed = reference.speed_interval(
+                    want[0], problem.duration, problem.accel_ratio,
+                    problem.accel_time / problem.duration, problem.base(k[0]).breakpoints,
+                    *problem._joint_arrays(k)[2:4],
+                )  # fmt: skip
+            assert got is not None and alone is not None
+            for w, g in zip(want, got, strict=True):
+                assert w.shape == g.shape
+                assert np.array_equal(w.view(np.int64), g.view(np.int64)), (arm, m, X.shape)
+            for w, g in zip(want, alone, strict=True):
+                assert np.array_equal(w[0].view(np.int64), g.view(np.int64))
+            narrowed += int(np.sum(got[3] < np.maximum(speed[1], 0.0)))
+            narrowed += int(np.sum(got[2] > np.minimum(speed[0], 0.0)))
+            compared += 1
+    assert compared >= 12 and narrowed > 0
+
+
+def test_box_parameters_hand_back_where_h1_bounds_takes_numpy(monkeypatch) -> None:
+    """No compiled loops or acceleration limits: ``box_parameters`` is ``None`` and the search's
+    numbers come from ``h1_bounds`` (whose numpy path holds the acceleration limits)."""
+    from ptpopt.model.robot import with_acceleration_limits
+
+    robot = ptpopt.load_robot("ur5")
+    (q0, q1), *_ = _moves(robot, 1, seed=3)
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    problem = build_problem(robot, q0, q1)
+    X = _candidates(problem, 5, seed=0)
+    assert problem.box_parameters(problem.free, X) is not None
+    limited = with_acceleration_limits(robot, np.full(robot.n_joints, 2.0))
+    problem = build_problem(limited, q0, q1)
+    assert problem.box_parameters(problem.free, X) is None
+    monkeypatch.setenv(_jit.JIT_ENV, "0")
+    problem = build_problem(robot, q0, q1)
+    assert problem.box_parameters(problem.free, X) is None
+
+
 def test_compiled_speed_bounds_of_several_joints_far_from_the_limits(monkeypatch) -> None:
     """Where no position limit can bind, ``h1_bounds`` of all free joints at once returns
     the compiled interval (the numpy code is not reached), numpy's to the bit; split

@@ -82,6 +82,11 @@ KINK_ITER = 12
 VALLEY_ITER = 30
 """L-BFGS-B iterations in box coordinates before the cell descent (several free joints)."""
 
+BOX_COMPILED = True
+"""Whether :meth:`BatchObjective.parameters_and_bounds` takes
+:meth:`~ptpopt.problem.reference.PTPProblem.box_parameters` where it applies
+(the same numbers; ``dev/bench/bounds_path.py`` turns it off to time both)."""
+
 UNIQUE_MIN_ROWS = 32
 """Candidate batches up to this size get their speed bounds row by row (``np.unique`` costs
 more than the duplicate rows of a gradient's batch); larger ones per distinct ``alpha``."""
@@ -136,6 +141,10 @@ class BatchObjective:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`parameters` and the interval ``(lb, ub)`` of ``h1`` they scale ``u`` to."""
         p = self.problem
+        if BOX_COMPILED:
+            compiled = p.box_parameters(p.free, X)
+            if compiled is not None:
+                return compiled
         alpha = X[..., 0] * p.duration
         flat = alpha.reshape(-1, alpha.shape[-1])
         if len(flat) <= UNIQUE_MIN_ROWS:  # a gradient's few rows: computing them all is cheaper
