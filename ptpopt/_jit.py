@@ -23,7 +23,7 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import lru_cache
 from typing import Any
 
@@ -104,6 +104,22 @@ def override(value: str | None) -> contextlib.AbstractContextManager[None]:
     caller's own, with an inline or thread-pool executor).
     """
     return _threads.thread_value(_LOCAL, "value", None if value is None else _checked(value))
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """Within this block, in this thread, :func:`setting` and the team's size as they are now.
+
+    :func:`ptpopt.optimize` runs its search in such a block: the environment
+    (:data:`JIT_ENV`, ``PTPOPT_THREADS``) is read once per call, not on each
+    of the search's thousands of :func:`enabled` and team-size questions
+    (each an ``os.environ`` look-up: about 5 % of a ur5 move's time, sampled
+    by py-spy, ``docs/performance.md``), and a setting changed while a search
+    runs cannot switch it between the compiled loops and numpy halfway.
+    A bad :data:`JIT_ENV` raises here, as :func:`enabled` would.
+    """
+    with override(setting()), _threads.team_override(_threads.team_size()):
+        yield
 
 
 @lru_cache(maxsize=1)
@@ -192,6 +208,8 @@ def compiler(
     done: list[bool] = []
 
     def get() -> dict[str, Any]:
+        if done:  # compiled (the names rebound before ``done`` is set): no lock to take
+            return namespace
         with lock:  # two threads' first calls must not compile twice
             if not done:
                 # error_model="numpy": x / 0 gives inf or nan, as in the numpy twins

@@ -27,6 +27,7 @@ import dataclasses
 import time
 from typing import Any
 
+from .. import _jit
 from .._threads import single_threaded_blas
 from ..energy import DEFAULT_NODES, PAPER_MODEL, EnergyModel
 from ..exceptions import InvalidInputError
@@ -149,7 +150,9 @@ def optimize(
     t_start = time.perf_counter()
     solver = get_solver(law)
     options = law_options_for(solver, law_options)
-    with single_threaded_blas():  # faster here, and the same numbers on any core count
+    # BLAS on one thread: faster here, and the same numbers on any core count; the
+    # compiled loops' setting and the team's size read once for the whole search
+    with single_threaded_blas(), _jit.held():
         run = prepare(
             robot, q_start, q_goal, law=law, accel_fraction=accel_fraction,
             accel_time=accel_time, accel_ratio=accel_ratio,
