@@ -811,6 +811,13 @@ MUTANTS: tuple[Mutant, ...] = (
         "the integrand takes the candidate before's friction without comparing the speeds",
     ),
     m(
+        "search_rereads_the_environment",
+        "ptpopt/optimize/__init__.py",
+        ("    with single_threaded_blas(), _jit.held():", "    with single_threaded_blas():"),
+        ("tests/energy/test_fused.py",),
+        "optimize() leaves the compiled loops' setting to the environment of each question",
+    ),
+    m(
         "box_bounds_reused_by_u",
         "ptpopt/problem/speed_bounds.py",
         (

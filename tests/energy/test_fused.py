@@ -597,6 +597,41 @@ def test_the_environment_and_the_arm_size_choose_the_path(monkeypatch) -> None:
         _jit.enabled(7)
 
 
+def test_a_search_reads_the_compiled_loops_setting_and_the_team_once(monkeypatch) -> None:
+    """Inside ``_jit.held()`` the setting and the team's size are the block's first, whatever
+    the environment says later; after it, the environment again. ``optimize()`` searches in
+    such a block: the setting the search sees is held, and an environment changed halfway
+    through does not switch its loops."""
+    from ptpopt import _threads
+    from ptpopt.optimize.double_trapezoid import search
+
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    monkeypatch.setenv(_threads.THREADS_ENV, "2")
+    with _jit.held():
+        monkeypatch.setenv(_jit.JIT_ENV, "0")
+        monkeypatch.setenv(_threads.THREADS_ENV, "1")
+        assert _jit.enabled(6) and _jit.setting() == "1" and _threads.team_size() == 2
+    assert not _jit.enabled(6) and _threads.team_size() == 1
+    monkeypatch.setenv(_jit.JIT_ENV, "yes please")
+    with pytest.raises(ptpopt.InvalidInputError, match="PTPOPT_JIT"), _jit.held():
+        pass
+    monkeypatch.setenv(_jit.JIT_ENV, "1")
+    seen = []
+    real = search.BatchObjective.energy_ah
+
+    def flipping(self, *args, **kwargs):  # the environment changes during the search
+        monkeypatch.setenv(_jit.JIT_ENV, "0")
+        seen.append((_jit.setting(), _jit.enabled(6)))
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(search.BatchObjective, "energy_ah", flipping)
+    robot = ptpopt.load_robot("ur5")
+    (q0, q1), *_ = _moves(robot, 1, seed=5)
+    ptpopt.optimize(robot, q0, q1, collision=False)
+    assert len(seen) > 10 and set(seen) == {("1", True)}
+    assert not _jit.enabled(6)  # the next call reads the environment again
+
+
 def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:
     """numba turns a SIGINT during its call into a SystemError with the interrupt in the
     chain; ``_jit.call`` raises the interrupt, and passes every other error as it is."""
