@@ -210,5 +210,41 @@ def test_value_path_script_runs_both_paths_and_finds_the_same_moves():
     require("numba")  # the compiled value needs the compiled loops
     text = run(str(BENCH / "value_path.py"), "--arm", "chain3", "--moves", "2", "--rounds", "2")
     assert "the same energies, evaluations and statuses both ways: True" in text, text
-    per_round = int(re.search(r"compiled values per round: (\d+), general: 0", text).group(1))
+    per_round = int(re.search(r"compiled calls per round: (\d+), general: 0", text).group(1))
     assert per_round > 10, text  # the compiled value ran (the search's every batch)
+
+
+def test_value_path_script_times_the_compiled_bounds_and_finds_the_same_moves():
+    require("numba")  # the compiled bounds need the compiled loops
+    text = run(
+        str(BENCH / "value_path.py"), "--path", "bounds", "--arm", "chain3", "--moves", "2",
+        "--rounds", "2",
+    )  # fmt: skip
+    assert "the same energies, evaluations and statuses both ways: True" in text, text
+    per_round = int(re.search(r"compiled calls per round: (\d+), general: 0", text).group(1))
+    assert per_round > 10, text  # the compiled bounds ran (each batch the search maps from its box)
+    inside = re.search(r"general (\d+\.\d+), compiled (\d+\.\d+)", text)
+    assert inside and float(inside.group(1)) > 0 and float(inside.group(2)) > 0, text
+
+
+def test_sampled_profile_counts_the_searchs_samples_and_leaves_out_the_warm_up():
+    """The py-spy stacks' shares (py-spy itself is not needed: the parsing on made-up stacks)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sampled", BENCH / "sampled_profile.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    opt = "optimize (/x/ptpopt/optimize/__init__.py:150)"
+    call = "call (/x/ptpopt/_jit.py:5)"
+    raw = "\n".join(
+        [
+            f"<module> (moves.py:9);{opt};solve (/x/ptpopt/optimize/s.py:3);{call} 6",
+            f"<module> (moves.py:9);{opt};solve (/x/ptpopt/optimize/s.py:3) 2",
+            f"<module> (moves.py:9);warm_up (moves.py:8);{opt};call (/x/ptpopt/_jit.py:5) 50",
+            "<module> (moves.py:2);import (/usr/lib/python3.11/site-packages/numba/x.py:1) 40",
+        ]
+    )
+    total, own, incl = mod.shares(raw)
+    assert total == 8  # the warm-up's and the import's samples are not the search's
+    assert own["call (ptpopt/_jit.py)"] == 6 and own["solve (ptpopt/optimize/s.py)"] == 2
+    assert incl["solve (ptpopt/optimize/s.py)"] == 8 and incl["call (ptpopt/_jit.py)"] == 6
