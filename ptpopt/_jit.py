@@ -113,8 +113,8 @@ def held() -> Iterator[None]:
     :func:`ptpopt.optimize` runs its search in such a block: the environment
     (:data:`JIT_ENV`, ``PTPOPT_THREADS``) is read once per call, not on each
     of the search's thousands of :func:`enabled` and team-size questions
-    (each an ``os.environ`` look-up: about 5 % of a ur5 move's time, sampled
-    by py-spy, ``docs/performance.md``), and a setting changed while a search
+    (each an ``os.environ`` look-up: with ``compiler``'s lock, 2-3 % of a ur5
+    move's samples, ``dev/bench/sampled_profile.py``), and a setting changed while a search
     runs cannot switch it between the compiled loops and numpy halfway.
     A bad :data:`JIT_ENV` raises here, as :func:`enabled` would.
     """

@@ -162,9 +162,9 @@ def _minimum(x: float, y: float) -> float:
 
 
 def _np_minimum(x: float, y: float) -> float:
-    # np.minimum of two floats on x86 (minpd): a NaN wins, ties go to the second (so
-    # np.minimum(-0.0, 0.0) is 0.0); _minimum keeps the first, as the position part's
-    # numpy code needs nowhere else
+    # np.minimum of two floats as numpy computes it here (x86): a NaN wins, ties go to
+    # the second, so np.minimum(-0.0, 0.0) is 0.0 (the box test holds the loop to it).
+    # _minimum keeps the first; the position part's zeros end as +0.0 at the clamp anyway
     if x != x:
         return x
     if y != y:

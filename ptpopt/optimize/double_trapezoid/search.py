@@ -85,7 +85,7 @@ VALLEY_ITER = 30
 BOX_COMPILED = True
 """Whether :meth:`BatchObjective.parameters_and_bounds` takes
 :meth:`~ptpopt.problem.reference.PTPProblem.box_parameters` where it applies
-(the same numbers; ``dev/bench/bounds_path.py`` turns it off to time both)."""
+(the same numbers; ``dev/bench/value_path.py --path bounds`` turns it off to time both)."""
 
 UNIQUE_MIN_ROWS = 32
 """Candidate batches up to this size get their speed bounds row by row (``np.unique`` costs
