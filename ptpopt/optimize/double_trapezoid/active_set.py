@@ -28,6 +28,7 @@ to the gradient's norm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -218,7 +219,11 @@ class Constraints:
         return J
 
     def owner(self) -> np.ndarray:
-        """Free-joint index of each constraint row."""
+        """Free-joint index of each constraint row (read only: the same array on every call)."""
+        return self._owner
+
+    @cached_property
+    def _owner(self) -> np.ndarray:
         nf = len(self.vlim)
         speed = np.repeat(np.arange(nf), 6)
         parts = [speed, speed]
@@ -228,7 +233,9 @@ class Constraints:
         if self.amax is not None:
             acc = np.repeat(np.flatnonzero(np.isfinite(self.amax)), 10)
             parts += [acc, acc]
-        return np.concatenate(parts)
+        out = np.concatenate(parts)
+        out.setflags(write=False)
+        return out
 
 
 PROBE = 1e-4
@@ -366,8 +373,9 @@ class ScaledObjective:
     def values(self, Z: np.ndarray) -> np.ndarray:
         """Scaled energies of the rows of ``Z`` (``alpha`` held inside ALPHA_RANGE)."""
         nf = Z.shape[1] // 2
-        Z = np.concatenate([np.clip(Z[:, :nf], *ALPHA_RANGE), Z[:, nf:]], axis=1)
-        alpha, h1 = self.cons.unscale(Z)
+        # Constraints.unscale of the rows with alpha clipped, without the copy to join them
+        alpha = np.clip(Z[:, :nf], *ALPHA_RANGE) * self.cons.problem.duration
+        h1 = Z[:, nf:] * self.cons.vlim
         return self.obj.energy_ah(alpha, h1, self.nodes) / self.scale
 
     def fun(self, z: np.ndarray) -> float:
