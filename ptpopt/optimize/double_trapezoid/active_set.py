@@ -87,10 +87,14 @@ class Constraints:
             amax = np.asarray(alim)[free] * (1 - SPEED_MARGIN)
         return cls(problem, vlim, vpk, q0, lo, hi, pos, amax)
 
-    def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(alpha [s], h1 [rad/s])``, each ``(K, nf)``, from scaled ``z``."""
+    def unscale(self, z: np.ndarray, clip: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(alpha [s], h1 [rad/s])``, each ``(K, nf)``, from scaled ``z``.
+
+        ``clip``: ``alpha / T`` held inside ``ALPHA_RANGE`` first (the objective's rows).
+        """
         nf = len(self.vlim)
-        return z[:, :nf] * self.problem.duration, z[:, nf:] * self.vlim
+        a = np.clip(z[:, :nf], *ALPHA_RANGE) if clip else z[:, :nf]
+        return a * self.problem.duration, z[:, nf:] * self.vlim
 
     def scale(self, alpha: np.ndarray, h1: np.ndarray) -> np.ndarray:
         """Scaled variables ``(K, 2 nf)`` from ``alpha`` and ``h1``."""
@@ -372,10 +376,7 @@ class ScaledObjective:
 
     def values(self, Z: np.ndarray) -> np.ndarray:
         """Scaled energies of the rows of ``Z`` (``alpha`` held inside ALPHA_RANGE)."""
-        nf = Z.shape[1] // 2
-        # Constraints.unscale of the rows with alpha clipped, without the copy to join them
-        alpha = np.clip(Z[:, :nf], *ALPHA_RANGE) * self.cons.problem.duration
-        h1 = Z[:, nf:] * self.cons.vlim
+        alpha, h1 = self.cons.unscale(Z, clip=True)
         return self.obj.energy_ah(alpha, h1, self.nodes) / self.scale
 
     def fun(self, z: np.ndarray) -> float:
