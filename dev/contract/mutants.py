@@ -1035,7 +1035,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "candidate_nodes_without_the_sort",
         "ptpopt/optimize/double_trapezoid/states.py",
-        ("        edges[k] = np.sort(row)", "        edges[k] = row"),
+        ("        srt = np.sort(row)", "        srt = row"),
         ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
         "the fused front leaves each candidate's breakpoints unsorted (negative pieces)",
     ),

@@ -284,7 +284,8 @@ def _candidate_nodes(
     edges = np.empty((K, E))
     row = np.empty(E)
     for k in range(K):
-        row[:B] = base
+        for i in range(B):  # element by element: a slice assignment's shape check
+            row[i] = base[i]  # and its message cost 6-7 s of the first compile
         for f in range(nf):  # inner_breakpoints, joint by joint (its reshape's order)
             al = alpha[k, f]
             rest = T - al
@@ -294,7 +295,9 @@ def _candidate_nodes(
             row[i + 2] = al
             row[i + 3] = al + ratio * rest
             row[i + 4] = T - ratio * rest
-        edges[k] = np.sort(row)
+        srt = np.sort(row)
+        for i in range(E):
+            edges[k, i] = srt[i]
     P = E - 1
     lo = np.empty((K, P))
     mid = np.empty((K, P))
