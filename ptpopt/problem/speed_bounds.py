@@ -428,14 +428,17 @@ _INLINE = (
     "_maximum",
     "_minimum",
     "_clip",
-    "_excursion",
     "_sorted_law",
     "_np_minimum",
     "_np_maximum",
     "_scratch",
     "_speed_entry",
-    "_position_entry",
 )
+"""Helpers compiled into their callers (numba's IR inlining: typed again at each site)."""
+
+_CALLED = ("_excursion", "_position_entry")
+"""Helpers compiled once and called (not inlined): each inlined site of these cost seconds
+of the first compile, and they run only where the position limits may bind."""
 
 _compiled = compiler(
     globals(),
@@ -445,6 +448,7 @@ _compiled = compiler(
     "_position_end",
     "_position_rows",
     "_box_rows",
+    *_CALLED,
     *_INLINE[1:],
     inline=_INLINE,
 )
