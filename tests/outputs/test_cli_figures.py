@@ -42,6 +42,9 @@ def test_case_labels_under_the_bars_do_not_overlap(four_cases, tmp_path, monkeyp
         return save(plt, fig, path)
 
     monkeypatch.setattr(plots, "_save", spy)
+    # only the comparison is looked at here: each case's own figures (16 PNGs, 16 of
+    # the 19 s this test took) are tests/outputs/test_plots.py's
+    monkeypatch.setattr(plots, "write_plots", lambda *args, **kwargs: [])
     plots.write_plots_cases(four_cases, tmp_path)
     ticks = boxes["ticks"]
     assert len(ticks) == 4
