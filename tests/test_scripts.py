@@ -248,3 +248,25 @@ def test_sampled_profile_counts_the_searchs_samples_and_leaves_out_the_warm_up()
     assert total == 8  # the warm-up's and the import's samples are not the search's
     assert own["call (ptpopt/_jit.py)"] == 6 and own["solve (ptpopt/optimize/s.py)"] == 2
     assert incl["solve (ptpopt/optimize/s.py)"] == 8 and incl["call (ptpopt/_jit.py)"] == 6
+
+
+def test_first_compile_lists_each_loop_above_the_helpers_it_compiled():
+    """numba reports a compile as it ends (helpers first); the script prints parents first."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("first", BENCH / "first_compile.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    events = [  # (depth, seconds, name) in numba's order: a helper ends before its caller
+        [1, 0.1, "tiny"],
+        [2, 2.0, "sort_inner"],
+        [1, 3.0, "sort"],
+        [0, 9.0, "loop_a"],
+        [0, 4.0, "loop_b"],
+    ]
+    lines = [line.split() for line in mod.tree(events, least=0.5)]
+    assert [(float(s), n) for s, n in lines] == [
+        (9.0, "loop_a"), (3.0, "sort"), (2.0, "sort_inner"), (4.0, "loop_b"),
+    ]  # fmt: skip
+    indent = [len(x) - len(x.lstrip()) for x in mod.tree(events, least=0.5)]
+    assert indent[0] < indent[1] < indent[2] and indent[3] == indent[0]
