@@ -21,6 +21,7 @@ with.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import threading
 from collections.abc import Callable, Iterator
@@ -122,12 +123,48 @@ def held() -> Iterator[None]:
         yield
 
 
+COMPILE_NOTE = (
+    "compiling the search's inner loops for this machine (numba): the first run after "
+    "installing takes up to about a minute longer; later runs load them from numba's cache"
+)
+"""The ``ptpopt`` logger's note (INFO, printed by the CLI) when a compiled loop is compiled,
+not loaded from the cache: once per process. ``dev/bench/first_compile.py`` measures it:
+about 50 s for the README's ur5 move on the project's 2-core VM."""
+
+_COMPILE_NOTED: list[bool] = []
+
+
+def _note_compile(dispatcher: Any) -> None:
+    """Log :data:`COMPILE_NOTE` once per process for a compile of one of ptpopt's loops."""
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    if _COMPILE_NOTED or not module.startswith("ptpopt."):
+        return
+    _COMPILE_NOTED.append(True)
+    logging.getLogger("ptpopt").info(COMPILE_NOTE)
+
+
+def _compile_listener(numba: Any) -> Any:
+    """A listener of numba's ``numba:compile`` events (misses only) for :func:`_note_compile`."""
+
+    class Listener(numba.core.event.Listener):  # type: ignore[misc, name-defined]
+        def on_start(self, event: Any) -> None:
+            _note_compile(event.data.get("dispatcher"))
+
+        def on_end(self, event: Any) -> None:
+            pass
+
+    return Listener()
+
+
 @lru_cache(maxsize=1)
 def _numba() -> Any:
     try:
         import numba
+        import numba.core.event
     except ImportError:
         return None
+    # numba fires the event for a compile only, not for a load from its cache
+    numba.core.event.register("numba:compile", _compile_listener(numba))
     # numba's first compile or cache load imports scipy.linalg.cython_blas
     # (numba.np.linalg.ensure_blas), and with it scipy's own OpenBLAS: load it
     # now, so that an open single_threaded_blas block holds it too

@@ -100,15 +100,34 @@ def _planner(starts: int | None) -> Any:
     return DoubleTrapezoidOptions(polish_starts=starts)
 
 
+class _NoteHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """A note on a line of its own, above a Busy line drawn at the time (``tqdm.write``)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        from tqdm import tqdm
+
+        try:
+            tqdm.write(self.format(record), file=self.stream)
+        except Exception:  # noqa: BLE001 - logging's own rule: a note never raises
+            self.handleError(record)
+
+
 @contextlib.contextmanager
 def _notes(enabled: bool = True) -> Any:
     """Print the library's notes (INFO on the ``ptpopt`` logger, e.g. a hand-over) on stderr."""
     if not enabled:
         yield
         return
+    from .. import _jit
+    from ..program.progress import is_terminal
+
     log = logging.getLogger("ptpopt")
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _NoteHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("ptpopt: note: %(message)s"))
+    # the first compile's note is progress, like the Busy line: on a terminal only
+    handler.addFilter(
+        lambda rec: rec.getMessage() != _jit.COMPILE_NOTE or is_terminal(handler.stream)
+    )
     level = log.level
     log.addHandler(handler)
     log.setLevel(logging.INFO)

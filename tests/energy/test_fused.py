@@ -8,6 +8,8 @@ bounds to the bit (the same operations in the same order).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -630,6 +632,39 @@ def test_a_search_reads_the_compiled_loops_setting_and_the_team_once(monkeypatch
     ptpopt.optimize(robot, q0, q1, collision=False)
     assert len(seen) > 10 and set(seen) == {("1", True)}
     assert not _jit.enabled(6)  # the next call reads the environment again
+
+
+_FIRST_COMPILE = """
+import logging, sys
+logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s", stream=sys.stdout)
+from ptpopt import _jit
+from ptpopt.optimize.double_trapezoid import states
+lobe_at = states._compiled()["lobe_at"]
+print(lobe_at(0.1, 0.0, 1.0, 0.3, 1.0)[0] > 0, flush=True)
+if _jit._COMPILE_NOTED:  # a second compile in the same process: no second note
+    _jit._note_compile(lobe_at)
+"""
+
+
+def test_a_compile_is_noted_once_and_a_load_from_the_cache_is_not(tmp_path) -> None:
+    """The CLI's note that a first run compiles: numba's compile event, in a fresh cache
+    folder (a compile), then again on that cache (a load: no note)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("numba")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "PTPOPT_JIT": "1"}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _FIRST_COMPILE], env=env, capture_output=True, text=True
+        )
+        for _ in range(2)
+    ]
+    for p in runs:
+        assert p.returncode == 0 and p.stdout.splitlines()[-1] == "True", p.stderr
+    assert runs[0].stdout.count("ptpopt: " + _jit.COMPILE_NOTE) == 1, runs[0].stdout
+    assert "compiling" not in runs[1].stdout, runs[1].stdout
+    assert any(tmp_path.rglob("*.nbi"))  # the first run filled the cache the second read
 
 
 def test_a_ctrl_c_inside_compiled_code_stays_a_keyboard_interrupt() -> None:

@@ -167,3 +167,25 @@ def test_busy_ticks_on_a_terminal_and_is_silent_otherwise() -> None:
         Busy.INTERVAL = 0.5
     assert term.getvalue().count("working: 00:0") >= 3  # refreshed while the call ran
     assert pipe.getvalue() == ""
+
+
+def test_the_first_compiles_note_shows_on_a_terminal_on_a_line_of_its_own(monkeypatch) -> None:
+    """The CLI's notes: the compile's on a terminal only (it is progress, like the Busy
+    line), every other note on a pipe too; each on its own line, above a Busy line."""
+    import logging
+
+    from ptpopt import _jit
+    from ptpopt.cli.optimize import _notes
+
+    log = logging.getLogger("ptpopt")
+    for stream, shown in ((FakeTerminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        with Busy("optimizing"), _notes():
+            time.sleep(0.05)
+            log.info(_jit.COMPILE_NOTE)
+            log.info("the other note")
+        text = stream.getvalue()
+        lines = text.replace("\r", "\n").splitlines()
+        assert ("ptpopt: note: " + _jit.COMPILE_NOTE in lines) is shown, text
+        assert "ptpopt: note: the other note" in lines, text
+    assert not log.handlers  # the CLI's handler is gone after the block
