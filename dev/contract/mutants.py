@@ -883,6 +883,20 @@ MUTANTS: tuple[Mutant, ...] = (
         "a Ctrl-C inside compiled code becomes a SystemError (a program records a failed move)",
     ),
     m(
+        "compile_noted_at_every_compile",
+        "ptpopt/_jit.py",
+        ("    if _COMPILE_NOTED or not module", "    if not module"),
+        ("tests/energy/test_fused.py",),
+        "the first run's compile note repeated for every loop numba compiles",
+    ),
+    m(
+        "compile_note_on_a_pipe",
+        "ptpopt/cli/optimize.py",
+        ("_jit.COMPILE_NOTE or is_terminal(handler.stream)", "_jit.COMPILE_NOTE or True"),
+        ("tests/program/test_progress.py",),
+        "the compile note written into piped stderr, which scripts and tests read",
+    ),
+    m(
         "compiled_positive_part_last_run_dropped",
         "ptpopt/energy/fused.py",
         ("    if fg[G - 1] >= 0:\n        total +=", "    if fg[G - 1] > 1e300:\n        total +="),
