@@ -77,7 +77,7 @@ def child(cache: str) -> dict[str, Any]:
 
 
 def tree(events: list[list[Any]], least: float) -> list[str]:
-    """The compile events as indented lines, each parent after the helpers it compiled.
+    """The compile events as indented lines, each loop above the helpers it compiled.
 
     numba reports a compile when it ends, so a helper compiled inside a loop
     comes before it, one level deeper; the lines are printed parent first.
