@@ -257,6 +257,7 @@ def callback_class(ca: Any) -> Any:
         def __init__(self, name: str, sp_in: list[Any], sp_out: Any, fn: Any) -> None:
             ca.Callback.__init__(self)
             self.sp_in, self.sp_out, self.fn = sp_in, sp_out, fn
+            self.places = [_places(sp) for sp in sp_in]  # for eval_buffer
             self.construct(name, {})
 
         def get_n_in(self) -> int:
@@ -277,7 +278,43 @@ def callback_class(ca: Any) -> Any:
             # measured on a Hessian's 66 150 nonzeros: 8.3 against 3.4 ms)
             return [ca.DM(self.sp_out, np.asarray(values, dtype=float).ravel().tolist())]
 
+        def has_eval_buffer(self) -> bool:
+            return True
+
+        def eval_buffer(self, arg: Any, res: Any) -> int:
+            # eval's numbers on CasADi's own nonzero buffers: no DM built either way
+            values = self.fn(*(_dense(p, a) for p, a in zip(self.places, arg)))
+            out = np.frombuffer(res[0], dtype=np.float64)
+            if out.size:  # an output CasADi does not need has no buffer
+                out[:] = np.asarray(values, dtype=float).ravel()
+            return 0
+
     return Numeric
+
+
+def _places(sp: Any) -> tuple[int, int, np.ndarray | None]:
+    """``(rows, columns, places)`` of an input: where its nonzeros (column-major, as CasADi
+    keeps them) go in the row-major ravel of the whole matrix; ``None``: a dense column."""
+    rows, cols = sp.shape
+    if sp.is_dense() and cols == 1:
+        return rows, cols, None
+    r, c = sp.get_triplet()
+    return rows, cols, np.asarray(r, dtype=np.intp) * cols + np.asarray(c, dtype=np.intp)
+
+
+def _dense(places: tuple[int, int, np.ndarray | None], buffer: Any) -> np.ndarray:
+    """An input's nonzeros from CasADi's buffer as :meth:`eval` has them
+    (``np.asarray(DM).ravel()``): the whole matrix, row-major, zeros where it has none."""
+    rows, cols, where = places
+    nz = np.frombuffer(buffer, dtype=np.float64)
+    nnz = rows if where is None else len(where)
+    if nz.size != nnz:  # no buffer: an input of zeros
+        nz = np.zeros(nnz)
+    if where is None:
+        return nz.copy()
+    dense = np.zeros(rows * cols)
+    dense[where] = nz
+    return dense
 
 
 def rnea_callbacks(ca: Any, dyn: Dynamics, keep: list[Any]) -> Any:
