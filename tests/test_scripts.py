@@ -103,6 +103,9 @@ def test_cost_floor_script_counts_samples_per_phase():
     lines = [ln for ln in text.splitlines() if ln.strip().startswith("coarse grid")]
     assert lines, text
     assert int(lines[0].split("ms")[1].split()[0].replace(",", "")) > 0
+    # and its time inside the objective, a positive part of its wall time
+    wall, objective = (float(x.split()[-1].replace(",", "")) for x in lines[0].split("ms")[:2])
+    assert 0 < objective <= wall, lines[0]
 
 
 def test_gradient_cost_script_times_both_gradients_and_checks_them():

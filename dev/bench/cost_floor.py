@@ -26,7 +26,10 @@ For each arm, on the seeded random moves of ``dev/bench/bench_arms.py`` (seed
    coarse grid, the box L-BFGS-B, the active-set SQP, block-Newton, the
    stencil check of the certificate, the clearance polish and validation
    (the search energies that rank the candidates and the exact checks of
-   the best).
+   the best); with each phase's time inside the batched objective
+   (``BatchObjective.energy_ah`` and the exact gradient's
+   ``value_and_gradient_ah``) and its share: the rest is the optimiser's own
+   Python and numpy (SciPy's loops, the constraints, the difference steps).
 
 Wall times are the machine's of the moment (other processes share it);
 evaluations and samples are deterministic.
@@ -125,7 +128,8 @@ class Meter:
 
     ``calls``: ``(samples, kind)`` of every RNEA call, ``kind`` ``"pinocchio"``
     or ``"compiled"`` (a compiled ``Robot.torques`` call; one that falls back
-    to Pinocchio counts as its ``rnea_columns`` call).
+    to Pinocchio counts as its ``rnea_columns`` call). ``phase[label]``:
+    ``[wall, samples, time inside the objective]``.
     """
 
     def __init__(self, robot: Any) -> None:
@@ -149,8 +153,29 @@ class Meter:
         if torques is not None and fast:
             object.__setattr__(robot, "torques", counting_rows)
         self._active: list[str] = []
+        self.objective = 0.0  # seconds inside the batched objective, in all
         for mod_name, fn_name, label in PHASES:
             self._wrap(importlib.import_module(mod_name), fn_name, label)
+        search = importlib.import_module("ptpopt.optimize.double_trapezoid.search")
+        for name in ("energy_ah", "value_and_gradient_ah"):
+            self._time_objective(search.BatchObjective, name)
+
+    def _time_objective(self, cls: Any, name: str) -> None:
+        fn = getattr(cls, name)
+        meter = self
+        depth = [0]
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            depth[0] += 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                depth[0] -= 1
+                if depth[0] == 0:
+                    meter.objective += time.perf_counter() - t0
+
+        setattr(cls, name, timed)
 
     def _wrap(self, mod: Any, name: str, label: str) -> None:
         fn = getattr(mod, name)
@@ -160,19 +185,19 @@ class Meter:
             if any(a in WHOLE for a in meter._active):
                 return fn(*args, **kwargs)
             meter._active.append(label)  # nested phases count in the innermost only
-            t0, s0 = time.perf_counter(), meter.samples
+            t0, s0, o0 = time.perf_counter(), meter.samples, meter.objective
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt, ds = time.perf_counter() - t0, meter.samples - s0
+                got = (time.perf_counter() - t0, meter.samples - s0, meter.objective - o0)
                 meter._active.pop()
-                rec = meter.phase.setdefault(label, [0.0, 0.0])
-                rec[0] += dt
-                rec[1] += ds
+                rec = meter.phase.setdefault(label, [0.0, 0.0, 0.0])
+                for i, x in enumerate(got):
+                    rec[i] += x
                 if meter._active:  # take it out of the enclosing phase (which holds its own)
-                    p = meter.phase.setdefault(meter._active[-1], [0.0, 0.0])
-                    p[0] -= dt
-                    p[1] -= ds
+                    p = meter.phase.setdefault(meter._active[-1], [0.0, 0.0, 0.0])
+                    for i, x in enumerate(got):
+                        p[i] -= x
 
         setattr(mod, name, timed)
 
@@ -226,9 +251,10 @@ def main(argv: list[str] | None = None) -> int:
                 one = per_sample_cache(robot, meter.calls)
                 floors.append(one)
                 for _, _, label in PHASES:  # 0 where a phase did not run
-                    t, s = meter.phase.get(label, (0.0, 0.0))
+                    t, s, o = meter.phase.get(label, (0.0, 0.0, 0.0))
                     phases.setdefault(label, []).append(t)
                     phases.setdefault(label + " samples", []).append(s)
+                    phases.setdefault(label + " objective", []).append(o)
             med = statistics.median
             print(f"  valid moves: {valid} of {len(moves)}")
             if not valid:
@@ -242,12 +268,20 @@ def main(argv: list[str] | None = None) -> int:
                 f"{TARGET_SAMPLES * unit:.3f} s; samples needed / target: "
                 f"{med(samples) / TARGET_SAMPLES:.1f}x"
             )
-            print("  per phase, mean over the valid moves (nested phases counted once):")
+            print(
+                "  per phase, mean over the valid moves (nested phases counted once), "
+                "and the part inside the objective:"
+            )
             for _, _, label in PHASES:
                 t = float(np.mean(phases[label]))
                 s = float(np.mean(phases[label + " samples"]))
+                o = float(np.mean(phases[label + " objective"]))
                 ran = sum(x > 0 for x in phases[label])
-                print(f"    {label:<18} {t * 1e3:8.1f} ms  {s:10,.0f} samples  (ran on {ran})")
+                share = f"{100 * o / t:3.0f} %" if t > 0 else "  - "
+                print(
+                    f"    {label:<18} {t * 1e3:8.1f} ms  {s:10,.0f} samples  "
+                    f"{o * 1e3:8.1f} ms objective ({share})  (ran on {ran})"
+                )
     return 0
 
 
