@@ -897,6 +897,20 @@ MUTANTS: tuple[Mutant, ...] = (
         "the compile note written into piped stderr, which scripts and tests read",
     ),
     m(
+        "buffer_callback_sparse_input_unscattered",
+        "ptpopt/transcription/dynamics.py",
+        ("    dense[where] = nz\n", "    dense[: len(nz)] = nz\n"),
+        ("tests/transcription/test_callbacks.py",),
+        "a sparse input of IPOPT's callbacks read from CasADi's buffer into the wrong places",
+    ),
+    m(
+        "buffer_callback_column_major_matrix",
+        "ptpopt/transcription/dynamics.py",
+        ("    if sp.is_dense() and cols == 1:\n", "    if sp.is_dense():\n"),
+        ("tests/transcription/test_callbacks.py",),
+        "a dense matrix input of IPOPT's callbacks taken in CasADi's column-major order",
+    ),
+    m(
         "compiled_positive_part_last_run_dropped",
         "ptpopt/energy/fused.py",
         ("    if fg[G - 1] >= 0:\n        total +=", "    if fg[G - 1] > 1e300:\n        total +="),
