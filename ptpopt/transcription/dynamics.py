@@ -273,6 +273,8 @@ def callback_class(ca: Any) -> Any:
             return self.sp_out
 
         def eval(self, arg: Any) -> Any:
+            # the DM path: CasADi calls eval_buffer below instead; this one stays the
+            # reference that tests/transcription/test_callbacks.py holds it to
             values = self.fn(*(np.asarray(a).ravel() for a in arg))
             # from a list: CasADi reads a numpy array element by element (2.4x as long,
             # measured on a Hessian's 66 150 nonzeros: 8.3 against 3.4 ms)
