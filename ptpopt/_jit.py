@@ -1,6 +1,6 @@
 """The optional numba compiler behind the search's compiled inner loops.
 
-Six inner loops are compiled when numba is installed: the
+Seven inner loops are compiled when numba is installed: the
 motor integrand of the fixed quadrature (:mod:`ptpopt.energy.fused`, which
 the piecewise-linear law's objective uses too), the laws' states at the
 nodes (:mod:`ptpopt.optimize.double_trapezoid.states`), the speed limits'
@@ -9,7 +9,8 @@ interval of ``h1`` within the speed and position limits
 limit rows (:mod:`ptpopt.optimize.double_trapezoid.limit_rows`), and the
 RNEA's forward sweeps and its vector-Jacobian product
 (:mod:`ptpopt.model.adjoint`; the forward sweeps' twin is Pinocchio's RNEA
-itself, :meth:`ptpopt.model.robot.Robot.torques`).
+itself, :meth:`ptpopt.model.robot.Robot.torques`), and the last pass of the
+paper law's opt-in exact gradient (:mod:`ptpopt.optimize.double_trapezoid.gradient`).
 Each is plain Python at module level, compiled on first use by
 :func:`compiler` (numba is imported then, not with ptpopt), and cached on
 disk by numba, so later processes load it. Each has a numpy twin that

@@ -54,6 +54,7 @@ _CALLERS = [
         "ptpopt.model.adjoint",
         "ptpopt.energy.fused",
         "ptpopt.optimize.double_trapezoid.states",
+        "ptpopt.optimize.double_trapezoid.gradient",
     )  # fmt: skip
 ]
 """The modules whose compiled calls go through ``_jit.call`` (timed by :func:`_shares`)."""

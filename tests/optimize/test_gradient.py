@@ -91,6 +91,42 @@ def test_gradient_of_every_energy_model(model):
         assert np.abs(np.stack(g) - ref).max() < 1e-6 * np.abs(ref).max()
 
 
+@pytest.mark.parametrize("arm", ["ur5", "panda", "ur10"])
+def test_compiled_pullback_matches_numpy(arm, monkeypatch):
+    """The compiled path (the value's nodes, :func:`gradient._pullback`) against numpy's."""
+    from ptpopt import _jit
+
+    if _jit._numba() is None:
+        pytest.skip("numba is not installed")
+    obj = _objective(arm)
+    real, seen = gradient.call, []
+
+    def spy(fn, *args):
+        seen.append(getattr(fn, "py_func", fn).__name__)
+        return real(fn, *args)
+
+    monkeypatch.setattr(gradient, "call", spy)
+    umax = 0.05 if arm == "ur10" else 0.6
+    compared = 0
+    for _, alpha, h1 in _points(obj, 4, seed=7, umax=umax):
+        with _jit.override("1"):
+            fast = gradient.energy_gradient(obj, alpha, h1, SEARCH_NODES)
+        with _jit.override("0"):
+            slow = gradient.energy_gradient(obj, alpha, h1, SEARCH_NODES)
+        assert (fast is None) == (slow is None)  # both hand back (ur10: a Coulomb step), or not
+        if slow is not None:
+            scale = np.abs(np.stack(slow)).max()
+            assert np.abs(np.stack(fast) - np.stack(slow)).max() < 1e-12 * scale
+            compared += 1
+    assert compared >= 2 and seen.count("_pullback") == compared
+    # a wall: both hand back
+    on_wall = alpha.copy()
+    on_wall[0, 0] = obj.problem.accel_time
+    for flag in ("1", "0"):
+        with _jit.override(flag):
+            assert gradient.energy_gradient(obj, on_wall, h1, SEARCH_NODES) is None
+
+
 def test_box_and_scaled_gradients():
     """The valley's box coordinates and the SQP's scaled ones, with their values to the bit."""
     obj = _objective("ur5")

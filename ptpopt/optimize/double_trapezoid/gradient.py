@@ -31,6 +31,13 @@ time ``t`` (``tau = t - s``): ``d/dh`` is the unit-height lobe, ``d/ds =
 The added law is the lobes ``(0, alpha, h1)`` and ``(alpha, T - alpha,
 -h1 alpha/(T - alpha))``.
 
+Where the compiled loops run (:func:`ptpopt._jit.enabled`), the pieces and
+node states are the value's own (:func:`~.states.candidate_nodes`) and the
+last pass (the nodes' motion, the pieces' lengths, the laws' partial
+derivatives and their sums) is one compiled loop, :func:`_pullback`: the
+numpy path's numbers to rounding (``tests/optimize/test_gradient.py``), at
+about 60 % of its time (``dev/bench/gradient_cost.py``).
+
 Returns ``None`` where this does not apply, and the caller takes
 differences: a drive with an inductance; a breakpoint on another (a wall:
 the one-sided derivative is the cell's); a Coulomb step inside a piece (a
@@ -41,15 +48,18 @@ holds it to central differences of the objective.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
+from ... import _jit
+from ..._jit import call, compiler
 from ...energy.gradient import differentiable, node_sensitivities
 from ...energy.quadrature import quadrature
 from ...laws.double_trapezoid import double_trapezoid_breakpoints
-from ...laws.lobe import lobe
-from .states import state_function
+from ...laws.lobe import lobe, lobe_at
+from .states import candidate_nodes, state_function
 
 WALL = 1e-12
 """A piece shorter than this (relative to ``T``) whose length moves with ``alpha`` is a wall."""
@@ -75,20 +85,31 @@ def energy_gradient(
         return None
     T, r = p.duration, p.accel_ratio
     nf = alpha.shape[1]
-    edges, dedge = _edges(obj, alpha, r)
-    lo, hi = edges[:, :-1], edges[:, 1:]
-    half = 0.5 * (hi - lo)  # (1, P)
+    Q = quadrature(nodes)
+    compiled = _jit.enabled(robot.n_joints)
+    if compiled:  # the value's own pieces and node states, in one compiled call
+        edges, half, q, v, a = candidate_nodes(
+            alpha, h1, obj.base_edges, Q.x, T, p.accel_time / T, r,
+            obj.vpk, obj.q0, obj.free_index,
+        )  # fmt: skip
+        dedge = _edge_slopes(obj, alpha, r)
+    else:
+        edges, dedge = _edges(obj, alpha, r)
+        half = 0.5 * (edges[:, 1:] - edges[:, :-1])  # (1, P)
     dhalf = 0.5 * (dedge[1:] - dedge[:-1])  # (P, nf)
     if np.any((half[0] <= WALL * T) & np.any(dhalf != 0.0, axis=1)):
         return None
-    Q = quadrature(nodes)
-    t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (1, P, m)
     dmid = 0.5 * (dedge[:-1] + dedge[1:])
-    dt = dmid[:, None, :] + dhalf[:, None, :] * Q.x[None, :, None]  # (P, m, nf)
-    state = state_function(
-        edges, alpha, h1, T, p.accel_time / T, r, obj.vpk, obj.q0, obj.free_index, obj.mix_added
-    )
-    q, v, a = (x[0] for x in state(t))  # (P, m, nj)
+    if compiled:
+        q, v, a = q[0], v[0], a[0]  # (P, m, nj)
+    else:
+        lo, hi = edges[:, :-1], edges[:, 1:]
+        t = (lo + hi)[..., None] * 0.5 + half[..., None] * Q.x  # (1, P, m)
+        state = state_function(
+            edges, alpha, h1, T, p.accel_time / T, r,
+            obj.vpk, obj.q0, obj.free_index, obj.mix_added,
+        )  # fmt: skip
+        q, v, a = (x[0] for x in state(t))  # (P, m, nj)
     P, m, nj = q.shape
     if drv.has_coulomb and _reverses_inside(v, Q.x, drv.coulomb):
         return None
@@ -102,9 +123,19 @@ def energy_gradient(
     _, gq, gv, ga = robot.rnea_vjp(*rows, lam)
     gq, ga = gq.reshape(P, m, nj), ga.reshape(P, m, nj)
     gv = gv.reshape(P, m, nj) + d_vel[0].transpose(0, 2, 1)
+    share = per_piece[0] / np.where(half[0] > 0, half[0], np.inf)  # dE/dhalf per piece
+    if compiled:  # the rest in one compiled pass over the nodes (_pullback)
+        return call(  # type: ignore[no-any-return]
+            _compiled()["_pullback"],
+            np.ascontiguousarray(edges[0]), Q.x, np.ascontiguousarray(alpha[0], dtype=float),
+            np.ascontiguousarray(h1[0], dtype=float), float(T), float(r), obj.free_index,
+            np.ascontiguousarray(v), np.ascontiguousarray(a), np.ascontiguousarray(gq),
+            np.ascontiguousarray(gv), np.ascontiguousarray(ga), dmid, dhalf, share,
+        )  # fmt: skip
     # the nodes' motion with alpha, and the pieces' lengths
+    dt = dmid[:, None, :] + dhalf[:, None, :] * Q.x[None, :, None]  # (P, m, nf)
     g_alpha = np.einsum("pm,pmf->f", (gq * v + gv * a).sum(axis=-1), dt)
-    g_alpha += (per_piece[0] / np.where(half[0] > 0, half[0], np.inf)) @ dhalf
+    g_alpha += share @ dhalf
     # the added laws' own partial derivatives at fixed times
     da, dh = _law_partials(t[0], alpha[0], h1[0], T, r)  # each 3 x (P, m, nf)
     free = obj.free_index
@@ -134,6 +165,89 @@ def _edges(obj: Any, alpha: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarra
         slopes[base.size + 5 * f : base.size + 5 * f + 5, f] = per_law
     order = np.argsort(every, kind="stable")
     return every[order][None], slopes[order]
+
+
+def _edge_slopes(obj: Any, alpha: np.ndarray, r: float) -> np.ndarray:
+    """:func:`_edges`' derivatives ``(P + 1, nf)`` alone, sorted as the compiled pieces' edges.
+
+    The inner breakpoints as :func:`~.states.candidate_nodes` computes them
+    (its sort gives the edges themselves), in numpy: a stable sort of the same
+    values gives the same order, ties included (a tie whose pieces' lengths
+    move is a wall, which :func:`energy_gradient` hands back).
+    """
+    T = obj.problem.duration
+    al = alpha[0]
+    rest = T - al
+    inner = np.stack([r * al, al - r * al, al, al + r * rest, T - r * rest], axis=-1)
+    every = np.concatenate([obj.base_edges, inner.ravel()])
+    return _unsorted_slopes(obj.base_edges.size, al.shape[0], r)[np.argsort(every, kind="stable")]
+
+
+@lru_cache(maxsize=32)
+def _unsorted_slopes(n_base: int, nf: int, r: float) -> np.ndarray:
+    """The edges' derivatives in ``alpha`` before the sort, ``(n_base + 5 nf, nf)`` (read-only)."""
+    slopes = np.zeros((n_base + 5 * nf, nf))
+    per_law = np.array([r, 1.0 - r, 1.0, 1.0 - r, r])
+    for f in range(nf):
+        slopes[n_base + 5 * f : n_base + 5 * f + 5, f] = per_law
+    slopes.flags.writeable = False
+    return slopes
+
+
+def _pullback(  # type: ignore[no-untyped-def]
+    edges, x, alpha, h1, T, r, free, v, a, gq, gv, ga, dmid, dhalf, share
+):
+    """``(dE/dalpha, dE/dh1)`` from the pulled-back node sensitivities, compiled.
+
+    The numpy path's last steps, node by node: the nodes' motion with
+    ``alpha`` (``qdot dt`` and ``qddot dt``, with ``gq``, ``gv``, ``ga`` the
+    energy's sensitivities to ``q``, ``qdot``, ``qddot`` at the nodes,
+    ``(P, m, nj)``), the pieces' lengths (``share``: each piece's energy over
+    its half-length, ``(P,)``) and :func:`_law_partials` (by
+    :func:`~ptpopt.laws.lobe.lobe_at`, the same operations as
+    :func:`~ptpopt.laws.lobe.lobe`), summed in another order (to rounding).
+    """
+    P, m, nj = v.shape
+    nf = alpha.shape[0]
+    g_alpha = np.zeros(nf)
+    g_h1 = np.zeros(nf)
+    for p in range(P):
+        a0 = edges[p]
+        b0 = edges[p + 1]
+        h = 0.5 * (b0 - a0)
+        c = (a0 + b0) * 0.5
+        for f in range(nf):
+            g_alpha[f] += share[p] * dhalf[p, f]
+        for n in range(m):
+            t = c + h * x[n]
+            w = 0.0
+            for j in range(nj):
+                w += gq[p, n, j] * v[p, n, j] + gv[p, n, j] * a[p, n, j]
+            for f in range(nf):
+                g_alpha[f] += w * (dmid[p, f] + dhalf[p, f] * x[n])
+                al = alpha[f]
+                hh = h1[f]
+                rest = T - al
+                d1, v1, a1 = lobe_at(t, 0.0, al, r, 1.0)
+                d2, v2, a2 = lobe_at(t, al, rest, r, 1.0)
+                h2 = -hh * al / rest
+                dh2 = -hh * T / rest**2
+                s1 = t / al
+                s2 = (t - al) / rest
+                q_a = hh * (d1 / al - v1 * s1) - h2 * v2 - h2 * (d2 / rest - v2 * s2) + dh2 * d2
+                v_a = -hh * a1 * s1 - h2 * a2 + h2 * a2 * s2 + dh2 * v2
+                a_a = -hh * a1 / al + h2 * a2 / rest + dh2 * a2
+                k = -al / rest
+                j = free[f]
+                g_alpha[f] += gq[p, n, j] * q_a + gv[p, n, j] * v_a + ga[p, n, j] * a_a
+                g_h1[f] += (
+                    gq[p, n, j] * (d1 + k * d2) + gv[p, n, j] * (v1 + k * v2)
+                    + ga[p, n, j] * (a1 + k * a2)
+                )  # fmt: skip
+    return g_alpha, g_h1
+
+
+_compiled = compiler(globals(), "lobe_at", "_pullback")
 
 
 def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:
