@@ -127,6 +127,27 @@ def friction_slope(v: np.ndarray, drv: DriveArrays, axis: int = -2) -> np.ndarra
     return d
 
 
+def friction_torque_and_slope(
+    v: np.ndarray, drv: DriveArrays, axis: int = -2
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`friction_torque` and :func:`friction_slope` together, one sigmoid for both.
+
+    The same operations as the two, so the same numbers to the bit
+    (``tests/energy/test_gradient.py``).
+    """
+    if drv.viscous is None or drv.coulomb is None:
+        return np.zeros_like(v), friction_slope(v, drv, axis)
+    visc = _col(drv.viscous, axis)
+    tf = visc * v + _col(drv.coulomb, axis) * np.sign(v)
+    d = np.broadcast_to(visc, v.shape).astype(float)
+    if drv.sigmoid is not None:
+        p1, p2, p3 = (_col(x, axis) for x in drv.sigmoid)
+        sg = _sigmoid(p2 * (v + p3))
+        tf = tf + p1 * (sg - _sigmoid(p2 * p3))
+        d = d + p1 * p2 * sg * (1.0 - sg)
+    return tf, d
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     """The logistic function, without overflow warnings."""
     return 0.5 * (1.0 + np.tanh(0.5 * x))

@@ -30,9 +30,7 @@ from .electrical import (
     DriveArrays,
     armature_voltage,
     current_per_torque,
-    friction_slope,
-    friction_torque,
-    motor_current,
+    friction_torque_and_slope,
 )
 from .model import EnergyModel
 from .quadrature import Quadrature, positive_part_weights
@@ -72,16 +70,19 @@ def node_sensitivities(
         derivatives [J/(N m)] and [J s/rad], shape of ``tau``; with
         ``per_piece``, the pieces' shares as a fourth.
     """
-    cur = motor_current(tau, vel, drv, model.gearbox)
+    # the friction torque and its slope once (one sigmoid), then motor_current's current:
+    # its ``(tau + tau_f) * per``, the same operations
+    tf, slope = friction_torque_and_slope(vel, drv) if drv.has_friction else (None, None)
+    total = tau + tf if drv.has_friction else tau
     # the current per torque at each node (the physical gearbox's depends on the power's sign)
-    total = tau + friction_torque(vel, drv) if drv.has_friction else tau
     per = current_per_torque(total, vel, drv, model.gearbox)
+    cur = total * per
     volt, emf = armature_voltage(cur, vel, drv)
     power = volt * cur
     dp_dtau = (drv.resistance[:, None] * cur + volt) * per
     dp_dvel = drv.emf_per_speed[:, None] * cur
     if drv.has_friction:  # the motor also supplies tau_f(qdot); Coulomb's step is a cell wall
-        dp_dvel = dp_dvel + dp_dtau * friction_slope(vel, drv)
+        dp_dvel = dp_dvel + dp_dtau * slope
     # the compiled twin where the compiled loops run (numpy's to rounding, 3-10x as fast)
     weigh = fused.positive_part_weights if fused.enabled(tau.shape[2]) else positive_part_weights
     if model.bus == "shared":

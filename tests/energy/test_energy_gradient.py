@@ -149,3 +149,18 @@ def test_no_gradient_with_an_inductance(tmp_path) -> None:
     tk = knot_times(prob.duration, prob.accel_time, 8)
     obj = KnotObjective(prob, tuple(prob.free), tk)
     assert obj.gradient(np.zeros((len(prob.free), tk.size))) is None
+
+
+@pytest.mark.parametrize("arm", ["panda", "ur10", "ur5"])
+@pytest.mark.parametrize("axis", [-2, -1])
+def test_friction_torque_and_slope_are_the_two_functions_to_the_bit(arm: str, axis: int) -> None:
+    """Panda: Gaz et al.'s sigmoid; ur10: viscous and Coulomb; ur5: its bundled drives."""
+    from ptpopt.energy.electrical import friction_slope, friction_torque, friction_torque_and_slope
+
+    drv = DriveArrays.of(ptpopt.load_robot(arm))
+    nj = len(drv.resistance)
+    v = np.random.default_rng(4).normal(size=(3, nj, 4) if axis == -2 else (3, 4, nj))
+    v.flat[0] = 0.0  # Coulomb's sign(0)
+    tf, slope = friction_torque_and_slope(v, drv, axis)
+    assert np.array_equal(tf, friction_torque(v, drv, axis))
+    assert np.array_equal(slope, friction_slope(v, drv, axis))
