@@ -7,8 +7,10 @@ times, best of ``--repeat``:
 - ``differences``: the polish's one-sided differences, one batched
   evaluation of ``1 + 2 n_free`` candidates on 4 nodes per piece (what the
   search runs by default);
-- ``exact``: :func:`ptpopt.optimize.double_trapezoid.gradient.energy_gradient`
-  (one motion, the RNEA's vector-Jacobian product), plus one value;
+- ``exact``: the value and its exact gradient as the polish asks for them,
+  :meth:`~ptpopt.optimize.double_trapezoid.search.BatchObjective.value_and_gradient_ah`
+  (one motion, the RNEA's vector-Jacobian product:
+  :func:`ptpopt.optimize.double_trapezoid.gradient.energy_gradient`);
 - ``one value``: a single candidate's energy, the floor of either;
 - of the exact gradient's time, the shares spent in the positive part's
   weights (:func:`ptpopt.energy.fused.positive_part_weights` where the
@@ -104,8 +106,7 @@ def _times(
     Z = np.repeat(X[None], 1 + 2 * X.shape[0], axis=0)
 
     def exact() -> None:
-        obj.energy_ah(alpha, h1, SEARCH_NODES)
-        energy_gradient(obj, alpha, h1, SEARCH_NODES)
+        obj.value_and_gradient_ah(alpha, h1, SEARCH_NODES)
 
     times = (
         best_time(lambda: obj(Z, SEARCH_NODES), repeat),

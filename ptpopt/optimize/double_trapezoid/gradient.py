@@ -48,7 +48,6 @@ holds it to central differences of the objective.
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -69,7 +68,11 @@ REST = 1e-9
 
 
 def energy_gradient(
-    obj: Any, alpha: np.ndarray, h1: np.ndarray, nodes: int
+    obj: Any,
+    alpha: np.ndarray,
+    h1: np.ndarray,
+    nodes: int,
+    at: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``(dE/dalpha [J/s], dE/dh1 [J s/rad])``, each ``(n_free,)``, of one candidate.
 
@@ -78,6 +81,9 @@ def energy_gradient(
         alpha: Split times [s], ``(1, n_free)``.
         h1: First lobes' heights [rad/s], ``(1, n_free)``.
         nodes: Gauss-Legendre nodes per piece.
+        at: Where the compiled loops run, the candidate's
+            :func:`~.states.candidate_nodes` and torques ``(1, P, m, nj)`` if the
+            caller has them (its value's: the same numbers this would compute).
     """
     p = obj.problem
     robot, drv = p.robot, obj.drives
@@ -87,19 +93,26 @@ def energy_gradient(
     nf = alpha.shape[1]
     Q = quadrature(nodes)
     compiled = _jit.enabled(robot.n_joints)
+    tau = None
     if compiled:  # the value's own pieces and node states, in one compiled call
-        edges, half, q, v, a = candidate_nodes(
-            alpha, h1, obj.base_edges, Q.x, T, p.accel_time / T, r,
-            obj.vpk, obj.q0, obj.free_index,
+        if at is None:
+            edges, half, q, v, a = candidate_nodes(
+                alpha, h1, obj.base_edges, Q.x, T, p.accel_time / T, r,
+                obj.vpk, obj.q0, obj.free_index,
+            )  # fmt: skip
+        else:
+            (edges, half, q, v, a), tau = at[0], at[1][0]
+        dmid, dhalf = call(
+            _compiled()["_piece_slopes"], obj.base_edges,
+            np.ascontiguousarray(alpha[0], dtype=float), float(T), float(r),
         )  # fmt: skip
-        dedge = _edge_slopes(obj, alpha, r)
     else:
         edges, dedge = _edges(obj, alpha, r)
         half = 0.5 * (edges[:, 1:] - edges[:, :-1])  # (1, P)
-    dhalf = 0.5 * (dedge[1:] - dedge[:-1])  # (P, nf)
+        dhalf = 0.5 * (dedge[1:] - dedge[:-1])  # (P, nf)
+        dmid = 0.5 * (dedge[:-1] + dedge[1:])
     if np.any((half[0] <= WALL * T) & np.any(dhalf != 0.0, axis=1)):
         return None
-    dmid = 0.5 * (dedge[:-1] + dedge[1:])
     if compiled:
         q, v, a = q[0], v[0], a[0]  # (P, m, nj)
     else:
@@ -114,7 +127,8 @@ def energy_gradient(
     if drv.has_coulomb and _reverses_inside(v, Q.x, drv.coulomb):
         return None
     rows = [x.reshape(P * m, nj) for x in (q, v, a)]
-    tau = robot.torques(*rows).reshape(P, m, nj)
+    if tau is None:
+        tau = robot.torques(*rows).reshape(P, m, nj)
     _, d_tau, d_vel, per_piece = node_sensitivities(
         tau.transpose(0, 2, 1)[None], v.transpose(0, 2, 1)[None], half, Q, drv, obj.model,
         per_piece=True,
@@ -167,31 +181,52 @@ def _edges(obj: Any, alpha: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarra
     return every[order][None], slopes[order]
 
 
-def _edge_slopes(obj: Any, alpha: np.ndarray, r: float) -> np.ndarray:
-    """:func:`_edges`' derivatives ``(P + 1, nf)`` alone, sorted as the compiled pieces' edges.
+def _piece_slopes(base, alpha, T, r):  # type: ignore[no-untyped-def]
+    """``(dmid, dhalf)``, ``(P, nf)`` each: the pieces' midpoints and half-lengths in ``alpha``.
 
-    The inner breakpoints as :func:`~.states.candidate_nodes` computes them
-    (its sort gives the edges themselves), in numpy: a stable sort of the same
-    values gives the same order, ties included (a tie whose pieces' lengths
-    move is a wall, which :func:`energy_gradient` hands back).
+    :func:`_edges`' derivatives, sorted as :func:`~.states.candidate_nodes` sorts
+    the same breakpoints (compiled; the inner ones computed as it computes them),
+    then the numpy path's ``0.5 (d[:-1] + d[1:])`` and ``0.5 (d[1:] - d[:-1])``.
+    A stable sort of the same values: the same order, ties included (a tie whose
+    pieces' lengths move is a wall, which :func:`energy_gradient` hands back).
     """
-    T = obj.problem.duration
-    al = alpha[0]
-    rest = T - al
-    inner = np.stack([r * al, al - r * al, al, al + r * rest, T - r * rest], axis=-1)
-    every = np.concatenate([obj.base_edges, inner.ravel()])
-    return _unsorted_slopes(obj.base_edges.size, al.shape[0], r)[np.argsort(every, kind="stable")]
-
-
-@lru_cache(maxsize=32)
-def _unsorted_slopes(n_base: int, nf: int, r: float) -> np.ndarray:
-    """The edges' derivatives in ``alpha`` before the sort, ``(n_base + 5 nf, nf)`` (read-only)."""
-    slopes = np.zeros((n_base + 5 * nf, nf))
-    per_law = np.array([r, 1.0 - r, 1.0, 1.0 - r, r])
+    nf = alpha.shape[0]
+    B = base.shape[0]
+    E = B + 5 * nf
+    row = np.empty(E)
+    joint = np.full(E, -1)
+    slope = np.zeros(E)
+    for i in range(B):
+        row[i] = base[i]
     for f in range(nf):
-        slopes[n_base + 5 * f : n_base + 5 * f + 5, f] = per_law
-    slopes.flags.writeable = False
-    return slopes
+        al = alpha[f]
+        rest = T - al
+        i = B + 5 * f
+        row[i] = r * al
+        row[i + 1] = al - r * al
+        row[i + 2] = al
+        row[i + 3] = al + r * rest
+        row[i + 4] = T - r * rest
+        slope[i] = r
+        slope[i + 1] = 1.0 - r
+        slope[i + 2] = 1.0
+        slope[i + 3] = 1.0 - r
+        slope[i + 4] = r
+        for k in range(5):
+            joint[i + k] = f
+    order = np.argsort(row, kind="mergesort")
+    dedge = np.zeros((E, nf))
+    for k in range(E):
+        i = order[k]
+        if joint[i] >= 0:
+            dedge[k, joint[i]] = slope[i]
+    dmid = np.empty((E - 1, nf))
+    dhalf = np.empty((E - 1, nf))
+    for k in range(E - 1):
+        for f in range(nf):
+            dmid[k, f] = 0.5 * (dedge[k, f] + dedge[k + 1, f])
+            dhalf[k, f] = 0.5 * (dedge[k + 1, f] - dedge[k, f])
+    return dmid, dhalf
 
 
 def _pullback(  # type: ignore[no-untyped-def]
@@ -247,7 +282,7 @@ def _pullback(  # type: ignore[no-untyped-def]
     return g_alpha, g_h1
 
 
-_compiled = compiler(globals(), "lobe_at", "_pullback")
+_compiled = compiler(globals(), "lobe_at", "_piece_slopes", "_pullback")
 
 
 def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:

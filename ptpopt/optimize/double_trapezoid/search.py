@@ -229,21 +229,29 @@ class BatchObjective:
 
     def _drawn_energy(self, alpha: np.ndarray, h1: np.ndarray, nodes: int) -> np.ndarray:
         """:meth:`energy_ah` by the compiled value (states and torques as :meth:`evaluate_ah`'s)."""
+        Q = quadrature(nodes)
+        (_, half, _, v, _), tau = self._nodes_and_torques(alpha, h1, Q)
+        return fused.drawn_energies(
+            tau, v, half, Q, self.drives, self.model,
+            self._held_limits() if self.penalty else None, PENALTY * self.e_ref,
+        )  # fmt: skip
+
+    def _nodes_and_torques(
+        self, alpha: np.ndarray, h1: np.ndarray, Q: Any
+    ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+        """:func:`~.states.candidate_nodes` and torques ``(K, P, m, nj)``."""
         p = self.problem
         T = p.duration
-        Q = quadrature(nodes)
         self.nfev += alpha.shape[0]
-        _, half, q, v, a = candidate_nodes(
+        at = candidate_nodes(
             alpha, h1, self.base_edges, Q.x, T, p.accel_time / T, p.accel_ratio,
             self.vpk, self.q0, self.free_index,
         )  # fmt: skip
+        _, _, q, v, a = at
         K, P, m, nj = q.shape
         S = K * P * m
         tau = p.robot.torques(q.reshape(S, nj), v.reshape(S, nj), a.reshape(S, nj))
-        return fused.drawn_energies(
-            tau.reshape(K, P, m, nj), v, half, Q, self.drives, self.model,
-            self._held_limits() if self.penalty else None, PENALTY * self.e_ref,
-        )  # fmt: skip
+        return at, tau.reshape(K, P, m, nj)
 
     def _held_limits(self) -> np.ndarray:
         """:attr:`limits` as :func:`penalised` divides by them, ``(3, nj)``, kept while they are."""
@@ -274,7 +282,26 @@ class BatchObjective:
         (:func:`~.gradient.energy_gradient`), ``None`` where that does not
         apply or a drive-limit penalty is active (the caller then takes
         differences). The value is :meth:`energy_ah`'s, to the bit.
+
+        Where :meth:`energy_ah` takes the compiled value, the gradient starts from
+        that value's own nodes and torques (the same numbers it would compute again).
         """
+        if fused.drawn_applies(self.drives, self.model, self.problem.robot.n_joints):
+            Q = quadrature(nodes)
+            at, tau = self._nodes_and_torques(alpha, h1, Q)
+            half, v = at[1], at[3]
+            drawn = fused.drawn_energies(tau, v, half, Q, self.drives, self.model)
+            value = float(drawn[0])
+            if self.penalty:
+                limits = self._held_limits()
+                value = float(
+                    fused.drawn_energies(
+                        tau, v, half, Q, self.drives, self.model, limits, PENALTY * self.e_ref
+                    )[0]
+                )
+                if value > drawn[0]:
+                    return value, None
+            return value, energy_gradient(self, alpha, h1, nodes, at=(at, tau))
         res = self.evaluate_ah(alpha, h1, nodes, peaks="nodes" if self.penalty else False)
         value = float(self._value(res)[0])
         if value > res["drawn"][0]:
