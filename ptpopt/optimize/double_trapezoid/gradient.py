@@ -58,7 +58,7 @@ from ...energy.gradient import differentiable, node_sensitivities
 from ...energy.quadrature import quadrature
 from ...laws.double_trapezoid import double_trapezoid_breakpoints
 from ...laws.lobe import lobe, lobe_at
-from .states import candidate_nodes, state_function
+from .states import candidate_nodes, inner_breakpoints_into, state_function
 
 WALL = 1e-12
 """A piece shorter than this (relative to ``T``) whose length moves with ``alpha`` is a wall."""
@@ -199,14 +199,8 @@ def _piece_slopes(base, alpha, T, r):  # type: ignore[no-untyped-def]
     for i in range(B):
         row[i] = base[i]
     for f in range(nf):
-        al = alpha[f]
-        rest = T - al
         i = B + 5 * f
-        row[i] = r * al
-        row[i + 1] = al - r * al
-        row[i + 2] = al
-        row[i + 3] = al + r * rest
-        row[i + 4] = T - r * rest
+        inner_breakpoints_into(row, i, alpha[f], T, r)
         slope[i] = r
         slope[i + 1] = 1.0 - r
         slope[i + 2] = 1.0
@@ -282,7 +276,7 @@ def _pullback(  # type: ignore[no-untyped-def]
     return g_alpha, g_h1
 
 
-_compiled = compiler(globals(), "lobe_at", "_piece_slopes", "_pullback")
+_compiled = compiler(globals(), "lobe_at", "inner_breakpoints_into", "_piece_slopes", "_pullback")
 
 
 def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:

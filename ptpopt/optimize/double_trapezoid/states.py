@@ -265,6 +265,21 @@ def candidate_nodes(
     )
 
 
+def inner_breakpoints_into(row, i, al, T, ratio):  # type: ignore[no-untyped-def]
+    """One added law's five inner breakpoints into ``row[i:i + 5]`` (a compiled loops' helper).
+
+    :func:`~ptpopt.laws.double_trapezoid.inner_breakpoints` for split time
+    ``al``, operation for operation: ``ratio al``, ``al - ratio al``, ``al``,
+    ``al + ratio (T - al)``, ``T - ratio (T - al)``.
+    """
+    rest = T - al
+    row[i] = ratio * al
+    row[i + 1] = al - ratio * al
+    row[i + 2] = al
+    row[i + 3] = al + ratio * rest
+    row[i + 4] = T - ratio * rest
+
+
 def _candidate_nodes(
     alpha: np.ndarray,
     h1: np.ndarray,
@@ -287,14 +302,7 @@ def _candidate_nodes(
         for i in range(B):  # element by element: a slice assignment's shape check
             row[i] = base[i]  # and its message cost 6-7 s of the first compile
         for f in range(nf):  # inner_breakpoints, joint by joint (its reshape's order)
-            al = alpha[k, f]
-            rest = T - al
-            i = B + 5 * f
-            row[i] = ratio * al
-            row[i + 1] = al - ratio * al
-            row[i + 2] = al
-            row[i + 3] = al + ratio * rest
-            row[i + 4] = T - ratio * rest
+            inner_breakpoints_into(row, B + 5 * f, alpha[k, f], T, ratio)
         srt = np.sort(row)
         for i in range(E):
             edges[k, i] = srt[i]
@@ -318,4 +326,4 @@ def _candidate_nodes(
     return edges, half, q, v, a
 
 
-_compiled = compiler(globals(), "lobe_at", "_states", "_candidate_nodes")
+_compiled = compiler(globals(), "lobe_at", "inner_breakpoints_into", "_states", "_candidate_nodes")
