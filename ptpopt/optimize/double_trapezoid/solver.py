@@ -58,9 +58,9 @@ class DoubleTrapezoidOptions:
             (default: one-sided differences, ``1 + 2 n_free`` candidates in
             one batch) or ``"exact"`` (from one motion and the RNEA's exact
             vector-Jacobian product, :mod:`~.gradient`; differences where
-            it does not apply). Measured, the exact one is not faster yet
-            and ends single moves in other local minima, both ways
-            (``docs/performance.md``).
+            it does not apply). Measured, the exact one takes about the
+            default's time (ur5, Panda) and ends single moves in other
+            local minima, both ways (``docs/performance.md``).
     """
 
     grid: tuple[int, int] | None = None
