@@ -911,6 +911,37 @@ MUTANTS: tuple[Mutant, ...] = (
         "a dense matrix input of IPOPT's callbacks taken in CasADi's column-major order",
     ),
     m(
+        "exact_gradient_pullback_without_the_pieces_lengths",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        ("g_alpha[f] += share[p] * dhalf[p, f]", "g_alpha[f] += 0.0 * share[p] * dhalf[p, f]"),
+        ("tests/optimize/test_gradient.py",),
+        "the compiled exact gradient forgets that the pieces' lengths move with alpha",
+    ),
+    m(
+        "exact_gradient_piece_slopes_unsorted",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        ('order = np.argsort(row, kind="mergesort")', "order = np.arange(E)"),
+        ("tests/optimize/test_gradient.py",),
+        "the compiled exact gradient's edge slopes are not sorted as the edges are",
+    ),
+    m(
+        "exact_gradient_compiled_second_lobe_start_sign",
+        "ptpopt/optimize/double_trapezoid/gradient.py",
+        (
+            "q_a = hh * (d1 / al - v1 * s1) - h2 * v2 - h2",
+            "q_a = hh * (d1 / al - v1 * s1) + h2 * v2 - h2",
+        ),
+        ("tests/optimize/test_gradient.py",),
+        "the compiled exact gradient's second lobe shifts with alpha the wrong way in position",
+    ),
+    m(
+        "exact_gradient_shared_nodes_under_an_active_penalty",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        ("                if value > drawn[0]:\n", "                if value > 1e300:\n"),
+        ("tests/optimize/test_gradient.py",),
+        "the shared-nodes value hands the polish a gradient that ignores an active penalty",
+    ),
+    m(
         "compiled_positive_part_last_run_dropped",
         "ptpopt/energy/fused.py",
         ("    if fg[G - 1] >= 0:\n        total +=", "    if fg[G - 1] > 1e300:\n        total +="),
@@ -1070,7 +1101,7 @@ MUTANTS: tuple[Mutant, ...] = (
     m(
         "candidate_nodes_first_lobe_ramp_of_the_second",
         "ptpopt/optimize/double_trapezoid/states.py",
-        ("            row[i + 1] = al - ratio * al", "            row[i + 1] = al - ratio * rest"),
+        ("    row[i + 1] = al - ratio * al", "    row[i + 1] = al - ratio * rest"),
         ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
         "the fused front cuts the first lobe's braking ramp where the second lobe's ends",
     ),
@@ -1224,7 +1255,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "exact_gradient_pieces_do_not_grow",
         "ptpopt/optimize/double_trapezoid/gradient.py",
         (
-            "    g_alpha += (per_piece[0] / np.where(half[0] > 0, half[0], np.inf)) @ dhalf",
+            "    g_alpha += share @ dhalf",
             "    g_alpha += 0.0",
         ),
         GRAD_TESTS,
