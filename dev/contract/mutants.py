@@ -911,6 +911,16 @@ MUTANTS: tuple[Mutant, ...] = (
         "a dense matrix input of IPOPT's callbacks taken in CasADi's column-major order",
     ),
     m(
+        "kink_rounds_never_run",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        (
+            "    for _ in range(kink_rounds if better is not None else 0):",
+            "    for _ in range(0):",
+        ),
+        ("tests/optimize/test_active_set.py",),
+        "a polish still creeping along a kink after its block-Newton run stops there (status 2)",
+    ),
+    m(
         "exact_gradient_pullback_without_the_pieces_lengths",
         "ptpopt/optimize/double_trapezoid/gradient.py",
         ("g_alpha[f] += share[p] * dhalf[p, f]", "g_alpha[f] += 0.0 * share[p] * dhalf[p, f]"),

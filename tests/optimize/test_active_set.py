@@ -196,3 +196,29 @@ def test_two_polished_starts_never_end_above_one_and_can_end_lower():
         assert two.options["polish_starts"] == 2
         lower[k] = (one.energy_opt - two.energy_opt) / one.energy_ref
     assert lower[14] > 0.005, lower
+
+
+def test_a_polish_creeping_along_a_kink_goes_on_to_a_stationary_point(tmp_path, monkeypatch):
+    """``bench_arms.py``'s chain7 move 15 (seed 11): the block-Newton run after the cell
+    descent ends where the stencil still finds a lower point. Before KINK_ROUNDS the move
+    stopped early (status 2); the further runs from the stencil's point reach one that
+    passes it, lower, with the certificate. Without them (``kink_rounds=0``) it stops early.
+    """
+    from ptpopt.optimize.double_trapezoid import solver
+
+    path = tmp_path / "chain7.urdf"
+    path.write_text(random_chain_urdf(7, seed=7))
+    robot = ptpopt.load_robot(path, gravity=True)
+    rng = np.random.default_rng(11)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    a, b = lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo)
+    q0, q1 = [(rng.uniform(a, b), rng.uniform(a, b)) for _ in range(16)][15]
+    now = ptpopt.optimize(robot, q0, q1)
+    assert now.status == 0 and now.certificate["stencil"]
+    assert now.options["polish_starts"] == 1
+    real = solver.polish
+    monkeypatch.setattr(solver, "polish", lambda *a, **k: real(*a, **{**k, "kink_rounds": 0}))
+    before = ptpopt.optimize(robot, q0, q1)
+    assert before.status == 2 and not before.certificate["stencil"]
+    assert now.energy_opt < before.energy_opt < now.energy_ref

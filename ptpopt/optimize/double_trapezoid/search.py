@@ -79,6 +79,11 @@ PENALTY = 10.0
 KINK_ITER = 12
 """Block-Newton iterations allowed after L-BFGS-B stops at a kink (several joints)."""
 
+KINK_ROUNDS = 3
+"""More block-Newton runs along a kink, each from the stencil's lower point, while the
+stencil still finds one after the first (several free joints; a polish that ends at a
+stationary point never reaches them)."""
+
 VALLEY_ITER = 30
 """L-BFGS-B iterations in box coordinates before the cell descent (several free joints)."""
 
@@ -679,6 +684,7 @@ def polish(
     e_ref: float,
     maxiter: int,
     first: int | None = None,
+    kink_rounds: int = KINK_ROUNDS,
 ) -> tuple[list[np.ndarray], int, list[PolishEnd]]:
     """Local polish of all free joints' parameters together, from ``starts``.
 
@@ -701,6 +707,9 @@ def polish(
         first: With several free joints: the starts of the first polish
             (default all); the others make a second
             (``DoubleTrapezoidOptions(polish_starts >= 2)``).
+        kink_rounds: With several free joints: :data:`KINK_ROUNDS`, or fewer
+            (the frictionless start of a search with friction takes none: a
+            start need not be stationary).
 
     Returns:
         ``(candidates, iterations, ends)``: the starts and every polished
@@ -729,7 +738,7 @@ def polish(
     ends = []
     for group in (head, rest) if len(rest) else (head,):
         x0 = _screened(obj, group, e_ref, maxiter, candidates)
-        n_it, end = _polish_several(obj, x0, nodes, e_ref, maxiter, candidates)
+        n_it, end = _polish_several(obj, x0, nodes, e_ref, maxiter, candidates, kink_rounds)
         nit += n_it
         ends.append(end)
     return candidates, nit, ends
@@ -757,6 +766,7 @@ def _polish_several(
     e_ref: float,
     maxiter: int,
     candidates: list[np.ndarray],
+    kink_rounds: int = KINK_ROUNDS,
 ) -> tuple[int, PolishEnd]:
     """:func:`polish` of several free joints from one start ``x0`` (appends to ``candidates``).
 
@@ -782,7 +792,16 @@ def _polish_several(
     # the pattern search of block-Newton creeps along it, then the stencil again
     xs, n_it = _block_newton(obj, out.x[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
     x = xs[0]
-    ok = _stencil_improvement(obj, x, nodes) is None
+    better = _stencil_improvement(obj, x, nodes)
+    for _ in range(kink_rounds if better is not None else 0):
+        # still creeping along the kink: on from the stencil's lower point (never higher)
+        xs, k = _block_newton(obj, better[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
+        n_it += k
+        x = xs[0]
+        better = _stencil_improvement(obj, x, nodes)
+        if better is None:
+            break
+    ok = better is None
     candidates.append(x)
     kkt = active_set.kkt_at(obj, x, nodes, e_ref)
     if not ok:

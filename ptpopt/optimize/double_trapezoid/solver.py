@@ -260,7 +260,7 @@ def _frictionless_optimum(run: Run, obj: BatchObjective, o: DoubleTrapezoidOptio
     starts = search_starts(blind, len(problem.free), na, nu, o.sweeps, o.polish_starts)
     if len(problem.free) > 1:  # one polish, as with polish_starts=1: the same start as it
         starts = starts[:1]
-    candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, o.maxiter)
+    candidates, nit, *_ = polish(blind, starts, s.nodes, blind.e_ref, o.maxiter, kink_rounds=0)
     C = np.stack(candidates)
     run.nit += nit
     # the lowest candidate that passes the checks, as the frictionless run returns it (its
