@@ -1110,8 +1110,8 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     m(
         "candidate_nodes_first_lobe_ramp_of_the_second",
-        "ptpopt/optimize/double_trapezoid/states.py",
-        ("    row[i + 1] = al - ratio * al", "    row[i + 1] = al - ratio * rest"),
+        "ptpopt/laws/double_trapezoid.py",
+        ("    out[2] = alpha - ratio * alpha", "    out[2] = alpha - ratio * rest"),
         ("tests/energy/test_fused.py", "tests/optimize/test_optimize.py"),
         "the fused front cuts the first lobe's braking ramp where the second lobe's ends",
     ),

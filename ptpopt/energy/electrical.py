@@ -133,7 +133,7 @@ def friction_torque_and_slope(
     """:func:`friction_torque` and :func:`friction_slope` together, one sigmoid for both.
 
     The same operations as the two, so the same numbers to the bit
-    (``tests/energy/test_gradient.py``).
+    (``tests/energy/test_energy_gradient.py``).
     """
     if drv.viscous is None or drv.coulomb is None:
         return np.zeros_like(v), friction_slope(v, drv, axis)

@@ -56,9 +56,9 @@ from ... import _jit
 from ..._jit import call, compiler
 from ...energy.gradient import differentiable, node_sensitivities
 from ...energy.quadrature import quadrature
-from ...laws.double_trapezoid import double_trapezoid_breakpoints
+from ...laws.double_trapezoid import breakpoints_into, double_trapezoid_breakpoints
 from ...laws.lobe import lobe, lobe_at
-from .states import candidate_nodes, inner_breakpoints_into, state_function
+from .states import candidate_nodes, state_function
 
 WALL = 1e-12
 """A piece shorter than this (relative to ``T``) whose length moves with ``alpha`` is a wall."""
@@ -196,11 +196,14 @@ def _piece_slopes(base, alpha, T, r):  # type: ignore[no-untyped-def]
     row = np.empty(E)
     joint = np.full(E, -1)
     slope = np.zeros(E)
+    tb = np.empty(7)
     for i in range(B):
         row[i] = base[i]
     for f in range(nf):
         i = B + 5 * f
-        inner_breakpoints_into(row, i, alpha[f], T, r)
+        breakpoints_into(tb, T, alpha[f], r)
+        for e in range(5):
+            row[i + e] = tb[e + 1]
         slope[i] = r
         slope[i + 1] = 1.0 - r
         slope[i + 2] = 1.0
@@ -276,7 +279,14 @@ def _pullback(  # type: ignore[no-untyped-def]
     return g_alpha, g_h1
 
 
-_compiled = compiler(globals(), "lobe_at", "inner_breakpoints_into", "_piece_slopes", "_pullback")
+_compiled = compiler(
+    globals(),
+    "lobe_at",
+    "breakpoints_into",
+    "_piece_slopes",
+    "_pullback",
+    inline=("breakpoints_into",),
+)
 
 
 def _reverses_inside(v: np.ndarray, x: np.ndarray, coulomb: np.ndarray) -> bool:

@@ -22,6 +22,7 @@ import numpy as np
 from ... import _jit
 from ..._jit import call, compiler
 from ...energy import StateFn
+from ...laws.double_trapezoid import breakpoints_into
 from ...laws.lobe import lobe, lobe_at
 
 __all__ = ["candidate_nodes", "node_states", "numpy_state_function", "state_function"]
@@ -265,21 +266,6 @@ def candidate_nodes(
     )
 
 
-def inner_breakpoints_into(row, i, al, T, ratio):  # type: ignore[no-untyped-def]
-    """One added law's five inner breakpoints into ``row[i:i + 5]`` (a compiled loops' helper).
-
-    :func:`~ptpopt.laws.double_trapezoid.inner_breakpoints` for split time
-    ``al``, operation for operation: ``ratio al``, ``al - ratio al``, ``al``,
-    ``al + ratio (T - al)``, ``T - ratio (T - al)``.
-    """
-    rest = T - al
-    row[i] = ratio * al
-    row[i + 1] = al - ratio * al
-    row[i + 2] = al
-    row[i + 3] = al + ratio * rest
-    row[i + 4] = T - ratio * rest
-
-
 def _candidate_nodes(
     alpha: np.ndarray,
     h1: np.ndarray,
@@ -298,11 +284,14 @@ def _candidate_nodes(
     m = x.shape[0]
     edges = np.empty((K, E))
     row = np.empty(E)
+    tb = np.empty(7)  # one law's breakpoints, the inner five of them kept
     for k in range(K):
         for i in range(B):  # element by element: a slice assignment's shape check
             row[i] = base[i]  # and its message cost 6-7 s of the first compile
         for f in range(nf):  # inner_breakpoints, joint by joint (its reshape's order)
-            inner_breakpoints_into(row, B + 5 * f, alpha[k, f], T, ratio)
+            breakpoints_into(tb, T, alpha[k, f], ratio)
+            for e in range(5):
+                row[B + 5 * f + e] = tb[e + 1]
         srt = np.sort(row)
         for i in range(E):
             edges[k, i] = srt[i]
@@ -326,4 +315,11 @@ def _candidate_nodes(
     return edges, half, q, v, a
 
 
-_compiled = compiler(globals(), "lobe_at", "inner_breakpoints_into", "_states", "_candidate_nodes")
+_compiled = compiler(
+    globals(),
+    "lobe_at",
+    "breakpoints_into",
+    "_states",
+    "_candidate_nodes",
+    inline=("breakpoints_into",),
+)
