@@ -201,7 +201,7 @@ def test_two_polished_starts_never_end_above_one_and_can_end_lower():
 def test_a_polish_creeping_along_a_kink_goes_on_to_a_stationary_point(tmp_path, monkeypatch):
     """``bench_arms.py``'s chain7 move 15 (seed 11): the block-Newton run after the cell
     descent ends where the stencil still finds a lower point. Before KINK_ROUNDS the move
-    stopped early (status 2); the further runs from the stencil's point reach one that
+    stopped early (status 2); the pattern steps from the stencil's point reach one that
     passes it, lower, with the certificate. Without them (``kink_rounds=0``) it stops early.
     """
     from ptpopt.optimize.double_trapezoid import solver
@@ -222,3 +222,24 @@ def test_a_polish_creeping_along_a_kink_goes_on_to_a_stationary_point(tmp_path, 
     before = ptpopt.optimize(robot, q0, q1)
     assert before.status == 2 and not before.certificate["stencil"]
     assert now.energy_opt < before.energy_opt < now.energy_ref
+
+
+def test_the_pattern_step_follows_the_stencils_step_doubled_and_stays_in_the_box():
+    """``_along``: the lowest of the stencil's point and its step doubled up to 2^10 times."""
+    from ptpopt.optimize.double_trapezoid import search
+    from ptpopt.problem import ALPHA_RANGE
+
+    class Valley:  # lowest at a = 0.6, u = 0 for the first joint; flat in the second
+        def __call__(self, P, nodes):
+            return (P[:, 0, 0] - 0.6) ** 2 + P[:, 0, 1] ** 2
+
+    x = np.array([[0.5, 0.0], [0.3, 0.2]])
+    better = x.copy()
+    better[0, 0] += 1e-3
+    y = search._along(Valley(), x, better, 8)
+    assert y[0, 0] == pytest.approx(0.5 + 1e-3 * 2**7) and np.array_equal(y[1], x[1])
+    # a step towards the box's edge: every candidate clipped, the lowest at the edge
+    edge = better.copy()
+    edge[0, 0] = x[0, 0] - 1e-3
+    y = search._along(lambda P, nodes: P[:, 0, 0], x, edge, 8)
+    assert y[0, 0] == ALPHA_RANGE[0]

@@ -79,10 +79,11 @@ PENALTY = 10.0
 KINK_ITER = 12
 """Block-Newton iterations allowed after L-BFGS-B stops at a kink (several joints)."""
 
-KINK_ROUNDS = 3
-"""More block-Newton runs along a kink, each from the stencil's lower point, while the
-stencil still finds one after the first (several free joints; a polish that ends at a
-stationary point never reaches them)."""
+KINK_ROUNDS = 30
+"""Pattern steps along a kink after the block-Newton run, while the stencil still finds a
+lower point (several free joints; a polish that ends at a stationary point never reaches
+them): each goes to the lowest of the stencil's point and its step doubled up to 2^10
+times (:func:`_along`)."""
 
 VALLEY_ITER = 30
 """L-BFGS-B iterations in box coordinates before the cell descent (several free joints)."""
@@ -599,6 +600,20 @@ def _stencil_improvement(obj: BatchObjective, x: np.ndarray, nodes: int) -> np.n
     return None
 
 
+def _along(obj: BatchObjective, x: np.ndarray, better: np.ndarray, nodes: int) -> np.ndarray:
+    """The lowest of ``better + (2^k - 1) (better - x)``, ``k = 0 .. 10`` (one batch).
+
+    ``better`` is the stencil's lower point next to ``x``, where the polish
+    stopped: one joint's step along a kink the cells do not know. The
+    doubled steps follow the valley it points along (``k = 0``: ``better``).
+    """
+    steps = (2.0 ** np.arange(11.0) - 1.0)[:, None, None]
+    P = better[None] + steps * (better - x)[None]
+    P[..., 0] = np.clip(P[..., 0], *ALPHA_RANGE)
+    P[..., 1] = np.clip(P[..., 1], -1.0, 1.0)
+    return P[int(np.argmin(obj(P, nodes)))]
+
+
 def _local_minima(E: np.ndarray, k: int) -> list[int]:
     """Flat indices of up to ``k`` best local minima of a 2-D grid of values."""
     pad = np.pad(E, 1, constant_values=np.inf)
@@ -794,10 +809,9 @@ def _polish_several(
     x = xs[0]
     better = _stencil_improvement(obj, x, nodes)
     for _ in range(kink_rounds if better is not None else 0):
-        # still creeping along the kink: on from the stencil's lower point (never higher)
-        xs, k = _block_newton(obj, better[None], nodes, max_iter=4 * KINK_ITER, h0=1e-3)
-        n_it += k
-        x = xs[0]
+        # still creeping along the kink: on along the stencil's step (never higher)
+        x = _along(obj, x, better, nodes)
+        n_it += 1
         better = _stencil_improvement(obj, x, nodes)
         if better is None:
             break
