@@ -921,6 +921,17 @@ MUTANTS: tuple[Mutant, ...] = (
         "a polish still creeping along a kink after its block-Newton run stops there (status 2)",
     ),
     m(
+        "pattern_step_leaves_the_box",
+        "ptpopt/optimize/double_trapezoid/search.py",
+        (
+            "    P = better[None] + steps * (better - x)[None]\n"
+            "    P[..., 0] = np.clip(P[..., 0], *ALPHA_RANGE)\n",
+            "    P = better[None] + steps * (better - x)[None]\n",
+        ),
+        ("tests/optimize/test_active_set.py",),
+        "a pattern step along a kink leaves the box of the split times",
+    ),
+    m(
         "exact_gradient_pullback_without_the_pieces_lengths",
         "ptpopt/optimize/double_trapezoid/gradient.py",
         ("g_alpha[f] += share[p] * dhalf[p, f]", "g_alpha[f] += 0.0 * share[p] * dhalf[p, f]"),
